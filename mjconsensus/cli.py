@@ -1,0 +1,131 @@
+"""The ``mjconsensus`` command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main"]
+
+
+class UsageError(Exception):
+    """Bad input: reported in one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, no usage dump
+        raise UsageError(message)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="mjconsensus", description="Consensus of high-order agents under switching directed graphs.")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    r = sub.add_parser("run", help="simulate a scenario and print a summary")
+    r.add_argument("scenario", help="example1, example2 or example3")
+    r.add_argument("--duration", type=_positive_float, help="simulated time [s] (steps for example3)")
+    r.add_argument("--dt", type=_positive_float, help="sample/step time [s]")
+    r.add_argument("--engine", choices=("reference", "mujoco"), help="default: mujoco for robot arms, reference otherwise")
+    r.add_argument("--summary", type=Path, metavar="PATH", help="write the JSON summary here")
+    t = sub.add_parser("topology", help="UJQSC verdict of a scenario's switching graphs")
+    t.add_argument("scenario")
+    t.add_argument("--json", action="store_true", help="print JSON")
+    return p
+
+
+def load_scenario(name: str):
+    from .scenarios import get_named
+
+    try:
+        return get_named(name)
+    except KeyError as e:
+        raise UsageError(e.args[0]) from None
+
+
+def _fmt_row(v) -> str:
+    return "[" + ", ".join(f"{x: .6g}" for x in v) + "]"
+
+
+def cmd_run(args) -> int:
+    from .runner import run, summary
+
+    sc = load_scenario(args.scenario)
+    try:
+        res = run(sc, engine=args.engine, duration=args.duration, dt=args.dt)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    s = summary(res)
+    if args.summary:
+        args.summary.parent.mkdir(parents=True, exist_ok=True)
+        args.summary.write_text(json.dumps(s, indent=2) + "\n")
+    unit = "steps" if res.trajectory.discrete else "s"
+    print(f"{s['scenario']} on {s['engine']}: {s['status']}, {s['time_reached']:g} {unit} in {s['steps']} steps, "
+          f"{s['wall_time_s']:.2f} s wall")
+    print(f"spread of the final states (max over components of max_i - min_i): {s['spread']:.3e}")
+    if "final_q_link" in s:
+        print("final link angles  [rad]:", _fmt_row(s["final_q_link"]))
+        print("final rotor angles [rad]:", _fmt_row(s["final_q_rotor"]))
+        tta = s["time_to_agreement_s"]
+        print(f"time to agreement (link spread < {s['time_to_agreement_tol_rad']:g} rad): "
+              + ("not reached" if tta is None else f"{tta:g} s"))
+    else:
+        print("final state of agent 1:", _fmt_row(s["final_state"][0]))
+    if "final_estimate_error" in s:
+        print(f"largest observer error at the end: {s['final_estimate_error']:.3e}")
+    if s.get("mujoco_warnings"):
+        print("MuJoCo warnings:", ", ".join(f"{k}={v}" for k, v in s["mujoco_warnings"].items()))
+    if args.summary:
+        print(f"summary written to {args.summary}")
+    return 0 if s["status"] == "completed" else 1
+
+
+def cmd_topology(args) -> int:
+    from .schedules import check_ujqsc
+
+    sc = load_scenario(args.scenario)
+    rep = check_ujqsc(sc.schedule, horizon=getattr(sc, "duration", None))
+    d = {"scenario": sc.name, **rep.as_dict()}
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    unit = "steps" if sc.kind == "discrete" else "s"
+    print(f"{sc.name}: {len(sc.schedule.graphs)} graphs on {sc.schedule.n_agents} agents (numbered 1..N)")
+    print(f"uniformly jointly quasi-strongly connected: {'yes' if rep.ujqsc else 'no'}"
+          + (" (exact, periodic schedule)" if rep.exact else f" (checked over {rep.horizon:g} {unit})"))
+    if rep.ujqsc:
+        print(f"min_intervals: {rep.min_intervals} consecutive dwell intervals; window {rep.window_s:g} {unit} always suffices")
+    print("roots of the union graph:", ", ".join(map(str, d["union_roots_paper"])) or "none")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            raise UsageError("a command is needed: run or topology (see --help)")
+        handler = {"run": cmd_run, "topology": cmd_topology}[args.command]
+        return handler(args)
+    except UsageError as e:
+        print(f"mjconsensus: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mjconsensus: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

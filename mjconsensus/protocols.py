@@ -1,0 +1,64 @@
+"""The paper's four consensus protocols, vectorised over agents.
+
+Arrays: ``x``, ``s``, ``z`` are ``(N, m)`` (one row per agent); ``L`` is the ``(N, N)``
+Laplacian of the active graph (dense or scipy.sparse); ``y`` is ``(N,)``.
+``sum_j alpha^{ij} K (x_i - x_j)`` is row ``i`` of ``L (x K^T)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "state_feedback",
+    "observer_feedback",
+    "general_lti_feedback",
+    "discrete_observer_feedback",
+    "normalized_laplacian",
+]
+
+
+def state_feedback(x: np.ndarray, L, K1: np.ndarray, K2: np.ndarray) -> np.ndarray:
+    """Eq. (protocol): ``u_i = K1 x_i - sum_j alpha^{ij} K2 (x_i - x_j)``. Returns ``(N,)``."""
+    return x @ K1 - L @ (x @ K2)
+
+
+def observer_feedback(s, y, L, K1, K2, K3, A, B, C) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (observerprotocol): input and observer derivative.
+
+    ``u_i = K1 s_i - sum_j alpha^{ij} K2 (s_i - s_j)``,
+    ``ds_i/dt = (A + K3 C) s_i + B u_i - K3 y_i``. ``K3`` is ``(m,)``, ``C`` is ``(m,)``.
+    Returns ``(u (N,), ds (N, m))``.
+    """
+    u = state_feedback(s, L, K1, K2)
+    ds = s @ (A + np.outer(K3, C)).T + np.outer(u, np.ravel(B)) - np.outer(y, K3)
+    return u, ds
+
+
+def general_lti_feedback(s, y, L, K1, K2, K3, A, B, C, T, a_g) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (tmp7), corrected as SPEC.md says: the estimate is mapped with ``T`` (z = T x).
+
+    ``u_i = -a_g^T T s_i + K1 T s_i - sum_j alpha^{ij} K2 T (s_i - s_j)``,
+    ``ds_i/dt = (A + K3 C) s_i + B u_i - K3 y_i``. Returns ``(u (N,), ds (N, m))``.
+    """
+    zs = s @ T.T
+    u = zs @ (K1 - a_g) - L @ (zs @ K2)
+    ds = s @ (A + np.outer(K3, C)).T + np.outer(u, np.ravel(B)) - np.outer(y, K3)
+    return u, ds
+
+
+def normalized_laplacian(L: np.ndarray) -> np.ndarray:
+    """The paper's ``S[k]``: row ``i`` of ``L`` divided by ``1 + sum_j alpha^{ij}``."""
+    L = np.asarray(L, float)
+    return L / (1.0 + np.diag(L))[:, None]
+
+
+def discrete_observer_feedback(z, y, L, K4, K5, K6, A, B, C) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (discreteobserverprotocol): input and the next estimate.
+
+    ``u_i[k] = K4 z_i - (1 + sum_j alpha^{ij})^{-1} sum_j alpha^{ij} K5 (z_i - z_j)``,
+    ``z_i[k+1] = (A + K6 C) z_i + B u_i - K6 y_i``. Returns ``(u (N,), z_next (N, m))``.
+    """
+    u = z @ K4 - normalized_laplacian(L) @ (z @ K5)
+    z_next = z @ (A + np.outer(K6, C)).T + np.outer(u, np.ravel(B)) - np.outer(y, K6)
+    return u, z_next

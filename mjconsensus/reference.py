@@ -1,0 +1,224 @@
+"""Exact reference simulations of the paper's closed loops (no MuJoCo).
+
+Continuous-time closed loops are linear between switching instants, so they are advanced
+by the matrix exponential of the closed-loop matrix of the active graph, one sample step
+at a time (exact up to rounding). The closed-loop matrix is read off the protocol
+functions themselves by applying them to unit vectors, so the reference runs the same
+protocol code as the MuJoCo controller. Discrete time runs the recurrence.
+
+Example 1's robots are feedback-linearised: their ``x`` obeys the linear chain exactly and
+is mapped back to joints with :func:`~mjconsensus.robot.joints_from_state`.
+:func:`simulate_robot_ode` instead integrates the nonlinear equations of motion with the
+torque law (DOP853, restarted at every switch) as an independent check.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+from .gains import chain_matrices
+from .protocols import (
+    discrete_observer_feedback,
+    general_lti_feedback,
+    observer_feedback,
+    state_feedback,
+)
+from .robot import joint_accelerations, joints_from_state, linearising_torque, state_from_joints
+from .scenarios import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
+from .schedules import Schedule, step_segments
+from .trajectory import Trajectory
+
+__all__ = [
+    "closed_loop_matrix",
+    "simulate_linear",
+    "simulate",
+    "simulate_robot_ode",
+    "n_steps_for",
+]
+
+
+def n_steps_for(duration: float, dt: float) -> int:
+    n = duration / dt
+    k = int(round(n))
+    if abs(n - k) > 1e-6 * max(1.0, n):
+        raise ValueError(f"duration {duration:g} is not a whole number of steps of dt = {dt:g}")
+    return k
+
+
+def closed_loop_matrix(rhs: Callable[[np.ndarray, np.ndarray], np.ndarray], dim: int, L: np.ndarray) -> np.ndarray:
+    """Matrix ``M`` with ``rhs(v, L) = M v`` for a linear ``rhs`` (columns from unit vectors)."""
+    return np.column_stack([rhs(e, L) for e in np.eye(dim)])
+
+
+def simulate_linear(rhs, v0: np.ndarray, schedule: Schedule, n_steps: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Samples ``v(k dt)``, ``k = 0..n_steps``, of ``dv/dt = rhs(v, L_sigma(t))``.
+
+    Returns ``(values (n_steps + 1, dim), graph_index (n_steps + 1,))``.
+    """
+    v0 = np.asarray(v0, float).ravel()
+    laps = schedule.laplacians()
+    step_maps: dict[int, np.ndarray] = {}
+    out = np.empty((n_steps + 1, v0.size))
+    gidx = np.empty(n_steps + 1, dtype=int)
+    out[0] = v0
+    v = v0
+    for a, b, g in step_segments(schedule, n_steps, dt):
+        if g not in step_maps:
+            step_maps[g] = expm(closed_loop_matrix(rhs, v0.size, laps[g]) * dt)
+        P = step_maps[g]
+        for k in range(a, b):
+            v = P @ v
+            out[k + 1] = v
+        gidx[a:b] = g
+    gidx[-1] = gidx[-2] if n_steps else schedule.index_at(0.0)
+    return out, gidx
+
+
+def _inputs(fn, values, gidx, schedule) -> np.ndarray:
+    laps = schedule.laplacians()
+    return np.stack([fn(v, laps[g]) for v, g in zip(values, gidx)])
+
+
+def simulate_chain_states(gains, schedule, x0, n_steps, dt):
+    """Example 1's linearised chain: ``(states (T, N, m), inputs (T, N), graph_index)``."""
+    N, m = x0.shape
+    A, B = chain_matrices(m)
+    K1, K2 = gains.K1, gains.K2
+
+    def rhs(v, L):
+        x = v.reshape(N, m)
+        return (x @ A.T + np.outer(state_feedback(x, L, K1, K2), B)).ravel()
+
+    vals, gidx = simulate_linear(rhs, x0, schedule, n_steps, dt)
+    states = vals.reshape(-1, N, m)
+    u = _inputs(lambda x, L: state_feedback(x, L, K1, K2), states, gidx, schedule)
+    return states, u, gidx
+
+
+def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
+    p = sc.params
+    q0 = np.asarray(sc.q0, float)
+    x0 = state_from_joints(q0[:, 0], q0[:, 1], q0[:, 2], q0[:, 3], p)
+    states, u, gidx = simulate_chain_states(sc.gains, sc.schedule, x0, n_steps, sc.dt)
+    joints = joints_from_state(states, p)
+    tau = linearising_torque(*np.moveaxis(joints, -1, 0), u, p)
+    return Trajectory(np.arange(n_steps + 1) * sc.dt, states, u, gidx, joints=joints, torques=tau)
+
+
+def _simulate_chain(sc: ChainScenario, n_steps: int) -> Trajectory:
+    x0 = np.asarray(sc.x0, float)
+    N, m = x0.shape
+    if not sc.observer:
+        states, u, gidx = simulate_chain_states(sc.gains, sc.schedule, x0, n_steps, sc.dt)
+        return Trajectory(np.arange(n_steps + 1) * sc.dt, states, u, gidx)
+    A, B = chain_matrices(m)
+    B = B.ravel()
+    K1, K2, K3, C = sc.gains.K1, sc.gains.K2, np.ravel(sc.K3), np.ravel(sc.C)
+
+    def protocol(x, s, L):
+        return observer_feedback(s, x @ C, L, K1, K2, K3, A, B, C)
+
+    return _simulate_observer(sc, protocol, A, B, x0, np.asarray(sc.s0, float), n_steps)
+
+
+def _simulate_observer(sc, protocol, A, B, x0, s0, n_steps) -> Trajectory:
+    N, m = x0.shape
+
+    def rhs(v, L):
+        x, s = v[: N * m].reshape(N, m), v[N * m :].reshape(N, m)
+        u, ds = protocol(x, s, L)
+        return np.concatenate([(x @ A.T + np.outer(u, B)).ravel(), ds.ravel()])
+
+    vals, gidx = simulate_linear(rhs, np.concatenate([x0.ravel(), s0.ravel()]), sc.schedule, n_steps, sc.dt)
+    states = vals[:, : N * m].reshape(-1, N, m)
+    est = vals[:, N * m :].reshape(-1, N, m)
+    laps = sc.schedule.laplacians()
+    u = np.stack([protocol(x, s, laps[g])[0] for x, s, g in zip(states, est, gidx)])
+    return Trajectory(np.arange(n_steps + 1) * sc.dt, states, u, gidx, estimates=est)
+
+
+def _simulate_lti(sc: LTIScenario, n_steps: int) -> Trajectory:
+    A, B, C = np.asarray(sc.A, float), np.ravel(sc.B), np.ravel(sc.C)
+    cf = sc.canonical
+    K1, K2, K3 = sc.gains.K1, sc.gains.K2, np.ravel(sc.K3)
+
+    def protocol(x, s, L):
+        return general_lti_feedback(s, x @ C, L, K1, K2, K3, A, B, C, cf.T, cf.a_g)
+
+    return _simulate_observer(sc, protocol, A, B, np.asarray(sc.x0, float), np.asarray(sc.s0, float), n_steps)
+
+
+def _simulate_discrete(sc: DiscreteScenario, n_steps: int) -> Trajectory:
+    x = np.asarray(sc.x0, float)
+    z = np.asarray(sc.z0, float)
+    N, m = x.shape
+    A, B = chain_matrices(m)
+    B = B.ravel()
+    C, K4, K5, K6 = np.ravel(sc.C), sc.gains.K4, sc.gains.K5, np.ravel(sc.K6)
+    laps = sc.schedule.laplacians()
+    states = np.empty((n_steps + 1, N, m))
+    est = np.empty_like(states)
+    u_all = np.empty((n_steps + 1, N))
+    gidx = np.empty(n_steps + 1, dtype=int)
+    for k in range(n_steps + 1):
+        g = sc.schedule.index_at(k)
+        u, z_next = discrete_observer_feedback(z, x @ C, laps[g], K4, K5, K6, A, B, C)
+        states[k], est[k], u_all[k], gidx[k] = x, z, u, g
+        x, z = x @ A.T + np.outer(u, B), z_next
+    return Trajectory(np.arange(n_steps + 1, dtype=float), states, u_all, gidx, estimates=est, discrete=True)
+
+
+def simulate(scenario, *, duration: float | None = None, dt: float | None = None) -> Trajectory:
+    """Reference trajectory of any named scenario, sampled every ``dt``."""
+    duration = scenario.duration if duration is None else duration
+    if isinstance(scenario, DiscreteScenario):
+        return _simulate_discrete(scenario, int(duration))
+    dt = scenario.dt if dt is None else dt
+    if dt != scenario.dt:
+        from dataclasses import replace
+
+        scenario = replace(scenario, dt=dt)
+    n = n_steps_for(duration, dt)
+    if isinstance(scenario, RobotScenario):
+        return _simulate_robot(scenario, n)
+    if isinstance(scenario, ChainScenario):
+        return _simulate_chain(scenario, n)
+    if isinstance(scenario, LTIScenario):
+        return _simulate_lti(scenario, n)
+    raise TypeError(f"unknown scenario type {type(scenario).__name__}")
+
+
+def simulate_robot_ode(sc: RobotScenario, *, duration: float | None = None, rtol: float = 1e-11, atol: float = 1e-11):
+    """Nonlinear equations of motion under the torque law, DOP853 restarted at every switch.
+
+    Returns ``(switch_times (K+1,), joints at those times (K+1, N, 4))``.
+    """
+    duration = sc.duration if duration is None else duration
+    p = sc.params
+    K1, K2 = sc.gains.K1, sc.gains.K2
+    laps = sc.schedule.laplacians()
+    N = sc.n_agents
+
+    def rhs(_t, y, L):
+        q1, dq1, q2, dq2 = y.reshape(4, N)
+        x = state_from_joints(q1, dq1, q2, dq2, p)
+        u = state_feedback(x, L, K1, K2)
+        tau = linearising_torque(q1, dq1, q2, dq2, u, p)
+        ddq1, ddq2 = joint_accelerations(q1, dq1, q2, dq2, tau, p)
+        return np.concatenate([dq1, ddq1, dq2, ddq2])
+
+    y = np.asarray(sc.q0, float).T.ravel()
+    times, out = [0.0], [y.reshape(4, N).T.copy()]
+    for iv in sc.schedule.intervals(duration):
+        t1 = min(iv.stop, duration)
+        sol = solve_ivp(rhs, (iv.start, t1), y, method="DOP853", rtol=rtol, atol=atol, args=(laps[iv.index],))
+        if not sol.success:
+            raise RuntimeError(f"ODE solver failed at t = {iv.start}: {sol.message}")
+        y = sol.y[:, -1]
+        times.append(t1)
+        out.append(y.reshape(4, N).T.copy())
+    return np.array(times), np.stack(out)

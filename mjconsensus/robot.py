@@ -1,0 +1,117 @@
+"""Single-link flexible-joint robot (Example 1): parameters, feedback linearisation.
+
+Equations of motion (paper eq. robotic; SPEC.md: ``I`` is the link's inertia about the
+joint axis, ``J`` the rotor's)::
+
+    I q1'' + M g L sin q1 + k (q1 - q2) = 0
+    J q2'' - k (q1 - q2) = tau
+
+State map (eq. robotdynamics): ``x = (q1, q1', q1'', q1''')`` written in joint variables::
+
+    x3 = -(M g L sin q1 + k (q1 - q2)) / I
+    x4 = -(M g L q1' cos q1 + k (q1' - q2')) / I
+
+Differentiating ``x4`` and solving ``dx4/dt = u`` for ``tau`` gives (SPEC.md: the printed
+eq. robotcontrol has the sign of its last term wrong)::
+
+    tau = (I J / k) (u - (MgL/I) sin q1 (q1'^2 + (MgL/I) cos q1 + k/I)
+                       - (k/I) (q1 - q2) (k/I + k/J + (MgL/I) cos q1))
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+__all__ = [
+    "RobotParams",
+    "state_from_joints",
+    "joints_from_state",
+    "linearising_torque",
+    "joint_accelerations",
+    "static_rotor_angle",
+]
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Physical parameters of one arm, SI units (angles in radians).
+
+    Attributes:
+      mass: link mass M [kg].
+      gravity: g [m/s^2], magnitude (may be 0).
+      rotor_inertia: J [kg m^2], rotor inertia about the joint axis.
+      link_inertia: I [kg m^2], link inertia about the joint axis (includes M L^2).
+      com_length: L [m], distance from the joint axis to the link's centre of mass.
+      stiffness: k [N m/rad], torsional spring between rotor and link.
+    """
+
+    mass: float = 1.5
+    gravity: float = 9.8
+    rotor_inertia: float = 3.2
+    link_inertia: float = 1.0
+    com_length: float = 0.8
+    stiffness: float = 2.5
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, (int, float, np.floating, np.integer)) or isinstance(v, bool):
+                raise TypeError(f"{f.name} must be a number, got {type(v).__name__}")
+            if not np.isfinite(v):
+                raise ValueError(f"{f.name} must be finite, got {v}")
+            if f.name == "gravity":
+                if v < 0:
+                    raise ValueError(f"gravity is a magnitude and must be >= 0, got {v}")
+            elif v <= 0:
+                raise ValueError(f"{f.name} must be positive, got {v}")
+        if self.link_inertia < self.mass * self.com_length**2:
+            raise ValueError(
+                f"link_inertia I = {self.link_inertia} must be at least M L^2 = "
+                f"{self.mass * self.com_length**2:g} (it is the inertia about the joint axis)"
+            )
+
+    @property
+    def mgl(self) -> float:
+        return self.mass * self.gravity * self.com_length
+
+
+def state_from_joints(q1, dq1, q2, dq2, p: RobotParams) -> np.ndarray:
+    """``x = (x1, x2, x3, x4)`` of eq. robotdynamics. Inputs ``(N,)``; returns ``(N, 4)``."""
+    I, k, mgl = p.link_inertia, p.stiffness, p.mgl
+    x3 = -(mgl * np.sin(q1) + k * (q1 - q2)) / I
+    x4 = -(mgl * dq1 * np.cos(q1) + k * (dq1 - dq2)) / I
+    return np.stack([q1, dq1, x3, x4], axis=-1)
+
+
+def joints_from_state(x: np.ndarray, p: RobotParams) -> np.ndarray:
+    """Inverse of :func:`state_from_joints`: ``(..., 4)`` x to ``(..., 4)`` ``(q1, dq1, q2, dq2)``."""
+    I, k, mgl = p.link_inertia, p.stiffness, p.mgl
+    q1, dq1, x3, x4 = np.moveaxis(np.asarray(x, float), -1, 0)
+    q2 = q1 + (I * x3 + mgl * np.sin(q1)) / k
+    dq2 = dq1 + (I * x4 + mgl * dq1 * np.cos(q1)) / k
+    return np.stack([q1, dq1, q2, dq2], axis=-1)
+
+
+def linearising_torque(q1, dq1, q2, dq2, u, p: RobotParams) -> np.ndarray:
+    """Torque ``tau`` that makes ``dx4/dt = u`` exactly (corrected eq. robotcontrol)."""
+    I, J, k, mgl = p.link_inertia, p.rotor_inertia, p.stiffness, p.mgl
+    g_i = mgl / I
+    c = np.cos(q1)
+    return (I * J / k) * (
+        u - g_i * np.sin(q1) * (dq1**2 + g_i * c + k / I) - (k / I) * (q1 - q2) * (k / I + k / J + g_i * c)
+    )
+
+
+def joint_accelerations(q1, dq1, q2, dq2, tau, p: RobotParams) -> tuple[np.ndarray, np.ndarray]:
+    """``(q1'', q2'')`` from the equations of motion (eq. robotic)."""
+    spring = p.stiffness * (q1 - q2)
+    ddq1 = -(p.mgl * np.sin(q1) + spring) / p.link_inertia
+    ddq2 = (tau + spring) / p.rotor_inertia
+    return ddq1, ddq2
+
+
+def static_rotor_angle(q1, p: RobotParams):
+    """Rotor angle holding the link still at ``q1``: ``q2 = q1 + M g L sin(q1) / k``."""
+    return q1 + p.mgl * np.sin(q1) / p.stiffness

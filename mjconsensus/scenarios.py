@@ -1,0 +1,223 @@
+"""The paper's three examples as named scenarios, read as SPEC.md says.
+
+Agents are numbered 1..N in edge lists (paper numbering) and 0..N-1 in arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .gains import ChainGains, DiscreteGains, canonical_transform, chain_matrices
+from .graphs import Digraph
+from .robot import RobotParams
+from .schedules import PeriodicSchedule, Schedule
+
+__all__ = [
+    "RobotScenario",
+    "ChainScenario",
+    "LTIScenario",
+    "DiscreteScenario",
+    "Scenario",
+    "example1",
+    "example2",
+    "example3",
+    "NAMED",
+    "get_named",
+    "EXAMPLE1_GRAPHS",
+    "RING_GRAPHS",
+]
+
+# Example 1 (paper numbering, receiver <- sender).
+EXAMPLE1_GRAPHS = (
+    ((2, 1), (4, 1), (5, 3)),
+    ((1, 5), (2, 3), (2, 4)),
+    ((3, 2), (3, 4), (4, 5)),
+)
+# Examples 2 and 3: the figure is missing; SPEC.md's choice, one edge each.
+RING_GRAPHS = (((2, 1),), ((3, 2),), ((4, 3),), ((1, 4),))
+
+
+def graphs_from_edges(n: int, edge_lists) -> tuple[Digraph, ...]:
+    return tuple(Digraph.from_edges(n, e, name=f"G{k + 1}") for k, e in enumerate(edge_lists))
+
+
+@dataclass(frozen=True, eq=False)
+class RobotScenario:
+    """N flexible-joint arms under the state-feedback protocol via feedback linearisation.
+
+    ``q0`` is ``(N, 4)``: ``(q_link, dq_link, q_rotor, dq_rotor)`` in rad and rad/s.
+    """
+
+    name: str
+    params: RobotParams
+    gains: ChainGains
+    schedule: Schedule
+    q0: np.ndarray
+    duration: float
+    dt: float = 1e-3
+    integrator: str = "RK4"
+    torque_limit: float | None = None
+    description: str = ""
+    kind: str = field(default="robot", init=False)
+
+    @property
+    def n_agents(self) -> int:
+        return self.q0.shape[0]
+
+
+@dataclass(frozen=True, eq=False)
+class ChainScenario:
+    """High-order integrator chain; state feedback, or observer-based if ``K3`` is given."""
+
+    name: str
+    gains: ChainGains
+    schedule: Schedule
+    x0: np.ndarray
+    duration: float
+    dt: float = 1e-3
+    C: np.ndarray | None = None
+    K3: np.ndarray | None = None
+    s0: np.ndarray | None = None
+    description: str = ""
+    kind: str = field(default="chain", init=False)
+
+    @property
+    def n_agents(self) -> int:
+        return self.x0.shape[0]
+
+    @property
+    def observer(self) -> bool:
+        return self.K3 is not None
+
+
+@dataclass(frozen=True, eq=False)
+class LTIScenario:
+    """General single-input LTI agents with the observer-based protocol (eq. tmp7)."""
+
+    name: str
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    gains: ChainGains
+    K3: np.ndarray
+    schedule: Schedule
+    x0: np.ndarray
+    s0: np.ndarray
+    duration: float
+    dt: float = 1e-3
+    description: str = ""
+    kind: str = field(default="lti", init=False)
+
+    @property
+    def n_agents(self) -> int:
+        return self.x0.shape[0]
+
+    @property
+    def canonical(self):
+        return canonical_transform(self.A, self.B)
+
+
+@dataclass(frozen=True, eq=False)
+class DiscreteScenario:
+    """Discrete-time chain with the observer-based protocol (eq. discreteobserverprotocol).
+
+    ``duration`` and ``dt`` are in steps (``dt`` = 1).
+    """
+
+    name: str
+    gains: DiscreteGains
+    K6: np.ndarray
+    C: np.ndarray
+    schedule: Schedule
+    x0: np.ndarray
+    z0: np.ndarray
+    duration: int
+    seed: int | None = None
+    description: str = ""
+    dt: int = field(default=1, init=False)
+    kind: str = field(default="discrete", init=False)
+
+    @property
+    def n_agents(self) -> int:
+        return self.x0.shape[0]
+
+
+Scenario = RobotScenario | ChainScenario | LTIScenario | DiscreteScenario
+
+
+def example1(*, duration: float = 60.0, dt: float = 1e-3) -> RobotScenario:
+    q_link = np.array([2.5, 1.9, -2.4, 1.57, -3.14])
+    q_rotor = np.array([1.5, 3.14, -2.6, -1.5, 0.0])
+    q0 = np.stack([q_link, np.zeros(5), q_rotor, np.zeros(5)], axis=1)
+    return RobotScenario(
+        name="example1",
+        params=RobotParams(),
+        gains=ChainGains([1.0, 3.0, 3.0]),
+        schedule=PeriodicSchedule(graphs_from_edges(5, EXAMPLE1_GRAPHS), 0.1),
+        q0=q0,
+        duration=duration,
+        dt=dt,
+        description="Five single-link flexible-joint robots, sigma(t) = mod(10t, 3) + 1 (paper Example 1)",
+    )
+
+
+AIRCRAFT_A = np.array([[0.0, 1, 0, 0], [-4, -4, 0, 0], [0, 0, 0, 1], [6, 0, 0, 0]])
+AIRCRAFT_B = np.array([0.0, 3, 0, -1])
+AIRCRAFT_C = np.array([0.0, 0, 1, 0])
+AIRCRAFT_K3 = np.array([1 / 3, -2 / 3, -6, -7])
+# What the paper prints as T_g^{-1} (the inverse of the canonical transform).
+AIRCRAFT_T_INV_PRINTED = np.array([[0.0, 0, 3, 0], [0, 0, 0, 3], [14, -4, -1, 0], [0, 14, -4, -1]])
+
+
+def example2(*, duration: float = 120.0, dt: float = 1e-2) -> LTIScenario:
+    h = np.array([8000.0, 6500, 7000, 5000])
+    h_est = np.array([10000.0, 7000, 6000, 4000])
+    x0 = np.zeros((4, 4))
+    x0[:, 2] = h
+    s0 = np.zeros((4, 4))
+    s0[:, 2] = h_est
+    return LTIScenario(
+        name="example2",
+        A=AIRCRAFT_A,
+        B=AIRCRAFT_B,
+        C=AIRCRAFT_C,
+        gains=ChainGains([1.0, 3.0, 3.0]),
+        K3=AIRCRAFT_K3,
+        schedule=PeriodicSchedule(graphs_from_edges(4, RING_GRAPHS), 0.1),
+        x0=x0,
+        s0=s0,
+        duration=duration,
+        dt=dt,
+        description="Four aircraft, altitude measured, sigma(t) = mod(10t, 4) + 1 over a ring split in four (paper Example 2)",
+    )
+
+
+def example3(*, duration: int = 400, seed: int = 2014) -> DiscreteScenario:
+    rng = np.random.default_rng(seed)
+    x0 = rng.uniform(-10.0, 10.0, size=(4, 4))
+    gains = DiscreteGains([1 / 8, 3 / 4, 3 / 2])
+    return DiscreteScenario(
+        name="example3",
+        gains=gains,
+        K6=np.array([-2.0, -3 / 2, -1 / 2, -1 / 16]),
+        C=np.array([1.0, 0, 0, 0]),
+        schedule=PeriodicSchedule(graphs_from_edges(4, RING_GRAPHS), 1),
+        x0=x0,
+        z0=np.zeros((4, 4)),
+        duration=duration,
+        seed=seed,
+        description="Four discrete-time 4th-order agents, sigma[k] = mod(k, 4) + 1 (paper Example 3)",
+    )
+
+
+NAMED = {"example1": example1, "example2": example2, "example3": example3}
+
+
+def get_named(name: str, **overrides):
+    try:
+        factory = NAMED[name]
+    except KeyError:
+        raise KeyError(f"unknown scenario {name!r}; known: {', '.join(NAMED)}") from None
+    return factory(**{k: v for k, v in overrides.items() if v is not None})

@@ -1,0 +1,329 @@
+"""Switching signals sigma(t): which graph is active when, and the UJQSC check.
+
+Every schedule is a sequence of dwell intervals ``[t_k, t_{k+1})`` with a graph index
+each. Dwell times have a positive lower bound (the paper's Assumption 1); schedules that
+violate it are rejected on construction. A discrete-time schedule is a periodic one with
+dwell 1 (one step).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .graphs import Digraph, is_quasi_strongly_connected, roots, union
+
+__all__ = [
+    "Interval",
+    "Schedule",
+    "PeriodicSchedule",
+    "ExplicitSchedule",
+    "RandomSchedule",
+    "UJQSCReport",
+    "check_ujqsc",
+    "step_segments",
+]
+
+_TIME_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class Interval:
+    """Graph ``index`` is active on ``[start, stop)`` (seconds, or steps in discrete time)."""
+
+    start: float
+    stop: float
+    index: int
+
+
+def _check_graphs(graphs: Sequence[Digraph]) -> tuple[Digraph, ...]:
+    graphs = tuple(graphs)
+    if not graphs:
+        raise ValueError("a schedule needs at least one graph")
+    if not all(isinstance(g, Digraph) for g in graphs):
+        raise TypeError("graphs must be Digraph instances")
+    n = graphs[0].n
+    for k, g in enumerate(graphs):
+        if g.n != n:
+            raise ValueError(f"graph {k + 1} has {g.n} agents, graph 1 has {n}")
+    return graphs
+
+
+class Schedule:
+    """Base class. Subclasses provide ``graphs``, ``min_dwell`` and ``intervals(t_end)``."""
+
+    graphs: tuple[Digraph, ...]
+    min_dwell: float
+
+    @property
+    def n_agents(self) -> int:
+        return self.graphs[0].n
+
+    def intervals(self, t_end: float) -> list[Interval]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    @property
+    def is_periodic(self) -> bool:
+        return False
+
+    def index_at(self, t: float) -> int:
+        """Active graph index at time ``t`` (0-based index into ``graphs``)."""
+        if t < 0:
+            raise ValueError(f"time must be >= 0, got {t}")
+        for iv in self.intervals(t + 2 * self.min_dwell + _TIME_EPS):
+            if iv.start - _TIME_EPS <= t < iv.stop - _TIME_EPS:
+                return iv.index
+        raise AssertionError("intervals do not cover t")  # pragma: no cover
+
+    def laplacians(self) -> list[np.ndarray]:
+        return [g.laplacian() for g in self.graphs]
+
+
+@dataclass(frozen=True, eq=False)
+class PeriodicSchedule(Schedule):
+    """``sigma(t) = order[floor(t / dwell) mod len(order)]``.
+
+    The paper's ``sigma(t) = mod(10 t, 3) + 1`` is ``PeriodicSchedule((G1, G2, G3), 0.1)``;
+    ``sigma[k] = mod(k, 4) + 1`` is ``PeriodicSchedule(graphs, 1)`` in steps.
+    """
+
+    graphs: tuple[Digraph, ...]
+    dwell: float
+    order: tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "graphs", _check_graphs(self.graphs))
+        if not np.isfinite(self.dwell) or self.dwell <= 0:
+            raise ValueError(f"dwell must be positive and finite, got {self.dwell}")
+        order = tuple(range(len(self.graphs))) if self.order is None else tuple(int(k) for k in self.order)
+        if not order or any(not 0 <= k < len(self.graphs) for k in order):
+            raise ValueError(f"order must index the {len(self.graphs)} graphs, got {order}")
+        object.__setattr__(self, "order", order)
+
+    @property
+    def min_dwell(self) -> float:
+        return float(self.dwell)
+
+    @property
+    def is_periodic(self) -> bool:
+        return True
+
+    def index_at(self, t: float) -> int:
+        if t < 0:
+            raise ValueError(f"time must be >= 0, got {t}")
+        k = int(np.floor(t / self.dwell + _TIME_EPS))
+        return self.order[k % len(self.order)]
+
+    def intervals(self, t_end: float) -> list[Interval]:
+        n = int(np.ceil(t_end / self.dwell - _TIME_EPS))
+        return [Interval(k * self.dwell, (k + 1) * self.dwell, self.order[k % len(self.order)]) for k in range(max(n, 0))]
+
+
+@dataclass(frozen=True, eq=False)
+class ExplicitSchedule(Schedule):
+    """Graph ``indices[k]`` from ``switch_times[k]`` until ``switch_times[k+1]``.
+
+    ``switch_times[0]`` must be 0. The last graph holds until ``end`` (if given) and
+    forever after; the dwell-time bound ``min_dwell`` applies to every interval before it.
+    """
+
+    graphs: tuple[Digraph, ...]
+    switch_times: tuple[float, ...]
+    indices: tuple[int, ...]
+    min_dwell: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "graphs", _check_graphs(self.graphs))
+        times = tuple(float(t) for t in self.switch_times)
+        idx = tuple(int(k) for k in self.indices)
+        if len(times) != len(idx) or not times:
+            raise ValueError(f"switch_times ({len(times)}) and indices ({len(idx)}) must be non-empty and of equal length")
+        if not all(np.isfinite(times)):
+            raise ValueError("switch times must be finite")
+        if abs(times[0]) > _TIME_EPS:
+            raise ValueError(f"the first switch time must be 0, got {times[0]}")
+        if any(not 0 <= k < len(self.graphs) for k in idx):
+            raise ValueError(f"indices must be in 0..{len(self.graphs) - 1}, got {idx}")
+        dwells = np.diff(times)
+        if self.min_dwell <= 0:
+            if len(dwells) and dwells.min() <= 0:
+                raise ValueError("switch times must be strictly increasing")
+            object.__setattr__(self, "min_dwell", float(dwells.min()) if len(dwells) else np.inf)
+        elif len(dwells) and dwells.min() < self.min_dwell - _TIME_EPS:
+            k = int(np.argmin(dwells))
+            raise ValueError(
+                f"dwell time {dwells[k]:g} s at t = {times[k]:g} s is below the minimum {self.min_dwell:g} s (Assumption 1)"
+            )
+        object.__setattr__(self, "switch_times", times)
+        object.__setattr__(self, "indices", idx)
+
+    def intervals(self, t_end: float) -> list[Interval]:
+        out = []
+        times = list(self.switch_times) + [np.inf]
+        for k, idx in enumerate(self.indices):
+            start, stop = times[k], times[k + 1]
+            if start >= t_end - _TIME_EPS:
+                break
+            out.append(Interval(start, stop if np.isfinite(stop) else max(t_end, start), idx))
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class RandomSchedule(Schedule):
+    """Seeded random switching that is UJQSC by construction.
+
+    Time is divided into rounds; every round visits every graph once, in a random order,
+    each for a random dwell drawn uniformly from the multiples of ``quantum`` in
+    ``[min_dwell, max_dwell]``. Since the union of all graphs is required to be
+    quasi-strongly connected and any window of two rounds' length contains a whole round,
+    the schedule is UJQSC with ``T = 2 * len(graphs) * max_dwell``.
+    """
+
+    graphs: tuple[Digraph, ...]
+    seed: int
+    min_dwell: float
+    max_dwell: float
+    quantum: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "graphs", _check_graphs(self.graphs))
+        if not (np.isfinite(self.min_dwell) and self.min_dwell > 0):
+            raise ValueError(f"min_dwell must be positive, got {self.min_dwell}")
+        if not (np.isfinite(self.max_dwell) and self.max_dwell >= self.min_dwell):
+            raise ValueError(f"max_dwell must be >= min_dwell = {self.min_dwell}, got {self.max_dwell}")
+        if self.quantum < 0:
+            raise ValueError(f"quantum must be >= 0, got {self.quantum}")
+        if not is_quasi_strongly_connected(union(self.graphs)):
+            raise ValueError("the union of the graphs has no root: no switching order can make it UJQSC")
+
+    def _dwell_choices(self) -> np.ndarray | None:
+        if self.quantum == 0:
+            return None
+        lo = int(np.ceil(self.min_dwell / self.quantum - _TIME_EPS))
+        hi = int(np.floor(self.max_dwell / self.quantum + _TIME_EPS))
+        if hi < lo:
+            raise ValueError(f"no multiple of quantum {self.quantum} lies in [{self.min_dwell}, {self.max_dwell}]")
+        return np.arange(lo, hi + 1) * self.quantum
+
+    def intervals(self, t_end: float) -> list[Interval]:
+        rng = np.random.default_rng(self.seed)
+        choices = self._dwell_choices()
+        out: list[Interval] = []
+        t = 0.0
+        while t < t_end - _TIME_EPS:
+            for idx in rng.permutation(len(self.graphs)):
+                d = rng.choice(choices) if choices is not None else rng.uniform(self.min_dwell, self.max_dwell)
+                if choices is not None:  # keep switch instants on the quantum grid exactly
+                    stop = round((t + d) / self.quantum) * self.quantum
+                else:
+                    stop = t + d
+                out.append(Interval(t, stop, int(idx)))
+                t = stop
+        return out
+
+
+@dataclass(frozen=True)
+class UJQSCReport:
+    """Outcome of :func:`check_ujqsc`.
+
+    Attributes:
+      ujqsc: the verdict.
+      min_intervals: smallest ``k`` such that the union over every ``k`` consecutive dwell
+        intervals is quasi-strongly connected (``None`` if no such ``k``).
+      window_s: a window length that always suffices, ``min_intervals * max dwell``
+        (seconds, or steps for a discrete schedule); ``None`` if not UJQSC.
+      union_roots: roots of the union of all graphs (0-based).
+      exact: True for periodic schedules (the check covers all time); False when it was
+        made over a finite horizon.
+      horizon: the time span checked.
+    """
+
+    ujqsc: bool
+    min_intervals: int | None
+    window_s: float | None
+    union_roots: list[int]
+    exact: bool
+    horizon: float
+
+    def as_dict(self) -> dict:
+        return {
+            "ujqsc": self.ujqsc,
+            "min_intervals": self.min_intervals,
+            "window_s": self.window_s,
+            "union_roots_paper": [r + 1 for r in self.union_roots],
+            "exact": self.exact,
+            "horizon": self.horizon,
+        }
+
+
+def _min_window(seq: Sequence[int], graphs: Sequence[Digraph], cyclic: bool) -> int | None:
+    """Smallest k such that every k consecutive entries of seq give a QSC union."""
+    n_seq = len(seq)
+    max_k = n_seq
+    for k in range(1, max_k + 1):
+        starts = range(n_seq) if cyclic else range(n_seq - k + 1)
+        ok = True
+        for s in starts:
+            members = {seq[(s + j) % n_seq] for j in range(k)}
+            if not is_quasi_strongly_connected(union(graphs[i] for i in sorted(members))):
+                ok = False
+                break
+        if ok:
+            return k
+    return None
+
+
+def check_ujqsc(schedule: Schedule, horizon: float | None = None) -> UJQSCReport:
+    """UJQSC verdict and ``min_intervals`` for a schedule.
+
+    Exact for a :class:`PeriodicSchedule` (one period decides all time). For other
+    schedules the check runs over the intervals that start before ``horizon``; a random
+    schedule that always needs a window longer than the horizon shows up as not UJQSC.
+    """
+    graphs = schedule.graphs
+    union_roots = roots(union(graphs))
+    if isinstance(schedule, PeriodicSchedule):
+        k = _min_window(schedule.order, graphs, cyclic=True) if union_roots else None
+        period = len(schedule.order) * schedule.dwell
+        window = None if k is None else round(k * schedule.dwell, 12)
+        return UJQSCReport(k is not None, k, window, union_roots, True, round(period, 12))
+    if horizon is None:
+        raise ValueError("a non-periodic schedule needs a horizon for the UJQSC check")
+    ivs = schedule.intervals(horizon)
+    seq = [iv.index for iv in ivs]
+    k = _min_window(seq, graphs, cyclic=False) if union_roots else None
+    window = None
+    if k is not None:
+        dwells = sorted((iv.stop - iv.start for iv in ivs), reverse=True)
+        window = float(sum(dwells[:k]))
+    return UJQSCReport(k is not None, k, window, union_roots, False, float(horizon))
+
+
+def step_segments(schedule: Schedule, n_steps: int, dt: float) -> list[tuple[int, int, int]]:
+    """Constant-graph runs of steps: ``(first_step, stop_step, graph_index)``.
+
+    Step ``k`` covers ``[k dt, (k+1) dt)``. Every switching instant must fall on the step
+    grid (to 1e-9 of a step), so that the graph is constant within each step and switches
+    exactly at the instant; otherwise a ``ValueError`` says which switch does not.
+    """
+    if n_steps < 0 or dt <= 0:
+        raise ValueError(f"need n_steps >= 0 and dt > 0, got {n_steps}, {dt}")
+    segs: list[tuple[int, int, int]] = []
+    for iv in schedule.intervals(n_steps * dt):
+        a = iv.start / dt
+        ka = int(round(a))
+        if abs(a - ka) > 1e-6:
+            raise ValueError(f"switch at t = {iv.start:g} s is not a multiple of dt = {dt:g} s")
+        kb = int(round(iv.stop / dt)) if np.isfinite(iv.stop) else n_steps
+        if abs(iv.stop / dt - kb) > 1e-6 and kb < n_steps:
+            raise ValueError(f"switch at t = {iv.stop:g} s is not a multiple of dt = {dt:g} s")
+        kb = min(kb, n_steps)
+        if kb <= ka:
+            continue
+        if segs and segs[-1][2] == iv.index and segs[-1][1] == ka:
+            segs[-1] = (segs[-1][0], kb, iv.index)
+        else:
+            segs.append((ka, kb, iv.index))
+    return segs
