@@ -85,8 +85,9 @@ def cmd_run(args) -> int:
         print("final state of agent 1:", _fmt_row(s["final_state"][0]))
     if "final_estimate_error" in s:
         print(f"largest observer error at the end: {s['final_estimate_error']:.3e}")
-    if s.get("mujoco_warnings"):
-        print("MuJoCo warnings:", ", ".join(f"{k}={v}" for k, v in s["mujoco_warnings"].items()))
+    if "mujoco_warnings" in s:
+        raised = {k: v for k, v in s["mujoco_warnings"].items() if v}
+        print("MuJoCo warnings:", ", ".join(f"{k}={v}" for k, v in raised.items()) if raised else "none")
     if args.summary:
         print(f"summary written to {args.summary}")
     return 0 if s["status"] == "completed" else 1
