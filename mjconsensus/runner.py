@@ -34,8 +34,13 @@ def default_engine(scenario) -> str:
     return "mujoco" if isinstance(scenario, RobotScenario) else "reference"
 
 
-def run(scenario, *, engine: str | None = None, duration: float | None = None, dt: float | None = None, **engine_options) -> RunResult:
-    """Simulate ``scenario`` on ``engine`` ("reference" or "mujoco"; MuJoCo is Example 1's default)."""
+def run(scenario, *, engine: str | None = None, duration: float | None = None, dt: float | None = None,
+        progress=None, **engine_options) -> RunResult:
+    """Simulate ``scenario`` on ``engine`` ("reference" or "mujoco"; MuJoCo is Example 1's default).
+
+    ``progress(done_steps, total_steps)`` is called now and then by the MuJoCo engine (the
+    reference takes well under a second and does not report).
+    """
     engine = default_engine(scenario) if engine is None else engine
     if engine not in ENGINES:
         raise ValueError(f"unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
@@ -57,7 +62,7 @@ def run(scenario, *, engine: str | None = None, duration: float | None = None, d
             raise ValueError(f"the mujoco engine simulates robot arms only; scenario {scenario.name!r} is {scenario.kind}")
         from .mujoco_engine import simulate_mujoco
 
-        traj, warnings = simulate_mujoco(scenario, duration=duration, dt=dt, **engine_options)
+        traj, warnings = simulate_mujoco(scenario, duration=duration, dt=dt, progress=progress, **engine_options)
     else:
         traj = reference.simulate(scenario, duration=duration, dt=dt)
     wall = time.perf_counter() - t0
