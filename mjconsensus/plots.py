@@ -1,0 +1,101 @@
+"""PNG figures of a run in the style of the paper's Figs. 3 (arms), 6 (aircraft) and 7 (discrete).
+
+Drawn from the trajectory alone with matplotlib's object API (a ``Figure`` and its Agg
+canvas, no pyplot state), so it works headless and never touches a global backend.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .trajectory import Trajectory
+
+__all__ = ["plot_trajectory"]
+
+
+
+def _axes_grid(n_rows: int, height: float = 2.9) -> tuple[Figure, list]:
+    fig = Figure(figsize=(7.0, 0.6 + height * n_rows), layout="constrained")
+    axes = fig.subplots(n_rows, 1, sharex=True, squeeze=False)[:, 0]
+    for ax in axes:
+        ax.spines[["top", "right"]].set_visible(False)
+        ax.grid(True, color="0.9", linewidth=0.7)
+        ax.set_axisbelow(True)
+        ax.tick_params(labelsize=9)
+    return fig, list(axes)
+
+
+def _panel(ax, t, values, labels, *, ylabel: str, tag: str, unit: str, discrete: bool) -> None:
+    """One line per agent (tab10 colours, as in the recording) and the final mean, dashed."""
+    for i in range(values.shape[1]):
+        if discrete:
+            ax.plot(t, values[:, i], color=f"C{i}", linewidth=1.2, marker="o", markersize=2.0, label=labels[i])
+        else:
+            ax.plot(t, values[:, i], color=f"C{i}", linewidth=1.4, label=labels[i])
+    final = float(np.mean(values[-1]))
+    ax.axhline(final, color="0.35", linestyle="--", linewidth=0.9, label=f"mean at end: {final:.4g}{unit}")
+    ax.set_ylabel(ylabel, fontsize=10)
+    ax.set_xlim(t[0], t[-1])
+    ax.legend(fontsize=8, ncol=2 if values.shape[1] > 3 else 1, loc="best", frameon=True, framealpha=0.9)
+    ax.set_title(tag, loc="left", fontsize=10, fontweight="bold")
+
+
+def _title(scenario, tr: Trajectory, title: str | None) -> str:
+    text = title if title is not None else (getattr(scenario, "description", "") or scenario.name)
+    if tr.status != "completed":
+        text += f"  [{tr.status}: {tr.message}]" if tr.message else f"  [{tr.status}]"
+    return textwrap.fill(text, width=80)
+
+
+def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None = None, dpi: int = 150) -> Path:
+    """Save the scenario's paper-style figure of ``trajectory`` as a PNG; returns the path.
+
+    - robot arms (``trajectory.joints``): (a) link angles ``q_{i,1}(t)``, (b) rotor angles
+      ``q_{i,2}(t)`` [rad] vs time [s], legends "arm 1".."arm N" (paper Fig. 3);
+    - observer runs with an output matrix ``C`` (Example 2): (a) real outputs ``C x_i``
+      (the aircraft altitudes ``h_i``), (b) estimated outputs ``C s_i`` (paper's attitude figure);
+    - discrete time (Example 3): ``x_{i,1}[k]`` vs step ``k``;
+    - otherwise ``x_{i,1}(t)``.
+
+    Each panel has a dashed line at the agents' mean value at the last sample.
+    """
+    tr = trajectory
+    if len(tr.times) < 2:
+        raise ValueError(f"trajectory needs at least 2 samples to plot, got {len(tr.times)}")
+    t, N = tr.times, tr.n_agents
+    C = getattr(scenario, "C", None)
+    if tr.joints is not None:
+        labels = [f"arm {i + 1}" for i in range(N)]
+        rows = [(tr.joints[:, :, 0], "link angle $q_{i,1}(t)$ [rad]", "(a) link angles", " rad"),
+                (tr.joints[:, :, 2], "rotor angle $q_{i,2}(t)$ [rad]", "(b) rotor angles", " rad")]
+        xlabel = "time $t$ [s]"
+    elif tr.discrete:
+        labels = [f"$x_{{{i + 1},1}}[k]$" for i in range(N)]
+        rows = [(tr.states[:, :, 0], "$x_{i,1}[k]$", "first state component", "")]
+        xlabel = "step $k$"
+    elif C is not None and tr.estimates is not None:
+        c = np.ravel(np.asarray(C, float))
+        aircraft = getattr(scenario, "kind", "") == "lti"
+        who = "aircraft" if aircraft else "agent"
+        labels = [f"{who} {i + 1}" for i in range(N)]
+        what = "altitude $h_i$" if aircraft else "output $y_i$"
+        rows = [(tr.states @ c, f"real {what}", f"(a) real {what.split(' ')[0]}s", ""),
+                (tr.estimates @ c, f"estimated {what}", f"(b) estimated {what.split(' ')[0]}s", "")]
+        xlabel = "time $t$ [s]"
+    else:
+        labels = [f"agent {i + 1}" for i in range(N)]
+        rows = [(tr.states[:, :, 0], "$x_{i,1}(t)$", "first state component", "")]
+        xlabel = "time $t$ [s]"
+    fig, axes = _axes_grid(len(rows))
+    for ax, (values, ylabel, tag, unit) in zip(axes, rows):
+        _panel(ax, t, values, labels, ylabel=ylabel, tag=tag, unit=unit, discrete=tr.discrete)
+    axes[-1].set_xlabel(xlabel, fontsize=10)
+    fig.suptitle(_title(scenario, tr, title), fontsize=10.5)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi, format="png")
+    return path
