@@ -15,7 +15,6 @@ import ctypes.util
 import os
 import sys
 import tempfile
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -28,21 +27,12 @@ __all__ = ["ensure_headless_gl", "render_frames", "write_video", "encode_video",
 def ensure_headless_gl() -> str:
     """Set ``MUJOCO_GL`` to a headless backend unless it is set already; return its value.
 
-    Has no effect on a ``mujoco`` that is already imported (it has read the variable); a
-    warning says so if the variable was unset at that point.
+    Too late once ``mujoco`` is imported (it has read the variable): then nothing changes.
     """
-    if "MUJOCO_GL" not in os.environ:
-        if "mujoco" in sys.modules:
-            warnings.warn(
-                "mujoco was imported before MUJOCO_GL was set, so it may use a windowed OpenGL backend; "
-                "set MUJOCO_GL=egl (or osmesa) before importing mujoco to render headless",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-        else:
-            has_egl = ctypes.util.find_library("EGL") is not None
-            has_osmesa = ctypes.util.find_library("OSMesa") is not None
-            os.environ["MUJOCO_GL"] = "osmesa" if (has_osmesa and not has_egl) else "egl"
+    if "MUJOCO_GL" not in os.environ and "mujoco" not in sys.modules:
+        has_egl = ctypes.util.find_library("EGL") is not None
+        has_osmesa = ctypes.util.find_library("OSMesa") is not None
+        os.environ["MUJOCO_GL"] = "osmesa" if (has_osmesa and not has_egl) else "egl"
     return os.environ.get("MUJOCO_GL", "")
 
 
@@ -78,7 +68,8 @@ def render_frames(model, qpos_seq, *, width: int = 640, height: int = 480, camer
     except Exception as e:  # no usable OpenGL context
         raise RuntimeError(
             f"could not create an offscreen OpenGL context with MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r} ({e}); "
-            "start Python with MUJOCO_GL=egl, or MUJOCO_GL=osmesa for software rendering"
+            "start Python with MUJOCO_GL=egl, or MUJOCO_GL=osmesa for software rendering "
+            "(mujoco reads MUJOCO_GL once, when it is first imported)"
         ) from e
     data = mujoco.MjData(model)
     frames = np.empty((len(qpos_seq), height, width, 3), dtype=np.uint8)
@@ -166,8 +157,7 @@ def scene_from_qpos(model, qpos_seq, *, times=None, max_group: int = 2) -> Scene
         kind = _KINDS.get(mujoco.mjtGeom(model.geom_type[g]).name.removeprefix("mjGEOM_").lower())
         if kind is None or model.geom_group[g] > max_group:
             continue
-        mat = model.geom_matid[g]
-        rgba = model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[g]
+        rgba = _geom_rgba(model, g)
         if rgba[3] == 0:
             continue
         b = int(model.geom_bodyid[g])
@@ -185,6 +175,21 @@ def scene_from_qpos(model, qpos_seq, *, times=None, max_group: int = 2) -> Scene
         xpos[k] = data.xpos[body_ids]
         xquat[k] = data.xquat[body_ids]
     return Scene3D([_body_name(model, b) for b in body_ids], xpos, xquat, geoms, times=times)
+
+
+def _geom_rgba(model, g: int) -> np.ndarray:
+    """The geom's colour; a textured material counts as its texture's mean colour."""
+    mat = model.geom_matid[g]
+    if mat < 0:
+        return model.geom_rgba[g]
+    rgba = model.mat_rgba[mat].copy()
+    tex = [t for t in np.ravel(model.mat_texid[mat]) if t >= 0]
+    if tex:
+        t, nc = tex[0], model.tex_nchannel[tex[0]]
+        n = model.tex_width[t] * model.tex_height[t] * nc
+        texels = model.tex_data[model.tex_adr[t]: model.tex_adr[t] + n].reshape(-1, nc)
+        rgba[:3] *= texels[:, :3].mean(axis=0) / 255.0 if nc >= 3 else texels[:, 0].mean() / 255.0
+    return rgba
 
 
 def _body_name(model, b: int) -> str:
