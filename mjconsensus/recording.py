@@ -312,12 +312,30 @@ def _check(scenario, tr: Trajectory) -> None:
     if T == 0:
         raise ValueError("trajectory.times is empty: nothing to record")
     N = scenario.n_agents
-    for name, a, shape in (("states", tr.states, (T, N)), ("inputs", tr.inputs, (T, N)), ("graph_index", tr.graph_index, (T,)),
-                           ("estimates", tr.estimates, (T, N)), ("joints", tr.joints, (T, N, 4)), ("torques", tr.torques, (T, N))):
+    fields = (("states", (T, N)), ("inputs", (T, N)), ("graph_index", (T,)), ("estimates", (T, N)),
+              ("joints", (T, N, 4)), ("torques", (T, N)))
+    for name, shape in fields:
+        a = getattr(tr, name)
         if a is not None and np.shape(a)[: len(shape)] != shape:
             raise ValueError(f"trajectory.{name} must start with shape {shape} (T samples, N = {N} agents), got {np.shape(a)}")
     if tr.joints is not None and not hasattr(scenario, "gains"):
         raise ValueError(f"trajectory has joints but scenario {scenario.name!r} has no gains for xbar = K2 x")
+
+
+def _log_all(rec, scenario, tr, scene, scene_times, frames, max_rate_hz) -> None:
+    rec.send_recording_name(scenario.name)
+    info = {"scenario": scenario.name, "description": getattr(scenario, "description", ""), "status": tr.status,
+            "numbering": "agents and arms are numbered 1..N as in the paper"}
+    if getattr(scenario, "seed", None) is not None:
+        info["seed"] = int(scenario.seed)
+    rec.send_property("mjconsensus", rr.AnyValues(**info))
+    w = _Writer(rec, tr.discrete)
+    rows = _kept_rows(tr.times, max_rate_hz)
+    views = _log_robot(w, scenario, tr, rows) if tr.joints is not None else _log_agents(w, scenario, tr, rows)
+    eye = _log_scene(w, scene, scene_times, _kept_rows(scene_times, max_rate_hz)) if scene is not None else None
+    camera = _log_frames(w, frames) if frames is not None else None
+    _log_topology(w, scenario, tr)
+    rec.send_blueprint(_blueprint(views, eye=eye, camera=camera, discrete=tr.discrete))
 
 
 def write_recording(path, scenario, trajectory: Trajectory, *, scene: Scene3D | None = None,
@@ -365,21 +383,12 @@ def write_recording(path, scenario, trajectory: Trajectory, *, scene: Scene3D | 
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream(application_id)
     rec.save(path)
-    rec.send_recording_name(scenario.name)
-    info = {"scenario": scenario.name, "description": getattr(scenario, "description", ""), "status": tr.status,
-            "numbering": "agents and arms are numbered 1..N as in the paper"}
-    if getattr(scenario, "seed", None) is not None:
-        info["seed"] = int(scenario.seed)
-    rec.send_property("mjconsensus", rr.AnyValues(**info))
-    w = _Writer(rec, tr.discrete)
-    rows = _kept_rows(tr.times, max_rate_hz)
-    views = _log_robot(w, scenario, tr, rows) if tr.joints is not None else _log_agents(w, scenario, tr, rows)
-    eye = None
-    if scene is not None:
-        eye = _log_scene(w, scene, scene_times, _kept_rows(scene_times, max_rate_hz))
-    camera = _log_frames(w, frames) if frames is not None else None
-    _log_topology(w, scenario, tr)
-    rec.send_blueprint(_blueprint(views, eye=eye, camera=camera, discrete=tr.discrete))
+    try:
+        _log_all(rec, scenario, tr, scene, scene_times, frames, max_rate_hz)
+    except BaseException:
+        rec.disconnect()
+        path.unlink(missing_ok=True)  # no half-written recordings
+        raise
     rec.flush()
     rec.disconnect()
     return path
