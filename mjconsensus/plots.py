@@ -48,7 +48,7 @@ def _title(scenario, tr: Trajectory, title: str | None) -> str:
     text = title if title is not None else (getattr(scenario, "description", "") or scenario.name)
     if tr.status != "completed":
         text += f"  [{tr.status}: {tr.message}]" if tr.message else f"  [{tr.status}]"
-    return textwrap.fill(text, width=80)
+    return textwrap.fill(text, width=92)
 
 
 def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None = None, dpi: int = 150) -> Path:
@@ -79,12 +79,11 @@ def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None
         xlabel = "step $k$"
     elif C is not None and tr.estimates is not None:
         c = np.ravel(np.asarray(C, float))
-        aircraft = getattr(scenario, "kind", "") == "lti"
-        who = "aircraft" if aircraft else "agent"
+        aircraft = getattr(scenario, "kind", "") == "lti"  # the paper's Example 2: y_i is the altitude h_i
+        who, noun, sym = ("aircraft", "altitude", "$h_i$") if aircraft else ("agent", "output", "$y_i$")
         labels = [f"{who} {i + 1}" for i in range(N)]
-        what = "altitude $h_i$" if aircraft else "output $y_i$"
-        rows = [(tr.states @ c, f"real {what}", f"(a) real {what.split(' ')[0]}s", ""),
-                (tr.estimates @ c, f"estimated {what}", f"(b) estimated {what.split(' ')[0]}s", "")]
+        rows = [(tr.states @ c, f"real {noun} {sym}", f"(a) real {noun}s", ""),
+                (tr.estimates @ c, f"estimated {noun} {sym}", f"(b) estimated {noun}s", "")]
         xlabel = "time $t$ [s]"
     else:
         labels = [f"agent {i + 1}" for i in range(N)]
