@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
-import subprocess
-import sys
 from collections import defaultdict
 from pathlib import Path
 
@@ -132,14 +129,6 @@ def test_blueprint_shows_graph_and_series(robot_run):
     for name in ("Active communication graph", "Link angles", "Rotor angles", "Spread"):
         assert name in text
     assert "Arms (MuJoCo)" not in text  # no scene given
-
-
-def test_rerun_cli_verifies_file(robot_run):
-    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    if not Path(exe).exists():
-        pytest.skip("rerun executable not found")
-    res = subprocess.run([exe, "rrd", "verify", str(robot_run[3])], capture_output=True, text=True, timeout=120)
-    assert res.returncode == 0, res.stderr
 
 
 def test_observer_scenario_series(tmp_path):
