@@ -294,6 +294,8 @@ def check_ujqsc(schedule: Schedule, horizon: float | None = None) -> UJQSCReport
     ivs = schedule.intervals(horizon)
     seq = [iv.index for iv in ivs]
     k = _min_window(seq, graphs, cyclic=False) if union_roots else None
+    if isinstance(schedule, ExplicitSchedule) and not is_quasi_strongly_connected(graphs[schedule.indices[-1]]):
+        k = None  # the last graph holds forever, and alone it has no root
     window = None
     if k is not None:
         dwells = sorted((iv.stop - iv.start for iv in ivs), reverse=True)
