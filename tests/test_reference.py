@@ -96,6 +96,12 @@ def test_discrete_reference_is_the_recurrence():
     np.testing.assert_array_equal(tr.states[1:, :, -1], tr.inputs[:-1])
 
 
+def test_discrete_duration_must_be_whole_steps():
+    assert len(reference.simulate(example3(), duration=12).times) == 13
+    with pytest.raises(ValueError, match="whole number of steps"):
+        reference.simulate(example3(), duration=10.5)
+
+
 def test_example3_initial_state_is_seeded():
     a, b, c = example3(seed=5), example3(seed=5), example3(seed=6)
     np.testing.assert_array_equal(a.x0, b.x0)

@@ -1,0 +1,120 @@
+"""The command on the numerical core (reference engine only; MuJoCo is tested elsewhere)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mjconsensus import reference
+from mjconsensus.cli import main
+from mjconsensus.scenarios import example1, example2, example3
+from mjconsensus.trajectory import spread
+
+from linear_bounds import min_window_bruteforce
+
+
+def assert_one_line_error(capsys, code, *needles):
+    out, err = capsys.readouterr()
+    assert code == 2
+    assert err.startswith("mjconsensus: error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err + out
+    for n in needles:
+        assert n in err
+    return err
+
+
+def test_topology_json_example1(capsys):
+    assert main(["topology", "example1", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    s = example1().schedule
+    expected = min_window_bruteforce(list(s.order), [g.weights for g in s.graphs], cyclic=True)
+    assert d["scenario"] == "example1"
+    assert d["ujqsc"] is True and d["exact"] is True
+    assert d["min_intervals"] == expected
+    assert d["window_s"] == pytest.approx(expected * 0.1)
+    assert d["union_roots_paper"] == [1, 2, 3, 4, 5]
+
+
+def test_topology_text(capsys):
+    assert main(["topology", "example2"]) == 0
+    out = capsys.readouterr().out
+    s = example2().schedule
+    expected = min_window_bruteforce(list(s.order), [g.weights for g in s.graphs], cyclic=True)
+    assert "4 graphs on 4 agents" in out
+    assert "quasi-strongly connected: yes" in out
+    assert f"min_intervals: {expected} " in out
+
+
+def test_run_example2_summary(tmp_path, capsys):
+    path = tmp_path / "sub" / "summary.json"
+    code = main(["run", "example2", "--duration", "30", "--dt", "0.05", "--summary", str(path)])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert f"summary written to {path}" in out
+    s = json.loads(path.read_text())
+    assert s["scenario"] == "example2" and s["engine"] == "reference" and s["status"] == "completed"
+    assert s["duration"] == 30.0 and s["dt"] == 0.05 and s["steps"] == 600
+    assert s["time_reached"] == pytest.approx(30.0)
+    assert isinstance(s["wall_time_s"], float) and s["wall_time_s"] > 0
+    final = np.array(s["final_state"])
+    est = np.array(s["final_estimate"])
+    assert final.shape == (4, 4) and est.shape == (4, 4)
+    tr = reference.simulate(example2(), duration=30.0, dt=0.05)
+    np.testing.assert_array_equal(final, tr.final_state)  # JSON floats round-trip exactly
+    np.testing.assert_array_equal(est, tr.estimates[-1])
+    assert s["spread"] == spread(final)
+    assert s["final_estimate_error"] == np.abs(est - final).max()
+
+
+def test_run_example3(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    assert main(["run", "example3", "--summary", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "example3 on reference: completed, 400 steps" in out
+    s = json.loads(path.read_text())
+    sc = example3()
+    assert s["seed"] == sc.seed and s["steps"] == 400 and s["dt"] == 1
+    final = np.array(s["final_state"])
+    assert final.shape == (4, 4)
+    np.testing.assert_array_equal(final, reference.simulate(sc).final_state)
+    assert s["spread"] < 1e-9 * np.abs(final).max()
+
+
+def test_run_example1_on_reference_engine(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    assert main(["run", "example1", "--engine", "reference", "--duration", "2", "--dt", "0.1",
+                 "--summary", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "final link angles" in out
+    s = json.loads(path.read_text())
+    assert s["engine"] == "reference" and s["steps"] == 20
+    tr = reference.simulate(example1(duration=2.0, dt=0.1))
+    np.testing.assert_array_equal(s["final_q_link"], tr.joints[-1, :, 0])
+    np.testing.assert_array_equal(s["final_q_rotor"], tr.joints[-1, :, 2])
+    assert s["spread_q_link"] == spread(tr.joints[-1, :, 0])
+
+
+@pytest.mark.parametrize("argv", [["run", "nosuch"], ["topology", "nosuch"], ["topology", "nosuch", "--json"]])
+def test_unknown_scenario(argv, capsys):
+    assert_one_line_error(capsys, main(argv), "unknown scenario 'nosuch'", "example1")
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        ([], "a command is needed"),
+        (["run", "example2", "--dt", "-1"], "positive"),
+        (["run", "example2", "--duration", "abc"], "expected a number"),
+        (["run", "example2", "--engine", "bogus"], "invalid choice"),
+        (["run", "example3", "--dt", "0.5"], "dt = 1 step"),
+        (["run", "example1", "--engine", "reference", "--duration", "0.9", "--dt", "0.03"], "not a multiple of dt"),
+        (["run", "example2", "--duration", "1.05", "--dt", "0.1"], "whole number of steps"),
+        (["run", "example2", "--engine", "mujoco"], "robot arms only"),
+        (["run", "example3", "--duration", "10.5"], "whole number of steps"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(argv, needle, capsys):
+    assert_one_line_error(capsys, main(argv), needle)
