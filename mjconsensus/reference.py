@@ -176,7 +176,7 @@ def simulate(scenario, *, duration: float | None = None, dt: float | None = None
     """Reference trajectory of any named scenario, sampled every ``dt``."""
     duration = scenario.duration if duration is None else duration
     if isinstance(scenario, DiscreteScenario):
-        return _simulate_discrete(scenario, int(duration))
+        return _simulate_discrete(scenario, n_steps_for(duration, 1))
     dt = scenario.dt if dt is None else dt
     if dt != scenario.dt:
         from dataclasses import replace
