@@ -102,8 +102,9 @@ def test_theorem1_example1_joints_reach_static_equilibrium(example1_run):
 
 def test_k2_x_follows_the_first_order_system(example1_run):
     """Eq. tmp5 along the whole run: xbar = K2 x obeys dxbar/dt = -L_sigma xbar exactly."""
-    sc, tr, _, _ = example1_run
-    xbar = tr.states @ sc.gains.K2
+    sc, tr, _, pred = example1_run
+    K2 = sc.gains.K2
+    xbar = tr.states @ K2
     weights = [weights_from_edges(5, e) for e in EXAMPLE1_GRAPHS]
     steps = [expm(-lap(w) * 0.1) for w in weights]
     v = xbar[0].copy()
@@ -111,8 +112,13 @@ def test_k2_x_follows_the_first_order_system(example1_run):
     for k in range(1, len(tr.times)):
         v = steps[(k - 1) % 3] @ v
         worst = max(worst, np.abs(xbar[k] - v).max())
-    # rounding of 600 steps of a well-conditioned contraction, against |xbar| ~ 10
-    assert worst <= 600 * 4 * 20 * EPS * np.abs(xbar).max()
+    # the x run's rounding, seen through K2, plus this contraction's own (|e^{-L t}|_inf <= 1)
+    n = len(tr.times) - 1
+    tol = pred.rounding * np.abs(K2).sum() + n * 4 * 5 * EPS * np.abs(xbar).max()
+    assert tol < 1e-6 * np.abs(xbar).max()
+    assert worst <= tol
+    # the state itself is far from first order: its components move independently
+    assert np.abs(tr.states[:30, :, 1:]).max() > 0.1
 
 
 # --- Theorem 2: observer protocol on a chain --------------------------------------------
