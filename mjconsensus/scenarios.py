@@ -1,11 +1,23 @@
 """The paper's three examples as named scenarios, read as SPEC.md says.
 
 Agents are numbered 1..N in edge lists (paper numbering) and 0..N-1 in arrays.
+
+The named scenarios are loaded from the TOML files in ``mjconsensus/scenario_files``
+(see :mod:`mjconsensus.config` and ``docs/scenario-format.md``); the factories
+``example1/2/3`` below hold the same data in Python and a test keeps the two equal.
+
+Fields every scenario has besides its model (all optional):
+  seed: seed of the random initial state, if it was drawn (recorded in every output).
+  engine: preferred engine ("reference" or "mujoco"); None means the runner's default.
+  outputs: output paths from the scenario file, keys among "summary", "rrd", "plot", "video".
+  unproven: the theorem conditions that do not hold, as sentences; ``()`` if all were
+    checked and hold, None if never checked (built in Python, not loaded from a file).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -24,6 +36,7 @@ __all__ = [
     "example2",
     "example3",
     "NAMED",
+    "FACTORIES",
     "get_named",
     "EXAMPLE1_GRAPHS",
     "RING_GRAPHS",
@@ -60,6 +73,10 @@ class RobotScenario:
     integrator: str = "RK4"
     torque_limit: float | None = None
     description: str = ""
+    seed: int | None = None
+    engine: str | None = None
+    outputs: dict = field(default_factory=dict)
+    unproven: tuple[str, ...] | None = None
     kind: str = field(default="robot", init=False)
 
     @property
@@ -81,6 +98,10 @@ class ChainScenario:
     K3: np.ndarray | None = None
     s0: np.ndarray | None = None
     description: str = ""
+    seed: int | None = None
+    engine: str | None = None
+    outputs: dict = field(default_factory=dict)
+    unproven: tuple[str, ...] | None = None
     kind: str = field(default="chain", init=False)
 
     @property
@@ -108,6 +129,10 @@ class LTIScenario:
     duration: float
     dt: float = 1e-3
     description: str = ""
+    seed: int | None = None
+    engine: str | None = None
+    outputs: dict = field(default_factory=dict)
+    unproven: tuple[str, ...] | None = None
     kind: str = field(default="lti", init=False)
 
     @property
@@ -136,6 +161,9 @@ class DiscreteScenario:
     duration: int
     seed: int | None = None
     description: str = ""
+    engine: str | None = None
+    outputs: dict = field(default_factory=dict)
+    unproven: tuple[str, ...] | None = None
     dt: int = field(default=1, init=False)
     kind: str = field(default="discrete", init=False)
 
@@ -212,12 +240,27 @@ def example3(*, duration: int = 400, seed: int = 2014) -> DiscreteScenario:
     )
 
 
-NAMED = {"example1": example1, "example2": example2, "example3": example3}
+FACTORIES = {"example1": example1, "example2": example2, "example3": example3}
 
 
-def get_named(name: str, **overrides):
-    try:
-        factory = NAMED[name]
-    except KeyError:
-        raise KeyError(f"unknown scenario {name!r}; known: {', '.join(NAMED)}") from None
-    return factory(**{k: v for k, v in overrides.items() if v is not None})
+def get_named(name: str, *, allow_unproven: bool = False, **overrides) -> Scenario:
+    """Load the shipped scenario file ``scenario_files/<name>.toml``, validated.
+
+    ``overrides`` (``duration``, ``dt``, ``seed``; None values are ignored) replace the
+    file's ``duration``, ``dt`` and ``[initial].seed`` before validation. An unknown name
+    raises :class:`~mjconsensus.config.UnknownScenarioError` (a ScenarioError and a KeyError).
+    """
+    from .config import load_named
+
+    return load_named(name, allow_unproven=allow_unproven, overrides=overrides)
+
+
+def _shipped_names() -> list[str]:
+    from importlib import resources
+
+    folder = resources.files("mjconsensus.scenario_files")
+    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+# name -> loader with the factories' keyword overrides; every entry reads its file.
+NAMED = {name: partial(get_named, name) for name in _shipped_names()}
