@@ -1,0 +1,1 @@
+"""Shipped scenario files (package data): ``<name>.toml`` is the named scenario ``<name>``."""

@@ -1,0 +1,127 @@
+"""Which of the paper's sufficient conditions for consensus a scenario meets.
+
+Theorem 1 (state feedback) and Theorem 2 (observer) need the polynomial
+``s^{m-1} + a_{m-1} s^{m-2} + ... + a_2 s + a_1`` Hurwitz; the extension to general LTI
+agents (protocol tmp7) needs the same. Theorem 3 (discrete time) needs
+``s^{m-1} + b_{m-1} s^{m-2} + ... + b_1`` Schur. All need the switching graphs to be
+uniformly jointly quasi-strongly connected (UJQSC); for a periodic schedule that is decided
+exactly, otherwise over the scenario's duration. (Observer gains, controllability and
+detectability are checked by the loader as hard errors, not here.)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+from scipy.sparse import csgraph
+
+from .graphs import union
+from .scenarios import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
+from .schedules import PeriodicSchedule, check_ujqsc
+
+__all__ = ["theorem_for", "check_conditions", "polynomial_text", "source_groups"]
+
+
+def theorem_for(scenario) -> str:
+    """The result of the paper that covers this scenario's protocol."""
+    if isinstance(scenario, DiscreteScenario):
+        return "Theorem 3 (discrete time)"
+    if isinstance(scenario, LTIScenario):
+        return "Theorem 2 as extended to general LTI agents (protocol tmp7)"
+    if isinstance(scenario, ChainScenario) and scenario.observer:
+        return "Theorem 2"
+    return "Theorem 1"
+
+
+def polynomial_text(coeffs, var: str = "s") -> str:
+    """``(c_1, ..., c_{m-1})`` -> ``"s^3 + 3 s^2 + 3 s + 1"`` (monic, ``c_1`` the constant term)."""
+    c = list(coeffs)[::-1]  # highest power first after the leading 1
+    deg = len(c)
+    parts = [f"{var}^{deg}" if deg > 1 else var]
+    for k, x in enumerate(c):
+        power = deg - 1 - k
+        if x == 0:
+            continue
+        mag = f"{abs(x):g}"
+        term = mag if power == 0 else (var if mag == "1" else f"{mag} {var}") + (f"^{power}" if power > 1 else "")
+        parts.append(("- " if x < 0 else "+ ") + term)
+    return " ".join(parts)
+
+
+def source_groups(weights: np.ndarray) -> list[list[int]]:
+    """Strongly connected groups (0-based) that no agent outside them reaches.
+
+    A graph has a root iff there is exactly one such group.
+    """
+    w = np.asarray(weights)
+    n = w.shape[0]
+    receiver, sender = np.nonzero(w > 0)
+    adj = sparse.csr_matrix((np.ones(len(sender)), (sender, receiver)), shape=(n, n))
+    _, label = csgraph.connected_components(adj, directed=True, connection="strong")
+    incoming = np.zeros(label.max() + 1, dtype=bool)
+    cross = label[sender] != label[receiver]
+    incoming[label[receiver[cross]]] = True
+    return [np.flatnonzero(label == c).tolist() for c in np.flatnonzero(~incoming)]
+
+
+def _roots_text(r) -> str:
+    out = []
+    for z in r:
+        if abs(z.imag) < 1e-9 * max(1.0, abs(z)):
+            out.append(f"{z.real:.4g}")
+        else:
+            out.append(f"{z.real:.4g}{'+' if z.imag >= 0 else '-'}{abs(z.imag):.4g}i")
+    return ", ".join(out)
+
+
+def _gain_failure(scenario, theorem: str) -> str | None:
+    if isinstance(scenario, DiscreteScenario):
+        g = scenario.gains
+        if g.schur:
+            return None
+        return (f"{theorem} needs all roots of s^{{m-1}} + b_{{m-1}} s^{{m-2}} + ... + b_1 strictly inside the unit "
+                f"circle (Schur); with b = ({', '.join(f'{x:g}' for x in g.b)}) the polynomial {polynomial_text(g.b)} "
+                f"has roots {_roots_text(g.roots())}")
+    g = scenario.gains
+    if g.hurwitz:
+        return None
+    return (f"{theorem} needs all roots of s^{{m-1}} + a_{{m-1}} s^{{m-2}} + ... + a_1 in the open left half-plane "
+            f"(Hurwitz); with a = ({', '.join(f'{x:g}' for x in g.a)}) the polynomial {polynomial_text(g.a)} "
+            f"has roots {_roots_text(g.roots())}")
+
+
+def _ujqsc_failure(scenario, theorem: str) -> str | None:
+    sch = scenario.schedule
+    periodic = isinstance(sch, PeriodicSchedule)
+    rep = check_ujqsc(sch, horizon=None if periodic else float(scenario.duration))
+    if rep.ujqsc:
+        return None
+    unit = "steps" if isinstance(scenario, DiscreteScenario) else "s"
+    if periodic:
+        used = sorted(set(sch.order))
+        where = "in one period"
+    else:
+        used = sorted({iv.index for iv in sch.intervals(float(scenario.duration))})
+        where = f"within the {scenario.duration:g} {unit} simulated"
+    names = ", ".join(sch.graphs[k].name or f"G{k + 1}" for k in used)
+    groups = source_groups(union(sch.graphs[k] for k in used).weights)
+    text = " and ".join("{" + ", ".join(str(i + 1) for i in grp) + "}" for grp in groups)
+    return (f"{theorem} needs the switching graphs to be uniformly jointly quasi-strongly connected (UJQSC: some T "
+            f"such that the union over every window [t, t+T) has a root); the union of the graphs active {where} "
+            f"({names}) has no root: the agent groups {text} (paper numbering) each receive from no one outside "
+            f"themselves")
+
+
+def check_conditions(scenario) -> list[tuple[str, str]]:
+    """``(field, explanation)`` for every theorem condition that does not hold (empty: all hold)."""
+    if not isinstance(scenario, (RobotScenario, ChainScenario, LTIScenario, DiscreteScenario)):
+        raise TypeError(f"expected a scenario, got {type(scenario).__name__}")
+    theorem = theorem_for(scenario)
+    out = []
+    gain = _gain_failure(scenario, theorem)
+    if gain:
+        out.append(("gains", gain))
+    top = _ujqsc_failure(scenario, theorem)
+    if top:
+        out.append(("schedule", top))
+    return out
