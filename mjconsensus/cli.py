@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .config import ScenarioError
+
 __all__ = ["main"]
 
 
@@ -35,24 +37,28 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mjconsensus", description="Consensus of high-order agents under switching directed graphs.")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     r = sub.add_parser("run", help="simulate a scenario and print a summary")
-    r.add_argument("scenario", help="example1, example2 or example3")
+    r.add_argument("scenario", help="a shipped scenario (see 'mjconsensus scenarios') or a scenario .toml file")
     r.add_argument("--duration", type=_positive_float, help="simulated time [s] (steps for example3)")
     r.add_argument("--dt", type=_positive_float, help="sample/step time [s]")
     r.add_argument("--engine", choices=("reference", "mujoco"), help="default: mujoco for robot arms, reference otherwise")
-    r.add_argument("--summary", type=Path, metavar="PATH", help="write the JSON summary here")
+    r.add_argument("--summary", type=Path, metavar="PATH", help="write the JSON summary here (default: the file's [outputs] summary)")
+    r.add_argument("--allow-unproven", action="store_true",
+                   help="run even if the theorems' conditions (Hurwitz/Schur gains, UJQSC) fail; the summary lists them")
     t = sub.add_parser("topology", help="UJQSC verdict of a scenario's switching graphs")
-    t.add_argument("scenario")
+    t.add_argument("scenario", help="a shipped scenario or a scenario .toml file")
     t.add_argument("--json", action="store_true", help="print JSON")
+    sub.add_parser("scenarios", help="list the shipped scenarios")
+    s = sub.add_parser("show", help="print a scenario, resolved, as a scenario file")
+    s.add_argument("scenario", help="a shipped scenario or a scenario .toml file")
+    s.add_argument("--allow-unproven", action="store_true", help="show it even if the theorems' conditions fail")
     return p
 
 
-def load_scenario(name: str):
-    from .scenarios import get_named
+def load_scenario(spec: str, *, allow_unproven: bool = False, overrides: dict | None = None):
+    """A shipped name or a .toml path; bad input raises ScenarioError (exit status 2)."""
+    from .config import resolve
 
-    try:
-        return get_named(name)
-    except KeyError as e:
-        raise UsageError(e.args[0]) from None
+    return resolve(spec, allow_unproven=allow_unproven, overrides=overrides)
 
 
 def _fmt_row(v) -> str:
@@ -62,15 +68,18 @@ def _fmt_row(v) -> str:
 def cmd_run(args) -> int:
     from .runner import run, summary
 
-    sc = load_scenario(args.scenario)
+    # --duration/--dt go through the loader, so they are validated like the file's values.
+    sc = load_scenario(args.scenario, allow_unproven=args.allow_unproven,
+                       overrides={"duration": args.duration, "dt": args.dt})
+    summary_path = args.summary or (Path(sc.outputs["summary"]) if "summary" in sc.outputs else None)
     try:
-        res = run(sc, engine=args.engine, duration=args.duration, dt=args.dt)
+        res = run(sc, engine=args.engine)
     except ValueError as e:
         raise UsageError(str(e)) from None
     s = summary(res)
-    if args.summary:
-        args.summary.parent.mkdir(parents=True, exist_ok=True)
-        args.summary.write_text(json.dumps(s, indent=2) + "\n")
+    if summary_path:
+        summary_path.parent.mkdir(parents=True, exist_ok=True)
+        summary_path.write_text(json.dumps(s, indent=2) + "\n")
     unit = "steps" if res.trajectory.discrete else "s"
     print(f"{s['scenario']} on {s['engine']}: {s['status']}, {s['time_reached']:g} {unit} in {s['steps']} steps, "
           f"{s['wall_time_s']:.2f} s wall")
@@ -87,15 +96,17 @@ def cmd_run(args) -> int:
         print(f"largest observer error at the end: {s['final_estimate_error']:.3e}")
     if s.get("mujoco_warnings"):
         print("MuJoCo warnings:", ", ".join(f"{k}={v}" for k, v in s["mujoco_warnings"].items()))
-    if args.summary:
-        print(f"summary written to {args.summary}")
+    for reason in s.get("unproven", []):
+        print(f"unproven (run with --allow-unproven): {reason}")
+    if summary_path:
+        print(f"summary written to {summary_path}")
     return 0 if s["status"] == "completed" else 1
 
 
 def cmd_topology(args) -> int:
     from .schedules import check_ujqsc
 
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, allow_unproven=True)  # reporting the verdict is the point
     rep = check_ujqsc(sc.schedule, horizon=getattr(sc, "duration", None))
     d = {"scenario": sc.name, **rep.as_dict()}
     if args.json:
@@ -111,15 +122,31 @@ def cmd_topology(args) -> int:
     return 0
 
 
+def cmd_scenarios(args) -> int:
+    from .config import load_named, shipped
+
+    for name in shipped():
+        sc = load_named(name, allow_unproven=True)
+        print(f"{name:<10} {sc.kind:<8} {sc.n_agents} agents  {sc.description}")
+    return 0
+
+
+def cmd_show(args) -> int:
+    from .config import dumps
+
+    print(dumps(load_scenario(args.scenario, allow_unproven=args.allow_unproven)), end="")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
         if args.command is None:
-            raise UsageError("a command is needed: run or topology (see --help)")
-        handler = {"run": cmd_run, "topology": cmd_topology}[args.command]
+            raise UsageError("a command is needed: run, scenarios, show or topology (see --help)")
+        handler = {"run": cmd_run, "topology": cmd_topology, "scenarios": cmd_scenarios, "show": cmd_show}[args.command]
         return handler(args)
-    except UsageError as e:
+    except (UsageError, ScenarioError) as e:
         print(f"mjconsensus: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

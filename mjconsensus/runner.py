@@ -31,6 +31,9 @@ class RunResult:
 
 
 def default_engine(scenario) -> str:
+    """The scenario's own ``engine`` if set, else mujoco for robot arms and reference otherwise."""
+    if getattr(scenario, "engine", None):
+        return scenario.engine
     return "mujoco" if isinstance(scenario, RobotScenario) else "reference"
 
 
@@ -96,8 +99,10 @@ def summary(res: RunResult) -> dict:
         out["spread_q_rotor"] = spread(q_rotor)
         out["time_to_agreement_s"] = time_to_agreement(tr.times, tr.joints[:, :, 0], AGREEMENT_TOL_RAD)
         out["time_to_agreement_tol_rad"] = AGREEMENT_TOL_RAD
-    if isinstance(res.scenario, DiscreteScenario):
+    if isinstance(res.scenario, DiscreteScenario) or getattr(res.scenario, "seed", None) is not None:
         out["seed"] = res.scenario.seed
+    if getattr(res.scenario, "unproven", None) is not None:  # checked on loading: theorem conditions that fail
+        out["unproven"] = list(res.scenario.unproven)
     if res.mujoco_warnings is not None:
         out["mujoco_warnings"] = res.mujoco_warnings
     out.update(res.extra)
