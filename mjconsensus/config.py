@@ -33,11 +33,11 @@ from .gains import (
     is_detectable,
     is_detectable_discrete,
 )
-from .graphs import Digraph
+from .graphs import Digraph, union
 from .robot import RobotParams
 from .scenarios import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
 from .schedules import ExplicitSchedule, PeriodicSchedule, RandomSchedule, Schedule
-from .theorems import check_conditions
+from .theorems import check_conditions, source_groups, values_text
 
 __all__ = [
     "ScenarioError",
@@ -60,12 +60,28 @@ ENGINES = ("reference", "mujoco")
 OUTPUT_KEYS = ("summary", "rrd", "plot", "video")
 ROBOT_PARAMS = {  # field -> what it is, for messages
     "mass": "link mass M [kg]",
-    "gravity": "gravity g [m/s^2], >= 0",
+    "gravity": "gravity g [m/s^2]",
     "rotor_inertia": "rotor inertia J [kg m^2]",
     "link_inertia": "link inertia I about the joint axis [kg m^2]",
     "com_length": "joint-to-centre-of-mass distance L [m]",
     "stiffness": "joint stiffness k [N m/rad]",
 }
+_REQUIRED = {  # what a missing required field should hold, for messages
+    **ROBOT_PARAMS, "agent": "a table [agent] with kind and count", "gains": "a table [gains] with coefficients or roots",
+    "graphs": "one or more [[graphs]] tables", "schedule": "a table [schedule] with kind = 'periodic', 'explicit' or 'random'",
+    "initial": "a table [initial] with the initial states", "duration": "the simulated duration (s, or steps)",
+    "count": "the number of agents", "order": "the agent order m, an integer >= 2", "A": "the agent's m x m matrix A",
+    "B": "the agent's input column B", "C": "the output row C (y = C x)", "K3": "the observer gain column K3",
+    "K6": "the observer gain column K6", "edges": "a list of edges [receiver, sender] (paper numbering)",
+    "dwell": "the dwell time of each graph", "switches": "a list of [time, graph number] pairs",
+    "seed": "a non-negative integer seed", "min_dwell": "the minimum dwell time", "max_dwell": "the maximum dwell time",
+    "x": "the agents' initial states, N rows of m", "q_link": "the initial link angles [rad], one per agent",
+    "q_rotor": "the initial rotor angles [rad], one per agent",
+}
+def _values(v) -> str:
+    return "(" + values_text(v) + ")"
+
+
 _STEP_TOL = 1e-6  # in steps, as schedules.step_segments accepts
 
 
@@ -175,7 +191,7 @@ class _Table:
     """A TOML table checked against its allowed fields: unknown ones first, then missing ones."""
 
     def __init__(self, ctx: _Ctx, data: Any, path: str, required: tuple[str, ...], optional: tuple[str, ...] = (),
-                 hints: Mapping[str, str] | None = None):
+                 hints: Mapping[str, str] | None = None, describe: Mapping[str, str] | None = None):
         if not isinstance(data, dict):
             ctx.expect(path or "<top level>", "a table", data)
         self.ctx, self.data, self.path = ctx, data, path
@@ -192,7 +208,8 @@ class _Table:
                 ctx.error(self.sub(key), reason)
         for key in required:
             if key not in data:
-                ctx.error(self.sub(key), "missing (a required field)")
+                what = (describe or {}).get(key) or _REQUIRED.get(key)
+                ctx.error(self.sub(key), "missing: a required field" + (f", expected {what}" if what else ""))
 
     def sub(self, key: str) -> str:
         return f"{self.path}.{key}" if self.path else key
@@ -234,7 +251,7 @@ def _read_agent(ctx: _Ctx, raw: Any) -> tuple[str, int, int, dict]:
     if not isinstance(raw, dict):
         ctx.expect("agent", "a table [agent] with kind and count", raw)
     if "kind" not in raw:
-        ctx.error("agent.kind", "missing (a required field: one of " + ", ".join(map(repr, KINDS)) + ")")
+        ctx.error("agent.kind", "missing: a required field, expected one of " + ", ".join(map(repr, KINDS)))
     kind = ctx.string("agent.kind", raw["kind"], KINDS)
     required = {"robot": tuple(ROBOT_PARAMS), "chain": ("order",), "lti": ("A", "B"), "discrete": ("order",)}[kind]
     optional = {"robot": ("torque_limit",), "lti": ("order",)}.get(kind, ())
@@ -249,10 +266,11 @@ def _read_agent(ctx: _Ctx, raw: Any) -> tuple[str, int, int, dict]:
             if (x < 0) if key == "gravity" else (x <= 0):
                 ctx.expect(f"agent.{key}", f"{what}, " + (">= 0" if key == "gravity" else "> 0"), t.get(key))
             vals[key] = x
-        try:
-            model["params"] = RobotParams(**vals)
-        except ValueError as e:  # I >= M L^2
-            ctx.error("agent.link_inertia", str(e))
+        ml2 = vals["mass"] * vals["com_length"] ** 2
+        if vals["link_inertia"] < ml2:
+            ctx.expect("agent.link_inertia", f"a link inertia about the joint axis of at least M L^2 = {ml2:g} kg m^2 "
+                       "(it includes the link's own M L^2)", t.get("link_inertia"))
+        model["params"] = RobotParams(**vals)
         model["torque_limit"] = None
         if "torque_limit" in t:
             model["torque_limit"] = ctx.positive("agent.torque_limit", t.get("torque_limit"), "a positive torque [N m]")
@@ -285,10 +303,11 @@ def _read_roots(ctx: _Ctx, path: str, v: Any, count: int) -> np.ndarray:
             out.append(complex(ctx.number(f"{p}[0]", r[0]), ctx.number(f"{p}[1]", r[1])))
         else:
             out.append(complex(ctx.number(p, r, "a root: a number or a pair [re, im]")))
-    try:
-        return coefficients_from_roots(out)
-    except ValueError as e:
-        ctx.error(path, str(e))
+    for z in out:
+        if z.imag != 0 and sum(np.isclose(w, z.conjugate()) for w in out) != sum(np.isclose(w, z) for w in out):
+            ctx.error(path, f"expected complex roots in conjugate pairs (real coefficients), found "
+                      f"[{z.real:g}, {z.imag:g}] without [{z.real:g}, {-z.imag:g}]")
+    return coefficients_from_roots(out)
 
 
 def _read_gains(ctx: _Ctx, raw: Any, kind: str, m: int) -> ChainGains | DiscreteGains:
@@ -308,8 +327,8 @@ def _read_gains(ctx: _Ctx, raw: Any, kind: str, m: int) -> ChainGains | Discrete
 def _read_observer(ctx: _Ctx, raw: Any, kind: str, m: int, A: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     if raw is None:
         if kind in ("lti", "discrete"):
-            ctx.error("observer", f"missing (kind {kind!r} needs [observer] with C and "
-                      + ("K6" if kind == "discrete" else "K3") + ")")
+            ctx.error("observer", f"missing: kind {kind!r} needs a table [observer] with C and "
+                      + ("K6" if kind == "discrete" else "K3"))
         return None
     if kind == "robot":
         ctx.error("observer", "unknown section for kind 'robot': the robot protocol is state feedback")
@@ -322,26 +341,17 @@ def _read_observer(ctx: _Ctx, raw: Any, kind: str, m: int, A: np.ndarray) -> tup
         bad = [lam for lam in np.linalg.eigvals(A) if (abs(lam) >= 1 - 1e-12 if kind == "discrete" else lam.real >= -1e-12)
                and np.linalg.matrix_rank(np.vstack([A - lam * np.eye(m), C])) < m]
         region = "|lambda| >= 1" if kind == "discrete" else "Re >= 0"
-        ctx.error("observer.C", f"(A, C) is not detectable: the mode(s) lambda = {_fmt_values(bad)} with {region} "
-                  f"are not seen in y = C x, so no {gain} can make the observer converge")
+        ctx.error("observer.C", f"expected (A, C) detectable (every mode with {region} seen in y = C x), found "
+                  f"unobservable mode(s) lambda = {_values(bad)}: no {gain} can make the observer converge")
     ev = np.linalg.eigvals(A + np.outer(K, C))
     if kind == "discrete":
         if not np.all(np.abs(ev) < 1):
             ctx.error(f"observer.{gain}", f"expected A + K6 C to be Schur (all eigenvalues inside the unit circle, as "
-                      f"Theorem 3 assumes), found eigenvalues {_fmt_values(ev)}")
+                      f"Theorem 3 assumes), found eigenvalues {_values(ev)}")
     elif not np.all(ev.real < 0):
         ctx.error(f"observer.{gain}", f"expected A + K3 C to be Hurwitz (all eigenvalues with Re < 0, as Theorem 2 "
-                  f"assumes), found eigenvalues {_fmt_values(ev)}")
+                  f"assumes), found eigenvalues {_values(ev)}")
     return C, K
-
-
-def _fmt_values(vals) -> str:
-    def one(z: complex) -> str:
-        z = complex(z)
-        if abs(z.imag) < 1e-9 * max(1.0, abs(z)):
-            return f"{z.real:.4g}"
-        return f"{z.real:.4g}{'+' if z.imag >= 0 else '-'}{abs(z.imag):.4g}i"
-    return "(" + ", ".join(one(z) for z in vals) + ")"
 
 
 def _read_graphs(ctx: _Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
@@ -407,7 +417,7 @@ def _read_schedule(ctx: _Ctx, raw: Any, graphs, dt: float, duration: float, disc
     if not isinstance(raw, dict):
         ctx.expect("schedule", "a table [schedule] with kind = 'periodic', 'explicit' or 'random'", raw)
     if "kind" not in raw:
-        ctx.error("schedule.kind", "missing (a required field: 'periodic', 'explicit' or 'random')")
+        ctx.error("schedule.kind", "missing: a required field, expected 'periodic', 'explicit' or 'random'")
     kind = ctx.string("schedule.kind", raw["kind"], ("periodic", "explicit", "random"))
     p = len(graphs)
     fields = {"periodic": (("dwell",), ("order", "min_dwell")), "explicit": (("switches",), ("min_dwell",)),
@@ -459,10 +469,13 @@ def _read_schedule(ctx: _Ctx, raw: Any, graphs, dt: float, duration: float, disc
     hi = ctx.number("schedule.max_dwell", t.get("max_dwell"), f"a maximum dwell time [{unit}]")
     if hi < lo:
         ctx.expect("schedule.max_dwell", f"a maximum dwell time >= min_dwell = {lo:g} {unit}", t.get("max_dwell"))
-    try:
-        return RandomSchedule(graphs, seed, lo, hi, quantum)
-    except ValueError as e:
-        ctx.error("schedule", f"{e} (UJQSC, required by every theorem, cannot hold)")
+    groups = source_groups(union(graphs).weights)
+    if len(groups) != 1:
+        text = " and ".join("{" + ", ".join(str(i + 1) for i in g) + "}" for g in groups)
+        ctx.error("schedule", "expected graphs whose union has a root (a random schedule visits them all; without a "
+                  f"root UJQSC cannot hold and no random schedule is built, even with --allow-unproven), found agent "
+                  f"groups {text} that each receive from no one outside themselves")
+    return RandomSchedule(graphs, seed, lo, hi, quantum)
 
 
 def _initial_entries(kind: str, observer: bool) -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -484,7 +497,7 @@ def _read_initial(ctx: _Ctx, raw: Any, kind: str, n: int, m: int, observer: bool
     if "seed" in t:
         seed = ctx.integer("initial.seed", t.get("seed"), "a non-negative integer seed", lo=0)
     if random_keys and seed is None:
-        ctx.error("initial.seed", f"missing (entries {', '.join(random_keys)} are \"random\" and need a seed)")
+        ctx.error("initial.seed", f"missing: entries {', '.join(random_keys)} are \"random\", expected a seed for them")
     if "initial.seed" in ctx.overridden and not random_keys:
         ctx.error("initial.seed", "expected an initial state with \"random\" entries for a seed to apply, found none")
     lo = hi = None

@@ -19,7 +19,7 @@ from .graphs import union
 from .scenarios import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
 from .schedules import PeriodicSchedule, check_ujqsc
 
-__all__ = ["theorem_for", "check_conditions", "polynomial_text", "source_groups"]
+__all__ = ["theorem_for", "check_conditions", "polynomial_text", "source_groups", "values_text"]
 
 
 def theorem_for(scenario) -> str:
@@ -64,9 +64,10 @@ def source_groups(weights: np.ndarray) -> list[list[int]]:
     return [np.flatnonzero(label == c).tolist() for c in np.flatnonzero(~incoming)]
 
 
-def _roots_text(r) -> str:
+def values_text(values) -> str:
+    """Complex numbers, sorted, to 4 digits: ``"-1-1i, -1+1i, 1"``."""
     out = []
-    for z in r:
+    for z in sorted((complex(v) for v in values), key=lambda z: (round(z.real, 9), round(z.imag, 9))):
         if abs(z.imag) < 1e-9 * max(1.0, abs(z)):
             out.append(f"{z.real:.4g}")
         else:
@@ -81,13 +82,13 @@ def _gain_failure(scenario, theorem: str) -> str | None:
             return None
         return (f"{theorem} needs all roots of s^{{m-1}} + b_{{m-1}} s^{{m-2}} + ... + b_1 strictly inside the unit "
                 f"circle (Schur); with b = ({', '.join(f'{x:g}' for x in g.b)}) the polynomial {polynomial_text(g.b)} "
-                f"has roots {_roots_text(g.roots())}")
+                f"has roots {values_text(g.roots())}")
     g = scenario.gains
     if g.hurwitz:
         return None
     return (f"{theorem} needs all roots of s^{{m-1}} + a_{{m-1}} s^{{m-2}} + ... + a_1 in the open left half-plane "
             f"(Hurwitz); with a = ({', '.join(f'{x:g}' for x in g.a)}) the polynomial {polynomial_text(g.a)} "
-            f"has roots {_roots_text(g.roots())}")
+            f"has roots {values_text(g.roots())}")
 
 
 def _ujqsc_failure(scenario, theorem: str) -> str | None:
