@@ -612,3 +612,27 @@ def test_seed_override_needs_a_random_initial_state():
         scenarios.get_named("example1", seed=3)
     with pytest.raises(TypeError, match="unknown override 'bogus'"):
         scenarios.get_named("example1", bogus=1)
+
+
+EXPLICIT = mutate("chain", ('kind = "periodic"\ndwell = 0.05', 'kind = "explicit"\nswitches = [[0.0, 1], [0.1, 2], [0.15, 1]]'))
+
+
+def test_explicit_schedule_loads_and_a_shorter_run_may_stop_before_a_switch(tmp_path):
+    sc = config.load_file(write(tmp_path, EXPLICIT))
+    assert isinstance(sc.schedule, ExplicitSchedule)
+    assert sc.schedule.switch_times == (0.0, 0.1, 0.15) and sc.schedule.indices == (0, 1, 0)
+    late = EXPLICIT.replace("[0.15, 1]", "[0.25, 1]")
+    with pytest.raises(ScenarioError, match=r"schedule\.switches\[2\]\[0\]: expected a switch time before the end of the run"):
+        config.load_file(write(tmp_path, late))
+    short = config.load_file(write(tmp_path, EXPLICIT), overrides={"duration": 0.12}, allow_unproven=True)
+    assert short.duration == 0.12
+
+
+def test_random_schedule_and_random_robot_state_load(tmp_path):
+    text = mutate("robot", ('kind = "periodic"\ndwell = 0.1', 'kind = "random"\nseed = 5\nmin_dwell = 0.02\nmax_dwell = 0.05'),
+                  ("q_link = [2.5, 1.9, -2.4, 1.57, -3.14]", 'q_link = "random"\nseed = 9\nrange = [-3.0, 3.0]'))
+    sc = config.load_file(write(tmp_path, text))
+    assert isinstance(sc.schedule, RandomSchedule) and sc.schedule.quantum == sc.dt and sc.seed == 9
+    expected = np.random.default_rng(9).uniform(-3.0, 3.0, size=5)  # the first (and only) random entry
+    assert np.array_equal(sc.q0[:, 0], expected)
+    assert_scenarios_equal(config.loads(config.dumps(sc)), sc, skip=set())
