@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from .config_fields import (
-    KINDS, MISSING, OUTPUT_KEYS, ROBOT_PARAMS, STEP_TOL, Ctx, Table, multiple_of, values_in_parens,
+    KINDS, MISSING, OUTPUT_KEYS, ROBOT_PARAMS, STEP_TOL, Ctx, Table, describe_value, multiple_of, values_in_parens,
 )
 from .gains import (
     ChainGains, DiscreteGains, coefficients_from_roots, controllability_matrix, is_controllable, is_detectable,
@@ -33,7 +33,7 @@ def hints_for(kind: str | None, here: dict, other: dict, other_name: str) -> dic
         out.update({k: f"{k!r} applies to kind {', '.join(map(repr, v))} only, this is kind {kind!r}"
                     for k, v in here.items() if kind not in v})
     if kind == "discrete":
-        out["dt"] = "'dt' does not apply to kind 'discrete': it steps k = 0, 1, 2, ... (durations in steps)"
+        out["dt"] = "'dt' does not apply to kind 'discrete': a discrete-time scenario has dt = 1 step (durations in steps)"
     return out
 
 
@@ -186,8 +186,10 @@ def read_graphs(ctx: Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
     return tuple(out)
 
 
-def _grid(dt: float, discrete: bool, name: str = "dt") -> str:
-    return "a whole number of steps" if discrete else f"a multiple of {name} = {dt:g} s"
+def _off_grid(ctx: Ctx, path: str, what: str, v: Any, dt: float, discrete: bool, name: str = "dt"):
+    grid = "a whole number of steps" if discrete else f"a multiple of {name} = {dt:g} s"
+    ctx.error(path, f"expected {what} on the step grid (switches must fall on a step), found {describe_value(v)}, "
+              f"not {grid}")
 
 
 def _read_time(ctx: Ctx, path: str, v: Any, dt: float, discrete: bool, what: str, *, minimum: float | None = None,
@@ -200,7 +202,7 @@ def _read_time(ctx: Ctx, path: str, v: Any, dt: float, discrete: bool, what: str
         why = f"one {grid}" if minimum is None or minimum <= dt else "the minimum dwell time, Assumption 1"
         ctx.expect(path, f"{what} of at least {lo:g} {unit} ({why})", v)
     if not multiple_of(x, dt):
-        ctx.expect(path, f"{what} that is {_grid(dt, discrete, grid)} (switches must fall on the step grid)", v)
+        _off_grid(ctx, path, what, v, dt, discrete, grid)
     return int(round(x)) if discrete else x
 
 
@@ -244,7 +246,7 @@ def read_schedule(ctx: Ctx, raw: Any, graphs, dt: float, duration: float, discre
             if k == 0 and tk != 0:
                 ctx.expect(f"{path}[0]", "0 (the first switch starts the run)", s[0])
             if not multiple_of(tk, dt):
-                ctx.expect(f"{path}[0]", f"a switch time that is {_grid(dt, discrete)}", s[0])
+                _off_grid(ctx, f"{path}[0]", "a switch time", s[0], dt, discrete)
             if k and tk <= times[-1]:
                 ctx.expect(f"{path}[0]", f"a time later than the previous switch at {times[-1]:g} {unit}", s[0])
             if k and min_dwell is not None and tk - times[-1] < min_dwell - STEP_TOL * dt:

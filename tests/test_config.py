@@ -282,12 +282,12 @@ REJECTIONS = {
     "dwell below min": ("chain", [("dwell = 0.05", "dwell = 0.05\nmin_dwell = 0.1")],
                         r"schedule\.dwell: expected a dwell time of at least 0\.1 s \(the minimum dwell time, Assumption 1\), found 0\.05"),
     "dwell off grid": ("chain", [("dwell = 0.05", "dwell = 0.055")],
-                       r"schedule\.dwell: expected a dwell time that is a multiple of dt = 0\.01 s .*found 0\.055"),
-    "discrete dwell": ("discrete", [("dwell = 1 ", "dwell = 1.5 ")], r"schedule\.dwell: expected a dwell time that is a whole number of steps"),
+                       r"schedule\.dwell: expected a dwell time on the step grid \(switches must fall on a step\), found 0\.055, not a multiple of dt = 0\.01 s"),
+    "discrete dwell": ("discrete", [("dwell = 1 ", "dwell = 1.5 ")], r"schedule\.dwell: expected a dwell time on the step grid .*found 1\.5, not a whole number of steps"),
     "explicit dwell below min": ("chain", [('kind = "periodic"\ndwell = 0.05', 'kind = "explicit"\nmin_dwell = 0.05\nswitches = [[0.0, 1], [0.05, 2], [0.08, 1]]')],
                                  r"schedule\.switches\[2\]\[0\]: expected a dwell of at least min_dwell = 0\.05 s \(Assumption 1\), found 0\.03 s"),
     "explicit off grid": ("chain", [('kind = "periodic"\ndwell = 0.05', 'kind = "explicit"\nswitches = [[0.0, 1], [0.055, 2]]')],
-                          r"schedule\.switches\[1\]\[0\]: expected a switch time that is a multiple of dt = 0\.01 s, found 0\.055"),
+                          r"schedule\.switches\[1\]\[0\]: expected a switch time on the step grid .*found 0\.055, not a multiple of dt = 0\.01 s"),
     "explicit not increasing": ("chain", [('kind = "periodic"\ndwell = 0.05', 'kind = "explicit"\nswitches = [[0.0, 1], [0.1, 2], [0.1, 1]]')],
                                 r"schedule\.switches\[2\]\[0\]: expected a time later than the previous switch"),
     "explicit graph number": ("chain", [('kind = "periodic"\ndwell = 0.05', 'kind = "explicit"\nswitches = [[0.0, 1], [0.1, 3]]')],
@@ -358,9 +358,9 @@ def test_rejection_through_cli(case, tmp_path, capsys):
     (["run", "missing.toml"], r"missing\.toml: scenario file not found"),
     (["show", "nope"], r"unknown scenario 'nope'"),
     (["topology", "missing.toml"], r"scenario file not found"),
-    (["run", "example3", "--dt", "2"], r"example3\.toml: dt \(overridden\): unknown field here"),
+    (["run", "example3", "--dt", "2"], r"example3\.toml: dt \(overridden\): unknown field here: .*dt = 1 step"),
     (["run", "example3", "--duration", "2.5"], r"duration \(overridden\): expected a whole number of steps, found 2\.5"),
-    (["run", "example1", "--dt", "0.003", "--engine", "reference"], r"schedule\.dwell: expected .*multiple of dt = 0\.003 s"),
+    (["run", "example1", "--dt", "0.003", "--engine", "reference"], r"schedule\.dwell: expected .*found 0\.1, not a multiple of dt = 0\.003 s"),
 ])
 def test_cli_bad_names_and_overrides(argv, pattern, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -636,3 +636,16 @@ def test_random_schedule_and_random_robot_state_load(tmp_path):
     expected = np.random.default_rng(9).uniform(-3.0, 3.0, size=5)  # the first (and only) random entry
     assert np.array_equal(sc.q0[:, 0], expected)
     assert_scenarios_equal(config.loads(config.dumps(sc)), sc, skip=set())
+
+
+def test_the_documented_complete_example_loads(tmp_path):
+    root = Path(__file__).resolve().parents[1]
+    docs = [p for p in (root / "docs" / "scenario-format.md", root / "README.md") if p.is_file()]
+    blocks = [b.split("```", 1)[0] for p in docs for b in p.read_text().split("```toml\n")[1:]]
+    blocks = [b for b in blocks if 'name = "arms-random"' in b]
+    if not blocks:
+        pytest.skip("the format documentation with the complete example is not in this checkout")
+    sc = config.load_file(write(tmp_path, blocks[0], "arms-random.toml"))
+    assert sc.name == "arms-random" and sc.kind == "robot" and sc.seed == 2024 and sc.torque_limit == 50.0
+    assert isinstance(sc.schedule, RandomSchedule) and sc.outputs["summary"] == "out/arms-random.json"
+    assert sc.schedule.graphs[1].weights[1, 2] == 0.5  # 2 <- 3 with weight 0.5
