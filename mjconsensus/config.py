@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from .config_fields import (
-    ENGINES, INTEGRATORS, KINDS, OUTPUT_KEYS, Ctx, ScenarioError, Table, UnknownScenarioError, multiple_of,
+    ENGINES, INTEGRATORS, KINDS, MAX_STEPS, OUTPUT_KEYS, Ctx, ScenarioError, Table, UnknownScenarioError, multiple_of,
 )
 from .config_sections import (
     AGENT_FIELDS, TOP_FIELDS, hints_for, read_agent, read_gains, read_graphs, read_initial, read_observer,
@@ -58,6 +58,14 @@ def from_document(doc: dict, *, file: str = "<scenario>", default_name: str = "s
     ``overrides`` maps dotted paths (``"duration"``, ``"dt"``, ``"initial.seed"``) to values
     that replace the document's before validation.
     """
+    try:
+        with np.errstate(all="ignore"):  # overflow shows up as non-finite values, checked where it matters
+            return _from_document(doc, file, default_name, allow_unproven, overrides)
+    except (np.linalg.LinAlgError, ArithmeticError) as e:  # a last resort: extreme numbers defeat a check
+        raise ScenarioError(f"a numerical check failed ({e}); are some numbers extremely large?", file=file) from None
+
+
+def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenario:
     doc = copy.deepcopy(doc)
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     for key, value in overrides.items():
@@ -96,6 +104,8 @@ def from_document(doc: dict, *, file: str = "<scenario>", default_name: str = "s
     duration = ctx.positive("duration", top.get("duration"), f"a positive duration [{unit}]")
     if discrete and duration != int(duration):
         ctx.expect("duration", "a whole number of steps", top.get("duration"))
+    if duration / dt > MAX_STEPS:
+        ctx.expect("duration", f"at most {MAX_STEPS:.0e} steps of dt = {dt:g} s", top.get("duration"))
     if not multiple_of(duration, dt):
         ctx.expect("duration", f"a whole number of steps of dt = {dt:g} s", top.get("duration"))
     duration = int(duration) if discrete else duration

@@ -7,6 +7,7 @@ dotted path (indices from 0) and say what was expected and what was found.
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -15,7 +16,8 @@ import numpy as np
 from .theorems import values_text
 
 __all__ = ["ScenarioError", "UnknownScenarioError", "Ctx", "Table", "MISSING", "multiple_of", "KINDS", "INTEGRATORS",
-           "ENGINES", "OUTPUT_KEYS", "ROBOT_PARAMS", "STEP_TOL"]
+           "ENGINES", "OUTPUT_KEYS", "ROBOT_PARAMS", "STEP_TOL", "MAX_STEPS",
+           "MAX_AGENTS", "MAX_ORDER"]
 
 KINDS = ("robot", "chain", "lti", "discrete")
 INTEGRATORS = ("RK4", "Euler", "implicitfast")
@@ -48,6 +50,10 @@ def values_in_parens(v) -> str:
 
 
 STEP_TOL = 1e-6  # in steps, as schedules.step_segments accepts
+# Sanity limits: beyond them a file is surely a typo (and arrays would not fit in memory).
+MAX_STEPS = 10**9  # longest run or dwell, in steps
+MAX_AGENTS = 10_000  # graphs are dense N x N weight matrices
+MAX_ORDER = 100
 
 
 class ScenarioError(ValueError):
@@ -110,9 +116,10 @@ class Ctx:
     def number(self, path: str, v: Any, what: str = "a number") -> float:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             self.expect(path, what, v)
-        if not np.isfinite(v):
+        x = float(v) if not isinstance(v, int) or abs(v) < 2**1000 else math.inf
+        if not math.isfinite(x):
             self.expect(path, f"{what}, finite", v)
-        return float(v)
+        return x
 
     def positive(self, path: str, v: Any, what: str = "a positive number") -> float:
         x = self.number(path, v, what)

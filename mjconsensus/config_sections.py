@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from .config_fields import (
-    KINDS, MISSING, OUTPUT_KEYS, ROBOT_PARAMS, STEP_TOL, Ctx, Table, describe_value, multiple_of, values_in_parens,
+    KINDS, MAX_AGENTS, MAX_ORDER, MAX_STEPS, MISSING, OUTPUT_KEYS, ROBOT_PARAMS, STEP_TOL, Ctx, Table, describe_value, multiple_of, values_in_parens,
 )
 from .gains import (
     ChainGains, DiscreteGains, coefficients_from_roots, controllability_matrix, is_controllable, is_detectable,
@@ -48,7 +48,7 @@ def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
     optional = {"robot": ("torque_limit",), "lti": ("order",)}.get(kind, ())
     t = Table(ctx, raw, "agent", ("kind", "count", *required), optional,
                hints_for(kind, AGENT_FIELDS, TOP_FIELDS, "the top level"))
-    n = ctx.integer("agent.count", t.get("count"), "a whole number of agents >= 1", lo=1)
+    n = ctx.integer("agent.count", t.get("count"), f"a whole number of agents, 1..{MAX_AGENTS}", lo=1, hi=MAX_AGENTS)
     model: dict = {}
     if kind == "robot":
         vals = {}
@@ -57,7 +57,7 @@ def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
             if (x < 0) if key == "gravity" else (x <= 0):
                 ctx.expect(f"agent.{key}", f"{what}, " + (">= 0" if key == "gravity" else "> 0"), t.get(key))
             vals[key] = x
-        ml2 = vals["mass"] * vals["com_length"] ** 2
+        ml2 = vals["mass"] * vals["com_length"] * vals["com_length"]  # (** raises on overflow)
         if vals["link_inertia"] < ml2:
             ctx.expect("agent.link_inertia", f"a link inertia about the joint axis of at least M L^2 = {ml2:g} kg m^2 "
                        "(it includes the link's own M L^2)", t.get("link_inertia"))
@@ -71,18 +71,21 @@ def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
         if not (isinstance(A, list) and A and all(isinstance(r, list) and len(r) == len(A) for r in A)):
             ctx.expect("agent.A", "a square m x m array (the agent's A)", A)
         m = len(A)
-        if m < 2:
-            ctx.expect("agent.A", "agent order m >= 2", A)
+        if not 2 <= m <= MAX_ORDER:
+            ctx.expect("agent.A", f"agent order m in 2..{MAX_ORDER}", A)
         if "order" in t and t.get("order") != m:
             ctx.expect("agent.order", f"{m}, the size of agent.A", t.get("order"))
         model["A"] = ctx.matrix("agent.A", A, m, m, "the agent's A")
         model["B"] = ctx.vector("agent.B", t.get("B"), m, f"the single input column B, agent order m = {m}")
+        Wc = controllability_matrix(model["A"], model["B"])
+        if not np.all(np.isfinite(Wc)):
+            ctx.error("agent.A", "expected A and B small enough that [B, AB, ..., A^{m-1} B] is finite, found overflow")
         if not is_controllable(model["A"], model["B"]):
-            rank = np.linalg.matrix_rank(controllability_matrix(model["A"], model["B"]))
+            rank = np.linalg.matrix_rank(Wc)
             ctx.error("agent.B", f"expected (A, B) controllable (the canonical transform T_g needs it), found rank "
                       f"{rank} < {m} of [B, AB, ..., A^{m - 1} B]")
         return kind, n, m, model
-    m = ctx.integer("agent.order", t.get("order"), "the agent order m, an integer >= 2", lo=2)
+    m = ctx.integer("agent.order", t.get("order"), f"the agent order m, an integer 2..{MAX_ORDER}", lo=2, hi=MAX_ORDER)
     return kind, n, m, model
 
 
@@ -102,7 +105,10 @@ def _read_roots(ctx: Ctx, path: str, v: Any, count: int) -> np.ndarray:
         if z.imag != 0 and sum(np.isclose(w, z.conjugate()) for w in out) != sum(np.isclose(w, z) for w in out):
             ctx.error(path, f"expected complex roots in conjugate pairs (real coefficients), found "
                       f"[{z.real:g}, {z.imag:g}] without [{z.real:g}, {-z.imag:g}]")
-    return coefficients_from_roots(out)
+    a = coefficients_from_roots(out)
+    if not np.all(np.isfinite(a)):
+        ctx.error(path, "expected roots small enough that the polynomial's coefficients are finite, found overflow")
+    return a
 
 
 def read_gains(ctx: Ctx, raw: Any, kind: str, m: int) -> ChainGains | DiscreteGains:
@@ -131,6 +137,8 @@ def read_observer(ctx: Ctx, raw: Any, kind: str, m: int, A: np.ndarray) -> tuple
     t = Table(ctx, raw, "observer", ("C", gain), (), {("K3" if gain == "K6" else "K6"): f"kind {kind!r} has {gain!r}"})
     C = ctx.vector("observer.C", t.get("C"), m, f"the output row C, agent order m = {m}")
     K = ctx.vector(f"observer.{gain}", t.get(gain), m, f"the observer gain column, agent order m = {m}")
+    if not np.all(np.isfinite(A + np.outer(K, C))):
+        ctx.error(f"observer.{gain}", f"expected A + {gain} C to be finite, found overflow")
     detectable = is_detectable_discrete if kind == "discrete" else is_detectable
     if not detectable(A, C):
         bad = [lam for lam in np.linalg.eigvals(A) if (abs(lam) >= 1 - 1e-12 if kind == "discrete" else lam.real >= -1e-12)
@@ -201,6 +209,8 @@ def _read_time(ctx: Ctx, path: str, v: Any, dt: float, discrete: bool, what: str
     if x < lo - STEP_TOL * dt:
         why = f"one {grid}" if minimum is None or minimum <= dt else "the minimum dwell time, Assumption 1"
         ctx.expect(path, f"{what} of at least {lo:g} {unit} ({why})", v)
+    if x / dt > MAX_STEPS:
+        ctx.expect(path, f"{what} of at most {MAX_STEPS:.0e} steps of {grid}", v)
     if not multiple_of(x, dt):
         _off_grid(ctx, path, what, v, dt, discrete, grid)
     return int(round(x)) if discrete else x

@@ -5,7 +5,8 @@ Theorem 1 (state feedback) and Theorem 2 (observer) need the polynomial
 agents (protocol tmp7) needs the same. Theorem 3 (discrete time) needs
 ``s^{m-1} + b_{m-1} s^{m-2} + ... + b_1`` Schur. All need the switching graphs to be
 uniformly jointly quasi-strongly connected (UJQSC); for a periodic schedule that is decided
-exactly, otherwise over the scenario's duration. (Observer gains, controllability and
+exactly, for a random one it holds by construction, and an explicit one is checked over the
+scenario's duration. (Observer gains, controllability and
 detectability are checked by the loader as hard errors, not here.)
 """
 
@@ -17,7 +18,7 @@ from scipy.sparse import csgraph
 
 from .graphs import union
 from .scenarios import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
-from .schedules import PeriodicSchedule, check_ujqsc
+from .schedules import PeriodicSchedule, RandomSchedule, check_ujqsc
 
 __all__ = ["theorem_for", "check_conditions", "polynomial_text", "source_groups", "values_text"]
 
@@ -93,6 +94,10 @@ def _gain_failure(scenario, theorem: str) -> str | None:
 
 def _ujqsc_failure(scenario, theorem: str) -> str | None:
     sch = scenario.schedule
+    if isinstance(sch, RandomSchedule):
+        # Every round visits every graph, so any 2 p max_dwell window holds one: UJQSC on all time
+        # iff the union has a root (which constructing the schedule already required).
+        return None
     periodic = isinstance(sch, PeriodicSchedule)
     rep = check_ujqsc(sch, horizon=None if periodic else float(scenario.duration))
     if rep.ujqsc:

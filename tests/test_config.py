@@ -240,7 +240,7 @@ REJECTIONS = {
     "unknown kind": ("chain", [('kind = "chain"', 'kind = "chian"')],
                      r"agent\.kind: expected one of 'robot', 'chain', 'lti', 'discrete', found string 'chian'"),
     # types and shapes
-    "count type": ("chain", [("count = 3", 'count = "three"')], r"agent\.count: expected a whole number of agents >= 1, found string 'three'"),
+    "count type": ("chain", [("count = 3", 'count = "three"')], r"agent\.count: expected a whole number of agents, 1\.\.10000, found string 'three'"),
     "gains length": ("chain", [("a = [2.0, 3.0]", "a = [2.0, 3.0, 1.0]")],
                      r"gains\.a: expected a list of 2 numbers \(a_1 \.\. a_2, m - 1 for agent order m = 3\), found a list of 3 items"),
     "gains both": ("chain", [("a = [2.0, 3.0]", "a = [2.0, 3.0]\nroots = [-1.0, -2.0]")], r"gains: expected exactly one of 'a'.*found both"),
@@ -628,10 +628,12 @@ def test_explicit_schedule_loads_and_a_shorter_run_may_stop_before_a_switch(tmp_
     assert short.duration == 0.12
 
 
+RANDOM = mutate("robot", ('kind = "periodic"\ndwell = 0.1', 'kind = "random"\nseed = 5\nmin_dwell = 0.02\nmax_dwell = 0.05'),
+                ("q_link = [2.5, 1.9, -2.4, 1.57, -3.14]", 'q_link = "random"\nseed = 9\nrange = [-3.0, 3.0]'))
+
+
 def test_random_schedule_and_random_robot_state_load(tmp_path):
-    text = mutate("robot", ('kind = "periodic"\ndwell = 0.1', 'kind = "random"\nseed = 5\nmin_dwell = 0.02\nmax_dwell = 0.05'),
-                  ("q_link = [2.5, 1.9, -2.4, 1.57, -3.14]", 'q_link = "random"\nseed = 9\nrange = [-3.0, 3.0]'))
-    sc = config.load_file(write(tmp_path, text))
+    sc = config.load_file(write(tmp_path, RANDOM))
     assert isinstance(sc.schedule, RandomSchedule) and sc.schedule.quantum == sc.dt and sc.seed == 9
     expected = np.random.default_rng(9).uniform(-3.0, 3.0, size=5)  # the first (and only) random entry
     assert np.array_equal(sc.q0[:, 0], expected)
@@ -649,3 +651,43 @@ def test_the_documented_complete_example_loads(tmp_path):
     assert sc.name == "arms-random" and sc.kind == "robot" and sc.seed == 2024 and sc.torque_limit == 50.0
     assert isinstance(sc.schedule, RandomSchedule) and sc.outputs["summary"] == "out/arms-random.json"
     assert sc.schedule.graphs[1].weights[1, 2] == 0.5  # 2 <- 3 with weight 0.5
+
+
+# any TOML value a user might put in a field
+toml_values = st.recursive(
+    st.one_of(st.booleans(), st.integers(-10, 10), st.floats(allow_nan=True, allow_infinity=True),
+              st.sampled_from(["", "random", "x", "periodic", "robot"])),
+    lambda inner: st.one_of(st.lists(inner, max_size=4), st.dictionaries(st.sampled_from(["a", "kind", "edges"]), inner, max_size=2)),
+    max_leaves=6,
+)
+
+
+def _paths(node, prefix=()):
+    yield prefix
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _paths(v, (*prefix, k))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from _paths(v, (*prefix, i))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(["chain", "observer", "robot", "lti", "discrete", "explicit", "random"]), st.data(), toml_values,
+       st.booleans())
+def test_any_corrupted_field_is_a_scenario_error_never_a_crash(base, data, value, delete):
+    import tomllib
+
+    doc = tomllib.loads({**BASES, "explicit": EXPLICIT, "random": RANDOM}[base])
+    path = data.draw(st.sampled_from([p for p in _paths(doc) if p]))
+    node = doc
+    for part in path[:-1]:
+        node = node[part]
+    if delete:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    try:
+        config.from_document(doc, file="fuzz.toml", allow_unproven=data.draw(st.booleans()))
+    except ScenarioError as e:
+        assert "\n" not in str(e) and str(e).startswith("fuzz.toml: ")
