@@ -18,7 +18,7 @@ from scipy.sparse import csgraph
 
 from .graphs import union
 from .scenarios import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
-from .schedules import PeriodicSchedule, RandomSchedule, check_ujqsc
+from .schedules import ExplicitSchedule, PeriodicSchedule, RandomSchedule, check_ujqsc
 
 __all__ = ["theorem_for", "check_conditions", "polynomial_text", "source_groups", "values_text"]
 
@@ -109,13 +109,19 @@ def _ujqsc_failure(scenario, theorem: str) -> str | None:
     else:
         used = sorted({iv.index for iv in sch.intervals(float(scenario.duration))})
         where = f"within the {scenario.duration:g} {unit} simulated"
-    names = ", ".join(sch.graphs[k].name or f"G{k + 1}" for k in used)
     groups = source_groups(union(sch.graphs[k] for k in used).weights)
+    if len(groups) == 1 and isinstance(sch, ExplicitSchedule):  # the union is fine: the last graph is not
+        last = sch.indices[-1]
+        groups = source_groups(sch.graphs[last].weights)
+        what = (f"the last graph, {sch.graphs[last].name or f'G{last + 1}'}, holds from t = "
+                f"{sch.switch_times[-1]:g} {unit} on forever and alone has no root")
+    else:
+        names = ", ".join(sch.graphs[k].name or f"G{k + 1}" for k in used)
+        what = f"the union of the graphs active {where} ({names}) has no root"
     text = " and ".join("{" + ", ".join(str(i + 1) for i in grp) + "}" for grp in groups)
     return (f"{theorem} needs the switching graphs to be uniformly jointly quasi-strongly connected (UJQSC: some T "
-            f"such that the union over every window [t, t+T) has a root); the union of the graphs active {where} "
-            f"({names}) has no root: the agent groups {text} (paper numbering) each receive from no one outside "
-            f"themselves")
+            f"such that the union over every window [t, t+T) has a root); {what}: the agent groups {text} "
+            f"(paper numbering) each receive from no one outside themselves")
 
 
 def check_conditions(scenario) -> list[tuple[str, str]]:

@@ -614,18 +614,21 @@ def test_seed_override_needs_a_random_initial_state():
         scenarios.get_named("example1", bogus=1)
 
 
-EXPLICIT = mutate("chain", ('kind = "periodic"\ndwell = 0.05', 'kind = "explicit"\nswitches = [[0.0, 1], [0.1, 2], [0.15, 1]]'))
+# Ends on G2 = {2 <- 1, 3 <- 2}, which has a root by itself: UJQSC even though the last graph holds forever.
+EXPLICIT = mutate("chain", ('kind = "periodic"\ndwell = 0.05', 'kind = "explicit"\nswitches = [[0.0, 1], [0.1, 2], [0.15, 1], [0.17, 2]]'),
+                  ("edges = [[3, 2, 0.5]]", "edges = [[3, 2, 0.5], [2, 1]]"))
 
 
 def test_explicit_schedule_loads_and_a_shorter_run_may_stop_before_a_switch(tmp_path):
     sc = config.load_file(write(tmp_path, EXPLICIT))
     assert isinstance(sc.schedule, ExplicitSchedule)
-    assert sc.schedule.switch_times == (0.0, 0.1, 0.15) and sc.schedule.indices == (0, 1, 0)
-    late = EXPLICIT.replace("[0.15, 1]", "[0.25, 1]")
-    with pytest.raises(ScenarioError, match=r"schedule\.switches\[2\]\[0\]: expected a switch time before the end of the run"):
+    assert sc.schedule.switch_times == (0.0, 0.1, 0.15, 0.17) and sc.schedule.indices == (0, 1, 0, 1)
+    assert sc.unproven == ()
+    late = EXPLICIT.replace("[0.17, 2]", "[0.25, 2]")
+    with pytest.raises(ScenarioError, match=r"schedule\.switches\[3\]\[0\]: expected a switch time before the end of the run"):
         config.load_file(write(tmp_path, late))
-    short = config.load_file(write(tmp_path, EXPLICIT), overrides={"duration": 0.12}, allow_unproven=True)
-    assert short.duration == 0.12
+    short = config.load_file(write(tmp_path, late), overrides={"duration": 0.12}, allow_unproven=True)
+    assert short.duration == 0.12 and short.schedule.switch_times[-1] == 0.25
 
 
 RANDOM = mutate("robot", ('kind = "periodic"\ndwell = 0.1', 'kind = "random"\nseed = 5\nmin_dwell = 0.02\nmax_dwell = 0.05'),
@@ -691,3 +694,15 @@ def test_any_corrupted_field_is_a_scenario_error_never_a_crash(base, data, value
         config.from_document(doc, file="fuzz.toml", allow_unproven=data.draw(st.booleans()))
     except ScenarioError as e:
         assert "\n" not in str(e) and str(e).startswith("fuzz.toml: ")
+
+
+def test_ujqsc_explanation_when_only_the_last_explicit_graph_lacks_a_root(monkeypatch):
+    """check_ujqsc may (rightly) count the last graph as holding forever; the message must say so."""
+    from mjconsensus import theorems
+    from mjconsensus.schedules import UJQSCReport
+
+    sc = config.loads(EXPLICIT.replace("[0.17, 2]", "[0.17, 1]"), allow_unproven=True)
+    monkeypatch.setattr(theorems, "check_ujqsc", lambda *a, **k: UJQSCReport(False, None, None, [0], False, 0.2))
+    (field, reason), = theorems.check_conditions(sc)
+    assert field == "schedule"
+    assert "the last graph, G1, holds from t = 0.17 s on forever and alone has no root: the agent groups {1} and {3}" in reason
