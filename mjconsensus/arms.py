@@ -78,7 +78,7 @@ def build_world(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrato
         site.attach(arm_model(params, name=f"arm_{i}"))
     if n_arms > 5:  # pull the camera back so a long row stays in view
         cam = scene.find("camera", "front")
-        cam.pos = (0.0, -13.0 * n_arms / 5, 2.2)
+        cam.pos = (0.0, -8.6 * n_arms / 5, 1.5)
     return scene
 
 

@@ -44,6 +44,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--summary", type=Path, metavar="PATH", help="write the JSON summary here (default: the file's [outputs] summary)")
     r.add_argument("--allow-unproven", action="store_true",
                    help="run even if the theorems' conditions (Hurwitz/Schur gains, UJQSC) fail; the summary lists them")
+    r.add_argument("--rrd", type=Path, metavar="PATH", help="write a rerun recording (open with: rerun PATH)")
+    r.add_argument("--rrd-max-rate", type=_positive_float, metavar="HZ",
+                   help="record at most HZ samples per simulated second (default: every sample)")
+    r.add_argument("--plot", type=Path, metavar="PATH", help="write the paper-style figure (PNG)")
+    r.add_argument("--video", type=Path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
+    r.add_argument("--video-fps", type=_positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)")
     t = sub.add_parser("topology", help="UJQSC verdict of a scenario's switching graphs")
     t.add_argument("scenario", help="a shipped scenario or a scenario .toml file")
     t.add_argument("--json", action="store_true", help="print JSON")
@@ -65,21 +72,46 @@ def _fmt_row(v) -> str:
     return "[" + ", ".join(f"{x: .6g}" for x in v) + "]"
 
 
+def _output_paths(args, sc):
+    from .outputs import OutputPaths
+
+    def pick(flag, key):
+        value = getattr(args, flag)
+        if value is None and key in sc.outputs:
+            value = Path(sc.outputs[key])
+        return value
+
+    return OutputPaths(summary=pick("summary", "summary"), rrd=pick("rrd", "rrd"), plot=pick("plot", "plot"),
+                       video=pick("video", "video"), rrd_max_rate_hz=args.rrd_max_rate, video_fps=args.video_fps)
+
+
 def cmd_run(args) -> int:
-    from .runner import run, summary
+    from .outputs import write_outputs
+    from .progress import progress_hook
+    from .runner import default_engine, run, summary
 
     # --duration/--dt go through the loader, so they are validated like the file's values.
     sc = load_scenario(args.scenario, allow_unproven=args.allow_unproven,
                        overrides={"duration": args.duration, "dt": args.dt})
-    summary_path = args.summary or (Path(sc.outputs["summary"]) if "summary" in sc.outputs else None)
+    paths = _output_paths(args, sc)
+    engine = args.engine or default_engine(sc)
+    if paths.video is not None and engine != "mujoco":
+        raise UsageError(f"--video renders the MuJoCo arms; scenario {sc.name!r} runs on the {engine} engine")
+    total = int(round(sc.duration / sc.dt))
+    with progress_hook(total, enabled=False if args.no_progress else None) as hook:
+        try:
+            res = run(sc, engine=engine, progress=hook)
+        except ValueError as e:
+            raise UsageError(str(e)) from None
+    s = summary(res)
+    if res.trajectory.status != "completed":
+        print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to t = {s['time_reached']:g}",
+              file=sys.stderr)
     try:
-        res = run(sc, engine=args.engine)
+        written = write_outputs(res, paths)
     except ValueError as e:
         raise UsageError(str(e)) from None
-    s = summary(res)
-    if summary_path:
-        summary_path.parent.mkdir(parents=True, exist_ok=True)
-        summary_path.write_text(json.dumps(s, indent=2) + "\n")
+    summary_path = written.get("summary")
     unit = "steps" if res.trajectory.discrete else "s"
     print(f"{s['scenario']} on {s['engine']}: {s['status']}, {s['time_reached']:g} {unit} in {s['steps']} steps, "
           f"{s['wall_time_s']:.2f} s wall")
@@ -99,9 +131,9 @@ def cmd_run(args) -> int:
         print("MuJoCo warnings:", ", ".join(f"{k}={v}" for k, v in raised.items()) if raised else "none")
     for reason in s.get("unproven", []):
         print(f"unproven (run with --allow-unproven): {reason}")
-    if summary_path:
-        print(f"summary written to {summary_path}")
-    return 0 if s["status"] == "completed" else 1
+    for kind, path in written.items():
+        print(f"{kind} written to {path}")
+    return {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
 
 
 def cmd_topology(args) -> int:

@@ -36,8 +36,8 @@
       <body name="link" pos="0 0.05 0">
         <joint name="link"/>
         <inertial pos="0 0 -0.8" mass="1.5" diaginertia="0.04 0.04 0.04"/>
-        <geom name="link" class="link_visual" fromto="0 0 0 0 0 -1" size="0.03"/>
-        <geom name="bob" type="sphere" pos="0 0 -0.8" size="0.07" rgba="0.85 0.2 0.2 1"/>
+        <geom name="link" class="link_visual" fromto="0 0 0 0 0 -1" size="0.045"/>
+        <geom name="bob" type="sphere" pos="0 0 -0.8" size="0.09" rgba="0.85 0.2 0.2 1"/>
       </body>
     </body>
   </worldbody>

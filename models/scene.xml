@@ -14,6 +14,6 @@
   <worldbody>
     <light name="key" pos="0 -6 8" dir="0 0.6 -1" diffuse="0.7 0.7 0.7"/>
     <geom name="floor" type="plane" size="20 10 0.1" material="grid" contype="0" conaffinity="0"/>
-    <camera name="front" pos="0 -13 2.2" xyaxes="1 0 0 0 0.15 1" fovy="45"/>
+    <camera name="front" pos="0 -8.6 1.5" xyaxes="1 0 0 0 0.02 1" fovy="45"/>
   </worldbody>
 </mujoco>

@@ -1,0 +1,79 @@
+"""Everything a run writes besides what it prints: summary JSON, rerun recording, figure, video.
+
+All of it is made from the run's :class:`~mjconsensus.runner.RunResult`; nothing is
+re-simulated. Runs that stopped early (diverged, interrupted) write the same outputs up to
+the time they reached.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .runner import RunResult, summary
+
+__all__ = ["OutputPaths", "write_outputs", "SCENE_RATE_HZ"]
+
+SCENE_RATE_HZ = 100.0  # 3D poses in recordings: plenty for scrubbing, a fraction of the samples
+
+
+@dataclass(frozen=True)
+class OutputPaths:
+    summary: Path | None = None
+    rrd: Path | None = None
+    plot: Path | None = None
+    video: Path | None = None
+    rrd_max_rate_hz: float | None = None
+    video_fps: float = 20.0
+    video_size: tuple[int, int] = (640, 360)
+
+
+def _sample_rows(times: np.ndarray, rate_hz: float) -> np.ndarray:
+    """Indices of the first sample at or after each tick of ``rate_hz``, plus the last one."""
+    ticks = np.arange(0.0, times[-1] + 1e-12, 1.0 / rate_hz)
+    rows = np.searchsorted(times, ticks - 1e-9)
+    return np.unique(np.append(rows[rows < len(times)], len(times) - 1))
+
+
+def write_outputs(res: RunResult, paths: OutputPaths) -> dict[str, Path]:
+    """Write the requested outputs; returns what was written, by kind."""
+    written: dict[str, Path] = {}
+    if paths.summary is not None:  # first: the summary must survive anything that follows
+        paths.summary.parent.mkdir(parents=True, exist_ok=True)
+        paths.summary.write_text(json.dumps(summary(res), indent=2) + "\n")
+        written["summary"] = paths.summary
+    tr = res.trajectory
+    world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
+    frames = None
+    if paths.video is not None:
+        if world is None:
+            raise ValueError("--video needs a run of the mujoco engine (robot arms)")
+        from .scene3d import VideoFrames
+        from .video import render_frames, write_video
+
+        rows = _sample_rows(tr.times, paths.video_fps)
+        w, h = paths.video_size
+        images = render_frames(world.model, qpos[rows], width=w, height=h, camera="front", fps=paths.video_fps)
+        write_video(paths.video, images, paths.video_fps)
+        frames = VideoFrames(tr.times[rows], images)
+        written["video"] = paths.video
+    if paths.rrd is not None:
+        from .recording import write_recording
+
+        scene = None
+        if world is not None:
+            from .video import scene_from_qpos
+
+            rows = _sample_rows(tr.times, SCENE_RATE_HZ)
+            scene = scene_from_qpos(world.model, qpos[rows], times=tr.times[rows])
+        write_recording(paths.rrd, res.scenario, tr, scene=scene, frames=frames, max_rate_hz=paths.rrd_max_rate_hz)
+        written["rrd"] = paths.rrd
+    if paths.plot is not None:
+        from .plots import plot_trajectory
+
+        plot_trajectory(res.scenario, tr, paths.plot)
+        written["plot"] = paths.plot
+    return written
