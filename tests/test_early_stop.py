@@ -1,0 +1,82 @@
+"""Runs that stop early keep what they have: summary with status, readable recording."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mjconsensus.cli import main
+from mjconsensus.config import dumps, load_named
+from rrd_reader import Recording
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _robot_file(tmp_path: Path, **agent_overrides) -> Path:
+    text = dumps(load_named("example1"))
+    for key, value in agent_overrides.items():
+        text = text.replace("[agent]\n", f"[agent]\n{key} = {value}\n", 1)
+    path = tmp_path / "arms.toml"
+    path.write_text(text)
+    return path
+
+
+def test_diverged_run_writes_summary_and_recording(tmp_path, capsys):
+    # A torque limit far below what the protocol asks for stops the run at once.
+    scenario = _robot_file(tmp_path, torque_limit=5.0)
+    summary, rrd = tmp_path / "s.json", tmp_path / "r.rrd"
+    code = main(["run", str(scenario), "--duration", "2", "--summary", str(summary), "--rrd", str(rrd)])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "exceeded the limit of 5 N m" in err and "Traceback" not in err
+    s = json.loads(summary.read_text())
+    assert s["status"] == "diverged"
+    assert 0 <= s["time_reached"] < 2.0
+    assert "exceeded the limit" in s["message"]
+    rec = Recording(rrd)
+    t, q = rec.scalars("arms/arm_1/q_link")
+    assert len(t) == s["steps"] + 1
+    assert q[-1] == s["final_q_link"][0]
+
+
+def test_unstable_integration_is_reported_not_reset(tmp_path, capsys):
+    """Explicit Euler with a 0.1 s step blows up; MuJoCo's auto-reset must not hide it."""
+    summary = tmp_path / "s.json"
+    path = tmp_path / "euler.toml"
+    path.write_text(dumps(load_named("example1")).replace('integrator = "RK4"', 'integrator = "Euler"'))
+    code = main(["run", str(path), "--dt", "0.1", "--duration", "30", "--summary", str(summary)])
+    assert code == 1
+    s = json.loads(summary.read_text())
+    assert s["status"] == "diverged"
+    assert s["time_reached"] < 30
+    assert np.all(np.isfinite(s["final_state"]))  # the last good sample, not the blown-up one
+    assert "MuJoCo warned" in s["message"] or "non-finite" in s["message"]
+
+
+def test_ctrl_c_writes_summary_and_readable_recording(tmp_path):
+    summary, rrd = tmp_path / "s.json", tmp_path / "r.rrd"
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mjconsensus", "run", "example1", "--duration", "600",
+         "--summary", str(summary), "--rrd", str(rrd), "--no-progress"],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    time.sleep(4.0)  # imports, model compilation, and a second or more of simulation
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    s = json.loads(summary.read_text())
+    assert s["status"] == "interrupted"
+    assert 0 < s["time_reached"] < 600
+    rec = Recording(rrd)
+    t, q = rec.scalars("arms/arm_2/q_link")
+    assert len(t) == s["steps"] + 1
+    assert q[-1] == s["final_q_link"][1]
