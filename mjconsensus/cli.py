@@ -150,7 +150,9 @@ def cmd_topology(args) -> int:
     print(f"uniformly jointly quasi-strongly connected: {'yes' if rep.ujqsc else 'no'}"
           + (" (exact, periodic schedule)" if rep.exact else f" (checked over {rep.horizon:g} {unit})"))
     if rep.ujqsc:
-        print(f"min_intervals: {rep.min_intervals} consecutive dwell intervals; window {rep.window_s:g} {unit} always suffices")
+        print(f"min_intervals: {rep.min_intervals} consecutive dwell intervals; a window of {rep.window_s:g} {unit} always suffices")
+        if rep.window_infimum_s is not None:
+            print(f"UJQSC holds for every window length T > {rep.window_infimum_s:g} {unit}")
     print("roots of the union graph:", ", ".join(map(str, d["union_roots_paper"])) or "none")
     return 0
 

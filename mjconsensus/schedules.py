@@ -125,8 +125,8 @@ class PeriodicSchedule(Schedule):
 class ExplicitSchedule(Schedule):
     """Graph ``indices[k]`` from ``switch_times[k]`` until ``switch_times[k+1]``.
 
-    ``switch_times[0]`` must be 0. The last graph holds until ``end`` (if given) and
-    forever after; the dwell-time bound ``min_dwell`` applies to every interval before it.
+    ``switch_times[0]`` must be 0. The last graph holds forever after its switch; the
+    dwell-time bound ``min_dwell`` applies to every interval before it.
     """
 
     graphs: tuple[Digraph, ...]
@@ -234,6 +234,11 @@ class UJQSCReport:
         intervals is quasi-strongly connected (``None`` if no such ``k``).
       window_s: a window length that always suffices, ``min_intervals * max dwell``
         (seconds, or steps for a discrete schedule); ``None`` if not UJQSC.
+      window_infimum_s: periodic schedules only: ``(min_intervals - 1) * dwell``. Every
+        window ``[t, t + T)`` with ``T`` greater than this touches ``min_intervals``
+        consecutive intervals, so the definition's ``T`` can be any number above it (and
+        no smaller one works: a window of exactly this length starting at a switch sees
+        one interval too few). ``None`` otherwise.
       union_roots: roots of the union of all graphs (0-based).
       exact: True for periodic schedules (the check covers all time); False when it was
         made over a finite horizon.
@@ -246,12 +251,14 @@ class UJQSCReport:
     union_roots: list[int]
     exact: bool
     horizon: float
+    window_infimum_s: float | None = None
 
     def as_dict(self) -> dict:
         return {
             "ujqsc": self.ujqsc,
             "min_intervals": self.min_intervals,
             "window_s": self.window_s,
+            "window_infimum_s": self.window_infimum_s,
             "union_roots_paper": [r + 1 for r in self.union_roots],
             "exact": self.exact,
             "horizon": self.horizon,
@@ -288,7 +295,8 @@ def check_ujqsc(schedule: Schedule, horizon: float | None = None) -> UJQSCReport
         k = _min_window(schedule.order, graphs, cyclic=True) if union_roots else None
         period = len(schedule.order) * schedule.dwell
         window = None if k is None else round(k * schedule.dwell, 12)
-        return UJQSCReport(k is not None, k, window, union_roots, True, round(period, 12))
+        infimum = None if k is None else round((k - 1) * schedule.dwell, 12)
+        return UJQSCReport(k is not None, k, window, union_roots, True, round(period, 12), infimum)
     if horizon is None:
         raise ValueError("a non-periodic schedule needs a horizon for the UJQSC check")
     ivs = schedule.intervals(horizon)

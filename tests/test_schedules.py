@@ -115,7 +115,7 @@ def test_report_dict_uses_paper_numbering():
     rep = check_ujqsc(example1().schedule)
     d = rep.as_dict()
     assert d["union_roots_paper"] == [r + 1 for r in rep.union_roots]
-    assert set(d) == {"ujqsc", "min_intervals", "window_s", "union_roots_paper", "exact", "horizon"}
+    assert set(d) == {"ujqsc", "min_intervals", "window_s", "window_infimum_s", "union_roots_paper", "exact", "horizon"}
 
 
 def test_non_periodic_check_needs_a_horizon():
@@ -276,3 +276,21 @@ def test_step_segments_rejects_bad_arguments():
         step_segments(s, -1, 0.1)
     with pytest.raises(ValueError):
         step_segments(s, 10, 0.0)
+
+
+@pytest.mark.parametrize("factory", [example1, example2])
+def test_window_infimum_against_time_windows(factory):
+    """Any T above the infimum works for windows [t, t+T) at every t; T = infimum fails at a switch."""
+    s = factory().schedule
+    rep = check_ujqsc(s)
+    weights = [g.weights for g in s.graphs]
+
+    def window_has_root(t, T):
+        ivs = [iv for iv in s.intervals(t + T + 1.0) if iv.start < t + T - 1e-12 and iv.stop > t + 1e-12]
+        return bool(nx_roots(sum(weights[iv.index] for iv in ivs)))
+
+    period = len(s.order) * s.dwell
+    starts = np.linspace(0.0, period, 37)
+    T_ok = rep.window_infimum_s + 1e-3
+    assert all(window_has_root(t, T_ok) for t in starts)
+    assert not all(window_has_root(k * s.dwell, rep.window_infimum_s) for k in range(len(s.order)))
