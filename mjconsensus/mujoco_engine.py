@@ -7,16 +7,22 @@ the same functions as the reference (:func:`~mjconsensus.protocols.state_feedbac
 :func:`~mjconsensus.robot.linearising_torque`). The active graph is set between steps from
 an integer step count, so it is constant within each step and switches exactly at each
 switching instant.
+
+Two interchangeable controllers compute that torque: :class:`ConsensusController`, the
+readable numpy version in a Python callback, and :class:`~mjconsensus.native.NativeController`,
+the same formulas compiled to C and installed as a native callback, with a C loop that steps
+a whole dwell interval, checks for divergence and records ``qpos``/``qvel`` after every step
+(see ``simulate_mujoco(controller=...)``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import warnings
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
-
 import mujoco
 import numpy as np
+from scipy import sparse
 
 from .arms import ArmsWorld
 from .protocols import state_feedback
@@ -29,6 +35,8 @@ __all__ = [
     "control_callback",
     "ConsensusController",
     "simulate_mujoco",
+    "make_controller",
+    "CONTROLLERS",
     "warning_counts",
     "INTEGRATORS",
     "Divergence",
@@ -71,10 +79,12 @@ class ConsensusController:
         self.params = params
         self.K1 = np.asarray(K1, float)
         self.K2 = np.asarray(K2, float)
-        self.laplacians = [np.asarray(L, float) for L in laplacians]
+        # Sparse for many arms, so a step costs O(edges), not O(N^2); dense is quicker for a few.
+        self.laplacians = [sparse.csr_matrix(L, dtype=float) if np.shape(L)[0] > 64 else np.asarray(L, float) for L in laplacians]
         self.graph = 0
         self.max_abs_torque = 0.0
         self.error: BaseException | None = None
+        self.interrupted = False
 
     def torque(self, q1, dq1, q2, dq2) -> np.ndarray:
         x = state_from_joints(q1, dq1, q2, dq2, self.params)
@@ -85,6 +95,9 @@ class ConsensusController:
         w = self.world
         try:
             tau = self.torque(d.qpos[w.link_qpos], d.qvel[w.link_dof], d.qpos[w.rotor_qpos], d.qvel[w.rotor_dof])
+        except KeyboardInterrupt:  # Ctrl-C landed in here: the stepping loop re-raises it after this step
+            self.interrupted = True
+            return
         except BaseException as e:  # noqa: BLE001 - an exception must not die inside MuJoCo's C call
             self.error = e
             tau = np.full(w.n_arms, np.nan)
@@ -113,10 +126,41 @@ def _divergence_reason(ctrl: ConsensusController, d: mujoco.MjData, torque_limit
     return None
 
 
-@dataclass(frozen=True)
-class _Log:
-    qpos: np.ndarray
-    qvel: np.ndarray
+CONTROLLERS = ("auto", "native", "python")
+# Steps per call into the native loop: about N * steps <= this, so Ctrl-C (seen between
+# calls) answers within ~50 ms however long a dwell interval is.
+_CHUNK_ARM_STEPS = 20_000
+
+
+def make_controller(kind: str, world: ArmsWorld, params: RobotParams, K1, K2, laplacians):
+    """``(controller, name)`` for ``kind`` in :data:`CONTROLLERS`.
+
+    ``"auto"`` is the native (compiled) controller if it can be built here, else the Python
+    one with a ``RuntimeWarning`` saying why; ``"native"`` raises
+    :class:`~mjconsensus.native.NativeUnavailable` instead of falling back.
+    """
+    if kind not in CONTROLLERS:
+        raise ValueError(f"unknown controller {kind!r}; expected one of {', '.join(CONTROLLERS)}")
+    if kind in ("auto", "native"):
+        from .native import NativeController, NativeUnavailable
+
+        try:
+            return NativeController(world, params, K1, K2, laplacians), "native"
+        except NativeUnavailable as e:
+            if kind == "native":
+                raise
+            warnings.warn(f"native controller unavailable, using the (much slower) Python one: {e}", RuntimeWarning, stacklevel=3)
+    return ConsensusController(world, params, K1, K2, laplacians), "python"
+
+
+def _check_world(world: ArmsWorld, n_arms: int, dt: float, integrator: str) -> None:
+    opt = world.model.opt
+    if world.n_arms != n_arms:
+        raise ValueError(f"world has {world.n_arms} arms, the scenario {n_arms}")
+    if opt.timestep != dt:
+        raise ValueError(f"world has timestep {opt.timestep:g} s, expected dt = {dt:g} s")
+    if opt.integrator != INTEGRATORS[integrator]:
+        raise ValueError(f"world integrates with {mujoco.mjtIntegrator(opt.integrator).name}, expected {integrator}")
 
 
 def simulate_mujoco(
@@ -126,6 +170,8 @@ def simulate_mujoco(
     dt: float | None = None,
     integrator: str | None = None,
     progress: Callable[[int, int], None] | None = None,
+    controller: str = "auto",
+    world: ArmsWorld | None = None,
 ) -> tuple[Trajectory, dict[str, int]]:
     """Run Example 1 (or any :class:`RobotScenario`) in MuJoCo.
 
@@ -134,6 +180,14 @@ def simulate_mujoco(
     counts. A diverging run (non-finite state, a MuJoCo BADQ*/BADCTRL warning, a torque
     above ``scenario.torque_limit``) stops at once and the trajectory up to the last good
     sample is returned with ``status="diverged"``; Ctrl-C gives ``status="interrupted"``.
+
+    ``controller``: ``"native"`` computes the torque in compiled C installed as MuJoCo's
+    native callback and steps whole dwell intervals in C; ``"python"`` runs
+    :class:`ConsensusController` in a Python callback, one ``mj_step`` per Python call;
+    ``"auto"`` (default) is native where it can be built, else Python. Both give the same
+    trajectory to rounding. ``world``: an :class:`ArmsWorld` to reuse (reset to ``q0``);
+    it must have the scenario's arms, ``dt`` and integrator. ``trajectory.extra`` names the
+    controller used (``"controller"``).
     """
     from .reference import n_steps_for
 
@@ -142,33 +196,61 @@ def simulate_mujoco(
     integrator = scenario.integrator if integrator is None else integrator
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r}; expected one of {', '.join(INTEGRATORS)}")
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
     n_steps = n_steps_for(duration, dt)
     segments = step_segments(scenario.schedule, n_steps, dt)
     p = scenario.params
-    world = ArmsWorld.create(p, scenario.n_agents, dt=dt, integrator=integrator)
+    if world is None:
+        world = ArmsWorld.create(p, scenario.n_agents, dt=dt, integrator=integrator)
+    else:
+        _check_world(world, scenario.n_agents, dt, integrator)
+        mujoco.mj_resetData(world.model, world.data)
     m, d = world.model, world.data
     world.set_joints(scenario.q0)
-    ctrl = ConsensusController(world, p, scenario.gains.K1, scenario.gains.K2, scenario.schedule.laplacians())
+    ctrl, kind = make_controller(controller, world, p, scenario.gains.K1, scenario.gains.K2, scenario.schedule.laplacians())
 
     qpos = np.empty((n_steps + 1, m.nq))
     qvel = np.empty((n_steps + 1, m.nv))
     gidx = np.empty(n_steps + 1, dtype=int)
     qpos[0], qvel[0] = d.qpos, d.qvel
+    limit = scenario.torque_limit
     done, status, message = 0, "completed", ""
-    with control_callback(ctrl):
+    with control_callback(ctrl.callback if kind == "native" else ctrl):
         try:
-            for a, b, g in segments:
-                ctrl.graph = g
-                gidx[a:b] = g
-                for k in range(a, b):
-                    mujoco.mj_step(m, d)
-                    reason = _divergence_reason(ctrl, d, scenario.torque_limit)
-                    if reason is not None:
-                        raise Divergence(f"diverged at t = {d.time:.6g} s: {reason}")
-                    qpos[k + 1], qvel[k + 1] = d.qpos, d.qvel
-                    done = k + 1
-                if progress is not None:
-                    progress(done, n_steps)
+            if kind == "native":
+                from .native import STOP_REASONS, active
+
+                chunk = max(1, _CHUNK_ARM_STEPS // world.n_arms)
+                with active(ctrl):
+                    for a, b, g in segments:
+                        ctrl.graph = g
+                        gidx[a:b] = g
+                        k = a
+                        while k < b:
+                            n = min(chunk, b - k)
+                            got, code = ctrl.run(m, d, n, qpos[k + 1 : k + 1 + n], qvel[k + 1 : k + 1 + n], limit)
+                            k = done = k + got
+                            if code:
+                                reason = _divergence_reason(ctrl, d, limit) or STOP_REASONS[code]
+                                raise Divergence(f"diverged at t = {d.time:.6g} s: {reason}")
+                        if progress is not None:
+                            progress(done, n_steps)
+            else:
+                for a, b, g in segments:
+                    ctrl.graph = g
+                    gidx[a:b] = g
+                    for k in range(a, b):
+                        mujoco.mj_step(m, d)
+                        if ctrl.interrupted:
+                            raise KeyboardInterrupt
+                        reason = _divergence_reason(ctrl, d, limit)
+                        if reason is not None:
+                            raise Divergence(f"diverged at t = {d.time:.6g} s: {reason}")
+                        qpos[k + 1], qvel[k + 1] = d.qpos, d.qvel
+                        done = k + 1
+                    if progress is not None:
+                        progress(done, n_steps)
         except Divergence as e:
             status, message = "diverged", str(e)
         except KeyboardInterrupt:
@@ -180,6 +262,7 @@ def simulate_mujoco(
         traj = traj.truncated(n, status=status, message=message)
     traj.extra["world"] = world
     traj.extra["qpos"] = qpos[:n]
+    traj.extra["controller"] = kind
     return traj, warning_counts(d)
 
 
@@ -189,9 +272,9 @@ def _trajectory(world, ctrl, scenario, qpos, qvel, gidx, dt) -> Trajectory:
     p = scenario.params
     x = state_from_joints(*np.moveaxis(joints, -1, 0), p)
     u = np.empty(joints.shape[:2])
-    for g, L in enumerate(ctrl.laplacians):
+    for g, L in enumerate(scenario.schedule.laplacians()):
         sel = gidx == g
-        if sel.any():
-            u[sel] = x[sel] @ ctrl.K1 - (x[sel] @ ctrl.K2) @ L.T
+        if sel.any():  # state_feedback for all samples at once; sparse L: O(nnz) per sample
+            u[sel] = x[sel] @ ctrl.K1 - (sparse.csr_matrix(L) @ (x[sel] @ ctrl.K2).T).T
     tau = linearising_torque(*np.moveaxis(joints, -1, 0), u, p)
     return Trajectory(np.arange(len(qpos)) * dt, x, u, gidx, joints=joints, torques=tau)
