@@ -208,7 +208,8 @@ def simulate_mujoco(
         mujoco.mj_resetData(world.model, world.data)
     m, d = world.model, world.data
     world.set_joints(scenario.q0)
-    ctrl, kind = make_controller(controller, world, p, scenario.gains.K1, scenario.gains.K2, scenario.schedule.laplacians())
+    laplacians = scenario.schedule.laplacians()
+    ctrl, kind = make_controller(controller, world, p, scenario.gains.K1, scenario.gains.K2, laplacians)
 
     qpos = np.empty((n_steps + 1, m.nq))
     qvel = np.empty((n_steps + 1, m.nv))
@@ -257,7 +258,7 @@ def simulate_mujoco(
             status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
     n = done + 1
     gidx[done] = gidx[done - 1] if done else scenario.schedule.index_at(0.0)
-    traj = _trajectory(world, ctrl, scenario, qpos[:n], qvel[:n], gidx[:n], dt)
+    traj = _trajectory(world, ctrl, scenario, laplacians, qpos[:n], qvel[:n], gidx[:n], dt)
     if status != "completed":
         traj = traj.truncated(n, status=status, message=message)
     traj.extra["world"] = world
@@ -266,15 +267,16 @@ def simulate_mujoco(
     return traj, warning_counts(d)
 
 
-def _trajectory(world, ctrl, scenario, qpos, qvel, gidx, dt) -> Trajectory:
+def _trajectory(world, ctrl, scenario, laplacians, qpos, qvel, gidx, dt) -> Trajectory:
     """States, inputs and torques at the samples, computed with the controller's own functions."""
-    joints = np.stack([qpos[:, world.link_qpos], qvel[:, world.link_dof], qpos[:, world.rotor_qpos], qvel[:, world.rotor_dof]], axis=-1)
+    cols = (qpos[:, world.link_qpos], qvel[:, world.link_dof], qpos[:, world.rotor_qpos], qvel[:, world.rotor_dof])
     p = scenario.params
-    x = state_from_joints(*np.moveaxis(joints, -1, 0), p)
-    u = np.empty(joints.shape[:2])
-    for g, L in enumerate(scenario.schedule.laplacians()):
+    x = state_from_joints(*cols, p)
+    # state_feedback for all samples of one graph at once; sparse L: O(edges) per sample.
+    u, xK2 = x @ ctrl.K1, x @ ctrl.K2
+    for g, L in enumerate(laplacians):
         sel = gidx == g
-        if sel.any():  # state_feedback for all samples at once; sparse L: O(nnz) per sample
-            u[sel] = x[sel] @ ctrl.K1 - (sparse.csr_matrix(L) @ (x[sel] @ ctrl.K2).T).T
-    tau = linearising_torque(*np.moveaxis(joints, -1, 0), u, p)
-    return Trajectory(np.arange(len(qpos)) * dt, x, u, gidx, joints=joints, torques=tau)
+        if sel.any():
+            u[sel] -= (sparse.csr_matrix(L) @ xK2[sel].T).T
+    tau = linearising_torque(*cols, u, p)
+    return Trajectory(np.arange(len(qpos)) * dt, x, u, gidx, joints=np.stack(cols, axis=-1), torques=tau)
