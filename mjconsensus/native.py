@@ -120,18 +120,19 @@ def _build(verbose: bool = False) -> Path:
     if not (pkg / "include" / "mujoco" / "mujoco.h").is_file():
         raise NativeUnavailable(f"the MuJoCo C headers are not in {pkg / 'include'}")
     lib = _mujoco_library(pkg)
-    src = SOURCE.read_bytes()
     key_cmd = _compile_command(compiler, Path("SRC"), Path("OUT"), pkg, lib)
-    key = hashlib.sha256(b"\0".join([src, mujoco.__version__.encode(), " ".join(key_cmd).encode()])).hexdigest()[:16]
+    headers = sorted((pkg / "include" / "mujoco").glob("*.h"))  # the struct layouts the library is built for
+    parts = [SOURCE.read_bytes(), mujoco.__version__.encode(), " ".join(key_cmd).encode()] + [h.read_bytes() for h in headers]
+    key = hashlib.sha256(b"\0".join(parts)).hexdigest()[:16]
     root = cache_dir()
     final = root / f"native_controller-{key}.so"
     if final.is_file():
         return final
     try:
         root.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=final.stem + ".", suffix=".tmp.so", dir=root)
     except OSError as e:
-        raise NativeUnavailable(f"cannot create the cache directory {root}: {e}") from None
-    fd, tmp = tempfile.mkstemp(prefix=final.stem + ".", suffix=".tmp.so", dir=root)
+        raise NativeUnavailable(f"cannot write to the cache directory {root} (set MJCONSENSUS_CACHE): {e}") from None
     os.close(fd)
     try:
         cmd = _compile_command(compiler, SOURCE, Path(tmp), pkg, lib)

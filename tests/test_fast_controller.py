@@ -110,15 +110,22 @@ def test_ctrl_c_stops_a_native_run(world5):
     assert mujoco.get_mjcb_control() is None
 
 
-def test_no_compiler_falls_back_to_python_with_a_message(monkeypatch, tmp_path, world5):
+@pytest.mark.parametrize("broken", ["compiler", "cache"])
+def test_unbuildable_native_falls_back_to_python_with_a_message(broken, monkeypatch, tmp_path, world5):
     monkeypatch.setattr(native, "_LIB", None)
     monkeypatch.setattr(native, "_LIB_ERROR", None)
-    monkeypatch.setenv("MJCONSENSUS_CACHE", str(tmp_path))  # nothing cached there
-    monkeypatch.setenv("CC", "no-such-compiler-mjconsensus")
-    with pytest.warns(RuntimeWarning, match="no C compiler"):
+    if broken == "compiler":
+        monkeypatch.setenv("MJCONSENSUS_CACHE", str(tmp_path))  # nothing cached there
+        monkeypatch.setenv("CC", "no-such-compiler-mjconsensus")
+        match = "no C compiler"
+    else:
+        (tmp_path / "file").write_text("")
+        monkeypatch.setenv("MJCONSENSUS_CACHE", str(tmp_path / "file" / "cache"))  # cannot be created
+        match = "cannot write to the cache directory"
+    with pytest.warns(RuntimeWarning, match=match):
         traj, _ = simulate_mujoco(example1(duration=0.01), world=world5)
     assert traj.extra["controller"] == "python" and traj.status == "completed"
-    with pytest.raises(native.NativeUnavailable, match="no C compiler"):
+    with pytest.raises(native.NativeUnavailable, match=match):
         simulate_mujoco(example1(duration=0.01), controller="native", world=world5)
 
 
