@@ -111,6 +111,7 @@ def _row(times: list[float], raw: list[float], n_steps: int, n_arms: int) -> dic
     med = float(np.median(us))
     return {
         "us_per_step": med,
+        "min_us_per_step": float(min(us)),
         "us_per_arm_step": med / n_arms,
         "ratio": float(np.median([t / r for t, r in zip(times, raw)])),
         "samples_us_per_step": us,

@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import warnings
 from collections.abc import Callable, Iterator
+
 import mujoco
 import numpy as np
 from scipy import sparse

@@ -108,7 +108,7 @@ def _compile_command(compiler: str, src: Path, out: Path, pkg: Path, lib: Path) 
     return [compiler, *CFLAGS, f"-I{pkg / 'include'}", str(src), "-o", str(out), str(lib), f"-Wl,-rpath,{pkg}", "-lm"]
 
 
-def _build(verbose: bool = False) -> Path:
+def _build() -> Path:
     if not SOURCE.is_file():
         raise NativeUnavailable(f"C source {SOURCE.name} is not installed beside {Path(__file__).name}")
     if sys.platform not in ("linux", "darwin"):
@@ -142,8 +142,6 @@ def _build(verbose: bool = False) -> Path:
             raise NativeUnavailable(f"running the C compiler failed: {e}") from None
         if res.returncode != 0:
             raise NativeUnavailable(f"compiling {SOURCE.name} failed ({' '.join(cmd)}):\n{res.stderr.strip()}")
-        if verbose and res.stderr.strip():
-            print(res.stderr, file=sys.stderr)
         os.replace(tmp, final)  # atomic: a concurrent build of the same key is identical
     finally:
         if os.path.exists(tmp):
@@ -301,12 +299,15 @@ class NativeController:
                                     or out.shape[1:] != (width,)):
                 raise ValueError(f"{name} must be a C-contiguous float64 ({nstep}, {width}) array, got {out.dtype} {out.shape}")
         done = ctypes.c_int(0)
+        calls = self._ctx.ncall
         code = self._lib.mjc_run(
             m._address, d._address, self._ctx_p, int(nstep),
             None if qpos_out is None else _ptr(qpos_out, _DBL_P),
             None if qvel_out is None else _ptr(qvel_out, _DBL_P),
             -1.0 if torque_limit is None else float(torque_limit), ctypes.byref(done),
         )
+        if nstep and self._ctx.ncall == calls:  # e.g. a second copy of libmujoco: its steps are not controlled
+            raise RuntimeError("MuJoCo stepped without calling the native controller: is it installed with control_callback?")
         return done.value, code
 
 
