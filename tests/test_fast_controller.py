@@ -87,13 +87,16 @@ def test_native_stops_at_the_same_step_on_a_torque_limit(world5):
 
 
 @needs_native
-def test_native_reports_a_non_finite_state(world5):
+def test_native_reports_a_blow_up_as_python_does(world5):
     q0 = example1().q0.copy()
     q0[0, 1] = 1e300  # the first step overflows
+    sc = replace(example1(duration=0.1), q0=q0)
     with np.errstate(over="ignore", invalid="ignore"):  # the trajectory's own torques overflow too
-        fast, _ = simulate_mujoco(replace(example1(duration=0.1), q0=q0), controller="native", world=world5)
-    assert fast.status == "diverged" and len(fast.times) == 1
-    assert "diverged at t =" in fast.message
+        fast, wf = simulate_mujoco(sc, controller="native", world=world5)
+        slow, ws = simulate_mujoco(sc, controller="python", world=world5)
+    assert fast.status == slow.status == "diverged" and len(fast.times) == len(slow.times) == 1
+    assert fast.message == slow.message and "MuJoCo warned BADQVEL" in fast.message
+    assert wf == ws
 
 
 @needs_native
