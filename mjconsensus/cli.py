@@ -51,9 +51,16 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--video", type=Path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
     r.add_argument("--video-fps", type=_positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)")
+    r.add_argument("--controller", choices=("auto", "native", "python"), default="auto",
+                   help="mujoco engine: compiled C callback (native), the readable Python one, or native "
+                        "falling back to Python if it cannot be built (auto, the default)")
     t = sub.add_parser("topology", help="UJQSC verdict of a scenario's switching graphs")
     t.add_argument("scenario", help="a shipped scenario or a scenario .toml file")
     t.add_argument("--json", action="store_true", help="print JSON")
+    from .bench import add_arguments as add_bench_arguments  # cheap: MuJoCo is imported only to run
+
+    b = sub.add_parser("bench", help="time the MuJoCo demo against raw physics (--json PATH for the results)")
+    add_bench_arguments(b)
     sub.add_parser("scenarios", help="list the shipped scenarios")
     s = sub.add_parser("show", help="print a scenario, resolved, as a scenario file")
     s.add_argument("scenario", help="a shipped scenario or a scenario .toml file")
@@ -100,7 +107,8 @@ def cmd_run(args) -> int:
     total = int(round(sc.duration / sc.dt))
     with progress_hook(total, enabled=False if args.no_progress else None) as hook:
         try:
-            res = run(sc, engine=engine, progress=hook)
+            options = {"controller": args.controller} if engine == "mujoco" else {}
+            res = run(sc, engine=engine, progress=hook, **options)
         except ValueError as e:
             raise UsageError(str(e)) from None
     s = summary(res)
@@ -157,6 +165,15 @@ def cmd_topology(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from .bench import run_from_args
+
+    try:
+        return run_from_args(args)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+
+
 def cmd_scenarios(args) -> int:
     from .config import load_named, shipped
 
@@ -178,8 +195,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
         if args.command is None:
-            raise UsageError("a command is needed: run, scenarios, show or topology (see --help)")
-        handler = {"run": cmd_run, "topology": cmd_topology, "scenarios": cmd_scenarios, "show": cmd_show}[args.command]
+            raise UsageError("a command is needed: run, scenarios, show, topology or bench (see --help)")
+        handler = {"run": cmd_run, "topology": cmd_topology, "scenarios": cmd_scenarios, "show": cmd_show,
+                   "bench": cmd_bench}[args.command]
         return handler(args)
     except (UsageError, ScenarioError) as e:
         print(f"mjconsensus: error: {e}", file=sys.stderr)

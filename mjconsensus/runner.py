@@ -110,5 +110,7 @@ def summary(res: RunResult) -> dict:
         out["unproven"] = list(res.scenario.unproven)
     if res.mujoco_warnings is not None:
         out["mujoco_warnings"] = res.mujoco_warnings
+    if "controller" in tr.extra:
+        out["controller"] = tr.extra["controller"]
     out.update(res.extra)
     return out

@@ -1,0 +1,12 @@
+#!/usr/bin/env python
+"""Benchmark: raw MuJoCo physics vs the controlled run, recording, reference and N-arm scaling.
+
+Same as ``mjconsensus bench``; e.g. ``python scripts/bench.py --json out/bench.json``.
+"""
+
+import sys
+
+from mjconsensus.bench import main
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
