@@ -645,11 +645,10 @@ def test_random_schedule_and_random_robot_state_load(tmp_path):
 
 def test_the_documented_complete_example_loads(tmp_path):
     root = Path(__file__).resolve().parents[1]
-    docs = [p for p in (root / "docs" / "scenario-format.md", root / "README.md") if p.is_file()]
-    blocks = [b.split("```", 1)[0] for p in docs for b in p.read_text().split("```toml\n")[1:]]
+    text = (root / "README.md").read_text()
+    blocks = [b.split("```", 1)[0] for b in text.split("```toml\n")[1:]]
     blocks = [b for b in blocks if 'name = "arms-random"' in b]
-    if not blocks:
-        pytest.skip("the format documentation with the complete example is not in this checkout")
+    assert blocks, "the README's complete scenario-file example is missing"
     sc = config.load_file(write(tmp_path, blocks[0], "arms-random.toml"))
     assert sc.name == "arms-random" and sc.kind == "robot" and sc.seed == 2024 and sc.torque_limit == 50.0
     assert isinstance(sc.schedule, RandomSchedule) and sc.outputs["summary"] == "out/arms-random.json"
