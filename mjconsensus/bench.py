@@ -7,7 +7,8 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
 2. ``controlled``: the full controlled run of Example 1 (:func:`simulate_mujoco` on the same
    world, which records ``qpos``/``qvel`` at every step and builds the trajectory).
 3. ``controlled_recording``: the same plus writing a rerun recording (if
-   ``mjconsensus.recording`` is installed, else reported as unavailable).
+   ``mjconsensus.recording`` is installed, else reported as unavailable), the same file
+   ``mjconsensus run --rrd`` writes: time series, graph and the 3D arms.
 4. ``reference``: the exact reference simulation of the same scenario at the same ``dt``.
 5. ``scaling``: raw physics and the controlled run for N arms on a random UJQSC schedule.
 
@@ -120,7 +121,7 @@ def _row(times: list[float], raw: list[float], n_steps: int, n_arms: int) -> dic
 
 def _load_recording():
     try:
-        from .recording import write_recording
+        from .outputs import record as write_recording  # what `run --rrd` writes, 3D arms included
     except ImportError as e:
         return None, f"mjconsensus.recording is not available ({e})"
     return write_recording, ""

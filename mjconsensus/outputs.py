@@ -15,7 +15,7 @@ import numpy as np
 
 from .runner import RunResult, summary
 
-__all__ = ["OutputPaths", "write_outputs", "SCENE_RATE_HZ"]
+__all__ = ["OutputPaths", "write_outputs", "record", "SCENE_RATE_HZ"]
 
 SCENE_RATE_HZ = 100.0  # 3D poses in recordings: plenty for scrubbing, a fraction of the samples
 
@@ -36,6 +36,20 @@ def _sample_rows(times: np.ndarray, rate_hz: float) -> np.ndarray:
     ticks = np.arange(0.0, times[-1] + 1e-12, 1.0 / rate_hz)
     rows = np.searchsorted(times, ticks - 1e-9)
     return np.unique(np.append(rows[rows < len(times)], len(times) - 1))
+
+
+def record(path: Path, scenario, tr, *, frames=None, max_rate_hz: float | None = None) -> Path:
+    """Write the rerun recording of a run, with the 3D arms if it ran in MuJoCo."""
+    from .recording import write_recording
+
+    world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
+    scene = None
+    if world is not None:
+        from .video import scene_from_qpos
+
+        rows = _sample_rows(tr.times, SCENE_RATE_HZ)
+        scene = scene_from_qpos(world.model, qpos[rows], times=tr.times[rows])
+    return write_recording(path, scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
 
 
 def write_outputs(res: RunResult, paths: OutputPaths) -> dict[str, Path]:
@@ -61,15 +75,7 @@ def write_outputs(res: RunResult, paths: OutputPaths) -> dict[str, Path]:
         frames = VideoFrames(tr.times[rows], images)
         written["video"] = paths.video
     if paths.rrd is not None:
-        from .recording import write_recording
-
-        scene = None
-        if world is not None:
-            from .video import scene_from_qpos
-
-            rows = _sample_rows(tr.times, SCENE_RATE_HZ)
-            scene = scene_from_qpos(world.model, qpos[rows], times=tr.times[rows])
-        write_recording(paths.rrd, res.scenario, tr, scene=scene, frames=frames, max_rate_hz=paths.rrd_max_rate_hz)
+        record(paths.rrd, res.scenario, tr, frames=frames, max_rate_hz=paths.rrd_max_rate_hz)
         written["rrd"] = paths.rrd
     if paths.plot is not None:
         from .plots import plot_trajectory
