@@ -72,7 +72,7 @@ def write_outputs(res: RunResult, paths: OutputPaths) -> dict[str, Path]:
         w, h = paths.video_size
         images = render_frames(world.model, qpos[rows], width=w, height=h, camera="front", fps=paths.video_fps)
         write_video(paths.video, images, paths.video_fps)
-        frames = VideoFrames(tr.times[rows], images)
+        frames = VideoFrames(tr.times[rows], images, name="front")  # the MuJoCo camera it came from
         written["video"] = paths.video
     if paths.rrd is not None:
         record(paths.rrd, res.scenario, tr, frames=frames, max_rate_hz=paths.rrd_max_rate_hz)
