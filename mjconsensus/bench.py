@@ -333,17 +333,10 @@ def run_from_args(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="mjconsensus bench", description=__doc__.splitlines()[0])
-    add_arguments(p)
-    args = p.parse_args(argv)
-    try:
-        return run_from_args(args)
-    except ValueError as e:
-        print(f"mjconsensus bench: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("mjconsensus bench: interrupted", file=sys.stderr)
-        return 130
+    """``mjconsensus bench ARGS``: the command's parser and error handling."""
+    from .cli import main as cli_main
+
+    return cli_main(["bench", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":  # pragma: no cover
