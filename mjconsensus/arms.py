@@ -7,18 +7,13 @@ its names are prefixed ``arm_<i>/`` with ``i = 1..N`` (the paper's numbering).
 
 from __future__ import annotations
 
-import os
-
-# Headless by default: dm_control picks its OpenGL backend at import time.
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-from dataclasses import dataclass  # noqa: E402
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from dm_control import mjcf  # noqa: E402
+import mujoco
+import numpy as np
+from dm_control import mjcf
 
 from .robot import RobotParams
 

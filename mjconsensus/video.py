@@ -11,30 +11,16 @@ If EGL is present but fails at run time, start Python with ``MUJOCO_GL=osmesa``.
 from __future__ import annotations
 
 import contextlib
-import ctypes.util
 import os
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ._gl import ensure_headless_gl
 from .scene3d import WORLD, Geom, Scene3D
 
 __all__ = ["ensure_headless_gl", "render_frames", "write_video", "encode_video", "scene_from_qpos"]
-
-
-def ensure_headless_gl() -> str:
-    """Set ``MUJOCO_GL`` to a headless backend unless it is set already; return its value.
-
-    Too late once ``mujoco`` is imported (it has read the variable): then nothing changes.
-    """
-    if "MUJOCO_GL" not in os.environ and "mujoco" not in sys.modules:
-        has_egl = ctypes.util.find_library("EGL") is not None
-        has_osmesa = ctypes.util.find_library("OSMesa") is not None
-        os.environ["MUJOCO_GL"] = "osmesa" if (has_osmesa and not has_egl) else "egl"
-    return os.environ.get("MUJOCO_GL", "")
-
 
 ensure_headless_gl()
 

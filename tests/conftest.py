@@ -1,3 +1,4 @@
-import os
+# Choose a headless OpenGL backend (EGL, else OSMesa) before any test module imports mujoco.
+from mjconsensus._gl import ensure_headless_gl
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+ensure_headless_gl()
