@@ -15,6 +15,7 @@ torque law (DOP853, restarted at every switch) as an independent check.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -57,7 +58,8 @@ def closed_loop_matrix(rhs: Callable[[np.ndarray, np.ndarray], np.ndarray], dim:
 def simulate_linear(rhs, v0: np.ndarray, schedule: Schedule, n_steps: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Samples ``v(k dt)``, ``k = 0..n_steps``, of ``dv/dt = rhs(v, L_sigma(t))``.
 
-    Returns ``(values (n_steps + 1, dim), graph_index (n_steps + 1,))``.
+    Returns ``(values (n_steps + 1, dim), graph_index (n_steps + 1,))``; after Ctrl-C, the
+    samples computed so far (fewer rows).
     """
     v0 = np.asarray(v0, float).ravel()
     laps = schedule.laplacians()
@@ -66,16 +68,21 @@ def simulate_linear(rhs, v0: np.ndarray, schedule: Schedule, n_steps: int, dt: f
     gidx = np.empty(n_steps + 1, dtype=int)
     out[0] = v0
     v = v0
-    for a, b, g in step_segments(schedule, n_steps, dt):
-        if g not in step_maps:
-            step_maps[g] = expm(closed_loop_matrix(rhs, v0.size, laps[g]) * dt)
-        P = step_maps[g]
-        for k in range(a, b):
-            v = P @ v
-            out[k + 1] = v
-        gidx[a:b] = g
-    gidx[-1] = gidx[-2] if n_steps else schedule.index_at(0.0)
-    return out, gidx
+    done = 0
+    try:
+        for a, b, g in step_segments(schedule, n_steps, dt):
+            if g not in step_maps:
+                step_maps[g] = expm(closed_loop_matrix(rhs, v0.size, laps[g]) * dt)
+            P = step_maps[g]
+            gidx[a:b] = g
+            for k in range(a, b):
+                v = P @ v
+                out[k + 1] = v
+                done = k + 1
+    except KeyboardInterrupt:
+        pass
+    gidx[done] = gidx[done - 1] if done else schedule.index_at(0.0)
+    return out[: done + 1], gidx[: done + 1]
 
 
 def _inputs(fn, values, gidx, schedule) -> np.ndarray:
@@ -106,7 +113,7 @@ def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
     states, u, gidx = simulate_chain_states(sc.gains, sc.schedule, x0, n_steps, sc.dt)
     joints = joints_from_state(states, p)
     tau = linearising_torque(*np.moveaxis(joints, -1, 0), u, p)
-    return Trajectory(np.arange(n_steps + 1) * sc.dt, states, u, gidx, joints=joints, torques=tau)
+    return Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx, joints=joints, torques=tau)
 
 
 def _simulate_chain(sc: ChainScenario, n_steps: int) -> Trajectory:
@@ -114,7 +121,7 @@ def _simulate_chain(sc: ChainScenario, n_steps: int) -> Trajectory:
     N, m = x0.shape
     if not sc.observer:
         states, u, gidx = simulate_chain_states(sc.gains, sc.schedule, x0, n_steps, sc.dt)
-        return Trajectory(np.arange(n_steps + 1) * sc.dt, states, u, gidx)
+        return Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx)
     A, B = chain_matrices(m)
     B = B.ravel()
     K1, K2, K3, C = sc.gains.K1, sc.gains.K2, np.ravel(sc.K3), np.ravel(sc.C)
@@ -138,7 +145,7 @@ def _simulate_observer(sc, protocol, A, B, x0, s0, n_steps) -> Trajectory:
     est = vals[:, N * m :].reshape(-1, N, m)
     laps = sc.schedule.laplacians()
     u = np.stack([protocol(x, s, laps[g])[0] for x, s, g in zip(states, est, gidx)])
-    return Trajectory(np.arange(n_steps + 1) * sc.dt, states, u, gidx, estimates=est)
+    return Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx, estimates=est)
 
 
 def _simulate_lti(sc: LTIScenario, n_steps: int) -> Trajectory:
@@ -164,32 +171,42 @@ def _simulate_discrete(sc: DiscreteScenario, n_steps: int) -> Trajectory:
     est = np.empty_like(states)
     u_all = np.empty((n_steps + 1, N))
     gidx = np.empty(n_steps + 1, dtype=int)
-    for k in range(n_steps + 1):
-        g = sc.schedule.index_at(k)
-        u, z_next = discrete_observer_feedback(z, x @ C, laps[g], K4, K5, K6, A, B, C)
-        states[k], est[k], u_all[k], gidx[k] = x, z, u, g
-        x, z = x @ A.T + np.outer(u, B), z_next
-    return Trajectory(np.arange(n_steps + 1, dtype=float), states, u_all, gidx, estimates=est, discrete=True)
+    for a, b, g in step_segments(sc.schedule, n_steps + 1, 1):  # sigma[k] for k = 0..n_steps
+        gidx[a:b] = g
+    n = n_steps + 1
+    try:
+        for k in range(n_steps + 1):
+            g = gidx[k]
+            u, z_next = discrete_observer_feedback(z, x @ C, laps[g], K4, K5, K6, A, B, C)
+            states[k], est[k], u_all[k] = x, z, u
+            x, z = x @ A.T + np.outer(u, B), z_next
+    except KeyboardInterrupt:
+        n = k  # sample k was not completed
+    return Trajectory(np.arange(n, dtype=float), states[:n], u_all[:n], gidx[:n], estimates=est[:n], discrete=True)
 
 
 def simulate(scenario, *, duration: float | None = None, dt: float | None = None) -> Trajectory:
-    """Reference trajectory of any named scenario, sampled every ``dt``."""
+    """Reference trajectory of any named scenario, sampled every ``dt``.
+
+    Ctrl-C stops it: the samples computed so far come back with ``status="interrupted"``.
+    """
     duration = scenario.duration if duration is None else duration
     if isinstance(scenario, DiscreteScenario):
-        return _simulate_discrete(scenario, n_steps_for(duration, 1))
-    dt = scenario.dt if dt is None else dt
-    if dt != scenario.dt:
-        from dataclasses import replace
-
-        scenario = replace(scenario, dt=dt)
-    n = n_steps_for(duration, dt)
-    if isinstance(scenario, RobotScenario):
-        return _simulate_robot(scenario, n)
-    if isinstance(scenario, ChainScenario):
-        return _simulate_chain(scenario, n)
-    if isinstance(scenario, LTIScenario):
-        return _simulate_lti(scenario, n)
-    raise TypeError(f"unknown scenario type {type(scenario).__name__}")
+        n = n_steps_for(duration, 1)
+        tr = _simulate_discrete(scenario, n)
+    else:
+        dt = scenario.dt if dt is None else dt
+        if dt != scenario.dt:
+            scenario = replace(scenario, dt=dt)
+        n = n_steps_for(duration, dt)
+        runners = {RobotScenario: _simulate_robot, ChainScenario: _simulate_chain, LTIScenario: _simulate_lti}
+        if type(scenario) not in runners:
+            raise TypeError(f"unknown scenario type {type(scenario).__name__}")
+        tr = runners[type(scenario)](scenario, n)
+    if len(tr.times) < n + 1:
+        unit = "steps" if tr.discrete else "s"
+        tr = tr.truncated(len(tr.times), status="interrupted", message=f"interrupted at {tr.times[-1]:g} {unit}")
+    return tr
 
 
 def simulate_robot_ode(sc: RobotScenario, *, duration: float | None = None, rtol: float = 1e-11, atol: float = 1e-11):

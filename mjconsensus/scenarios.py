@@ -52,6 +52,41 @@ EXAMPLE1_GRAPHS = (
 RING_GRAPHS = (((2, 1),), ((3, 2),), ((4, 3),), ((1, 4),))
 
 
+def _array(sc, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """Field ``name`` of ``sc`` as a read-only float array of ``shape``, or a ValueError."""
+    a = np.array(getattr(sc, name), dtype=float)
+    if name in ("B", "C", "K3", "K6") and a.size == shape[0]:
+        a = a.reshape(shape)  # row or column vectors are both fine
+    if a.shape != shape:
+        raise ValueError(f"{type(sc).__name__} {sc.name!r}: {name} must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{type(sc).__name__} {sc.name!r}: {name} must be finite")
+    a.setflags(write=False)
+    object.__setattr__(sc, name, a)
+    return a
+
+
+def _check_common(sc, n: int, m: int) -> None:
+    """Agent count matches the graphs, the gains' order matches m, time is positive."""
+    if sc.schedule.n_agents != n:
+        raise ValueError(f"{type(sc).__name__} {sc.name!r}: the graphs have {sc.schedule.n_agents} agents, "
+                         f"the initial state {n}")
+    if sc.gains.m != m:
+        raise ValueError(f"{type(sc).__name__} {sc.name!r}: the gains are for order m = {sc.gains.m}, the agents have m = {m}")
+    for name in ("duration", "dt"):
+        v = getattr(sc, name)
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{type(sc).__name__} {sc.name!r}: {name} must be positive, got {v}")
+
+
+def _leading(sc, name: str, cols: int | None = None) -> tuple[int, int]:
+    a = np.asarray(getattr(sc, name), dtype=float)
+    if a.ndim != 2 or a.shape[0] < 1 or (cols is not None and a.shape[1] != cols):
+        want = f"(N, {cols})" if cols is not None else "(N, m)"
+        raise ValueError(f"{type(sc).__name__} {sc.name!r}: {name} must have shape {want}, got {a.shape}")
+    return a.shape
+
+
 def graphs_from_edges(n: int, edge_lists) -> tuple[Digraph, ...]:
     return tuple(Digraph.from_edges(n, e, name=f"G{k + 1}") for k, e in enumerate(edge_lists))
 
@@ -79,6 +114,13 @@ class RobotScenario:
     unproven: tuple[str, ...] | None = None
     kind: str = field(default="robot", init=False)
 
+    def __post_init__(self) -> None:
+        n, _ = _leading(self, "q0", 4)
+        _array(self, "q0", (n, 4))
+        _check_common(self, n, 4)
+        if self.torque_limit is not None and not self.torque_limit > 0:
+            raise ValueError(f"RobotScenario {self.name!r}: torque_limit must be positive, got {self.torque_limit}")
+
     @property
     def n_agents(self) -> int:
         return self.q0.shape[0]
@@ -103,6 +145,19 @@ class ChainScenario:
     outputs: dict = field(default_factory=dict)
     unproven: tuple[str, ...] | None = None
     kind: str = field(default="chain", init=False)
+
+    def __post_init__(self) -> None:
+        n, m = _leading(self, "x0")
+        _array(self, "x0", (n, m))
+        _check_common(self, n, m)
+        if self.K3 is not None:
+            if self.C is None:
+                raise ValueError(f"ChainScenario {self.name!r}: an observer (K3) needs the output matrix C")
+            _array(self, "C", (m,))
+            _array(self, "K3", (m,))
+            if self.s0 is None:
+                object.__setattr__(self, "s0", np.zeros((n, m)))
+            _array(self, "s0", (n, m))
 
     @property
     def n_agents(self) -> int:
@@ -135,6 +190,12 @@ class LTIScenario:
     unproven: tuple[str, ...] | None = None
     kind: str = field(default="lti", init=False)
 
+    def __post_init__(self) -> None:
+        n, m = _leading(self, "x0")
+        for name, shape in (("x0", (n, m)), ("s0", (n, m)), ("A", (m, m)), ("B", (m,)), ("C", (m,)), ("K3", (m,))):
+            _array(self, name, shape)
+        _check_common(self, n, m)
+
     @property
     def n_agents(self) -> int:
         return self.x0.shape[0]
@@ -166,6 +227,14 @@ class DiscreteScenario:
     unproven: tuple[str, ...] | None = None
     dt: int = field(default=1, init=False)
     kind: str = field(default="discrete", init=False)
+
+    def __post_init__(self) -> None:
+        n, m = _leading(self, "x0")
+        for name, shape in (("x0", (n, m)), ("z0", (n, m)), ("C", (m,)), ("K6", (m,))):
+            _array(self, name, shape)
+        _check_common(self, n, m)
+        if int(self.duration) != self.duration:
+            raise ValueError(f"DiscreteScenario {self.name!r}: duration is a number of steps, got {self.duration}")
 
     @property
     def n_agents(self) -> int:

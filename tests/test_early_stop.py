@@ -80,3 +80,24 @@ def test_ctrl_c_writes_summary_and_readable_recording(tmp_path):
     t, q = rec.scalars("arms/arm_2/q_link")
     assert len(t) == s["steps"] + 1
     assert q[-1] == s["final_q_link"][1]
+
+
+def test_reference_stops_on_ctrl_c_with_what_it_has(monkeypatch):
+    """The reference engine keeps its samples too (Ctrl-C arrives as KeyboardInterrupt)."""
+    from mjconsensus import reference, scenarios
+
+    real = reference.expm
+    calls = []
+
+    def expm_then_interrupt(M):
+        calls.append(1)
+        if len(calls) > 3:  # the fourth dwell interval's graph: G1 is back in the cache, so it is G4 of the ring
+            raise KeyboardInterrupt
+        return real(M)
+
+    monkeypatch.setattr(reference, "expm", expm_then_interrupt)
+    tr = reference.simulate(scenarios.example2(duration=10.0))
+    assert tr.status == "interrupted"
+    # G1, G2, G3 ran for 0.1 s each at dt = 10 ms before G4 needed its step map.
+    assert len(tr.times) == 31 and tr.times[-1] == 0.3
+    assert np.all(np.isfinite(tr.states)) and tr.estimates.shape == tr.states.shape
