@@ -89,7 +89,8 @@ def _output_paths(args, sc):
         return value
 
     return OutputPaths(summary=pick("summary", "summary"), rrd=pick("rrd", "rrd"), plot=pick("plot", "plot"),
-                       video=pick("video", "video"), rrd_max_rate_hz=args.rrd_max_rate, video_fps=args.video_fps)
+                       video=pick("video", "video"), rrd_max_rate_hz=args.rrd_max_rate, video_fps=args.video_fps,
+                       progress=False if args.no_progress else None)
 
 
 def cmd_run(args) -> int:
@@ -112,15 +113,20 @@ def cmd_run(args) -> int:
         except ValueError as e:
             raise UsageError(str(e)) from None
     s = summary(res)
+    _print_summary(s, "steps" if res.trajectory.discrete else "s")
     if res.trajectory.status != "completed":
         print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to t = {s['time_reached']:g}",
               file=sys.stderr)
     try:
-        written = write_outputs(res, paths)
+        written = write_outputs(res, paths, summary_data=s)
     except ValueError as e:
         raise UsageError(str(e)) from None
-    summary_path = written.get("summary")
-    unit = "steps" if res.trajectory.discrete else "s"
+    for kind, path in written.items():
+        print(f"{kind} written to {path}")
+    return {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
+
+
+def _print_summary(s: dict, unit: str) -> None:
     print(f"{s['scenario']} on {s['engine']}: {s['status']}, {s['time_reached']:g} {unit} in {s['steps']} steps, "
           f"{s['wall_time_s']:.2f} s wall")
     print(f"spread of the final states (max over components of max_i - min_i): {s['spread']:.3e}")
@@ -138,10 +144,7 @@ def cmd_run(args) -> int:
         raised = {k: v for k, v in s["mujoco_warnings"].items() if v}
         print("MuJoCo warnings:", ", ".join(f"{k}={v}" for k, v in raised.items()) if raised else "none")
     for reason in s.get("unproven", []):
-        print(f"unproven (run with --allow-unproven): {reason}")
-    for kind, path in written.items():
-        print(f"{kind} written to {path}")
-    return {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
+        print(f"theorem condition that does not hold (run allowed by --allow-unproven): {reason}")
 
 
 def cmd_topology(args) -> int:

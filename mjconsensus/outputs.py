@@ -29,6 +29,7 @@ class OutputPaths:
     rrd_max_rate_hz: float | None = None
     video_fps: float = 20.0
     video_size: tuple[int, int] = (640, 360)
+    progress: bool | None = None  # rendering progress bar: None = only on a terminal
 
 
 def _sample_rows(times: np.ndarray, rate_hz: float) -> np.ndarray:
@@ -52,12 +53,16 @@ def record(path: Path, scenario, tr, *, frames=None, max_rate_hz: float | None =
     return write_recording(path, scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
 
 
-def write_outputs(res: RunResult, paths: OutputPaths) -> dict[str, Path]:
-    """Write the requested outputs; returns what was written, by kind."""
+def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | None = None) -> dict[str, Path]:
+    """Write the requested outputs; returns what was written, by kind.
+
+    ``summary_data`` is ``runner.summary(res)`` if the caller has it already.
+    """
     written: dict[str, Path] = {}
     if paths.summary is not None:  # first: the summary must survive anything that follows
         paths.summary.parent.mkdir(parents=True, exist_ok=True)
-        paths.summary.write_text(json.dumps(summary(res), indent=2) + "\n")
+        data = summary(res) if summary_data is None else summary_data
+        paths.summary.write_text(json.dumps(data, indent=2) + "\n")
         written["summary"] = paths.summary
     tr = res.trajectory
     world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
@@ -68,9 +73,13 @@ def write_outputs(res: RunResult, paths: OutputPaths) -> dict[str, Path]:
         from .scene3d import VideoFrames
         from .video import render_frames, write_video
 
+        from .progress import progress_hook
+
         rows = _sample_rows(tr.times, paths.video_fps)
         w, h = paths.video_size
-        images = render_frames(world.model, qpos[rows], width=w, height=h, camera="front", fps=paths.video_fps)
+        with progress_hook(len(rows), enabled=paths.progress, desc="rendering", min_steps=50, unit="frame") as hook:
+            images = render_frames(world.model, qpos[rows], width=w, height=h, camera="front", fps=paths.video_fps,
+                                   progress=hook)
         write_video(paths.video, images, paths.video_fps)
         frames = VideoFrames(tr.times[rows], images, name="front")  # the MuJoCo camera it came from
         written["video"] = paths.video

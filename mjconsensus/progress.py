@@ -11,7 +11,7 @@ __all__ = ["progress_hook"]
 
 @contextmanager
 def progress_hook(total_steps: int, *, enabled: bool | None = None, desc: str = "simulating",
-                  min_steps: int = 2000) -> Iterator[Callable[[int, int], None] | None]:
+                  min_steps: int = 2000, unit: str = "step") -> Iterator[Callable[[int, int], None] | None]:
     """Yield a ``hook(done, total)`` that drives a tqdm bar, or None when there is no bar.
 
     The bar is shown only when ``enabled`` is not False, stderr and stdout are terminals
@@ -25,7 +25,7 @@ def progress_hook(total_steps: int, *, enabled: bool | None = None, desc: str = 
         return
     from tqdm import tqdm
 
-    bar = tqdm(total=total_steps, desc=desc, unit="step", unit_scale=True, leave=False, file=sys.stderr)
+    bar = tqdm(total=total_steps, desc=desc, unit=unit, unit_scale=True, leave=False, file=sys.stderr)
     last = [0]
 
     def hook(done: int, total: int) -> None:

@@ -25,7 +25,8 @@ __all__ = ["ensure_headless_gl", "render_frames", "write_video", "encode_video",
 ensure_headless_gl()
 
 
-def render_frames(model, qpos_seq, *, width: int = 640, height: int = 480, camera=None, fps: float = 30) -> np.ndarray:
+def render_frames(model, qpos_seq, *, width: int = 640, height: int = 480, camera=None, fps: float = 30,
+                  progress=None) -> np.ndarray:
     """Render one RGB image per row of ``qpos_seq``.
 
     Args:
@@ -35,6 +36,7 @@ def render_frames(model, qpos_seq, *, width: int = 640, height: int = 480, camer
       width, height: image size [px]; must fit the model's offscreen buffer
         (``<visual><global offwidth offheight>``).
       camera: camera name or id, or None for MuJoCo's free camera.
+      progress: optional ``progress(done_frames, total_frames)``, called after each frame.
 
     Returns ``(F, height, width, 3)`` uint8.
     """
@@ -68,6 +70,8 @@ def render_frames(model, qpos_seq, *, width: int = 640, height: int = 480, camer
             else:
                 renderer.update_scene(data, camera=camera)
             frames[k] = renderer.render()
+            if progress is not None:
+                progress(k + 1, len(qpos_seq))
     return frames
 
 

@@ -397,7 +397,7 @@ def test_cli_allow_unproven_runs_and_summary_records(tmp_path, capsys):
     s = json.loads(out_json.read_text())
     assert s["scenario"] == "chain-test" and s["engine"] == "reference"
     assert len(s["unproven"]) == 2 and "Theorem 1" in s["unproven"][0]
-    assert "unproven (run with --allow-unproven)" in capsys.readouterr().out
+    assert "theorem condition that does not hold (run allowed by --allow-unproven)" in capsys.readouterr().out
 
 
 def test_cli_allow_unproven_robot_on_reference_engine(tmp_path):
