@@ -273,11 +273,11 @@ def _trajectory(world, ctrl, scenario, laplacians, qpos, qvel, gidx, dt) -> Traj
     cols = (qpos[:, world.link_qpos], qvel[:, world.link_dof], qpos[:, world.rotor_qpos], qvel[:, world.rotor_dof])
     p = scenario.params
     x = state_from_joints(*cols, p)
-    # state_feedback for all samples of one graph at once; sparse L: O(edges) per sample.
-    u, xK2 = x @ ctrl.K1, x @ ctrl.K2
+    # The protocol for all samples of one graph at once; sparse L: O(edges) per sample.
+    u = np.empty(x.shape[:2])
     for g, L in enumerate(laplacians):
         sel = gidx == g
         if sel.any():
-            u[sel] -= (sparse.csr_matrix(L) @ xK2[sel].T).T
+            u[sel] = state_feedback(x[sel], sparse.csr_matrix(L), ctrl.K1, ctrl.K2)
     tau = linearising_torque(*cols, u, p)
     return Trajectory(np.arange(len(qpos)) * dt, x, u, gidx, joints=np.stack(cols, axis=-1), torques=tau)

@@ -19,8 +19,13 @@ __all__ = [
 
 
 def state_feedback(x: np.ndarray, L, K1: np.ndarray, K2: np.ndarray) -> np.ndarray:
-    """Eq. (protocol): ``u_i = K1 x_i - sum_j alpha^{ij} K2 (x_i - x_j)``. Returns ``(N,)``."""
-    return x @ K1 - L @ (x @ K2)
+    """Eq. (protocol): ``u_i = K1 x_i - sum_j alpha^{ij} K2 (x_i - x_j)``.
+
+    ``x`` is ``(N, m)``, or ``(T, N, m)`` for ``T`` samples under the same graph; returns
+    ``(N,)`` or ``(T, N)``.
+    """
+    xbar = x @ K2  # (N,) or (T, N): the first-order variables of eq. tmp5
+    return x @ K1 - (L @ xbar.T).T
 
 
 def observer_feedback(s, y, L, K1, K2, K3, A, B, C) -> tuple[np.ndarray, np.ndarray]:

@@ -200,3 +200,17 @@ def test_discrete_k5_reduces_to_first_order(rng):
     x_next = x @ A.T + np.outer(u, B.ravel())
     S = np.linalg.solve(np.eye(N) + np.diag(w.sum(axis=1)), L)
     np.testing.assert_allclose(x_next @ g.K5, (np.eye(N) - S) @ (x @ g.K5), atol=tol_for(x, g.K5, w))
+
+
+def test_state_feedback_on_a_batch_of_samples_equals_one_at_a_time():
+    from scipy import sparse
+
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(7, N, M))
+    L = lap(rng.integers(0, 2, size=(N, N)) * (1 - np.eye(N)))
+    K1, K2 = rng.normal(size=M), rng.normal(size=M)
+    one_by_one = np.stack([state_feedback(xt, L, K1, K2) for xt in x])
+    # Same arithmetic in another summation order: equal to a few ulps of the O(10) terms.
+    tol = 64 * np.finfo(float).eps * (np.abs(x).max() * (np.abs(K1).sum() + N * np.abs(K2).sum()))
+    np.testing.assert_allclose(state_feedback(x, L, K1, K2), one_by_one, rtol=0, atol=tol)
+    np.testing.assert_allclose(state_feedback(x, sparse.csr_matrix(L), K1, K2), one_by_one, rtol=0, atol=tol)
