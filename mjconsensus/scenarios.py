@@ -291,7 +291,7 @@ def example2(*, duration: float = 120.0, dt: float = 1e-2) -> LTIScenario:
     )
 
 
-def example3(*, duration: int = 400, seed: int = 2014) -> DiscreteScenario:
+def example3(*, duration: int = 160, seed: int = 2014) -> DiscreteScenario:
     rng = np.random.default_rng(seed)
     x0 = rng.uniform(-10.0, 10.0, size=(4, 4))
     gains = DiscreteGains([1 / 8, 3 / 4, 3 / 2])

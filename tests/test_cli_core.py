@@ -72,10 +72,10 @@ def test_run_example3(tmp_path, capsys):
     path = tmp_path / "s.json"
     assert main(["run", "example3", "--summary", str(path)]) == 0
     out = capsys.readouterr().out
-    assert "example3 on reference: completed, 400 steps" in out
+    assert "example3 on reference: completed, 160 steps" in out
     s = json.loads(path.read_text())
     sc = example3()
-    assert s["seed"] == sc.seed and s["steps"] == 400 and s["dt"] == 1
+    assert s["seed"] == sc.seed and s["steps"] == 160 and s["dt"] == 1
     final = np.array(s["final_state"])
     assert final.shape == (4, 4)
     np.testing.assert_array_equal(final, reference.simulate(sc).final_state)

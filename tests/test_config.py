@@ -191,7 +191,7 @@ q_rotor = [1.5, 3.14, -2.6, -1.5, 0.0]
 
 LTI = (Path(config.shipped()["example2"]).read_text()
        .replace("duration = 120.0", "duration = 0.5"))
-DISCRETE = Path(config.shipped()["example3"]).read_text().replace("duration = 400", "duration = 20")
+DISCRETE = Path(config.shipped()["example3"]).read_text().replace("duration = 160", "duration = 20")
 
 BASES = {"chain": CHAIN, "observer": OBSERVER, "robot": ROBOT, "lti": LTI, "discrete": DISCRETE}
 
