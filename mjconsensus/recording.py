@@ -251,7 +251,8 @@ def _log_scene(w: _Writer, scene: Scene3D, times: np.ndarray, rows: np.ndarray) 
             w.rec.send_columns(entity[name], indexes=[index],
                                columns=rr.Transform3D.columns(translation=pos[rows], quaternion=quat[rows]))
     centre = (lo + hi) / 2
-    return {"look_target": centre, "position": centre + np.array([0.0, -1.3 * extent, 0.35 * extent]), "eye_up": [0, 0, 1]}
+    # From the front (-y, where the MuJoCo camera is), close enough that the row fills the view.
+    return {"look_target": centre, "position": centre + np.array([0.0, -0.7 * extent, 0.12 * extent]), "eye_up": [0, 0, 1]}
 
 
 @functools.lru_cache(maxsize=1)
