@@ -1,6 +1,6 @@
 """Scenario files: a TOML file becomes a validated scenario dataclass, or a ScenarioError.
 
-The format is documented in ``docs/scenario-format.md``. Everything is checked before any
+The format is documented in the README (section "Scenario files"). Everything is checked before any
 simulation: types and shapes, finiteness and signs, dwell times against ``dt``, the graphs'
 edges, controllability/detectability and observer gains (hard errors), and the conditions of
 the paper's theorems (Hurwitz/Schur gains, UJQSC), which are refused unless

@@ -1,5 +1,5 @@
 """The sections of a scenario file ([agent], [gains], [observer], [[graphs]], [schedule],
-[initial], [outputs]), each read and checked into model objects. See docs/scenario-format.md."""
+[initial], [outputs]), each read and checked into model objects. See README, "Scenario files"."""
 
 from __future__ import annotations
 

@@ -3,7 +3,7 @@
 Agents are numbered 1..N in edge lists (paper numbering) and 0..N-1 in arrays.
 
 The named scenarios are loaded from the TOML files in ``mjconsensus/scenario_files``
-(see :mod:`mjconsensus.config` and ``docs/scenario-format.md``); the factories
+(see :mod:`mjconsensus.config` and the README (section "Scenario files")); the factories
 ``example1/2/3`` below hold the same data in Python and a test keeps the two equal.
 
 Fields every scenario has besides its model (all optional):
