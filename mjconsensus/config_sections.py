@@ -11,8 +11,8 @@ from .config_fields import (
     KINDS, MAX_AGENTS, MAX_ORDER, MAX_STEPS, MISSING, OUTPUT_KEYS, ROBOT_PARAMS, STEP_TOL, Ctx, Table, describe_value, multiple_of, values_in_parens,
 )
 from .gains import (
-    ChainGains, DiscreteGains, coefficients_from_roots, controllability_matrix, is_controllable, is_detectable,
-    is_detectable_discrete,
+    ChainGains, DiscreteGains, coefficients_from_roots, controllability_matrix, controllability_rank, is_hurwitz,
+    is_schur, unobservable_modes,
 )
 from .graphs import Digraph, union
 from .robot import RobotParams
@@ -80,8 +80,8 @@ def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
         Wc = controllability_matrix(model["A"], model["B"])
         if not np.all(np.isfinite(Wc)):
             ctx.error("agent.A", "expected A and B small enough that [B, AB, ..., A^{m-1} B] is finite, found overflow")
-        if not is_controllable(model["A"], model["B"]):
-            rank = np.linalg.matrix_rank(Wc)
+        rank = controllability_rank(model["A"], model["B"])
+        if rank < m:
             ctx.error("agent.B", f"expected (A, B) controllable (the canonical transform T_g needs it), found rank "
                       f"{rank} < {m} of [B, AB, ..., A^{m - 1} B]")
         return kind, n, m, model
@@ -139,19 +139,18 @@ def read_observer(ctx: Ctx, raw: Any, kind: str, m: int, A: np.ndarray) -> tuple
     K = ctx.vector(f"observer.{gain}", t.get(gain), m, f"the observer gain column, agent order m = {m}")
     if not np.all(np.isfinite(A + np.outer(K, C))):
         ctx.error(f"observer.{gain}", f"expected A + {gain} C to be finite, found overflow")
-    detectable = is_detectable_discrete if kind == "discrete" else is_detectable
-    if not detectable(A, C):
-        bad = [lam for lam in np.linalg.eigvals(A) if (abs(lam) >= 1 - 1e-12 if kind == "discrete" else lam.real >= -1e-12)
-               and np.linalg.matrix_rank(np.vstack([A - lam * np.eye(m), C])) < m]
+    bad = unobservable_modes(A, C, discrete=kind == "discrete")
+    if bad:
         region = "|lambda| >= 1" if kind == "discrete" else "Re >= 0"
         ctx.error("observer.C", f"expected (A, C) detectable (every mode with {region} seen in y = C x), found "
                   f"unobservable mode(s) lambda = {values_in_parens(bad)}: no {gain} can make the observer converge")
-    ev = np.linalg.eigvals(A + np.outer(K, C))
+    closed = A + np.outer(K, C)
+    ev = np.linalg.eigvals(closed)
     if kind == "discrete":
-        if not np.all(np.abs(ev) < 1):
+        if not is_schur(closed, matrix=True):
             ctx.error(f"observer.{gain}", f"expected A + K6 C to be Schur (all eigenvalues inside the unit circle, as "
                       f"Theorem 3 assumes), found eigenvalues {values_in_parens(ev)}")
-    elif not np.all(ev.real < 0):
+    elif not is_hurwitz(closed, matrix=True):
         ctx.error(f"observer.{gain}", f"expected A + K3 C to be Hurwitz (all eigenvalues with Re < 0, as Theorem 2 "
                   f"assumes), found eigenvalues {values_in_parens(ev)}")
     return C, K

@@ -21,10 +21,12 @@ __all__ = [
     "polynomial_roots",
     "is_hurwitz",
     "is_schur",
+    "controllability_rank",
     "is_controllable",
     "is_observable",
     "is_detectable",
     "is_detectable_discrete",
+    "unobservable_modes",
     "CanonicalForm",
     "canonical_transform",
 ]
@@ -168,9 +170,14 @@ def _rank_tol(M: np.ndarray) -> int:
     return int(np.linalg.matrix_rank(M, tol=1e-10 * max(1.0, np.abs(M).max())))
 
 
+def controllability_rank(A: np.ndarray, B: np.ndarray) -> int:
+    """Rank of ``[B, AB, ..., A^{m-1} B]`` (tolerance relative to its largest entry)."""
+    return _rank_tol(controllability_matrix(A, B))
+
+
 def is_controllable(A: np.ndarray, B: np.ndarray) -> bool:
     A = np.asarray(A, float)
-    return _rank_tol(controllability_matrix(A, B)) == A.shape[0]
+    return controllability_rank(A, B) == A.shape[0]
 
 
 def is_observable(A: np.ndarray, C: np.ndarray) -> bool:
@@ -179,25 +186,27 @@ def is_observable(A: np.ndarray, C: np.ndarray) -> bool:
     return is_controllable(A.T, C.T)
 
 
-def _pbh_detectable(A: np.ndarray, C: np.ndarray, unstable) -> bool:
+def unobservable_modes(A: np.ndarray, C: np.ndarray, *, discrete: bool = False) -> list[complex]:
+    """Eigenvalues of ``A`` that ``y = C x`` cannot see and that do not decay (PBH test).
+
+    Continuous time: modes with ``Re >= 0``; discrete time: modes with ``|lambda| >= 1``.
+    ``(A, C)`` is detectable iff the list is empty.
+    """
     A = np.asarray(A, float)
     C = np.asarray(C, float).reshape(-1, A.shape[0])
-    for lam in np.linalg.eigvals(A):
-        if unstable(lam):
-            M = np.vstack([A - lam * np.eye(A.shape[0]), C])
-            if _rank_tol(M) < A.shape[0]:
-                return False
-    return True
+    unstable = (lambda lam: abs(lam) >= 1 - 1e-12) if discrete else (lambda lam: lam.real >= -1e-12)
+    return [complex(lam) for lam in np.linalg.eigvals(A)
+            if unstable(lam) and _rank_tol(np.vstack([A - lam * np.eye(A.shape[0]), C])) < A.shape[0]]
 
 
 def is_detectable(A: np.ndarray, C: np.ndarray) -> bool:
     """PBH test: every mode with Re >= 0 is observable (continuous time)."""
-    return _pbh_detectable(A, C, lambda lam: lam.real >= -1e-12)
+    return not unobservable_modes(A, C)
 
 
 def is_detectable_discrete(A: np.ndarray, C: np.ndarray) -> bool:
     """PBH test: every mode with |lambda| >= 1 is observable (discrete time)."""
-    return _pbh_detectable(A, C, lambda lam: abs(lam) >= 1 - 1e-12)
+    return not unobservable_modes(A, C, discrete=True)
 
 
 @dataclass(frozen=True, eq=False)
