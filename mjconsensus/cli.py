@@ -97,6 +97,7 @@ def cmd_run(args) -> int:
     from .outputs import write_outputs
     from .progress import progress_hook
     from .runner import default_engine, run, summary
+    from .schedules import n_steps
 
     # --duration/--dt go through the loader, so they are validated like the file's values.
     sc = load_scenario(args.scenario, allow_unproven=args.allow_unproven,
@@ -105,7 +106,7 @@ def cmd_run(args) -> int:
     engine = args.engine or default_engine(sc)
     if paths.video is not None and engine != "mujoco":
         raise UsageError(f"--video renders the MuJoCo arms; scenario {sc.name!r} runs on the {engine} engine")
-    total = int(round(sc.duration / sc.dt))
+    total = n_steps(sc.duration, sc.dt)
     with progress_hook(total, enabled=False if args.no_progress else None) as hook:
         try:
             options = {"controller": args.controller} if engine == "mujoco" else {}

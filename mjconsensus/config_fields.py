@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from .schedules import STEP_TOL, is_multiple_of
 from .theorems import values_text
 
 __all__ = ["ScenarioError", "UnknownScenarioError", "Ctx", "Table", "MISSING", "multiple_of", "KINDS", "INTEGRATORS",
@@ -49,7 +50,6 @@ def values_in_parens(v) -> str:
     return "(" + values_text(v) + ")"
 
 
-STEP_TOL = 1e-6  # in steps, as schedules.step_segments accepts
 # Sanity limits: beyond them a file is surely a typo (and arrays would not fit in memory).
 MAX_STEPS = 10**9  # longest run or dwell, in steps
 MAX_AGENTS = 10_000  # graphs are dense N x N weight matrices
@@ -191,6 +191,4 @@ class Table:
         return self.data.get(key, default)
 
 
-def multiple_of(x: float, dt: float) -> bool:
-    r = x / dt
-    return abs(r - round(r)) <= STEP_TOL
+multiple_of = is_multiple_of  # on the step grid, to the tolerance schedules.step_segments accepts

@@ -29,7 +29,7 @@ from .arms import ArmsWorld
 from .protocols import state_feedback
 from .robot import RobotParams, linearising_torque, state_from_joints
 from .scenarios import RobotScenario
-from .schedules import step_segments
+from .schedules import n_steps as schedule_steps, step_segments
 from .trajectory import Trajectory
 
 __all__ = [
@@ -190,8 +190,6 @@ def simulate_mujoco(
     it must have the scenario's arms, ``dt`` and integrator. ``trajectory.extra`` names the
     controller used (``"controller"``).
     """
-    from .reference import n_steps_for
-
     duration = scenario.duration if duration is None else duration
     dt = scenario.dt if dt is None else dt
     integrator = scenario.integrator if integrator is None else integrator
@@ -199,7 +197,7 @@ def simulate_mujoco(
         raise ValueError(f"unknown integrator {integrator!r}; expected one of {', '.join(INTEGRATORS)}")
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
-    n_steps = n_steps_for(duration, dt)
+    n_steps = schedule_steps(duration, dt)
     segments = step_segments(scenario.schedule, n_steps, dt)
     p = scenario.params
     if world is None:

@@ -30,7 +30,7 @@ from .protocols import (
 )
 from .robot import joint_accelerations, joints_from_state, linearising_torque, state_from_joints
 from .scenarios import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
-from .schedules import Schedule, step_segments
+from .schedules import Schedule, n_steps, step_segments
 from .trajectory import Trajectory
 
 __all__ = [
@@ -42,12 +42,7 @@ __all__ = [
 ]
 
 
-def n_steps_for(duration: float, dt: float) -> int:
-    n = duration / dt
-    k = int(round(n))
-    if abs(n - k) > 1e-6 * max(1.0, n):
-        raise ValueError(f"duration {duration:g} is not a whole number of steps of dt = {dt:g}")
-    return k
+n_steps_for = n_steps  # the step count of a run: schedules.n_steps
 
 
 def closed_loop_matrix(rhs: Callable[[np.ndarray, np.ndarray], np.ndarray], dim: int, L: np.ndarray) -> np.ndarray:

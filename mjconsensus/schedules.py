@@ -24,9 +24,26 @@ __all__ = [
     "UJQSCReport",
     "check_ujqsc",
     "step_segments",
+    "n_steps",
+    "is_multiple_of",
+    "STEP_TOL",
 ]
 
 _TIME_EPS = 1e-9
+STEP_TOL = 1e-6  # how far (in steps) a switching instant or a duration may sit off the step grid
+
+
+def is_multiple_of(x: float, dt: float) -> bool:
+    """True if ``x`` is a whole number of steps ``dt`` (to ``STEP_TOL`` of a step)."""
+    r = x / dt
+    return abs(r - round(r)) <= STEP_TOL
+
+
+def n_steps(duration: float, dt: float) -> int:
+    """``duration / dt`` as a whole number of steps; ``ValueError`` if it is not one."""
+    if not is_multiple_of(duration, dt):
+        raise ValueError(f"duration {duration!r} is not a whole number of steps of dt = {dt!r}")
+    return int(round(duration / dt))
 
 
 @dataclass(frozen=True)
@@ -315,19 +332,18 @@ def step_segments(schedule: Schedule, n_steps: int, dt: float) -> list[tuple[int
     """Constant-graph runs of steps: ``(first_step, stop_step, graph_index)``.
 
     Step ``k`` covers ``[k dt, (k+1) dt)``. Every switching instant must fall on the step
-    grid (to 1e-9 of a step), so that the graph is constant within each step and switches
+    grid (to ``STEP_TOL`` of a step), so that the graph is constant within each step and switches
     exactly at the instant; otherwise a ``ValueError`` says which switch does not.
     """
     if n_steps < 0 or dt <= 0:
         raise ValueError(f"need n_steps >= 0 and dt > 0, got {n_steps}, {dt}")
     segs: list[tuple[int, int, int]] = []
     for iv in schedule.intervals(n_steps * dt):
-        a = iv.start / dt
-        ka = int(round(a))
-        if abs(a - ka) > 1e-6:
+        ka = int(round(iv.start / dt))
+        if not is_multiple_of(iv.start, dt):
             raise ValueError(f"switch at t = {iv.start:g} s is not a multiple of dt = {dt:g} s")
         kb = int(round(iv.stop / dt)) if np.isfinite(iv.stop) else n_steps
-        if abs(iv.stop / dt - kb) > 1e-6 and kb < n_steps:
+        if kb < n_steps and not is_multiple_of(iv.stop, dt):
             raise ValueError(f"switch at t = {iv.stop:g} s is not a multiple of dt = {dt:g} s")
         kb = min(kb, n_steps)
         if kb <= ka:
