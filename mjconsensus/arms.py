@@ -50,8 +50,9 @@ def arm_model(params: RobotParams, *, name: str = "arm") -> mjcf.RootElement:
     link = arm.find("body", "link")
     link.inertial.mass = params.mass
     link.inertial.pos = (0.0, 0.0, -params.com_length)
-    # Only the axis (y) inertia matters for a hinge; keep the others equal and positive.
-    link.inertial.diaginertia = (max(I_com, 1e-6),) * 3 if I_com > 0 else (1e-9, 1e-9, 1e-9)
+    # Only the axis (y) inertia matters for a hinge; keep the others equal. A point mass
+    # (I = M L^2) gets a negligible positive inertia about its centre, which MuJoCo requires.
+    link.inertial.diaginertia = (max(I_com, 1e-9),) * 3
     arm.find("geom", "bob").pos = (0.0, 0.0, -params.com_length)
     rotor = arm.find("body", "rotor")
     rotor.inertial.diaginertia = (params.rotor_inertia,) * 3

@@ -38,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     r = sub.add_parser("run", help="simulate a scenario and print a summary")
     r.add_argument("scenario", help="a shipped scenario (see 'mjconsensus scenarios') or a scenario .toml file")
-    r.add_argument("--duration", type=_positive_float, help="simulated time [s] (steps for example3)")
+    r.add_argument("--duration", type=_positive_float, help="simulated time [s] (a number of steps for discrete-time scenarios)")
     r.add_argument("--dt", type=_positive_float, help="sample/step time [s]")
     r.add_argument("--engine", choices=("reference", "mujoco"), help="default: mujoco for robot arms, reference otherwise")
     r.add_argument("--summary", type=Path, metavar="PATH", help="write the JSON summary here (default: the file's [outputs] summary)")
@@ -128,8 +128,8 @@ def cmd_run(args) -> int:
 
 
 def _print_summary(s: dict, unit: str) -> None:
-    print(f"{s['scenario']} on {s['engine']}: {s['status']}, {s['time_reached']:g} {unit} in {s['steps']} steps, "
-          f"{s['wall_time_s']:.2f} s wall")
+    reached = f"{s['steps']} steps" if unit == "steps" else f"{s['time_reached']:g} s in {s['steps']} steps"
+    print(f"{s['scenario']} on {s['engine']}: {s['status']}, {reached}, {s['wall_time_s']:.2f} s wall")
     print(f"spread of the final states (max over components of max_i - min_i): {s['spread']:.3e}")
     if "final_q_link" in s:
         print("final link angles  [rad]:", _fmt_row(s["final_q_link"]))

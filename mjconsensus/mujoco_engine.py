@@ -112,10 +112,14 @@ def warning_counts(d: mujoco.MjData) -> dict[str, int]:
     return {name: int(d.warning[i].number) for i, name in enumerate(WARNING_NAMES)}
 
 
+# Warnings that mean the numbers no longer mean anything (checked after every step).
+_FATAL_WARNINGS = [(int(getattr(mujoco.mjtWarning, f"mjWARN_{n}")), n) for n in ("BADQPOS", "BADQVEL", "BADQACC", "BADCTRL", "INERTIA")]
+
+
 def _divergence_reason(ctrl: ConsensusController, d: mujoco.MjData, torque_limit: float | None) -> str | None:
     if ctrl.error is not None:
         return f"the controller raised {type(ctrl.error).__name__}: {ctrl.error}"
-    bad = [n for n, c in warning_counts(d).items() if c and n in ("BADQPOS", "BADQVEL", "BADQACC", "BADCTRL", "INERTIA")]
+    bad = [name for i, name in _FATAL_WARNINGS if d.warning[i].number]
     if bad:
         return "MuJoCo warned " + ", ".join(bad)
     if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):

@@ -18,7 +18,6 @@ from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 from .gains import chain_matrices
@@ -209,6 +208,8 @@ def simulate_robot_ode(sc: RobotScenario, *, duration: float | None = None, rtol
 
     Returns ``(switch_times (K+1,), joints at those times (K+1, N, 4))``.
     """
+    from scipy.integrate import solve_ivp  # only this check needs it; keep it off the import of every run
+
     duration = sc.duration if duration is None else duration
     p = sc.params
     K1, K2 = sc.gains.K1, sc.gains.K2

@@ -104,7 +104,7 @@ def summary(res: RunResult) -> dict:
         out["spread_q_rotor"] = spread(q_rotor)
         out["time_to_agreement_s"] = time_to_agreement(tr.times, tr.joints[:, :, 0], AGREEMENT_TOL_RAD)
         out["time_to_agreement_tol_rad"] = AGREEMENT_TOL_RAD
-    if isinstance(res.scenario, DiscreteScenario) or getattr(res.scenario, "seed", None) is not None:
+    if getattr(res.scenario, "seed", None) is not None:  # the seed of a random initial state
         out["seed"] = res.scenario.seed
     if getattr(res.scenario, "unproven", None) is not None:  # checked on loading: theorem conditions that fail
         out["unproven"] = list(res.scenario.unproven)
