@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -104,27 +105,36 @@ def cmd_run(args) -> int:
                        overrides={"duration": args.duration, "dt": args.dt})
     paths = _output_paths(args, sc)
     engine = args.engine or default_engine(sc)
-    if paths.video is not None and engine != "mujoco":
-        raise UsageError(f"--video renders the MuJoCo arms; scenario {sc.name!r} runs on the {engine} engine")
+    try:
+        paths.check(engine=engine, discrete=sc.kind == "discrete")
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     total = n_steps(sc.duration, sc.dt)
+    unavailable: tuple[type[BaseException], ...] = ()
+    if engine == "mujoco":
+        from .native import NativeUnavailable
+
+        unavailable = (NativeUnavailable,)
     with progress_hook(total, enabled=False if args.no_progress else None) as hook:
         try:
             options = {"controller": args.controller} if engine == "mujoco" else {}
             res = run(sc, engine=engine, progress=hook, **options)
         except ValueError as e:
             raise UsageError(str(e)) from None
+        except unavailable as e:
+            raise UsageError(f"the native controller is unavailable ({e}); use --controller auto or python") from None
     s = summary(res)
     _print_summary(s, "steps" if res.trajectory.discrete else "s")
     if res.trajectory.status != "completed":
         print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to t = {s['time_reached']:g}",
               file=sys.stderr)
-    try:
-        written = write_outputs(res, paths, summary_data=s)
-    except ValueError as e:
-        raise UsageError(str(e)) from None
+    written, failed = write_outputs(res, paths, summary_data=s)
     for kind, path in written.items():
         print(f"{kind} written to {path}")
-    return {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
+    for message in failed.values():
+        print(f"mjconsensus: error: {message}", file=sys.stderr)
+    code = {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
+    return 1 if failed and code == 0 else code
 
 
 def _print_summary(s: dict, unit: str) -> None:
@@ -194,7 +204,19 @@ def cmd_show(args) -> int:
     return 0
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"mjconsensus: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
+    with warnings.catch_warnings():  # restores the process's warning display afterwards
+        warnings.showwarning = _one_line_warning  # e.g. the native controller falling back to Python
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -209,6 +231,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("mjconsensus: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # stdout closed early (e.g. piped into head): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":  # pragma: no cover

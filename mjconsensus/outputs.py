@@ -31,6 +31,24 @@ class OutputPaths:
     video_size: tuple[int, int] = (640, 360)
     progress: bool | None = None  # rendering progress bar: None = only on a terminal
 
+    def check(self, *, engine: str, discrete: bool) -> None:
+        """Refuse, before anything runs, outputs this run cannot write (``ValueError``)."""
+        if self.video is not None and engine != "mujoco":
+            raise ValueError(f"--video / [outputs] video ({self.video}) renders the MuJoCo arms; "
+                             f"this run is on the {engine} engine")
+        if self.rrd_max_rate_hz is not None and discrete:
+            raise ValueError("--rrd-max-rate is for continuous time; a discrete-time run records every step")
+        for kind in ("summary", "rrd", "plot", "video"):
+            path = getattr(self, kind)
+            if path is None:
+                continue
+            if path.is_dir():
+                raise ValueError(f"{kind} path {path} is a directory; expected a file name")
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise ValueError(f"cannot create the folder for the {kind} ({path.parent}): {e.strerror or e}") from None
+
 
 def _sample_rows(times: np.ndarray, rate_hz: float) -> np.ndarray:
     """Indices of the first sample at or after each tick of ``rate_hz``, plus the last one."""
@@ -53,42 +71,56 @@ def record(path: Path, scenario, tr, *, frames=None, max_rate_hz: float | None =
     return write_recording(path, scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
 
 
-def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | None = None) -> dict[str, Path]:
-    """Write the requested outputs; returns what was written, by kind.
+def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | None = None) -> tuple[dict, dict]:
+    """Write the requested outputs, each on its own: one that fails does not stop the others.
 
-    ``summary_data`` is ``runner.summary(res)`` if the caller has it already.
+    ``summary_data`` is ``runner.summary(res)`` if the caller has it already. Returns
+    ``(written, failed)``: paths by kind, and the error message by kind.
     """
     written: dict[str, Path] = {}
+    failed: dict[str, str] = {}
+
+    def attempt(kind: str, write) -> None:
+        try:
+            write()
+            written[kind] = getattr(paths, kind)
+        except (OSError, ValueError, RuntimeError) as e:
+            failed[kind] = f"could not write the {kind} to {getattr(paths, kind)}: {e}"
+
     if paths.summary is not None:  # first: the summary must survive anything that follows
-        paths.summary.parent.mkdir(parents=True, exist_ok=True)
         data = summary(res) if summary_data is None else summary_data
-        paths.summary.write_text(json.dumps(data, indent=2) + "\n")
-        written["summary"] = paths.summary
+        attempt("summary", lambda: paths.summary.write_text(json.dumps(data, indent=2) + "\n"))
     tr = res.trajectory
     world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
-    frames = None
-    if paths.video is not None:
+    frames = []  # rendered once, written to the MP4 and, if asked for, into the recording
+
+    def video() -> None:
         if world is None:
-            raise ValueError("--video needs a run of the mujoco engine (robot arms)")
+            raise ValueError("a video needs a run of the mujoco engine (robot arms)")
+        from .progress import progress_hook
         from .scene3d import VideoFrames
         from .video import render_frames, write_video
-
-        from .progress import progress_hook
 
         rows = _sample_rows(tr.times, paths.video_fps)
         w, h = paths.video_size
         with progress_hook(len(rows), enabled=paths.progress, desc="rendering", min_steps=50, unit="frame") as hook:
             images = render_frames(world.model, qpos[rows], width=w, height=h, camera="front", fps=paths.video_fps,
                                    progress=hook)
+        frames.append(VideoFrames(tr.times[rows], images, name="front"))  # named after the MuJoCo camera
         write_video(paths.video, images, paths.video_fps)
-        frames = VideoFrames(tr.times[rows], images, name="front")  # the MuJoCo camera it came from
-        written["video"] = paths.video
-    if paths.rrd is not None:
-        record(paths.rrd, res.scenario, tr, frames=frames, max_rate_hz=paths.rrd_max_rate_hz)
-        written["rrd"] = paths.rrd
-    if paths.plot is not None:
+
+    def plot() -> None:
         from .plots import plot_trajectory
 
+        if len(tr.times) < 2:
+            raise ValueError(f"the run stopped at its first sample ({tr.message}); there is nothing to plot")
         plot_trajectory(res.scenario, tr, paths.plot)
-        written["plot"] = paths.plot
-    return written
+
+    if paths.video is not None:
+        attempt("video", video)
+    if paths.rrd is not None:
+        attempt("rrd", lambda: record(paths.rrd, res.scenario, tr, frames=frames[0] if frames else None,
+                                      max_rate_hz=paths.rrd_max_rate_hz))
+    if paths.plot is not None:
+        attempt("plot", plot)
+    return written, failed

@@ -107,7 +107,15 @@ def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
     states, u, gidx = simulate_chain_states(sc.gains, sc.schedule, x0, n_steps, sc.dt)
     joints = joints_from_state(states, p)
     tau = linearising_torque(*np.moveaxis(joints, -1, 0), u, p)
-    return Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx, joints=joints, torques=tau)
+    tr = Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx, joints=joints, torques=tau)
+    if sc.torque_limit is not None:  # as in MuJoCo: stop at the first sample that asks for more
+        peak = np.abs(tau).max(axis=1)
+        over = np.flatnonzero(~(peak <= sc.torque_limit))
+        if over.size:
+            k = int(over[0])
+            tr = tr.truncated(k + 1, status="diverged", message=f"diverged at t = {tr.times[k]:.6g} s: a torque of "
+                              f"{peak[k]:.4g} N m exceeded the limit of {sc.torque_limit:g} N m")
+    return tr
 
 
 def _simulate_chain(sc: ChainScenario, n_steps: int) -> Trajectory:
@@ -197,7 +205,7 @@ def simulate(scenario, *, duration: float | None = None, dt: float | None = None
         if type(scenario) not in runners:
             raise TypeError(f"unknown scenario type {type(scenario).__name__}")
         tr = runners[type(scenario)](scenario, n)
-    if len(tr.times) < n + 1:
+    if tr.status == "completed" and len(tr.times) < n + 1:
         unit = "steps" if tr.discrete else "s"
         tr = tr.truncated(len(tr.times), status="interrupted", message=f"interrupted at {tr.times[-1]:g} {unit}")
     return tr

@@ -643,16 +643,23 @@ def test_random_schedule_and_random_robot_state_load(tmp_path):
     assert_scenarios_equal(config.loads(config.dumps(sc)), sc, skip=set())
 
 
-def test_the_documented_complete_example_loads(tmp_path):
+def test_the_documented_complete_example_loads_and_runs(tmp_path, monkeypatch, capsys):
     root = Path(__file__).resolve().parents[1]
     text = (root / "README.md").read_text()
     blocks = [b.split("```", 1)[0] for b in text.split("```toml\n")[1:]]
     blocks = [b for b in blocks if 'name = "arms-random"' in b]
     assert blocks, "the README's complete scenario-file example is missing"
-    sc = config.load_file(write(tmp_path, blocks[0], "arms-random.toml"))
-    assert sc.name == "arms-random" and sc.kind == "robot" and sc.seed == 2024 and sc.torque_limit == 50.0
+    path = write(tmp_path, blocks[0], "arms-random.toml")
+    sc = config.load_file(path)
+    assert sc.name == "arms-random" and sc.kind == "robot" and sc.seed == 2024 and sc.torque_limit == 5000.0
     assert isinstance(sc.schedule, RandomSchedule) and sc.outputs["summary"] == "out/arms-random.json"
     assert sc.schedule.graphs[1].weights[1, 2] == 0.5  # 2 <- 3 with weight 0.5
+    # As a user would run it (shortened): every output of its [outputs] table is written.
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["run", str(path), "--duration", "0.2", "--video-fps", "10", "--no-progress"]) == 0
+    assert "arms-random on mujoco: completed" in capsys.readouterr().out
+    for name in ("arms-random.json", "arms-random.rrd", "arms-random.png", "arms-random.mp4"):
+        assert (tmp_path / "out" / name).stat().st_size > 0
 
 
 # any TOML value a user might put in a field

@@ -101,3 +101,21 @@ def test_reference_stops_on_ctrl_c_with_what_it_has(monkeypatch):
     # G1, G2, G3 ran for 0.1 s each at dt = 10 ms before G4 needed its step map.
     assert len(tr.times) == 31 and tr.times[-1] == 0.3
     assert np.all(np.isfinite(tr.states)) and tr.estimates.shape == tr.states.shape
+
+
+def test_both_engines_stop_at_the_torque_limit():
+    """The limit is checked by the reference too: both stop where the torque first exceeds it."""
+    from dataclasses import replace
+
+    from mjconsensus import reference, scenarios
+    from mjconsensus.mujoco_engine import simulate_mujoco
+
+    sc = replace(scenarios.example1(duration=3.0), torque_limit=1000.0)
+    ref = reference.simulate(sc)
+    mj, _ = simulate_mujoco(sc)
+    assert ref.status == mj.status == "diverged"
+    assert 0 < len(ref.times) < 3001
+    # MuJoCo also checks the torques of the intermediate RK4 stages, so it may stop one step earlier.
+    assert abs(len(mj.times) - len(ref.times)) <= 1
+    # The last sample kept is the one whose torque crossed the limit; none before it did.
+    assert np.abs(ref.torques[:-1]).max() <= 1000.0 < np.abs(ref.torques[-1]).max()
