@@ -19,6 +19,7 @@ __all__ = [
     "laplacian",
     "union",
     "roots",
+    "source_groups",
     "is_quasi_strongly_connected",
     "is_strongly_connected",
     "reachable_from",
@@ -137,12 +138,11 @@ def reachable_from(weights: np.ndarray, source: int) -> np.ndarray:
     return seen
 
 
-def roots(graph: Digraph | np.ndarray) -> list[int]:
-    """Root (centre) nodes, 0-based: nodes with a directed path to every other node.
+def source_groups(graph: Digraph | np.ndarray) -> list[list[int]]:
+    """Strongly connected groups of agents (0-based) that no agent outside them reaches.
 
-    Works on the condensation: the graph has roots iff exactly one strongly connected
-    component has no edge coming in from another component, and then the roots are
-    that component's nodes. ``O(N + E)``, so it serves for thousands of agents.
+    These are the components of the condensation with no incoming edge; the graph has a
+    root iff there is exactly one, and then its members are the roots. ``O(N + E)``.
     """
     w = graph.weights if isinstance(graph, Digraph) else np.asarray(graph)
     n = w.shape[0]
@@ -152,10 +152,13 @@ def roots(graph: Digraph | np.ndarray) -> list[int]:
     has_incoming = np.zeros(label.max() + 1, dtype=bool)
     cross = label[sender] != label[receiver]
     has_incoming[label[receiver[cross]]] = True
-    sources = np.flatnonzero(~has_incoming)
-    if len(sources) != 1:
-        return []
-    return [int(i) for i in np.flatnonzero(label == sources[0])]
+    return [np.flatnonzero(label == c).tolist() for c in np.flatnonzero(~has_incoming)]
+
+
+def roots(graph: Digraph | np.ndarray) -> list[int]:
+    """Root (centre) nodes, 0-based: nodes with a directed path to every other node."""
+    groups = source_groups(graph)
+    return groups[0] if len(groups) == 1 else []
 
 
 def is_quasi_strongly_connected(graph: Digraph | np.ndarray) -> bool:

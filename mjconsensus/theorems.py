@@ -13,10 +13,8 @@ detectability are checked by the loader as hard errors, not here.)
 from __future__ import annotations
 
 import numpy as np
-from scipy import sparse
-from scipy.sparse import csgraph
 
-from .graphs import union
+from .graphs import source_groups, union
 from .scenarios import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
 from .schedules import ExplicitSchedule, PeriodicSchedule, RandomSchedule, check_ujqsc
 
@@ -47,22 +45,6 @@ def polynomial_text(coeffs, var: str = "s") -> str:
         term = mag if power == 0 else (var if mag == "1" else f"{mag} {var}") + (f"^{power}" if power > 1 else "")
         parts.append(("- " if x < 0 else "+ ") + term)
     return " ".join(parts)
-
-
-def source_groups(weights: np.ndarray) -> list[list[int]]:
-    """Strongly connected groups (0-based) that no agent outside them reaches.
-
-    A graph has a root iff there is exactly one such group.
-    """
-    w = np.asarray(weights)
-    n = w.shape[0]
-    receiver, sender = np.nonzero(w > 0)
-    adj = sparse.csr_matrix((np.ones(len(sender)), (sender, receiver)), shape=(n, n))
-    _, label = csgraph.connected_components(adj, directed=True, connection="strong")
-    incoming = np.zeros(label.max() + 1, dtype=bool)
-    cross = label[sender] != label[receiver]
-    incoming[label[receiver[cross]]] = True
-    return [np.flatnonzero(label == c).tolist() for c in np.flatnonzero(~incoming)]
 
 
 def values_text(values) -> str:
