@@ -26,7 +26,7 @@ import numpy as np
 from scipy import sparse
 
 from .arms import ArmsWorld
-from .protocols import state_feedback
+from .protocols import apply_by_graph, state_feedback
 from .robot import RobotParams, linearising_torque, state_from_joints
 from .scenarios import RobotScenario
 from .schedules import n_steps as schedule_steps, step_segments
@@ -276,10 +276,7 @@ def _trajectory(world, ctrl, scenario, laplacians, qpos, qvel, gidx, dt) -> Traj
     p = scenario.params
     x = state_from_joints(*cols, p)
     # The protocol for all samples of one graph at once; sparse L: O(edges) per sample.
-    u = np.empty(x.shape[:2])
-    for g, L in enumerate(laplacians):
-        sel = gidx == g
-        if sel.any():
-            u[sel] = state_feedback(x[sel], sparse.csr_matrix(L), ctrl.K1, ctrl.K2)
+    sparse_laps = [sparse.csr_matrix(L) for L in laplacians]
+    u = apply_by_graph(lambda xs, L: state_feedback(xs, L, ctrl.K1, ctrl.K2), gidx, sparse_laps, x)
     tau = linearising_torque(*cols, u, p)
     return Trajectory(np.arange(len(qpos)) * dt, x, u, gidx, joints=np.stack(cols, axis=-1), torques=tau)

@@ -1,7 +1,8 @@
 """The paper's four consensus protocols, vectorised over agents.
 
-Arrays: ``x``, ``s``, ``z`` are ``(N, m)`` (one row per agent); ``L`` is the ``(N, N)``
-Laplacian of the active graph (dense or scipy.sparse); ``y`` is ``(N,)``.
+Arrays: ``x``, ``s``, ``z`` are ``(N, m)`` (one row per agent), or ``(T, N, m)`` for ``T``
+samples under the same graph; ``L`` is the ``(N, N)`` Laplacian of the active graph (dense or
+scipy.sparse); ``y`` is ``(N,)`` or ``(T, N)``.
 ``sum_j alpha^{ij} K (x_i - x_j)`` is row ``i`` of ``L (x K^T)``.
 """
 
@@ -15,7 +16,13 @@ __all__ = [
     "general_lti_feedback",
     "discrete_observer_feedback",
     "normalized_laplacian",
+    "apply_by_graph",
 ]
+
+
+def _coupling(L, v: np.ndarray) -> np.ndarray:
+    """``L v`` for ``v`` of shape ``(N,)`` or ``(T, N)`` (a batch of samples)."""
+    return (L @ v.T).T
 
 
 def state_feedback(x: np.ndarray, L, K1: np.ndarray, K2: np.ndarray) -> np.ndarray:
@@ -25,7 +32,7 @@ def state_feedback(x: np.ndarray, L, K1: np.ndarray, K2: np.ndarray) -> np.ndarr
     ``(N,)`` or ``(T, N)``.
     """
     xbar = x @ K2  # (N,) or (T, N): the first-order variables of eq. tmp5
-    return x @ K1 - (L @ xbar.T).T
+    return x @ K1 - _coupling(L, xbar)
 
 
 def observer_feedback(s, y, L, K1, K2, K3, A, B, C) -> tuple[np.ndarray, np.ndarray]:
@@ -36,7 +43,7 @@ def observer_feedback(s, y, L, K1, K2, K3, A, B, C) -> tuple[np.ndarray, np.ndar
     Returns ``(u (N,), ds (N, m))``.
     """
     u = state_feedback(s, L, K1, K2)
-    ds = s @ (A + np.outer(K3, C)).T + np.outer(u, np.ravel(B)) - np.outer(y, K3)
+    ds = s @ (A + np.outer(K3, C)).T + u[..., None] * np.ravel(B) - np.asarray(y)[..., None] * K3
     return u, ds
 
 
@@ -47,8 +54,8 @@ def general_lti_feedback(s, y, L, K1, K2, K3, A, B, C, T, a_g) -> tuple[np.ndarr
     ``ds_i/dt = (A + K3 C) s_i + B u_i - K3 y_i``. Returns ``(u (N,), ds (N, m))``.
     """
     zs = s @ T.T
-    u = zs @ (K1 - a_g) - L @ (zs @ K2)
-    ds = s @ (A + np.outer(K3, C)).T + np.outer(u, np.ravel(B)) - np.outer(y, K3)
+    u = zs @ (K1 - a_g) - _coupling(L, zs @ K2)
+    ds = s @ (A + np.outer(K3, C)).T + u[..., None] * np.ravel(B) - np.asarray(y)[..., None] * K3
     return u, ds
 
 
@@ -64,6 +71,24 @@ def discrete_observer_feedback(z, y, L, K4, K5, K6, A, B, C) -> tuple[np.ndarray
     ``u_i[k] = K4 z_i - (1 + sum_j alpha^{ij})^{-1} sum_j alpha^{ij} K5 (z_i - z_j)``,
     ``z_i[k+1] = (A + K6 C) z_i + B u_i - K6 y_i``. Returns ``(u (N,), z_next (N, m))``.
     """
-    u = z @ K4 - normalized_laplacian(L) @ (z @ K5)
-    z_next = z @ (A + np.outer(K6, C)).T + np.outer(u, np.ravel(B)) - np.outer(y, K6)
+    u = z @ K4 - _coupling(normalized_laplacian(L), z @ K5)
+    z_next = z @ (A + np.outer(K6, C)).T + u[..., None] * np.ravel(B) - np.asarray(y)[..., None] * K6
     return u, z_next
+
+
+def apply_by_graph(fn, graph_index: np.ndarray, laplacians, *samples: np.ndarray) -> np.ndarray:
+    """``fn(*samples_t, L_sigma(t))`` for every sample ``t``, one batched call per graph.
+
+    ``samples`` are ``(T, ...)`` arrays; ``fn`` takes them batched with the Laplacian last and
+    returns ``(T_g, ...)``. Used to compute the recorded inputs of whole trajectories.
+    """
+    out = None
+    for g, L in enumerate(laplacians):
+        sel = np.asarray(graph_index) == g
+        if not sel.any():
+            continue
+        part = fn(*(a[sel] for a in samples), L)
+        if out is None:
+            out = np.empty((len(graph_index), *part.shape[1:]), dtype=part.dtype)
+        out[sel] = part
+    return out

@@ -22,6 +22,7 @@ from scipy.linalg import expm
 
 from .gains import chain_matrices
 from .protocols import (
+    apply_by_graph,
     discrete_observer_feedback,
     general_lti_feedback,
     observer_feedback,
@@ -79,11 +80,6 @@ def simulate_linear(rhs, v0: np.ndarray, schedule: Schedule, n_steps: int, dt: f
     return out[: done + 1], gidx[: done + 1]
 
 
-def _inputs(fn, values, gidx, schedule) -> np.ndarray:
-    laps = schedule.laplacians()
-    return np.stack([fn(v, laps[g]) for v, g in zip(values, gidx)])
-
-
 def simulate_chain_states(gains, schedule, x0, n_steps, dt):
     """Example 1's linearised chain: ``(states (T, N, m), inputs (T, N), graph_index)``."""
     N, m = x0.shape
@@ -96,7 +92,7 @@ def simulate_chain_states(gains, schedule, x0, n_steps, dt):
 
     vals, gidx = simulate_linear(rhs, x0, schedule, n_steps, dt)
     states = vals.reshape(-1, N, m)
-    u = _inputs(lambda x, L: state_feedback(x, L, K1, K2), states, gidx, schedule)
+    u = apply_by_graph(lambda x, L: state_feedback(x, L, K1, K2), gidx, schedule.laplacians(), states)
     return states, u, gidx
 
 
@@ -145,8 +141,7 @@ def _simulate_observer(sc, protocol, A, B, x0, s0, n_steps) -> Trajectory:
     vals, gidx = simulate_linear(rhs, np.concatenate([x0.ravel(), s0.ravel()]), sc.schedule, n_steps, sc.dt)
     states = vals[:, : N * m].reshape(-1, N, m)
     est = vals[:, N * m :].reshape(-1, N, m)
-    laps = sc.schedule.laplacians()
-    u = np.stack([protocol(x, s, laps[g])[0] for x, s, g in zip(states, est, gidx)])
+    u = apply_by_graph(lambda x, s, L: protocol(x, s, L)[0], gidx, sc.schedule.laplacians(), states, est)
     return Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx, estimates=est)
 
 

@@ -214,3 +214,36 @@ def test_state_feedback_on_a_batch_of_samples_equals_one_at_a_time():
     tol = 64 * np.finfo(float).eps * (np.abs(x).max() * (np.abs(K1).sum() + N * np.abs(K2).sum()))
     np.testing.assert_allclose(state_feedback(x, L, K1, K2), one_by_one, rtol=0, atol=tol)
     np.testing.assert_allclose(state_feedback(x, sparse.csr_matrix(L), K1, K2), one_by_one, rtol=0, atol=tol)
+
+
+def test_observer_protocols_on_a_batch_equal_one_at_a_time():
+    from mjconsensus.gains import canonical_transform
+    from mjconsensus.protocols import apply_by_graph, discrete_observer_feedback, general_lti_feedback, observer_feedback
+    from mjconsensus.scenarios import AIRCRAFT_A, AIRCRAFT_B, AIRCRAFT_C, AIRCRAFT_K3
+
+    rng = np.random.default_rng(9)
+    T = 6
+    s, x = rng.normal(size=(T, N, M)), rng.normal(size=(T, N, M))
+    L = lap(rng.integers(0, 2, size=(N, N)) * (1 - np.eye(N)))
+    K1, K2, K3, C = rng.normal(size=M), rng.normal(size=M), rng.normal(size=M), rng.normal(size=M)
+    A, B = np.eye(M, k=1), np.eye(M)[-1]
+    cf = canonical_transform(AIRCRAFT_A, AIRCRAFT_B)
+    calls = [
+        lambda s_, x_, L_: observer_feedback(s_, x_ @ C, L_, K1, K2, K3, A, B, C),
+        lambda s_, x_, L_: general_lti_feedback(s_, x_ @ AIRCRAFT_C, L_, K1, K2, AIRCRAFT_K3, AIRCRAFT_A, AIRCRAFT_B,
+                                                AIRCRAFT_C, cf.T, cf.a_g),
+        lambda s_, x_, L_: discrete_observer_feedback(s_, x_ @ C, L_, K1, K2, K3, A, B, C),
+    ]
+    for fn in calls:
+        batch_u, batch_next = fn(s, x, L)
+        for t in range(T):
+            u, nxt = fn(s[t], x[t], L)
+            scale = 1 + np.abs(u).max() + np.abs(nxt).max()
+            np.testing.assert_allclose(batch_u[t], u, rtol=0, atol=64 * np.finfo(float).eps * scale * N)
+            np.testing.assert_allclose(batch_next[t], nxt, rtol=0, atol=64 * np.finfo(float).eps * scale * N)
+    # apply_by_graph: each sample gets its own graph's Laplacian.
+    L2 = lap(np.ones((N, N)) - np.eye(N))
+    gidx = np.array([0, 1, 1, 0, 1, 0])
+    u = apply_by_graph(lambda s_, L_: state_feedback(s_, L_, K1, K2), gidx, [L, L2], s)
+    for t in range(T):
+        np.testing.assert_allclose(u[t], state_feedback(s[t], [L, L2][gidx[t]], K1, K2), rtol=0, atol=1e-12)
