@@ -86,7 +86,6 @@ class ArmsWorld:
       model, data: the compiled ``mujoco.MjModel`` / ``mujoco.MjData``.
       physics: the dm_control ``mjcf.Physics`` they belong to.
       link_qpos, rotor_qpos, link_dof, rotor_dof, actuator: ``(N,)`` int index arrays.
-      moving_bodies: ids of the arms' links and rotors (for poses in recordings).
     """
 
     mjcf_model: mjcf.RootElement
@@ -98,7 +97,6 @@ class ArmsWorld:
     link_dof: np.ndarray
     rotor_dof: np.ndarray
     actuator: np.ndarray
-    moving_bodies: np.ndarray
 
     @classmethod
     def create(cls, params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator: str = "RK4") -> "ArmsWorld":
@@ -112,13 +110,11 @@ class ArmsWorld:
             return np.array([mujoco.mj_name2id(m, kind, f"arm_{i}/{suffix}") for i in range(1, n_arms + 1)])
 
         jl, jr = ids(mujoco.mjtObj.mjOBJ_JOINT, "link"), ids(mujoco.mjtObj.mjOBJ_JOINT, "rotor")
-        bodies = np.concatenate([ids(mujoco.mjtObj.mjOBJ_BODY, "link"), ids(mujoco.mjtObj.mjOBJ_BODY, "rotor")])
         return cls(
             scene, physics, m, d,
             link_qpos=m.jnt_qposadr[jl].copy(), rotor_qpos=m.jnt_qposadr[jr].copy(),
             link_dof=m.jnt_dofadr[jl].copy(), rotor_dof=m.jnt_dofadr[jr].copy(),
             actuator=ids(mujoco.mjtObj.mjOBJ_ACTUATOR, "motor"),
-            moving_bodies=np.sort(bodies),
         )
 
     @property

@@ -263,11 +263,6 @@ class NativeController:
     def max_abs_torque(self) -> float:
         return float(self._ctx.max_abs_torque)
 
-    @property
-    def n_calls(self) -> int:
-        """How many times MuJoCo called the callback with this controller active."""
-        return int(self._ctx.ncall)
-
     def activate(self) -> None:
         """Make the callback read this controller (one controller at a time per process)."""
         self._lib.mjc_set_context(self._ctx_p)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,7 +27,6 @@ class RunResult:
     steps: int
     wall_time_s: float
     mujoco_warnings: dict[str, int] | None = None
-    extra: dict = field(default_factory=dict)
 
 
 def default_engine(scenario) -> str:
@@ -112,5 +111,4 @@ def summary(res: RunResult) -> dict:
         out["mujoco_warnings"] = res.mujoco_warnings
     if "controller" in tr.extra:
         out["controller"] = tr.extra["controller"]
-    out.update(res.extra)
     return out

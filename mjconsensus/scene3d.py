@@ -1,7 +1,7 @@
 """What a 3D view needs of a simulation: geometry once, body poses over time (pure numpy).
 
-The MuJoCo engine fills a :class:`Scene3D` (``trajectory.extra["scene"]``) and the recording
-draws it; neither side needs the other. Conventions are MuJoCo's: positions in metres in the
+:func:`mjconsensus.video.scene_from_qpos` builds a :class:`Scene3D` from a MuJoCo run (what
+``mjconsensus run --rrd`` does) and the recording draws it; neither side needs the other. Conventions are MuJoCo's: positions in metres in the
 world frame, quaternions ``(w, x, y, z)``, geom sizes with MuJoCo's meaning.
 """
 

@@ -81,10 +81,6 @@ class Schedule:
     def intervals(self, t_end: float) -> list[Interval]:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    @property
-    def is_periodic(self) -> bool:
-        return False
-
     def index_at(self, t: float) -> int:
         """Active graph index at time ``t`` (0-based index into ``graphs``)."""
         if t < 0:
@@ -122,10 +118,6 @@ class PeriodicSchedule(Schedule):
     @property
     def min_dwell(self) -> float:
         return float(self.dwell)
-
-    @property
-    def is_periodic(self) -> bool:
-        return True
 
     def index_at(self, t: float) -> int:
         if t < 0:

@@ -17,12 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ._gl import ensure_headless_gl
+from ._gl import ensure_headless_gl  # re-exported; the package __init__ has run it already
 from .scene3d import WORLD, Geom, Scene3D
 
 __all__ = ["ensure_headless_gl", "render_frames", "write_video", "encode_video", "scene_from_qpos"]
-
-ensure_headless_gl()
 
 
 def render_frames(model, qpos_seq, *, width: int = 640, height: int = 480, camera=None, fps: float = 30,

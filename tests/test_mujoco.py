@@ -25,6 +25,7 @@ def test_parameters_read_back_from_compiled_model():
     rng = np.random.default_rng(0)
     q = rng.uniform(-3, 3, size=(3, 4))
     w.set_joints(q)
+    np.testing.assert_array_equal(w.joints(), q)  # the named readouts, arm 1 first
     M = np.zeros((m.nv, m.nv))
     mujoco.mj_fullM(m, d, M)
     # Mass matrix: diagonal I for links, J for rotors, no coupling (coaxial hinges on a fixed base).
