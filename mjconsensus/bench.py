@@ -316,7 +316,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeat", type=_positive(int), default=5, help="repetitions; figures are medians (default 5)")
     p.add_argument("--arms", type=_arms_list, default=(5, 50, 500, 1000), help="N for the scaling rows (default 5,50,500,1000)")
     p.add_argument("--arms-duration", type=_positive(float), default=1.0, help="simulated seconds per scaling run (default 1)")
-    p.add_argument("--controller", default="auto", help="auto, native or python (default auto)")
+    p.add_argument("--controller", default="auto", choices=("auto", "native", "python"), help="default auto")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 

@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--video", type=Path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
     r.add_argument("--video-fps", type=_positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)")
-    r.add_argument("--controller", choices=("auto", "native", "python"), default="auto",
+    r.add_argument("--controller", choices=("auto", "native", "python"),
                    help="mujoco engine: compiled C callback (native), the readable Python one, or native "
                         "falling back to Python if it cannot be built (auto, the default)")
     t = sub.add_parser("topology", help="UJQSC verdict of a scenario's switching graphs")
@@ -109,6 +109,8 @@ def cmd_run(args) -> int:
         paths.check(engine=engine, discrete=sc.kind == "discrete")
     except ValueError as e:
         raise UsageError(str(e)) from None
+    if args.controller is not None and engine != "mujoco":
+        raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
     total = n_steps(sc.duration, sc.dt)
     unavailable: tuple[type[BaseException], ...] = ()
     if engine == "mujoco":
@@ -117,7 +119,7 @@ def cmd_run(args) -> int:
         unavailable = (NativeUnavailable,)
     with progress_hook(total, enabled=False if args.no_progress else None) as hook:
         try:
-            options = {"controller": args.controller} if engine == "mujoco" else {}
+            options = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
             res = run(sc, engine=engine, progress=hook, **options)
         except ValueError as e:
             raise UsageError(str(e)) from None
@@ -163,7 +165,7 @@ def cmd_topology(args) -> int:
 
     sc = load_scenario(args.scenario, allow_unproven=True)  # reporting the verdict is the point
     rep = check_ujqsc(sc.schedule, horizon=getattr(sc, "duration", None))
-    d = {"scenario": sc.name, **rep.as_dict()}
+    d = {"scenario": sc.name, **rep.as_dict(), "time_unit": "steps" if sc.kind == "discrete" else "s"}
     if args.json:
         print(json.dumps(d, indent=2))
         return 0
