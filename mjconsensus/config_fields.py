@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from .scenarios import ENGINES, INTEGRATORS
 from .schedules import STEP_TOL, is_multiple_of
 from .theorems import values_text
 
@@ -21,8 +22,6 @@ __all__ = ["ScenarioError", "UnknownScenarioError", "Ctx", "Table", "MISSING", "
            "MAX_AGENTS", "MAX_ORDER"]
 
 KINDS = ("robot", "chain", "lti", "discrete")
-INTEGRATORS = ("RK4", "Euler", "implicitfast")
-ENGINES = ("reference", "mujoco")
 OUTPUT_KEYS = ("summary", "rrd", "plot", "video")
 ROBOT_PARAMS = {  # field -> what it is, for messages
     "mass": "link mass M [kg]",

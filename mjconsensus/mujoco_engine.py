@@ -28,7 +28,7 @@ from scipy import sparse
 from .arms import ArmsWorld
 from .protocols import apply_by_graph, state_feedback
 from .robot import RobotParams, linearising_torque, state_from_joints
-from .scenarios import RobotScenario
+from .scenarios import INTEGRATORS as INTEGRATOR_NAMES, RobotScenario
 from .schedules import n_steps as schedule_steps, step_segments
 from .trajectory import Trajectory
 
@@ -43,12 +43,7 @@ __all__ = [
     "Divergence",
 ]
 
-INTEGRATORS = {
-    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-}
+INTEGRATORS = {name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}") for name in INTEGRATOR_NAMES}
 WARNING_NAMES = [mujoco.mjtWarning(i).name.removeprefix("mjWARN_") for i in range(mujoco.mjtWarning.mjNWARNING)]
 
 

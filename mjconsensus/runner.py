@@ -8,12 +8,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import reference
-from .scenarios import DiscreteScenario, RobotScenario
+from .scenarios import ENGINES, DiscreteScenario, RobotScenario
 from .trajectory import Trajectory, spread, time_to_agreement
 
 __all__ = ["RunResult", "run", "summary", "ENGINES", "AGREEMENT_TOL_RAD"]
 
-ENGINES = ("reference", "mujoco")
 AGREEMENT_TOL_RAD = 1e-3  # time_to_agreement: link-angle spread that must hold from then on
 
 

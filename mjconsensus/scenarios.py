@@ -40,7 +40,12 @@ __all__ = [
     "get_named",
     "EXAMPLE1_GRAPHS",
     "RING_GRAPHS",
+    "ENGINES",
+    "INTEGRATORS",
 ]
+
+ENGINES = ("reference", "mujoco")
+INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")  # MuJoCo's, for robot scenarios
 
 # Example 1 (paper numbering, receiver <- sender).
 EXAMPLE1_GRAPHS = (
@@ -118,6 +123,9 @@ class RobotScenario:
         n, _ = _leading(self, "q0", 4)
         _array(self, "q0", (n, 4))
         _check_common(self, n, 4)
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"RobotScenario {self.name!r}: integrator must be one of {', '.join(INTEGRATORS)}, "
+                             f"got {self.integrator!r}")
         if self.torque_limit is not None and not self.torque_limit > 0:
             raise ValueError(f"RobotScenario {self.name!r}: torque_limit must be positive, got {self.torque_limit}")
 

@@ -260,7 +260,7 @@ REJECTIONS = {
     "random range": ("discrete", [("range = [-10.0, 10.0]", "range = [10.0, -10.0]")], r"initial\.range: expected low < high"),
     "bool as number": ("chain", [("dt = 0.01", "dt = true")], r"dt: expected a positive time step \[s\], found boolean true"),
     "integrator": ("robot", [('engine = "reference"', 'engine = "reference"\nintegrator = "RK45"')],
-                   r"integrator: expected one of 'RK4', 'Euler', 'implicitfast', found string 'RK45'"),
+                   r"integrator: expected one of 'RK4', 'Euler', 'implicit', 'implicitfast', found string 'RK45'"),
     "engine for chain": ("chain", [("dt = 0.01", 'dt = 0.01\nengine = "mujoco"')], r"engine: expected 'reference' for kind 'chain'"),
     "outputs key": ("chain", [("[initial]", '[outputs]\nmovie = "a.mp4"\n\n[initial]')], r"outputs\.movie: unknown field \(expected one of: summary, rrd, plot, video\)"),
     # non-finite and non-positive
