@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .runner import RunResult, summary
+from .trajectory import sample_rows
 
 __all__ = ["OutputPaths", "write_outputs", "record", "SCENE_RATE_HZ"]
 
@@ -50,13 +51,6 @@ class OutputPaths:
                 raise ValueError(f"cannot create the folder for the {kind} ({path.parent}): {e.strerror or e}") from None
 
 
-def _sample_rows(times: np.ndarray, rate_hz: float) -> np.ndarray:
-    """Indices of the first sample at or after each tick of ``rate_hz``, plus the last one."""
-    ticks = np.arange(0.0, times[-1] + 1e-12, 1.0 / rate_hz)
-    rows = np.searchsorted(times, ticks - 1e-9)
-    return np.unique(np.append(rows[rows < len(times)], len(times) - 1))
-
-
 def record(path: Path, scenario, tr, *, frames=None, max_rate_hz: float | None = None) -> Path:
     """Write the rerun recording of a run, with the 3D arms if it ran in MuJoCo."""
     from .recording import write_recording
@@ -66,7 +60,7 @@ def record(path: Path, scenario, tr, *, frames=None, max_rate_hz: float | None =
     if world is not None:
         from .video import scene_from_qpos
 
-        rows = _sample_rows(tr.times, SCENE_RATE_HZ)
+        rows = sample_rows(tr.times, SCENE_RATE_HZ)
         scene = scene_from_qpos(world.model, qpos[rows], times=tr.times[rows])
     return write_recording(path, scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
 
@@ -101,7 +95,7 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
         from .scene3d import VideoFrames
         from .video import render_frames, write_video
 
-        rows = _sample_rows(tr.times, paths.video_fps)
+        rows = sample_rows(tr.times, paths.video_fps)
         w, h = paths.video_size
         with progress_hook(len(rows), enabled=paths.progress, desc="rendering", min_steps=50, unit="frame") as hook:
             images = render_frames(world.model, qpos[rows], width=w, height=h, camera="front", fps=paths.video_fps,

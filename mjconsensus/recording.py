@@ -27,7 +27,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from .scene3d import WORLD, Scene3D, VideoFrames
-from .trajectory import Trajectory
+from .trajectory import Trajectory, sample_rows
 
 __all__ = ["write_recording"]
 
@@ -57,16 +57,6 @@ def _lighter(c: np.ndarray, amount: float = 0.5) -> np.ndarray:
 
 def _spread(values: np.ndarray) -> np.ndarray:
     return values.max(axis=1) - values.min(axis=1)
-
-
-def _kept_rows(times: np.ndarray, max_rate_hz: float | None) -> np.ndarray:
-    """Indices of the samples to record: all, or the first at or after each tick of ``max_rate_hz``."""
-    if max_rate_hz is None or len(times) < 2:
-        return np.arange(len(times))
-    period = 1.0 / max_rate_hz
-    ticks = np.arange(times[0], times[-1], period)
-    idx = np.searchsorted(times, ticks - 1e-9 * period)
-    return np.unique(np.append(idx[idx < len(times)], len(times) - 1))
 
 
 class _Writer:
@@ -331,9 +321,9 @@ def _log_all(rec, scenario, tr, scene, scene_times, frames, max_rate_hz) -> None
         info["seed"] = int(scenario.seed)
     rec.send_property("mjconsensus", rr.AnyValues(**info))
     w = _Writer(rec, tr.discrete)
-    rows = _kept_rows(tr.times, max_rate_hz)
+    rows = sample_rows(tr.times, max_rate_hz)
     views = _log_robot(w, scenario, tr, rows) if tr.joints is not None else _log_agents(w, scenario, tr, rows)
-    eye = _log_scene(w, scene, scene_times, _kept_rows(scene_times, max_rate_hz)) if scene is not None else None
+    eye = _log_scene(w, scene, scene_times, sample_rows(scene_times, max_rate_hz)) if scene is not None else None
     camera = _log_frames(w, frames) if frames is not None else None
     _log_topology(w, scenario, tr)
     rec.send_blueprint(_blueprint(views, eye=eye, camera=camera, discrete=tr.discrete))

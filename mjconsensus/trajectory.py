@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Trajectory", "spread", "time_to_agreement"]
+__all__ = ["Trajectory", "spread", "time_to_agreement", "sample_rows"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,6 +65,20 @@ def spread(values: np.ndarray) -> float:
     """``max`` over components of ``max_i - min_i`` for ``(N, ...)`` values."""
     v = np.asarray(values, float)
     return float(np.max(v.max(axis=0) - v.min(axis=0)))
+
+
+def sample_rows(times: np.ndarray, rate_hz: float | None) -> np.ndarray:
+    """Indices of the samples to keep at ``rate_hz``: the first at or after each tick, plus the last.
+
+    ``None`` keeps every sample. Used for recordings, 3D poses and video frames.
+    """
+    times = np.asarray(times, float)
+    if rate_hz is None or len(times) < 2:
+        return np.arange(len(times))
+    period = 1.0 / rate_hz
+    ticks = np.arange(times[0], times[-1], period)
+    idx = np.searchsorted(times, ticks - 1e-9 * period)
+    return np.unique(np.append(idx[idx < len(times)], len(times) - 1))
 
 
 def time_to_agreement(times: np.ndarray, values: np.ndarray, tol: float) -> float | None:
