@@ -27,7 +27,7 @@ from scipy import sparse
 
 from .arms import ArmsWorld
 from .protocols import apply_by_graph, state_feedback
-from .robot import RobotParams, linearising_torque, state_from_joints
+from .robot import RobotParams, linearising_torque, state_from_joints, torque_limit_reason
 from .scenarios import INTEGRATORS as INTEGRATOR_NAMES, RobotScenario
 from .schedules import n_steps as schedule_steps, step_segments
 from .trajectory import Trajectory
@@ -122,7 +122,7 @@ def _divergence_reason(ctrl: ConsensusController, d: mujoco.MjData, torque_limit
     if not np.isfinite(ctrl.max_abs_torque):
         return "the torque became non-finite"
     if torque_limit is not None and ctrl.max_abs_torque > torque_limit:
-        return f"a torque of {ctrl.max_abs_torque:.4g} N m exceeded the limit of {torque_limit:g} N m"
+        return torque_limit_reason(ctrl.max_abs_torque, torque_limit)
     return None
 
 

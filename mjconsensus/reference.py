@@ -28,7 +28,7 @@ from .protocols import (
     observer_feedback,
     state_feedback,
 )
-from .robot import joint_accelerations, joints_from_state, linearising_torque, state_from_joints
+from .robot import joint_accelerations, joints_from_state, linearising_torque, state_from_joints, torque_limit_reason
 from .scenarios import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
 from .schedules import Schedule, n_steps, step_segments
 from .trajectory import Trajectory
@@ -109,8 +109,8 @@ def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
         over = np.flatnonzero(~(peak <= sc.torque_limit))
         if over.size:
             k = int(over[0])
-            tr = tr.truncated(k + 1, status="diverged", message=f"diverged at t = {tr.times[k]:.6g} s: a torque of "
-                              f"{peak[k]:.4g} N m exceeded the limit of {sc.torque_limit:g} N m")
+            tr = tr.truncated(k + 1, status="diverged", message=f"diverged at t = {tr.times[k]:.6g} s: "
+                              + torque_limit_reason(peak[k], sc.torque_limit))
     return tr
 
 

@@ -31,6 +31,7 @@ __all__ = [
     "linearising_torque",
     "joint_accelerations",
     "static_rotor_angle",
+    "torque_limit_reason",
 ]
 
 
@@ -110,6 +111,11 @@ def joint_accelerations(q1, dq1, q2, dq2, tau, p: RobotParams) -> tuple[np.ndarr
     ddq1 = -(p.mgl * np.sin(q1) + spring) / p.link_inertia
     ddq2 = (tau + spring) / p.rotor_inertia
     return ddq1, ddq2
+
+
+def torque_limit_reason(peak: float, limit: float) -> str:
+    """Why a run stopped at a scenario's torque limit (the same words from both engines)."""
+    return f"a torque of {peak:.4g} N m exceeded the limit of {limit:g} N m"
 
 
 def static_rotor_angle(q1, p: RobotParams):
