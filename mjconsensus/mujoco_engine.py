@@ -25,6 +25,7 @@ import mujoco
 import numpy as np
 from scipy import sparse
 
+from ._interrupt import ctrl_c_flag
 from .arms import ArmsWorld
 from .protocols import apply_by_graph, state_feedback
 from .robot import RobotParams, linearising_torque, state_from_joints, torque_limit_reason
@@ -215,7 +216,7 @@ def simulate_mujoco(
     qpos[0], qvel[0] = d.qpos, d.qvel
     limit = scenario.torque_limit
     done, status, message = 0, "completed", ""
-    with control_callback(ctrl.callback if kind == "native" else ctrl):
+    with control_callback(ctrl.callback if kind == "native" else ctrl), ctrl_c_flag() as pressed:
         try:
             if kind == "native":
                 from .native import STOP_REASONS, active
@@ -230,6 +231,8 @@ def simulate_mujoco(
                             n = min(chunk, b - k)
                             got, code = ctrl.run(m, d, n, qpos[k + 1 : k + 1 + n], qvel[k + 1 : k + 1 + n], limit)
                             k = done = k + got
+                            if pressed():
+                                raise KeyboardInterrupt
                             if code:
                                 reason = _divergence_reason(ctrl, d, limit) or STOP_REASONS[code]
                                 raise Divergence(f"diverged at t = {d.time:.6g} s: {reason}")
@@ -241,7 +244,7 @@ def simulate_mujoco(
                     gidx[a:b] = g
                     for k in range(a, b):
                         mujoco.mj_step(m, d)
-                        if ctrl.interrupted:
+                        if ctrl.interrupted or pressed():
                             raise KeyboardInterrupt
                         reason = _divergence_reason(ctrl, d, limit)
                         if reason is not None:

@@ -20,6 +20,7 @@ from dataclasses import replace
 import numpy as np
 from scipy.linalg import expm
 
+from ._interrupt import ctrl_c_flag
 from .gains import chain_matrices
 from .protocols import (
     apply_by_graph,
@@ -64,18 +65,21 @@ def simulate_linear(rhs, v0: np.ndarray, schedule: Schedule, n_steps: int, dt: f
     out[0] = v0
     v = v0
     done = 0
-    try:
-        for a, b, g in step_segments(schedule, n_steps, dt):
-            if g not in step_maps:
-                step_maps[g] = expm(closed_loop_matrix(rhs, v0.size, laps[g]) * dt)
-            P = step_maps[g]
-            gidx[a:b] = g
-            for k in range(a, b):
-                v = P @ v
-                out[k + 1] = v
-                done = k + 1
-    except KeyboardInterrupt:
-        pass
+    with ctrl_c_flag() as pressed:
+        try:
+            for a, b, g in step_segments(schedule, n_steps, dt):
+                if g not in step_maps:
+                    step_maps[g] = expm(closed_loop_matrix(rhs, v0.size, laps[g]) * dt)
+                P = step_maps[g]
+                gidx[a:b] = g
+                for k in range(a, b):
+                    if pressed():
+                        raise KeyboardInterrupt
+                    v = P @ v
+                    out[k + 1] = v
+                    done = k + 1
+        except KeyboardInterrupt:
+            pass
     gidx[done] = gidx[done - 1] if done else schedule.index_at(0.0)
     return out[: done + 1], gidx[: done + 1]
 
@@ -171,14 +175,17 @@ def _simulate_discrete(sc: DiscreteScenario, n_steps: int) -> Trajectory:
     for a, b, g in step_segments(sc.schedule, n_steps + 1, 1):  # sigma[k] for k = 0..n_steps
         gidx[a:b] = g
     n = n_steps + 1
-    try:
-        for k in range(n_steps + 1):
-            g = gidx[k]
-            u, z_next = discrete_observer_feedback(z, x @ C, laps[g], K4, K5, K6, A, B, C)
-            states[k], est[k], u_all[k] = x, z, u
-            x, z = x @ A.T + np.outer(u, B), z_next
-    except KeyboardInterrupt:
-        n = k  # sample k was not completed
+    with ctrl_c_flag() as pressed:
+        try:
+            for k in range(n_steps + 1):
+                if pressed():
+                    raise KeyboardInterrupt
+                g = gidx[k]
+                u, z_next = discrete_observer_feedback(z, x @ C, laps[g], K4, K5, K6, A, B, C)
+                states[k], est[k], u_all[k] = x, z, u
+                x, z = x @ A.T + np.outer(u, B), z_next
+        except KeyboardInterrupt:
+            n = k  # sample k was not completed
     return Trajectory(np.arange(n, dtype=float), states[:n], u_all[:n], gidx[:n], estimates=est[:n], discrete=True)
 
 
