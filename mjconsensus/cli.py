@@ -130,13 +130,16 @@ def cmd_run(args) -> int:
     if res.trajectory.status != "completed":
         print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to t = {s['time_reached']:g}",
               file=sys.stderr)
-    written, failed = write_outputs(res, paths, summary_data=s)
-    for kind, path in written.items():
+    out = write_outputs(res, paths, summary_data=s)
+    for kind, path in out.written.items():
         print(f"{kind} written to {path}")
-    for message in failed.values():
+    for message in out.failed.values():
         print(f"mjconsensus: error: {message}", file=sys.stderr)
+    if out.interrupted:
+        print(f"mjconsensus: {out.interrupted}", file=sys.stderr)
+        return 130
     code = {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
-    return 1 if failed and code == 0 else code
+    return 1 if out.failed and code == 0 else code
 
 
 def _print_summary(s: dict, unit: str) -> None:

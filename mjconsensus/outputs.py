@@ -13,10 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ._interrupt import ctrl_c_flag
 from .runner import RunResult, summary
 from .trajectory import sample_rows
 
-__all__ = ["OutputPaths", "write_outputs", "record", "SCENE_RATE_HZ"]
+__all__ = ["OutputPaths", "WrittenOutputs", "write_outputs", "record", "SCENE_RATE_HZ"]
 
 SCENE_RATE_HZ = 100.0  # 3D poses in recordings: plenty for scrubbing, a fraction of the samples
 
@@ -65,14 +66,26 @@ def record(path: Path, scenario, tr, *, frames=None, max_rate_hz: float | None =
     return write_recording(path, scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
 
 
-def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | None = None) -> tuple[dict, dict]:
+@dataclass
+class WrittenOutputs:
+    """What :func:`write_outputs` did: paths by kind, error messages by kind, and, if Ctrl-C
+    cut the video short, a message saying how much of it was written."""
+
+    written: dict[str, Path]
+    failed: dict[str, str]
+    interrupted: str | None = None
+
+
+def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | None = None) -> WrittenOutputs:
     """Write the requested outputs, each on its own: one that fails does not stop the others.
 
-    ``summary_data`` is ``runner.summary(res)`` if the caller has it already. Returns
-    ``(written, failed)``: paths by kind, and the error message by kind.
+    ``summary_data`` is ``runner.summary(res)`` if the caller has it already. Rendering the
+    video is the one slow part: Ctrl-C during it ends the video at the frames rendered so far
+    (they are written, to the MP4 and the recording) and the other outputs are still written.
     """
     written: dict[str, Path] = {}
     failed: dict[str, str] = {}
+    interrupted: list[str] = []
 
     def attempt(kind: str, write) -> None:
         try:
@@ -97,9 +110,14 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
 
         rows = sample_rows(tr.times, paths.video_fps)
         w, h = paths.video_size
-        with progress_hook(len(rows), enabled=paths.progress, desc="rendering", min_steps=50, unit="frame") as hook:
+        with (progress_hook(len(rows), enabled=paths.progress, desc="rendering", min_steps=50, unit="frame") as hook,
+              ctrl_c_flag() as pressed):
             images = render_frames(world.model, qpos[rows], width=w, height=h, camera="front", fps=paths.video_fps,
-                                   progress=hook)
+                                   progress=hook, stop=pressed)
+        if len(images) < len(rows):
+            interrupted.append(f"video rendering interrupted: the video has the first {len(images)} of {len(rows)} "
+                               f"frames (up to t = {tr.times[rows[len(images) - 1]]:g} s)")
+            rows = rows[: len(images)]
         frames.append(VideoFrames(tr.times[rows], images, name="front"))  # named after the MuJoCo camera
         write_video(paths.video, images, paths.video_fps)
 
@@ -117,4 +135,4 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
                                       max_rate_hz=paths.rrd_max_rate_hz))
     if paths.plot is not None:
         attempt("plot", plot)
-    return written, failed
+    return WrittenOutputs(written, failed, interrupted[0] if interrupted else None)

@@ -24,7 +24,7 @@ __all__ = ["ensure_headless_gl", "render_frames", "write_video", "encode_video",
 
 
 def render_frames(model, qpos_seq, *, width: int = 640, height: int = 480, camera=None, fps: float = 30,
-                  progress=None) -> np.ndarray:
+                  progress=None, stop=None) -> np.ndarray:
     """Render one RGB image per row of ``qpos_seq``.
 
     Args:
@@ -35,8 +35,10 @@ def render_frames(model, qpos_seq, *, width: int = 640, height: int = 480, camer
         (``<visual><global offwidth offheight>``).
       camera: camera name or id, or None for MuJoCo's free camera.
       progress: optional ``progress(done_frames, total_frames)``, called after each frame.
+      stop: optional ``stop() -> bool``, asked after each frame; when it says True, rendering
+        ends there and only the frames so far come back.
 
-    Returns ``(F, height, width, 3)`` uint8.
+    Returns ``(F, height, width, 3)`` uint8 (fewer rows if ``stop`` ended it).
     """
     import mujoco
 
@@ -70,6 +72,8 @@ def render_frames(model, qpos_seq, *, width: int = 640, height: int = 480, camer
             frames[k] = renderer.render()
             if progress is not None:
                 progress(k + 1, len(qpos_seq))
+            if stop is not None and stop():
+                return frames[: k + 1]
     return frames
 
 

@@ -119,3 +119,34 @@ def test_both_engines_stop_at_the_torque_limit():
     assert abs(len(mj.times) - len(ref.times)) <= 1
     # The last sample kept is the one whose torque crossed the limit; none before it did.
     assert np.abs(ref.torques[:-1]).max() <= 1000.0 < np.abs(ref.torques[-1]).max()
+
+
+def test_ctrl_c_while_rendering_keeps_the_frames_so_far_and_the_other_outputs(tmp_path, capsys, monkeypatch):
+    import imageio.v3 as iio
+    import mujoco
+
+    real = mujoco.Renderer.render
+    calls = []
+
+    def render_then_press(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 4:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(mujoco.Renderer, "render", render_then_press)
+    out = tmp_path / "out"
+    code = main(["run", "example1", "--duration", "1", "--summary", str(out / "s.json"), "--rrd", str(out / "r.rrd"),
+                 "--plot", str(out / "p.png"), "--video", str(out / "v.mp4"), "--video-fps", "10", "--no-progress"])
+    assert code == 130
+    err = capsys.readouterr().err
+    assert "video rendering interrupted: the video has the first 4 of 11 frames (up to t = 0.3 s)" in err
+    assert "Traceback" not in err
+    assert iio.imread(out / "v.mp4").shape[0] == 4
+    s = json.loads((out / "s.json").read_text())
+    assert s["status"] == "completed" and s["steps"] == 1000  # the simulation itself was not interrupted
+    rec = Recording(out / "r.rrd")
+    stamps, _ = rec.column("camera/front", "VideoFrameReference:timestamp")
+    assert len(stamps) == 4
+    assert len(rec.scalars("arms/arm_1/q_link")[0]) == 1001
+    assert (out / "p.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
