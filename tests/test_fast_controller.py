@@ -101,12 +101,18 @@ def test_native_reports_a_blow_up_as_python_does(world5):
 
 @needs_native
 def test_ctrl_c_stops_a_native_run(world5):
-    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
+    """A real SIGINT from another thread, sent once the run is under way (a 600 s run takes >10 s)."""
+    timer = threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT))
+
+    def progress(done, total):  # called between dwell intervals, so the run is inside its loop
+        if timer.ident is None:  # not started yet
+            timer.start()
+
     try:
-        traj, _ = simulate_mujoco(example1(duration=600.0), controller="native", world=world5)
+        traj, _ = simulate_mujoco(example1(duration=600.0), controller="native", world=world5, progress=progress)
     finally:
-        timer.join()
+        if timer.ident is not None:
+            timer.join()
     assert traj.status == "interrupted"
     assert 1 < len(traj.times) < 600_001
     assert np.all(np.isfinite(traj.joints))
