@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
-from mjconsensus import video  # first: selects a headless MUJOCO_GL before mujoco is imported
+from mjconsensus import _gl, video  # first: selects a headless MUJOCO_GL before mujoco is imported
 
 mujoco = pytest.importorskip("mujoco")
 imageio = pytest.importorskip("imageio.v2")
@@ -44,9 +48,47 @@ def frames(model):
 
 
 def test_headless_backend_selected():
-    import os
-
     assert os.environ.get("MUJOCO_GL") in ("egl", "osmesa")
+
+
+@pytest.mark.parametrize(("egl", "osmesa", "chosen"), [(True, True, "egl"), (False, True, "osmesa"), (False, False, "egl")])
+def test_backend_choice(egl, osmesa, chosen, monkeypatch):
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.delitem(sys.modules, "mujoco")  # as before mujoco's first import
+    monkeypatch.setattr(_gl, "_loadable", lambda *names: egl if names[0].startswith("libEGL") else osmesa)
+    assert _gl.ensure_headless_gl() == chosen == os.environ["MUJOCO_GL"]
+
+
+def test_backend_choice_leaves_a_users_setting_and_an_imported_mujoco_alone(monkeypatch):
+    monkeypatch.setenv("MUJOCO_GL", "glfw")
+    assert _gl.ensure_headless_gl() == "glfw"
+    monkeypatch.delenv("MUJOCO_GL")
+    assert "mujoco" in sys.modules and _gl.ensure_headless_gl() == ""  # too late to choose: unchanged
+    assert "MUJOCO_GL" not in os.environ
+
+
+_RENDER_WITH_OSMESA = f"""
+import sys, numpy as np
+from mjconsensus import video
+import mujoco
+model = mujoco.MjModel.from_xml_string({PENDULUM!r})
+frames = video.render_frames(model, np.linspace(-1.2, 1.2, 8)[:, None], width=160, height=120, camera="side")
+np.save(sys.argv[1], frames)
+"""
+
+
+@pytest.mark.skipif(not _gl._loadable("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"), reason="libOSMesa is not installed")
+def test_osmesa_renders_the_same_scene(frames, tmp_path):
+    """The software fallback, in a fresh process (MUJOCO_GL is read once, at mujoco's import)."""
+    out = tmp_path / "osmesa.npy"
+    env = dict(os.environ, MUJOCO_GL="osmesa")
+    env.pop("PYOPENGL_PLATFORM", None)  # mujoco set it to match this process's MUJOCO_GL
+    subprocess.run([sys.executable, "-c", _RENDER_WITH_OSMESA, str(out)], env=env, check=True, timeout=120)
+    soft = np.load(out)
+    assert soft.shape == frames.shape and soft.std() > 5
+    # Two OpenGL implementations may rasterise the edges differently, nothing else.
+    differ = np.abs(soft.astype(int) - frames.astype(int)).max(axis=-1) > 64
+    assert differ.mean() < 0.05
 
 
 def test_frames_show_the_motion(frames):
