@@ -30,7 +30,7 @@ from .arms import ArmsWorld
 from .protocols import apply_by_graph, state_feedback
 from .robot import RobotParams, linearising_torque, state_from_joints, torque_limit_reason
 from .scenarios import INTEGRATORS as INTEGRATOR_NAMES, RobotScenario
-from .schedules import n_steps as schedule_steps, step_segments
+from .schedules import graph_at_step, n_steps as schedule_steps, step_segments
 from .trajectory import Trajectory
 
 __all__ = [
@@ -258,7 +258,7 @@ def simulate_mujoco(
         except KeyboardInterrupt:
             status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
     n = done + 1
-    gidx[done] = gidx[done - 1] if done else scenario.schedule.index_at(0.0)
+    gidx[done] = graph_at_step(scenario.schedule, done, dt)  # the step that would come next
     traj = _trajectory(world, ctrl, scenario, laplacians, qpos[:n], qvel[:n], gidx[:n], dt)
     if status != "completed":
         traj = traj.truncated(n, status=status, message=message)

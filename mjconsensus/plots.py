@@ -46,6 +46,8 @@ def _panel(ax, t, values, labels, *, ylabel: str, tag: str, unit: str, discrete:
 
 def _title(scenario, tr: Trajectory, title: str | None) -> str:
     text = title if title is not None else (getattr(scenario, "description", "") or scenario.name)
+    if getattr(scenario, "seed", None) is not None:  # random initial states: the figure says which
+        text += f"  (random initial states, seed {scenario.seed})"
     if tr.status != "completed":
         text += f"  [{tr.status}: {tr.message}]" if tr.message else f"  [{tr.status}]"
     return textwrap.fill(text, width=92)

@@ -31,7 +31,7 @@ from .protocols import (
 )
 from .robot import joint_accelerations, joints_from_state, linearising_torque, state_from_joints, torque_limit_reason
 from .scenarios import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
-from .schedules import Schedule, n_steps, step_segments
+from .schedules import Schedule, graph_at_step, n_steps, step_segments
 from .trajectory import Trajectory
 
 __all__ = [
@@ -80,7 +80,7 @@ def simulate_linear(rhs, v0: np.ndarray, schedule: Schedule, n_steps: int, dt: f
                     done = k + 1
         except KeyboardInterrupt:
             pass
-    gidx[done] = gidx[done - 1] if done else schedule.index_at(0.0)
+    gidx[done] = graph_at_step(schedule, done, dt)  # the step that would come next
     return out[: done + 1], gidx[: done + 1]
 
 
@@ -108,7 +108,9 @@ def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
     joints = joints_from_state(states, p)
     tau = linearising_torque(*np.moveaxis(joints, -1, 0), u, p)
     tr = Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx, joints=joints, torques=tau)
-    if sc.torque_limit is not None:  # as in MuJoCo: stop at the first sample that asks for more
+    # Stop at the first sample that asks for more. MuJoCo also sees the torques of its RK4
+    # stages between samples, so it can stop one step earlier.
+    if sc.torque_limit is not None:
         peak = np.abs(tau).max(axis=1)
         over = np.flatnonzero(~(peak <= sc.torque_limit))
         if over.size:

@@ -24,6 +24,7 @@ __all__ = [
     "UJQSCReport",
     "check_ujqsc",
     "step_segments",
+    "graph_at_step",
     "n_steps",
     "is_multiple_of",
     "STEP_TOL",
@@ -318,6 +319,16 @@ def check_ujqsc(schedule: Schedule, horizon: float | None = None) -> UJQSCReport
         dwells = sorted((iv.stop - iv.start for iv in ivs), reverse=True)
         window = float(sum(dwells[:k]))
     return UJQSCReport(k is not None, k, window, union_roots, False, float(horizon))
+
+
+def graph_at_step(schedule: Schedule, k: int, dt: float) -> int:
+    """Index of the graph active on step ``k``, ``[k dt, (k+1) dt)``, as :func:`step_segments` has it.
+
+    Read at mid-step, away from any switch on the step grid. It gives the graph of a sample
+    no step starts from: the last one of a run (``sigma(t_end)``, the graph after a switch at
+    ``t_end``).
+    """
+    return schedule.index_at((k + 0.5) * dt)
 
 
 def step_segments(schedule: Schedule, n_steps: int, dt: float) -> list[tuple[int, int, int]]:

@@ -19,7 +19,7 @@ class Trajectory:
       inputs: ``(T, N)`` the protocol's ``u_i`` at each sample (applied on the step after it;
         the last row is what the protocol would apply next).
       graph_index: ``(T,)`` 0-based index of the graph active on the step that starts at
-        each sample (the last row repeats the previous one).
+        each sample (for the last row, the step that would come next: ``sigma(t_end)``).
       estimates: ``(T, N, m)`` observer states ``s_i`` / ``z_i``, or None.
       joints: ``(T, N, 4)`` ``(q_link, dq_link, q_rotor, dq_rotor)`` for robot arms, or None.
       torques: ``(T, N)`` applied joint torques for robot arms, or None.

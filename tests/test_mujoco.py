@@ -91,9 +91,10 @@ def test_rk4_converges_at_fourth_order():
 def test_graph_switches_on_step_count():
     sc = scenarios.example1(duration=0.5)
     traj, _ = simulate_mujoco(sc)
-    # sigma(t) = mod(10 t, 3) + 1: G1 on steps 0..99, G2 on 100..199, G3 on 200..299, G1 ...
+    # sigma(t) = mod(10 t, 3) + 1: G1 on steps 0..99, G2 on 100..199, G3 on 200..299, G1 ...;
+    # the last sample, t = 0.5 s, is itself a switch: to G3, sigma(0.5).
     expected = (np.arange(len(traj.times)) // 100) % 3
-    expected[-1] = expected[-2]
+    assert expected[-1] == 2
     np.testing.assert_array_equal(traj.graph_index, expected)
 
 
@@ -133,3 +134,18 @@ def test_torque_limit_stops_run():
     assert "exceeded the limit" in traj.message
     assert len(traj.times) < 1001
     assert mujoco.get_mjcb_control() is None
+
+
+@pytest.mark.parametrize("engine", ["mujoco", "reference"])
+def test_last_sample_uses_the_graph_that_starts_there(engine):
+    """A run ending on a switch: its last input and torque are the next step's, under sigma(t_end)."""
+
+    def run(duration):
+        sc = scenarios.example1(duration=duration)
+        return simulate_mujoco(sc)[0] if engine == "mujoco" else reference.simulate(sc)
+
+    short, long = run(1.0), run(1.2)
+    assert short.graph_index[-1] == 1  # sigma(1.0) = mod(10, 3) + 1 = 2, not G1 of the step before
+    assert short.graph_index[-1] == long.graph_index[1000]
+    np.testing.assert_array_equal(short.inputs[-1], long.inputs[1000])
+    np.testing.assert_array_equal(short.torques[-1], long.torques[1000])

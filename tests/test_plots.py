@@ -46,3 +46,14 @@ def test_too_short_is_rejected(tmp_path):
         plot_trajectory(sc, tr, tmp_path / "x.png")
     assert not (tmp_path / "x.png").exists()
     np.testing.assert_equal(len(tr.times), 1)
+
+
+def test_title_says_the_status_and_the_seed():
+    from mjconsensus.plots import _title
+
+    sc = example1(duration=0.5)
+    tr = simulate(sc).truncated(100, status="diverged", message="diverged at t = 0.099 s")
+    assert "[diverged: diverged at t = 0.099 s]" in _title(sc, tr, "Example 1")
+    ex3 = example3(duration=5)
+    assert "seed 2014" in _title(ex3, simulate(ex3), None)  # SPEC: the seed in every output
+    assert "seed" not in _title(sc, simulate(sc), None)

@@ -60,8 +60,9 @@ def test_robot_series_rows_and_values(robot_run):
 def test_graph_logged_exactly_at_switches(robot_run):
     sc, tr, rec, _ = robot_run
     idx, edges = rec.column("topology/graph", "GraphEdges:edges")
-    # sigma(t) = mod(10 t, 3) + 1: a new graph every 0.1 s, from t = 0 to 1.0 s (T - 1 steps of 1 ms).
-    np.testing.assert_array_equal(idx, np.arange(10) * 100_000_000)
+    # sigma(t) = mod(10 t, 3) + 1: a new graph every 0.1 s, from t = 0 up to the run's end at
+    # 1.0 s, itself a switch (to G2, the graph the next step would use).
+    np.testing.assert_array_equal(idx, np.arange(11) * 100_000_000)
     np.testing.assert_array_equal(idx, seconds_ns(tr.times[switch_rows(tr.graph_index)]))
     graphs = sc.schedule.graphs
     for k, row in enumerate(edges):
@@ -105,7 +106,7 @@ def test_observer_scenario_series(tmp_path):
     _, spread = rec.scalars("consensus/spread_x3")
     np.testing.assert_allclose(spread[0], 8000 - 5000)
     idx, _ = rec.column("topology/graph", "GraphEdges:edges")
-    np.testing.assert_array_equal(idx, np.arange(5) * 100_000_000)
+    np.testing.assert_array_equal(idx, np.arange(6) * 100_000_000)  # the end, 0.5 s, is a switch too
 
 
 def test_discrete_uses_step_sequence(tmp_path):
@@ -129,7 +130,7 @@ def test_max_rate_decimates_series_not_switches(tmp_path):
     np.testing.assert_array_equal(idx, np.arange(51) * 20_000_000)  # 0, 20 ms, ..., 1 s
     np.testing.assert_array_equal(q, tr.joints[::20, 0, 0])
     idx, _ = rec.column("topology/graph", "GraphEdges:edges")
-    assert len(idx) == 10
+    np.testing.assert_array_equal(idx, np.arange(11) * 100_000_000)  # every switch, at full time resolution
 
 
 PENDULUM = """
