@@ -35,6 +35,8 @@ from .schedules import Schedule, graph_at_step, n_steps, step_segments
 from .trajectory import Trajectory
 
 __all__ = [
+    "MAX_VALUE",
+    "cut_at_blow_up",
     "closed_loop_matrix",
     "simulate_linear",
     "simulate",
@@ -198,8 +200,7 @@ def simulate(scenario, *, duration: float | None = None, dt: float | None = None
     """
     duration = scenario.duration if duration is None else duration
     if isinstance(scenario, DiscreteScenario):
-        n = n_steps_for(duration, 1)
-        tr = _simulate_discrete(scenario, n)
+        n, runner = n_steps_for(duration, 1), _simulate_discrete
     else:
         dt = scenario.dt if dt is None else dt
         if dt != scenario.dt:
@@ -208,11 +209,52 @@ def simulate(scenario, *, duration: float | None = None, dt: float | None = None
         runners = {RobotScenario: _simulate_robot, ChainScenario: _simulate_chain, LTIScenario: _simulate_lti}
         if type(scenario) not in runners:
             raise TypeError(f"unknown scenario type {type(scenario).__name__}")
-        tr = runners[type(scenario)](scenario, n)
+        runner = runners[type(scenario)]
+    with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is found below, not warned about
+        tr = runner(scenario, n)
     if tr.status == "completed" and len(tr.times) < n + 1:
         unit = "steps" if tr.discrete else "s"
         tr = tr.truncated(len(tr.times), status="interrupted", message=f"interrupted at {tr.times[-1]:g} {unit}")
-    return tr
+    return cut_at_blow_up(tr)
+
+
+MAX_VALUE = 1e10  # MuJoCo's mjMAXVAL: beyond it MuJoCo warns BADQPOS/BADQVEL/BADCTRL and that engine stops
+
+
+def _first_bad_sample(tr: Trajectory, arrays) -> int | None:
+    bad = np.zeros(len(tr.times), dtype=bool)
+    for a in arrays:
+        if a is not None:
+            bad |= ~np.all(np.abs(a.reshape(len(a), -1)) <= MAX_VALUE, axis=1)  # NaN fails <= too
+    hits = np.flatnonzero(bad)
+    return int(hits[0]) if hits.size else None
+
+
+def cut_at_blow_up(tr: Trajectory) -> Trajectory:
+    """Stop ``tr`` where a value becomes non-finite or exceeds :data:`MAX_VALUE` in magnitude.
+
+    The criterion is MuJoCo's, so both engines call the same runs diverged. Kept are the
+    samples before the first bad state, and the sample whose input (torque) is the first bad
+    one (its state is fine), as the MuJoCo engine keeps the last sample it stepped from.
+    ``status="diverged"``; an earlier stop (torque limit, Ctrl-C) stays if it came first.
+    The input of the last sample is applied by no step and does not count.
+    """
+    k_state = _first_bad_sample(tr, (tr.states, tr.estimates, tr.joints))
+    k_input = _first_bad_sample(tr, (tr.inputs, tr.torques))
+    found = []
+    if k_state is not None:
+        found.append((max(k_state, 1), k_state, "state", (tr.states, tr.estimates, tr.joints)))
+    if k_input is not None:
+        found.append((k_input + 1, k_input, "torque" if tr.torques is not None else "input", (tr.inputs, tr.torques)))
+    if not found:
+        return tr
+    keep, k, what, arrays = min(found, key=lambda f: (f[0], f[1]))  # a tie: the input, at the earlier sample
+    if keep >= len(tr.times):  # only the last sample's input, which no step applies
+        return tr
+    values = np.concatenate([np.ravel(a[k]) for a in arrays if a is not None])
+    how = "became non-finite" if not np.all(np.isfinite(values)) else f"exceeded {MAX_VALUE:g} in magnitude (MuJoCo's mjMAXVAL)"
+    when = f"step {k}" if tr.discrete else f"t = {tr.times[k]:.6g} s"
+    return tr.truncated(keep, status="diverged", message=f"diverged at {when}: the {what} {how}")
 
 
 def simulate_robot_ode(sc: RobotScenario, *, duration: float | None = None, rtol: float = 1e-11, atol: float = 1e-11):

@@ -82,9 +82,12 @@ def sample_rows(times: np.ndarray, rate_hz: float | None) -> np.ndarray:
 
 
 def time_to_agreement(times: np.ndarray, values: np.ndarray, tol: float) -> float | None:
-    """First time after which ``max_i v_i - min_i v_i`` stays below ``tol``. ``values`` is ``(T, N)``."""
+    """First time after which ``max_i v_i - min_i v_i`` stays below ``tol``. ``values`` is ``(T, N)``.
+
+    A non-finite spread never counts as agreement.
+    """
     s = values.max(axis=1) - values.min(axis=1)
-    bad = np.flatnonzero(s >= tol)
+    bad = np.flatnonzero(~(s < tol))
     if len(bad) == 0:
         return float(times[0])
     if bad[-1] == len(times) - 1:

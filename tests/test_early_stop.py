@@ -15,6 +15,7 @@ import numpy as np
 from mjconsensus.cli import main
 from mjconsensus.config import dumps, load_named
 from rrd_reader import Recording
+from test_config import CHAIN
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -150,3 +151,71 @@ def test_ctrl_c_while_rendering_keeps_the_frames_so_far_and_the_other_outputs(tm
     assert len(stamps) == 4
     assert len(rec.scalars("arms/arm_1/q_link")[0]) == 1001
     assert (out / "p.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+_CHAIN_WITH_A_HUGE_WEIGHT = CHAIN.replace("edges = [[2, 1]]", "edges = [[2, 1, 1e200]]")
+assert "1e200" in _CHAIN_WITH_A_HUGE_WEIGHT
+
+
+def _strict_json(path: Path):
+    def refuse(token):
+        raise AssertionError(f"{token} is not JSON")
+
+    return json.loads(path.read_text(), parse_constant=refuse)
+
+
+def test_reference_blow_up_is_a_divergence_not_a_result(tmp_path, capsys):
+    """Theorem 1 holds for this file (any positive weights); 1e200 overflows the arithmetic."""
+    path = tmp_path / "huge.toml"
+    path.write_text(_CHAIN_WITH_A_HUGE_WEIGHT)
+    code = main(["run", str(path), "--summary", str(tmp_path / "s.json")])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "diverged at t = 0 s: the input exceeded 1e+10 in magnitude" in err
+    assert "Warning" not in err and "Traceback" not in err  # no numpy overflow warnings either
+    s = _strict_json(tmp_path / "s.json")
+    assert s["status"] == "diverged" and s["steps"] == 0
+    assert np.all(np.isfinite(s["final_state"]))
+
+
+def test_both_engines_call_an_unstable_gain_a_divergence(tmp_path):
+    """a = (1, -3, 3) is not Hurwitz: MuJoCo stops on BADCTRL; the reference at the same bound, 1e10."""
+    from dataclasses import replace
+
+    from mjconsensus import reference, scenarios
+    from mjconsensus.gains import ChainGains
+    from mjconsensus.mujoco_engine import simulate_mujoco
+
+    sc = scenarios.example1(duration=30.0)
+    sc = replace(sc, gains=ChainGains([1.0, -3.0, 3.0]))
+    ref = reference.simulate(sc)
+    mj, warnings = simulate_mujoco(sc)
+    assert ref.status == mj.status == "diverged"
+    assert "the torque exceeded 1e+10" in ref.message and "BADCTRL" in mj.message and warnings["BADCTRL"]
+    # Kept: the samples up to the one whose torque is the first beyond the bound (its state is fine).
+    assert np.abs(ref.torques[:-1]).max() <= reference.MAX_VALUE < np.abs(ref.torques[-1]).max()
+    # Where they stop differs (13.5 vs 15.9 s here): RK4 at 1 ms no longer follows a torque of 1e9 N m.
+    assert 10 < ref.times[-1] < 30 and 10 < mj.times[-1] < 30
+
+
+def test_discrete_blow_up_is_cut_at_the_first_bad_step():
+    from dataclasses import replace
+
+    from mjconsensus import reference, scenarios
+    from mjconsensus.gains import DiscreteGains
+
+    sc = replace(scenarios.example3(), gains=DiscreteGains([2.0, 0.75, 1.5]))  # not Schur
+    tr = reference.simulate(sc, duration=3000)
+    assert tr.status == "diverged" and tr.message.startswith("diverged at step ")
+    assert "exceeded 1e+10 in magnitude" in tr.message or "non-finite" in tr.message
+    assert 1 < len(tr.times) < 3001
+    assert np.all(np.abs(tr.states) <= reference.MAX_VALUE) and np.all(np.abs(tr.estimates) <= reference.MAX_VALUE)
+    # Just before the cut, the run is fine; one step more and it is not.
+    assert reference.simulate(sc, duration=len(tr.times) - 2).status == "completed"
+    assert reference.simulate(sc, duration=len(tr.times)).status == "diverged"
+
+
+def test_summary_has_no_nan_tokens():
+    from mjconsensus import runner
+
+    assert runner._json_safe({"a": [1.0, float("nan")], "b": (float("inf"), 2), "c": "x"}) == {"a": [1.0, None], "b": [None, 2], "c": "x"}

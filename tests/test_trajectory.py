@@ -34,3 +34,10 @@ def test_truncated_keeps_the_first_samples():
     assert cut.times.shape == (3,) and cut.states.shape == (3, N, m) and cut.estimates.shape == (3, N, m)
     assert cut.joints is None and cut.status == "diverged" and cut.message == "blew up"
     assert tr.status == "completed" and tr.n_agents == N
+
+
+def test_a_non_finite_spread_is_not_agreement():
+    t = np.arange(4.0)
+    values = np.array([[0.0, 5.0], [0.0, 0.0], [np.nan, 0.0], [np.nan, np.nan]])
+    assert time_to_agreement(t, values, tol=1.0) is None
+    assert time_to_agreement(t, values[:2], tol=1.0) == 1.0
