@@ -104,12 +104,35 @@ class ConsensusController:
             self.max_abs_torque = peak
 
 
+@contextlib.contextmanager
+def captured_mujoco_warnings() -> Iterator[list[str]]:
+    """Collect MuJoCo's warning texts during the block (instead of dm_control's absl log lines).
+
+    MuJoCo sends a warning's text once per run, at its first occurrence; the counts stay in
+    ``d.warning``. The handler in place before is restored, also after a failure.
+    """
+    texts: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(texts.append)
+    try:
+        yield texts
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
 def warning_counts(d: mujoco.MjData) -> dict[str, int]:
     return {name: int(d.warning[i].number) for i, name in enumerate(WARNING_NAMES)}
 
 
 # Warnings that mean the numbers no longer mean anything (checked after every step).
 _FATAL_WARNINGS = [(int(getattr(mujoco.mjtWarning, f"mjWARN_{n}")), n) for n in ("BADQPOS", "BADQVEL", "BADQACC", "BADCTRL", "INERTIA")]
+
+
+def _with_texts(reason: str, texts: list[str]) -> str:
+    """A MuJoCo-warning reason with MuJoCo's own words (which say the DOF or actuator)."""
+    if reason.startswith("MuJoCo warned") and texts:
+        return f"{reason} ({' '.join(texts)})"
+    return reason
 
 
 def _divergence_reason(ctrl: ConsensusController, d: mujoco.MjData, torque_limit: float | None) -> str | None:
@@ -216,7 +239,8 @@ def simulate_mujoco(
     qpos[0], qvel[0] = d.qpos, d.qvel
     limit = scenario.torque_limit
     done, status, message = 0, "completed", ""
-    with control_callback(ctrl.callback if kind == "native" else ctrl), ctrl_c_flag() as pressed:
+    with (control_callback(ctrl.callback if kind == "native" else ctrl), ctrl_c_flag() as pressed,
+          captured_mujoco_warnings() as texts):
         try:
             if kind == "native":
                 from .native import STOP_REASONS, active
@@ -235,7 +259,7 @@ def simulate_mujoco(
                                 raise KeyboardInterrupt
                             if code:
                                 reason = _divergence_reason(ctrl, d, limit) or STOP_REASONS[code]
-                                raise Divergence(f"diverged at t = {d.time:.6g} s: {reason}")
+                                raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts)}")
                         if progress is not None:
                             progress(done, n_steps)
             else:
@@ -248,7 +272,7 @@ def simulate_mujoco(
                             raise KeyboardInterrupt
                         reason = _divergence_reason(ctrl, d, limit)
                         if reason is not None:
-                            raise Divergence(f"diverged at t = {d.time:.6g} s: {reason}")
+                            raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts)}")
                         qpos[k + 1], qvel[k + 1] = d.qpos, d.qvel
                         done = k + 1
                     if progress is not None:
@@ -257,6 +281,9 @@ def simulate_mujoco(
             status, message = "diverged", str(e)
         except KeyboardInterrupt:
             status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
+    for text in texts:  # warnings that did not stop the run (e.g. a full contact buffer)
+        if text not in message:
+            warnings.warn(f"MuJoCo: {text}", RuntimeWarning, stacklevel=2)
     n = done + 1
     gidx[done] = graph_at_step(scenario.schedule, done, dt)  # the step that would come next
     traj = _trajectory(world, ctrl, scenario, laplacians, qpos[:n], qvel[:n], gidx[:n], dt)

@@ -149,3 +149,28 @@ def test_last_sample_uses_the_graph_that_starts_there(engine):
     assert short.graph_index[-1] == long.graph_index[1000]
     np.testing.assert_array_equal(short.inputs[-1], long.inputs[1000])
     np.testing.assert_array_equal(short.torques[-1], long.torques[1000])
+
+
+def test_mujoco_warning_texts_go_into_the_message_not_the_log(caplog):
+    """dm_control logs MuJoCo's warnings through absl; during a run they are ours to report."""
+    from dataclasses import replace
+
+    before = mujoco.get_mju_user_warning()
+    q0 = scenarios.example1().q0.copy()
+    q0[0, 1] = 1e300  # the first step overflows: BADQVEL
+    with np.errstate(over="ignore", invalid="ignore"):
+        traj, _ = simulate_mujoco(replace(scenarios.example1(duration=0.1), q0=q0))
+    assert traj.status == "diverged"
+    assert "MuJoCo warned BADQVEL" in traj.message and "(Nan, Inf or huge value in QVEL at DOF 1." in traj.message
+    assert not [r for r in caplog.records if "QVEL" in r.getMessage()]
+    assert mujoco.get_mju_user_warning() is before
+
+
+def test_a_mujoco_warning_that_does_not_stop_the_run_becomes_a_python_warning():
+    def progress(done, total):  # stands in for MuJoCo sending a warning during the run
+        if done == 100:
+            mujoco.get_mju_user_warning()("Pre-allocated constraint buffer is full.")
+
+    with pytest.warns(RuntimeWarning, match="MuJoCo: Pre-allocated constraint buffer is full"):
+        traj, _ = simulate_mujoco(scenarios.example1(duration=0.3), progress=progress)
+    assert traj.status == "completed"
