@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .config_fields import MAX_AGENTS  # the cap on a scenario's agents applies to the scaling rows too
+
 # MuJoCo, dm_control and the engine are imported where they are used, so that building the
 # command's parser (which adds the bench options) stays cheap.
 
@@ -231,6 +233,8 @@ def run_bench(
         raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
     if any(int(n) != n or n < 1 for n in arms):
         raise ValueError(f"arms must be positive integers, got {arms}")
+    if max(arms, default=0) > MAX_AGENTS:
+        raise ValueError(f"--arms: at most {MAX_AGENTS} arms per run (as for a scenario's agent.count), got {max(arms)}")
     log = log or (lambda s: None)
     ex1 = _bench_example1(duration, repeat, controller, log)
     scaling = [_bench_arms(int(n), arms_duration, repeat, controller, log) for n in arms]
@@ -287,12 +291,13 @@ def format_table(res: dict) -> str:
 
 
 def _arms_list(text: str) -> tuple[int, ...]:
+    expected = f"expected comma-separated whole numbers 1..{MAX_AGENTS}, got {text!r}"
     try:
         out = tuple(int(x) for x in text.split(",") if x.strip())
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated positive integers, got {text!r}") from None
-    if not out or any(n < 1 for n in out):
-        raise argparse.ArgumentTypeError(f"expected comma-separated positive integers, got {text!r}")
+        raise argparse.ArgumentTypeError(expected) from None
+    if not out or any(n < 1 or n > MAX_AGENTS for n in out):
+        raise argparse.ArgumentTypeError(expected)
     return out
 
 
@@ -321,6 +326,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run_from_args(args) -> int:
+    if args.json:  # before the benchmark's minutes, not after them
+        from .outputs import check_output_file
+
+        check_output_file(args.json, "--json")
     log = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
     res = run_bench(duration=args.duration, repeat=args.repeat, arms=args.arms, arms_duration=args.arms_duration,
                     controller=args.controller, log=log)

@@ -17,7 +17,7 @@ from ._interrupt import ctrl_c_flag
 from .runner import RunResult, summary
 from .trajectory import sample_rows
 
-__all__ = ["OutputPaths", "WrittenOutputs", "write_outputs", "record", "SCENE_RATE_HZ"]
+__all__ = ["OutputPaths", "WrittenOutputs", "write_outputs", "record", "check_output_file", "SCENE_RATE_HZ"]
 
 SCENE_RATE_HZ = 100.0  # 3D poses in recordings: plenty for scrubbing, a fraction of the samples
 
@@ -42,14 +42,21 @@ class OutputPaths:
             raise ValueError("--rrd-max-rate is for continuous time; a discrete-time run records every step")
         for kind in ("summary", "rrd", "plot", "video"):
             path = getattr(self, kind)
-            if path is None:
-                continue
-            if path.is_dir():
-                raise ValueError(f"{kind} path {path} is a directory; expected a file name")
-            try:
-                path.parent.mkdir(parents=True, exist_ok=True)
-            except OSError as e:
-                raise ValueError(f"cannot create the folder for the {kind} ({path.parent}): {e.strerror or e}") from None
+            if path is not None:
+                check_output_file(path, kind)
+
+
+def check_output_file(path: Path, kind: str) -> None:
+    """Refuse (``ValueError``) an output file that cannot be written; ``kind`` names it in the message.
+
+    It must not be a directory, and its folder is created if it is missing.
+    """
+    if path.is_dir():
+        raise ValueError(f"{kind} path {path} is a directory; expected a file name")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"cannot create the folder for the {kind} ({path.parent}): {e.strerror or e}") from None
 
 
 def record(path: Path, scenario, tr, *, frames=None, max_rate_hz: float | None = None) -> Path:
