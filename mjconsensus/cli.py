@@ -95,6 +95,7 @@ def _output_paths(args, sc):
 
 
 def cmd_run(args) -> int:
+    from .config import scenario_file
     from .outputs import write_outputs
     from .progress import progress_hook
     from .runner import default_engine, run, summary
@@ -106,7 +107,7 @@ def cmd_run(args) -> int:
     paths = _output_paths(args, sc)
     engine = args.engine or default_engine(sc)
     try:
-        paths.check(engine=engine, discrete=sc.kind == "discrete")
+        paths.check(engine=engine, discrete=sc.kind == "discrete", inputs=(scenario_file(args.scenario),))
     except ValueError as e:
         raise UsageError(str(e)) from None
     if args.controller is not None and engine != "mujoco":

@@ -198,7 +198,12 @@ def resolve(spec: str, *, allow_unproven: bool = False, overrides: Mapping[str, 
 
     ``overrides`` uses dotted paths of the file format (``duration``, ``dt``, ``initial.seed``).
     """
+    return load_file(scenario_file(spec), allow_unproven=allow_unproven, overrides=overrides)
+
+
+def scenario_file(spec: str) -> Path:
+    """The file :func:`resolve` reads for ``spec`` (``UnknownScenarioError`` for an unknown name)."""
     p = Path(spec)
     if spec.endswith(".toml") or p.is_file():
-        return load_file(p, allow_unproven=allow_unproven, overrides=overrides)
-    return load_file(_shipped_file(spec), allow_unproven=allow_unproven, overrides=overrides)
+        return p
+    return _shipped_file(spec)

@@ -8,6 +8,7 @@ the time they reached.
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,17 +34,37 @@ class OutputPaths:
     video_size: tuple[int, int] = (640, 360)
     progress: bool | None = None  # rendering progress bar: None = only on a terminal
 
-    def check(self, *, engine: str, discrete: bool) -> None:
-        """Refuse, before anything runs, outputs this run cannot write (``ValueError``)."""
+    def check(self, *, engine: str, discrete: bool, inputs: tuple[Path, ...] = ()) -> None:
+        """Refuse, before anything runs, outputs this run cannot write (``ValueError``).
+
+        ``inputs``: files the run reads (the scenario file), which no output may overwrite.
+        """
         if self.video is not None and engine != "mujoco":
             raise ValueError(f"--video / [outputs] video ({self.video}) renders the MuJoCo arms; "
                              f"this run is on the {engine} engine")
         if self.rrd_max_rate_hz is not None and discrete:
             raise ValueError("--rrd-max-rate is for continuous time; a discrete-time run records every step")
-        for kind in ("summary", "rrd", "plot", "video"):
-            path = getattr(self, kind)
-            if path is not None:
-                check_output_file(path, kind)
+        given = [(kind, getattr(self, kind)) for kind in ("summary", "rrd", "plot", "video")
+                 if getattr(self, kind) is not None]
+        for i, (kind, path) in enumerate(given):
+            for other, other_path in given[:i]:
+                if _same_file(path, other_path):
+                    raise ValueError(f"the {other} ({other_path}) and the {kind} ({path}) would be written to the "
+                                     "same file; give each output its own path")
+            for source in inputs:
+                if _same_file(path, source):
+                    raise ValueError(f"the {kind} path {path} is the scenario file; writing it would overwrite "
+                                     "the scenario")
+        for kind, path in given:
+            check_output_file(path, kind)
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """``a`` and ``b`` name one file: the same file (hard links too) or, if not both exist, the same resolved path."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return a.resolve() == b.resolve()
 
 
 def check_output_file(path: Path, kind: str) -> None:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
-from mjconsensus import bench
+from mjconsensus import bench, config
 from mjconsensus.cli import main
 from mjconsensus.config_fields import MAX_AGENTS
 
@@ -41,3 +43,63 @@ def test_bench_arms_are_capped_like_run_agents(arms, capsys, no_bench):
 def test_run_bench_refuses_too_many_arms():
     with pytest.raises(ValueError, match=f"{MAX_AGENTS}"):
         bench.run_bench(arms=(MAX_AGENTS + 1,))
+
+
+EXAMPLE3 = Path(__file__).parents[1] / "mjconsensus" / "scenario_files" / "example3.toml"
+
+
+def test_two_outputs_to_one_file_are_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code = main(["run", "example3", "--summary", "same.png", "--plot", "same.png"])
+    assert_one_line_error(capsys, code, "summary", "plot", "same.png")
+    assert not (tmp_path / "same.png").exists()
+
+
+def test_outputs_are_compared_as_resolved_paths(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "sub")
+    code = main(["run", "example3", "--summary", "sub/../out.rrd", "--rrd", str(tmp_path / "out.rrd"),
+                 "--plot", "link/p.png", "--no-progress"])
+    assert_one_line_error(capsys, code, "summary", "rrd")
+    code = main(["run", "example3", "--plot", "link/p.png", "--summary", "sub/p.png"])
+    assert_one_line_error(capsys, code, "summary", "plot")
+    assert not list(tmp_path.rglob("*.png")) and not list(tmp_path.rglob("*.rrd"))
+    (tmp_path / "a.json").write_text("keep")
+    (tmp_path / "b.json").hardlink_to(tmp_path / "a.json")
+    code = main(["run", "example3", "--summary", "a.json", "--rrd", "b.json"])
+    assert_one_line_error(capsys, code, "summary", "rrd")
+    assert (tmp_path / "a.json").read_text() == "keep"
+
+
+def test_an_output_over_the_scenario_file_is_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    victim = tmp_path / "victim.toml"
+    victim.write_text(EXAMPLE3.read_text())
+    before = victim.read_bytes()
+    code = main(["run", "victim.toml", "--summary", str(victim)])
+    assert_one_line_error(capsys, code, "summary", "scenario file")
+    code = main(["run", str(victim), "--rrd", "./victim.toml"])
+    assert_one_line_error(capsys, code, "rrd", "scenario file")
+    assert victim.read_bytes() == before
+
+
+def test_a_shipped_scenario_file_is_not_overwritten(tmp_path, capsys, monkeypatch):
+    # The name example3 resolves to a copy, so that a failing test cannot overwrite the real file.
+    copy = tmp_path / "example3.toml"
+    copy.write_text(EXAMPLE3.read_text())
+    monkeypatch.setattr(config, "shipped", lambda: {"example3": copy})
+    code = main(["run", "example3", "--summary", str(copy)])
+    assert_one_line_error(capsys, code, "summary", "scenario file")
+    assert copy.read_text() == EXAMPLE3.read_text()
+
+
+def test_outputs_table_paths_are_compared_too(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    sc = tmp_path / "sc.toml"
+    sc.write_text(EXAMPLE3.read_text() + '\n[outputs]\nsummary = "out/s.json"\nrrd = "sc.toml"\n')
+    code = main(["run", "sc.toml", "--rrd", "r.rrd", "--plot", "out/s.json"])
+    assert_one_line_error(capsys, code, "summary", "plot", "s.json")
+    code = main(["run", "sc.toml"])  # [outputs] rrd is the scenario file itself
+    assert_one_line_error(capsys, code, "rrd", "scenario file")
+    assert not (tmp_path / "out" / "s.json").exists()
