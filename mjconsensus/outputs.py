@@ -70,7 +70,9 @@ def _same_file(a: Path, b: Path) -> bool:
 def check_output_file(path: Path, kind: str) -> None:
     """Refuse (``ValueError``) an output file that cannot be written; ``kind`` names it in the message.
 
-    It must not be a directory, and its folder is created if it is missing.
+    It must not be a directory, its folder is created if it is missing, and it must open for
+    writing: an existing file is opened for appending and closed (its contents and time stamp
+    stay as they were); a new one is created exclusively and removed again.
     """
     if path.is_dir():
         raise ValueError(f"{kind} path {path} is a directory; expected a file name")
@@ -78,6 +80,19 @@ def check_output_file(path: Path, kind: str) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise ValueError(f"cannot create the folder for the {kind} ({path.parent}): {e.strerror or e}") from None
+    try:
+        _probe_writable(path.resolve())  # through a symbolic link: the file it points to
+    except OSError as e:
+        raise ValueError(f"cannot write the {kind} to {path}: {e.strerror or e}") from None
+
+
+def _probe_writable(path: Path) -> None:
+    if path.exists():
+        # O_NONBLOCK: a FIFO without a reader fails here instead of blocking; no effect on files.
+        os.close(os.open(path, os.O_WRONLY | os.O_APPEND | os.O_NONBLOCK))
+    else:
+        os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+        path.unlink()
 
 
 def record(path: Path, scenario, tr, *, frames=None, max_rate_hz: float | None = None) -> Path:

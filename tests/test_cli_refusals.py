@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -9,6 +10,7 @@ import pytest
 from mjconsensus import bench, config
 from mjconsensus.cli import main
 from mjconsensus.config_fields import MAX_AGENTS
+from mjconsensus.outputs import OutputPaths
 
 from test_cli_core import assert_one_line_error
 
@@ -103,3 +105,64 @@ def test_outputs_table_paths_are_compared_too(tmp_path, capsys, monkeypatch):
     code = main(["run", "sc.toml"])  # [outputs] rrd is the scenario file itself
     assert_one_line_error(capsys, code, "rrd", "scenario file")
     assert not (tmp_path / "out" / "s.json").exists()
+
+
+def _unwritable(path: str) -> bool:
+    """True if even root cannot open ``path`` for writing (so the test below means something here)."""
+    try:
+        if os.path.exists(path):
+            os.close(os.open(path, os.O_WRONLY | os.O_APPEND))
+        else:
+            os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL))
+            os.unlink(path)
+    except OSError:
+        return True
+    return False
+
+
+NEW_IN_PROC = "/proc/mjconsensus-test.json"  # /proc takes no new files, not even from root
+READ_ONLY_SYS = "/sys/devices/system/cpu/online"  # sysfs honours its 0444 mode for root too
+
+
+@pytest.fixture
+def no_run(monkeypatch):
+    from mjconsensus import runner
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the simulation ran")
+
+    monkeypatch.setattr(runner, "run", refuse)
+
+
+@pytest.mark.skipif(not _unwritable(NEW_IN_PROC), reason="needs Linux /proc")
+@pytest.mark.parametrize("flag", ["--summary", "--rrd", "--plot"])
+def test_an_unwritable_new_output_is_refused_before_the_run(flag, capsys, no_run):
+    path = NEW_IN_PROC if flag != "--plot" else NEW_IN_PROC.replace(".json", ".png")
+    code = main(["run", "example1", "--duration", "1", flag, path])
+    assert_one_line_error(capsys, code, f"cannot write the {flag[2:]} to {path}")
+
+
+@pytest.mark.skipif(not _unwritable(READ_ONLY_SYS), reason=f"needs a read-only {READ_ONLY_SYS}")
+def test_an_unwritable_existing_output_is_refused_before_the_run(capsys, no_run):
+    code = main(["run", "example3", "--summary", READ_ONLY_SYS])
+    assert_one_line_error(capsys, code, f"cannot write the summary to {READ_ONLY_SYS}")
+
+
+@pytest.mark.skipif(not _unwritable(NEW_IN_PROC), reason="needs Linux /proc")
+def test_bench_json_unwritable_is_refused_before_running(capsys, no_bench):
+    code = main(["bench", "--json", NEW_IN_PROC, "--quiet"])
+    assert_one_line_error(capsys, code, f"cannot write the --json to {NEW_IN_PROC}")
+
+
+def test_the_writability_probe_leaves_files_as_they_were(tmp_path):
+    existing = tmp_path / "old.json"
+    existing.write_text("previous summary")
+    os.utime(existing, (1_000_000, 1_000_000))
+    new = tmp_path / "sub" / "new.rrd"
+    OutputPaths(summary=existing, rrd=new).check(engine="reference", discrete=False)
+    assert existing.read_text() == "previous summary" and existing.stat().st_mtime == 1_000_000
+    assert not new.exists() and new.parent.is_dir()  # the folder is made, the file is not left behind
+    dangling = tmp_path / "link.json"
+    dangling.symlink_to(tmp_path / "target.json")
+    OutputPaths(summary=dangling).check(engine="reference", discrete=False)
+    assert not (tmp_path / "target.json").exists() and dangling.is_symlink()
