@@ -48,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--rrd", type=Path, metavar="PATH", help="write a rerun recording (open with: rerun PATH)")
     r.add_argument("--rrd-max-rate", type=_positive_float, metavar="HZ",
                    help="record at most HZ samples per simulated second (default: every sample)")
-    r.add_argument("--plot", type=Path, metavar="PATH", help="write the paper-style figure (PNG)")
+    r.add_argument("--plot", type=Path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
     r.add_argument("--video", type=Path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
     r.add_argument("--video-fps", type=_positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)")

@@ -44,6 +44,13 @@ class OutputPaths:
                              f"this run is on the {engine} engine")
         if self.rrd_max_rate_hz is not None and discrete:
             raise ValueError("--rrd-max-rate is for continuous time; a discrete-time run records every step")
+        if self.plot is not None:
+            from .plots import plot_format
+
+            try:
+                plot_format(self.plot)
+            except ValueError as e:
+                raise ValueError(f"plot path {self.plot}: {e}") from None
         given = [(kind, getattr(self, kind)) for kind in ("summary", "rrd", "plot", "video")
                  if getattr(self, kind) is not None]
         for i, (kind, path) in enumerate(given):

@@ -1,4 +1,4 @@
-"""PNG figures of a run in the style of the paper's Figs. 3 (arms), 6 (aircraft) and 7 (discrete).
+"""Paper-style figures of a run (PNG, PDF or SVG): Figs. 3 (arms), 6 (aircraft) and 7 (discrete).
 
 Drawn from the trajectory alone with matplotlib's object API (a ``Figure`` and its Agg
 canvas, no pyplot state), so it works headless and never touches a global backend.
@@ -14,7 +14,17 @@ from matplotlib.figure import Figure
 
 from .trajectory import Trajectory
 
-__all__ = ["plot_trajectory"]
+__all__ = ["plot_trajectory", "plot_format", "PLOT_FORMATS"]
+
+PLOT_FORMATS = ("png", "pdf", "svg")  # what plot_trajectory writes; the file's extension chooses
+
+
+def plot_format(path) -> str:
+    """The format the extension of ``path`` names, one of :data:`PLOT_FORMATS`; else ``ValueError``."""
+    fmt = Path(path).suffix.lower().removeprefix(".")
+    if fmt not in PLOT_FORMATS:
+        raise ValueError(f"expected a file name ending in .png, .pdf or .svg, got {Path(path).name!r}")
+    return fmt
 
 
 
@@ -54,7 +64,9 @@ def _title(scenario, tr: Trajectory, title: str | None) -> str:
 
 
 def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None = None, dpi: int = 150) -> Path:
-    """Save the scenario's paper-style figure of ``trajectory`` as a PNG; returns the path.
+    """Save the scenario's paper-style figure of ``trajectory``; returns the path.
+
+    The extension of ``path`` chooses the format: ``.png``, ``.pdf`` or ``.svg`` (:func:`plot_format`).
 
     - robot arms (``trajectory.joints``): (a) link angles ``q_{i,1}(t)``, (b) rotor angles
       ``q_{i,2}(t)`` [rad] vs time [s], legends "arm 1".."arm N" (paper Fig. 3);
@@ -65,6 +77,7 @@ def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None
 
     Each panel has a dashed line at the agents' mean value at the last sample.
     """
+    fmt = plot_format(path)
     tr = trajectory
     if len(tr.times) < 2:
         raise ValueError(f"trajectory needs at least 2 samples to plot, got {len(tr.times)}")
@@ -98,5 +111,5 @@ def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None
     fig.suptitle(_title(scenario, tr, title), fontsize=10.5)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, format="png")
+    fig.savefig(path, dpi=dpi, format=fmt)
     return path

@@ -100,8 +100,8 @@ def test_outputs_table_paths_are_compared_too(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     sc = tmp_path / "sc.toml"
     sc.write_text(EXAMPLE3.read_text() + '\n[outputs]\nsummary = "out/s.json"\nrrd = "sc.toml"\n')
-    code = main(["run", "sc.toml", "--rrd", "r.rrd", "--plot", "out/s.json"])
-    assert_one_line_error(capsys, code, "summary", "plot", "s.json")
+    code = main(["run", "sc.toml", "--rrd", "out/s.json"])
+    assert_one_line_error(capsys, code, "summary", "rrd", "s.json")
     code = main(["run", "sc.toml"])  # [outputs] rrd is the scenario file itself
     assert_one_line_error(capsys, code, "rrd", "scenario file")
     assert not (tmp_path / "out" / "s.json").exists()
@@ -166,3 +166,19 @@ def test_the_writability_probe_leaves_files_as_they_were(tmp_path):
     dangling.symlink_to(tmp_path / "target.json")
     OutputPaths(summary=dangling).check(engine="reference", discrete=False)
     assert not (tmp_path / "target.json").exists() and dangling.is_symlink()
+
+
+@pytest.mark.parametrize("name", ["p.pdf", "p.svg", "P.PNG"])
+def test_plot_is_written_in_the_format_its_extension_names(name, tmp_path, capsys):
+    path = tmp_path / name
+    assert main(["run", "example3", "--plot", str(path)]) == 0
+    head = path.read_bytes()[:200]
+    expected = {".pdf": b"%PDF", ".svg": b"<svg", ".png": b"\x89PNG\r\n\x1a\n"}[path.suffix.lower()]
+    assert head.startswith(expected) if expected != b"<svg" else expected in head
+
+
+@pytest.mark.parametrize("name", ["p.jpg", "p", "p.pdf.bak"])
+def test_plot_with_another_extension_is_refused(name, tmp_path, capsys, no_run):
+    code = main(["run", "example3", "--plot", str(tmp_path / name)])
+    assert_one_line_error(capsys, code, "plot", ".png, .pdf or .svg")
+    assert not (tmp_path / name).exists()

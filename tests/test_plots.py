@@ -57,3 +57,13 @@ def test_title_says_the_status_and_the_seed():
     ex3 = example3(duration=5)
     assert "seed 2014" in _title(ex3, simulate(ex3), None)  # SPEC: the seed in every output
     assert "seed" not in _title(sc, simulate(sc), None)
+
+
+def test_pdf_and_svg_by_extension_and_others_refused(tmp_path):
+    sc = example3(duration=10)
+    tr = simulate(sc)
+    assert plot_trajectory(sc, tr, tmp_path / "f.pdf").read_bytes()[:4] == b"%PDF"
+    assert b"<svg" in plot_trajectory(sc, tr, tmp_path / "f.svg").read_bytes()[:500]
+    with pytest.raises(ValueError, match=r"\.png, \.pdf or \.svg"):
+        plot_trajectory(sc, tr, tmp_path / "f.jpg")
+    assert not (tmp_path / "f.jpg").exists()
