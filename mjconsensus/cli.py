@@ -107,7 +107,7 @@ def cmd_run(args) -> int:
     paths = _output_paths(args, sc)
     engine = args.engine or default_engine(sc)
     try:
-        paths.check(engine=engine, discrete=sc.kind == "discrete", inputs=(scenario_file(args.scenario),))
+        paths.check(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt, inputs=(scenario_file(args.scenario),))
     except ValueError as e:
         raise UsageError(str(e)) from None
     if args.controller is not None and engine != "mujoco":

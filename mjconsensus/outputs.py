@@ -34,14 +34,20 @@ class OutputPaths:
     video_size: tuple[int, int] = (640, 360)
     progress: bool | None = None  # rendering progress bar: None = only on a terminal
 
-    def check(self, *, engine: str, discrete: bool, inputs: tuple[Path, ...] = ()) -> None:
+    def check(self, *, engine: str, discrete: bool, dt: float | None = None, inputs: tuple[Path, ...] = ()) -> None:
         """Refuse, before anything runs, outputs this run cannot write (``ValueError``).
 
-        ``inputs``: files the run reads (the scenario file), which no output may overwrite.
+        ``dt``: the run's sample time, which bounds the video's frame rate (a frame per sample
+        at most). ``inputs``: files the run reads (the scenario file), which no output may overwrite.
         """
         if self.video is not None and engine != "mujoco":
             raise ValueError(f"--video / [outputs] video ({self.video}) renders the MuJoCo arms; "
                              f"this run is on the {engine} engine")
+        if self.video is not None and not (np.isfinite(self.video_fps) and self.video_fps > 0):
+            raise ValueError(f"--video-fps: expected a positive finite number, got {self.video_fps}")
+        if self.video is not None and dt is not None and self.video_fps > (1 / dt) * (1 + 1e-9):
+            raise ValueError(f"--video-fps {self.video_fps:g} is above the sample rate 1/dt = {1 / dt:g} Hz; a video "
+                             "has at most one frame per sample (lower --video-fps, or lower --dt)")
         if self.rrd_max_rate_hz is not None and discrete:
             raise ValueError("--rrd-max-rate is for continuous time; a discrete-time run records every step")
         if self.plot is not None:

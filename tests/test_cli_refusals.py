@@ -182,3 +182,25 @@ def test_plot_with_another_extension_is_refused(name, tmp_path, capsys, no_run):
     code = main(["run", "example3", "--plot", str(tmp_path / name)])
     assert_one_line_error(capsys, code, "plot", ".png, .pdf or .svg")
     assert not (tmp_path / name).exists()
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--video-fps", "1001"], "1/dt = 1000 Hz"),
+    (["--video-fps", "200", "--dt", "0.01"], "1/dt = 100 Hz"),
+    (["--video-fps", "0"], "positive"),
+    (["--video-fps", "-5"], "positive"),
+    (["--video-fps", "nan"], "positive"),
+    (["--video-fps", "inf"], "positive"),
+])
+def test_video_fps_must_be_positive_and_at_most_the_sample_rate(argv, needle, tmp_path, capsys, no_run):
+    code = main(["run", "example1", "--duration", "1", "--video", str(tmp_path / "v.mp4"), *argv])
+    assert_one_line_error(capsys, code, "--video-fps", needle)
+    assert not (tmp_path / "v.mp4").exists()
+
+
+def test_video_fps_equal_to_the_sample_rate_is_allowed(tmp_path, capsys):
+    imageio = pytest.importorskip("imageio.v3")
+    video = tmp_path / "v.mp4"
+    assert main(["run", "example1", "--duration", "0.004", "--dt", "0.002", "--video", str(video),
+                 "--video-fps", "500", "--no-progress"]) == 0
+    assert imageio.imread(video).shape[0] == 3  # one frame per sample: t = 0, 2, 4 ms
