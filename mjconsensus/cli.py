@@ -112,6 +112,7 @@ def cmd_run(args) -> int:
         raise UsageError(str(e)) from None
     if args.controller is not None and engine != "mujoco":
         raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
+    _check_memory(sc, engine, paths)
     total = n_steps(sc.duration, sc.dt)
     unavailable: tuple[type[BaseException], ...] = ()
     if engine == "mujoco":
@@ -141,6 +142,18 @@ def cmd_run(args) -> int:
         return 130
     code = {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
     return 1 if out.failed and code == 0 else code
+
+
+def _check_memory(sc, engine: str, paths) -> None:
+    """Refuse (exit 2) a run whose arrays would not fit in this machine's physical memory."""
+    from .memory import check_fits, estimate_run_memory
+
+    need = estimate_run_memory(sc, engine, video_fps=paths.video_fps if paths.video is not None else None,
+                               video_size=paths.video_size)
+    try:
+        check_fits(need, discrete=sc.kind == "discrete")
+    except ValueError as e:
+        raise UsageError(str(e)) from None
 
 
 def _print_summary(s: dict, unit: str) -> None:
@@ -237,6 +250,9 @@ def _main(argv: list[str] | None) -> int:
     except KeyboardInterrupt:
         print("mjconsensus: interrupted", file=sys.stderr)
         return 130
+    except MemoryError as e:  # e.g. numpy's "Unable to allocate ..." where the estimate before the run fell short
+        print(f"mjconsensus: error: out of memory: {' '.join(str(e).split()) or 'an allocation failed'}", file=sys.stderr)
+        return 1
     except BrokenPipeError:  # stdout closed early (e.g. piped into head): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
