@@ -106,13 +106,13 @@ def cmd_run(args) -> int:
                        overrides={"duration": args.duration, "dt": args.dt})
     paths = _output_paths(args, sc)
     engine = args.engine or default_engine(sc)
-    try:
-        paths.check(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt, inputs=(scenario_file(args.scenario),))
-    except ValueError as e:
-        raise UsageError(str(e)) from None
     if args.controller is not None and engine != "mujoco":
         raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
     _check_memory(sc, engine, paths)
+    try:  # last: it creates the outputs' missing folders
+        paths.check(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt, inputs=(scenario_file(args.scenario),))
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     total = n_steps(sc.duration, sc.dt)
     unavailable: tuple[type[BaseException], ...] = ()
     if engine == "mujoco":

@@ -73,14 +73,17 @@ def test_check_fits_says_what_is_needed_and_what_to_change():
     (["run", "example1", "--duration", "1000000"], "larger --dt"),
     (["run", "example1", "--duration", "1000000", "--engine", "reference"], "larger --dt"),
 ])
-def test_runs_that_cannot_fit_are_refused_before_running(argv, needle, capsys, monkeypatch):
+def test_runs_that_cannot_fit_are_refused_before_running(argv, needle, tmp_path, capsys, monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the simulation ran")
 
     monkeypatch.setattr(runner, "run", refuse)
     monkeypatch.setattr(memory, "physical_memory", lambda: 16 * 2**30)
-    err = assert_one_line_error(capsys, main(argv), "this run needs about", "GiB of memory", "16.0 GiB", needle)
+    summary = tmp_path / "new" / "s.json"
+    err = assert_one_line_error(capsys, main([*argv, "--summary", str(summary)]), "this run needs about",
+                                "GiB of memory", "16.0 GiB", needle)
     assert "samples x" in err
+    assert not summary.parent.exists()  # refused before the outputs' folders are made
 
 
 def test_the_limit_is_the_machines_physical_memory(capsys, monkeypatch):
