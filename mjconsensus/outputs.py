@@ -77,7 +77,7 @@ def _same_file(a: Path, b: Path) -> bool:
     try:
         return os.path.samefile(a, b)
     except OSError:
-        return a.resolve() == b.resolve()
+        return os.path.realpath(a) == os.path.realpath(b)  # realpath: no error on a symbolic-link loop
 
 
 def check_output_file(path: Path, kind: str) -> None:
@@ -94,18 +94,20 @@ def check_output_file(path: Path, kind: str) -> None:
     except OSError as e:
         raise ValueError(f"cannot create the folder for the {kind} ({path.parent}): {e.strerror or e}") from None
     try:
-        _probe_writable(path.resolve())  # through a symbolic link: the file it points to
+        _probe_writable(os.path.realpath(path))  # through a symbolic link: the file it points to
     except OSError as e:
         raise ValueError(f"cannot write the {kind} to {path}: {e.strerror or e}") from None
 
 
-def _probe_writable(path: Path) -> None:
-    if path.exists():
+def _probe_writable(path: str) -> None:
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    except FileExistsError:  # open the file there for appending, which leaves it as it is
         # O_NONBLOCK: a FIFO without a reader fails here instead of blocking; no effect on files.
         os.close(os.open(path, os.O_WRONLY | os.O_APPEND | os.O_NONBLOCK))
     else:
-        os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
-        path.unlink()
+        os.close(fd)
+        os.unlink(path)
 
 
 def record(path: Path, scenario, tr, *, frames=None, max_rate_hz: float | None = None) -> Path:

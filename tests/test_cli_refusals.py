@@ -168,6 +168,13 @@ def test_the_writability_probe_leaves_files_as_they_were(tmp_path):
     assert not (tmp_path / "target.json").exists() and dangling.is_symlink()
 
 
+def test_a_symbolic_link_loop_is_one_line(tmp_path, capsys, no_run):
+    (tmp_path / "a.json").symlink_to(tmp_path / "b.json")
+    (tmp_path / "b.json").symlink_to(tmp_path / "a.json")
+    code = main(["run", "example3", "--summary", str(tmp_path / "a.json"), "--rrd", str(tmp_path / "r.rrd")])
+    assert_one_line_error(capsys, code, "cannot write the summary", "symbolic links")
+
+
 @pytest.mark.parametrize("name", ["p.pdf", "p.svg", "P.PNG"])
 def test_plot_is_written_in_the_format_its_extension_names(name, tmp_path, capsys):
     path = tmp_path / name
