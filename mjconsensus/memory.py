@@ -58,7 +58,6 @@ class MemoryEstimate:
         return self.trajectory_bytes + sum(self.other.values())
 
 
-
 def estimate_run_memory(scenario, engine: str, *, duration: float | None = None, dt: float | None = None,
                         video_fps: float | None = None, video_size: tuple[int, int] = (640, 360)) -> MemoryEstimate:
     """The memory a run of ``scenario`` on ``engine`` needs at its peak (see the module docstring).
