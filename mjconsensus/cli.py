@@ -108,9 +108,10 @@ def cmd_run(args) -> int:
     engine = args.engine or default_engine(sc)
     if args.controller is not None and engine != "mujoco":
         raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
-    _check_memory(sc, engine, paths)
-    try:  # last: it creates the outputs' missing folders
-        paths.check(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt, inputs=(scenario_file(args.scenario),))
+    try:
+        paths.check_options(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt)
+        _check_memory(sc, engine, paths)
+        paths.check_files(inputs=(scenario_file(args.scenario),))  # last: it creates missing folders
     except ValueError as e:
         raise UsageError(str(e)) from None
     total = n_steps(sc.duration, sc.dt)
@@ -145,15 +146,12 @@ def cmd_run(args) -> int:
 
 
 def _check_memory(sc, engine: str, paths) -> None:
-    """Refuse (exit 2) a run whose arrays would not fit in this machine's physical memory."""
+    """``ValueError`` for a run whose arrays would not fit in this machine's physical memory."""
     from .memory import check_fits, estimate_run_memory
 
     need = estimate_run_memory(sc, engine, video_fps=paths.video_fps if paths.video is not None else None,
                                video_size=paths.video_size)
-    try:
-        check_fits(need, discrete=sc.kind == "discrete")
-    except ValueError as e:
-        raise UsageError(str(e)) from None
+    check_fits(need, discrete=sc.kind == "discrete")
 
 
 def _print_summary(s: dict, unit: str) -> None:

@@ -40,6 +40,11 @@ class OutputPaths:
         ``dt``: the run's sample time, which bounds the video's frame rate (a frame per sample
         at most). ``inputs``: files the run reads (the scenario file), which no output may overwrite.
         """
+        self.check_options(engine=engine, discrete=discrete, dt=dt)
+        self.check_files(inputs=inputs)
+
+    def check_options(self, *, engine: str, discrete: bool, dt: float | None = None) -> None:
+        """The part of :meth:`check` that does not touch the file system."""
         if self.video is not None and engine != "mujoco":
             raise ValueError(f"--video / [outputs] video ({self.video}) renders the MuJoCo arms; "
                              f"this run is on the {engine} engine")
@@ -57,6 +62,9 @@ class OutputPaths:
                 plot_format(self.plot)
             except ValueError as e:
                 raise ValueError(f"plot path {self.plot}: {e}") from None
+
+    def check_files(self, *, inputs: tuple[Path, ...] = ()) -> None:
+        """The part of :meth:`check` that compares the paths and probes them (it creates missing folders)."""
         given = [(kind, getattr(self, kind)) for kind in ("summary", "rrd", "plot", "video")
                  if getattr(self, kind) is not None]
         for i, (kind, path) in enumerate(given):

@@ -211,3 +211,8 @@ def test_video_fps_equal_to_the_sample_rate_is_allowed(tmp_path, capsys):
     assert main(["run", "example1", "--duration", "0.004", "--dt", "0.002", "--video", str(video),
                  "--video-fps", "500", "--no-progress"]) == 0
     assert imageio.imread(video).shape[0] == 3  # one frame per sample: t = 0, 2, 4 ms
+
+
+def test_a_video_fps_above_the_sample_rate_is_named_before_the_memory_it_would_need(tmp_path, capsys, no_run):
+    code = main(["run", "example1", "--video", str(tmp_path / "v.mp4"), "--video-fps", "1001"])
+    assert_one_line_error(capsys, code, "--video-fps 1001 is above the sample rate")
