@@ -48,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--rrd", type=Path, metavar="PATH", help="write a rerun recording (open with: rerun PATH)")
     r.add_argument("--rrd-max-rate", type=_positive_float, metavar="HZ",
                    help="record at most HZ samples per simulated second (default: every sample)")
-    r.add_argument("--plot", type=Path, metavar="PATH", help="write the paper-style figure (PNG)")
+    r.add_argument("--plot", type=Path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
     r.add_argument("--video", type=Path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
     r.add_argument("--video-fps", type=_positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)")
@@ -95,6 +95,7 @@ def _output_paths(args, sc):
 
 
 def cmd_run(args) -> int:
+    from .config import scenario_file
     from .outputs import write_outputs
     from .progress import progress_hook
     from .runner import default_engine, run, summary
@@ -105,12 +106,14 @@ def cmd_run(args) -> int:
                        overrides={"duration": args.duration, "dt": args.dt})
     paths = _output_paths(args, sc)
     engine = args.engine or default_engine(sc)
-    try:
-        paths.check(engine=engine, discrete=sc.kind == "discrete")
-    except ValueError as e:
-        raise UsageError(str(e)) from None
     if args.controller is not None and engine != "mujoco":
         raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
+    try:
+        paths.check_options(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt)
+        _check_memory(sc, engine, paths)
+        paths.check_files(inputs=(scenario_file(args.scenario),))  # last: it creates missing folders
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     total = n_steps(sc.duration, sc.dt)
     unavailable: tuple[type[BaseException], ...] = ()
     if engine == "mujoco":
@@ -140,6 +143,15 @@ def cmd_run(args) -> int:
         return 130
     code = {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
     return 1 if out.failed and code == 0 else code
+
+
+def _check_memory(sc, engine: str, paths) -> None:
+    """``ValueError`` for a run whose arrays would not fit in this machine's physical memory."""
+    from .memory import check_fits, estimate_run_memory
+
+    need = estimate_run_memory(sc, engine, video_fps=paths.video_fps if paths.video is not None else None,
+                               video_size=paths.video_size)
+    check_fits(need, discrete=sc.kind == "discrete")
 
 
 def _print_summary(s: dict, unit: str) -> None:
@@ -236,6 +248,9 @@ def _main(argv: list[str] | None) -> int:
     except KeyboardInterrupt:
         print("mjconsensus: interrupted", file=sys.stderr)
         return 130
+    except MemoryError as e:  # e.g. numpy's "Unable to allocate ..." where the estimate before the run fell short
+        print(f"mjconsensus: error: out of memory: {' '.join(str(e).split()) or 'an allocation failed'}", file=sys.stderr)
+        return 1
     except BrokenPipeError:  # stdout closed early (e.g. piped into head): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141

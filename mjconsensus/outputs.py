@@ -8,6 +8,7 @@ the time they reached.
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from ._interrupt import ctrl_c_flag
 from .runner import RunResult, summary
 from .trajectory import sample_rows
 
-__all__ = ["OutputPaths", "WrittenOutputs", "write_outputs", "record", "SCENE_RATE_HZ"]
+__all__ = ["OutputPaths", "WrittenOutputs", "write_outputs", "record", "check_output_file", "SCENE_RATE_HZ"]
 
 SCENE_RATE_HZ = 100.0  # 3D poses in recordings: plenty for scrubbing, a fraction of the samples
 
@@ -33,23 +34,88 @@ class OutputPaths:
     video_size: tuple[int, int] = (640, 360)
     progress: bool | None = None  # rendering progress bar: None = only on a terminal
 
-    def check(self, *, engine: str, discrete: bool) -> None:
-        """Refuse, before anything runs, outputs this run cannot write (``ValueError``)."""
+    def check(self, *, engine: str, discrete: bool, dt: float | None = None, inputs: tuple[Path, ...] = ()) -> None:
+        """Refuse, before anything runs, outputs this run cannot write (``ValueError``).
+
+        ``dt``: the run's sample time, which bounds the video's frame rate (a frame per sample
+        at most). ``inputs``: files the run reads (the scenario file), which no output may overwrite.
+        """
+        self.check_options(engine=engine, discrete=discrete, dt=dt)
+        self.check_files(inputs=inputs)
+
+    def check_options(self, *, engine: str, discrete: bool, dt: float | None = None) -> None:
+        """The part of :meth:`check` that does not touch the file system."""
         if self.video is not None and engine != "mujoco":
             raise ValueError(f"--video / [outputs] video ({self.video}) renders the MuJoCo arms; "
                              f"this run is on the {engine} engine")
+        if self.video is not None and not (np.isfinite(self.video_fps) and self.video_fps > 0):
+            raise ValueError(f"--video-fps: expected a positive finite number, got {self.video_fps}")
+        if self.video is not None and dt is not None and self.video_fps > (1 / dt) * (1 + 1e-9):
+            raise ValueError(f"--video-fps {self.video_fps:g} is above the sample rate 1/dt = {1 / dt:g} Hz; a video "
+                             "has at most one frame per sample (lower --video-fps, or lower --dt)")
         if self.rrd_max_rate_hz is not None and discrete:
             raise ValueError("--rrd-max-rate is for continuous time; a discrete-time run records every step")
-        for kind in ("summary", "rrd", "plot", "video"):
-            path = getattr(self, kind)
-            if path is None:
-                continue
-            if path.is_dir():
-                raise ValueError(f"{kind} path {path} is a directory; expected a file name")
+        if self.plot is not None:
+            from .plots import plot_format
+
             try:
-                path.parent.mkdir(parents=True, exist_ok=True)
-            except OSError as e:
-                raise ValueError(f"cannot create the folder for the {kind} ({path.parent}): {e.strerror or e}") from None
+                plot_format(self.plot)
+            except ValueError as e:
+                raise ValueError(f"plot path {self.plot}: {e}") from None
+
+    def check_files(self, *, inputs: tuple[Path, ...] = ()) -> None:
+        """The part of :meth:`check` that compares the paths and probes them (it creates missing folders)."""
+        given = [(kind, getattr(self, kind)) for kind in ("summary", "rrd", "plot", "video")
+                 if getattr(self, kind) is not None]
+        for i, (kind, path) in enumerate(given):
+            for other, other_path in given[:i]:
+                if _same_file(path, other_path):
+                    raise ValueError(f"the {other} ({other_path}) and the {kind} ({path}) would be written to the "
+                                     "same file; give each output its own path")
+            for source in inputs:
+                if _same_file(path, source):
+                    raise ValueError(f"the {kind} path {path} is the scenario file; writing it would overwrite "
+                                     "the scenario")
+        for kind, path in given:
+            check_output_file(path, kind)
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """``a`` and ``b`` name one file: the same file (hard links too) or, if not both exist, the same resolved path."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)  # realpath: no error on a symbolic-link loop
+
+
+def check_output_file(path: Path, kind: str) -> None:
+    """Refuse (``ValueError``) an output file that cannot be written; ``kind`` names it in the message.
+
+    It must not be a directory, its folder is created if it is missing, and it must open for
+    writing: an existing file is opened for appending and closed (its contents and time stamp
+    stay as they were); a new one is created exclusively and removed again.
+    """
+    if path.is_dir():
+        raise ValueError(f"{kind} path {path} is a directory; expected a file name")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"cannot create the folder for the {kind} ({path.parent}): {e.strerror or e}") from None
+    try:
+        _probe_writable(os.path.realpath(path))  # through a symbolic link: the file it points to
+    except OSError as e:
+        raise ValueError(f"cannot write the {kind} to {path}: {e.strerror or e}") from None
+
+
+def _probe_writable(path: str) -> None:
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    except FileExistsError:  # open the file there for appending, which leaves it as it is
+        # O_NONBLOCK: a FIFO without a reader fails here instead of blocking; no effect on files.
+        os.close(os.open(path, os.O_WRONLY | os.O_APPEND | os.O_NONBLOCK))
+    else:
+        os.close(fd)
+        os.unlink(path)
 
 
 def record(path: Path, scenario, tr, *, frames=None, max_rate_hz: float | None = None) -> Path:
