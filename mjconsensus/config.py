@@ -68,6 +68,9 @@ def from_document(doc: dict, *, file: str = "<scenario>", default_name: str = "s
 def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenario:
     doc = copy.deepcopy(doc)
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
+    # The file's own dt, before --dt: a random schedule's default quantum, so that --dt changes
+    # the sampling only and not the switching signal.
+    file_dt = doc.get("dt", 1e-3) if isinstance(doc, dict) and "dt" in overrides else None
     for key, value in overrides.items():
         *parents, last = key.split(".")
         node = doc
@@ -120,7 +123,7 @@ def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenar
     gains = read_gains(ctx, top.get("gains"), kind, m)
     obs = read_observer(ctx, top.get("observer"), kind, m, A)
     graphs = read_graphs(ctx, top.get("graphs"), n)
-    schedule = read_schedule(ctx, top.get("schedule"), graphs, dt, duration, discrete)
+    schedule = read_schedule(ctx, top.get("schedule"), graphs, dt, duration, discrete, file_dt=file_dt)
     init, seed = read_initial(ctx, top.get("initial"), kind, n, m, obs is not None)
     outputs = read_outputs(ctx, top.get("outputs"))
     common = dict(name=name, schedule=schedule, duration=duration, description=description, seed=seed,

@@ -219,7 +219,9 @@ def _graph_number(ctx: Ctx, path: str, v: Any, p: int) -> int:
     return ctx.integer(path, v, f"a graph number 1..{p} (the [[graphs]] tables in order, as in sigma(t))", 1, p) - 1
 
 
-def read_schedule(ctx: Ctx, raw: Any, graphs, dt: float, duration: float, discrete: bool) -> Schedule:
+def read_schedule(ctx: Ctx, raw: Any, graphs, dt: float, duration: float, discrete: bool, *,
+                  file_dt: Any = None) -> Schedule:
+    """``file_dt``: the file's own dt when --dt overrides it (a random schedule's default quantum)."""
     if not isinstance(raw, dict):
         ctx.expect("schedule", "a table [schedule] with kind = 'periodic', 'explicit' or 'random'", raw)
     if "kind" not in raw:
@@ -267,11 +269,14 @@ def read_schedule(ctx: Ctx, raw: Any, graphs, dt: float, duration: float, discre
             idx.append(_graph_number(ctx, f"{path}[1]", s[1], p))
         return ExplicitSchedule(graphs, tuple(times), tuple(idx), 0.0 if min_dwell is None else min_dwell)
     seed = ctx.integer("schedule.seed", t.get("seed"), "a non-negative integer seed", lo=0)
-    quantum = dt
+    quantum, grid = dt, "dt"
     if "quantum" in t:
         quantum = _read_time(ctx, "schedule.quantum", t.get("quantum"), dt, discrete, "a dwell quantum")
-    lo = _read_time(ctx, "schedule.min_dwell", t.get("min_dwell"), quantum, discrete, "a minimum dwell time",
-                    grid="quantum" if "quantum" in t else "dt")
+        grid = "quantum"
+    elif file_dt is not None:  # dt overridden: the quantum stays the file's dt, and must be on the new grid
+        quantum = _read_time(ctx, "schedule.quantum (not given: the file's dt)", file_dt, dt, discrete, "a dwell quantum")
+        grid = "the file's dt"
+    lo = _read_time(ctx, "schedule.min_dwell", t.get("min_dwell"), quantum, discrete, "a minimum dwell time", grid=grid)
     hi = ctx.number("schedule.max_dwell", t.get("max_dwell"), f"a maximum dwell time [{unit}]")
     if hi < lo:
         ctx.expect("schedule.max_dwell", f"a maximum dwell time >= min_dwell = {lo:g} {unit}", t.get("max_dwell"))

@@ -712,3 +712,39 @@ def test_ujqsc_explanation_when_only_the_last_explicit_graph_lacks_a_root(monkey
     (field, reason), = theorems.check_conditions(sc)
     assert field == "schedule"
     assert "the last graph, G1, holds from t = 0.17 s on forever and alone has no root: the agent groups {1} and {3}" in reason
+
+
+# ---------------------------------------------------------------- the random schedule's quantum and --dt
+
+RANDOM_CHAIN = mutate("chain", ("duration = 0.2", "duration = 2.0"),
+                      ('kind = "periodic"\ndwell = 0.05', 'kind = "random"\nseed = 3\nmin_dwell = 0.05\nmax_dwell = 0.1'))
+
+
+def test_random_schedule_without_quantum_does_not_change_with_dt(tmp_path):
+    """The default quantum is the file's dt: --dt only changes the sampling, not sigma(t) (README)."""
+    from mjconsensus import reference
+
+    path = write(tmp_path, RANDOM_CHAIN)
+    runs = [config.load_file(path, overrides={"dt": dt}) for dt in (None, 0.005, 0.001)]
+    switches = [[(iv.start, iv.stop, iv.index) for iv in sc.schedule.intervals(2.0)] for sc in runs]
+    assert all(sc.schedule.quantum == 0.01 for sc in runs)
+    assert switches[1] == switches[0] and switches[2] == switches[0]
+    finals = [reference.simulate(sc).states[-1] for sc in runs]
+    # The reference is exact at any dt on the switching grid: the same state to rounding.
+    for x in finals[1:]:
+        np.testing.assert_allclose(x, finals[0], rtol=1e-9, atol=1e-12)
+
+
+def test_a_dt_that_does_not_divide_the_default_quantum_is_refused(tmp_path):
+    path = write(tmp_path, RANDOM_CHAIN)
+    with pytest.raises(ScenarioError, match=r"schedule\.quantum \(not given: the file's dt\): expected a dwell quantum "
+                                            r"on the step grid .*found 0\.01, not a multiple of dt = 0\.004 s"):
+        config.load_file(path, overrides={"dt": 0.004})
+
+
+def test_show_then_run_reacts_to_dt_like_the_original(tmp_path):
+    path = write(tmp_path, RANDOM_CHAIN)
+    copy = write(tmp_path, config.dumps(config.load_file(path)), "copy.toml")
+    for dt in (0.005, 0.002):
+        a, b = (config.load_file(p, overrides={"dt": dt}).schedule for p in (path, copy))
+        assert a.intervals(2.0) == b.intervals(2.0)
