@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
 from .config_fields import ROBOT_PARAMS
@@ -25,8 +23,14 @@ def _mat(M) -> str:
     return "[\n" + "".join(f"  {_vec(r)},\n" for r in np.atleast_2d(M)) + "]"
 
 
+_TOML_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
+
+
 def _str(s: str) -> str:
-    return json.dumps(s)  # JSON string escapes are valid TOML basic-string escapes
+    """A TOML basic string: any Unicode character as itself, except the quote, the backslash and
+    the control characters U+0000-U+001F and U+007F, which TOML requires escaped (JSON's
+    ``\\ud83e\\udd16`` surrogate pairs are not valid TOML escapes)."""
+    return '"' + "".join(_TOML_ESCAPES.get(c) or (f"\\u{ord(c):04x}" if ord(c) < 0x20 or c == "\x7f" else c) for c in s) + '"'
 
 
 def dumps(sc: Scenario) -> str:

@@ -748,3 +748,24 @@ def test_show_then_run_reacts_to_dt_like_the_original(tmp_path):
     for dt in (0.005, 0.002):
         a, b = (config.load_file(p, overrides={"dt": dt}).schedule for p in (path, copy))
         assert a.intervals(2.0) == b.intervals(2.0)
+
+
+@pytest.mark.parametrize("text", ["arms 🤖 \"quoted\" \\ tab\t", "Ünïcode — émoji 🚀", "".join(map(chr, range(1, 0x80))),
+                                  "nul\x00 del\x7f line\u2028sep \U0010ffff"])
+def test_show_writes_any_name_and_description_as_valid_toml(text, tmp_path, capsys):
+    sc = config.loads(CHAIN, allow_unproven=True)
+    from dataclasses import replace
+
+    sc = replace(sc, name=text, description=text, outputs={"plot": text + ".png"})
+    written = config.dumps(sc)
+    assert not any((ord(c) < 0x20 and c != "\n") or c == "\x7f" for c in written)  # TOML: escaped, not raw
+    back = config.loads(written)
+    assert (back.name, back.description, back.outputs["plot"]) == (text, text, text + ".png")
+
+
+def test_show_then_run_with_non_ascii_names(tmp_path, capsys):
+    path = write(tmp_path, CHAIN.replace('name = "chain-test"', 'name = "arms 🤖"\ndescription = "émoji 🚀"'))
+    assert cli.main(["show", str(path)]) == 0
+    copy = write(tmp_path, capsys.readouterr().out, "copy.toml")
+    assert "🤖" in copy.read_text(encoding="utf-8")
+    assert config.load_file(copy).name == "arms 🤖"
