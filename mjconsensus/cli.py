@@ -180,7 +180,9 @@ def cmd_topology(args) -> int:
         print(f"min_intervals: {rep.min_intervals} consecutive dwell intervals; a window of {rep.window_s:g} {unit} always suffices")
         if rep.window_infimum_s is not None:
             print(f"UJQSC holds for every window length T > {rep.window_infimum_s:g} {unit}")
-    print("roots of the union graph:", ", ".join(map(str, d["union_roots_paper"])) or "none")
+    used = ", ".join(sc.schedule.graphs[k].name or f"G{k + 1}" for k in rep.used_graphs)
+    print(f"roots of the union of the graphs the schedule uses ({used}):",
+          ", ".join(map(str, d["union_roots_paper"])) or "none")
     return 0
 
 

@@ -249,10 +249,13 @@ class UJQSCReport:
         consecutive intervals, so the definition's ``T`` can be any number above it (and
         no smaller one works: a window of exactly this length starting at a switch sees
         one interval too few). ``None`` otherwise.
-      union_roots: roots of the union of all graphs (0-based).
+      union_roots: roots of the union of the graphs the schedule uses (0-based): those in a
+        periodic schedule's order, or active in the intervals checked; a declared graph that
+        is never active does not count.
       exact: True for periodic schedules (the check covers all time); False when it was
         made over a finite horizon.
       horizon: the time span checked.
+      used_graphs: the graphs (0-based) whose union ``union_roots`` is of.
     """
 
     ujqsc: bool
@@ -262,6 +265,7 @@ class UJQSCReport:
     exact: bool
     horizon: float
     window_infimum_s: float | None = None
+    used_graphs: list[int] = field(default_factory=list)
 
     def as_dict(self) -> dict:
         return {
@@ -270,6 +274,7 @@ class UJQSCReport:
             "window_s": self.window_s,
             "window_infimum_s": self.window_infimum_s,
             "union_roots_paper": [r + 1 for r in self.union_roots],
+            "graphs_used_paper": [k + 1 for k in self.used_graphs],
             "exact": self.exact,
             "horizon": self.horizon,
         }
@@ -300,17 +305,20 @@ def check_ujqsc(schedule: Schedule, horizon: float | None = None) -> UJQSCReport
     schedule that always needs a window longer than the horizon shows up as not UJQSC.
     """
     graphs = schedule.graphs
-    union_roots = roots(union(graphs))
     if isinstance(schedule, PeriodicSchedule):
+        used = sorted(set(schedule.order))
+        union_roots = roots(union(graphs[i] for i in used))
         k = _min_window(schedule.order, graphs, cyclic=True) if union_roots else None
         period = len(schedule.order) * schedule.dwell
         window = None if k is None else round(k * schedule.dwell, 12)
         infimum = None if k is None else round((k - 1) * schedule.dwell, 12)
-        return UJQSCReport(k is not None, k, window, union_roots, True, round(period, 12), infimum)
+        return UJQSCReport(k is not None, k, window, union_roots, True, round(period, 12), infimum, used)
     if horizon is None:
         raise ValueError("a non-periodic schedule needs a horizon for the UJQSC check")
     ivs = schedule.intervals(horizon)
     seq = [iv.index for iv in ivs]
+    used = sorted(set(seq))
+    union_roots = roots(union(graphs[i] for i in used))
     k = _min_window(seq, graphs, cyclic=False) if union_roots else None
     if isinstance(schedule, ExplicitSchedule) and not is_quasi_strongly_connected(graphs[schedule.indices[-1]]):
         k = None  # the last graph holds forever, and alone it has no root
@@ -318,7 +326,7 @@ def check_ujqsc(schedule: Schedule, horizon: float | None = None) -> UJQSCReport
     if k is not None:
         dwells = sorted((iv.stop - iv.start for iv in ivs), reverse=True)
         window = float(sum(dwells[:k]))
-    return UJQSCReport(k is not None, k, window, union_roots, False, float(horizon))
+    return UJQSCReport(k is not None, k, window, union_roots, False, float(horizon), used_graphs=used)
 
 
 def graph_at_step(schedule: Schedule, k: int, dt: float) -> int:

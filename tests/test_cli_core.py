@@ -118,3 +118,21 @@ def test_unknown_scenario(argv, capsys):
 )
 def test_bad_input_is_one_line_exit_2(argv, needle, capsys):
     assert_one_line_error(capsys, main(argv), needle)
+
+
+def test_topology_reports_the_union_of_the_graphs_used_only(tmp_path, capsys):
+    """order = [1] uses G1 (2 <- 1) alone: no root, although the three declared graphs form a ring."""
+    text = (
+        'duration = 1.0\ndt = 0.01\n[agent]\nkind = "chain"\ncount = 3\norder = 3\n[gains]\na = [1.0, 2.0]\n'
+        "[[graphs]]\nedges = [[2, 1]]\n[[graphs]]\nedges = [[3, 2]]\n[[graphs]]\nedges = [[1, 3]]\n"
+        '[schedule]\nkind = "periodic"\ndwell = 0.1\norder = [1]\n[initial]\nx = [[1.0, 0, 0], [2.0, 0, 0], [3.0, 0, 0]]\n'
+    )
+    path = tmp_path / "one.toml"
+    path.write_text(text)
+    assert main(["topology", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "connected: no" in out
+    assert "roots of the union of the graphs the schedule uses (G1): none" in out
+    assert main(["topology", str(path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["union_roots_paper"] == [] and d["graphs_used_paper"] == [1]

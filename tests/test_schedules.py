@@ -101,7 +101,7 @@ def test_min_intervals_on_random_periodic_schedules(seed):
     expected = min_window_bruteforce(list(order), weights, cyclic=True)
     assert rep.min_intervals == expected
     assert rep.ujqsc == (expected is not None)
-    assert rep.union_roots == sorted(nx_roots(sum(weights)))
+    assert rep.union_roots == sorted(nx_roots(sum(weights[k] for k in set(order))))  # the graphs in the order only
 
 
 def test_no_root_in_union_is_not_ujqsc():
@@ -115,7 +115,8 @@ def test_report_dict_uses_paper_numbering():
     rep = check_ujqsc(example1().schedule)
     d = rep.as_dict()
     assert d["union_roots_paper"] == [r + 1 for r in rep.union_roots]
-    assert set(d) == {"ujqsc", "min_intervals", "window_s", "window_infimum_s", "union_roots_paper", "exact", "horizon"}
+    assert set(d) == {"ujqsc", "min_intervals", "window_s", "window_infimum_s", "union_roots_paper", "graphs_used_paper", "exact",
+                       "horizon"}
 
 
 def test_non_periodic_check_needs_a_horizon():
@@ -294,3 +295,24 @@ def test_window_infimum_against_time_windows(factory):
     T_ok = rep.window_infimum_s + 1e-3
     assert all(window_has_root(t, T_ok) for t in starts)
     assert not all(window_has_root(k * s.dwell, rep.window_infimum_s) for k in range(len(s.order)))
+
+
+# --- the union reported is that of the graphs the schedule uses --------------------------
+
+RING = tuple(Digraph.from_edges(3, [e], name=f"G{k + 1}") for k, e in enumerate([(2, 1), (3, 2), (1, 3)]))
+
+
+@pytest.mark.parametrize("schedule, used, roots", [
+    (PeriodicSchedule(RING, 0.1, order=(0,)), [0], []),                   # 2 <- 1 alone: no root
+    (PeriodicSchedule(RING, 0.1, order=(0, 1)), [0, 1], [0]),             # 3 <- 2 <- 1: root 1
+    (PeriodicSchedule(RING, 0.1), [0, 1, 2], [0, 1, 2]),                  # the ring
+    (ExplicitSchedule(RING, (0.0, 0.3), (1, 0)), [0, 1], [0]),            # G3 is never active
+    (ExplicitSchedule(RING, (0.0, 0.3, 2.0), (1, 0, 2)), [0, 1], [0]),    # G3 only after the horizon
+])
+def test_union_roots_are_those_of_the_graphs_used(schedule, used, roots):
+    rep = check_ujqsc(schedule, horizon=None if isinstance(schedule, PeriodicSchedule) else 1.0)
+    assert rep.used_graphs == used
+    assert rep.union_roots == roots
+    d = rep.as_dict()
+    assert d["union_roots_paper"] == [r + 1 for r in roots] and d["graphs_used_paper"] == [k + 1 for k in used]
+    assert not (rep.ujqsc and not roots)
