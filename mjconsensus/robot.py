@@ -32,7 +32,12 @@ __all__ = [
     "joint_accelerations",
     "static_rotor_angle",
     "torque_limit_reason",
+    "INERTIA_RTOL",
 ]
+
+# I >= M L^2 is compared to this relative tolerance: M * L * L rounds (1.5 * 0.8 * 0.8 is
+# 0.9600000000000002), and a point-mass link, I = M L^2 exactly, must not be refused for it.
+INERTIA_RTOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -67,10 +72,11 @@ class RobotParams:
                     raise ValueError(f"gravity is a magnitude and must be >= 0, got {v}")
             elif v <= 0:
                 raise ValueError(f"{f.name} must be positive, got {v}")
-        if self.link_inertia < self.mass * self.com_length**2:
+        ml2 = self.mass * self.com_length**2
+        if self.link_inertia < ml2 * (1 - INERTIA_RTOL):
             raise ValueError(
-                f"link_inertia I = {self.link_inertia} must be at least M L^2 = "
-                f"{self.mass * self.com_length**2:g} (it is the inertia about the joint axis)"
+                f"link_inertia I = {self.link_inertia} must be at least M L^2 = {ml2:g} (to a relative "
+                f"{INERTIA_RTOL:g}; it is the inertia about the joint axis)"
             )
 
     @property

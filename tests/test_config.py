@@ -769,3 +769,17 @@ def test_show_then_run_with_non_ascii_names(tmp_path, capsys):
     copy = write(tmp_path, capsys.readouterr().out, "copy.toml")
     assert "🤖" in copy.read_text(encoding="utf-8")
     assert config.load_file(copy).name == "arms 🤖"
+
+
+def test_link_inertia_equal_to_m_l_squared_is_accepted_despite_rounding(tmp_path):
+    """1.5 * 0.8 * 0.8 rounds to 0.9600000000000002: a point-mass link, I = M L^2 = 0.96, must load."""
+    assert 1.5 * 0.8 * 0.8 > 0.96
+    sc = config.load_file(write(tmp_path, mutate("robot", ("link_inertia = 1.0", "link_inertia = 0.96"))))
+    assert sc.params.link_inertia == 0.96
+    RobotParams(mass=1.5, com_length=0.8, link_inertia=0.96)
+    below = mutate("robot", ("link_inertia = 1.0", "link_inertia = 0.9599999"))
+    with pytest.raises(ScenarioError, match=r"agent\.link_inertia: expected .*at least M L\^2 = 0\.96 kg m\^2 \(to a "
+                                            r"relative 1e-12, for rounding;.*found 0\.9599999"):
+        config.load_file(write(tmp_path, below))
+    with pytest.raises(ValueError, match="at least M L\\^2"):
+        RobotParams(mass=1.5, com_length=0.8, link_inertia=0.9599999)
