@@ -170,6 +170,8 @@ def load_file(path: str | Path, *, allow_unproven: bool = False, overrides: Mapp
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise UnknownScenarioError("scenario file not found", file=str(path)) from None
+    except IsADirectoryError:
+        raise ScenarioError("expected a scenario file, found a directory", file=str(path)) from None
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(f"cannot read the scenario file: {e}", file=str(path)) from None
     return loads(text, file=str(path), default_name=path.stem, allow_unproven=allow_unproven, overrides=overrides)
@@ -204,4 +206,6 @@ def resolve(spec: str, *, allow_unproven: bool = False, overrides: Mapping[str, 
     p = Path(spec)
     if spec.endswith(".toml") or p.is_file():
         return load_file(p, allow_unproven=allow_unproven, overrides=overrides)
+    if p.is_dir() and spec not in shipped():
+        raise ScenarioError("expected a scenario file or a shipped name, found a directory", file=spec)
     return load_file(_shipped_file(spec), allow_unproven=allow_unproven, overrides=overrides)

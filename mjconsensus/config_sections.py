@@ -279,6 +279,9 @@ def read_schedule(ctx: Ctx, raw: Any, graphs, dt: float, duration: float, discre
         grid = "the file's dt"
     lo = _read_time(ctx, "schedule.min_dwell", t.get("min_dwell"), quantum, discrete, "a minimum dwell time", grid=grid)
     hi = ctx.number("schedule.max_dwell", t.get("max_dwell"), f"a maximum dwell time [{unit}]")
+    if hi / quantum > MAX_STEPS:
+        ctx.expect("schedule.max_dwell", f"a maximum dwell time of at most {MAX_STEPS:.0e} steps of {grid} = "
+                   f"{quantum:g} {unit}", t.get("max_dwell"))
     if hi < lo:
         ctx.expect("schedule.max_dwell", f"a maximum dwell time >= min_dwell = {lo:g} {unit}", t.get("max_dwell"))
     groups = source_groups(union(graphs).weights)
@@ -312,6 +315,14 @@ def read_initial(ctx: Ctx, raw: Any, kind: str, n: int, m: int, observer: bool) 
         ctx.error("initial.seed", f"missing: entries {', '.join(random_keys)} are \"random\", expected a seed for them")
     if "initial.seed" in ctx.overridden and not random_keys:
         ctx.error("initial.seed", "expected an initial state with \"random\" entries for a seed to apply, found none")
+    what = f"one per agent, N = {n} [rad or rad/s]" if kind == "robot" else f"N = {n} agents by order m = {m}"
+    for key in order:  # a misspelt "random" is reported at its entry, before the range is judged
+        v = t.get(key)
+        if isinstance(v, str) and v != "random":
+            expected = f'{what}, or "random"' + (", in lower case" if v.lower() == "random" else "")
+            if kind == "robot":
+                ctx.vector(f"initial.{key}", v, n, expected)  # raises: a string is not a list
+            ctx.matrix(f"initial.{key}", v, n, m, expected)
     lo = hi = None
     if random_keys:
         r = t.get("range")
@@ -320,6 +331,9 @@ def read_initial(ctx: Ctx, raw: Any, kind: str, n: int, m: int, observer: bool) 
         lo, hi = (ctx.number(f"initial.range[{i}]", r[i]) for i in (0, 1))
         if not lo < hi:
             ctx.error("initial.range", f"expected low < high, found [{lo:g}, {hi:g}]")
+        if not np.isfinite(hi - lo):
+            ctx.error("initial.range", f"expected a range whose width high - low is finite (the draws are uniform in "
+                      f"it), found [{lo:g}, {hi:g}]")
     elif "range" in t:
         ctx.error("initial.range", "expected no range: no entry is \"random\"")
     rng = np.random.default_rng(seed) if random_keys else None
@@ -332,9 +346,9 @@ def read_initial(ctx: Ctx, raw: Any, kind: str, n: int, m: int, observer: bool) 
         elif v == "random":
             out[key] = rng.uniform(lo, hi, size=shape)
         elif kind == "robot":
-            out[key] = ctx.vector(path, v, n, f"one per agent, N = {n} [rad or rad/s], or \"random\"")
+            out[key] = ctx.vector(path, v, n, f'{what}, or "random"')
         else:
-            out[key] = ctx.matrix(path, v, n, m, f"N = {n} agents by order m = {m}, or \"random\"")
+            out[key] = ctx.matrix(path, v, n, m, f'{what}, or "random"')
     return out, seed
 
 

@@ -258,6 +258,12 @@ REJECTIONS = {
     "random without seed": ("chain", [("x = [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [-1.0, 0.5, 0.0]]", 'x = "random"\nrange = [-1.0, 1.0]')],
                             r"initial\.seed: missing: entries x are \"random\", expected a seed for them"),
     "random range": ("discrete", [("range = [-10.0, 10.0]", "range = [10.0, -10.0]")], r"initial\.range: expected low < high"),
+    "random range too wide": ("robot", [("q_link = [2.5, 1.9, -2.4, 1.57, -3.14]", 'q_link = "random"\nseed = 1\nrange = [-1e308, 1e308]')],
+                              r"initial\.range: expected a range whose width high - low is finite .*, found \[-1e\+308, 1e\+308\]"),
+    "random keyword case": ("robot", [("q_link = [2.5, 1.9, -2.4, 1.57, -3.14]", 'q_link = "Random"\nseed = 1\nrange = [-1.0, 1.0]')],
+                            r"initial\.q_link: expected a list of 5 numbers .* or \"random\", in lower case\), found string 'Random'"),
+    "random keyword typo": ("chain", [("x = [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [-1.0, 0.5, 0.0]]", 'x = "randon"')],
+                            r"initial\.x: expected a 3x3 array .*or \"random\"\), found string 'randon'"),
     "bool as number": ("chain", [("dt = 0.01", "dt = true")], r"dt: expected a positive time step \[s\], found boolean true"),
     "integrator": ("robot", [('engine = "reference"', 'engine = "reference"\nintegrator = "RK45"')],
                    r"integrator: expected one of 'RK4', 'Euler', 'implicit', 'implicitfast', found string 'RK45'"),
@@ -294,6 +300,8 @@ REJECTIONS = {
                               r"schedule\.switches\[1\]\[1\]: expected a graph number 1\.\.2 .*found 3"),
     "random min dwell": ("chain", [('kind = "periodic"\ndwell = 0.05', 'kind = "random"\nseed = 1\nmin_dwell = 0.001\nmax_dwell = 0.1')],
                          r"schedule\.min_dwell: expected a minimum dwell time of at least 0\.01 s"),
+    "random max dwell huge": ("chain", [('kind = "periodic"\ndwell = 0.05', 'kind = "random"\nseed = 1\nmin_dwell = 0.05\nmax_dwell = 1e300')],
+                              r"schedule\.max_dwell: expected a maximum dwell time of at most 1e\+09 steps of dt = 0\.01 s, found 1e\+300"),
     "order graph number": ("chain", [("dwell = 0.05", "dwell = 0.05\norder = [1, 2, 0]")], r"schedule\.order\[2\]: expected a graph number 1\.\.2"),
     # edges
     "edge to missing agent": ("robot", [("[[3, 2], [3, 4], [4, 5]]", "[[3, 2], [6, 4], [4, 5]]")],
@@ -361,9 +369,12 @@ def test_rejection_through_cli(case, tmp_path, capsys):
     (["run", "example3", "--dt", "2"], r"example3\.toml: dt \(overridden\): unknown field here: .*dt = 1 step"),
     (["run", "example3", "--duration", "2.5"], r"duration \(overridden\): expected a whole number of steps, found 2\.5"),
     (["run", "example1", "--dt", "0.003", "--engine", "reference"], r"schedule\.dwell: expected .*found 0\.1, not a multiple of dt = 0\.003 s"),
+    (["run", "."], r"error: \.: expected a scenario file or a shipped name, found a directory"),
+    (["show", "dir.toml"], r"error: dir\.toml: expected a scenario file, found a directory"),
 ])
 def test_cli_bad_names_and_overrides(argv, pattern, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "dir.toml").mkdir()
     assert cli.main(argv) == 2
     out, err = capsys.readouterr()
     assert "Traceback" not in err and err.count("\n") == 1
