@@ -208,27 +208,29 @@ class RandomSchedule(Schedule):
         if not is_quasi_strongly_connected(union(self.graphs)):
             raise ValueError("the union of the graphs has no root: no switching order can make it UJQSC")
 
-    def _dwell_choices(self) -> np.ndarray | None:
+    def _dwell_multiples(self) -> tuple[int, int] | None:
+        """The dwell times are ``k * quantum`` for ``k`` in ``[lo, hi]`` (None: continuous)."""
         if self.quantum == 0:
             return None
         lo = int(np.ceil(self.min_dwell / self.quantum - _TIME_EPS))
         hi = int(np.floor(self.max_dwell / self.quantum + _TIME_EPS))
         if hi < lo:
             raise ValueError(f"no multiple of quantum {self.quantum} lies in [{self.min_dwell}, {self.max_dwell}]")
-        return np.arange(lo, hi + 1) * self.quantum
+        return lo, hi
 
     def intervals(self, t_end: float) -> list[Interval]:
         rng = np.random.default_rng(self.seed)
-        choices = self._dwell_choices()
+        multiples = self._dwell_multiples()
         out: list[Interval] = []
         t = 0.0
         while t < t_end - _TIME_EPS:
             for idx in rng.permutation(len(self.graphs)):
-                d = rng.choice(choices) if choices is not None else rng.uniform(self.min_dwell, self.max_dwell)
-                if choices is not None:  # keep switch instants on the quantum grid exactly
-                    stop = round((t + d) / self.quantum) * self.quantum
+                if multiples is not None:
+                    # The same draws as rng.choice over the multiples, without building that array.
+                    d = int(rng.integers(multiples[0], multiples[1] + 1)) * self.quantum
+                    stop = round((t + d) / self.quantum) * self.quantum  # switches exactly on the quantum grid
                 else:
-                    stop = t + d
+                    stop = t + rng.uniform(self.min_dwell, self.max_dwell)
                 out.append(Interval(t, stop, int(idx)))
                 t = stop
         return out

@@ -316,3 +316,11 @@ def test_union_roots_are_those_of_the_graphs_used(schedule, used, roots):
     d = rep.as_dict()
     assert d["union_roots_paper"] == [r + 1 for r in roots] and d["graphs_used_paper"] == [k + 1 for k in used]
     assert not (rep.ujqsc and not roots)
+
+
+def test_random_dwells_at_the_loaders_limit_are_drawn_without_listing_the_multiples():
+    """10^9 multiples of the quantum (the loader's limit) would be an 8 GB array of choices."""
+    s = RandomSchedule(RING, seed=0, min_dwell=0.01, max_dwell=1e7, quantum=0.01)
+    ivs = s.intervals(1.0)
+    assert ivs and all(0.01 <= iv.stop - iv.start <= 1e7 for iv in ivs)
+    assert all(abs(iv.stop / 0.01 - round(iv.stop / 0.01)) < 1e-6 for iv in ivs)
