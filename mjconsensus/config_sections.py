@@ -15,7 +15,7 @@ from .gains import (
     is_schur, unobservable_modes,
 )
 from .graphs import Digraph, union
-from .robot import INERTIA_RTOL, RobotParams
+from .robot import INERTIA_RTOL, MIN_INERTIA, RobotParams
 from .schedules import ExplicitSchedule, PeriodicSchedule, RandomSchedule, Schedule
 from .theorems import source_groups
 
@@ -56,6 +56,10 @@ def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
             x = ctx.number(f"agent.{key}", t.get(key), what)
             if (x < 0) if key == "gravity" else (x <= 0):
                 ctx.expect(f"agent.{key}", f"{what}, " + (">= 0" if key == "gravity" else "> 0"), t.get(key))
+            if key in ("rotor_inertia", "link_inertia") and x < MIN_INERTIA:
+                ctx.expect(f"agent.{key}", f"{what}, at least {MIN_INERTIA:g} (MuJoCo warns INERTIA when a pivot of "
+                           "its mass matrix, which is this inertia up to rounding, falls below mjMINVAL = 1e-15)",
+                           t.get(key))
             vals[key] = x
         ml2 = vals["mass"] * vals["com_length"] * vals["com_length"]  # (** raises on overflow)
         if vals["link_inertia"] < ml2 * (1 - INERTIA_RTOL):

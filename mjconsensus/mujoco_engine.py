@@ -178,7 +178,7 @@ def simulate_mujoco(
 
     Returns the trajectory sampled at every step (``joints``, ``states`` = the paper's ``x``
     computed from the joints, ``inputs`` = protocol ``u``, ``torques``) and MuJoCo's warning
-    counts. A diverging run (non-finite state, a MuJoCo BADQ*/BADCTRL warning, a torque
+    counts. A diverging run (non-finite state, a MuJoCo BADQ*/BADCTRL/INERTIA warning, a torque
     above ``scenario.torque_limit``) stops at once and the trajectory up to the last good
     sample is returned with ``status="diverged"``; Ctrl-C gives ``status="interrupted"``.
 

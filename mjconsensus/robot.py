@@ -33,7 +33,15 @@ __all__ = [
     "static_rotor_angle",
     "torque_limit_reason",
     "INERTIA_RTOL",
+    "MIN_INERTIA",
 ]
+
+# The smallest rotor or link inertia a scenario file may give [kg m^2]. MuJoCo's factorisation of
+# the mass matrix (mj_factorI) warns INERTIA and clamps any pivot below mjMINVAL = 1e-15. For an
+# arm the pivots are J and I, as MuJoCo computes them, with a rounding error of about 1e-16 times
+# the arm's other inertia terms (J = 1e-15 comes out as 9.99e-16 and warns). A floor of
+# 1000 mjMINVAL keeps the pivots well above the clamp (J = 1e-12 comes out within 1.3e-6 of J).
+MIN_INERTIA = 1e-12
 
 # I >= M L^2 is compared to this relative tolerance: M * L * L rounds (1.5 * 0.8 * 0.8 is
 # 0.9600000000000002), and a point-mass link, I = M L^2 exactly, must not be refused for it.

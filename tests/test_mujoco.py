@@ -149,3 +149,18 @@ def test_last_sample_uses_the_graph_that_starts_there(engine):
     assert short.graph_index[-1] == long.graph_index[1000]
     np.testing.assert_array_equal(short.inputs[-1], long.inputs[1000])
     np.testing.assert_array_equal(short.torques[-1], long.torques[1000])
+
+
+def test_the_loaders_inertia_floor_keeps_mujoco_clear_of_its_inertia_warning():
+    """mj_factorI warns INERTIA when a pivot of the mass matrix is below mjMINVAL; the rotor's pivot
+    is J, computed with rounding: at J = mjMINVAL it comes out below and warns, at the loader's
+    floor (MIN_INERTIA) it does not, and it is J to a relative 1e-5."""
+    from mjconsensus.robot import MIN_INERTIA
+
+    assert MIN_INERTIA == 1000 * mujoco.mjMINVAL
+    for J, warns in ((mujoco.mjMINVAL, True), (MIN_INERTIA, False)):
+        w = ArmsWorld.create(RobotParams(rotor_inertia=J), 2)
+        mujoco.mj_forward(w.model, w.data)
+        assert (w.data.warning[mujoco.mjtWarning.mjWARN_INERTIA].number > 0) == warns, J
+    pivots = w.data.qLD[w.model.dof_Madr[w.rotor_dof]]
+    np.testing.assert_allclose(pivots, MIN_INERTIA, rtol=1e-5)
