@@ -14,8 +14,9 @@ from matplotlib.figure import Figure
 
 from .trajectory import Trajectory
 
-__all__ = ["plot_trajectory"]
+__all__ = ["plot_trajectory", "trajectory_figure", "MAX_LEGEND_AGENTS"]
 
+MAX_LEGEND_AGENTS = 10  # above this, a legend entry per agent would cover the axes
 
 
 def _axes_grid(n_rows: int, height: float = 2.9) -> tuple[Figure, list]:
@@ -30,22 +31,30 @@ def _axes_grid(n_rows: int, height: float = 2.9) -> tuple[Figure, list]:
 
 
 def _panel(ax, t, values, labels, *, ylabel: str, tag: str, unit: str, discrete: bool) -> None:
-    """One line per agent (tab10 colours, as in the recording) and the final mean, dashed."""
-    for i in range(values.shape[1]):
+    """One line per agent (tab10 colours, as in the recording) and the final mean, dashed.
+
+    The legend names each agent only up to ``MAX_LEGEND_AGENTS`` agents; above, it has the mean only.
+    """
+    n = values.shape[1]
+    named = n <= MAX_LEGEND_AGENTS
+    for i in range(n):
+        label = labels[i] if named else None
         if discrete:
-            ax.plot(t, values[:, i], color=f"C{i}", linewidth=1.2, marker="o", markersize=2.0, label=labels[i])
+            ax.plot(t, values[:, i], color=f"C{i}", linewidth=1.2, marker="o", markersize=2.0, label=label)
         else:
-            ax.plot(t, values[:, i], color=f"C{i}", linewidth=1.4, label=labels[i])
+            ax.plot(t, values[:, i], color=f"C{i}", linewidth=1.4 if named else 0.8, label=label)
     final = float(np.mean(values[-1]))
     ax.axhline(final, color="0.35", linestyle="--", linewidth=0.9, label=f"mean at end: {final:.4g}{unit}")
     ax.set_ylabel(ylabel, fontsize=10)
     ax.set_xlim(t[0], t[-1])
-    ax.legend(fontsize=8, ncol=2 if values.shape[1] > 3 else 1, loc="best", frameon=True, framealpha=0.9)
+    ax.legend(fontsize=8, ncol=2 if named and n > 3 else 1, loc="best", frameon=True, framealpha=0.9)
     ax.set_title(tag, loc="left", fontsize=10, fontweight="bold")
 
 
 def _title(scenario, tr: Trajectory, title: str | None) -> str:
     text = title if title is not None else (getattr(scenario, "description", "") or scenario.name)
+    if tr.n_agents > MAX_LEGEND_AGENTS:
+        text += f"  ({tr.n_agents} agents, no per-agent legend)"
     if getattr(scenario, "seed", None) is not None:  # random initial states: the figure says which
         text += f"  (random initial states, seed {scenario.seed})"
     if tr.status != "completed":
@@ -54,16 +63,28 @@ def _title(scenario, tr: Trajectory, title: str | None) -> str:
 
 
 def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None = None, dpi: int = 150) -> Path:
-    """Save the scenario's paper-style figure of ``trajectory`` as a PNG; returns the path.
+    """Save the scenario's paper-style figure of ``trajectory`` (:func:`trajectory_figure`) as a
+    PNG; returns the path."""
+    fig = trajectory_figure(scenario, trajectory, title=title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi, format="png")
+    return path
+
+
+def trajectory_figure(scenario, trajectory: Trajectory, *, title: str | None = None) -> Figure:
+    """The scenario's paper-style figure of ``trajectory``:
 
     - robot arms (``trajectory.joints``): (a) link angles ``q_{i,1}(t)``, (b) rotor angles
       ``q_{i,2}(t)`` [rad] vs time [s], legends "arm 1".."arm N" (paper Fig. 3);
-    - observer runs with an output matrix ``C`` (Example 2): (a) real outputs ``C x_i``
-      (the aircraft altitudes ``h_i``), (b) estimated outputs ``C s_i`` (paper's attitude figure);
+    - observer runs with an output matrix ``C``: (a) real outputs ``y_i = C x_i``, (b) estimated
+      outputs ``C s_i``; for the paper's Example 2 (the scenario named ``example2``) in its
+      words, the altitudes ``h_i`` of aircraft 1..4 (its attitude figure);
     - discrete time (Example 3): ``x_{i,1}[k]`` vs step ``k``;
     - otherwise ``x_{i,1}(t)``.
 
-    Each panel has a dashed line at the agents' mean value at the last sample.
+    Each panel has a dashed line at the agents' mean value at the last sample. With more than
+    ``MAX_LEGEND_AGENTS`` agents the legend has that line only, and the title says so.
     """
     tr = trajectory
     if len(tr.times) < 2:
@@ -81,7 +102,7 @@ def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None
         xlabel = "step $k$"
     elif C is not None and tr.estimates is not None:
         c = np.ravel(np.asarray(C, float))
-        aircraft = getattr(scenario, "kind", "") == "lti"  # the paper's Example 2: y_i is the altitude h_i
+        aircraft = scenario.name == "example2"  # the paper's Example 2: y_i is the altitude h_i
         who, noun, sym = ("aircraft", "altitude", "$h_i$") if aircraft else ("agent", "output", "$y_i$")
         labels = [f"{who} {i + 1}" for i in range(N)]
         rows = [(tr.states @ c, f"real {noun} {sym}", f"(a) real {noun}s", ""),
@@ -96,7 +117,4 @@ def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None
         _panel(ax, t, values, labels, ylabel=ylabel, tag=tag, unit=unit, discrete=tr.discrete)
     axes[-1].set_xlabel(xlabel, fontsize=10)
     fig.suptitle(_title(scenario, tr, title), fontsize=10.5)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, format="png")
-    return path
+    return fig

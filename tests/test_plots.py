@@ -57,3 +57,45 @@ def test_title_says_the_status_and_the_seed():
     ex3 = example3(duration=5)
     assert "seed 2014" in _title(ex3, simulate(ex3), None)  # SPEC: the seed in every output
     assert "seed" not in _title(sc, simulate(sc), None)
+
+
+def _legend_texts(fig):
+    return [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
+
+
+def test_only_example2_is_labelled_aircraft_and_altitude():
+    from dataclasses import replace
+
+    from mjconsensus.plots import trajectory_figure
+
+    ex2 = example2(duration=1.0)
+    fig = trajectory_figure(ex2, simulate(ex2))
+    assert "aircraft 1" in _legend_texts(fig) and "real altitude $h_i$" in [ax.get_ylabel() for ax in fig.axes]
+    other = replace(ex2, name="my-lti", description="four LTI agents")
+    fig = trajectory_figure(other, simulate(other))
+    texts = _legend_texts(fig) + [ax.get_ylabel() for ax in fig.axes] + [ax.get_title(loc="left") for ax in fig.axes]
+    assert "agent 1" in texts and "real output $y_i$" in texts
+    assert not any("aircraft" in s or "altitude" in s for s in texts)
+
+
+def test_many_agents_draw_without_a_per_agent_legend_and_without_layout_warnings(tmp_path):
+    import warnings
+
+    from mjconsensus import config
+    from mjconsensus.plots import MAX_LEGEND_AGENTS, trajectory_figure
+
+    n = 200
+    edges = ", ".join(f"[{i + 1}, {i}]" for i in range(1, n))
+    sc = config.loads(f'duration = 0.5\ndt = 0.01\n[agent]\nkind = "chain"\ncount = {n}\norder = 2\n[gains]\na = [1.0]\n'
+                      f'[[graphs]]\nedges = [{edges}]\n[schedule]\nkind = "periodic"\ndwell = 0.1\n'
+                      '[initial]\nx = "random"\nseed = 1\nrange = [-1.0, 1.0]\n')
+    tr = simulate(sc)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # matplotlib's "constrained_layout not applied" among them
+        fig = trajectory_figure(sc, tr)
+        plot_trajectory(sc, tr, tmp_path / "many.png")
+    assert not any(t.startswith("agent") for t in _legend_texts(fig))
+    assert f"{n} agents, no per-agent legend" in fig.get_suptitle()
+    few = example2(duration=1.0)
+    assert len(_legend_texts(trajectory_figure(few, simulate(few)))) == 2 * (few.n_agents + 1)
+    assert MAX_LEGEND_AGENTS == 10
