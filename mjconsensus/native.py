@@ -22,6 +22,7 @@ import contextlib
 import ctypes
 import hashlib
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -104,8 +105,18 @@ def cache_dir() -> Path:
     return Path(base) / "mjconsensus"
 
 
-def _compile_command(compiler: str, src: Path, out: Path, pkg: Path, lib: Path) -> list[str]:
-    return [compiler, *CFLAGS, f"-I{pkg / 'include'}", str(src), "-o", str(out), str(lib), f"-Wl,-rpath,{pkg}", "-lm"]
+def compiler_command() -> list[str]:
+    """``$CC`` split into words as make and a shell would (``CC="cc -DFOO"``), default ``cc``."""
+    text = os.environ.get("CC") or "cc"
+    try:
+        words = shlex.split(text)
+    except ValueError as e:
+        raise NativeUnavailable(f"CC = {text!r} cannot be split into words ({e})") from None
+    return words or ["cc"]
+
+
+def _compile_command(compiler: list[str], src: Path, out: Path, pkg: Path, lib: Path) -> list[str]:
+    return [*compiler, *CFLAGS, f"-I{pkg / 'include'}", str(src), "-o", str(out), str(lib), f"-Wl,-rpath,{pkg}", "-lm"]
 
 
 def _build() -> Path:
@@ -113,9 +124,9 @@ def _build() -> Path:
         raise NativeUnavailable(f"C source {SOURCE.name} is not installed beside {Path(__file__).name}")
     if sys.platform not in ("linux", "darwin"):
         raise NativeUnavailable(f"building the native controller is only supported on Linux and macOS, not {sys.platform}")
-    compiler = os.environ.get("CC", "cc")
-    if shutil.which(compiler) is None:
-        raise NativeUnavailable(f"no C compiler: {compiler!r} is not on PATH (set CC to choose one)")
+    compiler = compiler_command()
+    if shutil.which(compiler[0]) is None:
+        raise NativeUnavailable(f"no C compiler: {compiler[0]!r} is not on PATH (set CC to choose one)")
     pkg = _mujoco_dir()
     if not (pkg / "include" / "mujoco" / "mujoco.h").is_file():
         raise NativeUnavailable(f"the MuJoCo C headers are not in {pkg / 'include'}")

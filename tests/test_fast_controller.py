@@ -189,3 +189,27 @@ def test_bench_runs_with_tiny_settings_and_reports_ratios(tmp_path, capsys):
 def test_bench_rejects_bad_settings():
     with pytest.raises(ValueError, match="repeat must be >= 1"):
         run_bench(repeat=0)
+
+
+@pytest.mark.parametrize("cc, argv", [(None, ["cc"]), ("", ["cc"]), ("gcc", ["gcc"]), ("cc -DFOO -O1", ["cc", "-DFOO", "-O1"]),
+                                      ("'/opt/my cc/bin/gcc' -m64", ["/opt/my cc/bin/gcc", "-m64"])])
+def test_cc_is_split_into_words_as_make_does(cc, argv, monkeypatch):
+    if cc is None:
+        monkeypatch.delenv("CC", raising=False)
+    else:
+        monkeypatch.setenv("CC", cc)
+    assert native.compiler_command() == argv
+
+
+def test_cc_that_cannot_be_split_is_reported(monkeypatch):
+    monkeypatch.setenv("CC", "cc '-DFOO")
+    with pytest.raises(native.NativeUnavailable, match=r"CC = \"cc '-DFOO\" cannot be split into words"):
+        native.compiler_command()
+
+
+@needs_native
+def test_cc_with_flags_builds(monkeypatch, tmp_path):
+    monkeypatch.setenv("MJCONSENSUS_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", "cc -DMJCONSENSUS_TEST_FLAG=1")
+    path = native._build()
+    assert path.is_file() and path.parent == tmp_path
