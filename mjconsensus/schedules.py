@@ -8,8 +8,9 @@ dwell 1 (one step).
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -244,19 +245,23 @@ class UJQSCReport:
       ujqsc: the verdict.
       min_intervals: smallest ``k`` such that the union over every ``k`` consecutive dwell
         intervals is quasi-strongly connected (``None`` if no such ``k``).
-      window_s: a window length that always suffices, ``min_intervals * max dwell``
-        (seconds, or steps for a discrete schedule); ``None`` if not UJQSC.
-      window_infimum_s: periodic schedules only: ``(min_intervals - 1) * dwell``. Every
-        window ``[t, t + T)`` with ``T`` greater than this touches ``min_intervals``
-        consecutive intervals, so the definition's ``T`` can be any number above it (and
-        no smaller one works: a window of exactly this length starting at a switch sees
-        one interval too few). ``None`` otherwise.
+      window_s: a window length that suffices: ``window_infimum_s`` plus the shortest dwell
+        (``min_intervals * dwell`` for a periodic schedule); ``None`` if not UJQSC.
+      window_infimum_s: the length of the longest stretch of consecutive dwell intervals
+        whose graphs' union has no root (``(min_intervals - 1) * dwell`` for a periodic
+        schedule). A window ``[t, t + T)`` sees a root in its union iff it is not inside such
+        a stretch, so the definition's ``T`` can be any number above this and none at or below
+        it (a window of exactly this length at the stretch's start sees no root). ``None`` if
+        not UJQSC. Both are rounded to 12 significant digits (sums of dwells carry rounding).
       union_roots: roots of the union of the graphs the schedule uses (0-based): those in a
         periodic schedule's order, or active in the intervals checked; a declared graph that
         is never active does not count.
-      exact: True for periodic schedules (the check covers all time); False when it was
-        made over a finite horizon.
+      exact: True when the check covers all time: a periodic schedule (one period decides),
+        or an explicit one whose switches all lie before the horizon (after the last one a
+        single graph holds). False for a random schedule, checked over ``horizon`` only.
       horizon: the time span checked.
+      rootless_stretch: non-periodic schedules: ``(start, stop)`` of the longest stretch
+        above (``None`` if every single interval's graph has a root, or not UJQSC).
       used_graphs: the graphs (0-based) whose union ``union_roots`` is of.
     """
 
@@ -268,6 +273,7 @@ class UJQSCReport:
     horizon: float
     window_infimum_s: float | None = None
     used_graphs: list[int] = field(default_factory=list)
+    rootless_stretch: tuple[float, float] | None = None
 
     def as_dict(self) -> dict:
         return {
@@ -278,6 +284,7 @@ class UJQSCReport:
             "union_roots_paper": [r + 1 for r in self.union_roots],
             "graphs_used_paper": [k + 1 for k in self.used_graphs],
             "exact": self.exact,
+            "longest_rootless_stretch": None if self.rootless_stretch is None else list(self.rootless_stretch),
             "horizon": self.horizon,
         }
 
@@ -299,6 +306,37 @@ def _min_window(seq: Sequence[int], graphs: Sequence[Digraph], cyclic: bool) -> 
     return None
 
 
+def _rooted_run_lengths(seq: Sequence[int], graphs: Sequence[Digraph]) -> list[int | None]:
+    """``r[a]``: the fewest consecutive entries of ``seq`` from ``a`` whose union has a root
+    (``None``: not even ``seq[a:]``). One pass with two pointers, since the end of the shortest
+    rooted run from ``a`` never moves left as ``a`` grows; the verdict depends only on which
+    graphs are in the window, so it is computed once per set of graphs."""
+    verdicts: dict[frozenset[int], bool] = {}
+
+    def rooted(window: Counter) -> bool:
+        members = frozenset(window)
+        if members not in verdicts:
+            verdicts[members] = bool(members) and is_quasi_strongly_connected(union(graphs[i] for i in sorted(members)))
+        return verdicts[members]
+
+    window: Counter = Counter()  # the graphs in seq[a:b], with multiplicity
+    out: list[int | None] = []
+    b = 0
+    for a in range(len(seq)):
+        while b < len(seq) and not rooted(window):
+            window[seq[b]] += 1
+            b += 1
+        out.append(b - a if rooted(window) else None)
+        window[seq[a]] -= 1
+        if not window[seq[a]]:
+            del window[seq[a]]
+    return out
+
+
+def _sig12(x: float) -> float:
+    return float(f"{x:.12g}")
+
+
 def check_ujqsc(schedule: Schedule, horizon: float | None = None) -> UJQSCReport:
     """UJQSC verdict and ``min_intervals`` for a schedule.
 
@@ -312,23 +350,34 @@ def check_ujqsc(schedule: Schedule, horizon: float | None = None) -> UJQSCReport
         union_roots = roots(union(graphs[i] for i in used))
         k = _min_window(schedule.order, graphs, cyclic=True) if union_roots else None
         period = len(schedule.order) * schedule.dwell
-        window = None if k is None else round(k * schedule.dwell, 12)
-        infimum = None if k is None else round((k - 1) * schedule.dwell, 12)
-        return UJQSCReport(k is not None, k, window, union_roots, True, round(period, 12), infimum, used)
+        window = None if k is None else _sig12(k * schedule.dwell)
+        infimum = None if k is None else _sig12((k - 1) * schedule.dwell)
+        return UJQSCReport(k is not None, k, window, union_roots, True, _sig12(period), infimum, used)
     if horizon is None:
         raise ValueError("a non-periodic schedule needs a horizon for the UJQSC check")
     ivs = schedule.intervals(horizon)
     seq = [iv.index for iv in ivs]
     used = sorted(set(seq))
     union_roots = roots(union(graphs[i] for i in used))
-    k = _min_window(seq, graphs, cyclic=False) if union_roots else None
-    if isinstance(schedule, ExplicitSchedule) and not is_quasi_strongly_connected(graphs[schedule.indices[-1]]):
-        k = None  # the last graph holds forever, and alone it has no root
-    window = None
-    if k is not None:
-        dwells = sorted((iv.stop - iv.start for iv in ivs), reverse=True)
-        window = float(sum(dwells[:k]))
-    return UJQSCReport(k is not None, k, window, union_roots, False, float(horizon), used_graphs=used)
+    explicit = isinstance(schedule, ExplicitSchedule)
+    exact = explicit and len(ivs) == len(schedule.indices)  # every switch checked; then one graph forever
+    report = UJQSCReport(False, None, None, union_roots, exact, float(horizon), used_graphs=used)
+    if not union_roots or (explicit and not is_quasi_strongly_connected(graphs[schedule.indices[-1]])):
+        return report  # no root at all, or the last graph holds forever and alone has none
+    runs = _rooted_run_lengths(seq, graphs)
+    # min_intervals: the smallest k such that every k consecutive intervals (that fit) have a rooted union.
+    worst = np.maximum.accumulate([len(seq) + 1 if r is None else r for r in runs])  # worst[j] = max r[:j + 1]
+    k = next((k for k in range(1, len(seq) + 1) if worst[len(seq) - k] <= k), None)
+    if k is None:
+        return report
+    stretch, longest = None, 0.0
+    for a, r in enumerate(runs):  # the rootless stretch from a: intervals a .. a + r - 2 (to the end if r is None)
+        last = len(ivs) - 1 if r is None else a + r - 2
+        if last >= a and ivs[last].stop - ivs[a].start > longest:
+            stretch, longest = (_sig12(ivs[a].start), _sig12(ivs[last].stop)), ivs[last].stop - ivs[a].start
+    shortest = min(iv.stop - iv.start for iv in ivs)
+    return replace(report, ujqsc=True, min_intervals=k, window_s=_sig12(longest + shortest),
+                   window_infimum_s=_sig12(longest), rootless_stretch=stretch)
 
 
 def graph_at_step(schedule: Schedule, k: int, dt: float) -> int:

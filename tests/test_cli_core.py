@@ -136,3 +136,39 @@ def test_topology_reports_the_union_of_the_graphs_used_only(tmp_path, capsys):
     assert main(["topology", str(path), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["union_roots_paper"] == [] and d["graphs_used_paper"] == [1]
+
+
+CHAIN5 = ('duration = {duration}\ndt = 0.001\n[agent]\nkind = "chain"\ncount = 5\norder = 2\n[gains]\na = [1.0]\n'
+          "[[graphs]]\nedges = [[2, 1], [4, 1], [5, 3]]\n[[graphs]]\nedges = [[1, 5], [2, 3], [2, 4]]\n"
+          "[[graphs]]\nedges = [[3, 2], [3, 4], [4, 5], [1, 3], [5, 2]]\n[schedule]\n{schedule}\n"
+          "[initial]\nx = [[1.0, 0], [2.0, 0], [3.0, 0], [4.0, 0], [5.0, 0]]\n")
+
+
+def test_topology_window_of_an_explicit_schedule_ending_on_a_rooted_graph(tmp_path, capsys):
+    """G3 has a root alone and holds from 2.1 s to the end: it must not set the window (was 58.4 s)."""
+    switches = "[[0.0, 1], [0.123, 2], [0.5, 3], [0.77, 1], [1.0, 2], [1.3, 3], [1.5, 1], [2.0, 2], [2.1, 3]]"
+    path = tmp_path / "expl.toml"
+    path.write_text(CHAIN5.format(duration=60.0, schedule=f'kind = "explicit"\nswitches = {switches}'))
+    assert main(["topology", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "yes (exact: one graph holds after the last switch, at 2.1 s)" in out
+    assert "a window of 0.6 s always suffices" in out
+    assert "every window length T > 0.5 s (the longest stretch whose graphs' union has no root: [1.5, 2) s)" in out
+    assert "from t = 2.1 s on the last graph, G3, holds and has a root by itself" in out
+    assert "58.4" not in out
+
+
+def test_topology_prints_and_writes_windows_without_float_noise(tmp_path, capsys):
+    """Sums of random dwells carry rounding (0.6000000000000023); the report rounds to 12 digits."""
+    path = tmp_path / "rand.toml"
+    path.write_text(CHAIN5.format(duration=20.0, schedule='kind = "random"\nseed = 11\nmin_dwell = 0.05\n'
+                                                         'max_dwell = 0.205\nquantum = 0.01'))
+    assert main(["topology", str(path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for key in ("window_s", "window_infimum_s"):
+        assert d[key] == float(f"{d[key]:.12g}") and len(repr(d[key])) <= 6, d[key]
+    assert main(["topology", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert f"a window of {d['window_s']!r} s suffices within the 20 s checked" in out
+    assert f"T > {d['window_infimum_s']!r} s" in out
+    assert "by construction every window of 2 p max_dwell = 1.23 s holds a whole round of the 3 graphs" in out

@@ -116,7 +116,7 @@ def test_report_dict_uses_paper_numbering():
     d = rep.as_dict()
     assert d["union_roots_paper"] == [r + 1 for r in rep.union_roots]
     assert set(d) == {"ujqsc", "min_intervals", "window_s", "window_infimum_s", "union_roots_paper", "graphs_used_paper", "exact",
-                       "horizon"}
+                       "longest_rootless_stretch", "horizon"}
 
 
 def test_non_periodic_check_needs_a_horizon():
@@ -324,3 +324,69 @@ def test_random_dwells_at_the_loaders_limit_are_drawn_without_listing_the_multip
     ivs = s.intervals(1.0)
     assert ivs and all(0.01 <= iv.stop - iv.start <= 1e7 for iv in ivs)
     assert all(abs(iv.stop / 0.01 - round(iv.stop / 0.01)) < 1e-6 for iv in ivs)
+
+
+# --- the window of a non-periodic schedule, against windows [t, t + T) in time ------------
+
+def _window_has_root(schedule, weights, t, T, horizon):
+    ivs = [iv for iv in schedule.intervals(horizon) if iv.start < t + T - 1e-12 and iv.stop > t + 1e-12]
+    return bool(nx_roots(sum(weights[iv.index] for iv in ivs)))
+
+
+# Example 1's graphs with G3 given a root of its own (2 reaches all), last from t = 2.1 s on.
+G3_ROOTED = Digraph.from_edges(5, [(3, 2), (3, 4), (4, 5), (1, 3), (5, 2)], name="G3")
+EXPLICIT_ENDS_ROOTED = ExplicitSchedule((G1, G2, G3_ROOTED), (0.0, 0.123, 0.5, 0.77, 1.0, 1.3, 1.5, 2.0, 2.1),
+                                        (0, 1, 2, 0, 1, 2, 0, 1, 2))
+
+
+def test_explicit_schedule_window_is_the_longest_rootless_stretch_not_the_held_last_graph():
+    """The last graph holds from 2.1 s to the 60 s horizon; it has a root, so it does not set the
+    window (the old report said 'a window of 58.4 s', the last dwell plus the next longest)."""
+    s = EXPLICIT_ENDS_ROOTED
+    rep = check_ujqsc(s, horizon=60.0)
+    assert rep.ujqsc and rep.exact and rep.min_intervals == 2
+    assert rep.window_infimum_s == 0.5 and rep.rootless_stretch == (1.5, 2.0)  # G1 alone on [1.5, 2)
+    assert rep.window_s == 0.6  # + the shortest dwell, G2 on [2, 2.1)
+    weights = [g.weights for g in s.graphs]
+    starts = sorted({iv.start for iv in s.intervals(60.0)} | set(np.linspace(0, 3, 61)))
+    assert all(_window_has_root(s, weights, t, rep.window_infimum_s + 1e-6, 60.0) for t in starts)
+    assert not _window_has_root(s, weights, 1.5, rep.window_infimum_s, 60.0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_schedule_window_against_time_windows(seed):
+    s = ring_random(seed, quantum=0.05)
+    horizon = 12.0
+    rep = check_ujqsc(s, horizon=horizon)
+    weights = [g.weights for g in s.graphs]
+    ivs = s.intervals(horizon)
+    assert rep.ujqsc and not rep.exact
+    assert rep.min_intervals == min_window_bruteforce([iv.index for iv in ivs], weights, cyclic=False)
+    T = rep.window_infimum_s
+    inside = [iv.start for iv in ivs if iv.start + T + 1e-3 <= ivs[-1].stop]
+    assert all(_window_has_root(s, weights, t, T + 1e-6, horizon) for t in inside)
+    a, b = rep.rootless_stretch
+    assert b - a == pytest.approx(T) and not _window_has_root(s, weights, a, T, horizon)
+    assert rep.window_s == float(f"{rep.window_s:.12g}") and T < rep.window_s <= 2 * len(s.graphs) * s.max_dwell
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_explicit_schedule_window_on_random_graphs_against_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    n_agents, n_graphs, n_switches = int(rng.integers(2, 6)), int(rng.integers(1, 5)), int(rng.integers(1, 12))
+    graphs = random_graphs(rng, n_agents, n_graphs, 0.25)
+    times = tuple(float(t) for t in np.concatenate([[0.0], np.cumsum(rng.integers(1, 6, size=n_switches - 1) * 0.1)]))
+    s = ExplicitSchedule(graphs, times, tuple(int(k) for k in rng.integers(0, n_graphs, size=n_switches)))
+    horizon = times[-1] + 1.0
+    rep = check_ujqsc(s, horizon=horizon)
+    ivs = s.intervals(horizon)
+    weights = [g.weights for g in graphs]
+    seq = [iv.index for iv in ivs]
+    rooted = lambda a, b: bool(nx_roots(sum(weights[seq[i]] for i in range(a, b + 1))))  # noqa: E731
+    expected_k = min_window_bruteforce(seq, weights, cyclic=False) if nx_roots(weights[seq[-1]]) else None
+    assert rep.min_intervals == expected_k and rep.ujqsc == (expected_k is not None) and rep.exact
+    if rep.ujqsc:
+        longest = max([ivs[b].stop - ivs[a].start for a in range(len(seq)) for b in range(a, len(seq)) if not rooted(a, b)],
+                      default=0.0)
+        assert rep.window_infimum_s == pytest.approx(longest, abs=1e-9)
+        assert rep.window_s > rep.window_infimum_s
