@@ -15,7 +15,7 @@ from .gains import (
     is_schur, unobservable_modes,
 )
 from .graphs import Digraph, union
-from .robot import RobotParams
+from .robot import INERTIA_RTOL, MIN_INERTIA, RobotParams
 from .schedules import ExplicitSchedule, PeriodicSchedule, RandomSchedule, Schedule
 from .theorems import source_groups
 
@@ -56,11 +56,16 @@ def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
             x = ctx.number(f"agent.{key}", t.get(key), what)
             if (x < 0) if key == "gravity" else (x <= 0):
                 ctx.expect(f"agent.{key}", f"{what}, " + (">= 0" if key == "gravity" else "> 0"), t.get(key))
+            if key in ("rotor_inertia", "link_inertia") and x < MIN_INERTIA:
+                ctx.expect(f"agent.{key}", f"{what}, at least {MIN_INERTIA:g} (MuJoCo warns INERTIA when a pivot of "
+                           "its mass matrix, which is this inertia up to rounding, falls below mjMINVAL = 1e-15)",
+                           t.get(key))
             vals[key] = x
         ml2 = vals["mass"] * vals["com_length"] * vals["com_length"]  # (** raises on overflow)
-        if vals["link_inertia"] < ml2:
+        if vals["link_inertia"] < ml2 * (1 - INERTIA_RTOL):
             ctx.expect("agent.link_inertia", f"a link inertia about the joint axis of at least M L^2 = {ml2:g} kg m^2 "
-                       "(it includes the link's own M L^2)", t.get("link_inertia"))
+                       f"(to a relative {INERTIA_RTOL:g}, for rounding; it includes the link's own M L^2)",
+                       t.get("link_inertia"))
         model["params"] = RobotParams(**vals)
         model["torque_limit"] = None
         if "torque_limit" in t:
@@ -219,7 +224,9 @@ def _graph_number(ctx: Ctx, path: str, v: Any, p: int) -> int:
     return ctx.integer(path, v, f"a graph number 1..{p} (the [[graphs]] tables in order, as in sigma(t))", 1, p) - 1
 
 
-def read_schedule(ctx: Ctx, raw: Any, graphs, dt: float, duration: float, discrete: bool) -> Schedule:
+def read_schedule(ctx: Ctx, raw: Any, graphs, dt: float, duration: float, discrete: bool, *,
+                  file_dt: Any = None) -> Schedule:
+    """``file_dt``: the file's own dt when --dt overrides it (a random schedule's default quantum)."""
     if not isinstance(raw, dict):
         ctx.expect("schedule", "a table [schedule] with kind = 'periodic', 'explicit' or 'random'", raw)
     if "kind" not in raw:
@@ -267,12 +274,18 @@ def read_schedule(ctx: Ctx, raw: Any, graphs, dt: float, duration: float, discre
             idx.append(_graph_number(ctx, f"{path}[1]", s[1], p))
         return ExplicitSchedule(graphs, tuple(times), tuple(idx), 0.0 if min_dwell is None else min_dwell)
     seed = ctx.integer("schedule.seed", t.get("seed"), "a non-negative integer seed", lo=0)
-    quantum = dt
+    quantum, grid = dt, "dt"
     if "quantum" in t:
         quantum = _read_time(ctx, "schedule.quantum", t.get("quantum"), dt, discrete, "a dwell quantum")
-    lo = _read_time(ctx, "schedule.min_dwell", t.get("min_dwell"), quantum, discrete, "a minimum dwell time",
-                    grid="quantum" if "quantum" in t else "dt")
+        grid = "quantum"
+    elif file_dt is not None:  # dt overridden: the quantum stays the file's dt, and must be on the new grid
+        quantum = _read_time(ctx, "schedule.quantum (not given: the file's dt)", file_dt, dt, discrete, "a dwell quantum")
+        grid = "the file's dt"
+    lo = _read_time(ctx, "schedule.min_dwell", t.get("min_dwell"), quantum, discrete, "a minimum dwell time", grid=grid)
     hi = ctx.number("schedule.max_dwell", t.get("max_dwell"), f"a maximum dwell time [{unit}]")
+    if hi / quantum > MAX_STEPS:
+        ctx.expect("schedule.max_dwell", f"a maximum dwell time of at most {MAX_STEPS:.0e} steps of {grid} = "
+                   f"{quantum:g} {unit}", t.get("max_dwell"))
     if hi < lo:
         ctx.expect("schedule.max_dwell", f"a maximum dwell time >= min_dwell = {lo:g} {unit}", t.get("max_dwell"))
     groups = source_groups(union(graphs).weights)
@@ -306,6 +319,14 @@ def read_initial(ctx: Ctx, raw: Any, kind: str, n: int, m: int, observer: bool) 
         ctx.error("initial.seed", f"missing: entries {', '.join(random_keys)} are \"random\", expected a seed for them")
     if "initial.seed" in ctx.overridden and not random_keys:
         ctx.error("initial.seed", "expected an initial state with \"random\" entries for a seed to apply, found none")
+    what = f"one per agent, N = {n} [rad or rad/s]" if kind == "robot" else f"N = {n} agents by order m = {m}"
+    for key in order:  # a misspelt "random" is reported at its entry, before the range is judged
+        v = t.get(key)
+        if isinstance(v, str) and v != "random":
+            expected = f'{what}, or "random"' + (", in lower case" if v.lower() == "random" else "")
+            if kind == "robot":
+                ctx.vector(f"initial.{key}", v, n, expected)  # raises: a string is not a list
+            ctx.matrix(f"initial.{key}", v, n, m, expected)
     lo = hi = None
     if random_keys:
         r = t.get("range")
@@ -314,6 +335,9 @@ def read_initial(ctx: Ctx, raw: Any, kind: str, n: int, m: int, observer: bool) 
         lo, hi = (ctx.number(f"initial.range[{i}]", r[i]) for i in (0, 1))
         if not lo < hi:
             ctx.error("initial.range", f"expected low < high, found [{lo:g}, {hi:g}]")
+        if not np.isfinite(hi - lo):
+            ctx.error("initial.range", f"expected a range whose width high - low is finite (the draws are uniform in "
+                      f"it), found [{lo:g}, {hi:g}]")
     elif "range" in t:
         ctx.error("initial.range", "expected no range: no entry is \"random\"")
     rng = np.random.default_rng(seed) if random_keys else None
@@ -326,9 +350,9 @@ def read_initial(ctx: Ctx, raw: Any, kind: str, n: int, m: int, observer: bool) 
         elif v == "random":
             out[key] = rng.uniform(lo, hi, size=shape)
         elif kind == "robot":
-            out[key] = ctx.vector(path, v, n, f"one per agent, N = {n} [rad or rad/s], or \"random\"")
+            out[key] = ctx.vector(path, v, n, f'{what}, or "random"')
         else:
-            out[key] = ctx.matrix(path, v, n, m, f"N = {n} agents by order m = {m}, or \"random\"")
+            out[key] = ctx.matrix(path, v, n, m, f'{what}, or "random"')
     return out, seed
 
 

@@ -258,6 +258,12 @@ REJECTIONS = {
     "random without seed": ("chain", [("x = [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [-1.0, 0.5, 0.0]]", 'x = "random"\nrange = [-1.0, 1.0]')],
                             r"initial\.seed: missing: entries x are \"random\", expected a seed for them"),
     "random range": ("discrete", [("range = [-10.0, 10.0]", "range = [10.0, -10.0]")], r"initial\.range: expected low < high"),
+    "random range too wide": ("robot", [("q_link = [2.5, 1.9, -2.4, 1.57, -3.14]", 'q_link = "random"\nseed = 1\nrange = [-1e308, 1e308]')],
+                              r"initial\.range: expected a range whose width high - low is finite .*, found \[-1e\+308, 1e\+308\]"),
+    "random keyword case": ("robot", [("q_link = [2.5, 1.9, -2.4, 1.57, -3.14]", 'q_link = "Random"\nseed = 1\nrange = [-1.0, 1.0]')],
+                            r"initial\.q_link: expected a list of 5 numbers .* or \"random\", in lower case\), found string 'Random'"),
+    "random keyword typo": ("chain", [("x = [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [-1.0, 0.5, 0.0]]", 'x = "randon"')],
+                            r"initial\.x: expected a 3x3 array .*or \"random\"\), found string 'randon'"),
     "bool as number": ("chain", [("dt = 0.01", "dt = true")], r"dt: expected a positive time step \[s\], found boolean true"),
     "integrator": ("robot", [('engine = "reference"', 'engine = "reference"\nintegrator = "RK45"')],
                    r"integrator: expected one of 'RK4', 'Euler', 'implicit', 'implicitfast', found string 'RK45'"),
@@ -270,6 +276,10 @@ REJECTIONS = {
     "zero mass": ("robot", [("mass = 1.5", "mass = 0.0")], r"agent\.mass: expected link mass M \[kg\], > 0, found 0\.0"),
     "negative rotor inertia": ("robot", [("rotor_inertia = 3.2", "rotor_inertia = -3.2")], r"agent\.rotor_inertia: expected .*> 0, found -3\.2"),
     "link inertia below ML^2": ("robot", [("link_inertia = 1.0", "link_inertia = 0.5")], r"agent\.link_inertia: expected a link inertia about the joint axis of at least M L\^2 = 0\.96 kg m\^2 .*found 0\.5"),
+    "tiny rotor inertia": ("robot", [("rotor_inertia = 3.2", "rotor_inertia = 1e-15")],
+                           r"agent\.rotor_inertia: expected rotor inertia J \[kg m\^2\], at least 1e-12 \(MuJoCo .*mjMINVAL = 1e-15.*found 1e-15"),
+    "tiny link inertia": ("robot", [("mass = 1.5", "mass = 1e-20"), ("link_inertia = 1.0", "link_inertia = 1e-14")],
+                          r"agent\.link_inertia: expected link inertia I about the joint axis \[kg m\^2\], at least 1e-12 .*found 1e-14"),
     "zero stiffness": ("robot", [("stiffness = 2.5", "stiffness = 0")], r"agent\.stiffness: expected joint stiffness k \[N m/rad\], > 0, found 0"),
     "negative gravity": ("robot", [("gravity = 9.8", "gravity = -9.8")], r"agent\.gravity: expected gravity g \[m/s\^2\], >= 0, found -9\.8"),
     "zero dt": ("chain", [("dt = 0.01", "dt = 0.0")], r"bad\.toml: dt: expected a positive time step \[s\], found 0\.0"),
@@ -294,6 +304,8 @@ REJECTIONS = {
                               r"schedule\.switches\[1\]\[1\]: expected a graph number 1\.\.2 .*found 3"),
     "random min dwell": ("chain", [('kind = "periodic"\ndwell = 0.05', 'kind = "random"\nseed = 1\nmin_dwell = 0.001\nmax_dwell = 0.1')],
                          r"schedule\.min_dwell: expected a minimum dwell time of at least 0\.01 s"),
+    "random max dwell huge": ("chain", [('kind = "periodic"\ndwell = 0.05', 'kind = "random"\nseed = 1\nmin_dwell = 0.05\nmax_dwell = 1e300')],
+                              r"schedule\.max_dwell: expected a maximum dwell time of at most 1e\+09 steps of dt = 0\.01 s, found 1e\+300"),
     "order graph number": ("chain", [("dwell = 0.05", "dwell = 0.05\norder = [1, 2, 0]")], r"schedule\.order\[2\]: expected a graph number 1\.\.2"),
     # edges
     "edge to missing agent": ("robot", [("[[3, 2], [3, 4], [4, 5]]", "[[3, 2], [6, 4], [4, 5]]")],
@@ -361,9 +373,12 @@ def test_rejection_through_cli(case, tmp_path, capsys):
     (["run", "example3", "--dt", "2"], r"example3\.toml: dt \(overridden\): unknown field here: .*dt = 1 step"),
     (["run", "example3", "--duration", "2.5"], r"duration \(overridden\): expected a whole number of steps, found 2\.5"),
     (["run", "example1", "--dt", "0.003", "--engine", "reference"], r"schedule\.dwell: expected .*found 0\.1, not a multiple of dt = 0\.003 s"),
+    (["run", "."], r"error: \.: expected a scenario file or a shipped name, found a directory"),
+    (["show", "dir.toml"], r"error: dir\.toml: expected a scenario file, found a directory"),
 ])
 def test_cli_bad_names_and_overrides(argv, pattern, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "dir.toml").mkdir()
     assert cli.main(argv) == 2
     out, err = capsys.readouterr()
     assert "Traceback" not in err and err.count("\n") == 1
@@ -712,3 +727,74 @@ def test_ujqsc_explanation_when_only_the_last_explicit_graph_lacks_a_root(monkey
     (field, reason), = theorems.check_conditions(sc)
     assert field == "schedule"
     assert "the last graph, G1, holds from t = 0.17 s on forever and alone has no root: the agent groups {1} and {3}" in reason
+
+
+# ---------------------------------------------------------------- the random schedule's quantum and --dt
+
+RANDOM_CHAIN = mutate("chain", ("duration = 0.2", "duration = 2.0"),
+                      ('kind = "periodic"\ndwell = 0.05', 'kind = "random"\nseed = 3\nmin_dwell = 0.05\nmax_dwell = 0.1'))
+
+
+def test_random_schedule_without_quantum_does_not_change_with_dt(tmp_path):
+    """The default quantum is the file's dt: --dt only changes the sampling, not sigma(t) (README)."""
+    from mjconsensus import reference
+
+    path = write(tmp_path, RANDOM_CHAIN)
+    runs = [config.load_file(path, overrides={"dt": dt}) for dt in (None, 0.005, 0.001)]
+    switches = [[(iv.start, iv.stop, iv.index) for iv in sc.schedule.intervals(2.0)] for sc in runs]
+    assert all(sc.schedule.quantum == 0.01 for sc in runs)
+    assert switches[1] == switches[0] and switches[2] == switches[0]
+    finals = [reference.simulate(sc).states[-1] for sc in runs]
+    # The reference is exact at any dt on the switching grid: the same state to rounding.
+    for x in finals[1:]:
+        np.testing.assert_allclose(x, finals[0], rtol=1e-9, atol=1e-12)
+
+
+def test_a_dt_that_does_not_divide_the_default_quantum_is_refused(tmp_path):
+    path = write(tmp_path, RANDOM_CHAIN)
+    with pytest.raises(ScenarioError, match=r"schedule\.quantum \(not given: the file's dt\): expected a dwell quantum "
+                                            r"on the step grid .*found 0\.01, not a multiple of dt = 0\.004 s"):
+        config.load_file(path, overrides={"dt": 0.004})
+
+
+def test_show_then_run_reacts_to_dt_like_the_original(tmp_path):
+    path = write(tmp_path, RANDOM_CHAIN)
+    copy = write(tmp_path, config.dumps(config.load_file(path)), "copy.toml")
+    for dt in (0.005, 0.002):
+        a, b = (config.load_file(p, overrides={"dt": dt}).schedule for p in (path, copy))
+        assert a.intervals(2.0) == b.intervals(2.0)
+
+
+@pytest.mark.parametrize("text", ["arms 🤖 \"quoted\" \\ tab\t", "Ünïcode — émoji 🚀", "".join(map(chr, range(1, 0x80))),
+                                  "nul\x00 del\x7f line\u2028sep \U0010ffff"])
+def test_show_writes_any_name_and_description_as_valid_toml(text, tmp_path, capsys):
+    sc = config.loads(CHAIN, allow_unproven=True)
+    from dataclasses import replace
+
+    sc = replace(sc, name=text, description=text, outputs={"plot": text + ".png"})
+    written = config.dumps(sc)
+    assert not any((ord(c) < 0x20 and c != "\n") or c == "\x7f" for c in written)  # TOML: escaped, not raw
+    back = config.loads(written)
+    assert (back.name, back.description, back.outputs["plot"]) == (text, text, text + ".png")
+
+
+def test_show_then_run_with_non_ascii_names(tmp_path, capsys):
+    path = write(tmp_path, CHAIN.replace('name = "chain-test"', 'name = "arms 🤖"\ndescription = "émoji 🚀"'))
+    assert cli.main(["show", str(path)]) == 0
+    copy = write(tmp_path, capsys.readouterr().out, "copy.toml")
+    assert "🤖" in copy.read_text(encoding="utf-8")
+    assert config.load_file(copy).name == "arms 🤖"
+
+
+def test_link_inertia_equal_to_m_l_squared_is_accepted_despite_rounding(tmp_path):
+    """1.5 * 0.8 * 0.8 rounds to 0.9600000000000002: a point-mass link, I = M L^2 = 0.96, must load."""
+    assert 1.5 * 0.8 * 0.8 > 0.96
+    sc = config.load_file(write(tmp_path, mutate("robot", ("link_inertia = 1.0", "link_inertia = 0.96"))))
+    assert sc.params.link_inertia == 0.96
+    RobotParams(mass=1.5, com_length=0.8, link_inertia=0.96)
+    below = mutate("robot", ("link_inertia = 1.0", "link_inertia = 0.9599999"))
+    with pytest.raises(ScenarioError, match=r"agent\.link_inertia: expected .*at least M L\^2 = 0\.96 kg m\^2 \(to a "
+                                            r"relative 1e-12, for rounding;.*found 0\.9599999"):
+        config.load_file(write(tmp_path, below))
+    with pytest.raises(ValueError, match="at least M L\\^2"):
+        RobotParams(mass=1.5, com_length=0.8, link_inertia=0.9599999)

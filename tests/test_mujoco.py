@@ -174,3 +174,18 @@ def test_a_mujoco_warning_that_does_not_stop_the_run_becomes_a_python_warning():
     with pytest.warns(RuntimeWarning, match="MuJoCo: Pre-allocated constraint buffer is full"):
         traj, _ = simulate_mujoco(scenarios.example1(duration=0.3), progress=progress)
     assert traj.status == "completed"
+
+
+def test_the_loaders_inertia_floor_keeps_mujoco_clear_of_its_inertia_warning():
+    """mj_factorI warns INERTIA when a pivot of the mass matrix is below mjMINVAL; the rotor's pivot
+    is J, computed with rounding: at J = mjMINVAL it comes out below and warns, at the loader's
+    floor (MIN_INERTIA) it does not, and it is J to a relative 1e-5."""
+    from mjconsensus.robot import MIN_INERTIA
+
+    assert MIN_INERTIA == 1000 * mujoco.mjMINVAL
+    for J, warns in ((mujoco.mjMINVAL, True), (MIN_INERTIA, False)):
+        w = ArmsWorld.create(RobotParams(rotor_inertia=J), 2)
+        mujoco.mj_forward(w.model, w.data)
+        assert (w.data.warning[mujoco.mjtWarning.mjWARN_INERTIA].number > 0) == warns, J
+    pivots = w.data.qLD[w.model.dof_Madr[w.rotor_dof]]
+    np.testing.assert_allclose(pivots, MIN_INERTIA, rtol=1e-5)
