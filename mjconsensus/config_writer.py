@@ -27,10 +27,18 @@ _TOML_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n"
 
 
 def _str(s: str) -> str:
-    """A TOML basic string: any Unicode character as itself, except the quote, the backslash and
-    the control characters U+0000-U+001F and U+007F, which TOML requires escaped (JSON's
-    ``\\ud83e\\udd16`` surrogate pairs are not valid TOML escapes)."""
-    return '"' + "".join(_TOML_ESCAPES.get(c) or (f"\\u{ord(c):04x}" if ord(c) < 0x20 or c == "\x7f" else c) for c in s) + '"'
+    """A TOML basic string in ASCII: the quote, the backslash and the control characters
+    escaped as TOML requires, every other character outside printable ASCII as ``\\uXXXX`` or
+    ``\\UXXXXXXXX`` (valid TOML, unlike JSON's surrogate pairs), so ``show`` prints on any
+    terminal encoding and the file reads back to the same string."""
+    def esc(c: str) -> str:
+        if c in _TOML_ESCAPES:
+            return _TOML_ESCAPES[c]
+        if 0x20 <= ord(c) < 0x7F:
+            return c
+        return f"\\u{ord(c):04x}" if ord(c) <= 0xFFFF else f"\\U{ord(c):08x}"
+
+    return '"' + "".join(map(esc, s)) + '"'
 
 
 def dumps(sc: Scenario) -> str:

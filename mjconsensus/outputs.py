@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ._files import is_special
 from ._interrupt import ctrl_c_flag
-from .runner import RunResult, summary
+from .runner import RunResult, json_safe, summary
 from .trajectory import sample_rows
 
 __all__ = ["OutputPaths", "WrittenOutputs", "write_outputs", "record", "check_output_file", "SCENE_RATE_HZ"]
@@ -64,11 +65,17 @@ class OutputPaths:
                 raise ValueError(f"plot path {self.plot}: {e}") from None
 
     def check_files(self, *, inputs: tuple[Path, ...] = ()) -> None:
-        """The part of :meth:`check` that compares the paths and probes them (it creates missing folders)."""
+        """The part of :meth:`check` that compares the paths and probes them.
+
+        Missing folders are created for the probe; if a check then fails, the folders it
+        created are removed again. Devices and pipes (``/dev/null``, ``/dev/stdout``, a FIFO)
+        are taken as they are: not compared, not probed.
+        """
         given = [(kind, getattr(self, kind)) for kind in ("summary", "rrd", "plot", "video")
                  if getattr(self, kind) is not None]
-        for i, (kind, path) in enumerate(given):
-            for other, other_path in given[:i]:
+        files = [(kind, path) for kind, path in given if not is_special(path)]
+        for i, (kind, path) in enumerate(files):
+            for other, other_path in files[:i]:
                 if _same_file(path, other_path):
                     raise ValueError(f"the {other} ({other_path}) and the {kind} ({path}) would be written to the "
                                      "same file; give each output its own path")
@@ -76,8 +83,17 @@ class OutputPaths:
                 if _same_file(path, source):
                     raise ValueError(f"the {kind} path {path} is the scenario file; writing it would overwrite "
                                      "the scenario")
-        for kind, path in given:
-            check_output_file(path, kind)
+        created: list[Path] = []
+        try:
+            for kind, path in given:
+                check_output_file(path, kind, created=created)
+        except ValueError:
+            for folder in reversed(created):  # a refused run leaves nothing behind
+                try:
+                    folder.rmdir()
+                except OSError:
+                    pass
+            raise
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -88,34 +104,42 @@ def _same_file(a: Path, b: Path) -> bool:
         return os.path.realpath(a) == os.path.realpath(b)  # realpath: no error on a symbolic-link loop
 
 
-def check_output_file(path: Path, kind: str) -> None:
+def check_output_file(path: Path, kind: str, *, created: list[Path] | None = None) -> None:
     """Refuse (``ValueError``) an output file that cannot be written; ``kind`` names it in the message.
 
-    It must not be a directory, its folder is created if it is missing, and it must open for
-    writing: an existing file is opened for appending and closed (its contents and time stamp
-    stay as they were); a new one is created exclusively and removed again.
+    It must not be a directory, its folder is created if it is missing (appended to
+    ``created``, outermost first), and it must open for writing: an existing file is opened
+    for appending and closed (its contents and time stamp stay as they were); a new one is
+    created exclusively and removed again. A device or pipe is accepted as it is.
     """
+    path = Path(path)
     if path.is_dir():
         raise ValueError(f"{kind} path {path} is a directory; expected a file name")
+    if is_special(path):
+        return
+    missing = [d for d in (path.parent, *path.parent.parents) if not d.exists()]
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise ValueError(f"cannot create the folder for the {kind} ({path.parent}): {e.strerror or e}") from None
+    finally:
+        if created is not None:
+            created.extend(d for d in reversed(missing) if d.is_dir())
     try:
-        _probe_writable(os.path.realpath(path))  # through a symbolic link: the file it points to
+        _probe_writable(path)
     except OSError as e:
         raise ValueError(f"cannot write the {kind} to {path}: {e.strerror or e}") from None
 
 
-def _probe_writable(path: str) -> None:
-    try:
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-    except FileExistsError:  # open the file there for appending, which leaves it as it is
-        # O_NONBLOCK: a FIFO without a reader fails here instead of blocking; no effect on files.
-        os.close(os.open(path, os.O_WRONLY | os.O_APPEND | os.O_NONBLOCK))
-    else:
-        os.close(fd)
-        os.unlink(path)
+def _probe_writable(path: Path) -> None:
+    try:  # an existing file: opening it for appending leaves it as it is
+        os.close(os.open(path, os.O_WRONLY | os.O_APPEND))
+        return
+    except FileNotFoundError:
+        pass
+    target = os.path.realpath(path)  # a dangling symbolic link: the file writing would create
+    os.close(os.open(target, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+    os.unlink(target)
 
 
 def record(path: Path, scenario, tr, *, frames=None, max_rate_hz: float | None = None) -> Path:
@@ -162,7 +186,7 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
 
     if paths.summary is not None:  # first: the summary must survive anything that follows
         data = summary(res) if summary_data is None else summary_data
-        attempt("summary", lambda: paths.summary.write_text(json.dumps(data, indent=2) + "\n"))
+        attempt("summary", lambda: paths.summary.write_text(json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n"))
     tr = res.trajectory
     world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
     frames = []  # rendered once, written to the MP4 and, if asked for, into the recording

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ._files import is_special
 from .trajectory import Trajectory
 
 __all__ = ["plot_trajectory", "trajectory_figure", "plot_format", "PLOT_FORMATS", "MAX_LEGEND_AGENTS"]
@@ -20,8 +21,13 @@ PLOT_FORMATS = ("png", "pdf", "svg")  # what plot_trajectory writes; the file's 
 
 
 def plot_format(path) -> str:
-    """The format the extension of ``path`` names, one of :data:`PLOT_FORMATS`; else ``ValueError``."""
+    """The format the extension of ``path`` names, one of :data:`PLOT_FORMATS`; else ``ValueError``.
+
+    A device or pipe without an extension (``/dev/null``, ``/dev/stdout``) gets PNG.
+    """
     fmt = Path(path).suffix.lower().removeprefix(".")
+    if not fmt and is_special(path):
+        return "png"
     if fmt not in PLOT_FORMATS:
         raise ValueError(f"expected a file name ending in .png, .pdf or .svg, got {Path(path).name!r}")
     return fmt

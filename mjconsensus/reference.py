@@ -215,32 +215,36 @@ def simulate(scenario, *, duration: float | None = None, dt: float | None = None
     if tr.status == "completed" and len(tr.times) < n + 1:
         unit = "steps" if tr.discrete else "s"
         tr = tr.truncated(len(tr.times), status="interrupted", message=f"interrupted at {tr.times[-1]:g} {unit}")
-    return cut_at_blow_up(tr)
+    # Robot arms also run in MuJoCo: the reference stops them where MuJoCo would. A linear
+    # agent's values have no scale of their own, so only a non-finite one stops it.
+    return cut_at_blow_up(tr, MAX_VALUE if isinstance(scenario, RobotScenario) else np.inf)
 
 
 MAX_VALUE = 1e10  # MuJoCo's mjMAXVAL: beyond it MuJoCo warns BADQPOS/BADQVEL/BADCTRL and that engine stops
 
 
-def _first_bad_sample(tr: Trajectory, arrays) -> int | None:
+def _first_bad_sample(tr: Trajectory, arrays, bound: float) -> int | None:
     bad = np.zeros(len(tr.times), dtype=bool)
     for a in arrays:
         if a is not None:
-            bad |= ~np.all(np.abs(a.reshape(len(a), -1)) <= MAX_VALUE, axis=1)  # NaN fails <= too
+            flat = np.abs(a.reshape(len(a), -1))
+            bad |= ~np.all(np.isfinite(flat) & (flat <= bound), axis=1)
     hits = np.flatnonzero(bad)
     return int(hits[0]) if hits.size else None
 
 
-def cut_at_blow_up(tr: Trajectory) -> Trajectory:
-    """Stop ``tr`` where a value becomes non-finite or exceeds :data:`MAX_VALUE` in magnitude.
+def cut_at_blow_up(tr: Trajectory, bound: float = MAX_VALUE) -> Trajectory:
+    """Stop ``tr`` where a value becomes non-finite or exceeds ``bound`` in magnitude.
 
-    The criterion is MuJoCo's, so both engines call the same runs diverged. Kept are the
-    samples before the first bad state, and the sample whose input (torque) is the first bad
-    one (its state is fine), as the MuJoCo engine keeps the last sample it stepped from.
-    ``status="diverged"``; an earlier stop (torque limit, Ctrl-C) stays if it came first.
-    The input of the last sample is applied by no step and does not count.
+    With the default, :data:`MAX_VALUE`, the criterion is MuJoCo's, so both engines call the
+    same robot runs diverged. Kept are the samples before the first bad state, and the sample
+    whose input (torque) is the first bad one (its state is fine), as the MuJoCo engine keeps
+    the last sample it stepped from. ``status="diverged"``; an earlier stop (torque limit,
+    Ctrl-C) stays if it came first. The input of the last sample is applied by no step and
+    does not count.
     """
-    k_state = _first_bad_sample(tr, (tr.states, tr.estimates, tr.joints))
-    k_input = _first_bad_sample(tr, (tr.inputs, tr.torques))
+    k_state = _first_bad_sample(tr, (tr.states, tr.estimates, tr.joints), bound)
+    k_input = _first_bad_sample(tr, (tr.inputs, tr.torques), bound)
     found = []
     if k_state is not None:
         found.append((max(k_state, 1), k_state, "state", (tr.states, tr.estimates, tr.joints)))
@@ -252,7 +256,8 @@ def cut_at_blow_up(tr: Trajectory) -> Trajectory:
     if keep >= len(tr.times):  # only the last sample's input, which no step applies
         return tr
     values = np.concatenate([np.ravel(a[k]) for a in arrays if a is not None])
-    how = "became non-finite" if not np.all(np.isfinite(values)) else f"exceeded {MAX_VALUE:g} in magnitude (MuJoCo's mjMAXVAL)"
+    how = "became non-finite" if not np.all(np.isfinite(values)) else f"exceeded {bound:g} in magnitude" + (
+        " (MuJoCo's mjMAXVAL)" if bound == MAX_VALUE else "")
     when = f"step {k}" if tr.discrete else f"t = {tr.times[k]:.6g} s"
     return tr.truncated(keep, status="diverged", message=f"diverged at {when}: the {what} {how}")
 

@@ -110,15 +110,15 @@ def summary(res: RunResult) -> dict:
         out["mujoco_warnings"] = res.mujoco_warnings
     if "controller" in tr.extra:
         out["controller"] = tr.extra["controller"]
-    return _json_safe(out)
+    return out
 
 
-def _json_safe(value):
+def json_safe(value):
     """``value`` with every non-finite float as None: JSON has no NaN or infinity."""
     if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, float) and not np.isfinite(value):
         return None
     return value

@@ -172,7 +172,7 @@ def test_a_symbolic_link_loop_is_one_line(tmp_path, capsys, no_run):
     (tmp_path / "a.json").symlink_to(tmp_path / "b.json")
     (tmp_path / "b.json").symlink_to(tmp_path / "a.json")
     code = main(["run", "example3", "--summary", str(tmp_path / "a.json"), "--rrd", str(tmp_path / "r.rrd")])
-    assert_one_line_error(capsys, code, "cannot write the summary", "symbolic links")
+    assert_one_line_error(capsys, code, "cannot write the summary", str(tmp_path / "a.json"))  # then the C library's words
 
 
 @pytest.mark.parametrize("name", ["p.pdf", "p.svg", "P.PNG"])
@@ -216,3 +216,32 @@ def test_video_fps_equal_to_the_sample_rate_is_allowed(tmp_path, capsys):
 def test_a_video_fps_above_the_sample_rate_is_named_before_the_memory_it_would_need(tmp_path, capsys, no_run):
     code = main(["run", "example1", "--video", str(tmp_path / "v.mp4"), "--video-fps", "1001"])
     assert_one_line_error(capsys, code, "--video-fps 1001 is above the sample rate")
+
+
+def test_devices_and_pipes_are_outputs_as_they_are(tmp_path, capsys):
+    """/dev/null twice is no collision; a FIFO is not probed (no reader yet is not an error)."""
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    got = []
+
+    def read():
+        with open(fifo, "rb") as f:
+            got.append(f.read())
+
+    import threading
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    code = main(["run", "example3", "--summary", str(fifo), "--rrd", "/dev/null", "--plot", "/dev/null"])
+    reader.join(timeout=60)
+    assert code == 0, capsys.readouterr().err
+    assert b'"status": "completed"' in got[0]
+
+
+def test_a_refused_run_leaves_no_new_folders(tmp_path, capsys, no_run):
+    bad = tmp_path / "file"
+    bad.write_text("")
+    code = main(["run", "example3", "--summary", str(tmp_path / "new1" / "deep" / "s.json"),
+                 "--rrd", str(bad / "r.rrd")])  # a folder that cannot exist: under a regular file
+    assert_one_line_error(capsys, code, "rrd")
+    assert not (tmp_path / "new1").exists()

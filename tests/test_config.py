@@ -773,7 +773,7 @@ def test_show_writes_any_name_and_description_as_valid_toml(text, tmp_path, caps
 
     sc = replace(sc, name=text, description=text, outputs={"plot": text + ".png"})
     written = config.dumps(sc)
-    assert not any((ord(c) < 0x20 and c != "\n") or c == "\x7f" for c in written)  # TOML: escaped, not raw
+    assert written.isascii() and not any((ord(c) < 0x20 and c != "\n") or c == "\x7f" for c in written)
     back = config.loads(written)
     assert (back.name, back.description, back.outputs["plot"]) == (text, text, text + ".png")
 
@@ -782,7 +782,7 @@ def test_show_then_run_with_non_ascii_names(tmp_path, capsys):
     path = write(tmp_path, CHAIN.replace('name = "chain-test"', 'name = "arms 🤖"\ndescription = "émoji 🚀"'))
     assert cli.main(["show", str(path)]) == 0
     copy = write(tmp_path, capsys.readouterr().out, "copy.toml")
-    assert "🤖" in copy.read_text(encoding="utf-8")
+    assert "\\U0001f916" in copy.read_text(encoding="ascii")  # printable on any terminal encoding
     assert config.load_file(copy).name == "arms 🤖"
 
 

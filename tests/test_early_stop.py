@@ -61,6 +61,29 @@ def test_unstable_integration_is_reported_not_reset(tmp_path, capsys):
     assert "MuJoCo warned" in s["message"] or "non-finite" in s["message"]
 
 
+def _cpu_seconds(pid: int) -> float | None:
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
+
+
+def _wait_until_simulating(proc, *, cpu_s: float = 3.0, timeout_s: float = 60.0) -> None:
+    """Until the child has used ``cpu_s`` of CPU: its start-up (imports, model, compiled
+    controller) takes about 1 s of CPU here, the 600 s run about 20 s. CPU time, unlike wall
+    time, does not stretch when the machine is busy. Without /proc, a fixed wait."""
+    start = time.monotonic()
+    while time.monotonic() - start < timeout_s and proc.poll() is None:
+        used = _cpu_seconds(proc.pid)
+        if used is None:
+            time.sleep(4.0)
+            return
+        if used >= cpu_s:
+            return
+        time.sleep(0.05)
+
+
 def test_ctrl_c_writes_summary_and_readable_recording(tmp_path):
     summary, rrd = tmp_path / "s.json", tmp_path / "r.rrd"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -69,7 +92,7 @@ def test_ctrl_c_writes_summary_and_readable_recording(tmp_path):
          "--summary", str(summary), "--rrd", str(rrd), "--no-progress"],
         cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
-    time.sleep(4.0)  # imports, model compilation, and a second or more of simulation
+    _wait_until_simulating(proc)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
@@ -171,7 +194,7 @@ def test_reference_blow_up_is_a_divergence_not_a_result(tmp_path, capsys):
     code = main(["run", str(path), "--summary", str(tmp_path / "s.json")])
     assert code == 1
     err = capsys.readouterr().err
-    assert "diverged at t = 0 s: the input exceeded 1e+10 in magnitude" in err
+    assert "diverged at t = 0.01 s: the state became non-finite" in err
     assert "Warning" not in err and "Traceback" not in err  # no numpy overflow warnings either
     s = _strict_json(tmp_path / "s.json")
     assert s["status"] == "diverged" and s["steps"] == 0
@@ -207,15 +230,36 @@ def test_discrete_blow_up_is_cut_at_the_first_bad_step():
     sc = replace(scenarios.example3(), gains=DiscreteGains([2.0, 0.75, 1.5]))  # not Schur
     tr = reference.simulate(sc, duration=3000)
     assert tr.status == "diverged" and tr.message.startswith("diverged at step ")
-    assert "exceeded 1e+10 in magnitude" in tr.message or "non-finite" in tr.message
+    assert tr.message.endswith("became non-finite")  # a linear agent has no bound of MuJoCo's
     assert 1 < len(tr.times) < 3001
-    assert np.all(np.abs(tr.states) <= reference.MAX_VALUE) and np.all(np.abs(tr.estimates) <= reference.MAX_VALUE)
+    assert np.all(np.isfinite(tr.states)) and np.all(np.isfinite(tr.estimates))
     # Just before the cut, the run is fine; one step more and it is not.
     assert reference.simulate(sc, duration=len(tr.times) - 2).status == "completed"
     assert reference.simulate(sc, duration=len(tr.times)).status == "diverged"
 
 
+def test_a_linear_agent_has_no_bound_but_finiteness(tmp_path):
+    """The same linear run scaled by 1e11 is the same run: it completes (robot arms stop at 1e10)."""
+    path = tmp_path / "big.toml"
+    path.write_text(CHAIN.replace("x = [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [-1.0, 0.5, 0.0]]",
+                                  "x = [[1e11, 0.0, 0.0], [2e11, 0.0, 0.0], [-1e11, 5e10, 0.0]]"))
+    assert main(["run", str(path), "--summary", str(tmp_path / "s.json")]) == 0
+    assert _strict_json(tmp_path / "s.json")["status"] == "completed"
+
+
 def test_summary_has_no_nan_tokens():
     from mjconsensus import runner
 
-    assert runner._json_safe({"a": [1.0, float("nan")], "b": (float("inf"), 2), "c": "x"}) == {"a": [1.0, None], "b": [None, 2], "c": "x"}
+    assert runner.json_safe({"a": [1.0, float("nan")], "b": (float("inf"), 2), "c": "x"}) == {"a": [1.0, None], "b": [None, 2], "c": "x"}
+
+
+def test_an_infinite_spread_is_printed_and_written_as_null(tmp_path, capsys):
+    path = tmp_path / "edge.toml"
+    path.write_text(CHAIN.replace("x = [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [-1.0, 0.5, 0.0]]",
+                                  "x = [[1e308, 0.0, 0.0], [2.0, 0.0, 0.0], [-1e308, 0.5, 0.0]]"))
+    code = main(["run", str(path), "--summary", str(tmp_path / "s.json")])
+    out, err = capsys.readouterr()
+    assert code == 1 and "Traceback" not in err
+    assert "inf" in out  # 1e308 - (-1e308) overflows
+    s = _strict_json(tmp_path / "s.json")
+    assert s["spread"] is None and s["status"] == "diverged"

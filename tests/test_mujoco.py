@@ -161,7 +161,7 @@ def test_mujoco_warning_texts_go_into_the_message_not_the_log(caplog):
     with np.errstate(over="ignore", invalid="ignore"):
         traj, _ = simulate_mujoco(replace(scenarios.example1(duration=0.1), q0=q0))
     assert traj.status == "diverged"
-    assert "MuJoCo warned BADQVEL" in traj.message and "(Nan, Inf or huge value in QVEL at DOF 1." in traj.message
+    assert "MuJoCo warned BADQVEL" in traj.message and "QVEL" in traj.message.split("(", 1)[1]  # MuJoCo's text
     assert not [r for r in caplog.records if "QVEL" in r.getMessage()]
     assert mujoco.get_mju_user_warning() is before
 
