@@ -113,12 +113,10 @@ def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
     # Stop at the first sample that asks for more. MuJoCo also sees the torques of its RK4
     # stages between samples, so it can stop one step earlier.
     if sc.torque_limit is not None:
-        peak = np.abs(tau).max(axis=1)
-        over = np.flatnonzero(~(peak <= sc.torque_limit))
-        if over.size:
-            k = int(over[0])
+        k = _first_bad_sample(tr, (tau,), sc.torque_limit)
+        if k is not None:
             tr = tr.truncated(k + 1, status="diverged", message=f"diverged at t = {tr.times[k]:.6g} s: "
-                              + torque_limit_reason(peak[k], sc.torque_limit))
+                              + torque_limit_reason(np.abs(tau[k]).max(), sc.torque_limit))
     return tr
 
 
