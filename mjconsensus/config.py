@@ -51,6 +51,9 @@ __all__ = [
 ]
 
 
+DEFAULT_DT = 1e-3  # [s], when a continuous-time file gives no dt
+
+
 def from_document(doc: dict, *, file: str = "<scenario>", default_name: str = "scenario", allow_unproven: bool = False,
                   overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Validate a parsed TOML document and build the scenario (see the module docstring).
@@ -70,7 +73,7 @@ def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenar
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     # The file's own dt, before --dt: a random schedule's default quantum, so that --dt changes
     # the sampling only and not the switching signal.
-    file_dt = doc.get("dt", 1e-3) if isinstance(doc, dict) and "dt" in overrides else None
+    file_dt = doc.get("dt", DEFAULT_DT) if isinstance(doc, dict) and "dt" in overrides else None
     for key, value in overrides.items():
         *parents, last = key.split(".")
         node = doc
@@ -102,7 +105,7 @@ def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenar
     description = ctx.string("description", top.get("description")) if "description" in top else ""
     dt: float = 1
     if not discrete:
-        dt = ctx.positive("dt", top.get("dt"), "a positive time step [s]") if "dt" in top else 1e-3
+        dt = ctx.positive("dt", top.get("dt"), "a positive time step [s]") if "dt" in top else DEFAULT_DT
     unit = "steps" if discrete else "s"
     duration = ctx.positive("duration", top.get("duration"), f"a positive duration [{unit}]")
     if discrete and duration != int(duration):
