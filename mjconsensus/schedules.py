@@ -289,14 +289,12 @@ class UJQSCReport:
         }
 
 
-def _min_window(seq: Sequence[int], graphs: Sequence[Digraph], cyclic: bool) -> int | None:
-    """Smallest k such that every k consecutive entries of seq give a QSC union."""
+def _min_window(seq: Sequence[int], graphs: Sequence[Digraph]) -> int | None:
+    """Smallest k such that every k cyclically consecutive entries of seq give a QSC union."""
     n_seq = len(seq)
-    max_k = n_seq
-    for k in range(1, max_k + 1):
-        starts = range(n_seq) if cyclic else range(n_seq - k + 1)
+    for k in range(1, n_seq + 1):
         ok = True
-        for s in starts:
+        for s in range(n_seq):
             members = {seq[(s + j) % n_seq] for j in range(k)}
             if not is_quasi_strongly_connected(union(graphs[i] for i in sorted(members))):
                 ok = False
@@ -348,7 +346,7 @@ def check_ujqsc(schedule: Schedule, horizon: float | None = None) -> UJQSCReport
     if isinstance(schedule, PeriodicSchedule):
         used = sorted(set(schedule.order))
         union_roots = roots(union(graphs[i] for i in used))
-        k = _min_window(schedule.order, graphs, cyclic=True) if union_roots else None
+        k = _min_window(schedule.order, graphs) if union_roots else None
         period = len(schedule.order) * schedule.dwell
         window = None if k is None else _sig12(k * schedule.dwell)
         infimum = None if k is None else _sig12((k - 1) * schedule.dwell)
