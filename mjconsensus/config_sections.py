@@ -15,7 +15,7 @@ from .gains import (
     is_schur, unobservable_modes,
 )
 from .graphs import Digraph, union
-from .robot import INERTIA_RTOL, MIN_INERTIA, RobotParams
+from .robot import INERTIA_RTOL, MIN_INERTIA, RobotParams, below_point_mass
 from .schedules import ExplicitSchedule, PeriodicSchedule, RandomSchedule, Schedule
 from .theorems import source_groups
 
@@ -62,7 +62,7 @@ def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
                            t.get(key))
             vals[key] = x
         ml2 = vals["mass"] * vals["com_length"] * vals["com_length"]  # (** raises on overflow)
-        if vals["link_inertia"] < ml2 * (1 - INERTIA_RTOL):
+        if below_point_mass(vals["link_inertia"], ml2):
             ctx.expect("agent.link_inertia", f"a link inertia about the joint axis of at least M L^2 = {ml2:g} kg m^2 "
                        f"(to a relative {INERTIA_RTOL:g}, for rounding; it includes the link's own M L^2)",
                        t.get("link_inertia"))

@@ -33,6 +33,7 @@ __all__ = [
     "static_rotor_angle",
     "torque_limit_reason",
     "INERTIA_RTOL",
+    "below_point_mass",
     "MIN_INERTIA",
 ]
 
@@ -46,6 +47,11 @@ MIN_INERTIA = 1e-12
 # I >= M L^2 is compared to this relative tolerance: M * L * L rounds (1.5 * 0.8 * 0.8 is
 # 0.9600000000000002), and a point-mass link, I = M L^2 exactly, must not be refused for it.
 INERTIA_RTOL = 1e-12
+
+
+def below_point_mass(link_inertia: float, ml2: float) -> bool:
+    """``I < M L^2`` beyond the rounding of ``M L^2`` (:data:`INERTIA_RTOL`): no rigid link has it."""
+    return link_inertia < ml2 * (1 - INERTIA_RTOL)
 
 
 @dataclass(frozen=True)
@@ -81,7 +87,7 @@ class RobotParams:
             elif v <= 0:
                 raise ValueError(f"{f.name} must be positive, got {v}")
         ml2 = self.mass * self.com_length**2
-        if self.link_inertia < ml2 * (1 - INERTIA_RTOL):
+        if below_point_mass(self.link_inertia, ml2):
             raise ValueError(
                 f"link_inertia I = {self.link_inertia} must be at least M L^2 = {ml2:g} (to a relative "
                 f"{INERTIA_RTOL:g}; it is the inertia about the joint axis)"
