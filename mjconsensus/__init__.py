@@ -1,14 +1,165 @@
 """mjconsensus: consensus of high-order integrator agents under switching directed topology.
 
-The numerical core (graphs, schedules, gains, protocols, reference simulations) is pure
-numpy/scipy; the MuJoCo demo, recording and plotting live in their own modules.
+The public API, for headless scripts::
+
+    import mjconsensus as mc
+
+    sc = mc.load("example1", duration=30)       # a shipped name or a scenario .toml path
+    res = mc.run(sc)                            # MuJoCo for robot arms, the exact reference otherwise
+    print(mc.summary(res)["spread_q_link"])
+    mc.write_figure(res, "out/example1.png")
+    mc.write_recording(res, "out/example1.rrd")
+
+The package is layered (docs/architecture.md); each folder imports only those below it:
+``theory`` (graphs, schedules, gains, protocols, theorem conditions: numpy and scipy only),
+``scenarios`` (dataclasses, the scenario-file loader and writer, the shipped files),
+``simulation`` (the exact reference, the MuJoCo world and controllers, the runner),
+``outputs`` (summary, recording, figures, video, output paths), ``studies`` (benchmarks) and
+``cli`` (the ``mjconsensus`` command). Names are imported on first use, so ``import
+mjconsensus`` does not import MuJoCo, rerun or matplotlib.
 """
 
-from ._gl import ensure_headless_gl as _ensure_headless_gl
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from mjconsensus._util.gl import ensure_headless_gl as _ensure_headless_gl
 
 # Headless by default (EGL, or OSMesa where EGL is missing). mujoco and dm_control choose
 # their OpenGL backend when first imported, so this runs before any submodule imports them;
 # set MUJOCO_GL yourself (e.g. glfw) to override.
 _ensure_headless_gl()
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
+
+# public name -> the module that defines it
+_EXPORTS = {
+    # scenarios
+    "load": "mjconsensus.scenarios.loader",
+    "loads": "mjconsensus.scenarios.loader",
+    "dumps": "mjconsensus.scenarios.writer",
+    "shipped": "mjconsensus.scenarios.loader",
+    "ScenarioError": "mjconsensus.scenarios.fields",
+    "UnknownScenarioError": "mjconsensus.scenarios.fields",
+    "Scenario": "mjconsensus.scenarios.types",
+    "RobotScenario": "mjconsensus.scenarios.types",
+    "ChainScenario": "mjconsensus.scenarios.types",
+    "LTIScenario": "mjconsensus.scenarios.types",
+    "DiscreteScenario": "mjconsensus.scenarios.types",
+    "check_conditions": "mjconsensus.scenarios.conditions",
+    "ConditionFailure": "mjconsensus.scenarios.conditions",
+    "theorem_for": "mjconsensus.scenarios.conditions",
+    "example1": "mjconsensus.scenarios.examples",
+    "example2": "mjconsensus.scenarios.examples",
+    "example3": "mjconsensus.scenarios.examples",
+    # theory
+    "Digraph": "mjconsensus.theory.graphs",
+    "PeriodicSchedule": "mjconsensus.theory.schedules",
+    "ExplicitSchedule": "mjconsensus.theory.schedules",
+    "RandomSchedule": "mjconsensus.theory.schedules",
+    "UJQSCReport": "mjconsensus.theory.schedules",
+    "check_ujqsc": "mjconsensus.theory.schedules",
+    "ChainGains": "mjconsensus.theory.gains",
+    "DiscreteGains": "mjconsensus.theory.gains",
+    "RobotParams": "mjconsensus.theory.robot",
+    # simulation
+    "run": "mjconsensus.simulation.runner",
+    "RunResult": "mjconsensus.simulation.runner",
+    "ConditionsNotMet": "mjconsensus.simulation.runner",
+    "Trajectory": "mjconsensus.simulation.trajectory",
+    # outputs
+    "summary": "mjconsensus.outputs.summary",
+    "write_summary": "mjconsensus.outputs.writers",
+    "write_recording": "mjconsensus.outputs.writers",
+    "write_figure": "mjconsensus.outputs.writers",
+    "write_video": "mjconsensus.outputs.writers",
+    "render_video": "mjconsensus.outputs.writers",
+}
+
+__all__ = [
+    "__version__",
+    "topology",
+    "load",
+    "loads",
+    "dumps",
+    "shipped",
+    "ScenarioError",
+    "UnknownScenarioError",
+    "Scenario",
+    "RobotScenario",
+    "ChainScenario",
+    "LTIScenario",
+    "DiscreteScenario",
+    "check_conditions",
+    "ConditionFailure",
+    "theorem_for",
+    "example1",
+    "example2",
+    "example3",
+    "Digraph",
+    "PeriodicSchedule",
+    "ExplicitSchedule",
+    "RandomSchedule",
+    "UJQSCReport",
+    "check_ujqsc",
+    "ChainGains",
+    "DiscreteGains",
+    "RobotParams",
+    "run",
+    "RunResult",
+    "ConditionsNotMet",
+    "Trajectory",
+    "summary",
+    "write_summary",
+    "write_recording",
+    "write_figure",
+    "write_video",
+    "render_video",
+]
+
+
+def topology(scenario: Scenario) -> UJQSCReport:
+    """The UJQSC verdict of a scenario's switching graphs (what ``mjconsensus topology`` prints).
+
+    Exact for a periodic schedule; an explicit or random one is checked over the scenario's duration.
+    """
+    from mjconsensus.theory.schedules import check_ujqsc
+
+    return check_ujqsc(scenario.schedule, horizon=float(scenario.duration))
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'mjconsensus' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # the next access is a plain lookup
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
+    from mjconsensus.outputs.summary import summary
+    from mjconsensus.outputs.writers import render_video, write_figure, write_recording, write_summary, write_video
+    from mjconsensus.scenarios.conditions import ConditionFailure, check_conditions, theorem_for
+    from mjconsensus.scenarios.examples import example1, example2, example3
+    from mjconsensus.scenarios.fields import ScenarioError, UnknownScenarioError
+    from mjconsensus.scenarios.loader import load, loads, shipped
+    from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
+    from mjconsensus.scenarios.writer import dumps
+    from mjconsensus.simulation.runner import ConditionsNotMet, RunResult, run
+    from mjconsensus.simulation.trajectory import Trajectory
+    from mjconsensus.theory.gains import ChainGains, DiscreteGains
+    from mjconsensus.theory.graphs import Digraph
+    from mjconsensus.theory.robot import RobotParams
+    from mjconsensus.theory.schedules import (
+        ExplicitSchedule,
+        PeriodicSchedule,
+        RandomSchedule,
+        UJQSCReport,
+        check_ujqsc,
+    )

@@ -6,7 +6,7 @@ Same as ``mjconsensus bench``; e.g. ``python scripts/bench.py --json out/bench.j
 
 import sys
 
-from mjconsensus.bench import main
+from mjconsensus.cli import main
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main(["bench", *sys.argv[1:]]))

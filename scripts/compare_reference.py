@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from mjconsensus import reference, scenarios
-from mjconsensus.mujoco_engine import simulate_mujoco
+from mjconsensus.simulation.mujoco_engine import simulate_mujoco
 
 
 def compare(duration: float, dt: float) -> dict:
@@ -47,7 +47,10 @@ def main(argv=None) -> int:
     rows = [compare(args.duration, dt) for dt in args.dt]
     print(f"{'dt [s]':>8} {'max q_link err':>18} {'max q_rotor err':>18} {'final err':>11} {'wall [s]':>9}")
     for r in rows:
-        print(f"{r['dt']:8.4f} {r['max_err_q_link_rad']:18.3e} {r['max_err_q_rotor_rad']:18.3e} {r['final_err_rad']:11.3e} {r['wall_time_s']:9.2f}")
+        print(
+            f"{r['dt']:8.4f} {r['max_err_q_link_rad']:18.3e} {r['max_err_q_rotor_rad']:18.3e} "
+            f"{r['final_err_rad']:11.3e} {r['wall_time_s']:9.2f}"
+        )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)

@@ -1,0 +1,5 @@
+"""The command line, the top layer: ``mjconsensus run | scenarios | show | topology | bench``."""
+
+from mjconsensus.cli.app import main
+
+__all__ = ["main"]

@@ -1,0 +1,71 @@
+"""``mjconsensus bench``: the controller's cost beside raw MuJoCo physics (see :mod:`mjconsensus.studies.bench`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from mjconsensus.cli.common import UsageError, positive
+from mjconsensus.scenarios.fields import MAX_AGENTS
+
+__all__ = ["add_parser", "cmd_bench"]
+
+
+def _arms_list(text: str) -> tuple[int, ...]:
+    expected = f"expected comma-separated whole numbers 1..{MAX_AGENTS}, got {text!r}"
+    try:
+        out = tuple(int(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(expected) from None
+    if not out or any(n < 1 or n > MAX_AGENTS for n in out):
+        raise argparse.ArgumentTypeError(expected)
+    return out
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("bench", help="time the MuJoCo demo against raw physics (--json PATH for the results)")
+    p.add_argument("--json", type=Path, metavar="PATH", help="write the results here as JSON")
+    p.add_argument("--duration", type=positive(float), default=60.0, help="simulated seconds of Example 1 (default 60)")
+    p.add_argument("--repeat", type=positive(int), default=5, help="repetitions; figures are medians (default 5)")
+    p.add_argument(
+        "--arms", type=_arms_list, default=(5, 50, 500, 1000), help="N for the scaling rows (default 5,50,500,1000)"
+    )
+    p.add_argument(
+        "--arms-duration", type=positive(float), default=1.0, help="simulated seconds per scaling run (default 1)"
+    )
+    p.add_argument("--controller", default="auto", choices=("auto", "native", "python"), help="default auto")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(handler=cmd_bench)
+
+
+def cmd_bench(args) -> int:
+    try:
+        return _bench(args)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+
+
+def _bench(args) -> int:
+    from mjconsensus.studies.bench import format_table, run_bench
+
+    if args.json:  # before the benchmark's minutes, not after them
+        from mjconsensus.outputs.paths import check_output_file
+
+        check_output_file(args.json, "--json")
+    log = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
+    res = run_bench(
+        duration=args.duration,
+        repeat=args.repeat,
+        arms=args.arms,
+        arms_duration=args.arms_duration,
+        controller=args.controller,
+        log=log,
+    )
+    print(format_table(res))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(res, indent=2) + "\n")
+        print(f"results written to {args.json}")
+    return 0 if res["example1"]["accuracy"]["ok"] else 1

@@ -1,0 +1,167 @@
+"""``mjconsensus run``: simulate a scenario, print its summary, write its outputs."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from mjconsensus.cli.common import UsageError, load_scenario, positive_float
+
+__all__ = ["add_parser", "cmd_run"]
+
+
+def add_parser(sub) -> None:
+    r = sub.add_parser("run", help="simulate a scenario and print a summary")
+    r.add_argument("scenario", help="a shipped scenario (see 'mjconsensus scenarios') or a scenario .toml file")
+    r.add_argument(
+        "--duration", type=positive_float, help="simulated time [s] (a number of steps for discrete-time scenarios)"
+    )
+    r.add_argument("--dt", type=positive_float, help="sample/step time [s]")
+    r.add_argument(
+        "--engine", choices=("reference", "mujoco"), help="default: mujoco for robot arms, reference otherwise"
+    )
+    r.add_argument(
+        "--summary",
+        type=Path,
+        metavar="PATH",
+        help="write the JSON summary here (default: the file's [outputs] summary)",
+    )
+    r.add_argument(
+        "--allow-unproven",
+        action="store_true",
+        help="run even if the theorems' conditions (Hurwitz/Schur gains, UJQSC) fail; the summary lists them",
+    )
+    r.add_argument("--rrd", type=Path, metavar="PATH", help="write a rerun recording (open with: rerun PATH)")
+    r.add_argument(
+        "--rrd-max-rate",
+        type=positive_float,
+        metavar="HZ",
+        help="record at most HZ samples per simulated second (default: every sample)",
+    )
+    r.add_argument("--plot", type=Path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
+    r.add_argument("--video", type=Path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
+    r.add_argument(
+        "--video-fps", type=positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)"
+    )
+    r.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)"
+    )
+    r.add_argument(
+        "--controller",
+        choices=("auto", "native", "python"),
+        help="mujoco engine: compiled C callback (native), the readable Python one, or native "
+        "falling back to Python if it cannot be built (auto, the default)",
+    )
+    r.set_defaults(handler=cmd_run)
+
+
+def _fmt_row(v) -> str:
+    return "[" + ", ".join(f"{x: .6g}" for x in v) + "]"
+
+
+def _output_paths(args, sc):
+    from mjconsensus.outputs.paths import OutputPaths
+
+    def pick(flag, key):
+        value = getattr(args, flag)
+        if value is None and key in sc.outputs:
+            value = Path(sc.outputs[key])
+        return value
+
+    return OutputPaths(
+        summary=pick("summary", "summary"),
+        rrd=pick("rrd", "rrd"),
+        plot=pick("plot", "plot"),
+        video=pick("video", "video"),
+        rrd_max_rate_hz=args.rrd_max_rate,
+        video_fps=args.video_fps,
+        progress=False if args.no_progress else None,
+    )
+
+
+def cmd_run(args) -> int:
+    from mjconsensus._util.progress import progress_hook
+    from mjconsensus.outputs.summary import summary
+    from mjconsensus.outputs.writers import write_outputs
+    from mjconsensus.scenarios.loader import scenario_file
+    from mjconsensus.simulation.runner import default_engine, run
+    from mjconsensus.theory.schedules import n_steps
+
+    # --duration/--dt go through the loader, so they are validated like the file's values.
+    sc = load_scenario(
+        args.scenario, allow_unproven=args.allow_unproven, overrides={"duration": args.duration, "dt": args.dt}
+    )
+    paths = _output_paths(args, sc)
+    engine = args.engine or default_engine(sc)
+    if args.controller is not None and engine != "mujoco":
+        raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
+    try:
+        paths.check_options(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt)
+        _check_memory(sc, engine, paths)
+        paths.check_files(inputs=(scenario_file(args.scenario),))  # last: it creates missing folders
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    total = n_steps(sc.duration, sc.dt)
+    unavailable: tuple[type[BaseException], ...] = ()
+    if engine == "mujoco":
+        from mjconsensus.simulation.native import NativeUnavailable
+
+        unavailable = (NativeUnavailable,)
+    with progress_hook(total, enabled=False if args.no_progress else None) as hook:
+        try:
+            options = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
+            res = run(sc, engine=engine, progress=hook, **options)
+        except ValueError as e:
+            raise UsageError(str(e)) from None
+        except unavailable as e:
+            raise UsageError(f"the native controller is unavailable ({e}); use --controller auto or python") from None
+    s = summary(res)
+    _print_summary(s, "steps" if res.trajectory.discrete else "s")
+    if res.trajectory.status != "completed":
+        print(
+            f"mjconsensus: {res.trajectory.message}; writing what was computed up to t = {s['time_reached']:g}",
+            file=sys.stderr,
+        )
+    out = write_outputs(res, paths, summary_data=s)
+    for kind, path in out.written.items():
+        print(f"{kind} written to {path}")
+    for message in out.failed.values():
+        print(f"mjconsensus: error: {message}", file=sys.stderr)
+    if out.interrupted:
+        print(f"mjconsensus: {out.interrupted}", file=sys.stderr)
+        return 130
+    code = {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
+    return 1 if out.failed and code == 0 else code
+
+
+def _check_memory(sc, engine: str, paths) -> None:
+    """``ValueError`` for a run whose arrays would not fit in this machine's physical memory."""
+    from mjconsensus.simulation.memory import check_fits, estimate_run_memory
+
+    need = estimate_run_memory(
+        sc, engine, video_fps=paths.video_fps if paths.video is not None else None, video_size=paths.video_size
+    )
+    check_fits(need, discrete=sc.kind == "discrete")
+
+
+def _print_summary(s: dict, unit: str) -> None:
+    reached = f"{s['steps']} steps" if unit == "steps" else f"{s['time_reached']:g} s in {s['steps']} steps"
+    print(f"{s['scenario']} on {s['engine']}: {s['status']}, {reached}, {s['wall_time_s']:.2f} s wall")
+    print(f"spread of the final states (max over components of max_i - min_i): {s['spread']:.3e}")
+    if "final_q_link" in s:
+        print("final link angles  [rad]:", _fmt_row(s["final_q_link"]))
+        print("final rotor angles [rad]:", _fmt_row(s["final_q_rotor"]))
+        tta = s["time_to_agreement_s"]
+        print(
+            f"time to agreement (link spread < {s['time_to_agreement_tol_rad']:g} rad): "
+            + ("not reached" if tta is None else f"{tta:g} s")
+        )
+    else:
+        print("final state of agent 1:", _fmt_row(s["final_state"][0]))
+    if "final_estimate_error" in s:
+        print(f"largest observer error at the end: {s['final_estimate_error']:.3e}")
+    if "mujoco_warnings" in s:
+        raised = {k: v for k, v in s["mujoco_warnings"].items() if v}
+        print("MuJoCo warnings:", ", ".join(f"{k}={v}" for k, v in raised.items()) if raised else "none")
+    for reason in s.get("unproven", []):
+        print(f"theorem condition that does not hold (run allowed by --allow-unproven): {reason}")

@@ -1,0 +1,143 @@
+"""Paper-style figures of a run (PNG, PDF or SVG): Figs. 3 (arms), 6 (aircraft) and 7 (discrete).
+
+Drawn from the trajectory alone with matplotlib's object API (a ``Figure`` and its Agg
+canvas, no pyplot state), so it works headless and never touches a global backend.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from mjconsensus._util.files import is_special
+from mjconsensus.simulation.trajectory import Trajectory
+
+__all__ = ["plot_trajectory", "trajectory_figure", "plot_format", "PLOT_FORMATS", "MAX_LEGEND_AGENTS"]
+
+PLOT_FORMATS = ("png", "pdf", "svg")  # what plot_trajectory writes; the file's extension chooses
+
+
+def plot_format(path) -> str:
+    """The format the extension of ``path`` names, one of :data:`PLOT_FORMATS`; else ``ValueError``.
+
+    A device or pipe without an extension (``/dev/null``, ``/dev/stdout``) gets PNG.
+    """
+    fmt = Path(path).suffix.lower().removeprefix(".")
+    if not fmt and is_special(path):
+        return "png"
+    if fmt not in PLOT_FORMATS:
+        raise ValueError(f"expected a file name ending in .png, .pdf or .svg, got {Path(path).name!r}")
+    return fmt
+
+
+MAX_LEGEND_AGENTS = 10  # above this, a legend entry per agent would cover the axes
+
+
+def _axes_grid(n_rows: int, height: float = 2.9) -> tuple[Figure, list]:
+    fig = Figure(figsize=(7.0, 0.6 + height * n_rows), layout="constrained")
+    axes = fig.subplots(n_rows, 1, sharex=True, squeeze=False)[:, 0]
+    for ax in axes:
+        ax.spines[["top", "right"]].set_visible(False)
+        ax.grid(True, color="0.9", linewidth=0.7)
+        ax.set_axisbelow(True)
+        ax.tick_params(labelsize=9)
+    return fig, list(axes)
+
+
+def _panel(ax, t, values, labels, *, ylabel: str, tag: str, unit: str, discrete: bool) -> None:
+    """One line per agent (tab10 colours, as in the recording) and the final mean, dashed.
+
+    The legend names each agent only up to ``MAX_LEGEND_AGENTS`` agents; above, it has the mean only.
+    """
+    n = values.shape[1]
+    named = n <= MAX_LEGEND_AGENTS
+    for i in range(n):
+        label = labels[i] if named else None
+        if discrete:
+            ax.plot(t, values[:, i], color=f"C{i}", linewidth=1.2, marker="o", markersize=2.0, label=label)
+        else:
+            ax.plot(t, values[:, i], color=f"C{i}", linewidth=1.4 if named else 0.8, label=label)
+    final = float(np.mean(values[-1]))
+    ax.axhline(final, color="0.35", linestyle="--", linewidth=0.9, label=f"mean at end: {final:.4g}{unit}")
+    ax.set_ylabel(ylabel, fontsize=10)
+    ax.set_xlim(t[0], t[-1])
+    ax.legend(fontsize=8, ncol=2 if named and n > 3 else 1, loc="best", frameon=True, framealpha=0.9)
+    ax.set_title(tag, loc="left", fontsize=10, fontweight="bold")
+
+
+def _title(scenario, tr: Trajectory, title: str | None) -> str:
+    text = title if title is not None else (getattr(scenario, "description", "") or scenario.name)
+    if tr.n_agents > MAX_LEGEND_AGENTS:
+        text += f"  ({tr.n_agents} agents, no per-agent legend)"
+    if getattr(scenario, "seed", None) is not None:  # random initial states: the figure says which
+        text += f"  (random initial states, seed {scenario.seed})"
+    if tr.status != "completed":
+        text += f"  [{tr.status}: {tr.message}]" if tr.message else f"  [{tr.status}]"
+    return textwrap.fill(text, width=92)
+
+
+def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None = None, dpi: int = 150) -> Path:
+    """Save the scenario's paper-style figure of ``trajectory`` (:func:`trajectory_figure`);
+    returns the path. The extension of ``path`` chooses the format: ``.png``, ``.pdf`` or
+    ``.svg`` (:func:`plot_format`)."""
+    fmt = plot_format(path)
+    fig = trajectory_figure(scenario, trajectory, title=title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi, format=fmt)
+    return path
+
+
+def trajectory_figure(scenario, trajectory: Trajectory, *, title: str | None = None) -> Figure:
+    """The scenario's paper-style figure of ``trajectory``:
+
+    - robot arms (``trajectory.joints``): (a) link angles ``q_{i,1}(t)``, (b) rotor angles
+      ``q_{i,2}(t)`` [rad] vs time [s], legends "arm 1".."arm N" (paper Fig. 3);
+    - observer runs with an output matrix ``C``: (a) real outputs ``y_i = C x_i``, (b) estimated
+      outputs ``C s_i``; for the paper's Example 2 (the scenario named ``example2``) in its
+      words, the altitudes ``h_i`` of aircraft 1..4 (its attitude figure);
+    - discrete time (Example 3): ``x_{i,1}[k]`` vs step ``k``;
+    - otherwise ``x_{i,1}(t)``.
+
+    Each panel has a dashed line at the agents' mean value at the last sample. With more than
+    ``MAX_LEGEND_AGENTS`` agents the legend has that line only, and the title says so.
+    """
+    tr = trajectory
+    if len(tr.times) < 2:
+        raise ValueError(f"trajectory needs at least 2 samples to plot, got {len(tr.times)}")
+    t, N = tr.times, tr.n_agents
+    C = getattr(scenario, "C", None)
+    if tr.joints is not None:
+        labels = [f"arm {i + 1}" for i in range(N)]
+        rows = [
+            (tr.joints[:, :, 0], "link angle $q_{i,1}(t)$ [rad]", "(a) link angles", " rad"),
+            (tr.joints[:, :, 2], "rotor angle $q_{i,2}(t)$ [rad]", "(b) rotor angles", " rad"),
+        ]
+        xlabel = "time $t$ [s]"
+    elif tr.discrete:
+        labels = [f"$x_{{{i + 1},1}}[k]$" for i in range(N)]
+        rows = [(tr.states[:, :, 0], "$x_{i,1}[k]$", "first state component", "")]
+        xlabel = "step $k$"
+    elif C is not None and tr.estimates is not None:
+        c = np.ravel(np.asarray(C, float))
+        aircraft = scenario.name == "example2"  # the paper's Example 2: y_i is the altitude h_i
+        who, noun, sym = ("aircraft", "altitude", "$h_i$") if aircraft else ("agent", "output", "$y_i$")
+        labels = [f"{who} {i + 1}" for i in range(N)]
+        rows = [
+            (tr.states @ c, f"real {noun} {sym}", f"(a) real {noun}s", ""),
+            (tr.estimates @ c, f"estimated {noun} {sym}", f"(b) estimated {noun}s", ""),
+        ]
+        xlabel = "time $t$ [s]"
+    else:
+        labels = [f"agent {i + 1}" for i in range(N)]
+        rows = [(tr.states[:, :, 0], "$x_{i,1}(t)$", "first state component", "")]
+        xlabel = "time $t$ [s]"
+    fig, axes = _axes_grid(len(rows))
+    for ax, (values, ylabel, tag, unit) in zip(axes, rows):
+        _panel(ax, t, values, labels, ylabel=ylabel, tag=tag, unit=unit, discrete=tr.discrete)
+    axes[-1].set_xlabel(xlabel, fontsize=10)
+    fig.suptitle(_title(scenario, tr, title), fontsize=10.5)
+    return fig

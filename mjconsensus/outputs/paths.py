@@ -1,0 +1,137 @@
+"""Where a run's outputs go, and the checks made on those paths before the run starts."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mjconsensus._util.files import is_special
+from mjconsensus.scenarios.fields import OUTPUT_KEYS
+
+__all__ = ["OutputPaths", "check_output_file"]
+
+
+@dataclass(frozen=True)
+class OutputPaths:
+    summary: Path | None = None
+    rrd: Path | None = None
+    plot: Path | None = None
+    video: Path | None = None
+    rrd_max_rate_hz: float | None = None
+    video_fps: float = 20.0
+    video_size: tuple[int, int] = (640, 360)
+    progress: bool | None = None  # rendering progress bar: None = only on a terminal
+
+    def check(self, *, engine: str, discrete: bool, dt: float | None = None, inputs: tuple[Path, ...] = ()) -> None:
+        """Refuse, before anything runs, outputs this run cannot write (``ValueError``).
+
+        ``dt``: the run's sample time, which bounds the video's frame rate (a frame per sample
+        at most). ``inputs``: files the run reads (the scenario file), which no output may overwrite.
+        """
+        self.check_options(engine=engine, discrete=discrete, dt=dt)
+        self.check_files(inputs=inputs)
+
+    def check_options(self, *, engine: str, discrete: bool, dt: float | None = None) -> None:
+        """The part of :meth:`check` that does not touch the file system."""
+        if self.video is not None and engine != "mujoco":
+            raise ValueError(
+                f"--video / [outputs] video ({self.video}) renders the MuJoCo arms; this run is on the {engine} engine"
+            )
+        if self.video is not None and not (np.isfinite(self.video_fps) and self.video_fps > 0):
+            raise ValueError(f"--video-fps: expected a positive finite number, got {self.video_fps}")
+        if self.video is not None and dt is not None and self.video_fps > (1 / dt) * (1 + 1e-9):
+            raise ValueError(
+                f"--video-fps {self.video_fps:g} is above the sample rate 1/dt = {1 / dt:g} Hz; a video "
+                "has at most one frame per sample (lower --video-fps, or lower --dt)"
+            )
+        if self.rrd_max_rate_hz is not None and discrete:
+            raise ValueError("--rrd-max-rate is for continuous time; a discrete-time run records every step")
+        if self.plot is not None:
+            from mjconsensus.outputs.figures import plot_format
+
+            try:
+                plot_format(self.plot)
+            except ValueError as e:
+                raise ValueError(f"plot path {self.plot}: {e}") from None
+
+    def check_files(self, *, inputs: tuple[Path, ...] = ()) -> None:
+        """The part of :meth:`check` that compares the paths and probes them.
+
+        Missing folders are created for the probe; if a check then fails, the folders it
+        created are removed again. Devices and pipes (``/dev/null``, ``/dev/stdout``, a FIFO)
+        are taken as they are: not compared, not probed.
+        """
+        given = [(kind, getattr(self, kind)) for kind in OUTPUT_KEYS if getattr(self, kind) is not None]
+        files = [(kind, path) for kind, path in given if not is_special(path)]
+        for i, (kind, path) in enumerate(files):
+            for other, other_path in files[:i]:
+                if _same_file(path, other_path):
+                    raise ValueError(
+                        f"the {other} ({other_path}) and the {kind} ({path}) would be written to the "
+                        "same file; give each output its own path"
+                    )
+            for source in inputs:
+                if _same_file(path, source):
+                    raise ValueError(
+                        f"the {kind} path {path} is the scenario file; writing it would overwrite the scenario"
+                    )
+        created: list[Path] = []
+        try:
+            for kind, path in given:
+                check_output_file(path, kind, created=created)
+        except ValueError:
+            for folder in reversed(created):  # a refused run leaves nothing behind
+                try:
+                    folder.rmdir()
+                except OSError:
+                    pass
+            raise
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """``a`` and ``b`` name one file: the same file (hard links too) or, if not both exist, the same resolved path."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)  # realpath: no error on a symbolic-link loop
+
+
+def check_output_file(path: Path, kind: str, *, created: list[Path] | None = None) -> None:
+    """Refuse (``ValueError``) an output file that cannot be written; ``kind`` names it in the message.
+
+    It must not be a directory, its folder is created if it is missing (appended to
+    ``created``, outermost first), and it must open for writing: an existing file is opened
+    for appending and closed (its contents and time stamp stay as they were); a new one is
+    created exclusively and removed again. A device or pipe is accepted as it is.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{kind} path {path} is a directory; expected a file name")
+    if is_special(path):
+        return
+    missing = [d for d in (path.parent, *path.parent.parents) if not d.exists()]
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"cannot create the folder for the {kind} ({path.parent}): {e.strerror or e}") from None
+    finally:
+        if created is not None:
+            created.extend(d for d in reversed(missing) if d.is_dir())
+    try:
+        _probe_writable(path)
+    except OSError as e:
+        raise ValueError(f"cannot write the {kind} to {path}: {e.strerror or e}") from None
+
+
+def _probe_writable(path: Path) -> None:
+    try:  # an existing file: opening it for appending leaves it as it is
+        os.close(os.open(path, os.O_WRONLY | os.O_APPEND))
+        return
+    except FileNotFoundError:
+        pass
+    target = os.path.realpath(path)  # a dangling symbolic link: the file writing would create
+    os.close(os.open(target, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+    os.unlink(target)

@@ -1,0 +1,157 @@
+"""What a 3D view needs of a simulation: geometry once, body poses over time (pure numpy).
+
+:func:`mjconsensus.outputs.video.scene_from_qpos` builds a :class:`Scene3D` from a MuJoCo run (what
+``mjconsensus run --rrd`` does) and the recording draws it; neither side needs the other.
+Conventions are MuJoCo's: positions in metres in the world frame, quaternions ``(w, x, y, z)``,
+geom sizes with MuJoCo's meaning.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Geom", "Scene3D", "VideoFrames", "GEOM_KINDS", "WORLD"]
+
+WORLD = "world"
+GEOM_KINDS = ("capsule", "cylinder", "box", "sphere", "ellipsoid", "plane")
+_N_SIZE = {"capsule": 2, "cylinder": 2, "box": 3, "sphere": 1, "ellipsoid": 3, "plane": 2}
+
+
+def _vector(name: str, value, n: int, *, default=None) -> np.ndarray:
+    v = np.array(default if value is None else value, dtype=float).ravel()
+    if v.shape != (n,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be {n} finite numbers, got {np.shape(value)} {value!r}")
+    v.setflags(write=False)
+    return v
+
+
+@dataclass(frozen=True, eq=False)
+class Geom:
+    """One visual primitive rigidly attached to a body.
+
+    Attributes:
+      body: name of the body it moves with (``"world"`` for static geometry).
+      kind: one of ``GEOM_KINDS``.
+      size: MuJoCo semantics [m]: capsule/cylinder ``(radius, half_length)`` (axis = local z),
+        box and ellipsoid half-extents ``(x, y, z)``, sphere ``(radius,)``, plane half-extents
+        ``(x, y)`` (0 = unbounded; the recording draws it a little larger than the scene).
+        Extra trailing entries (MuJoCo always stores three) are ignored.
+      pos: ``(3,)`` position in the body frame [m].
+      quat: ``(4,)`` orientation in the body frame, ``(w, x, y, z)``.
+      rgba: ``(4,)`` colour, each in [0, 1].
+      name: optional label.
+    """
+
+    body: str
+    kind: str
+    size: np.ndarray
+    pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    quat: np.ndarray = field(default_factory=lambda: np.array([1.0, 0, 0, 0]))
+    rgba: np.ndarray = field(default_factory=lambda: np.array([0.7, 0.7, 0.7, 1.0]))
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in GEOM_KINDS:
+            raise ValueError(f"Geom.kind must be one of {', '.join(GEOM_KINDS)}, got {self.kind!r}")
+        size = np.array(self.size, dtype=float).ravel()
+        n = _N_SIZE[self.kind]
+        if size.size < n or not np.all(np.isfinite(size[:n])) or np.any(size[:n] < 0):
+            raise ValueError(f"Geom.size of a {self.kind} needs {n} non-negative numbers, got {self.size!r}")
+        size = size[:n].copy()
+        size.setflags(write=False)
+        object.__setattr__(self, "size", size)
+        object.__setattr__(self, "pos", _vector("Geom.pos", self.pos, 3))
+        quat = _vector("Geom.quat", self.quat, 4)
+        if not np.isclose(np.linalg.norm(quat), 1.0, atol=1e-6):
+            raise ValueError(f"Geom.quat must be a unit quaternion (w, x, y, z), got norm {np.linalg.norm(quat):.6g}")
+        object.__setattr__(self, "quat", quat)
+        rgba = _vector("Geom.rgba", self.rgba, 4)
+        if np.any(rgba < 0) or np.any(rgba > 1):
+            raise ValueError(f"Geom.rgba entries must be in [0, 1], got {rgba.tolist()}")
+        object.__setattr__(self, "rgba", rgba)
+
+
+@dataclass(frozen=True, eq=False)
+class Scene3D:
+    """Body poses sampled at ``T`` instants and the geoms attached to the bodies.
+
+    Attributes:
+      body_names: ``B`` names, e.g. ``"arm_3/link"`` (``/`` separates the levels of the
+        recording's entity tree; ``"world"`` is reserved for static geometry).
+      xpos: ``(T, B, 3)`` body origins in the world frame [m] (MuJoCo ``d.xpos``).
+      xquat: ``(T, B, 4)`` body orientations, ``(w, x, y, z)`` (MuJoCo ``d.xquat``).
+      geoms: the primitives, each attached to one of ``body_names`` or to ``"world"``.
+      times: ``(T,)`` sample times [s], or None if they are the trajectory's own samples.
+    """
+
+    body_names: list[str]
+    xpos: np.ndarray
+    xquat: np.ndarray
+    geoms: list[Geom]
+    times: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        names = list(self.body_names)
+        if len(set(names)) != len(names):
+            raise ValueError(f"Scene3D.body_names must be unique, got {names}")
+        if WORLD in names:
+            raise ValueError(f"Scene3D.body_names must not contain {WORLD!r} (reserved for static geoms)")
+        B = len(names)
+        xpos = np.asarray(self.xpos, dtype=float)
+        xquat = np.asarray(self.xquat, dtype=float)
+        if xpos.ndim != 3 or xpos.shape[1:] != (B, 3):
+            raise ValueError(f"Scene3D.xpos must be (T, {B}, 3), got {xpos.shape}")
+        if xquat.shape != xpos.shape[:2] + (4,):
+            raise ValueError(f"Scene3D.xquat must be ({xpos.shape[0]}, {B}, 4), got {xquat.shape}")
+        if not (np.all(np.isfinite(xpos)) and np.all(np.isfinite(xquat))):
+            raise ValueError("Scene3D.xpos and xquat must be finite")
+        known = set(names) | {WORLD}
+        for k, g in enumerate(self.geoms):
+            if not isinstance(g, Geom):
+                raise TypeError(f"Scene3D.geoms[{k}] must be a Geom, got {type(g).__name__}")
+            if g.body not in known:
+                raise ValueError(f"Scene3D.geoms[{k}].body {g.body!r} is not in body_names or {WORLD!r}")
+        if self.times is not None:
+            times = np.asarray(self.times, dtype=float)
+            if times.shape != (xpos.shape[0],):
+                raise ValueError(f"Scene3D.times must be ({xpos.shape[0]},), got {times.shape}")
+            object.__setattr__(self, "times", times)
+        object.__setattr__(self, "body_names", names)
+        object.__setattr__(self, "geoms", list(self.geoms))
+        object.__setattr__(self, "xpos", xpos)
+        object.__setattr__(self, "xquat", xquat)
+
+    @property
+    def n_samples(self) -> int:
+        return self.xpos.shape[0]
+
+
+@dataclass(frozen=True, eq=False)
+class VideoFrames:
+    """Rendered camera images and the simulation times they show.
+
+    Attributes:
+      times: ``(F,)`` seconds (or steps), increasing.
+      images: ``(F, H, W, 3)`` uint8 RGB.
+      name: camera name, used in the recording's entity path ``camera/<name>``.
+    """
+
+    times: np.ndarray
+    images: np.ndarray
+    name: str = "main"
+
+    def __post_init__(self) -> None:
+        images = np.asarray(self.images)
+        if images.ndim != 4 or images.shape[-1] != 3 or images.dtype != np.uint8:
+            raise ValueError(f"VideoFrames.images must be (F, H, W, 3) uint8, got {images.shape} {images.dtype}")
+        times = np.asarray(self.times, dtype=float)
+        if times.shape != (images.shape[0],):
+            raise ValueError(f"VideoFrames.times must be ({images.shape[0]},), got {times.shape}")
+        if np.any(np.diff(times) <= 0):
+            raise ValueError("VideoFrames.times must be strictly increasing")
+        if not self.name or "/" in self.name:
+            raise ValueError(f"VideoFrames.name must be a non-empty name without '/', got {self.name!r}")
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "images", images)

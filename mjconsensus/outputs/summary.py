@@ -1,0 +1,65 @@
+"""The run's summary: the dict the command prints and writes as JSON (docs/command-line.md)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mjconsensus.simulation.runner import RunResult
+from mjconsensus.simulation.trajectory import spread, time_to_agreement
+
+__all__ = ["summary", "json_safe", "AGREEMENT_TOL_RAD"]
+
+AGREEMENT_TOL_RAD = 1e-3  # time_to_agreement: link-angle spread that must hold from then on
+
+
+def summary(res: RunResult) -> dict:
+    """The JSON summary: see the README for the fields."""
+    tr = res.trajectory
+    out = {
+        "scenario": res.scenario.name,
+        "engine": res.engine,
+        "status": tr.status,
+        "duration": res.duration,
+        "time_reached": float(tr.times[-1]),
+        "dt": res.dt,
+        "steps": res.steps,
+        "wall_time_s": res.wall_time_s,
+        "agents_numbering": "rows are agents 1..N (paper numbering)",
+        "final_state": tr.final_state.tolist(),
+        "spread": tr.spread,
+    }
+    if tr.message:
+        out["message"] = tr.message
+    if tr.estimates is not None:
+        out["final_estimate"] = tr.estimates[-1].tolist()
+        out["final_estimate_error"] = float(np.max(np.abs(tr.estimates[-1] - tr.final_state)))
+    if tr.joints is not None:
+        q_link, q_rotor = tr.joints[-1, :, 0], tr.joints[-1, :, 2]
+        out["final_q_link"] = q_link.tolist()
+        out["final_q_rotor"] = q_rotor.tolist()
+        out["final_dq_link"] = tr.joints[-1, :, 1].tolist()
+        out["final_dq_rotor"] = tr.joints[-1, :, 3].tolist()
+        out["spread_q_link"] = spread(q_link)
+        out["spread_q_rotor"] = spread(q_rotor)
+        out["time_to_agreement_s"] = time_to_agreement(tr.times, tr.joints[:, :, 0], AGREEMENT_TOL_RAD)
+        out["time_to_agreement_tol_rad"] = AGREEMENT_TOL_RAD
+    if getattr(res.scenario, "seed", None) is not None:  # the seed of a random initial state
+        out["seed"] = res.scenario.seed
+    if getattr(res.scenario, "unproven", None) is not None:  # checked on loading: theorem conditions that fail
+        out["unproven"] = list(res.scenario.unproven)
+    if res.mujoco_warnings is not None:
+        out["mujoco_warnings"] = res.mujoco_warnings
+    if "controller" in tr.extra:
+        out["controller"] = tr.extra["controller"]
+    return out
+
+
+def json_safe(value):
+    """``value`` with every non-finite float as None: JSON has no NaN or infinity."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value

@@ -1,0 +1,221 @@
+"""Pictures of MuJoCo states: offscreen frames, MP4 files, and the 3D scene for the recording.
+
+Rendering is headless. MuJoCo picks its OpenGL backend from ``MUJOCO_GL`` once, when
+``mujoco`` is first imported, so :func:`ensure_headless_gl` must run before that import
+(this module calls it on import and imports mujoco only inside its functions). It chooses
+``egl`` (GPU or Mesa's EGL, the usual headless backend) if libEGL is present, else
+``osmesa`` (software; needs libOSMesa), and never overrides a value the user has set.
+If EGL is present but fails at run time, start Python with ``MUJOCO_GL=osmesa``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from mjconsensus._util.gl import ensure_headless_gl  # re-exported; the package __init__ has run it already
+from mjconsensus.outputs.scene3d import WORLD, Geom, Scene3D
+
+__all__ = ["ensure_headless_gl", "render_frames", "write_mp4", "encode_mp4", "scene_from_qpos"]
+
+
+def render_frames(
+    model, qpos_seq, *, width: int = 640, height: int = 480, camera=None, fps: float = 30, progress=None, stop=None
+) -> np.ndarray:
+    """Render one RGB image per row of ``qpos_seq``.
+
+    Args:
+      model: a compiled ``mujoco.MjModel``.
+      qpos_seq: ``(F, nq)`` joint positions, one row per frame (already sampled at ``fps``;
+        ``fps`` is only checked here, it belongs to the caller's timing).
+      width, height: image size [px]; must fit the model's offscreen buffer
+        (``<visual><global offwidth offheight>``).
+      camera: camera name or id, or None for MuJoCo's free camera.
+      progress: optional ``progress(done_frames, total_frames)``, called after each frame.
+      stop: optional ``stop() -> bool``, asked after each frame; when it says True, rendering
+        ends there and only the frames so far come back.
+
+    Returns ``(F, height, width, 3)`` uint8 (fewer rows if ``stop`` ended it).
+    """
+    import mujoco
+
+    qpos_seq = np.asarray(qpos_seq, dtype=float)
+    if qpos_seq.ndim != 2 or qpos_seq.shape[1] != model.nq:
+        raise ValueError(f"qpos_seq must be (F, nq) = (F, {model.nq}), got {qpos_seq.shape}")
+    if not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps must be positive, got {fps}")
+    if isinstance(camera, str) and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+        raise ValueError(f"camera {camera!r} is not in the model")
+    try:
+        renderer = mujoco.Renderer(model, height=height, width=width)
+    except ValueError:  # larger than the offscreen buffer: MuJoCo's message says what to change
+        raise
+    except Exception as e:  # no usable OpenGL context
+        raise RuntimeError(
+            f"could not create an offscreen OpenGL context with MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r} ({e}); "
+            "start Python with MUJOCO_GL=egl, or MUJOCO_GL=osmesa for software rendering "
+            "(mujoco reads MUJOCO_GL once, when it is first imported)"
+        ) from e
+    data = mujoco.MjData(model)
+    frames = np.empty((len(qpos_seq), height, width, 3), dtype=np.uint8)
+    with renderer:
+        for k, qpos in enumerate(qpos_seq):
+            data.qpos[:] = qpos
+            mujoco.mj_forward(model, data)
+            if camera is None:
+                renderer.update_scene(data)
+            else:
+                renderer.update_scene(data, camera=camera)
+            frames[k] = renderer.render()
+            if progress is not None:
+                progress(k + 1, len(qpos_seq))
+            if stop is not None and stop():
+                return frames[: k + 1]
+    return frames
+
+
+def _check_frames(frames) -> np.ndarray:
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8 or len(frames) == 0:
+        raise ValueError(f"frames must be (F, H, W, 3) uint8 with F >= 1, got {frames.shape} {frames.dtype}")
+    if frames.shape[1] % 2 or frames.shape[2] % 2:
+        raise ValueError(
+            f"frame height and width must be even for yuv420p video, got {frames.shape[1]}x{frames.shape[2]}"
+        )
+    return frames
+
+
+def write_mp4(path, frames, fps: float, *, codec: str = "libx264") -> Path:
+    """Write ``(F, H, W, 3)`` uint8 frames as an MP4 file; returns the path.
+
+    ``codec`` is an ffmpeg encoder of imageio-ffmpeg's bundled ffmpeg: ``"libx264"`` (H.264,
+    plays anywhere; CRF 20, no B-frames) or ``"libsvtav1"`` (AV1, which rerun's viewer decodes
+    without a system ffmpeg). Height and width must be even (yuv420p).
+    """
+    import imageio.v2 as imageio
+
+    frames = _check_frames(frames)
+    if not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps must be positive, got {fps}")
+    params = {
+        "libx264": ["-crf", "20", "-bf", "0", "-preset", "veryfast"],
+        "libsvtav1": ["-crf", "35", "-preset", "10"],
+    }
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with (
+        _quiet_svt(),
+        imageio.get_writer(
+            path,
+            format="FFMPEG",
+            mode="I",
+            fps=fps,
+            codec=codec,
+            quality=None,
+            pixelformat="yuv420p",
+            macro_block_size=2,
+            output_params=params.get(codec, []),
+            ffmpeg_log_level="error",
+        ) as w,
+    ):
+        for f in frames:
+            w.append_data(f)
+    return path
+
+
+@contextlib.contextmanager
+def _quiet_svt():
+    """SVT-AV1 prints a banner to stderr unless SVT_LOG says otherwise (ffmpeg inherits the env)."""
+    unset = "SVT_LOG" not in os.environ
+    if unset:
+        os.environ["SVT_LOG"] = "1"  # errors only
+    try:
+        yield
+    finally:
+        if unset:
+            os.environ.pop("SVT_LOG", None)
+
+
+def encode_mp4(frames, fps: float, *, codec: str = "libx264") -> bytes:
+    """The MP4 bytes :func:`write_mp4` would write."""
+    with tempfile.TemporaryDirectory() as d:
+        return write_mp4(Path(d) / "video.mp4", frames, fps, codec=codec).read_bytes()
+
+
+_KINDS = {
+    "plane": "plane",
+    "sphere": "sphere",
+    "capsule": "capsule",
+    "ellipsoid": "ellipsoid",
+    "cylinder": "cylinder",
+    "box": "box",
+}
+
+
+def scene_from_qpos(model, qpos_seq, *, times=None, max_group: int = 2) -> Scene3D:
+    """The :class:`~mjconsensus.scene3d.Scene3D` of a qpos sequence, by forward kinematics.
+
+    Takes the model's primitive geoms in groups ``0..max_group`` (MuJoCo's visible groups;
+    meshes and height fields are skipped) and records ``d.xpos``/``d.xquat`` of every body
+    that carries one. ``qpos_seq`` is ``(T, nq)``; ``times`` ``(T,)`` or None.
+    """
+    import mujoco
+
+    qpos_seq = np.asarray(qpos_seq, dtype=float)
+    if qpos_seq.ndim != 2 or qpos_seq.shape[1] != model.nq:
+        raise ValueError(f"qpos_seq must be (T, nq) = (T, {model.nq}), got {qpos_seq.shape}")
+    geoms, body_ids = [], []
+    for g in range(model.ngeom):
+        kind = _KINDS.get(mujoco.mjtGeom(model.geom_type[g]).name.removeprefix("mjGEOM_").lower())
+        if kind is None or model.geom_group[g] > max_group:
+            continue
+        rgba = _geom_rgba(model, g)
+        if rgba[3] == 0:
+            continue
+        b = int(model.geom_bodyid[g])
+        body = WORLD if b == 0 else _body_name(model, b)
+        if b != 0 and b not in body_ids:
+            body_ids.append(b)
+        geoms.append(
+            Geom(
+                body,
+                kind,
+                model.geom_size[g].copy(),
+                model.geom_pos[g].copy(),
+                model.geom_quat[g].copy(),
+                np.clip(rgba, 0, 1).copy(),
+                model.geom(g).name,
+            )
+        )
+    data = mujoco.MjData(model)
+    xpos = np.empty((len(qpos_seq), len(body_ids), 3))
+    xquat = np.empty((len(qpos_seq), len(body_ids), 4))
+    for k, qpos in enumerate(qpos_seq):
+        data.qpos[:] = qpos
+        mujoco.mj_kinematics(model, data)
+        xpos[k] = data.xpos[body_ids]
+        xquat[k] = data.xquat[body_ids]
+    return Scene3D([_body_name(model, b) for b in body_ids], xpos, xquat, geoms, times=times)
+
+
+def _geom_rgba(model, g: int) -> np.ndarray:
+    """The geom's colour; a textured material counts as its texture's mean colour."""
+    mat = model.geom_matid[g]
+    if mat < 0:
+        return model.geom_rgba[g]
+    rgba = model.mat_rgba[mat].copy()
+    tex = [t for t in np.ravel(model.mat_texid[mat]) if t >= 0]
+    if tex:
+        t, nc = tex[0], model.tex_nchannel[tex[0]]
+        n = model.tex_width[t] * model.tex_height[t] * nc
+        texels = model.tex_data[model.tex_adr[t] : model.tex_adr[t] + n].reshape(-1, nc)
+        rgba[:3] *= texels[:, :3].mean(axis=0) / 255.0 if nc >= 3 else texels[:, 0].mean() / 255.0
+    return rgba
+
+
+def _body_name(model, b: int) -> str:
+    return model.body(b).name or f"body_{b}"

@@ -1,0 +1,350 @@
+"""Scenario files: a TOML file becomes a validated scenario dataclass, or a ScenarioError.
+
+The format is documented in the README (section "Scenario files"). Everything is checked before any
+simulation: types and shapes, finiteness and signs, dwell times against ``dt``, the graphs'
+edges, controllability/detectability and observer gains (hard errors), and the conditions of
+the paper's theorems (Hurwitz/Schur gains, UJQSC), which are refused unless
+``allow_unproven=True``; then the scenario's ``unproven`` lists those that fail.
+
+Every error is one line: ``<file>: <field>: expected ..., found ...``, fields as dotted paths
+with array indices from 0 (``graphs[2].edges[0]`` is the first edge of the third graph).
+Agent numbers inside edges and graph numbers in schedules are 1-based, as in the paper.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mjconsensus.scenarios.conditions import check_conditions
+from mjconsensus.scenarios.fields import (
+    ENGINES,
+    INTEGRATORS,
+    KINDS,
+    MAX_STEPS,
+    OUTPUT_KEYS,
+    Ctx,
+    ScenarioError,
+    Table,
+    UnknownScenarioError,
+    multiple_of,
+)
+from mjconsensus.scenarios.sections import (
+    AGENT_FIELDS,
+    TOP_FIELDS,
+    hints_for,
+    read_agent,
+    read_gains,
+    read_graphs,
+    read_initial,
+    read_observer,
+    read_outputs,
+    read_schedule,
+)
+from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
+from mjconsensus.scenarios.writer import dumps
+from mjconsensus.theory.gains import chain_matrices
+
+__all__ = [
+    "ScenarioError",
+    "UnknownScenarioError",
+    "KINDS",
+    "INTEGRATORS",
+    "OUTPUT_KEYS",
+    "shipped",
+    "load_file",
+    "load_named",
+    "loads",
+    "resolve",
+    "load",
+    "from_document",
+    "dumps",
+]
+
+
+DEFAULT_DT = 1e-3  # [s], when a continuous-time file gives no dt
+
+
+def from_document(
+    doc: dict,
+    *,
+    file: str = "<scenario>",
+    default_name: str = "scenario",
+    allow_unproven: bool = False,
+    overrides: Mapping[str, Any] | None = None,
+) -> Scenario:
+    """Validate a parsed TOML document and build the scenario (see the module docstring).
+
+    ``overrides`` maps dotted paths (``"duration"``, ``"dt"``, ``"initial.seed"``) to values
+    that replace the document's before validation.
+    """
+    try:
+        with np.errstate(all="ignore"):  # overflow shows up as non-finite values, checked where it matters
+            return _from_document(doc, file, default_name, allow_unproven, overrides)
+    except (np.linalg.LinAlgError, ArithmeticError) as e:  # a last resort: extreme numbers defeat a check
+        raise ScenarioError(f"a numerical check failed ({e}); are some numbers extremely large?", file=file) from None
+
+
+def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenario:
+    doc = copy.deepcopy(doc)
+    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
+    # The file's own dt, before --dt: a random schedule's default quantum, so that --dt changes
+    # the sampling only and not the switching signal.
+    file_dt = doc.get("dt", DEFAULT_DT) if isinstance(doc, dict) and "dt" in overrides else None
+    for key, value in overrides.items():
+        _set_field(doc, key, value, file)
+    ctx = Ctx(file, set(overrides))
+    if not isinstance(doc, dict):
+        ctx.expect("<top level>", "a table", doc)
+    raw_agent = doc.get("agent")
+    if isinstance(raw_agent, dict) and "kind" in raw_agent:
+        kind = ctx.string("agent.kind", raw_agent["kind"], KINDS)
+    elif "agent" in doc:
+        kind = read_agent(ctx, raw_agent)[0]  # raises: not a table, or no kind
+    else:
+        kind = None
+    discrete = kind == "discrete"
+    top_req = ("agent", "gains", "graphs", "schedule", "initial", "duration")
+    top_opt = (
+        "name",
+        "description",
+        "engine",
+        "outputs",
+        *(() if discrete else ("dt",)),
+        *(("integrator",) if kind in ("robot", None) else ()),
+        *(("observer",) if kind != "robot" else ()),
+    )
+    hints = hints_for(kind, TOP_FIELDS, AGENT_FIELDS, "[agent]")
+    if kind == "robot":
+        hints["observer"] = "kind 'robot' uses state feedback: it has no [observer]"
+    top = Table(ctx, doc, "", top_req, top_opt, hints)
+    kind, n, m, model = read_agent(ctx, raw_agent)
+
+    name = ctx.string("name", top.get("name")) if "name" in top else default_name
+    description = ctx.string("description", top.get("description")) if "description" in top else ""
+    dt: float = 1
+    if not discrete:
+        dt = ctx.positive("dt", top.get("dt"), "a positive time step [s]") if "dt" in top else DEFAULT_DT
+    unit = "steps" if discrete else "s"
+    duration = ctx.positive("duration", top.get("duration"), f"a positive duration [{unit}]")
+    if discrete and duration != int(duration):
+        ctx.expect("duration", "a whole number of steps", top.get("duration"))
+    if duration / dt > MAX_STEPS:
+        ctx.expect("duration", f"at most {MAX_STEPS:.0e} steps of dt = {dt:g} s", top.get("duration"))
+    if not multiple_of(duration, dt):
+        ctx.expect("duration", f"a whole number of steps of dt = {dt:g} s", top.get("duration"))
+    duration = int(duration) if discrete else duration
+    engine = None
+    if "engine" in top:
+        engine = ctx.string("engine", top.get("engine"), ENGINES)
+        if engine == "mujoco" and kind != "robot":
+            ctx.expect("engine", f"'reference' for kind {kind!r} (MuJoCo simulates the robot arms only)", engine)
+    integrator = (
+        ctx.string("integrator", top.get("integrator"), INTEGRATORS, fold=True) if "integrator" in top else "RK4"
+    )
+
+    A = model["A"] if kind == "lti" else chain_matrices(m)[0]
+    gains = read_gains(ctx, top.get("gains"), kind, m)
+    obs = read_observer(ctx, top.get("observer"), kind, m, A)
+    graphs = read_graphs(ctx, top.get("graphs"), n)
+    schedule = read_schedule(ctx, top.get("schedule"), graphs, dt, duration, discrete, file_dt=file_dt)
+    init, seed = read_initial(ctx, top.get("initial"), kind, n, m, obs is not None)
+    outputs = read_outputs(ctx, top.get("outputs"))
+    common = dict(
+        name=name,
+        schedule=schedule,
+        duration=duration,
+        description=description,
+        seed=seed,
+        engine=engine,
+        outputs=outputs,
+    )
+
+    if kind == "robot":
+        q0 = np.stack([init["q_link"], init["dq_link"], init["q_rotor"], init["dq_rotor"]], axis=1)
+        sc: Scenario = RobotScenario(
+            params=model["params"],
+            gains=gains,
+            q0=q0,
+            dt=dt,
+            integrator=integrator,
+            torque_limit=model["torque_limit"],
+            **common,
+        )
+    elif kind == "chain":
+        C, K3 = obs if obs is not None else (None, None)
+        sc = ChainScenario(gains=gains, x0=init["x"], dt=dt, C=C, K3=K3, s0=init.get("s"), **common)
+    elif kind == "lti":
+        sc = LTIScenario(
+            A=A, B=model["B"], C=obs[0], gains=gains, K3=obs[1], x0=init["x"], s0=init["s"], dt=dt, **common
+        )
+    else:
+        sc = DiscreteScenario(gains=gains, K6=obs[1], C=obs[0], x0=init["x"], z0=init["z"], **common)
+
+    failures = check_conditions(sc)
+    for f in failures:
+        if f.required:
+            ctx.error(f.field, f.reason)
+    if failures and not allow_unproven:
+        ctx.error(
+            failures[0].field, failures[0].reason + "; pass --allow-unproven (allow_unproven=True) to run it anyway"
+        )
+    return replace(sc, unproven=tuple(f.reason for f in failures))
+
+
+_PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")
+
+
+def _set_field(doc: Any, key: str, value: Any, file: str) -> None:
+    """Set the field ``key`` (dotted, with ``[k]`` for the k-th entry of a list of tables, from 0:
+    ``"graphs[1].edges"``) of ``doc`` to ``value``; missing tables are created."""
+    parts: list[str | int] = []
+    for piece in key.split("."):
+        m = _PART.fullmatch(piece)
+        if m is None:
+            raise ScenarioError(
+                f"override {key!r}: expected a dotted field name such as 'schedule.dwell' or 'graphs[0].edges'",
+                file=file,
+            )
+        parts.append(m.group(1))
+        parts.extend(int(i) for i in re.findall(r"\d+", m.group(2)))
+    node = doc
+    for depth, part in enumerate(parts[:-1]):
+        if isinstance(part, int):
+            if not isinstance(node, list) or not -len(node) <= part < len(node) or not isinstance(node[part], dict):
+                raise ScenarioError(
+                    f"override {key!r}: {_field_text(parts[:depth])} has no table at index {part}", file=file
+                )
+            node = node[part]
+        elif isinstance(node, dict):
+            node = node.setdefault(part, {})
+        else:
+            raise ScenarioError(
+                f"override {key!r}: {_field_text(parts[:depth])} is not a table, so it has no field {part!r}", file=file
+            )
+    last = parts[-1]
+    if isinstance(last, int):
+        if not isinstance(node, list) or not -len(node) <= last < len(node):
+            raise ScenarioError(f"override {key!r}: {_field_text(parts[:-1])} has no entry at index {last}", file=file)
+        node[last] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ScenarioError(
+            f"override {key!r}: {_field_text(parts[:-1])} is not a table, so it has no field {last!r}", file=file
+        )
+
+
+def _field_text(parts: list[str | int]) -> str:
+    out = ""
+    for p in parts:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else p)
+    return out or "<top level>"
+
+
+def shipped() -> dict[str, Path]:
+    """Shipped scenario files by name (``mjconsensus/scenarios/files/<name>.toml``)."""
+    folder = resources.files("mjconsensus.scenarios.files")
+    return {
+        p.name[:-5]: Path(str(p)) for p in sorted(folder.iterdir(), key=lambda p: p.name) if p.name.endswith(".toml")
+    }
+
+
+def loads(text: str, *, file: str = "<string>", default_name: str = "scenario", **kw) -> Scenario:
+    """Load a scenario from TOML text (``file`` labels the messages)."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"TOML syntax error: {e}", file=file) from None
+    return from_document(doc, file=file, default_name=default_name, **kw)
+
+
+def load_file(
+    path: str | Path, *, allow_unproven: bool = False, overrides: Mapping[str, Any] | None = None
+) -> Scenario:
+    """Load and validate a scenario file; its name defaults to the file's stem."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise UnknownScenarioError("scenario file not found", file=str(path)) from None
+    except IsADirectoryError:
+        raise ScenarioError("expected a scenario file, found a directory", file=str(path)) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"cannot read the scenario file: {e}", file=str(path)) from None
+    return loads(text, file=str(path), default_name=path.stem, allow_unproven=allow_unproven, overrides=overrides)
+
+
+_NAMED_OVERRIDES = {"duration": "duration", "dt": "dt", "seed": "initial.seed"}
+
+
+def _shipped_file(name: str) -> Path:
+    files = shipped()
+    if name not in files:
+        raise UnknownScenarioError(
+            f"unknown scenario {name!r}: expected one of {', '.join(files)} or the path of a .toml file"
+        )
+    return files[name]
+
+
+def load_named(name: str, *, allow_unproven: bool = False, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """A shipped scenario by name; ``overrides`` keys are ``duration``, ``dt``, ``seed``."""
+    path = _shipped_file(name)
+    bad = [k for k in (overrides or {}) if k not in _NAMED_OVERRIDES]
+    if bad:
+        raise TypeError(f"unknown override {bad[0]!r}; expected one of {', '.join(_NAMED_OVERRIDES)}")
+    ov = {_NAMED_OVERRIDES[k]: v for k, v in (overrides or {}).items()}
+    return load_file(path, allow_unproven=allow_unproven, overrides=ov)
+
+
+def resolve(spec: str, *, allow_unproven: bool = False, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """``spec`` is a path (ends in ``.toml`` or is an existing file) or a shipped name.
+
+    ``overrides`` uses dotted paths of the file format (``duration``, ``dt``, ``initial.seed``).
+    """
+    return load_file(scenario_file(spec), allow_unproven=allow_unproven, overrides=overrides)
+
+
+def load(
+    spec: str | Path, *, allow_unproven: bool = False, fields: Mapping[str, Any] | None = None, **overrides: Any
+) -> Scenario:
+    """A scenario from a shipped name (``"example1"``) or the path of a scenario file, validated.
+
+    Keyword ``overrides`` replace the file's ``duration``, ``dt`` and ``seed`` (the seed of the
+    random initial state, ``[initial].seed``); None values are ignored. ``fields`` sets any field
+    of the file by its dotted name (``{"schedule.dwell": 0.2, "initial.seed": 3}``). Everything
+    is validated as if the file said so, and the theorem conditions are judged
+    (:func:`~mjconsensus.scenarios.conditions.check_conditions`): one that fails raises
+    :class:`ScenarioError` unless ``allow_unproven``. An unknown override key raises
+    ``TypeError`` naming it and the valid ones.
+    """
+    bad = [k for k in overrides if k not in _NAMED_OVERRIDES]
+    if bad:
+        raise TypeError(
+            f"unknown override {bad[0]!r}; expected one of {', '.join(_NAMED_OVERRIDES)} "
+            "(other fields by their dotted names in fields={...})"
+        )
+    merged = {_NAMED_OVERRIDES[k]: v for k, v in overrides.items()}
+    for key, value in (fields or {}).items():
+        if not isinstance(key, str) or not key or any(not part for part in key.split(".")):
+            raise TypeError(f"fields: expected dotted field names such as 'schedule.dwell', got {key!r}")
+        merged[key] = value
+    return load_file(scenario_file(str(spec)), allow_unproven=allow_unproven, overrides=merged)
+
+
+def scenario_file(spec: str) -> Path:
+    """The file :func:`resolve` reads for ``spec`` (``UnknownScenarioError`` for an unknown name)."""
+    p = Path(spec)
+    if spec.endswith(".toml") or p.is_file():
+        return p
+    if p.is_dir() and spec not in shipped():
+        raise ScenarioError("expected a scenario file or a shipped name, found a directory", file=spec)
+    return _shipped_file(spec)

@@ -1,0 +1,455 @@
+"""The sections of a scenario file ([agent], [gains], [observer], [[graphs]], [schedule],
+[initial], [outputs]), each read and checked into model objects (docs/scenario-files.md).
+
+These readers check what a value must be to build the model at all (types, shapes, ranges,
+finiteness); the theorem conditions (controllability, detectability, the observer and gain
+polynomials, UJQSC) are judged afterwards, on the built scenario, by
+:func:`mjconsensus.scenarios.conditions.check_conditions`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mjconsensus.scenarios.fields import (
+    KINDS,
+    MAX_AGENTS,
+    MAX_ORDER,
+    MAX_STEPS,
+    MISSING,
+    OUTPUT_KEYS,
+    ROBOT_PARAMS,
+    STEP_TOL,
+    Ctx,
+    Table,
+    describe_value,
+    multiple_of,
+)
+from mjconsensus.theory.gains import (
+    ChainGains,
+    DiscreteGains,
+    coefficients_from_roots,
+    controllability_matrix,
+)
+from mjconsensus.theory.graphs import Digraph, source_groups, union
+from mjconsensus.theory.robot import INERTIA_RTOL, MIN_INERTIA, RobotParams, below_point_mass
+from mjconsensus.theory.schedules import ExplicitSchedule, PeriodicSchedule, RandomSchedule, Schedule
+
+# Which kinds have each field, for "applies to kind ... only" and "belongs in ..." hints.
+AGENT_FIELDS = {
+    "kind": KINDS,
+    "count": KINDS,
+    "order": ("chain", "lti", "discrete"),
+    "A": ("lti",),
+    "B": ("lti",),
+    "torque_limit": ("robot",),
+    **{k: ("robot",) for k in ROBOT_PARAMS},
+}
+TOP_FIELDS = {
+    "dt": ("robot", "chain", "lti"),
+    "integrator": ("robot",),
+    "observer": ("chain", "lti", "discrete"),
+    **{
+        k: KINDS
+        for k in (
+            "name",
+            "description",
+            "duration",
+            "engine",
+            "agent",
+            "gains",
+            "graphs",
+            "schedule",
+            "initial",
+            "outputs",
+        )
+    },
+}
+
+
+def hints_for(kind: str | None, here: dict, other: dict, other_name: str) -> dict[str, str]:
+    out = {k: f"{k!r} belongs in {other_name}" for k in other if k not in here}
+    if kind is not None:
+        out.update(
+            {
+                k: f"{k!r} applies to kind {', '.join(map(repr, v))} only, this is kind {kind!r}"
+                for k, v in here.items()
+                if kind not in v
+            }
+        )
+    if kind == "discrete":
+        out["dt"] = (
+            "'dt' does not apply to kind 'discrete': a discrete-time scenario has dt = 1 step (durations in steps)"
+        )
+    return out
+
+
+def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
+    """``(kind, N, m, model)``; model has RobotParams/torque_limit or A, B."""
+    if not isinstance(raw, dict):
+        ctx.expect("agent", "a table [agent] with kind and count", raw)
+    if "kind" not in raw:
+        ctx.error("agent.kind", "missing: a required field, expected one of " + ", ".join(map(repr, KINDS)))
+    kind = ctx.string("agent.kind", raw["kind"], KINDS)
+    required = {"robot": tuple(ROBOT_PARAMS), "chain": ("order",), "lti": ("A", "B"), "discrete": ("order",)}[kind]
+    optional = {"robot": ("torque_limit",), "lti": ("order",)}.get(kind, ())
+    t = Table(
+        ctx,
+        raw,
+        "agent",
+        ("kind", "count", *required),
+        optional,
+        hints_for(kind, AGENT_FIELDS, TOP_FIELDS, "the top level"),
+    )
+    n = ctx.integer("agent.count", t.get("count"), f"a whole number of agents, 1..{MAX_AGENTS}", lo=1, hi=MAX_AGENTS)
+    model: dict = {}
+    if kind == "robot":
+        vals = {}
+        for key, what in ROBOT_PARAMS.items():
+            x = ctx.number(f"agent.{key}", t.get(key), what)
+            if (x < 0) if key == "gravity" else (x <= 0):
+                ctx.expect(f"agent.{key}", f"{what}, " + (">= 0" if key == "gravity" else "> 0"), t.get(key))
+            if key in ("rotor_inertia", "link_inertia") and x < MIN_INERTIA:
+                ctx.expect(
+                    f"agent.{key}",
+                    f"{what}, at least {MIN_INERTIA:g} (MuJoCo warns INERTIA when a pivot of "
+                    "its mass matrix, which is this inertia up to rounding, falls below mjMINVAL = 1e-15)",
+                    t.get(key),
+                )
+            vals[key] = x
+        ml2 = vals["mass"] * vals["com_length"] * vals["com_length"]  # (** raises on overflow)
+        if below_point_mass(vals["link_inertia"], ml2):
+            ctx.expect(
+                "agent.link_inertia",
+                f"a link inertia about the joint axis of at least M L^2 = {ml2:g} kg m^2 "
+                f"(to a relative {INERTIA_RTOL:g}, for rounding; it includes the link's own M L^2)",
+                t.get("link_inertia"),
+            )
+        model["params"] = RobotParams(**vals)
+        model["torque_limit"] = None
+        if "torque_limit" in t:
+            model["torque_limit"] = ctx.positive("agent.torque_limit", t.get("torque_limit"), "a positive torque [N m]")
+        return kind, n, 4, model
+    if kind == "lti":
+        A = t.get("A")
+        if not (isinstance(A, list) and A and all(isinstance(r, list) and len(r) == len(A) for r in A)):
+            ctx.expect("agent.A", "a square m x m array (the agent's A)", A)
+        m = len(A)
+        if not 2 <= m <= MAX_ORDER:
+            ctx.expect("agent.A", f"agent order m in 2..{MAX_ORDER}", A)
+        if "order" in t and t.get("order") != m:
+            ctx.expect("agent.order", f"{m}, the size of agent.A", t.get("order"))
+        model["A"] = ctx.matrix("agent.A", A, m, m, "the agent's A")
+        model["B"] = ctx.vector("agent.B", t.get("B"), m, f"the single input column B, agent order m = {m}")
+        Wc = controllability_matrix(model["A"], model["B"])
+        if not np.all(np.isfinite(Wc)):
+            ctx.error("agent.A", "expected A and B small enough that [B, AB, ..., A^{m-1} B] is finite, found overflow")
+        return kind, n, m, model
+    m = ctx.integer("agent.order", t.get("order"), f"the agent order m, an integer 2..{MAX_ORDER}", lo=2, hi=MAX_ORDER)
+    return kind, n, m, model
+
+
+def _read_roots(ctx: Ctx, path: str, v: Any, count: int) -> np.ndarray:
+    if not isinstance(v, list) or len(v) != count:
+        ctx.expect(path, f"a list of {count} roots (m - 1), each a number or [re, im]", v)
+    out = []
+    for i, r in enumerate(v):
+        p = f"{path}[{i}]"
+        if isinstance(r, list):
+            if len(r) != 2:
+                ctx.expect(p, "a root: a number or a pair [re, im]", r)
+            out.append(complex(ctx.number(f"{p}[0]", r[0]), ctx.number(f"{p}[1]", r[1])))
+        else:
+            out.append(complex(ctx.number(p, r, "a root: a number or a pair [re, im]")))
+    for z in out:
+        if z.imag != 0 and sum(np.isclose(w, z.conjugate()) for w in out) != sum(np.isclose(w, z) for w in out):
+            ctx.error(
+                path,
+                f"expected complex roots in conjugate pairs (real coefficients), found "
+                f"[{z.real:g}, {z.imag:g}] without [{z.real:g}, {-z.imag:g}]",
+            )
+    a = coefficients_from_roots(out)
+    if not np.all(np.isfinite(a)):
+        ctx.error(path, "expected roots small enough that the polynomial's coefficients are finite, found overflow")
+    return a
+
+
+def read_gains(ctx: Ctx, raw: Any, kind: str, m: int) -> ChainGains | DiscreteGains:
+    coeff = "b" if kind == "discrete" else "a"
+    t = Table(
+        ctx, raw, "gains", (), (coeff, "roots"), {("a" if coeff == "b" else "b"): f"kind {kind!r} has gains {coeff!r}"}
+    )
+    if (coeff in t) == ("roots" in t):
+        ctx.error(
+            "gains",
+            f"expected exactly one of {coeff!r} (coefficients) or 'roots', found "
+            + ("both" if coeff in t else "neither"),
+        )
+    if coeff in t:
+        values = ctx.vector(
+            f"gains.{coeff}", t.get(coeff), m - 1, f"{coeff}_1 .. {coeff}_{m - 1}, m - 1 for agent order m = {m}"
+        )
+    else:
+        values = _read_roots(ctx, "gains.roots", t.get("roots"), m - 1)
+    return DiscreteGains(values) if kind == "discrete" else ChainGains(values)
+
+
+def read_observer(ctx: Ctx, raw: Any, kind: str, m: int, A: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    if raw is None:
+        if kind in ("lti", "discrete"):
+            ctx.error(
+                "observer",
+                f"missing: kind {kind!r} needs a table [observer] with C and " + ("K6" if kind == "discrete" else "K3"),
+            )
+        return None
+    if kind == "robot":
+        ctx.error("observer", "unknown section for kind 'robot': the robot protocol is state feedback")
+    gain = "K6" if kind == "discrete" else "K3"
+    t = Table(ctx, raw, "observer", ("C", gain), (), {("K3" if gain == "K6" else "K6"): f"kind {kind!r} has {gain!r}"})
+    C = ctx.vector("observer.C", t.get("C"), m, f"the output row C, agent order m = {m}")
+    K = ctx.vector(f"observer.{gain}", t.get(gain), m, f"the observer gain column, agent order m = {m}")
+    if not np.all(np.isfinite(A + np.outer(K, C))):
+        ctx.error(f"observer.{gain}", f"expected A + {gain} C to be finite, found overflow")
+    return C, K
+
+
+def read_graphs(ctx: Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
+    if not isinstance(raw, list) or not raw or not all(isinstance(g, dict) for g in raw):
+        ctx.expect("graphs", "one or more [[graphs]] tables, each with edges = [[receiver, sender], ...]", raw)
+    out = []
+    for k, g in enumerate(raw):
+        path = f"graphs[{k}]"
+        t = Table(ctx, g, path, ("edges",), ("name",))
+        name = ctx.string(f"{path}.name", t.get("name")) if "name" in t else f"G{k + 1}"
+        edges = t.get("edges")
+        if not isinstance(edges, list):
+            ctx.expect(f"{path}.edges", "a list of edges [receiver, sender] or [receiver, sender, weight]", edges)
+        w = np.zeros((n, n))
+        seen: dict[tuple[int, int], int] = {}
+        for e, edge in enumerate(edges):
+            p = f"{path}.edges[{e}]"
+            if not isinstance(edge, list) or len(edge) not in (2, 3):
+                ctx.expect(p, "an edge [receiver, sender] or [receiver, sender, weight]", edge)
+            i, j = (ctx.integer(f"{p}[{a}]", edge[a], f"an agent number 1..{n} (paper numbering)") for a in (0, 1))
+            for a, who in ((0, i), (1, j)):
+                if not 1 <= who <= n:
+                    ctx.expect(f"{p}[{a}]", f"an agent number 1..{n} (paper numbering; there are {n} agents)", who)
+            if i == j:
+                ctx.error(
+                    p,
+                    f"expected an edge between two different agents, found a self-loop on agent {i} "
+                    "(the paper's graphs have none)",
+                )
+            weight = 1.0
+            if len(edge) == 3:
+                weight = ctx.number(f"{p}[2]", edge[2], "a positive weight")
+                if weight <= 0:
+                    ctx.expect(f"{p}[2]", "a positive weight", edge[2])
+            if (i, j) in seen:
+                ctx.error(
+                    p, f"duplicate edge {i}<-{j} (also {path}.edges[{seen[i, j]}]); give one edge with the total weight"
+                )
+            seen[i, j] = e
+            w[i - 1, j - 1] = weight
+        out.append(Digraph(w, name=name))
+    return tuple(out)
+
+
+def _off_grid(ctx: Ctx, path: str, what: str, v: Any, dt: float, discrete: bool, name: str = "dt"):
+    grid = "a whole number of steps" if discrete else f"a multiple of {name} = {dt:g} s"
+    ctx.error(
+        path, f"expected {what} on the step grid (switches must fall on a step), found {describe_value(v)}, not {grid}"
+    )
+
+
+def _read_time(
+    ctx: Ctx, path: str, v: Any, dt: float, discrete: bool, what: str, *, minimum: float | None = None, grid: str = "dt"
+):
+    """A positive time span (seconds, or whole steps in discrete time) on the ``dt`` grid, at least ``minimum``."""
+    unit = "steps" if discrete else "s"
+    x = ctx.number(path, v, f"{what} [{unit}]")
+    lo = dt if minimum is None else max(dt, minimum)
+    if x < lo - STEP_TOL * dt:
+        why = f"one {grid}" if minimum is None or minimum <= dt else "the minimum dwell time, Assumption 1"
+        ctx.expect(path, f"{what} of at least {lo:g} {unit} ({why})", v)
+    if x / dt > MAX_STEPS:
+        ctx.expect(path, f"{what} of at most {MAX_STEPS:.0e} steps of {grid}", v)
+    if not multiple_of(x, dt):
+        _off_grid(ctx, path, what, v, dt, discrete, grid)
+    return int(round(x)) if discrete else x
+
+
+def _graph_number(ctx: Ctx, path: str, v: Any, p: int) -> int:
+    return ctx.integer(path, v, f"a graph number 1..{p} (the [[graphs]] tables in order, as in sigma(t))", 1, p) - 1
+
+
+def read_schedule(
+    ctx: Ctx, raw: Any, graphs, dt: float, duration: float, discrete: bool, *, file_dt: Any = None
+) -> Schedule:
+    """``file_dt``: the file's own dt when --dt overrides it (a random schedule's default quantum)."""
+    if not isinstance(raw, dict):
+        ctx.expect("schedule", "a table [schedule] with kind = 'periodic', 'explicit' or 'random'", raw)
+    if "kind" not in raw:
+        ctx.error("schedule.kind", "missing: a required field, expected 'periodic', 'explicit' or 'random'")
+    kind = ctx.string("schedule.kind", raw["kind"], ("periodic", "explicit", "random"))
+    p = len(graphs)
+    fields = {
+        "periodic": (("dwell",), ("order", "min_dwell")),
+        "explicit": (("switches",), ("min_dwell",)),
+        "random": (("seed", "min_dwell", "max_dwell"), ("quantum",)),
+    }[kind]
+    t = Table(ctx, raw, "schedule", ("kind", *fields[0]), fields[1])
+    unit = "steps" if discrete else "s"
+    min_dwell = None
+    if kind != "random" and "min_dwell" in t:
+        min_dwell = _read_time(ctx, "schedule.min_dwell", t.get("min_dwell"), dt, discrete, "a minimum dwell time")
+    if kind == "periodic":
+        dwell = _read_time(ctx, "schedule.dwell", t.get("dwell"), dt, discrete, "a dwell time", minimum=min_dwell)
+        order = None
+        if "order" in t:
+            o = t.get("order")
+            if not isinstance(o, list) or not o:
+                ctx.expect("schedule.order", "a non-empty list of graph numbers", o)
+            order = tuple(_graph_number(ctx, f"schedule.order[{i}]", k, p) for i, k in enumerate(o))
+        return PeriodicSchedule(graphs, dwell, order)
+    if kind == "explicit":
+        sw = t.get("switches")
+        if not isinstance(sw, list) or not sw:
+            ctx.expect("schedule.switches", "a non-empty list of [time, graph number] pairs", sw)
+        times, idx = [], []
+        for k, s in enumerate(sw):
+            path = f"schedule.switches[{k}]"
+            if not isinstance(s, list) or len(s) != 2:
+                ctx.expect(path, f"a pair [time {unit}, graph number]", s)
+            tk = ctx.number(f"{path}[0]", s[0], f"a switch time [{unit}]")
+            if k == 0 and tk != 0:
+                ctx.expect(f"{path}[0]", "0 (the first switch starts the run)", s[0])
+            if not multiple_of(tk, dt):
+                _off_grid(ctx, f"{path}[0]", "a switch time", s[0], dt, discrete)
+            if k and tk <= times[-1]:
+                ctx.expect(f"{path}[0]", f"a time later than the previous switch at {times[-1]:g} {unit}", s[0])
+            if k and min_dwell is not None and tk - times[-1] < min_dwell - STEP_TOL * dt:
+                ctx.error(
+                    f"{path}[0]",
+                    f"expected a dwell of at least min_dwell = {min_dwell:g} {unit} (Assumption 1), "
+                    f"found {tk - times[-1]:g} {unit} since the switch at {times[-1]:g} {unit}",
+                )
+            if tk >= duration and "duration" not in ctx.overridden:  # a shortened run may stop before a switch
+                ctx.expect(
+                    f"{path}[0]", f"a switch time before the end of the run (duration = {duration:g} {unit})", s[0]
+                )
+            times.append(int(round(tk)) if discrete else tk)
+            idx.append(_graph_number(ctx, f"{path}[1]", s[1], p))
+        return ExplicitSchedule(graphs, tuple(times), tuple(idx), 0.0 if min_dwell is None else min_dwell)
+    seed = ctx.integer("schedule.seed", t.get("seed"), "a non-negative integer seed", lo=0)
+    quantum, grid = dt, "dt"
+    if "quantum" in t:
+        quantum = _read_time(ctx, "schedule.quantum", t.get("quantum"), dt, discrete, "a dwell quantum")
+        grid = "quantum"
+    elif file_dt is not None:  # dt overridden: the quantum stays the file's dt, and must be on the new grid
+        quantum = _read_time(
+            ctx, "schedule.quantum (not given: the file's dt)", file_dt, dt, discrete, "a dwell quantum"
+        )
+        grid = "the file's dt"
+    lo = _read_time(ctx, "schedule.min_dwell", t.get("min_dwell"), quantum, discrete, "a minimum dwell time", grid=grid)
+    hi = ctx.number("schedule.max_dwell", t.get("max_dwell"), f"a maximum dwell time [{unit}]")
+    if hi / quantum > MAX_STEPS:
+        ctx.expect(
+            "schedule.max_dwell",
+            f"a maximum dwell time of at most {MAX_STEPS:.0e} steps of {grid} = {quantum:g} {unit}",
+            t.get("max_dwell"),
+        )
+    if hi < lo:
+        ctx.expect("schedule.max_dwell", f"a maximum dwell time >= min_dwell = {lo:g} {unit}", t.get("max_dwell"))
+    groups = source_groups(union(graphs).weights)
+    if len(groups) != 1:
+        text = " and ".join("{" + ", ".join(str(i + 1) for i in g) + "}" for g in groups)
+        ctx.error(
+            "schedule",
+            "expected graphs whose union has a root (a random schedule visits them all; without a "
+            f"root UJQSC cannot hold and no random schedule is built, even with --allow-unproven), found agent "
+            f"groups {text} that each receive from no one outside themselves",
+        )
+    return RandomSchedule(graphs, seed, lo, hi, quantum)
+
+
+def _initial_entries(kind: str, observer: bool) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """Required and optional state entries, in the order random draws are made."""
+    if kind == "robot":
+        return ("q_link", "q_rotor"), ("dq_link", "dq_rotor")
+    estimate = {"chain": "s", "lti": "s", "discrete": "z"}[kind]
+    return ("x",), ((estimate,) if observer else ())
+
+
+def read_initial(
+    ctx: Ctx, raw: Any, kind: str, n: int, m: int, observer: bool
+) -> tuple[dict[str, np.ndarray], int | None]:
+    required, optional = _initial_entries(kind, observer)
+    hints = {
+        "s": "'s' (initial estimates) needs an observer: add [observer] with C and K3",
+        "z": "'z' applies to kind 'discrete' only",
+        "x": "kind 'robot' has q_link, q_rotor, dq_link, dq_rotor",
+    }
+    t = Table(ctx, raw, "initial", required, (*optional, "seed", "range"), hints)
+    order = ("q_link", "dq_link", "q_rotor", "dq_rotor") if kind == "robot" else (*required, *optional)
+    random_keys = [k for k in order if t.get(k) == "random"]
+    seed = None
+    if "seed" in t:
+        seed = ctx.integer("initial.seed", t.get("seed"), "a non-negative integer seed", lo=0)
+    if random_keys and seed is None:
+        ctx.error("initial.seed", f'missing: entries {", ".join(random_keys)} are "random", expected a seed for them')
+    if "initial.seed" in ctx.overridden and not random_keys:
+        ctx.error("initial.seed", 'expected an initial state with "random" entries for a seed to apply, found none')
+    what = f"one per agent, N = {n} [rad or rad/s]" if kind == "robot" else f"N = {n} agents by order m = {m}"
+    for key in order:  # a misspelt "random" is reported at its entry, before the range is judged
+        v = t.get(key)
+        if isinstance(v, str) and v != "random":
+            expected = f'{what}, or "random"' + (", in lower case" if v.lower() == "random" else "")
+            if kind == "robot":
+                ctx.vector(f"initial.{key}", v, n, expected)  # raises: a string is not a list
+            ctx.matrix(f"initial.{key}", v, n, m, expected)
+    lo = hi = None
+    if random_keys:
+        r = t.get("range")
+        if not (isinstance(r, list) and len(r) == 2):
+            ctx.expect("initial.range", 'a pair [low, high] for the "random" entries', MISSING if r is None else r)
+        lo, hi = (ctx.number(f"initial.range[{i}]", r[i]) for i in (0, 1))
+        if not lo < hi:
+            ctx.error("initial.range", f"expected low < high, found [{lo:g}, {hi:g}]")
+        if not np.isfinite(hi - lo):
+            ctx.error(
+                "initial.range",
+                f"expected a range whose width high - low is finite (the draws are uniform in "
+                f"it), found [{lo:g}, {hi:g}]",
+            )
+    elif "range" in t:
+        ctx.error("initial.range", 'expected no range: no entry is "random"')
+    rng = np.random.default_rng(seed) if random_keys else None
+    out: dict[str, np.ndarray] = {}
+    for key in order:
+        path, v = f"initial.{key}", t.get(key)
+        shape = (n,) if kind == "robot" else (n, m)
+        if v is None:
+            out[key] = np.zeros(shape)
+        elif v == "random":
+            out[key] = rng.uniform(lo, hi, size=shape)
+        elif kind == "robot":
+            out[key] = ctx.vector(path, v, n, f'{what}, or "random"')
+        else:
+            out[key] = ctx.matrix(path, v, n, m, f'{what}, or "random"')
+    return out, seed
+
+
+def read_outputs(ctx: Ctx, raw: Any) -> dict[str, str]:
+    if raw is None:
+        return {}
+    t = Table(ctx, raw, "outputs", (), OUTPUT_KEYS)
+    out = {}
+    for key in OUTPUT_KEYS:
+        if key in t:
+            v = ctx.string(f"outputs.{key}", t.get(key))
+            if not v.strip():
+                ctx.expect(f"outputs.{key}", "a non-empty path", v)
+            out[key] = v
+    return out

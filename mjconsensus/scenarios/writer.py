@@ -1,0 +1,131 @@
+"""Write a scenario back as a scenario file (what ``mjconsensus show`` prints)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mjconsensus.scenarios.conditions import check_conditions, theorem_for
+from mjconsensus.scenarios.fields import ROBOT_PARAMS
+from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
+from mjconsensus.theory.schedules import ExplicitSchedule, PeriodicSchedule, RandomSchedule
+
+__all__ = ["dumps"]
+
+
+def _f(x) -> str:
+    return repr(float(x))
+
+
+def _vec(v) -> str:
+    return "[" + ", ".join(_f(x) for x in np.ravel(v)) + "]"
+
+
+def _mat(M) -> str:
+    return "[\n" + "".join(f"  {_vec(r)},\n" for r in np.atleast_2d(M)) + "]"
+
+
+_TOML_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
+
+
+def _str(s: str) -> str:
+    """A TOML basic string in ASCII: the quote, the backslash and the control characters
+    escaped as TOML requires, every other character outside printable ASCII as ``\\uXXXX`` or
+    ``\\UXXXXXXXX`` (valid TOML, unlike JSON's surrogate pairs), so ``show`` prints on any
+    terminal encoding and the file reads back to the same string."""
+
+    def esc(c: str) -> str:
+        if c in _TOML_ESCAPES:
+            return _TOML_ESCAPES[c]
+        if 0x20 <= ord(c) < 0x7F:
+            return c
+        return f"\\u{ord(c):04x}" if ord(c) <= 0xFFFF else f"\\U{ord(c):08x}"
+
+    return '"' + "".join(map(esc, s)) + '"'
+
+
+def dumps(sc: Scenario) -> str:
+    """The scenario as a TOML scenario file, fully resolved (random draws written out).
+
+    ``loads(dumps(sc))`` rebuilds an equal scenario.
+    """
+    discrete = isinstance(sc, DiscreteScenario)
+    unit = "steps" if discrete else "s"
+    lines = ["# mjconsensus scenario (resolved; format: the README's section 'Scenario files')"]
+    failures = [r for _, r in check_conditions(sc)] if sc.unproven is None else list(sc.unproven)
+    if failures:
+        lines += [f"# UNPROVEN (loads only with --allow-unproven): {r}" for r in failures]
+    else:
+        lines.append(f"# the conditions of {theorem_for(sc)} hold")
+    lines += [f"name = {_str(sc.name)}"]
+    if sc.description:
+        lines.append(f"description = {_str(sc.description)}")
+    lines.append(f"duration = {int(sc.duration) if discrete else _f(sc.duration)}  # {unit}")
+    if not discrete:
+        lines.append(f"dt = {_f(sc.dt)}  # s")
+    if sc.engine is not None:
+        lines.append(f"engine = {_str(sc.engine)}")
+    if isinstance(sc, RobotScenario):
+        lines.append(f"integrator = {_str(sc.integrator)}")
+
+    lines += ["", "[agent]", f"kind = {_str(sc.kind)}", f"count = {sc.n_agents}"]
+    if isinstance(sc, RobotScenario):
+        for key, what in ROBOT_PARAMS.items():
+            lines.append(f"{key} = {_f(getattr(sc.params, key))}  # {what}")
+        if sc.torque_limit is not None:
+            lines.append(f"torque_limit = {_f(sc.torque_limit)}  # N m")
+    elif isinstance(sc, LTIScenario):
+        lines += [f"A = {_mat(sc.A)}", f"B = {_vec(sc.B)}"]
+    else:
+        lines.append(f"order = {sc.gains.m}")
+
+    coeff = "b" if discrete else "a"
+    lines += ["", "[gains]", f"{coeff} = {_vec(getattr(sc.gains, coeff))}"]
+    if isinstance(sc, LTIScenario) or (isinstance(sc, ChainScenario) and sc.observer) or discrete:
+        gain = "K6" if discrete else "K3"
+        lines += ["", "[observer]", f"C = {_vec(sc.C)}", f"{gain} = {_vec(sc.K6 if discrete else sc.K3)}"]
+
+    sch = sc.schedule
+    for k, g in enumerate(sch.graphs):
+        lines += ["", "[[graphs]]"]
+        if g.name != f"G{k + 1}":
+            lines.append(f"name = {_str(g.name)}")
+        edges = [f"[{i}, {j}]" if w == 1 else f"[{i}, {j}, {_f(w)}]" for i, j, w in g.edges()]
+        lines.append(f"edges = [{', '.join(edges)}]")
+
+    num = (lambda x: str(int(x))) if discrete else _f
+    lines += ["", "[schedule]"]
+    if isinstance(sch, PeriodicSchedule):
+        lines += ['kind = "periodic"', f"dwell = {num(sch.dwell)}"]
+        if sch.order != tuple(range(len(sch.graphs))):
+            lines.append(f"order = [{', '.join(str(k + 1) for k in sch.order)}]")
+    elif isinstance(sch, ExplicitSchedule):
+        lines.append('kind = "explicit"')
+        if np.isfinite(sch.min_dwell):
+            lines.append(f"min_dwell = {num(sch.min_dwell)}")
+        pairs = ", ".join(f"[{num(t)}, {k + 1}]" for t, k in zip(sch.switch_times, sch.indices))
+        lines.append(f"switches = [{pairs}]")
+    elif isinstance(sch, RandomSchedule):
+        lines += [
+            'kind = "random"',
+            f"seed = {sch.seed}",
+            f"min_dwell = {num(sch.min_dwell)}",
+            f"max_dwell = {num(sch.max_dwell)}",
+            f"quantum = {num(sch.quantum)}",
+        ]
+    else:
+        raise TypeError(f"cannot write a schedule of type {type(sch).__name__}")
+
+    lines += ["", "[initial]"]
+    if sc.seed is not None:
+        lines.append(f"seed = {sc.seed}  # the random entries were drawn with this seed; written out below")
+    if isinstance(sc, RobotScenario):
+        for col, key in enumerate(("q_link", "dq_link", "q_rotor", "dq_rotor")):
+            lines.append(f"{key} = {_vec(np.asarray(sc.q0)[:, col])}")
+    else:
+        lines.append(f"x = {_mat(sc.x0)}")
+        est = sc.z0 if discrete else sc.s0
+        if est is not None:
+            lines.append(f"{'z' if discrete else 's'} = {_mat(est)}")
+    if sc.outputs:
+        lines += ["", "[outputs]"] + [f"{k} = {_str(v)}" for k, v in sc.outputs.items()]
+    return "\n".join(lines) + "\n"

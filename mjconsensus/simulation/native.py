@@ -1,0 +1,371 @@
+"""The consensus controller compiled to C and installed as MuJoCo's native control callback.
+
+A Python ``mjcb_control`` takes the GIL and runs numpy code at every RK4 stage, which costs
+an order of magnitude more than MuJoCo's own step for Example 1. This module compiles
+``native_controller.c`` (the same formulas as :class:`~mjconsensus.mujoco_engine.ConsensusController`,
+sparse Laplacians) with the system C compiler against the headers and library shipped in
+the ``mujoco`` package, and loads it with ctypes. It also holds a small stepping loop that
+steps, checks for divergence and copies ``qpos``/``qvel`` after every step, so a whole dwell
+interval runs without returning to Python.
+
+Compilation happens at first use, never at import, into a cache directory
+(``$MJCONSENSUS_CACHE``, else ``$XDG_CACHE_HOME/mjconsensus``, else ``~/.cache/mjconsensus``),
+in a file named by a hash of the source, the MuJoCo version and the compile command. Two
+processes may compile at once: each writes its own temporary file and renames it into place.
+If anything fails (no compiler, no headers), :func:`load_library` raises
+:class:`NativeUnavailable` saying why, and callers fall back to the Python controller.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import hashlib
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from scipy import sparse
+
+from mjconsensus.theory.robot import RobotParams
+
+__all__ = [
+    "NativeUnavailable",
+    "load_library",
+    "native_available",
+    "NativeController",
+    "active",
+    "cache_dir",
+    "STOP_REASONS",
+]
+
+SOURCE = Path(__file__).with_name("native_controller.c")
+CFLAGS = ("-O2", "-std=c11", "-fPIC", "-shared", "-fno-strict-aliasing")
+
+# mjc_run's return codes.
+STOP_OK, STOP_WARNING, STOP_NONFINITE_STATE, STOP_NONFINITE_TORQUE, STOP_TORQUE_LIMIT = range(5)
+STOP_REASONS = {
+    STOP_WARNING: "warning",
+    STOP_NONFINITE_STATE: "non-finite state",
+    STOP_NONFINITE_TORQUE: "non-finite torque",
+    STOP_TORQUE_LIMIT: "torque limit",
+}
+
+_INT_P = ctypes.POINTER(ctypes.c_int)
+_DBL_P = ctypes.POINTER(ctypes.c_double)
+
+
+class NativeUnavailable(RuntimeError):
+    """The compiled controller cannot be built or loaded here (the message says why)."""
+
+
+class _Context(ctypes.Structure):
+    """Mirror of ``mjc_ctx`` in native_controller.c (checked against ``mjc_ctx_size``)."""
+
+    _fields_ = [
+        ("n", ctypes.c_int),
+        ("ngraph", ctypes.c_int),
+        ("graph", ctypes.c_int),
+        ("pad_", ctypes.c_int),
+        ("link_qpos", _INT_P),
+        ("link_dof", _INT_P),
+        ("rotor_qpos", _INT_P),
+        ("rotor_dof", _INT_P),
+        ("actuator", _INT_P),
+        ("indptr", _INT_P),
+        ("indices", _INT_P),
+        ("data", _DBL_P),
+        ("work", _DBL_P),
+        ("K1", ctypes.c_double * 4),
+        ("K2", ctypes.c_double * 4),
+        ("I", ctypes.c_double),
+        ("J", ctypes.c_double),
+        ("k", ctypes.c_double),
+        ("mgl", ctypes.c_double),
+        ("max_abs_torque", ctypes.c_double),
+        ("ncall", ctypes.c_longlong),
+    ]
+
+
+def _mujoco_dir() -> Path:
+    return Path(mujoco.__file__).resolve().parent
+
+
+def _mujoco_library(pkg: Path) -> Path:
+    libs = sorted(pkg.glob("libmujoco.so*")) + sorted(pkg.glob("libmujoco*.dylib"))
+    if not libs:
+        raise NativeUnavailable(f"no libmujoco shared library found in {pkg}")
+    return libs[-1]
+
+
+def cache_dir() -> Path:
+    env = os.environ.get("MJCONSENSUS_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "mjconsensus"
+
+
+def compiler_command() -> list[str]:
+    """``$CC`` split into words as make and a shell would (``CC="cc -DFOO"``), default ``cc``."""
+    text = os.environ.get("CC") or "cc"
+    try:
+        words = shlex.split(text)
+    except ValueError as e:
+        raise NativeUnavailable(f"CC = {text!r} cannot be split into words ({e})") from None
+    return words or ["cc"]
+
+
+def _compile_command(compiler: list[str], src: Path, out: Path, pkg: Path, lib: Path) -> list[str]:
+    return [*compiler, *CFLAGS, f"-I{pkg / 'include'}", str(src), "-o", str(out), str(lib), f"-Wl,-rpath,{pkg}", "-lm"]
+
+
+def _build() -> Path:
+    if not SOURCE.is_file():
+        raise NativeUnavailable(f"C source {SOURCE.name} is not installed beside {Path(__file__).name}")
+    if sys.platform not in ("linux", "darwin"):
+        raise NativeUnavailable(
+            f"building the native controller is only supported on Linux and macOS, not {sys.platform}"
+        )
+    compiler = compiler_command()
+    if shutil.which(compiler[0]) is None:
+        raise NativeUnavailable(f"no C compiler: {compiler[0]!r} is not on PATH (set CC to choose one)")
+    pkg = _mujoco_dir()
+    if not (pkg / "include" / "mujoco" / "mujoco.h").is_file():
+        raise NativeUnavailable(f"the MuJoCo C headers are not in {pkg / 'include'}")
+    lib = _mujoco_library(pkg)
+    key_cmd = _compile_command(compiler, Path("SRC"), Path("OUT"), pkg, lib)
+    headers = sorted((pkg / "include" / "mujoco").glob("*.h"))  # the struct layouts the library is built for
+    parts = [SOURCE.read_bytes(), mujoco.__version__.encode(), " ".join(key_cmd).encode()] + [
+        h.read_bytes() for h in headers
+    ]
+    key = hashlib.sha256(b"\0".join(parts)).hexdigest()[:16]
+    root = cache_dir()
+    final = root / f"native_controller-{key}.so"
+    if final.is_file():
+        return final
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=final.stem + ".", suffix=".tmp.so", dir=root)
+    except OSError as e:
+        raise NativeUnavailable(f"cannot write to the cache directory {root} (set MJCONSENSUS_CACHE): {e}") from None
+    os.close(fd)
+    try:
+        cmd = _compile_command(compiler, SOURCE, Path(tmp), pkg, lib)
+        try:
+            res = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        except (OSError, subprocess.TimeoutExpired) as e:
+            raise NativeUnavailable(f"running the C compiler failed: {e}") from None
+        if res.returncode != 0:
+            raise NativeUnavailable(f"compiling {SOURCE.name} failed ({' '.join(cmd)}):\n{res.stderr.strip()}")
+        os.replace(tmp, final)  # atomic: a concurrent build of the same key is identical
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return final
+
+
+_LIB: ctypes.CDLL | None = None
+_LIB_ERROR: NativeUnavailable | None = None
+
+
+def load_library() -> ctypes.CDLL:
+    """Build (once per source/MuJoCo version, cached on disk) and load the native library."""
+    global _LIB, _LIB_ERROR
+    if _LIB is not None:
+        return _LIB
+    if _LIB_ERROR is not None:
+        raise _LIB_ERROR
+    try:
+        path = _build()
+        try:
+            lib = ctypes.CDLL(str(path))
+        except OSError as e:
+            raise NativeUnavailable(f"loading {path} failed: {e}") from None
+        if lib.mjc_ctx_size() != ctypes.sizeof(_Context):
+            raise NativeUnavailable(
+                f"context layout mismatch: C {lib.mjc_ctx_size()} bytes, Python {ctypes.sizeof(_Context)}"
+            )
+    except NativeUnavailable as e:
+        _LIB_ERROR = e
+        raise
+    ctx_p = ctypes.POINTER(_Context)
+    lib.mjc_set_context.argtypes = [ctx_p]
+    lib.mjc_set_context.restype = None
+    lib.mjc_torque.argtypes = [ctx_p, _DBL_P, _DBL_P, _DBL_P]
+    lib.mjc_torque.restype = None
+    lib.mjc_control.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    lib.mjc_control.restype = None
+    lib.mjc_run.argtypes = [
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+        ctx_p,
+        ctypes.c_int,
+        _DBL_P,
+        _DBL_P,
+        ctypes.c_double,
+        _INT_P,
+    ]
+    lib.mjc_run.restype = ctypes.c_int
+    _LIB = lib
+    return lib
+
+
+def native_available() -> tuple[bool, str]:
+    """``(True, "")`` if the native controller can be used, else ``(False, reason)``."""
+    try:
+        load_library()
+    except NativeUnavailable as e:
+        return False, str(e)
+    return True, ""
+
+
+def _int32(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.int32)
+
+
+def _ptr(a: np.ndarray, kind):
+    return a.ctypes.data_as(kind)
+
+
+class NativeController:
+    """Same torques as :class:`~mjconsensus.mujoco_engine.ConsensusController`, in C.
+
+    ``graph`` (an index into ``laplacians``) is set between steps; ``max_abs_torque`` is the
+    largest torque applied since construction. ``callback`` is the ctypes function pointer
+    to install with :func:`~mjconsensus.mujoco_engine.control_callback`; it reads this
+    controller only while :meth:`activate` is in effect.
+    """
+
+    error: BaseException | None = None  # the C code cannot raise; kept for the divergence check
+
+    def __init__(self, world, params: RobotParams, K1, K2, laplacians):
+        lib = load_library()
+        self._lib = lib
+        K1, K2 = np.asarray(K1, float).ravel(), np.asarray(K2, float).ravel()
+        if K1.shape != (4,) or K2.shape != (4,):
+            raise ValueError(f"K1 and K2 must have 4 entries (fourth-order arms), got {K1.shape} and {K2.shape}")
+        n = world.n_arms
+        csr = [sparse.csr_matrix(L, dtype=float) for L in laplacians]
+        for g, L in enumerate(csr):
+            if L.shape != (n, n):
+                raise ValueError(f"Laplacian {g} must be ({n}, {n}), got {L.shape}")
+            L.sort_indices()
+        offsets = np.cumsum([0] + [L.nnz for L in csr])
+        self._indptr = _int32(np.concatenate([L.indptr + off for L, off in zip(csr, offsets[:-1])]))
+        self._indices = _int32(np.concatenate([L.indices for L in csr]) if offsets[-1] else np.zeros(1))
+        self._data = np.ascontiguousarray(np.concatenate([L.data for L in csr]) if offsets[-1] else np.zeros(1))
+        self._index = [
+            _int32(a) for a in (world.link_qpos, world.link_dof, world.rotor_qpos, world.rotor_dof, world.actuator)
+        ]
+        self._work = np.zeros(6 * n)
+        c = _Context()
+        c.n, c.ngraph, c.graph = n, len(csr), 0
+        c.link_qpos, c.link_dof, c.rotor_qpos, c.rotor_dof, c.actuator = (_ptr(a, _INT_P) for a in self._index)
+        c.indptr, c.indices = _ptr(self._indptr, _INT_P), _ptr(self._indices, _INT_P)
+        c.data, c.work = _ptr(self._data, _DBL_P), _ptr(self._work, _DBL_P)
+        c.K1[:], c.K2[:] = K1.tolist(), K2.tolist()
+        c.I, c.J, c.k, c.mgl = params.link_inertia, params.rotor_inertia, params.stiffness, params.mgl
+        c.max_abs_torque = 0.0
+        self._ctx = c
+        self._ctx_p = ctypes.pointer(c)
+        self.world = world
+        self.params = params
+        self.K1, self.K2 = K1, K2
+        self.n_graphs = len(csr)
+
+    @property
+    def callback(self):
+        return self._lib.mjc_control
+
+    @property
+    def graph(self) -> int:
+        return self._ctx.graph
+
+    @graph.setter
+    def graph(self, g: int) -> None:
+        if not 0 <= g < self.n_graphs:
+            raise IndexError(f"graph index must be in 0..{self.n_graphs - 1}, got {g}")
+        self._ctx.graph = int(g)
+
+    @property
+    def max_abs_torque(self) -> float:
+        return float(self._ctx.max_abs_torque)
+
+    def activate(self) -> None:
+        """Make the callback read this controller (one controller at a time per process)."""
+        self._lib.mjc_set_context(self._ctx_p)
+
+    def deactivate(self) -> None:
+        self._lib.mjc_set_context(None)
+
+    def torque(self, q1, dq1, q2, dq2) -> np.ndarray:
+        """``(N,)`` torques for ``(N,)`` joint arrays (the C code, called directly; for tests)."""
+        w = self.world
+        m = w.model
+        qpos, qvel, ctrl = np.zeros(m.nq), np.zeros(m.nv), np.zeros(m.nu)
+        qpos[w.link_qpos], qvel[w.link_dof] = q1, dq1
+        qpos[w.rotor_qpos], qvel[w.rotor_dof] = q2, dq2
+        saved = self._ctx.max_abs_torque
+        self._lib.mjc_torque(self._ctx_p, _ptr(qpos, _DBL_P), _ptr(qvel, _DBL_P), _ptr(ctrl, _DBL_P))
+        self._ctx.max_abs_torque = saved
+        return ctrl[w.actuator]
+
+    def run(
+        self,
+        m: mujoco.MjModel,
+        d: mujoco.MjData,
+        nstep: int,
+        qpos_out: np.ndarray | None,
+        qvel_out: np.ndarray | None,
+        torque_limit: float | None,
+    ) -> tuple[int, int]:
+        """Take up to ``nstep`` steps; record into ``(nstep, nq)`` / ``(nstep, nv)`` rows.
+
+        Returns ``(steps_done, stop_code)``; ``stop_code`` is 0 unless a check failed after
+        step ``steps_done + 1`` (which is then not recorded). The callback must be installed.
+        """
+        for name, out, width in (("qpos_out", qpos_out, m.nq), ("qvel_out", qvel_out, m.nv)):
+            if out is not None and (
+                out.dtype != np.float64
+                or not out.flags.c_contiguous
+                or out.shape[0] < nstep
+                or out.shape[1:] != (width,)
+            ):
+                raise ValueError(
+                    f"{name} must be a C-contiguous float64 ({nstep}, {width}) array, got {out.dtype} {out.shape}"
+                )
+        done = ctypes.c_int(0)
+        calls = self._ctx.ncall
+        code = self._lib.mjc_run(
+            m._address,
+            d._address,
+            self._ctx_p,
+            int(nstep),
+            None if qpos_out is None else _ptr(qpos_out, _DBL_P),
+            None if qvel_out is None else _ptr(qvel_out, _DBL_P),
+            -1.0 if torque_limit is None else float(torque_limit),
+            ctypes.byref(done),
+        )
+        if nstep and self._ctx.ncall == calls:  # e.g. a second copy of libmujoco: its steps are not controlled
+            raise RuntimeError(
+                "MuJoCo stepped without calling the native controller: is it installed with control_callback?"
+            )
+        return done.value, code
+
+
+@contextlib.contextmanager
+def active(ctrl: NativeController) -> Iterator[None]:
+    """Make ``ctrl`` the controller the native callback reads; always detach it after."""
+    ctrl.activate()
+    try:
+        yield
+    finally:
+        ctrl.deactivate()

@@ -1,0 +1,127 @@
+"""Run a scenario on an engine: the one entry point both engines share."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mjconsensus.scenarios.conditions import check_conditions
+from mjconsensus.scenarios.types import ENGINES, DiscreteScenario, RobotScenario, Scenario
+from mjconsensus.simulation import reference
+from mjconsensus.simulation.trajectory import Trajectory
+
+__all__ = ["RunResult", "run", "judged", "default_engine", "ConditionsNotMet", "ENGINES"]
+
+
+@dataclass(frozen=True, eq=False)
+class RunResult:
+    """A finished run: what was simulated, on which engine, and its trajectory.
+
+    Attributes:
+      scenario: the scenario that ran (with ``unproven`` judged).
+      trajectory: the samples (:class:`~mjconsensus.simulation.trajectory.Trajectory`).
+      engine: ``"reference"`` or ``"mujoco"``.
+      duration, dt: the simulated span and the sample time [s] (steps in discrete time).
+      steps: steps actually taken (fewer than ``duration / dt`` if the run stopped early).
+      wall_time_s: wall-clock seconds of the simulation.
+      mujoco_warnings: MuJoCo's warning counts by name (MuJoCo runs only).
+    """
+
+    scenario: Scenario
+    trajectory: Trajectory
+    engine: str
+    duration: float
+    dt: float
+    steps: int
+    wall_time_s: float
+    mujoco_warnings: dict[str, int] | None = None
+
+
+class ConditionsNotMet(ValueError):
+    """A scenario built in Python fails a theorem condition and ``allow_unproven`` was not given."""
+
+
+def judged(scenario: Scenario, *, allow_unproven: bool = False) -> Scenario:
+    """``scenario`` with ``unproven`` set from :func:`~mjconsensus.scenarios.conditions.check_conditions`.
+
+    Raises :class:`ConditionsNotMet` for a failed condition unless ``allow_unproven``, and always
+    for one the protocol cannot do without (``required``).
+    """
+    failures = check_conditions(scenario)
+    for f in failures:
+        if f.required or not allow_unproven:
+            hint = "" if f.required else "; pass allow_unproven=True to run it anyway"
+            raise ConditionsNotMet(f"scenario {scenario.name!r}: {f.field}: {f.reason}{hint}")
+    return replace(scenario, unproven=tuple(f.reason for f in failures))
+
+
+def default_engine(scenario) -> str:
+    """The scenario's own ``engine`` if set, else mujoco for robot arms and reference otherwise."""
+    if getattr(scenario, "engine", None):
+        return scenario.engine
+    return "mujoco" if isinstance(scenario, RobotScenario) else "reference"
+
+
+def run(
+    scenario: Scenario | str | Path,
+    *,
+    engine: str | None = None,
+    duration: float | None = None,
+    dt: float | None = None,
+    allow_unproven: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    **engine_options: Any,
+) -> RunResult:
+    """Simulate ``scenario`` on ``engine`` ("reference" or "mujoco"; default: the scenario's own
+    ``engine``, else MuJoCo for robot arms and the reference otherwise).
+
+    ``scenario``: a scenario object, a shipped name or the path of a scenario file (loaded with
+    ``duration`` and ``dt`` as overrides, so they are validated like the file's own values).
+    The theorem conditions of a scenario built in Python (``unproven is None``) are judged here
+    as the loader judges a file's: one that fails raises :class:`ConditionsNotMet` unless
+    ``allow_unproven``, and the result's scenario lists them in ``unproven``.
+    ``progress(done_steps, total_steps)`` is called now and then by the MuJoCo engine (the
+    reference takes well under a second and does not report). ``engine_options`` go to the
+    MuJoCo engine (``controller="auto" | "native" | "python"``, ``world=``).
+    """
+    if isinstance(scenario, (str, Path)):
+        from mjconsensus.scenarios.loader import load
+
+        scenario = load(scenario, allow_unproven=allow_unproven, duration=duration, dt=dt)
+        duration = dt = None
+    elif getattr(scenario, "unproven", ()) is None:
+        scenario = judged(scenario, allow_unproven=allow_unproven)
+    engine = default_engine(scenario) if engine is None else engine
+    if engine not in ENGINES:
+        raise ValueError(f"unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
+    duration = scenario.duration if duration is None else duration
+    if isinstance(scenario, DiscreteScenario):
+        if dt not in (None, 1):
+            raise ValueError("a discrete-time scenario has dt = 1 step; --dt does not apply")
+        dt = 1
+    else:
+        dt = scenario.dt if dt is None else dt
+    if not (np.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be positive, got {duration}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be positive, got {dt}")
+    t0 = time.perf_counter()
+    warnings = None
+    if engine == "mujoco":
+        if not isinstance(scenario, RobotScenario):
+            raise ValueError(
+                f"the mujoco engine simulates robot arms only; scenario {scenario.name!r} is {scenario.kind}"
+            )
+        from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+
+        traj, warnings = simulate_mujoco(scenario, duration=duration, dt=dt, progress=progress, **engine_options)
+    else:
+        traj = reference.simulate(scenario, duration=duration, dt=dt)
+    wall = time.perf_counter() - t0
+    steps = len(traj.times) - 1
+    return RunResult(scenario, traj, engine, float(duration), float(dt), steps, wall, warnings)

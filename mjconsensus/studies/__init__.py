@@ -1,0 +1,4 @@
+"""Studies (layer 5): many runs that answer one question.
+
+- :mod:`~mjconsensus.studies.bench`: what the controller costs beside raw MuJoCo physics.
+"""

@@ -1,0 +1,333 @@
+"""``mjconsensus bench``: what the consensus controller costs beside MuJoCo's own step.
+
+Rows, each in microseconds per simulation step and as a ratio to raw physics of the same
+model (the limit: stepping with zero control, same integrator, dt and number of steps):
+
+1. ``raw_physics``: ``mj_step`` on the compiled world, no callback.
+2. ``controlled``: the full controlled run of Example 1 (:func:`simulate_mujoco` on the same
+   world, which records ``qpos``/``qvel`` at every step and builds the trajectory).
+3. ``controlled_recording``: the same plus writing a rerun recording (if
+   ``mjconsensus.recording`` is installed, else reported as unavailable), the same file
+   ``mjconsensus run --rrd`` writes: time series, graph and the 3D arms.
+4. ``reference``: the exact reference simulation of the same scenario at the same ``dt``.
+5. ``scaling``: raw physics and the controlled run for N arms on a random UJQSC schedule.
+
+Each figure is the median over ``repeat`` repetitions; a ratio is the median over
+repetitions of (row time / raw-physics time of the same repetition), so slow drifts of the
+machine cancel. Model compilation is timed separately and not counted.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mjconsensus.scenarios.fields import MAX_AGENTS  # the cap on a scenario's agents applies to the scaling rows too
+
+# MuJoCo, dm_control and the engine are imported where they are used, so that building the
+# command's parser (which adds the bench options) stays cheap.
+
+__all__ = ["run_bench", "format_table", "random_arborescence_graphs", "random_scenario", "TARGETS"]
+
+# The issue's targets: ratio to raw physics of the same N (RK4, dt = 1 ms, 2-core machine).
+TARGETS = {"example1_controlled": 1.5, "example1_controlled_recording": 1.7, "n1000_controlled": 1.3}
+ACCURACY_TOL_RAD = 1e-5
+
+
+def random_arborescence_graphs(n: int, *, n_graphs: int = 3, extra_edges: int | None = None, seed: int = 0) -> tuple:
+    """``n_graphs`` random digraphs on ``n`` nodes whose union is quasi-strongly connected.
+
+    A random spanning arborescence (every node but the root receives from one earlier node of
+    a random order) is split at random across the graphs, and each graph gets
+    ``extra_edges`` (default ``max(1, n // 20)``) random extra edges. All weights 1.
+    """
+    from mjconsensus.theory.graphs import Digraph, is_quasi_strongly_connected, union
+
+    if n < 1 or n_graphs < 1:
+        raise ValueError(f"need n >= 1 and n_graphs >= 1, got {n}, {n_graphs}")
+    rng = np.random.default_rng(seed)
+    extra = max(1, n // 20) if extra_edges is None else int(extra_edges)
+    order = rng.permutation(n)
+    w = np.zeros((n_graphs, n, n))
+    for pos in range(1, n):
+        parent = order[rng.integers(0, pos)]
+        w[rng.integers(0, n_graphs), order[pos], parent] = 1.0
+    if n > 1:
+        for g in range(n_graphs):
+            i, j = rng.integers(0, n, size=(2, extra))
+            keep = i != j
+            w[g, i[keep], j[keep]] = 1.0
+    graphs = tuple(Digraph(w[g], name=f"G{g + 1}") for g in range(n_graphs))
+    assert is_quasi_strongly_connected(union(graphs))
+    return graphs
+
+
+def random_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int = 0):
+    """Example 1's arms and gains, ``n`` of them, random start, on a random UJQSC schedule.
+
+    Dwell times are random multiples of ``dt`` in [50 dt, 150 dt] (a :class:`RandomSchedule`).
+    """
+    from mjconsensus.scenarios.examples import example1
+    from mjconsensus.scenarios.types import RobotScenario
+    from mjconsensus.theory.schedules import RandomSchedule
+
+    base = example1(duration=duration, dt=dt)
+    rng = np.random.default_rng(seed)
+    q0 = np.zeros((n, 4))
+    q0[:, 0] = rng.uniform(-np.pi, np.pi, n)
+    q0[:, 2] = q0[:, 0] + rng.uniform(-0.5, 0.5, n)
+    graphs = random_arborescence_graphs(n, seed=seed)
+    schedule = RandomSchedule(graphs, seed=seed, min_dwell=50 * dt, max_dwell=150 * dt, quantum=dt)
+    return RobotScenario(
+        name=f"random{n}",
+        params=base.params,
+        gains=base.gains,
+        schedule=schedule,
+        q0=q0,
+        duration=duration,
+        dt=dt,
+        description=f"{n} arms on a random UJQSC schedule (seed {seed})",
+    )
+
+
+def _raw_physics(world, q0: np.ndarray, n_steps: int) -> float:
+    import mujoco
+
+    m, d = world.model, world.data
+    mujoco.mj_resetData(m, d)
+    world.set_joints(q0)
+    d.ctrl[:] = 0.0
+    t0 = time.perf_counter()
+    mujoco.mj_step(m, d, n_steps)
+    return time.perf_counter() - t0
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def _row(times: list[float], raw: list[float], n_steps: int, n_arms: int) -> dict:
+    us = [t / n_steps * 1e6 for t in times]
+    med = float(np.median(us))
+    return {
+        "us_per_step": med,
+        "min_us_per_step": float(min(us)),
+        "us_per_arm_step": med / n_arms,
+        "ratio": float(np.median([t / r for t, r in zip(times, raw)])),
+        "samples_us_per_step": us,
+    }
+
+
+def _load_recording():
+    try:
+        from mjconsensus.outputs.writers import write_recording  # what `run --rrd` writes, 3D arms included
+    except ImportError as e:
+        return None, f"mjconsensus.recording is not available ({e})"
+    return write_recording, ""
+
+
+def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
+    from mjconsensus.scenarios.examples import example1
+    from mjconsensus.simulation import reference
+    from mjconsensus.simulation.arms_world import ArmsWorld
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+    from mjconsensus.simulation.runner import RunResult
+
+    sc = example1(duration=duration)
+    n_steps = reference.n_steps_for(duration, sc.dt)
+    build_s, world = _timed(lambda: ArmsWorld.create(sc.params, sc.n_agents, dt=sc.dt, integrator=sc.integrator))
+    write_recording, rec_reason = _load_recording()
+    raw, ctrl, rec, ref = [], [], [], []
+    rec_error = ""
+    used = None
+    traj = ref_traj = None
+    with tempfile.TemporaryDirectory(prefix="mjconsensus-bench-") as tmp:
+        for r in range(repeat):
+            raw.append(_raw_physics(world, sc.q0, n_steps))
+            t, (traj, _) = _timed(lambda: simulate_mujoco(sc, controller=controller, world=world))
+            ctrl.append(t)
+            used = traj.extra["controller"]
+            if write_recording is not None and not rec_error:
+                path = Path(tmp) / f"example1-{r}.rrd"
+
+                def sim_and_record(path=path):
+                    tr, _ = simulate_mujoco(sc, controller=controller, world=world)
+                    write_recording(RunResult(sc, tr, "mujoco", sc.duration, sc.dt, n_steps, 0.0), path)
+
+                try:
+                    rec.append(_timed(sim_and_record)[0])
+                except Exception as e:
+                    rec_error = f"{type(e).__name__}: {e}"
+            t, ref_traj = _timed(lambda: reference.simulate(sc))
+            ref.append(t)
+            log(
+                f"example1 repetition {r + 1}/{repeat}: raw {raw[-1]:.3f} s, controlled {ctrl[-1]:.3f} s"
+                + (f", with recording {rec[-1]:.3f} s" if len(rec) == r + 1 else "")
+                + f", reference {ref[-1]:.3f} s"
+            )
+    rows = {"raw_physics": _row(raw, raw, n_steps, sc.n_agents), "controlled": _row(ctrl, raw, n_steps, sc.n_agents)}
+    if write_recording is None or rec_error:
+        rows["controlled_recording"] = {
+            "status": "unavailable" if write_recording is None else "failed",
+            "reason": rec_reason or rec_error,
+        }
+    else:
+        rows["controlled_recording"] = _row(rec, raw, n_steps, sc.n_agents)
+    rows["reference"] = _row(ref, raw, n_steps, sc.n_agents)
+    diff = np.abs(traj.joints - ref_traj.joints)
+    return {
+        "n_arms": sc.n_agents,
+        "steps": n_steps,
+        "dt": sc.dt,
+        "integrator": sc.integrator,
+        "duration_s": duration,
+        "controller": used,
+        "status": traj.status,
+        "build_s": build_s,
+        "rows": rows,
+        "accuracy": {
+            "max_abs_link_angle_diff_rad": float(diff[..., 0].max()),
+            "max_abs_rotor_angle_diff_rad": float(diff[..., 2].max()),
+            "max_abs_velocity_diff_rad_s": float(diff[..., [1, 3]].max()),
+            "tolerance_rad": ACCURACY_TOL_RAD,
+            "ok": bool(max(diff[..., 0].max(), diff[..., 2].max()) <= ACCURACY_TOL_RAD),
+        },
+    }
+
+
+def _bench_arms(n: int, duration: float, repeat: int, controller: str, log) -> dict:
+    from mjconsensus.simulation import reference
+    from mjconsensus.simulation.arms_world import ArmsWorld
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+
+    sc = random_scenario(n, duration=duration)
+    n_steps = reference.n_steps_for(duration, sc.dt)
+    build_s, world = _timed(lambda: ArmsWorld.create(sc.params, n, dt=sc.dt, integrator=sc.integrator))
+    raw, ctrl = [], []
+    traj = None
+    for r in range(repeat):
+        raw.append(_raw_physics(world, sc.q0, n_steps))
+        t, (traj, _) = _timed(lambda: simulate_mujoco(sc, controller=controller, world=world))
+        ctrl.append(t)
+        log(f"N = {n} repetition {r + 1}/{repeat}: raw {raw[-1]:.3f} s, controlled {ctrl[-1]:.3f} s")
+    nnz = [int(np.count_nonzero(g.weights)) for g in sc.schedule.graphs]
+    return {
+        "n_arms": n,
+        "steps": n_steps,
+        "duration_s": duration,
+        "build_s": build_s,
+        "graphs": len(nnz),
+        "edges_per_graph": nnz,
+        "controller": traj.extra["controller"],
+        "status": traj.status,
+        "rows": {"raw_physics": _row(raw, raw, n_steps, n), "controlled": _row(ctrl, raw, n_steps, n)},
+    }
+
+
+def run_bench(
+    *,
+    duration: float = 60.0,
+    repeat: int = 5,
+    arms: tuple[int, ...] = (5, 50, 500, 1000),
+    arms_duration: float = 1.0,
+    controller: str = "auto",
+    log=None,
+) -> dict:
+    """Run every row once per repetition and return the results (see the module docstring).
+
+    ``duration``: simulated seconds of Example 1; ``arms``: the N of the scaling rows,
+    each run for ``arms_duration`` simulated seconds; ``controller``: as in
+    :func:`simulate_mujoco`. ``log(str)`` gets a line per repetition.
+    """
+    import mujoco
+
+    from mjconsensus.simulation.mujoco_engine import CONTROLLERS
+
+    if repeat < 1:
+        raise ValueError(f"repeat must be >= 1, got {repeat}")
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
+    if any(int(n) != n or n < 1 for n in arms):
+        raise ValueError(f"arms must be positive integers, got {arms}")
+    if max(arms, default=0) > MAX_AGENTS:
+        raise ValueError(
+            f"--arms: at most {MAX_AGENTS} arms per run (as for a scenario's agent.count), got {max(arms)}"
+        )
+    log = log or (lambda s: None)
+    ex1 = _bench_example1(duration, repeat, controller, log)
+    scaling = [_bench_arms(int(n), arms_duration, repeat, controller, log) for n in arms]
+    checks = {
+        "example1_controlled": ex1["rows"]["controlled"]["ratio"],
+        "example1_controlled_recording": ex1["rows"]["controlled_recording"].get("ratio"),
+    }
+    for s in scaling:
+        if s["n_arms"] == 1000:
+            checks["n1000_controlled"] = s["rows"]["controlled"]["ratio"]
+    return {
+        "machine": {
+            "cpu_count": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "mujoco": mujoco.__version__,
+            "numpy": np.__version__,
+        },
+        "settings": {
+            "duration_s": duration,
+            "repeat": repeat,
+            "arms": list(arms),
+            "arms_duration_s": arms_duration,
+            "controller": controller,
+        },
+        "example1": ex1,
+        "scaling": scaling,
+        "targets": {
+            k: {"ratio": v, "max_ratio": TARGETS[k], "met": None if v is None else bool(v <= TARGETS[k])}
+            for k, v in checks.items()
+        },
+    }
+
+
+def format_table(res: dict) -> str:
+    """The results as a plain-text table."""
+    lines = []
+    ex = res["example1"]
+    lines.append(
+        f"Example 1: {ex['n_arms']} arms, {ex['integrator']}, dt = {ex['dt'] * 1e3:g} ms, {ex['steps']} steps, "
+        f"controller {ex['controller']} (median of {res['settings']['repeat']})"
+    )
+    lines.append(f"  {'row':<24}{'us/step':>10}{'ratio':>8}")
+    for name, row in ex["rows"].items():
+        if "us_per_step" in row:
+            lines.append(f"  {name:<24}{row['us_per_step']:>10.2f}{row['ratio']:>8.3f}")
+        else:
+            lines.append(f"  {name:<24}{row['status']:>18}  ({row['reason']})")
+    acc = ex["accuracy"]
+    lines.append(
+        f"  MuJoCo vs reference: max |link angle diff| {acc['max_abs_link_angle_diff_rad']:.2e} rad, "
+        f"rotor {acc['max_abs_rotor_angle_diff_rad']:.2e} rad (tolerance {acc['tolerance_rad']:g}: "
+        f"{'ok' if acc['ok'] else 'FAILED'})"
+    )
+    lines.append(f"Scaling: random UJQSC schedule, {res['settings']['arms_duration_s']:g} s simulated per run")
+    lines.append(
+        f"  {'N':>6}{'raw us/step':>13}{'ctrl us/step':>14}{'ratio':>8}"
+        f"{'raw us/arm':>12}{'ctrl us/arm':>13}{'build s':>9}"
+    )
+    for s in res["scaling"]:
+        r, c = s["rows"]["raw_physics"], s["rows"]["controlled"]
+        lines.append(
+            f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}"
+            f"{r['us_per_arm_step']:>12.3f}{c['us_per_arm_step']:>13.3f}{s['build_s']:>9.2f}"
+        )
+    lines.append("Targets (ratio to raw physics):")
+    for k, t in res["targets"].items():
+        verdict = "n/a" if t["met"] is None else ("met" if t["met"] else "NOT met")
+        ratio = "n/a" if t["ratio"] is None else f"{t['ratio']:.3f}"
+        lines.append(f"  {k:<32}{ratio:>8} <= {t['max_ratio']:g}: {verdict}")
+    return "\n".join(lines)

@@ -1,0 +1,180 @@
+"""The command on the numerical core (reference engine only; MuJoCo is tested elsewhere)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from linear_bounds import min_window_bruteforce
+
+from mjconsensus.cli import main
+from mjconsensus.scenarios.examples import example1, example2, example3
+from mjconsensus.simulation import reference
+from mjconsensus.simulation.trajectory import spread
+
+
+def assert_one_line_error(capsys, code, *needles):
+    out, err = capsys.readouterr()
+    assert code == 2
+    assert err.startswith("mjconsensus: error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err + out
+    for n in needles:
+        assert n in err
+    return err
+
+
+def test_topology_json_example1(capsys):
+    assert main(["topology", "example1", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    s = example1().schedule
+    expected = min_window_bruteforce(list(s.order), [g.weights for g in s.graphs], cyclic=True)
+    assert d["scenario"] == "example1"
+    assert d["ujqsc"] is True and d["exact"] is True
+    assert d["min_intervals"] == expected
+    assert d["window_s"] == pytest.approx(expected * 0.1)
+    assert d["union_roots_paper"] == [1, 2, 3, 4, 5]
+
+
+def test_topology_text(capsys):
+    assert main(["topology", "example2"]) == 0
+    out = capsys.readouterr().out
+    s = example2().schedule
+    expected = min_window_bruteforce(list(s.order), [g.weights for g in s.graphs], cyclic=True)
+    assert "4 graphs on 4 agents" in out
+    assert "quasi-strongly connected: yes" in out
+    assert f"min_intervals: {expected} " in out
+
+
+def test_run_example2_summary(tmp_path, capsys):
+    path = tmp_path / "sub" / "summary.json"
+    code = main(["run", "example2", "--duration", "30", "--dt", "0.05", "--summary", str(path)])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert f"summary written to {path}" in out
+    s = json.loads(path.read_text())
+    assert s["scenario"] == "example2" and s["engine"] == "reference" and s["status"] == "completed"
+    assert s["duration"] == 30.0 and s["dt"] == 0.05 and s["steps"] == 600
+    assert s["time_reached"] == pytest.approx(30.0)
+    assert isinstance(s["wall_time_s"], float) and s["wall_time_s"] > 0
+    final = np.array(s["final_state"])
+    est = np.array(s["final_estimate"])
+    assert final.shape == (4, 4) and est.shape == (4, 4)
+    tr = reference.simulate(example2(), duration=30.0, dt=0.05)
+    np.testing.assert_array_equal(final, tr.final_state)  # JSON floats round-trip exactly
+    np.testing.assert_array_equal(est, tr.estimates[-1])
+    assert s["spread"] == spread(final)
+    assert s["final_estimate_error"] == np.abs(est - final).max()
+
+
+def test_run_example3(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    assert main(["run", "example3", "--summary", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "example3 on reference: completed, 160 steps" in out
+    s = json.loads(path.read_text())
+    sc = example3()
+    assert s["seed"] == sc.seed and s["steps"] == 160 and s["dt"] == 1
+    final = np.array(s["final_state"])
+    assert final.shape == (4, 4)
+    np.testing.assert_array_equal(final, reference.simulate(sc).final_state)
+    assert s["spread"] < 1e-9 * np.abs(final).max()
+
+
+def test_run_example1_on_reference_engine(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    assert (
+        main(["run", "example1", "--engine", "reference", "--duration", "2", "--dt", "0.1", "--summary", str(path)])
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert "final link angles" in out
+    s = json.loads(path.read_text())
+    assert s["engine"] == "reference" and s["steps"] == 20
+    tr = reference.simulate(example1(duration=2.0, dt=0.1))
+    np.testing.assert_array_equal(s["final_q_link"], tr.joints[-1, :, 0])
+    np.testing.assert_array_equal(s["final_q_rotor"], tr.joints[-1, :, 2])
+    assert s["spread_q_link"] == spread(tr.joints[-1, :, 0])
+
+
+@pytest.mark.parametrize("argv", [["run", "nosuch"], ["topology", "nosuch"], ["topology", "nosuch", "--json"]])
+def test_unknown_scenario(argv, capsys):
+    assert_one_line_error(capsys, main(argv), "unknown scenario 'nosuch'", "example1")
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        ([], "a command is needed"),
+        (["run", "example2", "--dt", "-1"], "positive"),
+        (["run", "example2", "--duration", "abc"], "expected a number"),
+        (["run", "example2", "--engine", "bogus"], "invalid choice"),
+        (["run", "example3", "--dt", "0.5"], "dt = 1 step"),
+        (["run", "example1", "--engine", "reference", "--duration", "0.9", "--dt", "0.03"], "not a multiple of dt"),
+        (["run", "example2", "--duration", "1.05", "--dt", "0.1"], "whole number of steps"),
+        (["run", "example2", "--engine", "mujoco"], "robot arms only"),
+        (["run", "example3", "--duration", "10.5"], "whole number of steps"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(argv, needle, capsys):
+    assert_one_line_error(capsys, main(argv), needle)
+
+
+def test_topology_reports_the_union_of_the_graphs_used_only(tmp_path, capsys):
+    """order = [1] uses G1 (2 <- 1) alone: no root, although the three declared graphs form a ring."""
+    text = (
+        'duration = 1.0\ndt = 0.01\n[agent]\nkind = "chain"\ncount = 3\norder = 3\n[gains]\na = [1.0, 2.0]\n'
+        "[[graphs]]\nedges = [[2, 1]]\n[[graphs]]\nedges = [[3, 2]]\n[[graphs]]\nedges = [[1, 3]]\n"
+        '[schedule]\nkind = "periodic"\ndwell = 0.1\norder = [1]\n[initial]\nx = [[1.0, 0, 0], [2.0, 0, 0], [3.0, 0, 0]]\n'
+    )
+    path = tmp_path / "one.toml"
+    path.write_text(text)
+    assert main(["topology", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "connected: no" in out
+    assert "roots of the union of the graphs the schedule uses (G1): none" in out
+    assert main(["topology", str(path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["union_roots_paper"] == [] and d["graphs_used_paper"] == [1]
+
+
+CHAIN5 = (
+    'duration = {duration}\ndt = 0.001\n[agent]\nkind = "chain"\ncount = 5\norder = 2\n[gains]\na = [1.0]\n'
+    "[[graphs]]\nedges = [[2, 1], [4, 1], [5, 3]]\n[[graphs]]\nedges = [[1, 5], [2, 3], [2, 4]]\n"
+    "[[graphs]]\nedges = [[3, 2], [3, 4], [4, 5], [1, 3], [5, 2]]\n[schedule]\n{schedule}\n"
+    "[initial]\nx = [[1.0, 0], [2.0, 0], [3.0, 0], [4.0, 0], [5.0, 0]]\n"
+)
+
+
+def test_topology_window_of_an_explicit_schedule_ending_on_a_rooted_graph(tmp_path, capsys):
+    """G3 has a root alone and holds from 2.1 s to the end: it must not set the window (was 58.4 s)."""
+    switches = "[[0.0, 1], [0.123, 2], [0.5, 3], [0.77, 1], [1.0, 2], [1.3, 3], [1.5, 1], [2.0, 2], [2.1, 3]]"
+    path = tmp_path / "expl.toml"
+    path.write_text(CHAIN5.format(duration=60.0, schedule=f'kind = "explicit"\nswitches = {switches}'))
+    assert main(["topology", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "yes (exact: one graph holds after the last switch, at 2.1 s)" in out
+    assert "a window of 0.6 s always suffices" in out
+    assert "every window length T > 0.5 s (the longest stretch whose graphs' union has no root: [1.5, 2) s)" in out
+    assert "from t = 2.1 s on the last graph, G3, holds and has a root by itself" in out
+    assert "58.4" not in out
+
+
+def test_topology_prints_and_writes_windows_without_float_noise(tmp_path, capsys):
+    """Sums of random dwells carry rounding (0.6000000000000023); the report rounds to 12 digits."""
+    path = tmp_path / "rand.toml"
+    path.write_text(
+        CHAIN5.format(
+            duration=20.0, schedule='kind = "random"\nseed = 11\nmin_dwell = 0.05\nmax_dwell = 0.205\nquantum = 0.01'
+        )
+    )
+    assert main(["topology", str(path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for key in ("window_s", "window_infimum_s"):
+        assert d[key] == float(f"{d[key]:.12g}") and len(repr(d[key])) <= 6, d[key]
+    assert main(["topology", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert f"a window of {d['window_s']!r} s suffices within the 20 s checked" in out
+    assert f"T > {d['window_infimum_s']!r} s" in out
+    assert "by construction every window of 2 p max_dwell = 1.23 s holds a whole round of the 3 graphs" in out

@@ -1,0 +1,261 @@
+"""The rerun recording, read back with rerun's own reader: paths, row counts, values, switches."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rrd_reader import Recording
+
+from mjconsensus.outputs import video
+from mjconsensus.outputs.recording import switch_rows, write_rrd
+from mjconsensus.outputs.scene3d import Geom, Scene3D, VideoFrames
+from mjconsensus.scenarios.examples import example1, example2, example3
+from mjconsensus.simulation.reference import simulate
+
+
+def seconds_ns(t) -> np.ndarray:
+    return np.round(np.asarray(t) * 1e9).astype(np.int64)
+
+
+@pytest.fixture(scope="module")
+def robot_run(tmp_path_factory):
+    sc = example1(duration=1.0)
+    tr = simulate(sc)
+    path = write_rrd(tmp_path_factory.mktemp("rec") / "example1.rrd", sc, tr)
+    return sc, tr, Recording(path), path
+
+
+def test_robot_entity_paths(robot_run):
+    _, tr, rec, _ = robot_run
+    for i in range(1, 6):
+        for leaf in ("q_link", "dq_link", "q_rotor", "dq_rotor", "torque", "xbar", "u"):
+            assert f"arms/arm_{i}/{leaf}" in rec.entities
+    assert {"consensus/spread_q_link", "consensus/spread_q_rotor", "topology/graph", "topology/sigma"} <= rec.entities
+    assert "arms/arm_6/q_link" not in rec.entities and not any(e.startswith("world") for e in rec.entities)
+
+
+def test_robot_series_rows_and_values(robot_run):
+    sc, tr, rec, _ = robot_run
+    T = len(tr.times)
+    idx, q3 = rec.scalars("arms/arm_3/q_link")
+    assert len(idx) == T
+    np.testing.assert_array_equal(idx, seconds_ns(tr.times))
+    assert q3[-1] == tr.joints[-1, 2, 0]
+    np.testing.assert_array_equal(q3, tr.joints[:, 2, 0])
+    _, dq_rotor5 = rec.scalars("arms/arm_5/dq_rotor")
+    np.testing.assert_array_equal(dq_rotor5, tr.joints[:, 4, 3])
+    _, tau1 = rec.scalars("arms/arm_1/torque")
+    np.testing.assert_array_equal(tau1, tr.torques[:, 0])
+    _, xbar2 = rec.scalars("arms/arm_2/xbar")
+    np.testing.assert_allclose(xbar2, tr.states[:, 1] @ sc.gains.K2, rtol=1e-12, atol=1e-12)
+    _, spread = rec.scalars("consensus/spread_q_link")
+    np.testing.assert_allclose(
+        spread, tr.joints[:, :, 0].max(axis=1) - tr.joints[:, :, 0].min(axis=1), rtol=0, atol=1e-12
+    )
+    assert rec.static["arms/arm_4/q_link"]["SeriesLines:names"] == ["arm 4"]
+
+
+def test_graph_logged_exactly_at_switches(robot_run):
+    sc, tr, rec, _ = robot_run
+    idx, edges = rec.column("topology/graph", "GraphEdges:edges")
+    # sigma(t) = mod(10 t, 3) + 1: a new graph every 0.1 s, from t = 0 up to the run's end at
+    # 1.0 s, itself a switch (to G2, the graph the next step would use).
+    np.testing.assert_array_equal(idx, np.arange(11) * 100_000_000)
+    np.testing.assert_array_equal(idx, seconds_ns(tr.times[switch_rows(tr.graph_index)]))
+    graphs = sc.schedule.graphs
+    for k, row in enumerate(edges):
+        got = {(e["first"], e["second"]) for e in row}
+        want = {(str(j), str(i)) for i, j, _ in graphs[k % 3].edges()}  # sender -> receiver
+        assert got == want, f"switch {k}"
+    assert {("1", "2"), ("1", "4"), ("3", "5")} == {(e["first"], e["second"]) for e in edges[0]}  # G1: 2<-1, 4<-1, 5<-3
+    nodes = rec.static["topology/graph"]
+    assert nodes["GraphNodes:node_ids"] == ["1", "2", "3", "4", "5"]
+    from rerun.components import GraphType
+
+    assert nodes["GraphEdges:graph_type"] == [GraphType.Directed.value]
+    t_sigma, sigma = rec.scalars("topology/sigma")
+    np.testing.assert_array_equal(sigma[:-1], np.arange(10) % 3 + 1)
+    assert t_sigma[-1] == seconds_ns(tr.times[-1])
+
+
+def test_blueprint_shows_graph_and_series(robot_run):
+    _, _, rec, _ = robot_run
+    assert rec.blueprints, "no blueprint in the file"
+    text = rec.blueprint_text
+    for name in ("Active communication graph", "Link angles", "Rotor angles", "Spread"):
+        assert name in text
+    assert "Arms (MuJoCo)" not in text  # no scene given
+
+
+def test_observer_scenario_series(tmp_path):
+    sc = example2(duration=0.5)
+    tr = simulate(sc)
+    rec = Recording(write_rrd(tmp_path / "ex2.rrd", sc, tr))
+    T = len(tr.times)
+    for i in range(1, 5):
+        for leaf in ("y", "u", "state/x1", "state/x4", "estimate/x3"):
+            assert f"agents/agent_{i}/{leaf}" in rec.entities
+    assert not any(e.startswith(("arms", "world")) for e in rec.entities)
+    idx, y2 = rec.scalars("agents/agent_2/y")
+    assert len(idx) == T
+    np.testing.assert_array_equal(y2, tr.states[:, 1, 2])  # C = (0, 0, 1, 0): the altitude
+    _, s4 = rec.scalars("agents/agent_4/estimate/x3")
+    np.testing.assert_array_equal(s4, tr.estimates[:, 3, 2])
+    _, spread = rec.scalars("consensus/spread_x3")
+    np.testing.assert_allclose(spread[0], 8000 - 5000)
+    idx, _ = rec.column("topology/graph", "GraphEdges:edges")
+    np.testing.assert_array_equal(idx, np.arange(6) * 100_000_000)  # the end, 0.5 s, is a switch too
+
+
+def test_discrete_uses_step_sequence(tmp_path):
+    sc = example3(duration=12)
+    tr = simulate(sc)
+    rec = Recording(write_rrd(tmp_path / "ex3.rrd", sc, tr))
+    idx, x = rec.scalars("agents/agent_3/state/x1", timeline="step")
+    np.testing.assert_array_equal(idx, np.arange(13))
+    np.testing.assert_array_equal(x, tr.states[:, 2, 0])
+    assert "time" not in rec.temporal["agents/agent_3/state/x1"][0].schema.names
+    steps, _ = rec.column("topology/graph", "GraphEdges:edges", timeline="step")
+    np.testing.assert_array_equal(steps, np.arange(13))  # sigma[k] = mod(k, 4) + 1 changes every step
+    assert "Step" in rec.blueprint_text or "step" in rec.blueprint_text
+
+
+def test_max_rate_decimates_series_not_switches(tmp_path):
+    sc = example1(duration=1.0)
+    tr = simulate(sc)
+    rec = Recording(write_rrd(tmp_path / "dec.rrd", sc, tr, max_rate_hz=50))
+    idx, q = rec.scalars("arms/arm_1/q_link")
+    np.testing.assert_array_equal(idx, np.arange(51) * 20_000_000)  # 0, 20 ms, ..., 1 s
+    np.testing.assert_array_equal(q, tr.joints[::20, 0, 0])
+    idx, _ = rec.column("topology/graph", "GraphEdges:edges")
+    np.testing.assert_array_equal(idx, np.arange(11) * 100_000_000)  # every switch, at full time resolution
+
+
+PENDULUM = """
+<mujoco>
+  <worldbody>
+    <geom name="floor" type="plane" size="1 1 0.1" rgba="0.3 0.3 0.3 1"/>
+    <body name="base" pos="0 0 1">
+      <geom name="mount" type="box" size="0.05 0.05 0.05"/>
+      <body name="pole">
+        <joint name="hinge" type="hinge" axis="0 1 0"/>
+        <geom name="rod" type="capsule" fromto="0 0 0 0 0 -0.5" size="0.02"/>
+        <geom name="bob" type="sphere" pos="0 0 -0.5" size="0.05" rgba="0.8 0.2 0.2 1"/>
+        <geom name="disc" type="cylinder" size="0.06 0.01" zaxis="0 1 0"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def pendulum_scene(n: int):
+    mujoco = pytest.importorskip("mujoco")
+    m = mujoco.MjModel.from_xml_string(PENDULUM)
+    d = mujoco.MjData(m)
+    d.qpos[0] = 1.0
+    qpos = []
+    for _ in range(n):
+        qpos.append(d.qpos.copy())
+        mujoco.mj_step(m, d)
+    return m, np.array(qpos), video.scene_from_qpos(m, np.array(qpos))
+
+
+def test_scene_transforms_and_geometry(tmp_path):
+    sc = example1(duration=0.2)
+    tr = simulate(sc)
+    _, qpos, scene = pendulum_scene(len(tr.times))
+    assert scene.body_names == ["base", "pole"]
+    assert [g.kind for g in scene.geoms] == ["plane", "box", "capsule", "sphere", "cylinder"]
+    rec = Recording(write_rrd(tmp_path / "scene.rrd", sc, tr, scene=scene))
+    assert {
+        "world",
+        "world/base",
+        "world/pole",
+        "world/fixed/floor",
+        "world/base/mount",
+        "world/pole/rod",
+        "world/pole/bob",
+        "world/pole/disc",
+    } <= rec.entities
+    # The base never moves: one static pose. The pole moves: one pose per sample, xyzw.
+    assert "world/base" not in rec.temporal
+    np.testing.assert_allclose(rec.static["world/base"]["Transform3D:translation"], [[0, 0, 1]])
+    idx, quats = rec.column("world/pole", "Transform3D:quaternion")
+    assert len(idx) == len(tr.times)
+    q = np.array([v[0] for v in quats])
+    np.testing.assert_allclose(q, scene.xquat[:, 1][:, [1, 2, 3, 0]], atol=1e-6)
+    # MuJoCo's capsule is centred on its pos; rerun's starts at its origin, so it is shifted by -half_length.
+    rod = rec.static["world/pole/rod"]
+    np.testing.assert_allclose(rod["Capsules3D:lengths"], [0.5], rtol=1e-6)
+    np.testing.assert_allclose(rod["Capsules3D:translations"], [[0, 0, -0.25]], atol=1e-6)
+    np.testing.assert_allclose(rod["Transform3D:translation"], [[0, 0, -0.25]], atol=1e-6)
+    np.testing.assert_allclose(rec.static["world/pole/bob"]["Ellipsoids3D:half_sizes"], [[0.05] * 3], rtol=1e-6)
+    assert "Arms (MuJoCo)" in rec.blueprint_text
+
+
+def test_scene_from_trajectory_extra_and_nested_names(tmp_path):
+    sc = example1(duration=0.01)
+    tr = simulate(sc)
+    T = len(tr.times)
+    xpos = np.zeros((T, 2, 3))
+    xpos[:, 1, 0] = np.linspace(0, 1, T)
+    xquat = np.tile([1.0, 0, 0, 0], (T, 2, 1))
+    geoms = [Geom("arm_1", "box", [0.1, 0.1, 0.1]), Geom("arm_1/link", "sphere", [0.1])]
+    tr.extra["scene"] = Scene3D(["arm_1", "arm_1/link"], xpos, xquat, geoms)
+    rec = Recording(write_rrd(tmp_path / "nested.rrd", sc, tr))
+    # "arm_1/link" under "arm_1" would compose two world poses, so the names are kept flat.
+    moving = [e for e in rec.temporal if e.startswith("world/")]
+    assert moving == ["world/arm_1\\/link"]  # one level, the '/' escaped
+    assert "world/arm_1" in rec.static
+
+
+def test_frames_become_video(tmp_path):
+    sc = example1(duration=0.2)
+    tr = simulate(sc)
+    F = 6
+    images = np.zeros((F, 48, 64, 3), np.uint8)
+    for k in range(F):
+        images[k, :, 8 * k : 8 * k + 8] = 255
+    frames = VideoFrames(np.linspace(0, 0.2, F), images, name="front")
+    rec = Recording(write_rrd(tmp_path / "video.rrd", sc, tr, frames=frames))
+    assert rec.static["camera/front"]["AssetVideo:media_type"] == ["video/mp4"]
+    idx, stamps = rec.column("camera/front", "VideoFrameReference:timestamp")
+    np.testing.assert_array_equal(idx, seconds_ns(frames.times))
+    assert np.all(np.diff(np.array(stamps, dtype=np.int64)) > 0)
+    assert "Camera" in rec.blueprint_text
+
+
+def test_bad_input_is_reported(tmp_path):
+    sc = example1(duration=0.01)
+    tr = simulate(sc)
+    with pytest.raises(ValueError, match="max_rate_hz must be positive"):
+        write_rrd(tmp_path / "x.rrd", sc, tr, max_rate_hz=0)
+    with pytest.raises(ValueError, match="applies to continuous time"):
+        write_rrd(tmp_path / "x.rrd", example3(duration=3), simulate(example3(duration=3)), max_rate_hz=10)
+    with pytest.raises(ValueError, match="N = 4 agents"):
+        write_rrd(tmp_path / "x.rrd", example2(duration=0.1), tr)
+    scene = Scene3D(["b"], np.zeros((3, 1, 3)), np.tile([1.0, 0, 0, 0], (3, 1, 1)), [Geom("b", "sphere", [0.1])])
+    with pytest.raises(ValueError, match="set Scene3D.times"):
+        write_rrd(tmp_path / "x.rrd", sc, tr, scene=scene)
+    with pytest.raises(TypeError, match="scene must be a Scene3D"):
+        write_rrd(tmp_path / "x.rrd", sc, tr, scene={"xpos": 1})
+    odd = VideoFrames([0.0, 0.01], np.zeros((2, 5, 4, 3), np.uint8))
+    with pytest.raises(ValueError, match="must be even"):
+        write_rrd(tmp_path / "odd.rrd", sc, tr, frames=odd)
+    assert not (tmp_path / "odd.rrd").exists(), "a failed write leaves no file behind"
+
+
+def test_scene3d_validation():
+    with pytest.raises(ValueError, match="Geom.kind must be one of"):
+        Geom("b", "mesh", [1.0])
+    with pytest.raises(ValueError, match="capsule needs 2"):
+        Geom("b", "capsule", [0.1])
+    with pytest.raises(ValueError, match="unit quaternion"):
+        Geom("b", "sphere", [0.1], quat=[1, 1, 0, 0])
+    with pytest.raises(ValueError, match=r"xquat must be \(2, 1, 4\)"):
+        Scene3D(["b"], np.zeros((2, 1, 3)), np.zeros((2, 1, 3)), [])
+    with pytest.raises(ValueError, match="not in body_names"):
+        Scene3D(["b"], np.zeros((2, 1, 3)), np.zeros((2, 1, 4)), [Geom("c", "sphere", [0.1])])
+    with pytest.raises(ValueError, match="strictly increasing"):
+        VideoFrames([0.0, 0.0], np.zeros((2, 4, 4, 3), np.uint8))
