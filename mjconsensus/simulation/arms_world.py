@@ -1,13 +1,29 @@
-"""The MuJoCo world of Example 1: N flexible-joint arms composed with dm_control's PyMJCF.
+"""The MuJoCo world of Example 1: N flexible-joint arms in a row.
 
-One arm is one MJCF file (``models/flexible_joint_arm.xml``); the world is
-``models/scene.xml`` with one mount site per arm, and each arm is attached to its site, so
-its names are prefixed ``arm_<i>/`` with ``i = 1..N`` (the paper's numbering).
+One arm is one MJCF file (``models/flexible_joint_arm.xml``); :func:`arm_model` writes a
+scenario's parameters into it (the one function that does). The world is ``models/scene.xml``
+with, per arm ``i = 1..N`` (the paper's numbering), a mount site ``mount_<i>`` and the arm
+attached there, its names prefixed ``arm_<i>/`` (``arm_3/link``, ``arm_3/motor``, ...).
+
+Two builders compose that same world (a test checks that they compile to the same model):
+
+- :func:`build_world`: dm_control's PyMJCF, one ``attach`` per arm: the readable composition,
+  but slow (17 s for 1000 arms).
+- :func:`build_spec`: ``mujoco.MjSpec`` from the arm's XML as :func:`arm_model` writes it. An
+  attach into a spec costs time in proportion to what the spec holds already, so N attaches
+  into the world take O(N^2); the arms are attached in groups of :data:`GROUP` into small specs
+  and the groups into the world, 0.5 s for 1000 arms. :meth:`ArmsWorld.create` uses it.
+
+A compiled world is reused for another scenario of the same structure (same number of arms,
+same arm file): :meth:`ArmsWorld.configure` writes the new parameters, time step and
+integrator into the compiled model instead of compiling again (see :func:`arm_template`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+import hashlib
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
@@ -17,10 +33,22 @@ from dm_control import mjcf
 
 from mjconsensus.theory.robot import RobotParams
 
-__all__ = ["model_path", "arm_model", "build_world", "ArmsWorld", "ARM_SPACING_M", "MOUNT_HEIGHT_M"]
+__all__ = [
+    "model_path",
+    "arm_model",
+    "scene_options",
+    "build_world",
+    "build_spec",
+    "arm_template",
+    "ArmsWorld",
+    "ARM_SPACING_M",
+    "MOUNT_HEIGHT_M",
+    "GROUP",
+]
 
 ARM_SPACING_M = 2.4  # arms in a row along x; each link sweeps a circle of radius 1 m
 MOUNT_HEIGHT_M = 1.3
+GROUP = 32  # arms per intermediate spec in build_spec (about the square root of a large N)
 
 
 def model_path(name: str) -> Path:
@@ -60,38 +88,185 @@ def arm_model(params: RobotParams, *, name: str = "arm") -> mjcf.RootElement:
     return arm
 
 
-def build_world(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator: str = "RK4") -> mjcf.RootElement:
-    """The scene with ``n_arms`` arms attached to mount sites in a row along x."""
-    if int(n_arms) != n_arms or n_arms < 1:
+def scene_options(params: RobotParams, *, dt: float, integrator: str) -> dict:
+    """The world's ``<option>`` values for a scenario: time step [s], integrator name, gravity [m/s^2]."""
+    return {"timestep": float(dt), "integrator": integrator, "gravity": (0.0, 0.0, -float(params.gravity))}
+
+
+def _check_count(n_arms) -> int:
+    if isinstance(n_arms, bool) or int(n_arms) != n_arms or n_arms < 1:
         raise ValueError(f"n_arms must be a positive integer, got {n_arms!r}")
+    return int(n_arms)
+
+
+def _mount(i: int, n_arms: int) -> tuple[float, float, float]:
+    """Where arm ``i`` (1..N) hangs [m]."""
+    return (-(n_arms - 1) * ARM_SPACING_M / 2 + (i - 1) * ARM_SPACING_M, 0.0, MOUNT_HEIGHT_M)
+
+
+def _camera_pos(n_arms: int) -> tuple[float, float, float] | None:
+    """The front camera pulled back so a long row stays in view (None: the scene's own)."""
+    return (0.0, -8.6 * n_arms / 5, 1.5) if n_arms > 5 else None
+
+
+def build_world(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator: str = "RK4") -> mjcf.RootElement:
+    """The scene with ``n_arms`` arms attached to mount sites in a row along x (PyMJCF)."""
+    n_arms = _check_count(n_arms)
     scene = mjcf.from_path(str(model_path("scene.xml")))
-    scene.option.timestep = dt
-    scene.option.integrator = integrator
-    scene.option.gravity = (0.0, 0.0, -params.gravity)
-    x0 = -(n_arms - 1) * ARM_SPACING_M / 2
-    for i in range(1, int(n_arms) + 1):
-        site = scene.worldbody.add(
-            "site", name=f"mount_{i}", pos=(x0 + (i - 1) * ARM_SPACING_M, 0, MOUNT_HEIGHT_M), size=(0.01,)
-        )
+    for key, value in scene_options(params, dt=dt, integrator=integrator).items():
+        setattr(scene.option, key, value)
+    for i in range(1, n_arms + 1):
+        site = scene.worldbody.add("site", name=f"mount_{i}", pos=_mount(i, n_arms), size=(0.01,))
         site.attach(arm_model(params, name=f"arm_{i}"))
-    if n_arms > 5:  # pull the camera back so a long row stays in view
-        cam = scene.find("camera", "front")
-        cam.pos = (0.0, -8.6 * n_arms / 5, 1.5)
+    if _camera_pos(n_arms) is not None:
+        scene.find("camera", "front").pos = _camera_pos(n_arms)
     return scene
 
 
-@dataclass(frozen=True, eq=False)
+def _arm_spec(params: RobotParams) -> mujoco.MjSpec:
+    return mujoco.MjSpec.from_string(arm_model(params).to_xml_string())
+
+
+def _attach_arm(parent: mujoco.MjSpec, arm: mujoco.MjSpec, name: str, pos) -> None:
+    """The arm's worldbody as body ``name`` (as PyMJCF makes it) at ``pos``, names prefixed ``name``."""
+    frame_body = parent.worldbody.add_body(name=name, pos=list(pos))
+    frame_body.add_frame().attach_body(arm.body("base"), name, "")
+
+
+def _set_options(spec: mujoco.MjSpec, options: dict) -> None:
+    spec.option.timestep = options["timestep"]
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{options['integrator'].upper()}")
+    spec.option.gravity = list(options["gravity"])
+
+
+def build_spec(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator: str = "RK4") -> mujoco.MjSpec:
+    """The same world as :func:`build_world`, as a ``mujoco.MjSpec`` (fast; see the module docstring)."""
+    n_arms = _check_count(n_arms)
+    arm = _arm_spec(params)
+    spec = mujoco.MjSpec.from_file(str(model_path("scene.xml")))
+    spec.copy_during_attach = True  # every attach copies the arm
+    _set_options(spec, scene_options(params, dt=dt, integrator=integrator))
+    for i in range(1, n_arms + 1):
+        site = spec.worldbody.add_site(name=f"mount_{i}", pos=list(_mount(i, n_arms)))
+        site.size[0] = 0.01  # the other two entries keep MuJoCo's defaults, as in PyMJCF
+    for first in range(1, n_arms + 1, GROUP):
+        group = mujoco.MjSpec()
+        group.copy_during_attach = True
+        for i in range(first, min(n_arms, first + GROUP - 1) + 1):
+            _attach_arm(group, arm, f"{i}/", _mount(i, n_arms))
+        spec.attach(group, prefix="arm_", frame=spec.worldbody.add_frame())  # "3/link" becomes "arm_3/link"
+    if _camera_pos(n_arms) is not None:
+        spec.camera("front").pos = list(_camera_pos(n_arms))
+    return spec
+
+
+@functools.lru_cache(maxsize=64)
+def arm_template(params: RobotParams) -> mujoco.MjModel:
+    """One arm alone, compiled from :func:`arm_model`, attached as ``arm_1/`` at the origin.
+
+    :meth:`ArmsWorld.configure` copies its per-element values into every arm of a compiled
+    world. Cached by parameters (a sweep that changes other fields compiles it once).
+    """
+    spec = mujoco.MjSpec()
+    spec.copy_during_attach = True
+    _attach_arm(spec, _arm_spec(params), "arm_1/", (0.0, 0.0, 0.0))
+    return spec.compile()
+
+
+# Compiled arrays that belong to one element each, by the element's prefix, and where the count is.
+_OWNED_BY_BODY = {"jnt": "jnt_bodyid", "dof": "dof_bodyid", "geom": "geom_bodyid", "site": "site_bodyid"}
+_OWNED_BY_BODY |= {"cam": "cam_bodyid", "light": "light_bodyid"}
+_IN_ORDER = {"tendon": "ntendon", "wrap": "nwrap", "actuator": "nu", "sensor": "nsensor", "eq": "neq"}
+_COUNT = {"body": "nbody", "jnt": "njnt", "dof": "nv", "geom": "ngeom", "site": "nsite", "cam": "ncam"}
+_COUNT |= {"light": "nlight", "bvh": "nbvh", "qpos": "nq", **_IN_ORDER}
+_QPOS_ARRAYS = ("qpos0", "qpos_spring")  # per qpos entry, not prefixed
+_QPOS_WIDTH = {int(mujoco.mjtJoint.mjJNT_FREE): 7, int(mujoco.mjtJoint.mjJNT_BALL): 4}  # else 1
+
+
+def _arrays(m: mujoco.MjModel, prefix: str) -> dict[str, np.ndarray]:
+    """The model's arrays with one row per element of kind ``prefix``."""
+    if prefix == "qpos":
+        return {name: getattr(m, name) for name in _QPOS_ARRAYS}
+    n = getattr(m, _COUNT[prefix])
+    out = {}
+    for name in dir(m):
+        if name.startswith(prefix + "_"):
+            a = getattr(m, name)
+            if isinstance(a, np.ndarray) and a.shape[:1] == (n,):
+                out[name] = a
+    return out
+
+
+def _ranges(starts, counts) -> np.ndarray:
+    return np.concatenate([np.arange(a, a + c) for a, c in zip(starts, counts)] or [np.zeros(0, int)]).astype(int)
+
+
+def _arm_rows(m: mujoco.MjModel, n_arms: int, one_arm: mujoco.MjModel) -> dict[str, np.ndarray]:
+    """``prefix -> (n_arms, k)`` rows of each arm's elements, arm 1 first, in compiled order.
+
+    A body belongs to arm i if its root (child of the world) is the body ``arm_<i>/``, which is
+    left out itself (it only places the arm); joints, geoms, ... and bounding-volume nodes
+    belong to their body's arm, qpos entries to their joint's; tendons, actuators, ... come arm
+    by arm after the scene's own, in the order the arms were attached (as many per arm as
+    ``one_arm``, the arm compiled alone, has).
+    """
+    roots = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"arm_{i}/") for i in range(1, n_arms + 1)]
+    if min(roots) < 0:
+        raise ValueError("not an arms world: a body arm_<i>/ is missing")
+    body = [np.flatnonzero((m.body_rootid == r) & (np.arange(m.nbody) != r)) for r in roots]
+    has_bvh = [b[m.body_bvhadr[b] >= 0] for b in body]
+    rows = {"body": body, "bvh": [_ranges(m.body_bvhadr[b], m.body_bvhnum[b]) for b in has_bvh]}
+    for prefix, owner in _OWNED_BY_BODY.items():
+        bodies = getattr(m, owner)
+        rows[prefix] = [np.flatnonzero(m.body_rootid[bodies] == r) for r in roots]
+    width = np.array([_QPOS_WIDTH.get(int(t), 1) for t in m.jnt_type], dtype=int)
+    rows["qpos"] = [_ranges(m.jnt_qposadr[j], width[j]) for j in rows["jnt"]]
+    out = {k: np.array(v, dtype=int).reshape(n_arms, -1) for k, v in rows.items()}
+    for prefix, count in _IN_ORDER.items():
+        total, per = getattr(m, count), getattr(one_arm, count)
+        out[prefix] = total - per * n_arms + np.arange(per * n_arms).reshape(n_arms, per)
+    return out
+
+
+def _int_signature(m: mujoco.MjModel) -> str:
+    """A hash of the compiled model's integer arrays: the structure (ids, addresses, types)."""
+    h = hashlib.sha256()
+    for name in sorted(dir(m)):
+        a = getattr(m, name, None)
+        if isinstance(a, np.ndarray) and a.dtype.kind == "i":
+            h.update(name.encode())
+            h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def _mean_statistics(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    """``stat.meanmass`` and ``stat.meaninertia`` as MuJoCo's compiler computes them (``mj_setConst``
+    does not): the mean body mass, and the mean diagonal of the mass matrix at ``qpos0``. The
+    solver scales its tolerance by the latter. Summed in MuJoCo's order, so the bits agree."""
+    mass = 0.0
+    for i in range(1, m.nbody):
+        mass += float(m.body_mass[i])
+    if m.nbody > 1:
+        m.stat.meanmass = mass / (m.nbody - 1)
+    mujoco.mj_resetData(m, d)
+    mujoco.mj_forward(m, d)
+    inertia = 0.0
+    for i in range(m.nv):
+        inertia += float(d.M[m.M_rowadr[i] + m.M_rownnz[i] - 1])
+    if m.nv:
+        m.stat.meaninertia = inertia / m.nv
+
+
+@dataclass(eq=False)
 class ArmsWorld:
     """A compiled world with name-bound index arrays (one entry per arm, arm 1 first).
 
     Attributes:
       model, data: the compiled ``mujoco.MjModel`` / ``mujoco.MjData``.
-      physics: the dm_control ``mjcf.Physics`` they belong to.
       link_qpos, rotor_qpos, link_dof, rotor_dof, actuator: ``(N,)`` int index arrays.
+      params, dt, integrator: what is written in the model now (None if it was made elsewhere).
     """
 
-    mjcf_model: mjcf.RootElement
-    physics: object
     model: mujoco.MjModel
     data: mujoco.MjData
     link_qpos: np.ndarray
@@ -99,30 +274,101 @@ class ArmsWorld:
     link_dof: np.ndarray
     rotor_dof: np.ndarray
     actuator: np.ndarray
+    params: RobotParams | None = None
+    dt: float | None = None
+    integrator: str | None = None
+    _pairs: tuple | None = field(default=None, repr=False)
 
     @classmethod
     def create(cls, params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator: str = "RK4") -> ArmsWorld:
-        scene = build_world(params, n_arms, dt=dt, integrator=integrator)
-        physics = mjcf.Physics.from_mjcf_model(scene)
-        m, d = physics.model.ptr, physics.data.ptr
+        """Build and compile the world of ``n_arms`` arms (:func:`build_spec`)."""
+        model = build_spec(params, n_arms, dt=dt, integrator=integrator).compile()
+        return cls.from_model(model, n_arms, params=params, dt=dt, integrator=integrator)
+
+    @classmethod
+    def from_model(
+        cls,
+        model: mujoco.MjModel,
+        n_arms: int,
+        *,
+        params: RobotParams | None = None,
+        dt: float | None = None,
+        integrator: str | None = None,
+    ) -> ArmsWorld:
+        """Bind a compiled arms world (from either builder) by its element names."""
+        m = model
         # A diverging run must stop with a message, not be reset silently.
         m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
 
         def ids(kind, suffix):
-            return np.array([mujoco.mj_name2id(m, kind, f"arm_{i}/{suffix}") for i in range(1, n_arms + 1)])
+            out = np.array([mujoco.mj_name2id(m, kind, f"arm_{i}/{suffix}") for i in range(1, n_arms + 1)])
+            if len(out) and out.min() < 0:
+                raise ValueError(f"not a world of {n_arms} arms: an element arm_<i>/{suffix} is missing")
+            return out
 
         jl, jr = ids(mujoco.mjtObj.mjOBJ_JOINT, "link"), ids(mujoco.mjtObj.mjOBJ_JOINT, "rotor")
         return cls(
-            scene,
-            physics,
             m,
-            d,
+            mujoco.MjData(m),
             link_qpos=m.jnt_qposadr[jl].copy(),
             rotor_qpos=m.jnt_qposadr[jr].copy(),
             link_dof=m.jnt_dofadr[jl].copy(),
             rotor_dof=m.jnt_dofadr[jr].copy(),
             actuator=ids(mujoco.mjtObj.mjOBJ_ACTUATOR, "motor"),
+            params=params,
+            dt=dt,
+            integrator=integrator,
         )
+
+    def configure(self, params: RobotParams, *, dt: float, integrator: str) -> None:
+        """Write a scenario's parameters, time step and integrator into the compiled model.
+
+        Every arm's per-element arrays (floats and flags: masses, inertias, positions,
+        stiffness, ...) are copied from :func:`arm_template` of ``params``, the options from
+        :func:`scene_options`; ``mj_setConst`` then recomputes what depends on them (subtree
+        masses, ``dof_M0``, inverse weights, ...) and :func:`_mean_statistics` the solver's
+        mean inertia. The result is the model a fresh build compiles, but for three statistics
+        used only for drawing (``stat.meansize``, ``extent``, ``center``, kept from the first
+        build). ``ValueError`` if the world was not built from parameters or the arm compiled
+        with ``params`` has another structure (integer arrays) than the world's: build anew.
+        """
+        if (params, dt, integrator) == (self.params, self.dt, self.integrator):
+            return
+        m = self.model
+        if params != self.params:
+            template = arm_template(params)
+            signature, pairs = self._layout()
+            if _int_signature(template) != signature:
+                raise ValueError("the arm compiled with these parameters has another structure than the world's")
+            for prefix, (rows, src) in pairs.items():
+                if rows.size:
+                    for name, a in _arrays(m, prefix).items():
+                        if a.dtype.kind in "fbu":  # floats and flags; integers are the structure
+                            a[rows.ravel()] = getattr(template, name)[np.tile(src, rows.shape[0])]
+        options = scene_options(params, dt=dt, integrator=integrator)
+        m.opt.timestep = options["timestep"]
+        m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+        m.opt.gravity[:] = options["gravity"]
+        if params != self.params:
+            mujoco.mj_setConst(m, self.data)
+            _mean_statistics(m, self.data)
+        mujoco.mj_resetData(m, self.data)
+        self.params, self.dt, self.integrator = params, dt, integrator
+
+    def _layout(self) -> tuple[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
+        """The world's structure signature and, per element kind, ``(world rows (N, k), one arm's rows (k,))``."""
+        if self._pairs is None:
+            if self.params is None:
+                raise ValueError("this world was not built from parameters (ArmsWorld.create): cannot rewrite them")
+            template = arm_template(self.params)
+            one, pairs = _arm_rows(template, 1, template), {}
+            for prefix, rows in _arm_rows(self.model, self.n_arms, template).items():
+                if rows.shape[1] != one[prefix].shape[1]:
+                    k, k1 = rows.shape[1], one[prefix].shape[1]
+                    raise ValueError(f"each arm of the world has {k} {prefix} entries, one arm alone {k1}")
+                pairs[prefix] = (rows, one[prefix][0])
+            self._pairs = (_int_signature(template), pairs)
+        return self._pairs
 
     @property
     def n_arms(self) -> int:

@@ -7,7 +7,7 @@ by name, from their shapes (float64 and int64: 8 bytes a number):
 - MuJoCo (:func:`~mjconsensus.mujoco_engine.simulate_mujoco`), per sample: ``qpos`` and
   ``qvel`` (2N each), the graph index, then in ``_trajectory`` the four joint columns (4N),
   the states ``x`` (4N), the inputs and torques (N each) and the stacked joints (4N); plus the
-  world itself (PyMJCF model, compiled model and data), about 1 MB an arm.
+  world itself (compiled model and data), about 0.3 MB an arm.
 - reference, continuous time (:func:`~mjconsensus.reference.simulate`), per sample: the
   closed-loop state (``dim = N m``, or ``2 N m`` with observers), a copy of it made while the
   inputs are computed graph by graph and the inputs (N); for robot arms, whose peak comes
@@ -36,7 +36,7 @@ from mjconsensus.theory.schedules import n_steps as schedule_steps
 __all__ = ["MemoryEstimate", "estimate_run_memory", "physical_memory", "check_fits", "format_bytes"]
 
 NUMBER = 8  # bytes of a float64 or int64
-WORLD_BYTES_PER_ARM = 1_000_000  # RSS growth of ArmsWorld.create: 0.99-1.00 MB an arm for 100..1000 arms
+WORLD_BYTES_PER_ARM = 300_000  # RSS growth of ArmsWorld.create (MjSpec): 0.29-0.30 MB an arm for 100..1000 arms
 SEGMENT_BYTES = 300  # peak while step_segments builds its list (intervals and tuples), per segment
 EXPM_WORK_MATRICES = 8  # scipy.linalg.expm's peak, in matrices of the input's size (measured 7-8)
 

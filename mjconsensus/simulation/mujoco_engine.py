@@ -18,6 +18,7 @@ a whole dwell interval, checks for divergence and records ``qpos``/``qvel`` afte
 from __future__ import annotations
 
 import contextlib
+import time
 import warnings
 from collections.abc import Callable, Iterator
 
@@ -185,14 +186,20 @@ def make_controller(kind: str, world: ArmsWorld, params: RobotParams, K1, K2, la
     return ConsensusController(world, params, K1, K2, laplacians), "python"
 
 
-def _check_world(world: ArmsWorld, n_arms: int, dt: float, integrator: str) -> None:
-    opt = world.model.opt
-    if world.n_arms != n_arms:
-        raise ValueError(f"world has {world.n_arms} arms, the scenario {n_arms}")
-    if opt.timestep != dt:
-        raise ValueError(f"world has timestep {opt.timestep:g} s, expected dt = {dt:g} s")
-    if opt.integrator != INTEGRATORS[integrator]:
-        raise ValueError(f"world integrates with {mujoco.mjtIntegrator(opt.integrator).name}, expected {integrator}")
+def _reuse_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrator: str) -> None:
+    """Make ``world`` the scenario's: same arms count, its parameters, dt and integrator written in."""
+    if world.n_arms != scenario.n_agents:
+        raise ValueError(f"world has {world.n_arms} arms, the scenario {scenario.n_agents}")
+    if world.params is None:  # bound from a model made elsewhere: it must already be the scenario's
+        opt = world.model.opt
+        if opt.timestep != dt:
+            raise ValueError(f"world has timestep {opt.timestep:g} s, expected dt = {dt:g} s")
+        if opt.integrator != INTEGRATORS[integrator]:
+            raise ValueError(f"world integrates with {mujoco.mjtIntegrator(opt.integrator).name}, expected {integrator}")
+        mujoco.mj_resetData(world.model, world.data)
+    else:
+        world.configure(scenario.params, dt=dt, integrator=integrator)
+        mujoco.mj_resetData(world.model, world.data)
 
 
 def simulate_mujoco(
@@ -217,9 +224,11 @@ def simulate_mujoco(
     native callback and steps whole dwell intervals in C; ``"python"`` runs
     :class:`ConsensusController` in a Python callback, one ``mj_step`` per Python call;
     ``"auto"`` (default) is native where it can be built, else Python. Both give the same
-    trajectory to rounding. ``world``: an :class:`ArmsWorld` to reuse (reset to ``q0``);
-    it must have the scenario's arms, ``dt`` and integrator. ``trajectory.extra`` names the
-    controller used (``"controller"``).
+    trajectory to rounding. ``world``: an :class:`ArmsWorld` to reuse (reset to ``q0``): it must
+    have the scenario's number of arms; the scenario's parameters, ``dt`` and integrator are
+    written into it (:meth:`ArmsWorld.configure`), so a sweep compiles a world once per
+    structure. ``trajectory.extra`` names the controller used (``"controller"``) and the
+    seconds spent stepping (``"stepping_s"``: everything else is set-up and the trajectory).
     """
     duration = scenario.duration if duration is None else duration
     dt = scenario.dt if dt is None else dt
@@ -234,8 +243,7 @@ def simulate_mujoco(
     if world is None:
         world = ArmsWorld.create(p, scenario.n_agents, dt=dt, integrator=integrator)
     else:
-        _check_world(world, scenario.n_agents, dt, integrator)
-        mujoco.mj_resetData(world.model, world.data)
+        _reuse_world(world, scenario, dt, integrator)
     m, d = world.model, world.data
     world.set_joints(scenario.q0)
     laplacians = scenario.schedule.laplacians()
@@ -252,6 +260,7 @@ def simulate_mujoco(
         ctrl_c_flag() as pressed,
         captured_mujoco_warnings() as texts,
     ):
+        t_start = time.perf_counter()
         try:
             if kind == "native":
                 from mjconsensus.simulation.native import STOP_REASONS, active
@@ -292,6 +301,7 @@ def simulate_mujoco(
             status, message = "diverged", str(e)
         except KeyboardInterrupt:
             status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
+        stepping_s = time.perf_counter() - t_start
     for text in texts:  # warnings that did not stop the run (e.g. a full contact buffer)
         if text not in message:
             warnings.warn(f"MuJoCo: {text}", RuntimeWarning, stacklevel=2)
@@ -303,6 +313,7 @@ def simulate_mujoco(
     traj.extra["world"] = world
     traj.extra["qpos"] = qpos[:n]
     traj.extra["controller"] = kind
+    traj.extra["stepping_s"] = stepping_s
     return traj, warning_counts(d)
 
 
