@@ -190,16 +190,14 @@ def _reuse_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrato
     """Make ``world`` the scenario's: same arms count, its parameters, dt and integrator written in."""
     if world.n_arms != scenario.n_agents:
         raise ValueError(f"world has {world.n_arms} arms, the scenario {scenario.n_agents}")
-    if world.params is None:  # bound from a model made elsewhere: it must already be the scenario's
-        opt = world.model.opt
-        if opt.timestep != dt:
-            raise ValueError(f"world has timestep {opt.timestep:g} s, expected dt = {dt:g} s")
-        if opt.integrator != INTEGRATORS[integrator]:
-            raise ValueError(f"world integrates with {mujoco.mjtIntegrator(opt.integrator).name}, expected {integrator}")
-        mujoco.mj_resetData(world.model, world.data)
-    else:
+    opt = world.model.opt
+    if world.params is not None:
         world.configure(scenario.params, dt=dt, integrator=integrator)
-        mujoco.mj_resetData(world.model, world.data)
+    elif opt.timestep != dt:  # bound from a model made elsewhere: it must be the scenario's already
+        raise ValueError(f"world has timestep {opt.timestep:g} s, expected dt = {dt:g} s")
+    elif opt.integrator != INTEGRATORS[integrator]:
+        raise ValueError(f"world integrates with {mujoco.mjtIntegrator(opt.integrator).name}, expected {integrator}")
+    mujoco.mj_resetData(world.model, world.data)
 
 
 def simulate_mujoco(
