@@ -59,7 +59,7 @@ REQUIRED = {  # what a missing required field should hold, for messages
     "C": "the output row C (y = C x)",
     "K3": "the observer gain column K3",
     "K6": "the observer gain column K6",
-    "edges": "a list of edges [receiver, sender] (paper numbering)",
+    "edges": "a list of edges [receiver, sender] (paper numbering), or generate = 'ring', 'star' or 'random'",
     "dwell": "the dwell time of each graph",
     "switches": "a list of [time, graph number] pairs",
     "seed": "a non-negative integer seed",

@@ -26,6 +26,7 @@ from mjconsensus.scenarios.fields import (
     describe_value,
     multiple_of,
 )
+from mjconsensus.theory.families import FAMILIES, family
 from mjconsensus.theory.gains import (
     ChainGains,
     DiscreteGains,
@@ -215,13 +216,22 @@ def read_observer(ctx: Ctx, raw: Any, kind: str, m: int, A: np.ndarray) -> tuple
 
 
 def read_graphs(ctx: Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
+    """The graphs in ``sigma``'s numbering: each table is one graph, or a generated family of ``split``."""
     if not isinstance(raw, list) or not raw or not all(isinstance(g, dict) for g in raw):
-        ctx.expect("graphs", "one or more [[graphs]] tables, each with edges = [[receiver, sender], ...]", raw)
-    out = []
+        ctx.expect(
+            "graphs",
+            "one or more [[graphs]] tables, each with edges = [[receiver, sender], ...] or generate = 'ring', "
+            "'star' or 'random'",
+            raw,
+        )
+    out: list[Digraph] = []
     for k, g in enumerate(raw):
         path = f"graphs[{k}]"
-        t = Table(ctx, g, path, ("edges",), ("name",))
-        name = ctx.string(f"{path}.name", t.get("name")) if "name" in t else f"G{k + 1}"
+        if "generate" in g:
+            out += _read_family(ctx, g, path, n, first=len(out))
+            continue
+        t = Table(ctx, g, path, ("edges",), ("name",), _FAMILY_ONLY)
+        name = ctx.string(f"{path}.name", t.get("name")) if "name" in t else f"G{len(out) + 1}"
         edges = t.get("edges")
         if not isinstance(edges, list):
             ctx.expect(f"{path}.edges", "a list of edges [receiver, sender] or [receiver, sender, weight]", edges)
@@ -254,6 +264,69 @@ def read_graphs(ctx: Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
             w[i - 1, j - 1] = weight
         out.append(Digraph(w, name=name))
     return tuple(out)
+
+
+_FAMILY_FIELDS = {"ring": (), "star": (), "random": ("seed", "edges_per_agent")}
+_FAMILY_ONLY = {
+    "split": "'split' belongs to a generated family (generate = 'ring', 'star' or 'random')",
+    "weight": "'weight' belongs to a generated family; an edge gives its weight as [receiver, sender, weight]",
+    "seed": "'seed' belongs to a generated family with generate = 'random'",
+    "edges_per_agent": "'edges_per_agent' belongs to a generated family with generate = 'random'",
+}
+
+
+def _read_family(ctx: Ctx, g: dict, path: str, n: int, *, first: int) -> list[Digraph]:
+    """A generated family (:mod:`mjconsensus.theory.families`): ``split`` graphs for the N agents."""
+    kind = ctx.string(f"{path}.generate", g["generate"], FAMILIES)
+    hints = {"edges": "a generated family has no edges: give either edges or generate"}
+    for other, fields in _FAMILY_FIELDS.items():
+        for f in fields:
+            if f not in _FAMILY_FIELDS[kind]:
+                hints[f] = f"{f!r} applies to generate = {other!r} only, this is {kind!r}"
+    t = Table(
+        ctx,
+        g,
+        path,
+        ("generate", *(("seed",) if kind == "random" else ())),
+        ("name", "split", "weight", *(("edges_per_agent",) if kind == "random" else ())),
+        hints,
+    )
+    seed, per = None, 1
+    if kind == "random":
+        seed = ctx.integer(f"{path}.seed", t.get("seed"), "a non-negative integer seed", lo=0)
+        if n < 2:
+            ctx.error(
+                f"{path}.generate",
+                "expected at least 2 agents for random graphs (each receives from another), found N = 1",
+            )
+        if "edges_per_agent" in t:
+            per = ctx.integer(
+                f"{path}.edges_per_agent",
+                t.get("edges_per_agent"),
+                f"a whole number 1..{n - 1} of distinct agents each agent receives from (N = {n} agents)",
+                lo=1,
+                hi=n - 1,
+            )
+    n_edges = {"ring": n if n > 1 else 0, "star": n - 1, "random": n * per}[kind]
+    split = 1
+    if "split" in t:
+        split = ctx.integer(
+            f"{path}.split",
+            t.get("split"),
+            f"a whole number 1..{max(1, n_edges)} of graphs to deal the edges into (no graph left empty: "
+            f"this family has {n_edges} edges for N = {n} agents)",
+            lo=1,
+            hi=max(1, n_edges),
+        )
+    weight = 1.0
+    if "weight" in t:
+        weight = ctx.positive(f"{path}.weight", t.get("weight"), "a positive weight for every edge")
+    if "name" in t:
+        base = ctx.string(f"{path}.name", t.get("name"))
+        names = [base] if split == 1 else [f"{base} {j + 1}" for j in range(split)]
+    else:
+        names = [f"G{first + j + 1}" for j in range(split)]
+    return list(family(kind, n, split=split, edges_per_agent=per, seed=seed, weight=weight, names=names))
 
 
 def _off_grid(ctx: Ctx, path: str, what: str, v: Any, dt: float, discrete: bool, name: str = "dt"):
