@@ -2,4 +2,5 @@ import sys
 
 from mjconsensus.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":  # also when multiprocessing spawns a worker from `python -m mjconsensus`
+    sys.exit(main())

@@ -20,14 +20,14 @@ PACKAGE = Path(mjconsensus.__file__).resolve().parent
 LAYERS = ["_util", "theory", "scenarios", "simulation", "outputs", "studies", "cli"]
 TOP = len(LAYERS)  # mjconsensus/__init__.py and __main__.py: the public API and `python -m`
 # What each layer may import from outside the standard library and numpy/scipy (besides its own package).
-HEAVY = {"mujoco", "dm_control", "rerun", "matplotlib"}
+HEAVY = {"mujoco", "dm_control", "rerun", "matplotlib", "dask", "distributed", "pyarrow"}
 ALLOWED_HEAVY = {
     "_util": set(),
     "theory": set(),
     "scenarios": set(),
     "simulation": {"mujoco", "dm_control"},
     "outputs": {"mujoco", "rerun", "matplotlib"},  # rendering frames, the recording, the figures
-    "studies": {"mujoco"},
+    "studies": {"mujoco", "matplotlib", "dask", "distributed", "pyarrow"},  # sweeps: Dask, Parquet, figures
     "cli": set(),
 }
 

@@ -6,7 +6,7 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
-__all__ = ["progress_hook"]
+__all__ = ["progress_hook", "count_bar"]
 
 
 @contextmanager
@@ -37,6 +37,34 @@ def progress_hook(
     def hook(done: int, total: int) -> None:
         bar.update(done - last[0])
         last[0] = done
+
+    try:
+        yield hook
+    finally:
+        bar.close()
+
+
+@contextmanager
+def count_bar(
+    total: int, *, enabled: bool | None = None, desc: str = "", unit: str = "case"
+) -> Iterator[Callable[[int], None]]:
+    """Yield ``hook(failures)``, which counts one more item done and shows the failures so far.
+
+    A tqdm bar (done of ``total``, rate, time left) on a terminal, as :func:`progress_hook`
+    decides; otherwise the hook does nothing.
+    """
+    if enabled is None:
+        enabled = sys.stdout.isatty() and sys.stderr.isatty()
+    if not enabled or total <= 0:
+        yield lambda failures: None
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit=unit, leave=False, file=sys.stderr, dynamic_ncols=True)
+
+    def hook(failures: int) -> None:
+        bar.set_postfix_str(f"{failures} failed" if failures else "", refresh=False)
+        bar.update(1)
 
     try:
         yield hook

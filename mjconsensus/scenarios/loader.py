@@ -66,6 +66,7 @@ __all__ = [
     "resolve",
     "load",
     "from_document",
+    "with_overrides",
     "dumps",
 ]
 
@@ -201,6 +202,15 @@ def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenar
 
 
 _PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")
+
+
+def with_overrides(doc: dict, overrides: Mapping[str, Any], *, file: str = "<scenario>") -> dict:
+    """A copy of the parsed document ``doc`` with ``overrides`` (dotted field names) set, unvalidated."""
+    doc = copy.deepcopy(doc)
+    for key, value in overrides.items():
+        if value is not None:
+            _set_field(doc, key, value, file)
+    return doc
 
 
 def _set_field(doc: Any, key: str, value: Any, file: str) -> None:

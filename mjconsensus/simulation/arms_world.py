@@ -38,6 +38,7 @@ __all__ = [
     "arm_model",
     "scene_options",
     "build_world",
+    "pymjcf_model",
     "build_spec",
     "arm_template",
     "ArmsWorld",
@@ -121,6 +122,11 @@ def build_world(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrato
     if _camera_pos(n_arms) is not None:
         scene.find("camera", "front").pos = _camera_pos(n_arms)
     return scene
+
+
+def pymjcf_model(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator: str = "RK4") -> mujoco.MjModel:
+    """:func:`build_world` compiled (by dm_control's ``mjcf.Physics``): the reference for :func:`build_spec`."""
+    return mjcf.Physics.from_mjcf_model(build_world(params, n_arms, dt=dt, integrator=integrator)).model.ptr
 
 
 def _arm_spec(params: RobotParams) -> mujoco.MjSpec:

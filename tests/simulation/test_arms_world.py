@@ -11,10 +11,9 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 import pytest
-from dm_control import mjcf
 
 from mjconsensus.scenarios.examples import example1
-from mjconsensus.simulation.arms_world import ArmsWorld, build_spec, build_world
+from mjconsensus.simulation.arms_world import ArmsWorld, build_spec, pymjcf_model
 from mjconsensus.simulation.mujoco_engine import simulate_mujoco
 from mjconsensus.theory.robot import RobotParams
 
@@ -72,15 +71,14 @@ def _random_params(rng) -> RobotParams:
 @pytest.mark.parametrize("n", [1, 5, 40])  # 40 > 32: two groups of arms
 def test_fast_world_is_the_pymjcf_world(n):
     p = RobotParams(mass=1.3, gravity=9.7, rotor_inertia=2.1, link_inertia=1.4, com_length=0.7, stiffness=3.3)
-    slow = mjcf.Physics.from_mjcf_model(build_world(p, n, dt=2e-3, integrator="Euler")).model.ptr
+    slow = pymjcf_model(p, n, dt=2e-3, integrator="Euler")
     fast = build_spec(p, n, dt=2e-3, integrator="Euler").compile()
     assert _differences(fast, slow) == []
 
 
 def test_fast_world_runs_the_pymjcf_trajectory():
     sc = example1(duration=1.0)
-    physics = mjcf.Physics.from_mjcf_model(build_world(sc.params, 5))
-    slow_world = ArmsWorld.from_model(physics.model.ptr, 5)
+    slow_world = ArmsWorld.from_model(pymjcf_model(sc.params, 5), 5)
     slow, _ = simulate_mujoco(sc, world=slow_world)
     fast, _ = simulate_mujoco(sc, world=ArmsWorld.create(sc.params, 5))
     np.testing.assert_array_equal(fast.joints, slow.joints)

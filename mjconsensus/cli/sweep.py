@@ -1,0 +1,165 @@
+"""``mjconsensus sweep`` (many scenario variants on Dask, into Parquet) and ``mjconsensus sweep-report``."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from mjconsensus.cli.common import UsageError, positive, positive_float
+
+__all__ = ["add_parsers", "cmd_sweep", "cmd_sweep_report"]
+
+
+def add_parsers(sub) -> None:
+    s = sub.add_parser(
+        "sweep",
+        help="run every case of a sweep file on a Dask cluster into a Parquet table",
+        description="Run the cases of SWEEP (docs/sweeps.md) on a local Dask cluster (one single-threaded worker "
+        "process per core) or an existing one (--scheduler), one row per case in --out as cases finish.",
+    )
+    s.add_argument("sweep", nargs="?", type=Path, help="the sweep file (.toml)")
+    s.add_argument("--out", type=Path, metavar="PATH", help="the results table (.parquet)")
+    s.add_argument("--workers", type=positive(int), metavar="N", help="local worker processes (default: one per core)")
+    s.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="send the cases to the Dask cluster at this scheduler (tcp://HOST:PORT) instead of a local one",
+    )
+    s.add_argument("--resume", action="store_true", help="run only the cases not yet in --out (and its parts)")
+    s.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)"
+    )
+    s.add_argument(
+        "--bench",
+        action="store_true",
+        help="measure instead: cases/s on 1 and 2 workers, per-case overhead, the 1000-arm world's build time",
+    )
+    s.add_argument("--bench-cases", type=positive(int), default=24, metavar="K", help="--bench: cases per run (24)")
+    s.add_argument(
+        "--bench-duration", type=positive_float, default=10.0, metavar="S", help="--bench: simulated s per case (10)"
+    )
+    s.add_argument("--json", type=Path, metavar="PATH", help="--bench: also write the figures as JSON")
+    s.set_defaults(handler=cmd_sweep)
+
+    r = sub.add_parser(
+        "sweep-report",
+        help="a figure of a metric over a sweep's axes, and the fraction of cases that agreed",
+        description="Plot METRIC over the axis --x (lines, one per value of --y) or over --x and --y (--kind "
+        "heatmap), cases that did not agree marked; print a Markdown table of the fraction that agreed per value.",
+    )
+    r.add_argument("results", type=Path, help="a table written by mjconsensus sweep (.parquet)")
+    r.add_argument("--x", metavar="FIELD", help="the axis along x (default: the sweep's first axis)")
+    r.add_argument("--y", metavar="FIELD", help="a second axis: one line per value, or the heat map's y")
+    r.add_argument("--metric", metavar="NAME", help="the column to plot (default: time_to_agreement_s, else spread)")
+    r.add_argument("--kind", choices=("lines", "heatmap"), help="default: heatmap with --y, lines without")
+    r.add_argument("--out", type=Path, metavar="FIG", help="write the figure here (.png, .pdf or .svg)")
+    r.add_argument("--table", type=Path, metavar="PATH", help="also write the Markdown table here")
+    r.set_defaults(handler=cmd_sweep_report)
+
+
+def cmd_sweep(args) -> int:
+    if args.bench:
+        return _bench(args)
+    if args.sweep is None:
+        raise UsageError("sweep: expected a sweep file (or --bench)")
+    if args.out is None:
+        raise UsageError("sweep: expected --out PATH, the results table (.parquet)")
+    if args.workers is not None and args.scheduler is not None:
+        raise UsageError("--workers sets the size of the local cluster; with --scheduler the cluster has its own")
+    from mjconsensus.outputs.paths import check_output_file
+    from mjconsensus.studies.sweep import load_sweep
+    from mjconsensus.studies.sweep_run import run_sweep
+
+    sweep = load_sweep(args.sweep)  # every case validated: a bad one is a ScenarioError, exit 2
+    try:
+        if args.out.resolve() in (Path(sweep.file).resolve(), Path(sweep.base_file).resolve()):
+            raise ValueError(f"--out {args.out} is an input of the sweep; writing it would overwrite it")
+        check_output_file(args.out, "results table")
+        where = args.scheduler or f"{args.workers or 'one per core'} local worker(s)"
+        print(f"{args.sweep}: {len(sweep.cases)} cases, on {where}", file=sys.stderr)
+        outcome = run_sweep(
+            sweep,
+            args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            progress=False if args.no_progress else None,
+        )
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    counts = ", ".join(f"{n} {status}" for status, n in sorted(outcome.counts.items()))
+    print(
+        f"{outcome.out}: {len(outcome.rows)} of {outcome.total} cases ({counts}); {outcome.ran} run now in "
+        f"{outcome.elapsed_s:.1f} s"
+        + (f" on {outcome.workers} workers" if outcome.workers else "")
+        + (f", {outcome.done_before} done before" if outcome.done_before else "")
+    )
+    if outcome.counts.get("error"):
+        print(f"mjconsensus: {outcome.counts['error']} cases raised: see their message column", file=sys.stderr)
+    if outcome.interrupted:
+        print("mjconsensus: interrupted; run again with --resume to finish the sweep", file=sys.stderr)
+        return 130
+    return 0
+
+
+def cmd_sweep_report(args) -> int:
+    from mjconsensus.studies.sweep_report import (
+        agreement_markdown,
+        default_metric,
+        load_table,
+        sweep_figure,
+        write_figure,
+    )
+
+    try:
+        if args.out is not None:
+            from mjconsensus.outputs.figures import plot_format
+            from mjconsensus.outputs.paths import check_output_file
+
+            plot_format(args.out)
+            check_output_file(args.out, "figure")
+        if args.table is not None:
+            from mjconsensus.outputs.paths import check_output_file
+
+            check_output_file(args.table, "table")
+        t = load_table(args.results)
+        if not t.axes:
+            raise ValueError(f"{args.results}: the sweep has no axes (one case): nothing to plot against")
+        x = args.x or t.axes[0]
+        metric = args.metric or default_metric(t)
+        kind = args.kind or ("heatmap" if args.y else "lines")
+        fig = sweep_figure(t, x=x, y=args.y, metric=metric, kind=kind)
+        text = agreement_markdown(t, [x] + ([args.y] if args.y else []), metric=metric)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    print(text, end="")
+    if args.table is not None:
+        args.table.write_text(text)
+        print(f"table written to {args.table}")
+    if args.out is not None:
+        print(f"figure written to {write_figure(fig, args.out)}")
+    return 0
+
+
+def _bench(args) -> int:
+    from mjconsensus.studies.sweep_bench import format_report, run_sweep_bench
+
+    if args.sweep is not None or args.out is not None or args.resume:
+        raise UsageError("--bench runs its own cases: it takes no sweep file, --out or --resume")
+    if args.json is not None:
+        from mjconsensus.outputs.paths import check_output_file
+
+        try:
+            check_output_file(args.json, "benchmark JSON")
+        except ValueError as e:
+            raise UsageError(str(e)) from None
+    report = run_sweep_bench(
+        cases=args.bench_cases, duration=args.bench_duration, log=lambda m: print(m, file=sys.stderr)
+    )
+    print(format_report(report))
+    if args.json is not None:
+        import json
+
+        args.json.write_text(json.dumps(report, indent=2) + "\n")
+        print(f"JSON written to {args.json}")
+    return 0

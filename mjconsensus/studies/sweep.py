@@ -1,0 +1,336 @@
+"""Sweep files: a base scenario and the fields that vary, expanded into validated cases.
+
+A sweep file (TOML, docs/sweeps.md)::
+
+    base = "example1"             # a shipped name, or a scenario file (relative to this file)
+    allow_unproven = false        # optional: run cases whose theorem conditions fail
+    [set]                         # optional: fields set in every case
+    duration = 30.0
+    [grid]                        # optional: the product of these lists
+    "schedule.dwell" = [0.05, 0.1, 0.2]
+    [random]                      # optional: `count` draws with `seed`, crossed with the grid
+    count = 20
+    seed = 7
+    "initial.seed" = { integers = [1, 1000000] }
+
+Fields are the dotted names of the scenario file (``graphs[0].seed``; quoted or not). Random
+axes draw from ``integers = [lo, hi]`` (both ends included), ``uniform = [lo, hi]``,
+``loguniform = [lo, hi]`` or ``choice = [v, ...]``; one generator
+``numpy.random.default_rng(seed)`` makes ``count`` draws, each axis in file order within a
+draw, and every grid point runs the same draws. Cases are numbered from 0: grid points in
+order (the last axis fastest), the draws within each.
+
+Every case is built and validated here, before anything runs; one that fails refuses the
+whole sweep with a one-line :class:`SweepError` naming the sweep file, the case, its values
+and the scenario field. A case's id is a hash of the mjconsensus version, the resolved
+scenario (:func:`~mjconsensus.scenarios.writer.dumps`) and its field values: the same file
+gives the same ids on any machine, and ``--resume`` finds what is done by them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import sys
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mjconsensus.scenarios.fields import Ctx, ScenarioError, Table
+from mjconsensus.scenarios.loader import from_document, scenario_file, with_overrides
+from mjconsensus.scenarios.types import Scenario
+from mjconsensus.scenarios.writer import dumps
+from mjconsensus.simulation.runner import default_engine
+
+__all__ = [
+    "SweepError",
+    "Case",
+    "Sweep",
+    "load_sweep",
+    "loads_sweep",
+    "case_scenario",
+    "canonical",
+    "package_version",
+    "DISTRIBUTIONS",
+    "MAX_CASES",
+]
+
+DISTRIBUTIONS = ("integers", "uniform", "loguniform", "choice")
+MAX_CASES = 1_000_000  # beyond this a sweep file is surely a typo
+
+
+class SweepError(ScenarioError):
+    """A bad sweep file or a case that does not validate (one line; exit status 2 on the command line)."""
+
+
+def canonical(value: Any) -> str:
+    """The JSON text of a field value, keys sorted: what case ids hash and non-scalar columns hold."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One scenario variant.
+
+    Attributes:
+      index: its number in the sweep, from 0.
+      values: the axes' values (axis name -> value), in axis order.
+      fields: everything set in the base scenario: ``[set]`` and the values.
+      case_id: 16 hex digits (see the module docstring).
+      engine: the engine it runs on (the scenario's own, else MuJoCo for robot arms).
+      seeds: ``initial``, ``schedule`` (None where not random) and ``graphs`` (the seeds of the
+        random graph families, in order).
+    """
+
+    index: int
+    values: dict[str, Any]
+    fields: dict[str, Any]
+    case_id: str
+    engine: str
+    seeds: dict[str, Any]
+
+    def describe(self) -> str:
+        """``agent.count = 5, schedule.dwell = 0.1`` (or ``no axes``)."""
+        return ", ".join(f"{k} = {canonical(v)}" for k, v in self.values.items()) or "no axes"
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A parsed sweep file with its cases, all validated.
+
+    Attributes:
+      file: the sweep file's label (its path) for messages.
+      text: the sweep file's text (kept in the results' metadata).
+      base: ``base`` as written; base_file: the scenario file it names; base_text: its text.
+      allow_unproven: run cases whose theorem conditions fail (their ``unproven`` is recorded).
+      grid_axes, random_axes: axis names in file order; axes: both, grid first.
+      cases: every case, in order.
+    """
+
+    file: str
+    text: str
+    base: str
+    base_file: str
+    base_text: str
+    allow_unproven: bool
+    grid_axes: tuple[str, ...]
+    random_axes: tuple[str, ...]
+    cases: tuple[Case, ...]
+
+    @property
+    def axes(self) -> tuple[str, ...]:
+        return self.grid_axes + self.random_axes
+
+    @property
+    def base_name(self) -> str:
+        return Path(self.base_file).stem
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read, expand and validate a sweep file (:class:`SweepError` on any problem)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SweepError("sweep file not found", file=str(path)) from None
+    except IsADirectoryError:
+        raise SweepError("expected a sweep file, found a directory", file=str(path)) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise SweepError(f"cannot read the sweep file: {e}", file=str(path)) from None
+    return loads_sweep(text, file=str(path), folder=path.parent)
+
+
+def loads_sweep(text: str, *, file: str = "<sweep>", folder: str | Path = ".") -> Sweep:
+    """A sweep from TOML text; a relative ``base`` path is taken from ``folder``."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise SweepError(f"TOML syntax error: {e}", file=file) from None
+    ctx = Ctx(file)
+    top = Table(ctx, doc, "", ("base",), ("description", "allow_unproven", "set", "grid", "random"))
+    if "description" in top:
+        ctx.string("description", top.get("description"))
+    base = ctx.string("base", top.get("base"))
+    allow = top.get("allow_unproven", False)
+    if not isinstance(allow, bool):
+        ctx.expect("allow_unproven", "true or false", allow)
+    fixed = _flat(ctx, "set", top.get("set", {}))
+    grid = _read_grid(ctx, top.get("grid", {}))
+    count, seed, dists = _read_random(ctx, top.get("random"))
+    for name in grid:
+        if name in fixed:
+            ctx.error(f'grid["{name}"]', "expected each field in one of [set], [grid], [random], found it in [set] too")
+    for name in dists:
+        if name in fixed or name in grid:
+            where = "[set]" if name in fixed else "[grid]"
+            ctx.error(
+                f'random["{name}"]', f"expected each field in one of [set], [grid], [random], found it in {where} too"
+            )
+    n_points = math.prod(len(v) for v in grid.values())
+    total = n_points * (count if dists else 1)
+    if total > MAX_CASES:
+        ctx.error("grid" if not dists else "random.count", f"expected at most {MAX_CASES} cases, found {total}")
+
+    base_path = _base_file(ctx, base, Path(folder))
+    try:
+        base_text = base_path.read_text(encoding="utf-8")
+        base_doc = tomllib.loads(base_text)
+    except (OSError, UnicodeDecodeError) as e:
+        raise SweepError(f"cannot read the base scenario {base_path}: {e}", file=file, field="base") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SweepError(f"{base_path}: TOML syntax error: {e}", file=file, field="base") from None
+
+    draws = _draws(count, seed, dists) if dists else [{}]
+    cases: list[Case] = []
+    seen: dict[str, int] = {}
+    version = package_version()
+    for point in itertools.product(*grid.values()):
+        for draw in draws:
+            values = {**dict(zip(grid, point)), **draw}
+            fields = {**fixed, **values}
+            case = _build_case(file, len(cases), values, fields, base_doc, str(base_path), allow, version)
+            if case.case_id in seen:
+                raise SweepError(
+                    f"case {case.index} ({case.describe()}) repeats case {seen[case.case_id]}: expected every case "
+                    "to differ (random draws that coincide: widen the range, draw fewer, or list the values in [grid])",
+                    file=file,
+                )
+            seen[case.case_id] = case.index
+            cases.append(case)
+    return Sweep(file, text, base, str(base_path), base_text, allow, tuple(grid), tuple(dists), tuple(cases))
+
+
+def case_scenario(base_doc: dict, base_file: str, fields: Mapping[str, Any], *, allow_unproven: bool) -> Scenario:
+    """The scenario of one case: the base document with ``fields`` set, validated (ScenarioError)."""
+    return from_document(
+        base_doc, file=base_file, default_name=Path(base_file).stem, allow_unproven=allow_unproven, overrides=fields
+    )
+
+
+def package_version() -> str:
+    """mjconsensus's version (the package top is loaded before any of its modules; a layer may not import it)."""
+    return sys.modules["mjconsensus"].__version__
+
+
+def _build_case(file, index, values, fields, base_doc, base_file, allow, version) -> Case:
+    describe = ", ".join(f"{k} = {canonical(v)}" for k, v in values.items()) or "no axes"
+    try:
+        sc = case_scenario(base_doc, base_file, fields, allow_unproven=allow)
+    except ScenarioError as e:
+        raise SweepError(f"case {index} ({describe}): {e}", file=file) from None
+    digest = hashlib.sha256("\n".join((version, dumps(sc), canonical(fields))).encode()).hexdigest()[:16]
+    doc = with_overrides(base_doc, fields, file=base_file)
+    graph_seeds = [g["seed"] for g in doc.get("graphs", []) if isinstance(g, dict) and g.get("generate") == "random"]
+    seeds = {"initial": sc.seed, "schedule": getattr(sc.schedule, "seed", None), "graphs": graph_seeds}
+    return Case(index, values, fields, digest, default_engine(sc), seeds)
+
+
+def _base_file(ctx: Ctx, base: str, folder: Path) -> Path:
+    candidate = folder / base
+    spec = str(candidate) if (base.endswith(".toml") or candidate.is_file()) else base
+    try:
+        return scenario_file(spec)
+    except ScenarioError as e:
+        ctx.error("base", e.reason if e.file is None else f"{e.file}: {e.reason}")
+    raise AssertionError("unreachable")
+
+
+def _flat(ctx: Ctx, section: str, raw: Any, prefix: str = "") -> dict[str, Any]:
+    """``{"schedule": {"dwell": 1}}`` (an unquoted dotted key) as ``{"schedule.dwell": 1}``."""
+    if not isinstance(raw, dict):
+        ctx.expect(section if not prefix else f'{section}["{prefix}"]', "a table of dotted field names", raw)
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        name = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, dict) and not (section == "random" and _is_distribution(value)):
+            out.update(_flat(ctx, section, value, name))
+        else:
+            out[name] = value
+    return out
+
+
+def _is_distribution(value: dict) -> bool:
+    return len(value) == 1 and next(iter(value)) in DISTRIBUTIONS
+
+
+def _read_grid(ctx: Ctx, raw: Any) -> dict[str, list]:
+    grid = _flat(ctx, "grid", raw)
+    for name, values in grid.items():
+        path = f'grid["{name}"]'
+        if not isinstance(values, list) or not values:
+            ctx.expect(path, "a non-empty list of values for this field", values)
+        for k, v in enumerate(values):
+            if canonical(v) in (canonical(w) for w in values[:k]):
+                ctx.error(path, f"expected distinct values, found {canonical(v)} twice")
+    return grid
+
+
+def _read_random(ctx: Ctx, raw: Any) -> tuple[int, int, dict[str, tuple[str, list]]]:
+    if raw is None:
+        return 0, 0, {}
+    if not isinstance(raw, dict):
+        ctx.expect("random", "a table with count, seed and the fields to draw", raw)
+    rest = {k: v for k, v in raw.items() if k not in ("count", "seed")}
+    dists: dict[str, tuple[str, list]] = {}
+    for name, spec in _flat(ctx, "random", rest).items():
+        path = f'random["{name}"]'
+        if not (isinstance(spec, dict) and _is_distribution(spec)):
+            ctx.expect(
+                path,
+                "one of { integers = [lo, hi] }, { uniform = [lo, hi] }, { loguniform = [lo, hi] }, "
+                "{ choice = [value, ...] }",
+                spec,
+            )
+        kind, args = next(iter(spec.items()))
+        path = f"{path}.{kind}"
+        if kind == "choice":
+            if not isinstance(args, list) or not args:
+                ctx.expect(path, "a non-empty list of values", args)
+        else:
+            if not (isinstance(args, list) and len(args) == 2):
+                ctx.expect(path, "a pair [lo, hi]", args)
+            if kind == "integers":
+                lo, hi = (ctx.integer(f"{path}[{i}]", args[i], "an integer") for i in (0, 1))
+                if lo > hi:
+                    ctx.error(path, f"expected lo <= hi, found [{lo}, {hi}]")
+            else:
+                lo, hi = (ctx.number(f"{path}[{i}]", args[i]) for i in (0, 1))
+                if not lo < hi:
+                    ctx.error(path, f"expected lo < hi, found [{lo:g}, {hi:g}]")
+                if kind == "loguniform" and lo <= 0:
+                    ctx.error(path, f"expected 0 < lo (a log-uniform draw), found lo = {lo:g}")
+        dists[name] = (kind, args)
+    if not dists:
+        if raw:
+            ctx.error("random", "expected fields to draw besides count and seed, found none")
+        return 0, 0, {}
+    for key in ("count", "seed"):
+        if key not in raw:
+            ctx.error(f"random.{key}", "missing: a required field with random draws")
+    count = ctx.integer("random.count", raw["count"], "a whole number of draws >= 1", lo=1)
+    seed = ctx.integer("random.seed", raw["seed"], "a non-negative integer seed", lo=0)
+    return count, seed, dists
+
+
+def _draws(count: int, seed: int, dists: dict[str, tuple[str, list]]) -> list[dict[str, Any]]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(count):
+        draw: dict[str, Any] = {}
+        for name, (kind, args) in dists.items():
+            if kind == "integers":
+                draw[name] = int(rng.integers(args[0], args[1], endpoint=True))
+            elif kind == "uniform":
+                draw[name] = float(rng.uniform(args[0], args[1]))
+            elif kind == "loguniform":
+                draw[name] = float(math.exp(rng.uniform(math.log(args[0]), math.log(args[1]))))
+            else:
+                draw[name] = args[int(rng.integers(len(args)))]
+        out.append(draw)
+    return out

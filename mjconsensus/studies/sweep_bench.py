@@ -1,0 +1,141 @@
+"""``mjconsensus sweep --bench``: what a sweep costs beside its simulations.
+
+1. Building the 1000-arm world: :meth:`ArmsWorld.create` (MjSpec) against PyMJCF
+   (:func:`build_world` and ``mjcf.Physics``), each compiled once.
+2. Throughput: ``cases`` cases of ``duration`` s of Example 1 on MuJoCo (the grid is the
+   dwell time, 0.05 s, 0.06 s, ...: the same cost each), on a LocalCluster of 1 and then of 2
+   single-threaded workers. Each cluster first runs a warm-up sweep of two cases per worker
+   (imports, the compiled controller, the world), then the timed one; cases/s is cases over
+   the timed sweep's whole wall time (connecting, submitting, gathering, writing the table).
+3. Per-case overhead, everything but stepping, as a fraction: on the worker,
+   ``1 - sum(step_time_s) / sum(wall_time_s)`` (building the scenario, writing its parameters
+   into the world, the trajectory and summary); end to end,
+   ``1 - sum(step_time_s) / (workers x wall time of the sweep)``.
+
+The machine's load average is recorded before and after: on a shared machine the other
+processes take cores from the 2-worker run first.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["run_sweep_bench", "format_report", "TARGETS"]
+
+TARGETS = {"speedup_2_vs_1": 1.8, "overhead_fraction": 0.05, "build_1000_s": 2.0}
+
+
+def _sweep_text(cases: int, duration: float, first_dwell: float = 0.05) -> str:
+    dwells = ", ".join(f"{first_dwell + 0.01 * k:.2f}" for k in range(cases))
+    return f'base = "example1"\n[set]\nduration = {duration!r}\n[grid]\n"schedule.dwell" = [{dwells}]\n'
+
+
+def _build_times(log) -> dict:
+    from mjconsensus.simulation.arms_world import ArmsWorld, pymjcf_model
+    from mjconsensus.theory.robot import RobotParams
+
+    p = RobotParams()
+    t0 = time.perf_counter()
+    ArmsWorld.create(p, 1000)
+    fast = time.perf_counter() - t0
+    log(f"1000-arm world, MjSpec: {fast:.2f} s")
+    t0 = time.perf_counter()
+    pymjcf_model(p, 1000)
+    slow = time.perf_counter() - t0
+    log(f"1000-arm world, PyMJCF: {slow:.2f} s")
+    return {"mjspec_s": fast, "pymjcf_s": slow}
+
+
+def _throughput(workers: int, cases: int, duration: float, folder: Path, log) -> dict:
+    from mjconsensus.studies.sweep import load_sweep
+    from mjconsensus.studies.sweep_run import dask_client, run_sweep
+
+    warm, timed = folder / f"warm{workers}.toml", folder / f"timed{workers}.toml"
+    warm.write_text(_sweep_text(2 * workers, duration, first_dwell=0.5))
+    timed.write_text(_sweep_text(cases, duration))
+    with dask_client(scheduler=None, workers=workers) as client:
+        address = client.scheduler.address
+        run_sweep(load_sweep(warm), folder / f"warm{workers}.parquet", scheduler=address, progress=False)
+        outcome = run_sweep(load_sweep(timed), folder / f"timed{workers}.parquet", scheduler=address, progress=False)
+    rows = outcome.rows
+    if any(r["status"] != "completed" for r in rows):
+        raise RuntimeError(f"a benchmark case did not complete: {[r['message'] for r in rows if r['message']]}")
+    step = sum(r["step_time_s"] for r in rows)
+    wall = sum(r["wall_time_s"] for r in rows)
+    res = {
+        "workers": workers,
+        "cases": len(rows),
+        "elapsed_s": outcome.elapsed_s,
+        "cases_per_s": len(rows) / outcome.elapsed_s,
+        "mean_case_wall_s": wall / len(rows),
+        "mean_case_stepping_s": step / len(rows),
+        "worker_overhead_fraction": 1 - step / wall,
+        "end_to_end_overhead_fraction": 1 - step / (workers * outcome.elapsed_s),
+    }
+    log(
+        f"{workers} worker(s): {res['cases_per_s']:.2f} cases/s, case {res['mean_case_wall_s'] * 1e3:.0f} ms "
+        f"(stepping {res['mean_case_stepping_s'] * 1e3:.0f} ms)"
+    )
+    return res
+
+
+def run_sweep_bench(*, cases: int = 24, duration: float = 10.0, log=None) -> dict:
+    """Run the three measurements (module docstring) and return them with the machine's description."""
+    import mujoco
+
+    log = log or (lambda s: None)
+    load_before = os.getloadavg()
+    build = _build_times(log)
+    with tempfile.TemporaryDirectory(prefix="mjconsensus-sweep-bench-") as tmp:
+        one = _throughput(1, cases, duration, Path(tmp), log)
+        two = _throughput(2, cases, duration, Path(tmp), log)
+    speedup = two["cases_per_s"] / one["cases_per_s"]
+    checks = {
+        "speedup_2_vs_1": (speedup, speedup >= TARGETS["speedup_2_vs_1"]),
+        "overhead_fraction": (one["worker_overhead_fraction"], one["worker_overhead_fraction"] <= 0.05),
+        "build_1000_s": (build["mjspec_s"], build["mjspec_s"] <= TARGETS["build_1000_s"]),
+    }
+    return {
+        "machine": {
+            "cpu_count": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "mujoco": mujoco.__version__,
+            "load_average_before": list(load_before),
+            "load_average_after": list(os.getloadavg()),
+        },
+        "settings": {"cases": cases, "duration_s": duration, "scenario": "example1", "engine": "mujoco"},
+        "build_1000_arms": build,
+        "throughput": [one, two],
+        "speedup_2_vs_1": speedup,
+        "targets": {k: {"value": v, "target": TARGETS[k], "met": bool(ok)} for k, (v, ok) in checks.items()},
+    }
+
+
+def format_report(res: dict) -> str:
+    """The benchmark as plain text."""
+    m, s = res["machine"], res["settings"]
+    lines = [
+        f"Sweep benchmark: {s['cases']} cases of {s['duration_s']:g} s of Example 1 on MuJoCo; "
+        f"{m['cpu_count']} cores, load average {m['load_average_before'][0]:.2f} before, "
+        f"{m['load_average_after'][0]:.2f} after",
+        f"  {'workers':>8}{'cases/s':>10}{'case ms':>10}{'stepping ms':>13}{'overhead (worker)':>19}"
+        f"{'overhead (end to end)':>23}",
+    ]
+    for r in res["throughput"]:
+        lines.append(
+            f"  {r['workers']:>8}{r['cases_per_s']:>10.2f}{r['mean_case_wall_s'] * 1e3:>10.1f}"
+            f"{r['mean_case_stepping_s'] * 1e3:>13.1f}{r['worker_overhead_fraction']:>19.1%}"
+            f"{r['end_to_end_overhead_fraction']:>23.1%}"
+        )
+    b = res["build_1000_arms"]
+    lines.append(f"  1000-arm world: {b['mjspec_s']:.2f} s with MjSpec, {b['pymjcf_s']:.2f} s with PyMJCF")
+    lines.append("Targets:")
+    for k, t in res["targets"].items():
+        cmp = ">=" if k == "speedup_2_vs_1" else "<="
+        lines.append(f"  {k:<22}{t['value']:>8.3f} {cmp} {t['target']:g}: {'met' if t['met'] else 'NOT met'}")
+    return "\n".join(lines)

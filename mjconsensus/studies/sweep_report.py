@@ -1,0 +1,230 @@
+"""What a sweep's table says: a figure of a metric over its axes, and the fraction that agreed.
+
+- Over one axis: the metric against the axis, one line per value of a second axis (``y``)
+  if one is given; the line is the median over the completed cases at each point (several
+  cases share a point when other axes or random draws vary), the band their range, and the
+  cases that did not agree are red crosses along the top.
+- Over two axes (``kind="heatmap"``): the median over the completed cases of each cell, with
+  the fraction that agreed written in every cell where not all did; grey: no value.
+
+A metric is null where a run has none (``time_to_agreement_s`` of a case that never agreed),
+and such cases count in the fractions only.
+
+"Agreed" is the table's ``agreed`` column: the run completed and the link angles stayed within
+the summary's agreement tolerance from some time to the end (robot arms), or the final spread
+is below it (other agents). Axes whose values are not numbers (lists, tables, strings) are
+placed at 0, 1, 2, ... in the order of the sweep and labelled with their values.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+from matplotlib.figure import Figure
+
+from mjconsensus.studies.sweep_run import METADATA_KEY, read_results
+
+__all__ = ["SweepTable", "load_table", "agreement_markdown", "sweep_figure", "write_figure", "default_metric", "KINDS"]
+
+KINDS = ("lines", "heatmap")
+_LABELS = {
+    "time_to_agreement_s": "time to agreement [s]",
+    "spread": "final spread of the states",
+    "spread_q_link": "final link-angle spread [rad]",
+    "time_reached": "time reached [s]",
+    "final_estimate_error": "final estimate error",
+    "peak_torque": "peak torque [N m]",
+}
+
+
+class SweepTable:
+    """A results table with its sweep's axes (from the file's metadata), as Python lists."""
+
+    def __init__(self, table: pa.Table, *, source: str = "<table>"):
+        meta = (table.schema.metadata or {}).get(METADATA_KEY)
+        if meta is None:
+            raise ValueError(f"{source}: not a table written by mjconsensus sweep (no sweep metadata)")
+        self.meta = json.loads(meta)
+        self.axes: list[str] = list(self.meta["axes"])
+        self.columns = {name: table.column(name).to_pylist() for name in table.column_names}
+        self.numeric = {
+            name
+            for name in table.column_names
+            if pa.types.is_floating(table.schema.field(name).type) or pa.types.is_integer(table.schema.field(name).type)
+        }
+        self.source = source
+        self.n = table.num_rows
+
+    def values(self, axis: str) -> list:
+        """The distinct values of ``axis`` in sweep order (first appearance by case number)."""
+        seen: dict = {}
+        for v in self.columns[axis]:
+            seen.setdefault(_key(v), v)
+        return list(seen.values())
+
+    def check(self, name: str, *, what: str, numeric: bool = False, choices=None) -> None:
+        pool = choices if choices is not None else list(self.columns)
+        if name not in pool:
+            raise ValueError(f"{what} {name!r}: expected one of {', '.join(pool) or '(none)'}")
+        if numeric and name not in self.numeric:
+            raise ValueError(f"{what} {name!r}: expected a numeric column")
+
+
+def load_table(path: str | Path) -> SweepTable:
+    """A sweep's results file (with the parts of a sweep still running or killed)."""
+    path = Path(path)
+    try:
+        table = read_results(path)
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such results file") from None
+    except (pa.ArrowInvalid, OSError) as e:
+        raise ValueError(f"{path}: not a readable Parquet file ({' '.join(str(e).split())})") from None
+    return SweepTable(table, source=str(path))
+
+
+def default_metric(t: SweepTable) -> str:
+    """``time_to_agreement_s`` if some case has one, else ``spread``."""
+    if any(v is not None for v in t.columns.get("time_to_agreement_s", [])):
+        return "time_to_agreement_s"
+    return "spread"
+
+
+def _key(v):
+    return json.dumps(v, sort_keys=True) if isinstance(v, (list, dict)) else v
+
+
+def _positions(t: SweepTable, axis: str) -> tuple[dict, list[str] | None]:
+    """Where each value of ``axis`` goes on its plot axis, and tick labels for non-numeric axes."""
+    vals = t.values(axis)
+    if axis in t.numeric:
+        return {_key(v): float(v) for v in vals}, None
+    return {_key(v): float(k) for k, v in enumerate(vals)}, [str(v) for v in vals]
+
+
+def agreement_markdown(t: SweepTable, axes: list[str], *, metric: str) -> str:
+    """Per value of each axis: cases, how many agreed, the fraction, the median metric over them."""
+    lines = []
+    for axis in axes:
+        lines += [f"| {axis} | cases | agreed | fraction agreed | median {metric} |", "|---|---|---|---|---|"]
+        for v in t.values(axis):
+            rows = [i for i in range(t.n) if _key(t.columns[axis][i]) == _key(v)]
+            ok = [i for i in rows if t.columns["agreed"][i]]
+            m = _metric_values(t, metric, rows)
+            med = f"{np.median(m):.4g}" if m else "-"
+            lines.append(f"| {_text(v)} | {len(rows)} | {len(ok)} | {len(ok) / len(rows):.2f} | {med} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _metric_values(t: SweepTable, metric: str, rows: list[int]) -> list[float]:
+    """The metric of the completed cases among ``rows`` that have one."""
+    col, status = t.columns[metric], t.columns["status"]
+    return [col[i] for i in rows if status[i] == "completed" and col[i] is not None]
+
+
+def _text(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def sweep_figure(t: SweepTable, *, x: str, y: str | None = None, metric: str, kind: str = "lines") -> Figure:
+    """The figure of the module docstring (``kind`` in :data:`KINDS`; a heat map needs ``y``)."""
+    t.check(x, what="--x", choices=t.axes)
+    if y is not None:
+        t.check(y, what="--y", choices=t.axes)
+        if y == x:
+            raise ValueError(f"--y {y!r}: expected an axis other than --x")
+    t.check(metric, what="--metric", numeric=True, choices=[c for c in t.columns if c in t.numeric])
+    if kind not in KINDS:
+        raise ValueError(f"--kind {kind!r}: expected one of {', '.join(KINDS)}")
+    if kind == "heatmap" and y is None:
+        raise ValueError("--kind heatmap: expected --y, the second axis")
+    fig = Figure(figsize=(7.0, 4.6), layout="constrained")
+    ax = fig.subplots()
+    xpos, xticks = _positions(t, x)
+    label = _LABELS.get(metric, metric)
+    agreed = t.columns["agreed"]
+    if kind == "heatmap":
+        _heatmap(fig, ax, t, x, y, metric, xpos, xticks, label)
+    else:
+        groups = t.values(y) if y is not None else [None]
+        top = _metric_values(t, metric, list(range(t.n)))
+        ceiling = max(top) * 1.08 if top and max(top) > 0 else 1.0
+        for k, g in enumerate(groups):
+            rows = [i for i in range(t.n) if y is None or _key(t.columns[y][i]) == _key(g)]
+            pts, lo, hi, med = [], [], [], []
+            for xv in t.values(x):
+                here = [i for i in rows if _key(t.columns[x][i]) == _key(xv)]
+                vals = _metric_values(t, metric, here)
+                if vals:
+                    pts.append(xpos[_key(xv)])
+                    lo.append(min(vals))
+                    hi.append(max(vals))
+                    med.append(float(np.median(vals)))
+            name = None if y is None else f"{y} = {_text(g)}"
+            ax.plot(pts, med, marker="o", markersize=4, color=f"C{k % 10}", label=name)
+            if len(pts) and any(a != b for a, b in zip(lo, hi)):
+                ax.fill_between(pts, lo, hi, color=f"C{k % 10}", alpha=0.15, linewidth=0)
+        bad = [i for i in range(t.n) if not agreed[i]]
+        if bad:
+            ax.plot(
+                [xpos[_key(t.columns[x][i])] for i in bad],
+                [ceiling] * len(bad),
+                "x",
+                color="#c0392b",
+                markersize=7,
+                label=f"did not agree ({len(bad)} of {t.n})",
+            )
+        ax.set_ylabel(label)
+        if y is not None or bad:
+            ax.legend(fontsize=8, frameon=False)
+    ax.set_xlabel(x)
+    if xticks is not None:
+        ax.set_xticks(sorted(xpos.values()), xticks, rotation=20, fontsize=8)
+    fig.suptitle(f"{Path(str(t.meta.get('sweep_file', ''))).name}: {t.n} cases", fontsize=10)
+    return fig
+
+
+def _heatmap(fig, ax, t, x, y, metric, xpos, xticks, label) -> None:
+    xs, ys = t.values(x), t.values(y)
+    med = np.full((len(ys), len(xs)), np.nan)
+    frac = np.zeros((len(ys), len(xs)))
+    for a, yv in enumerate(ys):
+        for b, xv in enumerate(xs):
+            here = [i for i in range(t.n) if _key(t.columns[x][i]) == _key(xv) and _key(t.columns[y][i]) == _key(yv)]
+            ok = [i for i in here if t.columns["agreed"][i]]
+            vals = _metric_values(t, metric, here)
+            frac[a, b] = len(ok) / len(here) if here else np.nan
+            if vals:
+                med[a, b] = np.median(vals)
+    ax.set_facecolor("0.85")  # no case agreed: grey
+    image = ax.imshow(med, origin="lower", aspect="auto", cmap="viridis")
+    fig.colorbar(image, ax=ax, label=label)
+    for a in range(len(ys)):
+        for b in range(len(xs)):
+            if not frac[a, b] == 1:
+                ax.text(
+                    b,
+                    a,
+                    "x" if frac[a, b] == 0 else f"{frac[a, b]:.2f}",
+                    ha="center",
+                    va="center",
+                    color="#c0392b",
+                    fontsize=8,
+                )
+    ax.set_xticks(range(len(xs)), [_text(v) for v in xs], rotation=20, fontsize=8)
+    ax.set_yticks(range(len(ys)), [_text(v) for v in ys], fontsize=8)
+    ax.set_ylabel(y)
+
+
+def write_figure(fig: Figure, path: str | Path) -> Path:
+    """Save as PNG, PDF or SVG (by the extension) to ``path``."""
+    from mjconsensus.outputs.figures import plot_format
+
+    path = Path(path)
+    fmt = plot_format(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, format=fmt, dpi=130)
+    return path

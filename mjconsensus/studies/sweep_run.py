@@ -1,0 +1,480 @@
+"""Running a sweep on Dask, into a Parquet table that survives failures (docs/sweeps.md).
+
+The cases go to a ``dask.distributed`` cluster: a ``LocalCluster`` with one single-threaded
+worker process per core by default, or any cluster by its scheduler's address. Each task
+carries plain data (the base scenario's text and the case's field values) and builds the
+scenario on the worker (:func:`run_case`); nothing MuJoCo is pickled. A worker keeps its
+compiled worlds between cases (one per number of arms) and writes each case's parameters into
+them, so a case costs its simulation.
+
+The table (:class:`ResultsFile`) has one row per case. Each finished case is written at once
+to its own small Parquet file in ``<out>.parts/`` (a temporary name, then renamed), and every
+``compact_every_s`` seconds and at the end the parts are merged with what ``<out>`` held into
+a new ``<out>`` (written under a temporary name and renamed into place) and removed. A sweep
+killed at any moment thus keeps every finished case (in ``<out>`` or its parts) and leaves
+``<out>`` readable; ``--resume`` merges both and runs only the cases in neither. A worker
+process that dies mid-case loses no case: the scheduler gives the case to another worker (up
+to :data:`ALLOWED_FAILURES` deaths; then it is an ``error`` row), and rows are keyed by case
+id, so every case appears exactly once. Rows are sorted by case number: the same sweep file
+gives the same table on any number of workers, up to the timing and worker columns.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import logging
+import os
+import signal
+import threading
+import time
+import tomllib
+from collections import OrderedDict
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from mjconsensus.studies.sweep import Case, Sweep, canonical, case_scenario, package_version
+
+__all__ = [
+    "run_sweep",
+    "run_case",
+    "SweepOutcome",
+    "ResultsFile",
+    "result_schema",
+    "read_results",
+    "TIMING_COLUMNS",
+    "METRICS",
+    "ALLOWED_FAILURES",
+    "METADATA_KEY",
+]
+
+ALLOWED_FAILURES = 3  # worker deaths a case may cause before it is an error row (Dask's default)
+METADATA_KEY = b"mjconsensus.sweep"
+# From the run summary, null where a run has none (peak_torque: not in the summary yet).
+METRICS = ("time_reached", "spread", "spread_q_link", "time_to_agreement_s", "peak_torque", "final_estimate_error")
+TIMING_COLUMNS = ("wall_time_s", "sim_time_s", "step_time_s", "worker")  # differ from run to run
+_RESULT_FIELDS = [
+    ("status", pa.string()),
+    ("message", pa.string()),
+    ("engine", pa.string()),
+    ("agreed", pa.bool_()),
+    *((name, pa.float64()) for name in METRICS),
+    ("steps", pa.int64()),
+    ("seed_initial", pa.int64()),
+    ("seed_schedule", pa.int64()),
+    ("seed_graphs", pa.list_(pa.int64())),
+    ("wall_time_s", pa.float64()),
+    ("sim_time_s", pa.float64()),
+    ("step_time_s", pa.float64()),
+    ("worker", pa.string()),
+]
+
+
+# ---------------------------------------------------------------- on the worker
+
+_LOCK = threading.Lock()  # MuJoCo's control callback is process-global: one case at a time per process
+_DOCS: dict[str, dict] = {}  # parsed base scenarios by text
+_WORLDS: OrderedDict[int, Any] = OrderedDict()  # compiled worlds by number of arms, most recent last
+MAX_WORLD_ARMS = 4000  # arms kept compiled per worker process
+
+
+def run_case(task: dict) -> dict:
+    """Run one case (on a worker) and return its results as plain data.
+
+    ``task``: ``version``, ``base_file``, ``base_text``, ``fields``, ``allow_unproven``. Never
+    raises for a problem of the case itself: that is ``status = "error"`` with the message.
+    """
+    t0 = time.perf_counter()
+    out: dict[str, Any] = {"status": "error", "message": "", "worker": _worker_name()}
+    try:
+        with _LOCK:
+            if task["version"] != package_version():
+                raise RuntimeError(
+                    f"this worker has mjconsensus {package_version()}, the sweep was made with {task['version']}; "
+                    "install the same version everywhere"
+                )
+            out.update(_simulate(task))
+    except Exception as e:  # the sweep goes on; the row says what happened
+        out["message"] = " ".join(f"{type(e).__name__}: {e}".split())
+    out["wall_time_s"] = time.perf_counter() - t0
+    return out
+
+
+def _simulate(task: dict) -> dict:
+    from mjconsensus.outputs.summary import AGREEMENT_TOL_RAD, summary
+    from mjconsensus.simulation.memory import check_fits, estimate_run_memory
+    from mjconsensus.simulation.runner import default_engine, run
+
+    doc = _DOCS.get(task["base_text"])
+    if doc is None:
+        doc = _DOCS[task["base_text"]] = tomllib.loads(task["base_text"])
+    sc = case_scenario(doc, task["base_file"], task["fields"], allow_unproven=task["allow_unproven"])
+    engine = default_engine(sc)
+    check_fits(estimate_run_memory(sc, engine), available=_memory_limit(), discrete=sc.kind == "discrete")
+    options = {"world": _world(sc)} if engine == "mujoco" else {}
+    res = run(sc, engine=engine, **options)
+    s = summary(res)
+    tta = s.get("time_to_agreement_s")
+    completed = s["status"] == "completed"
+    agreed = completed and (tta is not None if "time_to_agreement_s" in s else bool(s["spread"] < AGREEMENT_TOL_RAD))
+    return {
+        "status": s["status"],
+        "message": s.get("message", ""),
+        "engine": engine,
+        "agreed": agreed,
+        **{name: _number(s.get(name)) for name in METRICS},
+        "steps": s["steps"],
+        "sim_time_s": res.wall_time_s,
+        "step_time_s": res.trajectory.extra.get("stepping_s"),
+    }
+
+
+def _world(sc):
+    """A compiled world of the scenario's arms, reused (its parameters rewritten by the engine)."""
+    from mjconsensus.simulation.arms_world import ArmsWorld
+
+    n = sc.n_agents
+    world = _WORLDS.pop(n, None)
+    if world is None:
+        while _WORLDS and sum(_WORLDS) + n > MAX_WORLD_ARMS:
+            _WORLDS.popitem(last=False)
+        world = ArmsWorld.create(sc.params, n, dt=sc.dt, integrator=sc.integrator)
+    _WORLDS[n] = world
+    return world
+
+
+def _number(v) -> float | None:
+    return None if v is None or not np.isfinite(v) else float(v)
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return f"pid {os.getpid()}"
+
+
+def _memory_limit() -> int | None:
+    """The Dask worker's memory limit if it has one, else None (the machine's physical memory)."""
+    try:
+        from distributed import get_worker
+
+        limit = get_worker().memory_manager.memory_limit
+        return int(limit) if limit else None
+    except (ImportError, ValueError, AttributeError):
+        return None
+
+
+# ---------------------------------------------------------------- the table
+
+
+def _axis_type(values: list) -> pa.DataType:
+    if all(isinstance(v, bool) for v in values):
+        return pa.bool_()
+    if all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+        return pa.int64()
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return pa.float64()
+    return pa.string()  # strings as they are; lists and tables as their JSON text
+
+
+def result_schema(sweep: Sweep) -> pa.Schema:
+    """``case``, ``case_id``, one column per axis (its own type), then the results (docs/sweeps.md)."""
+    axes = [(a, _axis_type([c.values[a] for c in sweep.cases])) for a in sweep.axes]
+    results = [(name, t) for name, t in _RESULT_FIELDS if name not in sweep.axes]  # an `engine` axis is the column
+    meta = {
+        "version": package_version(),
+        "sweep_file": sweep.file,
+        "sweep_text": sweep.text,
+        "base": sweep.base,
+        "axes": list(sweep.axes),
+        "grid_axes": list(sweep.grid_axes),
+        "random_axes": list(sweep.random_axes),
+        "cases": len(sweep.cases),
+    }
+    return pa.schema(
+        [("case", pa.int64()), ("case_id", pa.string()), *axes, *results], metadata={METADATA_KEY: json.dumps(meta)}
+    )
+
+
+def table_row(schema: pa.Schema, case: Case, result: dict) -> dict:
+    """A row: the case's number, id, axis values and seeds, with what the worker returned."""
+    row: dict[str, Any] = {"case": case.index, "case_id": case.case_id}
+    for name, value in case.values.items():
+        t = schema.field(name).type
+        row[name] = value if t != pa.string() or isinstance(value, str) else canonical(value)
+    seeds = case.seeds
+    row.update(seed_initial=seeds["initial"], seed_schedule=seeds["schedule"], seed_graphs=seeds["graphs"] or None)
+    for name in schema.names:
+        if name not in row:
+            row[name] = result.get(name)
+    return row
+
+
+def read_results(path: str | Path) -> pa.Table:
+    """A results file with the parts a killed sweep left beside it, one row per case (by case id)."""
+    path = Path(path)
+    tables = [pq.read_table(path)] if path.is_file() else []
+    for part in _part_files(_parts_dir(path)):
+        with contextlib.suppress(pa.ArrowInvalid, OSError):  # written whole and renamed: only a disk fault breaks one
+            tables.append(pq.read_table(part))
+    if not tables:
+        raise FileNotFoundError(f"{path}: no results file and no parts beside it")
+    return _merged(tables)
+
+
+def _merged(tables: list[pa.Table]) -> pa.Table:
+    schema = tables[0].schema
+    table = pa.concat_tables([t.cast(schema) if t.schema != schema else t for t in tables])
+    _, first = np.unique(np.asarray(table.column("case_id").to_pylist(), dtype=object), return_index=True)
+    table = table.take(np.sort(first))  # the first copy of each case (the same row wherever it came from)
+    return table.sort_by("case").replace_schema_metadata(schema.metadata)
+
+
+def _parts_dir(out: Path) -> Path:
+    return out.with_name(out.name + ".parts")
+
+
+def _part_files(folder: Path) -> list[Path]:
+    return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith(".")) if folder.is_dir() else []
+
+
+class ResultsFile:
+    """``<out>`` and its parts folder: rows added as they come, merged now and then (module docstring)."""
+
+    def __init__(self, out: Path, schema: pa.Schema, *, resume: bool):
+        self.out, self.schema = Path(out), schema
+        self.parts = _parts_dir(self.out)
+        if not resume and (self.out.exists() or _part_files(self.parts)):
+            what = self.out if self.out.exists() else self.parts
+            raise ValueError(f"{what} exists: pass --resume to run only the cases not in it, or choose another --out")
+        if self.out.is_dir():
+            raise ValueError(f"--out {self.out} is a directory; expected a file name")
+        try:
+            self.parts.mkdir(parents=True, exist_ok=True)
+            self._lock = open(self.parts / ".lock", "w")  # held until close()
+        except OSError as e:
+            raise ValueError(f"cannot write beside {self.out}: {e.strerror or e}") from None
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._lock.close()
+            raise ValueError(f"another sweep is writing {self.out} (its parts folder {self.parts} is locked)") from None
+        self.rows: dict[str, dict] = {}
+        self._pending: list[Path] = []
+        if resume:
+            self._load_existing()
+
+    def _load_existing(self) -> None:
+        try:
+            old = read_results(self.out)
+        except FileNotFoundError:
+            return
+        except (pa.ArrowInvalid, OSError) as e:
+            raise ValueError(f"--resume: cannot read {self.out}: {e}") from None
+        if old.schema.remove_metadata() != self.schema.remove_metadata():
+            raise ValueError(
+                f"--resume: {self.out} has other columns than this sweep makes (another sweep file?); "
+                "choose another --out"
+            )
+        self.rows = {r["case_id"]: r for r in old.to_pylist()}
+        self._pending = _part_files(self.parts)
+
+    def add(self, row: dict) -> None:
+        """Keep ``row`` and write it to its own part file at once."""
+        self.rows[row["case_id"]] = row
+        name = f"{row['case']:08d}-{row['case_id']}.parquet"
+        tmp = self.parts / f".{name}.{os.getpid()}.tmp"
+        pq.write_table(pa.Table.from_pylist([row], schema=self.schema), tmp)
+        os.replace(tmp, self.parts / name)
+        self._pending.append(self.parts / name)
+
+    def compact(self) -> None:
+        """Write every row kept into ``<out>`` (temporary name, then renamed), then drop the merged parts."""
+        table = pa.Table.from_pylist(sorted(self.rows.values(), key=lambda r: r["case"]), schema=self.schema)
+        tmp = self.out.with_name(f".{self.out.name}.{os.getpid()}.tmp")
+        pq.write_table(table, tmp)
+        os.replace(tmp, self.out)
+        for part in self._pending:
+            with contextlib.suppress(FileNotFoundError):
+                part.unlink()
+        self._pending = []
+
+    def close(self, *, remove_parts: bool) -> None:
+        self._lock.close()
+        if remove_parts:
+            with contextlib.suppress(OSError):
+                (self.parts / ".lock").unlink()
+                self.parts.rmdir()
+
+
+# ---------------------------------------------------------------- the command's driver
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """What a sweep did: ``counts`` of rows by status in the file, cases ``ran`` now, ``interrupted``."""
+
+    out: Path
+    total: int
+    done_before: int
+    ran: int
+    counts: dict[str, int]
+    interrupted: bool
+    elapsed_s: float
+    workers: int
+    rows: list[dict] = field(default_factory=list, repr=False)
+
+
+@contextlib.contextmanager
+def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
+    """A client of the cluster at ``scheduler``, or of a new LocalCluster of ``workers`` processes.
+
+    The local workers are started with Ctrl-C ignored (they inherit it), so a press stops the
+    command, which then closes them; the cluster is closed however the block ends.
+    """
+    import dask
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as e:
+            raise ValueError(f"--scheduler {scheduler}: cannot connect ({e})") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers or os.cpu_count() or 1
+    config = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES, "distributed.worker.daemon": False}
+    main = threading.current_thread() is threading.main_thread()
+    with dask.config.set(config):
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            cluster = LocalCluster(
+                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
+            )
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
+        try:
+            with Client(cluster) as client:
+                yield client
+        finally:
+            cluster.close()
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: bool | None = None,
+    compact_every_s: float = 10.0,
+) -> SweepOutcome:
+    """Run the cases of ``sweep`` not yet in ``out`` and write the table (module docstring).
+
+    ``ValueError`` (one line) for an output that cannot be written or resumed, or a scheduler
+    that cannot be reached. Ctrl-C stops it with every finished case written
+    (``interrupted=True``).
+    """
+    from distributed import as_completed
+
+    from mjconsensus._util.progress import count_bar
+
+    out = Path(out)
+    schema = result_schema(sweep)
+    results = ResultsFile(out, schema, resume=resume)
+    ids = {c.case_id for c in sweep.cases}
+    stray = [r["case"] for cid, r in results.rows.items() if cid not in ids]
+    if stray:
+        results.close(remove_parts=False)
+        raise ValueError(
+            f"--resume: {out} has {len(stray)} cases that are not in this sweep (case ids hash the resolved "
+            "scenario and the mjconsensus version: another sweep file or version?); choose another --out"
+        )
+    todo = [c for c in sweep.cases if c.case_id not in results.rows]
+    done_before = len(sweep.cases) - len(todo)
+    t0 = time.perf_counter()
+    interrupted, failures, n_workers, compacted = False, 0, 0, False
+    try:
+        if todo:
+            with dask_client(scheduler=scheduler, workers=workers) as client:
+                n_workers = len(client.scheduler_info().get("workers", {}))
+                cases, futures = {}, []
+                for case in todo:
+                    key = f"case-{case.index:07d}-{case.case_id}"
+                    cases[key] = case
+                    futures.append(client.submit(run_case, _task(sweep, case), key=key, pure=False))
+                last = time.monotonic()
+                try:
+                    with count_bar(len(todo), enabled=progress, desc="sweep") as tick:
+                        for future in as_completed(futures):
+                            result = _future_result(future)
+                            failures += result["status"] == "error"
+                            results.add(table_row(schema, cases[future.key], result))
+                            future.release()
+                            tick(failures)
+                            if time.monotonic() - last > compact_every_s:
+                                results.compact()
+                                last = time.monotonic()
+                except KeyboardInterrupt:
+                    interrupted = True
+                    client.cancel(futures)
+        results.compact()
+        compacted = True
+    finally:
+        results.close(remove_parts=compacted)
+    counts: dict[str, int] = {}
+    for row in results.rows.values():
+        counts[row["status"]] = counts.get(row["status"], 0) + 1
+    return SweepOutcome(
+        out=out,
+        total=len(sweep.cases),
+        done_before=done_before,
+        ran=len(results.rows) - done_before,
+        counts=counts,
+        interrupted=interrupted,
+        elapsed_s=time.perf_counter() - t0,
+        workers=n_workers,
+        rows=sorted(results.rows.values(), key=lambda r: r["case"]),
+    )
+
+
+def _task(sweep: Sweep, case: Case) -> dict:
+    """What a worker needs to build and run ``case``: plain data only."""
+    return {
+        "version": package_version(),
+        "base_file": sweep.base_file,
+        "base_text": sweep.base_text,
+        "fields": case.fields,
+        "allow_unproven": sweep.allow_unproven,
+    }
+
+
+def _future_result(future) -> dict:
+    """The worker's result, or an error row for a case whose task failed (its worker died too often)."""
+    if future.status == "finished":
+        return future.result()
+    exc = future.exception()
+    name = type(exc).__name__
+    if name == "KilledWorker":
+        message = (
+            f"KilledWorker: the worker process running this case died {ALLOWED_FAILURES + 1} times "
+            "(killed, or out of memory)"
+        )
+    else:
+        message = " ".join(f"{name}: {exc}".split())
+    return {"status": "error", "message": message}
