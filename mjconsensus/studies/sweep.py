@@ -69,6 +69,13 @@ class SweepError(ScenarioError):
     """A bad sweep file or a case that does not validate (one line; exit status 2 on the command line)."""
 
 
+class _Ctx(Ctx):
+    """The scenario readers' messages, raised as :class:`SweepError`."""
+
+    def error(self, path: str | None, reason: str):
+        raise SweepError(reason, file=self.file, field=path)
+
+
 def canonical(value: Any) -> str:
     """The JSON text of a field value, keys sorted: what case ids hash and non-scalar columns hold."""
     return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
@@ -152,7 +159,7 @@ def loads_sweep(text: str, *, file: str = "<sweep>", folder: str | Path = ".") -
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise SweepError(f"TOML syntax error: {e}", file=file) from None
-    ctx = Ctx(file)
+    ctx = _Ctx(file)
     top = Table(ctx, doc, "", ("base",), ("description", "allow_unproven", "set", "grid", "random"))
     if "description" in top:
         ctx.string("description", top.get("description"))
@@ -233,6 +240,10 @@ def _build_case(file, index, values, fields, base_doc, base_file, allow, version
 
 def _base_file(ctx: Ctx, base: str, folder: Path) -> Path:
     candidate = folder / base
+    if base.endswith(".toml") and not candidate.is_file():
+        ctx.error(
+            "base", f"scenario file not found: {candidate} (a relative path is taken from the sweep file's folder)"
+        )
     spec = str(candidate) if (base.endswith(".toml") or candidate.is_file()) else base
     try:
         return scenario_file(spec)

@@ -6,7 +6,7 @@ import os
 from pathlib import Path
 
 import pytest
-from test_cli_core import assert_one_line_error
+from cli_checks import assert_one_line_error
 
 from mjconsensus.cli import main
 from mjconsensus.outputs.writers import OutputPaths

@@ -5,46 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from sweep_texts import ARMS
 
 from mjconsensus.scenarios.loader import ScenarioError, loads
 from mjconsensus.scenarios.writer import dumps
 from mjconsensus.theory.families import family
 from mjconsensus.theory.graphs import is_quasi_strongly_connected, union
-
-ARMS = """\
-duration = 0.5
-dt = 0.001
-engine = "reference"
-
-[agent]
-kind = "robot"
-count = 6
-mass = 1.5
-gravity = 9.8
-rotor_inertia = 3.2
-link_inertia = 1.0
-com_length = 0.8
-stiffness = 2.5
-
-[gains]
-a = [1.0, 3.0, 3.0]
-
-[[graphs]]
-generate = "random"
-edges_per_agent = 2
-split = 3
-seed = 5
-
-[schedule]
-kind = "periodic"
-dwell = 0.1
-
-[initial]
-seed = 1
-range = [-1.0, 1.0]
-q_link = "random"
-q_rotor = "random"
-"""
 
 
 def test_a_generated_family_is_the_theory_family_for_the_files_n():

@@ -5,8 +5,8 @@ from __future__ import annotations
 import tracemalloc
 
 import pytest
+from cli_checks import assert_one_line_error
 from scenario_texts import CHAIN
-from test_cli_core import assert_one_line_error
 
 from mjconsensus.cli import main
 from mjconsensus.scenarios.examples import example1, example2, example3

@@ -1,0 +1,162 @@
+"""Sweeps on a real Dask LocalCluster (two worker processes): the table against single runs,
+a worker killed mid-sweep, --resume after a killed sweep, an error row, and the same table
+from one worker and from two."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import tomllib
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from sweep_texts import BOTH_ENGINES, mujoco_cases, write_sweep
+
+from mjconsensus.outputs.summary import summary
+from mjconsensus.simulation.runner import run
+from mjconsensus.studies.sweep import case_scenario, load_sweep
+from mjconsensus.studies.sweep_run import METRICS, TIMING_COLUMNS, dask_client, read_results, run_sweep
+
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")  # Dask's own, on some Python versions
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """The scheduler address of a LocalCluster of two single-threaded worker processes, and its client."""
+    with dask_client(scheduler=None, workers=2) as client:
+        client.wait_for_workers(2, timeout=60)
+        yield client
+
+
+def _table(path) -> list[dict]:
+    return read_results(path).to_pylist()
+
+
+def _without_timing(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
+
+
+def test_both_engines_row_by_row_against_single_runs(cluster, tmp_path):
+    sweep = load_sweep(write_sweep(tmp_path, BOTH_ENGINES))
+    out = tmp_path / "r.parquet"
+    outcome = run_sweep(sweep, out, scheduler=cluster.scheduler.address, progress=False)
+    assert outcome.counts == {"completed": 24} and outcome.ran == 24 and not outcome.interrupted
+    rows = _table(out)
+    assert [r["case"] for r in rows] == list(range(24))
+    assert not (tmp_path / "r.parquet.parts").exists()  # merged into the table and removed
+    assert pq.read_schema(out).field("agent.count").type == "int64"
+    doc = tomllib.loads(sweep.base_text)
+    for case, row in zip(sweep.cases, rows):
+        assert row["case_id"] == case.case_id
+        for axis, value in case.values.items():
+            assert row[axis] == value
+        assert row["seed_initial"] == case.values["initial.seed"] and row["seed_graphs"] == [5]
+        res = run(case_scenario(doc, sweep.base_file, case.fields, allow_unproven=False), engine=case.engine)
+        s = summary(res)
+        assert row["engine"] == res.engine == case.values["engine"]
+        assert row["status"] == s["status"] and row["steps"] == s["steps"]
+        for name in METRICS:
+            # The same formulas on the same numbers: equal, not close (the world a worker reuses is
+            # the one a fresh build compiles; tests/simulation/test_arms_world.py).
+            assert row[name] == s.get(name), (case.index, name)
+        assert row["agreed"] == (s["time_to_agreement_s"] is not None)
+        assert row["wall_time_s"] >= row["sim_time_s"] > 0
+        if case.engine == "mujoco":  # the reference does not step: no stepping time
+            assert row["sim_time_s"] >= row["step_time_s"] > 0
+        else:
+            assert row["step_time_s"] is None
+        assert row["worker"].startswith("tcp://")
+    assert len({r["worker"] for r in rows}) == 2  # both workers took cases
+
+
+def test_a_raising_case_is_an_error_row_and_the_sweep_goes_on(cluster, tmp_path):
+    # 1e5 s at 1 ms is 1e8 samples of trajectory, far beyond this machine's memory: the worker
+    # refuses it (simulation.memory) by raising, and the other case runs.
+    text = 'base = "arms.toml"\n[set]\nengine = "mujoco"\n[grid]\nduration = [0.5, 100000.0]\n'
+    out = tmp_path / "r.parquet"
+    outcome = run_sweep(load_sweep(write_sweep(tmp_path, text)), out, scheduler=cluster.scheduler.address, progress=False)
+    ok, bad = _table(out)
+    assert outcome.counts == {"completed": 1, "error": 1}
+    assert ok["status"] == "completed" and bad["duration"] == 100000.0
+    assert bad["status"] == "error" and bad["message"].startswith("ValueError: this run needs about")
+    assert "\n" not in bad["message"] and bad["time_reached"] is None and bad["agreed"] is None
+
+
+def _processing_worker(client) -> int:
+    """The pid of a worker that has a case running now."""
+    pids = client.run(os.getpid)
+    for _ in range(200):
+        busy = [w for w, keys in client.processing().items() if keys]
+        if busy:
+            return pids[busy[0]]
+        time.sleep(0.02)
+    raise AssertionError("no worker was busy")
+
+
+def test_a_worker_killed_mid_sweep_loses_no_case(cluster, tmp_path):
+    sweep = load_sweep(write_sweep(tmp_path, mujoco_cases(12, 20.0)))  # about 0.4 s a case
+    out = tmp_path / "r.parquet"
+    result = {}
+    thread = threading.Thread(
+        target=lambda: result.update(o=run_sweep(sweep, out, scheduler=cluster.scheduler.address, progress=False))
+    )
+    thread.start()
+    parts = tmp_path / "r.parquet.parts"
+    deadline = time.monotonic() + 60
+    while len(list(parts.glob("*.parquet"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    victim = _processing_worker(cluster)
+    os.kill(victim, signal.SIGKILL)
+    thread.join(timeout=120)
+    assert not thread.is_alive()
+    rows = _table(out)
+    assert [r["case"] for r in rows] == list(range(12))  # every case, once
+    assert len({r["case_id"] for r in rows}) == 12
+    assert {r["status"] for r in rows} == {"completed"}
+    assert result["o"].counts == {"completed": 12}
+    cluster.wait_for_workers(2, timeout=60)  # the nanny restarted it, for the tests after this one
+    assert victim not in cluster.run(os.getpid).values()
+
+
+def test_resume_after_a_killed_sweep_runs_only_what_is_missing(cluster, tmp_path):
+    path = write_sweep(tmp_path, mujoco_cases(10, 10.0))
+    out = tmp_path / "r.parquet"
+    argv = [sys.executable, "-m", "mjconsensus", "sweep", str(path), "--out", str(out), "--no-progress"]
+    argv += ["--scheduler", cluster.scheduler.address]
+    proc = subprocess.Popen(argv, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    parts = tmp_path / "r.parquet.parts"
+    deadline = time.monotonic() + 90
+    while len(list(parts.glob("*.parquet"))) < 3 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGKILL)  # the command and anything it started
+    proc.wait()
+    before = {r["case_id"]: r for r in _table(out)}  # what the killed sweep kept
+    assert 3 <= len(before) < 10, len(before)
+    sweep = load_sweep(path)
+    outcome = run_sweep(sweep, out, scheduler=cluster.scheduler.address, resume=True, progress=False)
+    assert outcome.done_before == len(before) and outcome.ran == 10 - len(before)
+    rows = _table(out)
+    assert [r["case_id"] for r in rows] == [c.case_id for c in sweep.cases]
+    for r in rows:
+        if r["case_id"] in before:  # not run again: the very row the killed sweep wrote
+            assert r == before[r["case_id"]]
+    assert not parts.exists()
+
+
+def test_one_worker_and_two_give_the_same_table(cluster, tmp_path):
+    # Masses and counts vary, so each worker rewrites its worlds in an order that depends on
+    # how the cases fall to it.
+    text = BOTH_ENGINES.replace('engine = ["reference", "mujoco"]', 'engine = ["mujoco"]')
+    sweep = load_sweep(write_sweep(tmp_path, text))
+    two = run_sweep(sweep, tmp_path / "two.parquet", scheduler=cluster.scheduler.address, progress=False)
+    one = run_sweep(sweep, tmp_path / "one.parquet", workers=1, progress=False)
+    assert two.workers == 2 and one.workers == 1
+    a, b = _table(tmp_path / "one.parquet"), _table(tmp_path / "two.parquet")
+    assert _without_timing(a) == _without_timing(b)
+    assert len({r["worker"] for r in a}) == 1 and len({r["worker"] for r in b}) == 2
+    np.testing.assert_array_equal([r["spread_q_link"] for r in a], [r["spread_q_link"] for r in b])
