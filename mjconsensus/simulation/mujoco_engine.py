@@ -67,6 +67,12 @@ def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None]) -> Ite
         mujoco.set_mjcb_control(None)
 
 
+def _for_products(laplacians) -> list:
+    """Laplacians to multiply by: sparse for many arms, so a product costs O(edges), not O(N^2);
+    dense (quicker) for up to 64."""
+    return [sparse.csr_matrix(L, dtype=float) if np.shape(L)[0] > 64 else np.asarray(L, float) for L in laplacians]
+
+
 class ConsensusController:
     """The callback body: protocol ``u`` of the active graph, then the linearising torque.
 
@@ -79,10 +85,7 @@ class ConsensusController:
         self.params = params
         self.K1 = np.asarray(K1, float)
         self.K2 = np.asarray(K2, float)
-        # Sparse for many arms, so a step costs O(edges), not O(N^2); dense is quicker for a few.
-        self.laplacians = [
-            sparse.csr_matrix(L, dtype=float) if np.shape(L)[0] > 64 else np.asarray(L, float) for L in laplacians
-        ]
+        self.laplacians = _for_products(laplacians)
         self.graph = 0
         self.max_abs_torque = 0.0
         self.error: BaseException | None = None
@@ -320,8 +323,7 @@ def _trajectory(world, ctrl, scenario, laplacians, qpos, qvel, gidx, dt) -> Traj
     cols = (qpos[:, world.link_qpos], qvel[:, world.link_dof], qpos[:, world.rotor_qpos], qvel[:, world.rotor_dof])
     p = scenario.params
     x = state_from_joints(*cols, p)
-    # The protocol for all samples of one graph at once; sparse L: O(edges) per sample.
-    sparse_laps = [sparse.csr_matrix(L) for L in laplacians]
-    u = apply_by_graph(lambda xs, L: state_feedback(xs, L, ctrl.K1, ctrl.K2), gidx, sparse_laps, x)
+    # The protocol for all samples of one graph at once.
+    u = apply_by_graph(lambda xs, L: state_feedback(xs, L, ctrl.K1, ctrl.K2), gidx, _for_products(laplacians), x)
     tau = linearising_torque(*cols, u, p)
     return Trajectory(np.arange(len(qpos)) * dt, x, u, gidx, joints=np.stack(cols, axis=-1), torques=tau)

@@ -7,10 +7,13 @@
    single-threaded workers. Each cluster first runs a warm-up sweep of two cases per worker
    (imports, the compiled controller, the world), then the timed one; cases/s is cases over
    the timed sweep's whole wall time (connecting, submitting, gathering, writing the table).
-3. Per-case overhead, everything but stepping, as a fraction: on the worker,
-   ``1 - sum(step_time_s) / sum(wall_time_s)`` (building the scenario, writing its parameters
-   into the world, the trajectory and summary); end to end,
-   ``1 - sum(step_time_s) / (workers x wall time of the sweep)``.
+3. Per-case overhead, as a fraction of the time: what the sweep adds to the simulations, end to
+   end, ``1 - sum(sim_time_s) / (workers x wall time of the sweep)``, where ``sim_time_s`` is
+   the engine's run (``simulate_mujoco`` on the worker's warm world: stepping, and building the
+   trajectory the summary is made from); the rest is building the scenario, the summary, Dask's
+   scheduling and transfers and writing the table. Also shown: on the worker alone
+   (``1 - sum(sim_time_s) / sum(wall_time_s)``), and everything but MuJoCo's stepping loop
+   (``1 - sum(step_time_s) / sum(wall_time_s)``, which counts the trajectory as overhead).
 
 The machine's load average is recorded before and after: on a shared machine the other
 processes take cores from the 2-worker run first.
@@ -65,6 +68,7 @@ def _throughput(workers: int, cases: int, duration: float, folder: Path, log) ->
     if any(r["status"] != "completed" for r in rows):
         raise RuntimeError(f"a benchmark case did not complete: {[r['message'] for r in rows if r['message']]}")
     step = sum(r["step_time_s"] for r in rows)
+    sim = sum(r["sim_time_s"] for r in rows)
     wall = sum(r["wall_time_s"] for r in rows)
     res = {
         "workers": workers,
@@ -72,13 +76,15 @@ def _throughput(workers: int, cases: int, duration: float, folder: Path, log) ->
         "elapsed_s": outcome.elapsed_s,
         "cases_per_s": len(rows) / outcome.elapsed_s,
         "mean_case_wall_s": wall / len(rows),
+        "mean_case_sim_s": sim / len(rows),
         "mean_case_stepping_s": step / len(rows),
-        "worker_overhead_fraction": 1 - step / wall,
-        "end_to_end_overhead_fraction": 1 - step / (workers * outcome.elapsed_s),
+        "overhead_fraction": 1 - sim / (workers * outcome.elapsed_s),
+        "worker_overhead_fraction": 1 - sim / wall,
+        "non_stepping_fraction": 1 - step / wall,
     }
     log(
         f"{workers} worker(s): {res['cases_per_s']:.2f} cases/s, case {res['mean_case_wall_s'] * 1e3:.0f} ms "
-        f"(stepping {res['mean_case_stepping_s'] * 1e3:.0f} ms)"
+        f"(simulation {res['mean_case_sim_s'] * 1e3:.0f} ms, stepping {res['mean_case_stepping_s'] * 1e3:.0f} ms)"
     )
     return res
 
@@ -96,7 +102,7 @@ def run_sweep_bench(*, cases: int = 24, duration: float = 10.0, log=None) -> dic
     speedup = two["cases_per_s"] / one["cases_per_s"]
     checks = {
         "speedup_2_vs_1": (speedup, speedup >= TARGETS["speedup_2_vs_1"]),
-        "overhead_fraction": (one["worker_overhead_fraction"], one["worker_overhead_fraction"] <= 0.05),
+        "overhead_fraction": (one["overhead_fraction"], one["overhead_fraction"] <= TARGETS["overhead_fraction"]),
         "build_1000_s": (build["mjspec_s"], build["mjspec_s"] <= TARGETS["build_1000_s"]),
     }
     return {
@@ -123,14 +129,14 @@ def format_report(res: dict) -> str:
         f"Sweep benchmark: {s['cases']} cases of {s['duration_s']:g} s of Example 1 on MuJoCo; "
         f"{m['cpu_count']} cores, load average {m['load_average_before'][0]:.2f} before, "
         f"{m['load_average_after'][0]:.2f} after",
-        f"  {'workers':>8}{'cases/s':>10}{'case ms':>10}{'stepping ms':>13}{'overhead (worker)':>19}"
-        f"{'overhead (end to end)':>23}",
+        f"  {'workers':>8}{'cases/s':>9}{'case ms':>9}{'sim ms':>8}{'step ms':>9}{'overhead':>10}"
+        f"{'on worker':>11}{'non-stepping':>14}",
     ]
     for r in res["throughput"]:
         lines.append(
-            f"  {r['workers']:>8}{r['cases_per_s']:>10.2f}{r['mean_case_wall_s'] * 1e3:>10.1f}"
-            f"{r['mean_case_stepping_s'] * 1e3:>13.1f}{r['worker_overhead_fraction']:>19.1%}"
-            f"{r['end_to_end_overhead_fraction']:>23.1%}"
+            f"  {r['workers']:>8}{r['cases_per_s']:>9.2f}{r['mean_case_wall_s'] * 1e3:>9.1f}"
+            f"{r['mean_case_sim_s'] * 1e3:>8.1f}{r['mean_case_stepping_s'] * 1e3:>9.1f}{r['overhead_fraction']:>10.1%}"
+            f"{r['worker_overhead_fraction']:>11.1%}{r['non_stepping_fraction']:>14.1%}"
         )
     b = res["build_1000_arms"]
     lines.append(f"  1000-arm world: {b['mjspec_s']:.2f} s with MjSpec, {b['pymjcf_s']:.2f} s with PyMJCF")

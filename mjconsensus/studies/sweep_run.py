@@ -356,6 +356,9 @@ def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
             client.close()
         return
     n = workers or os.cpu_count() or 1
+    quiet = logging.getLogger("distributed")  # its INFO lines would bury the command's output
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)
     config = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES, "distributed.worker.daemon": False}
     main = threading.current_thread() is threading.main_thread()
     with dask.config.set(config):
@@ -372,6 +375,7 @@ def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
                 yield client
         finally:
             cluster.close()
+            quiet.setLevel(level)
 
 
 def run_sweep(
