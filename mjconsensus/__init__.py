@@ -9,6 +9,7 @@ The public API, for headless scripts::
     print(mc.summary(res)["spread_q_link"])
     mc.write_figure(res, "out/example1.png")
     mc.write_recording(res, "out/example1.rrd")
+    mc.run_sweep(mc.load_sweep("examples/sweeps/gains_dwell.toml"), "out/gains.parquet")  # on Dask
 
 The package is layered (docs/architecture.md); each folder imports only those below it:
 ``theory`` (graphs, schedules, gains, protocols, theorem conditions: numpy and scipy only),
@@ -75,6 +76,10 @@ _EXPORTS = {
     "write_figure": "mjconsensus.outputs.writers",
     "write_video": "mjconsensus.outputs.writers",
     "render_video": "mjconsensus.outputs.writers",
+    # studies
+    "load_sweep": "mjconsensus.studies.sweep",
+    "run_sweep": "mjconsensus.studies.sweep_run",
+    "read_results": "mjconsensus.studies.sweep_run",
 }
 
 __all__ = [
@@ -116,6 +121,9 @@ __all__ = [
     "write_figure",
     "write_video",
     "render_video",
+    "load_sweep",
+    "run_sweep",
+    "read_results",
 ]
 
 
@@ -153,6 +161,8 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
     from mjconsensus.scenarios.writer import dumps
     from mjconsensus.simulation.runner import ConditionsNotMet, RunResult, run
     from mjconsensus.simulation.trajectory import Trajectory
+    from mjconsensus.studies.sweep import load_sweep
+    from mjconsensus.studies.sweep_run import read_results, run_sweep
     from mjconsensus.theory.gains import ChainGains, DiscreteGains
     from mjconsensus.theory.graphs import Digraph
     from mjconsensus.theory.robot import RobotParams

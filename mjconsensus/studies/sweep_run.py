@@ -45,6 +45,7 @@ from mjconsensus.studies.sweep import Case, Sweep, canonical, case_scenario, pac
 __all__ = [
     "run_sweep",
     "run_case",
+    "case_task",
     "SweepOutcome",
     "ResultsFile",
     "result_schema",
@@ -421,7 +422,7 @@ def run_sweep(
                 for case in todo:
                     key = f"case-{case.index:07d}-{case.case_id}"
                     cases[key] = case
-                    futures.append(client.submit(run_case, _task(sweep, case), key=key, pure=False))
+                    futures.append(client.submit(run_case, case_task(sweep, case), key=key, pure=False))
                 last = time.monotonic()
                 try:
                     with count_bar(len(todo), enabled=progress, desc="sweep") as tick:
@@ -457,7 +458,7 @@ def run_sweep(
     )
 
 
-def _task(sweep: Sweep, case: Case) -> dict:
+def case_task(sweep: Sweep, case: Case) -> dict:
     """What a worker needs to build and run ``case``: plain data only."""
     return {
         "version": package_version(),

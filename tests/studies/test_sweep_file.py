@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import pytest
 from cli_checks import assert_one_line_error
@@ -11,6 +12,7 @@ from sweep_texts import BOTH_ENGINES, write_sweep
 
 from mjconsensus.cli import main
 from mjconsensus.studies.sweep import SweepError, load_sweep, loads_sweep
+from mjconsensus.studies.sweep_run import case_task, run_case
 
 
 def test_grid_times_draws_in_order_with_the_same_draws_at_every_point(tmp_path):
@@ -167,3 +169,16 @@ def test_command_line_refusals(argv, needle, tmp_path, capsys, monkeypatch):
     path = write_sweep(tmp_path, 'base = "arms.toml"\n')
     argv = [str(path) if a == "SWEEP" else a for a in argv]
     assert_one_line_error(capsys, main(argv), needle)
+
+
+SHIPPED = sorted((Path(__file__).resolve().parents[2] / "examples" / "sweeps").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_shipped_sweeps_validate_and_their_first_and_last_cases_run(path):
+    sweep = load_sweep(path)
+    assert len(sweep.cases) >= 20 and sweep.axes
+    for case in (sweep.cases[0], sweep.cases[-1]):  # shortened: this checks that they run, not what they find
+        row = run_case({**case_task(sweep, case), "fields": {**case.fields, "duration": 0.2}})
+        assert row["status"] == "completed", row["message"]
+        assert row["engine"] == "mujoco"

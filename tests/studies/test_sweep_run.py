@@ -79,7 +79,9 @@ def test_a_raising_case_is_an_error_row_and_the_sweep_goes_on(cluster, tmp_path)
     # refuses it (simulation.memory) by raising, and the other case runs.
     text = 'base = "arms.toml"\n[set]\nengine = "mujoco"\n[grid]\nduration = [0.5, 100000.0]\n'
     out = tmp_path / "r.parquet"
-    outcome = run_sweep(load_sweep(write_sweep(tmp_path, text)), out, scheduler=cluster.scheduler.address, progress=False)
+    outcome = run_sweep(
+        load_sweep(write_sweep(tmp_path, text)), out, scheduler=cluster.scheduler.address, progress=False
+    )
     ok, bad = _table(out)
     assert outcome.counts == {"completed": 1, "error": 1}
     assert ok["status"] == "completed" and bad["duration"] == 100000.0

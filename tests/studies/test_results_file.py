@@ -1,0 +1,119 @@
+"""The results table on disk: rows kept as they come (a part file each), merged atomically into
+one file, a killed writer's rows recovered, and the refusals that keep two sweeps apart."""
+
+from __future__ import annotations
+
+import pyarrow.parquet as pq
+import pytest
+from sweep_texts import write_sweep
+
+from mjconsensus.studies.sweep import load_sweep
+from mjconsensus.studies.sweep_run import (
+    METADATA_KEY,
+    ResultsFile,
+    case_task,
+    read_results,
+    result_schema,
+    run_case,
+    run_sweep,
+    table_row,
+)
+
+REFERENCE = 'base = "arms.toml"\n[set]\nengine = "reference"\n[grid]\n"agent.count" = [3, 4, 5]\n'
+
+
+@pytest.fixture
+def sweep(tmp_path):
+    return load_sweep(write_sweep(tmp_path, REFERENCE))
+
+
+def _rows(sweep):
+    """Real results of the cases, run here in the test process (no cluster)."""
+    schema = result_schema(sweep)
+    return schema, [table_row(schema, c, run_case(case_task(sweep, c))) for c in sweep.cases]
+
+
+def test_a_killed_writer_keeps_every_added_row_and_resume_merges_them(sweep, tmp_path):
+    out = tmp_path / "r.parquet"
+    schema, rows = _rows(sweep)
+    first = ResultsFile(out, schema, resume=False)
+    for row in rows[:2]:
+        first.add(row)
+    first._lock.close()  # killed before any merge: no table yet, the rows are in the parts
+    assert not out.exists()
+    assert [r["case"] for r in read_results(out).to_pylist()] == [0, 1]
+    again = ResultsFile(out, schema, resume=True)
+    assert set(again.rows) == {rows[0]["case_id"], rows[1]["case_id"]}
+    again.add(rows[2])
+    again.compact()
+    again.close(remove_parts=True)
+    table = pq.read_table(out)
+    assert table.to_pylist() == rows
+    assert not (tmp_path / "r.parquet.parts").exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temporary file left
+    assert table.schema.metadata[METADATA_KEY]  # the sweep's axes and file, for sweep-report
+
+
+def test_merging_keeps_one_row_per_case(sweep, tmp_path):
+    out = tmp_path / "r.parquet"
+    schema, rows = _rows(sweep)
+    rf = ResultsFile(out, schema, resume=False)
+    for row in rows:
+        rf.add(row)
+    rf.compact()  # merged, then a crash before the parts folder is removed: parts again, same rows
+    for row in rows[:2]:
+        rf.add(row)
+    rf._lock.close()
+    assert read_results(out).to_pylist() == rows
+
+
+def test_a_second_writer_is_refused_while_the_first_holds_the_table(sweep, tmp_path):
+    out = tmp_path / "r.parquet"
+    schema = result_schema(sweep)
+    first = ResultsFile(out, schema, resume=False)
+    with pytest.raises(ValueError, match=r"another sweep is writing .*r\.parquet"):
+        ResultsFile(out, schema, resume=True)
+    first.close(remove_parts=True)
+
+
+def test_an_existing_table_needs_resume(sweep, tmp_path):
+    out = tmp_path / "r.parquet"
+    out.write_bytes(b"")
+    with pytest.raises(ValueError, match=r"r\.parquet exists: pass --resume to run only the cases not in it"):
+        run_sweep(sweep, out, progress=False)
+
+
+def test_resume_refuses_the_table_of_another_sweep(sweep, tmp_path):
+    out = tmp_path / "r.parquet"
+    schema, rows = _rows(sweep)
+    rf = ResultsFile(out, schema, resume=False)
+    for row in rows:
+        rf.add(row)
+    rf.compact()
+    rf.close(remove_parts=True)
+    other = load_sweep(write_sweep(tmp_path, REFERENCE.replace("[3, 4, 5]", "[3, 6]"), name="other.toml"))
+    with pytest.raises(ValueError, match=r"--resume: .*r\.parquet has 2 cases that are not in this sweep"):
+        run_sweep(other, out, resume=True, progress=False)
+    columns = load_sweep(
+        write_sweep(
+            tmp_path,
+            REFERENCE.replace('"agent.count"', '"agent.mass"').replace("[3, 4, 5]", "[1.0, 1.2]"),
+            name="c.toml",
+        )
+    )
+    with pytest.raises(ValueError, match="has other columns than this sweep makes"):
+        run_sweep(columns, out, resume=True, progress=False)
+    assert pq.read_table(out).to_pylist() == rows  # refused: nothing changed
+
+
+def test_a_finished_sweep_resumed_runs_nothing(sweep, tmp_path):
+    out = tmp_path / "r.parquet"
+    schema, rows = _rows(sweep)
+    rf = ResultsFile(out, schema, resume=False)
+    for row in rows:
+        rf.add(row)
+    rf.compact()
+    rf.close(remove_parts=True)
+    outcome = run_sweep(sweep, out, resume=True, progress=False)  # no cluster is started for no case
+    assert outcome.ran == 0 and outcome.done_before == 3 and outcome.workers == 0
+    assert pq.read_table(out).to_pylist() == rows
