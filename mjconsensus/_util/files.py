@@ -1,4 +1,4 @@
-"""Small file-system helpers shared by the output checks and writers."""
+"""Small file-system helpers shared by the loaders, the output checks and the writers."""
 
 from __future__ import annotations
 
@@ -14,3 +14,17 @@ def is_special(path) -> bool:
     except OSError:
         return False
     return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))
+
+
+def read_text(path, kind: str, error: type[Exception], missing: type[Exception] | None = None) -> str:
+    """The UTF-8 text of the ``kind`` file (``"scenario"``, ``"sweep"``) at ``path``, or
+    ``error(reason, file=path)`` in one line (``missing`` for a file that does not exist)."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            return f.read()
+    except FileNotFoundError:
+        raise (missing or error)(f"{kind} file not found", file=str(path)) from None
+    except IsADirectoryError:
+        raise error(f"expected a {kind} file, found a directory", file=str(path)) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise error(f"cannot read the {kind} file: {e}", file=str(path)) from None

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from mjconsensus._util.files import read_text
 from mjconsensus.scenarios.conditions import check_conditions
 from mjconsensus.scenarios.fields import (
     ENGINES,
@@ -282,14 +283,7 @@ def load_file(
 ) -> Scenario:
     """Load and validate a scenario file; its name defaults to the file's stem."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UnknownScenarioError("scenario file not found", file=str(path)) from None
-    except IsADirectoryError:
-        raise ScenarioError("expected a scenario file, found a directory", file=str(path)) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"cannot read the scenario file: {e}", file=str(path)) from None
+    text = read_text(path, "scenario", ScenarioError, UnknownScenarioError)
     return loads(text, file=str(path), default_name=path.stem, allow_unproven=allow_unproven, overrides=overrides)
 
 

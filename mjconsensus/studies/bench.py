@@ -32,7 +32,7 @@ from mjconsensus.scenarios.fields import MAX_AGENTS  # the cap on a scenario's a
 # MuJoCo, dm_control and the engine are imported where they are used, so that building the
 # command's parser (which adds the bench options) stays cheap.
 
-__all__ = ["run_bench", "format_table", "random_arborescence_graphs", "random_scenario", "TARGETS"]
+__all__ = ["run_bench", "format_table", "machine_info", "random_arborescence_graphs", "random_scenario", "TARGETS"]
 
 # The issue's targets: ratio to raw physics of the same N (RK4, dt = 1 ms, 2-core machine).
 TARGETS = {"example1_controlled": 1.5, "example1_controlled_recording": 1.7, "n1000_controlled": 1.3}
@@ -246,7 +246,6 @@ def run_bench(
     each run for ``arms_duration`` simulated seconds; ``controller``: as in
     :func:`simulate_mujoco`. ``log(str)`` gets a line per repetition.
     """
-    import mujoco
 
     from mjconsensus.simulation.mujoco_engine import CONTROLLERS
 
@@ -271,13 +270,7 @@ def run_bench(
         if s["n_arms"] == 1000:
             checks["n1000_controlled"] = s["rows"]["controlled"]["ratio"]
     return {
-        "machine": {
-            "cpu_count": os.cpu_count(),
-            "platform": platform.platform(),
-            "python": platform.python_version(),
-            "mujoco": mujoco.__version__,
-            "numpy": np.__version__,
-        },
+        "machine": machine_info(),
         "settings": {
             "duration_s": duration,
             "repeat": repeat,
@@ -291,6 +284,20 @@ def run_bench(
             k: {"ratio": v, "max_ratio": TARGETS[k], "met": None if v is None else bool(v <= TARGETS[k])}
             for k, v in checks.items()
         },
+    }
+
+
+def machine_info(**extra) -> dict:
+    """The machine a benchmark ran on (cores, platform, versions), with ``extra`` entries."""
+    import mujoco
+
+    return {
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        **extra,
     }
 
 

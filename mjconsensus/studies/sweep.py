@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from mjconsensus._util.files import read_text
 from mjconsensus.scenarios.fields import Ctx, ScenarioError, Table
 from mjconsensus.scenarios.loader import from_document, scenario_file, with_overrides
 from mjconsensus.scenarios.types import Scenario
@@ -142,15 +143,7 @@ class Sweep:
 def load_sweep(path: str | Path) -> Sweep:
     """Read, expand and validate a sweep file (:class:`SweepError` on any problem)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SweepError("sweep file not found", file=str(path)) from None
-    except IsADirectoryError:
-        raise SweepError("expected a sweep file, found a directory", file=str(path)) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SweepError(f"cannot read the sweep file: {e}", file=str(path)) from None
-    return loads_sweep(text, file=str(path), folder=path.parent)
+    return loads_sweep(read_text(path, "sweep", SweepError), file=str(path), folder=path.parent)
 
 
 def loads_sweep(text: str, *, file: str = "<sweep>", folder: str | Path = ".") -> Sweep:

@@ -22,7 +22,6 @@ processes take cores from the 2-worker run first.
 from __future__ import annotations
 
 import os
-import platform
 import tempfile
 import time
 from pathlib import Path
@@ -91,7 +90,7 @@ def _throughput(workers: int, cases: int, duration: float, folder: Path, log) ->
 
 def run_sweep_bench(*, cases: int = 24, duration: float = 10.0, log=None) -> dict:
     """Run the three measurements (module docstring) and return them with the machine's description."""
-    import mujoco
+    from mjconsensus.studies.bench import machine_info
 
     log = log or (lambda s: None)
     load_before = os.getloadavg()
@@ -106,14 +105,7 @@ def run_sweep_bench(*, cases: int = 24, duration: float = 10.0, log=None) -> dic
         "build_1000_s": (build["mjspec_s"], build["mjspec_s"] <= TARGETS["build_1000_s"]),
     }
     return {
-        "machine": {
-            "cpu_count": os.cpu_count(),
-            "platform": platform.platform(),
-            "python": platform.python_version(),
-            "mujoco": mujoco.__version__,
-            "load_average_before": list(load_before),
-            "load_average_after": list(os.getloadavg()),
-        },
+        "machine": machine_info(load_average_before=list(load_before), load_average_after=list(os.getloadavg())),
         "settings": {"cases": cases, "duration_s": duration, "scenario": "example1", "engine": "mujoco"},
         "build_1000_arms": build,
         "throughput": [one, two],

@@ -119,10 +119,14 @@ def agreement_markdown(t: SweepTable, axes: list[str], *, metric: str) -> str:
     return "\n".join(lines)
 
 
-def _metric_values(t: SweepTable, metric: str, rows: list[int]) -> list[float]:
-    """The metric of the completed cases among ``rows`` that have one."""
+def _completed(t: SweepTable, metric: str, rows: list[int]) -> list[int]:
+    """The completed cases among ``rows`` that have a value of the metric."""
     col, status = t.columns[metric], t.columns["status"]
-    return [col[i] for i in rows if status[i] == "completed" and col[i] is not None]
+    return [i for i in rows if status[i] == "completed" and col[i] is not None]
+
+
+def _metric_values(t: SweepTable, metric: str, rows: list[int]) -> list[float]:
+    return [t.columns[metric][i] for i in _completed(t, metric, rows)]
 
 
 def _text(v) -> str:
@@ -165,6 +169,15 @@ def sweep_figure(t: SweepTable, *, x: str, y: str | None = None, metric: str, ki
                     med.append(float(np.median(vals)))
             name = None if y is None else f"{y} = {_text(g)}"
             ax.plot(pts, med, marker="o", markersize=4, color=f"C{k % 10}", label=name)
+            each = _completed(t, metric, rows)
+            ax.plot(
+                [xpos[_key(t.columns[x][i])] for i in each],
+                [t.columns[metric][i] for i in each],
+                ".",
+                color=f"C{k % 10}",
+                alpha=0.35,
+                markersize=4,
+            )  # every case, faint
             if len(pts) and any(a != b for a, b in zip(lo, hi)):
                 ax.fill_between(pts, lo, hi, color=f"C{k % 10}", alpha=0.15, linewidth=0)
         bad = [i for i in range(t.n) if not agreed[i]]

@@ -33,6 +33,15 @@ def _rows(sweep):
     return schema, [table_row(schema, c, run_case(case_task(sweep, c))) for c in sweep.cases]
 
 
+def _written(out, schema, rows) -> None:
+    """A finished table of ``rows``."""
+    rf = ResultsFile(out, schema, resume=False)
+    for row in rows:
+        rf.add(row)
+    rf.compact()
+    rf.close(remove_parts=True)
+
+
 def test_a_killed_writer_keeps_every_added_row_and_resume_merges_them(sweep, tmp_path):
     out = tmp_path / "r.parquet"
     schema, rows = _rows(sweep)
@@ -86,11 +95,7 @@ def test_an_existing_table_needs_resume(sweep, tmp_path):
 def test_resume_refuses_the_table_of_another_sweep(sweep, tmp_path):
     out = tmp_path / "r.parquet"
     schema, rows = _rows(sweep)
-    rf = ResultsFile(out, schema, resume=False)
-    for row in rows:
-        rf.add(row)
-    rf.compact()
-    rf.close(remove_parts=True)
+    _written(out, schema, rows)
     other = load_sweep(write_sweep(tmp_path, REFERENCE.replace("[3, 4, 5]", "[3, 6]"), name="other.toml"))
     with pytest.raises(ValueError, match=r"--resume: .*r\.parquet has 2 cases that are not in this sweep"):
         run_sweep(other, out, resume=True, progress=False)
@@ -109,11 +114,7 @@ def test_resume_refuses_the_table_of_another_sweep(sweep, tmp_path):
 def test_a_finished_sweep_resumed_runs_nothing(sweep, tmp_path):
     out = tmp_path / "r.parquet"
     schema, rows = _rows(sweep)
-    rf = ResultsFile(out, schema, resume=False)
-    for row in rows:
-        rf.add(row)
-    rf.compact()
-    rf.close(remove_parts=True)
+    _written(out, schema, rows)
     outcome = run_sweep(sweep, out, resume=True, progress=False)  # no cluster is started for no case
     assert outcome.ran == 0 and outcome.done_before == 3 and outcome.workers == 0
     assert pq.read_table(out).to_pylist() == rows

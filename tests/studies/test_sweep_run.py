@@ -162,3 +162,66 @@ def test_one_worker_and_two_give_the_same_table(cluster, tmp_path):
     assert _without_timing(a) == _without_timing(b)
     assert len({r["worker"] for r in a}) == 1 and len({r["worker"] for r in b}) == 2
     np.testing.assert_array_equal([r["spread_q_link"] for r in a], [r["spread_q_link"] for r in b])
+
+
+REPORTED = """\
+base = "arms.toml"
+[set]
+engine = "reference"
+"agent.count" = 4
+[grid]
+duration = [1.0, 60.0]
+"schedule.dwell" = [0.05, 0.1]
+[random]
+count = 2
+seed = 1
+"initial.seed" = { integers = [0, 100] }
+"""
+
+
+def test_the_command_and_its_report(cluster, tmp_path, capsys):
+    from cli_checks import assert_one_line_error
+
+    from mjconsensus.cli import main
+
+    path, out = write_sweep(tmp_path, REPORTED), tmp_path / "r.parquet"
+    argv = ["sweep", str(path), "--out", str(out), "--scheduler", cluster.scheduler.address, "--no-progress"]
+    assert main(argv) == 0
+    stdout = capsys.readouterr().out
+    assert f"{out}: 8 of 8 cases (8 completed); 8 run now in" in stdout
+    assert main(argv) == 2 and "exists: pass --resume" in capsys.readouterr().err
+    rows = _table(out)
+    # 1 s is too short to agree, 60 s is not (about 35 s for four arms here)
+    assert [r["agreed"] for r in rows if r["duration"] == 1.0] == [False] * 4
+    assert [r["agreed"] for r in rows if r["duration"] == 60.0] == [True] * 4
+    fig, table = tmp_path / "heat.png", tmp_path / "table.md"
+    report = [
+        "sweep-report",
+        str(out),
+        "--x",
+        "duration",
+        "--y",
+        "schedule.dwell",
+        "--out",
+        str(fig),
+        "--table",
+        str(table),
+    ]
+    assert main(report) == 0
+    text = capsys.readouterr().out
+    assert "| 1 | 4 | 0 | 0.00 | " in text and "| 60 | 4 | 4 | 1.00 | " in text
+    median = np.median([r["time_to_agreement_s"] for r in rows if r["schedule.dwell"] == 0.1 and r["agreed"]])
+    assert f"| 0.1 | 4 | 2 | 0.50 | {median:.4g} |" in text
+    assert table.read_text() in text and fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    lines = tmp_path / "lines.svg"
+    assert main(["sweep-report", str(out), "--kind", "lines", "--metric", "spread_q_link", "--out", str(lines)]) == 0
+    assert lines.read_text().lstrip().startswith("<?xml")
+    capsys.readouterr()
+    for bad, needle in (
+        (["--x", "agent.mass"], "--x 'agent.mass': expected one of duration, schedule.dwell, initial.seed"),
+        (["--metric", "message"], "--metric 'message': expected one of"),
+        (["--kind", "heatmap"], "--kind heatmap: expected --y"),
+        (["--out", str(tmp_path / "f.gif")], "expected a file name ending in .png, .pdf or .svg"),
+    ):
+        assert_one_line_error(capsys, main(["sweep-report", str(out), *bad]), needle)
+    assert_one_line_error(capsys, main(["sweep-report", str(tmp_path / "none.parquet")]), "no such results file")
