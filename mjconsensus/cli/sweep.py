@@ -68,7 +68,7 @@ def cmd_sweep(args) -> int:
         raise UsageError("--workers sets the size of the local cluster; with --scheduler the cluster has its own")
     from mjconsensus.outputs.paths import check_output_file
     from mjconsensus.studies.sweep import load_sweep
-    from mjconsensus.studies.sweep_run import run_sweep
+    from mjconsensus.studies.sweep_run import ClusterLost, run_sweep
 
     sweep = load_sweep(args.sweep)  # every case validated: a bad one is a ScenarioError, exit 2
     try:
@@ -87,6 +87,9 @@ def cmd_sweep(args) -> int:
         )
     except ValueError as e:
         raise UsageError(str(e)) from None
+    except ClusterLost as e:
+        print(f"mjconsensus: error: {e}", file=sys.stderr)
+        return 1
     counts = ", ".join(f"{n} {status}" for status, n in sorted(outcome.counts.items()))
     print(
         f"{outcome.out}: {len(outcome.rows)} of {outcome.total} cases ({counts}); {outcome.ran} run now in "

@@ -30,6 +30,7 @@ import signal
 import threading
 import time
 import tomllib
+import warnings
 from collections import OrderedDict
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -47,6 +48,7 @@ __all__ = [
     "run_case",
     "case_task",
     "SweepOutcome",
+    "ClusterLost",
     "ResultsFile",
     "result_schema",
     "read_results",
@@ -321,6 +323,10 @@ class ResultsFile:
 # ---------------------------------------------------------------- the command's driver
 
 
+class ClusterLost(RuntimeError):
+    """The cluster failed during a sweep; what had finished is written (one-line message)."""
+
+
 @dataclass(frozen=True)
 class SweepOutcome:
     """What a sweep did: ``counts`` of rows by status in the file, cases ``ran`` now, ``interrupted``."""
@@ -337,6 +343,20 @@ class SweepOutcome:
 
 
 @contextlib.contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """Dask's INFO lines (and its tracebacks of a lost scheduler) would bury the command's output."""
+    names = ["distributed"] + [n for n in logging.root.manager.loggerDict if n.startswith("distributed.")]
+    levels = {n: logging.getLogger(n).level for n in names}  # Dask's config gives some their own level
+    for n in names:
+        logging.getLogger(n).setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for n, level in levels.items():
+            logging.getLogger(n).setLevel(level)
+
+
+@contextlib.contextmanager
 def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
     """A client of the cluster at ``scheduler``, or of a new LocalCluster of ``workers`` processes.
 
@@ -346,37 +366,38 @@ def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
     import dask
     from distributed import Client, LocalCluster
 
-    if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as e:
-            raise ValueError(f"--scheduler {scheduler}: cannot connect ({e})") from None
-        try:
-            yield client
-        finally:
-            client.close()
-        return
-    n = workers or os.cpu_count() or 1
-    quiet = logging.getLogger("distributed")  # its INFO lines would bury the command's output
-    level = quiet.level
-    quiet.setLevel(logging.ERROR)
-    config = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES, "distributed.worker.daemon": False}
-    main = threading.current_thread() is threading.main_thread()
-    with dask.config.set(config):
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
-        try:
-            cluster = LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
-            )
-        finally:
-            if main:
-                signal.signal(signal.SIGINT, previous)
-        try:
-            with Client(cluster) as client:
+    with _quiet_dask():
+        if scheduler is not None:
+            try:
+                client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError) as e:
+                raise ValueError(f"--scheduler {scheduler}: cannot connect ({e})") from None
+            try:
                 yield client
-        finally:
-            cluster.close()
-            quiet.setLevel(level)
+            finally:
+                client.close()
+            return
+        n = workers or os.cpu_count() or 1
+        config = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES, "distributed.worker.daemon": False}
+        main = threading.current_thread() is threading.main_thread()
+        with dask.config.set(config):
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+            try:
+                cluster = LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=":0",
+                    silence_logs=logging.CRITICAL,
+                )
+            finally:
+                if main:
+                    signal.signal(signal.SIGINT, previous)
+            try:
+                with Client(cluster) as client:
+                    yield client
+            finally:
+                cluster.close()
 
 
 def run_sweep(
@@ -418,6 +439,12 @@ def run_sweep(
         if todo:
             with dask_client(scheduler=scheduler, workers=workers) as client:
                 n_workers = len(client.scheduler_info().get("workers", {}))
+                if not n_workers:
+                    warnings.warn(
+                        "the cluster has no workers yet: the cases wait for workers to join it",
+                        RuntimeWarning,
+                        stacklevel=2,
+                    )
                 cases, futures = {}, []
                 for case in todo:
                     key = f"case-{case.index:07d}-{case.case_id}"
@@ -438,6 +465,12 @@ def run_sweep(
                 except KeyboardInterrupt:
                     interrupted = True
                     client.cancel(futures)
+                except (OSError, TimeoutError, ClusterLost) as e:  # CommClosedError is an OSError
+                    results.compact()
+                    raise ClusterLost(
+                        f"the Dask cluster failed ({' '.join(str(e).split()) or type(e).__name__}); the "
+                        f"{len(results.rows)} finished cases are in {out}: run again with --resume"
+                    ) from None
         results.compact()
         compacted = True
     finally:
@@ -470,16 +503,21 @@ def case_task(sweep: Sweep, case: Case) -> dict:
 
 
 def _future_result(future) -> dict:
-    """The worker's result, or an error row for a case whose task failed (its worker died too often)."""
+    """The worker's result; an error row for a case whose worker died too often; :class:`ClusterLost`
+    for a task the cluster dropped (cancelled when the scheduler went away: no row, ``--resume`` runs it)."""
+    from asyncio import CancelledError
+
     if future.status == "finished":
         return future.result()
-    exc = future.exception()
+    exc = future.exception() if future.status == "error" else None
+    if exc is None or isinstance(exc, CancelledError):
+        raise ClusterLost(f"a case's task was {future.status}")
     name = type(exc).__name__
     if name == "KilledWorker":
         message = (
             f"KilledWorker: the worker process running this case died {ALLOWED_FAILURES + 1} times "
             "(killed, or out of memory)"
         )
-    else:
+    else:  # run_case returns every Exception as a row; this is something else (a BaseException)
         message = " ".join(f"{name}: {exc}".split())
     return {"status": "error", "message": message}
