@@ -180,5 +180,7 @@ def test_shipped_sweeps_validate_and_their_first_and_last_cases_run(path):
     assert len(sweep.cases) >= 20 and sweep.axes
     for case in (sweep.cases[0], sweep.cases[-1]):  # shortened: this checks that they run, not what they find
         row = run_case({**case_task(sweep, case), "fields": {**case.fields, "duration": 0.2}})
-        assert row["status"] == "completed", row["message"]
+        assert row["status"] in ("completed", "diverged"), row[
+            "message"
+        ]  # gains_dwell's fastest gains hit the torque limit
         assert row["engine"] == "mujoco"
