@@ -46,6 +46,12 @@ def positive(kind):
     return parse
 
 
-def load_scenario(spec: str, *, allow_unproven: bool = False, overrides: dict | None = None) -> Scenario:
-    """A shipped name or a .toml path; bad input raises ScenarioError (exit status 2)."""
-    return resolve(spec, allow_unproven=allow_unproven, overrides=overrides)
+def load_scenario(
+    spec: str, *, allow_unproven: bool = False, overrides: dict | None = None, options: dict | None = None
+) -> Scenario:
+    """A shipped name or a .toml path; bad input raises ScenarioError (exit status 2).
+
+    ``options`` maps an overridden field to the option that set it (``{"dt": "--dt"}``), so an
+    error the option causes names the option.
+    """
+    return resolve(spec, allow_unproven=allow_unproven, overrides=overrides, options=options)

@@ -89,7 +89,10 @@ def cmd_run(args) -> int:
 
     # --duration/--dt go through the loader, so they are validated like the file's values.
     sc = load_scenario(
-        args.scenario, allow_unproven=args.allow_unproven, overrides={"duration": args.duration, "dt": args.dt}
+        args.scenario,
+        allow_unproven=args.allow_unproven,
+        overrides={"duration": args.duration, "dt": args.dt},
+        options={"duration": "--duration", "dt": "--dt"},
     )
     paths = _output_paths(args, sc)
     engine = args.engine or default_engine(sc)

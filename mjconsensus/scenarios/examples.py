@@ -1,4 +1,4 @@
-"""The paper's three examples in Python, read as SPEC.md says.
+"""The paper's three examples in Python, read as docs/paper.md says.
 
 The shipped scenario files (``mjconsensus/scenarios/files/example*.toml``) hold the same data;
 a test keeps the two equal. Agents are numbered 1..N in edge lists (paper numbering).
@@ -33,11 +33,16 @@ EXAMPLE1_GRAPHS = (
     ((1, 5), (2, 3), (2, 4)),
     ((3, 2), (3, 4), (4, 5)),
 )
-# Examples 2 and 3: the figure is missing; SPEC.md's choice, one edge each.
+# Examples 2 and 3: the paper's figure is missing; our choice (docs/paper.md), one edge each.
 RING_GRAPHS = (((2, 1),), ((3, 2),), ((4, 3),), ((1, 4),))
 
 
 def example1(*, duration: float = 60.0, dt: float = 1e-3) -> RobotScenario:
+    """The paper's Example 1: five flexible-joint arms, state feedback via feedback linearisation.
+
+    All numbers in SI radians (docs/paper.md), ``sigma(t) = mod(10 t, 3) + 1`` (dwell 0.1 s),
+    gains ``a = (1, 3, 3)``. ``duration`` and ``dt`` in seconds.
+    """
     q_link = np.array([2.5, 1.9, -2.4, 1.57, -3.14])
     q_rotor = np.array([1.5, 3.14, -2.6, -1.5, 0.0])
     q0 = np.stack([q_link, np.zeros(5), q_rotor, np.zeros(5)], axis=1)
@@ -62,6 +67,11 @@ AIRCRAFT_T_INV_PRINTED = np.array([[0.0, 0, 3, 0], [0, 0, 0, 3], [14, -4, -1, 0]
 
 
 def example2(*, duration: float = 120.0, dt: float = 1e-2) -> LTIScenario:
+    """The paper's Example 2: four aircraft (general LTI agents), altitude measured, protocol tmp7.
+
+    The four graphs are one edge each of a directed ring (the paper's figure is missing),
+    ``sigma(t) = mod(10 t, 4) + 1``. ``duration`` and ``dt`` in seconds.
+    """
     h = np.array([8000.0, 6500, 7000, 5000])
     h_est = np.array([10000.0, 7000, 6000, 4000])
     x0 = np.zeros((4, 4))
@@ -87,6 +97,11 @@ def example2(*, duration: float = 120.0, dt: float = 1e-2) -> LTIScenario:
 
 
 def example3(*, duration: int = 160, seed: int = 2014) -> DiscreteScenario:
+    """The paper's Example 3: four discrete-time 4th-order agents with observers.
+
+    ``sigma[k] = mod(k, 4) + 1`` over Example 2's graphs; the initial states are drawn uniformly
+    in [-10, 10) with ``numpy.random.default_rng(seed)``. ``duration`` in steps.
+    """
     rng = np.random.default_rng(seed)
     x0 = rng.uniform(-10.0, 10.0, size=(4, 4))
     gains = DiscreteGains([1 / 8, 3 / 4, 3 / 2])

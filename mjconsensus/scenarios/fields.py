@@ -120,14 +120,38 @@ def describe_value(v: Any) -> str:
 
 
 class Ctx:
-    """Where we are: the file label and which fields an override set."""
+    """Where we are: the file label, which fields an override set, and the command-line option
+    that set each (``options``: field -> option, e.g. ``{"dt": "--dt"}``).
 
-    def __init__(self, file: str, overridden: set[str] = frozenset()):
-        self.file, self.overridden = file, set(overridden)
+    An error at an overridden field, or at a table an override reaches into (``gains`` for
+    ``gains.a``), is marked ``(overridden)``; an error at a field an option set names the option
+    and its value instead (``--dt 0.0015``), since that is what the user typed.
+    """
+
+    def __init__(
+        self,
+        file: str,
+        overridden: Mapping[str, Any] | set[str] = frozenset(),
+        options: Mapping[str, str] | None = None,
+    ):
+        self.file = file
+        self.overridden: dict[str, Any] = (
+            dict(overridden) if isinstance(overridden, Mapping) else dict.fromkeys(overridden)
+        )
+        self.options = dict(options or {})
+
+    def option_for(self, path: str) -> str | None:
+        """The option (with its value) that set ``path``, if one did."""
+        if path in self.options and path in self.overridden:
+            return f"{self.options[path]} {self.overridden[path]}"
+        return None
+
+    def _touched(self, path: str) -> bool:
+        return any(k == path or k.startswith((f"{path}.", f"{path}[")) for k in self.overridden)
 
     def error(self, path: str | None, reason: str):
-        if path in self.overridden:
-            path = f"{path} (overridden)"
+        if path is not None:
+            path = self.option_for(path) or (f"{path} (overridden)" if self._touched(path) else path)
         raise ScenarioError(reason, file=self.file, field=path)
 
     def expect(self, path: str, expected: str, found: Any = MISSING):

@@ -1,6 +1,6 @@
 """Scenario files: a TOML file becomes a validated scenario dataclass, or a ScenarioError.
 
-The format is documented in the README (section "Scenario files"). Everything is checked before any
+The format is documented in docs/scenario-files.md. Everything is checked before any
 simulation: types and shapes, finiteness and signs, dwell times against ``dt``, the graphs'
 edges, controllability/detectability and observer gains (hard errors), and the conditions of
 the paper's theorems (Hurwitz/Schur gains, UJQSC), which are refused unless
@@ -14,6 +14,7 @@ Agent numbers inside edges and graph numbers in schedules are 1-based, as in the
 from __future__ import annotations
 
 import copy
+import difflib
 import re
 import tomllib
 from collections.abc import Mapping
@@ -47,6 +48,7 @@ from mjconsensus.scenarios.sections import (
     read_initial,
     read_observer,
     read_outputs,
+    blame_dt,
     read_schedule,
 )
 from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
@@ -80,20 +82,22 @@ def from_document(
     default_name: str = "scenario",
     allow_unproven: bool = False,
     overrides: Mapping[str, Any] | None = None,
+    options: Mapping[str, str] | None = None,
 ) -> Scenario:
     """Validate a parsed TOML document and build the scenario (see the module docstring).
 
     ``overrides`` maps dotted paths (``"duration"``, ``"dt"``, ``"initial.seed"``) to values
-    that replace the document's before validation.
+    that replace the document's before validation. ``options`` names the command-line option
+    that set an override (``{"dt": "--dt"}``), so that an error it causes names the option.
     """
     try:
         with np.errstate(all="ignore"):  # overflow shows up as non-finite values, checked where it matters
-            return _from_document(doc, file, default_name, allow_unproven, overrides)
+            return _from_document(doc, file, default_name, allow_unproven, overrides, options)
     except (np.linalg.LinAlgError, ArithmeticError) as e:  # a last resort: extreme numbers defeat a check
         raise ScenarioError(f"a numerical check failed ({e}); are some numbers extremely large?", file=file) from None
 
 
-def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenario:
+def _from_document(doc, file, default_name, allow_unproven, overrides, options) -> Scenario:
     doc = copy.deepcopy(doc)
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     # The file's own dt, before --dt: a random schedule's default quantum, so that --dt changes
@@ -101,7 +105,7 @@ def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenar
     file_dt = doc.get("dt", DEFAULT_DT) if isinstance(doc, dict) and "dt" in overrides else None
     for key, value in overrides.items():
         _set_field(doc, key, value, file)
-    ctx = Ctx(file, set(overrides))
+    ctx = Ctx(file, overrides, options)
     if not isinstance(doc, dict):
         ctx.expect("<top level>", "a table", doc)
     raw_agent = doc.get("agent")
@@ -140,6 +144,7 @@ def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenar
     if duration / dt > MAX_STEPS:
         ctx.expect("duration", f"at most {MAX_STEPS:.0e} steps of dt = {dt:g} s", top.get("duration"))
     if not multiple_of(duration, dt):
+        blame_dt(ctx, "duration", "duration", top.get("duration"), dt)
         ctx.expect("duration", f"a whole number of steps of dt = {dt:g} s", top.get("duration"))
     duration = int(duration) if discrete else duration
     engine = None
@@ -258,8 +263,8 @@ def shipped() -> dict[str, Path]:
     }
 
 
-def loads(text: str, *, file: str = "<string>", default_name: str = "scenario", **kw) -> Scenario:
-    """Load a scenario from TOML text (``file`` labels the messages)."""
+def loads(text: str, *, file: str = "<string>", default_name: str = "scenario", **kw: Any) -> Scenario:
+    """Load a scenario from TOML text (``file`` labels the messages); ``kw``: as :func:`from_document`."""
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -268,19 +273,31 @@ def loads(text: str, *, file: str = "<string>", default_name: str = "scenario", 
 
 
 def load_file(
-    path: str | Path, *, allow_unproven: bool = False, overrides: Mapping[str, Any] | None = None
+    path: str | Path,
+    *,
+    allow_unproven: bool = False,
+    overrides: Mapping[str, Any] | None = None,
+    options: Mapping[str, str] | None = None,
+    label: str | None = None,
 ) -> Scenario:
-    """Load and validate a scenario file; its name defaults to the file's stem."""
+    """Load and validate a scenario file; its name defaults to the file's stem.
+
+    ``label`` names the file in error messages (default: its path; a shipped scenario's name).
+    ``overrides`` and ``options``: as in :func:`from_document`.
+    """
     path = Path(path)
+    file = str(path) if label is None else label
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise UnknownScenarioError("scenario file not found", file=str(path)) from None
+        raise UnknownScenarioError("scenario file not found", file=file) from None
     except IsADirectoryError:
-        raise ScenarioError("expected a scenario file, found a directory", file=str(path)) from None
+        raise ScenarioError("expected a scenario file, found a directory", file=file) from None
     except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"cannot read the scenario file: {e}", file=str(path)) from None
-    return loads(text, file=str(path), default_name=path.stem, allow_unproven=allow_unproven, overrides=overrides)
+        raise ScenarioError(f"cannot read the scenario file: {e}", file=file) from None
+    return loads(
+        text, file=file, default_name=path.stem, allow_unproven=allow_unproven, overrides=overrides, options=options
+    )
 
 
 _NAMED_OVERRIDES = {"duration": "duration", "dt": "dt", "seed": "initial.seed"}
@@ -289,8 +306,10 @@ _NAMED_OVERRIDES = {"duration": "duration", "dt": "dt", "seed": "initial.seed"}
 def _shipped_file(name: str) -> Path:
     files = shipped()
     if name not in files:
+        close = difflib.get_close_matches(name, list(files), n=1, cutoff=0.6)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
         raise UnknownScenarioError(
-            f"unknown scenario {name!r}: expected one of {', '.join(files)} or the path of a .toml file"
+            f"unknown scenario {name!r}: expected one of {', '.join(files)} or the path of a .toml file{hint}"
         )
     return files[name]
 
@@ -302,15 +321,25 @@ def load_named(name: str, *, allow_unproven: bool = False, overrides: Mapping[st
     if bad:
         raise TypeError(f"unknown override {bad[0]!r}; expected one of {', '.join(_NAMED_OVERRIDES)}")
     ov = {_NAMED_OVERRIDES[k]: v for k, v in (overrides or {}).items()}
-    return load_file(path, allow_unproven=allow_unproven, overrides=ov)
+    return load_file(path, allow_unproven=allow_unproven, overrides=ov, label=name)
 
 
-def resolve(spec: str, *, allow_unproven: bool = False, overrides: Mapping[str, Any] | None = None) -> Scenario:
+def resolve(
+    spec: str | Path,
+    *,
+    allow_unproven: bool = False,
+    overrides: Mapping[str, Any] | None = None,
+    options: Mapping[str, str] | None = None,
+) -> Scenario:
     """``spec`` is a path (ends in ``.toml`` or is an existing file) or a shipped name.
 
-    ``overrides`` uses dotted paths of the file format (``duration``, ``dt``, ``initial.seed``).
+    ``overrides`` uses dotted paths of the file format (``duration``, ``dt``, ``initial.seed``);
+    ``options`` names the command-line option behind each (``{"dt": "--dt"}``) for messages.
+    A shipped scenario is named by its name in messages, not by its path inside the package.
     """
-    return load_file(scenario_file(spec), allow_unproven=allow_unproven, overrides=overrides)
+    path = scenario_file(str(spec))
+    label = str(spec) if str(spec) in shipped() and path == shipped()[str(spec)] else None
+    return load_file(path, allow_unproven=allow_unproven, overrides=overrides, options=options, label=label)
 
 
 def load(
@@ -320,11 +349,16 @@ def load(
 
     Keyword ``overrides`` replace the file's ``duration``, ``dt`` and ``seed`` (the seed of the
     random initial state, ``[initial].seed``); None values are ignored. ``fields`` sets any field
-    of the file by its dotted name (``{"schedule.dwell": 0.2, "initial.seed": 3}``). Everything
-    is validated as if the file said so, and the theorem conditions are judged
+    of the file by its dotted name (``{"schedule.dwell": 0.2, "initial.seed": 3}``, ``[k]`` for
+    the k-th table of a list, from 0: ``"graphs[1].edges"``). Everything is validated as if the
+    file said so, and the theorem conditions are judged
     (:func:`~mjconsensus.scenarios.conditions.check_conditions`): one that fails raises
-    :class:`ScenarioError` unless ``allow_unproven``. An unknown override key raises
-    ``TypeError`` naming it and the valid ones.
+    :class:`ScenarioError` unless ``allow_unproven``, and the scenario's ``unproven`` lists them.
+    An unknown override key raises ``TypeError`` naming it and the valid ones.
+
+    Example::
+
+        sc = mc.load("example1", duration=30, fields={"schedule.dwell": 0.2})
     """
     bad = [k for k in overrides if k not in _NAMED_OVERRIDES]
     if bad:
@@ -337,11 +371,12 @@ def load(
         if not isinstance(key, str) or not key or any(not part for part in key.split(".")):
             raise TypeError(f"fields: expected dotted field names such as 'schedule.dwell', got {key!r}")
         merged[key] = value
-    return load_file(scenario_file(str(spec)), allow_unproven=allow_unproven, overrides=merged)
+    return resolve(spec, allow_unproven=allow_unproven, overrides=merged)
 
 
-def scenario_file(spec: str) -> Path:
+def scenario_file(spec: str | Path) -> Path:
     """The file :func:`resolve` reads for ``spec`` (``UnknownScenarioError`` for an unknown name)."""
+    spec = str(spec)
     p = Path(spec)
     if spec.endswith(".toml") or p.is_file():
         return p

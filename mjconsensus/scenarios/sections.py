@@ -256,7 +256,17 @@ def read_graphs(ctx: Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
     return tuple(out)
 
 
+def blame_dt(ctx: Ctx, path: str, what: str, v: Any, dt: float) -> None:
+    """If ``dt`` was overridden (``--dt``) and the file's own ``path`` was not, the new dt is what
+    is wrong: the error names dt (and its option), not the file's field."""
+    if "dt" in ctx.overridden and not ctx._touched(path):
+        what = what.removeprefix("a ").removeprefix("an ")
+        ctx.error("dt", f"dt = {dt:g} s does not divide the scenario's {what} of {describe_value(v)} s ({path})")
+
+
 def _off_grid(ctx: Ctx, path: str, what: str, v: Any, dt: float, discrete: bool, name: str = "dt"):
+    if name == "dt" and not discrete:
+        blame_dt(ctx, path, what, v, dt)
     grid = "a whole number of steps" if discrete else f"a multiple of {name} = {dt:g} s"
     ctx.error(
         path, f"expected {what} on the step grid (switches must fall on a step), found {describe_value(v)}, not {grid}"
@@ -271,6 +281,8 @@ def _read_time(
     x = ctx.number(path, v, f"{what} [{unit}]")
     lo = dt if minimum is None else max(dt, minimum)
     if x < lo - STEP_TOL * dt:
+        if grid == "dt" and not discrete and (minimum is None or minimum <= dt):
+            blame_dt(ctx, path, what, v, dt)  # --dt longer than the file's dwell
         why = f"one {grid}" if minimum is None or minimum <= dt else "the minimum dwell time, Assumption 1"
         ctx.expect(path, f"{what} of at least {lo:g} {unit} ({why})", v)
     if x / dt > MAX_STEPS:

@@ -50,8 +50,8 @@ def dumps(sc: Scenario) -> str:
     """
     discrete = isinstance(sc, DiscreteScenario)
     unit = "steps" if discrete else "s"
-    lines = ["# mjconsensus scenario (resolved; format: the README's section 'Scenario files')"]
-    failures = [r for _, r in check_conditions(sc)] if sc.unproven is None else list(sc.unproven)
+    lines = ["# mjconsensus scenario (resolved; format: docs/scenario-files.md)"]
+    failures = [f.reason for f in check_conditions(sc)] if sc.unproven is None else list(sc.unproven)
     if failures:
         lines += [f"# UNPROVEN (loads only with --allow-unproven): {r}" for r in failures]
     else:

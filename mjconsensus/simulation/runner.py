@@ -49,12 +49,16 @@ class ConditionsNotMet(ValueError):
 def judged(scenario: Scenario, *, allow_unproven: bool = False) -> Scenario:
     """``scenario`` with ``unproven`` set from :func:`~mjconsensus.scenarios.conditions.check_conditions`.
 
-    Raises :class:`ConditionsNotMet` for a failed condition unless ``allow_unproven``, and always
-    for one the protocol cannot do without (``required``).
+    The conditions are judged again on every call, so a scenario changed after loading (with
+    ``dataclasses.replace``) is judged as it is now. A failure already listed in the scenario's
+    ``unproven`` was accepted when it was loaded with ``allow_unproven``; any other raises
+    :class:`ConditionsNotMet` unless ``allow_unproven``, and one the protocol cannot do without
+    (``required``) always does.
     """
+    accepted = set(scenario.unproven or ())
     failures = check_conditions(scenario)
     for f in failures:
-        if f.required or not allow_unproven:
+        if f.required or not (allow_unproven or f.reason in accepted):
             hint = "" if f.required else "; pass allow_unproven=True to run it anyway"
             raise ConditionsNotMet(f"scenario {scenario.name!r}: {f.field}: {f.reason}{hint}")
     return replace(scenario, unproven=tuple(f.reason for f in failures))
@@ -82,9 +86,10 @@ def run(
 
     ``scenario``: a scenario object, a shipped name or the path of a scenario file (loaded with
     ``duration`` and ``dt`` as overrides, so they are validated like the file's own values).
-    The theorem conditions of a scenario built in Python (``unproven is None``) are judged here
-    as the loader judges a file's: one that fails raises :class:`ConditionsNotMet` unless
-    ``allow_unproven``, and the result's scenario lists them in ``unproven``.
+    The theorem conditions are judged here as the loader judges a file's (:func:`judged`): one
+    that fails raises :class:`ConditionsNotMet` unless ``allow_unproven`` (or the scenario was
+    loaded with it and lists that failure already), and the result's scenario lists them in
+    ``unproven``.
     ``progress(done_steps, total_steps)`` is called now and then by the MuJoCo engine (the
     reference takes well under a second and does not report). ``engine_options`` go to the
     MuJoCo engine (``controller="auto" | "native" | "python"``, ``world=``).
@@ -94,7 +99,7 @@ def run(
 
         scenario = load(scenario, allow_unproven=allow_unproven, duration=duration, dt=dt)
         duration = dt = None
-    elif getattr(scenario, "unproven", ()) is None:
+    else:
         scenario = judged(scenario, allow_unproven=allow_unproven)
     engine = default_engine(scenario) if engine is None else engine
     if engine not in ENGINES:

@@ -632,14 +632,15 @@ def test_rejection_through_cli(case, tmp_path, capsys):
         (["run", "missing.toml"], r"missing\.toml: scenario file not found"),
         (["show", "nope"], r"unknown scenario 'nope'"),
         (["topology", "missing.toml"], r"scenario file not found"),
-        (["run", "example3", "--dt", "2"], r"example3\.toml: dt \(overridden\): unknown field here: .*dt = 1 step"),
+        (["run", "example3", "--dt", "2"], r"error: example3: --dt 2\.0: unknown field here: .*dt = 1 step"),
         (
             ["run", "example3", "--duration", "2.5"],
-            r"duration \(overridden\): expected a whole number of steps, found 2\.5",
+            r"error: example3: --duration 2\.5: expected a whole number of steps, found 2\.5",
         ),
         (
             ["run", "example1", "--dt", "0.003", "--engine", "reference"],
-            r"schedule\.dwell: expected .*found 0\.1, not a multiple of dt = 0\.003 s",
+            r"error: example1: --dt 0\.003: dt = 0\.003 s does not divide the scenario's dwell time of 0\.1 s "
+            r"\(schedule\.dwell\)$",
         ),
         (["run", "."], r"error: \.: expected a scenario file or a shipped name, found a directory"),
         (["show", "dir.toml"], r"error: dir\.toml: expected a scenario file, found a directory"),
@@ -907,7 +908,7 @@ def test_loaded_periodic_schedules_round_trip(graphs, dwell_steps, observer):
 def test_seed_override_needs_a_random_initial_state():
     with pytest.raises(
         ScenarioError,
-        match=r"example1\.toml: initial\.seed \(overridden\): expected an initial state "
+        match=r"example1: initial\.seed \(overridden\): expected an initial state "
         r"with \"random\" entries",
     ):
         mc.load("example1", seed=3)
@@ -1065,8 +1066,8 @@ def test_a_dt_that_does_not_divide_the_default_quantum_is_refused(tmp_path):
     path = write(tmp_path, RANDOM_CHAIN)
     with pytest.raises(
         ScenarioError,
-        match=r"schedule\.quantum \(not given: the file's dt\): expected a dwell quantum "
-        r"on the step grid .*found 0\.01, not a multiple of dt = 0\.004 s",
+        match=r"bad\.toml: dt \(overridden\): dt = 0\.004 s does not divide the scenario's dwell quantum of 0\.01 s "
+        r"\(schedule\.quantum \(not given: the file's dt\)\)",
     ):
         config.load_file(path, overrides={"dt": 0.004})
 

@@ -1,0 +1,144 @@
+"""The public API, ``import mjconsensus as mc``, as a headless script uses it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from broken_scenarios import bad_observer_chain
+
+import mjconsensus as mc
+from mjconsensus.cli import main
+from mjconsensus.scenarios.examples import example1
+
+HEAVY = ("mujoco", "dm_control", "rerun", "matplotlib")
+
+
+def _modules_after(code: str) -> list[str]:
+    probe = f"import sys\n{code}\nprint(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return done.stdout.split()
+
+
+def test_import_is_lazy():
+    """``import mjconsensus`` imports neither MuJoCo, rerun nor matplotlib; a reference run and
+    its summary need none of them either."""
+    assert _modules_after("import mjconsensus") == []
+    script = (
+        "import mjconsensus as mc\nres = mc.run('example2', duration=0.5)\nmc.summary(res)\nmc.topology(res.scenario)"
+    )
+    assert _modules_after(script) == []
+    # the probe can fail: the figures' module imports matplotlib
+    assert "matplotlib" in _modules_after("import mjconsensus.outputs.figures")
+
+
+def test_all_names_are_documented_and_typed():
+    for name in mc.__all__:
+        if name == "__version__":
+            continue
+        obj = getattr(mc, name)
+        assert (obj.__doc__ or "").strip(), f"mc.{name} has no docstring"
+        if callable(obj) and not isinstance(obj, type):
+            assert "return" in obj.__annotations__, f"mc.{name} has no return type hint"
+    assert set(mc.__all__) <= set(dir(mc))
+
+
+def test_unknown_load_keys_name_the_valid_ones():
+    with pytest.raises(TypeError, match=r"unknown override 'durration'; expected one of duration, dt, seed"):
+        mc.load("example1", durration=3)
+    with pytest.raises(TypeError, match="fields: expected dotted field names"):
+        mc.load("example1", fields={"schedule..dwell": 0.2})
+
+
+def test_fields_overrides_set_any_field():
+    sc = mc.load("example1", fields={"schedule.dwell": 0.2, "graphs[0].edges": [[2, 1], [3, 1], [4, 1], [5, 1]]})
+    assert sc.schedule.dwell == 0.2
+    assert sc.schedule.graphs[0].edges() == [(2, 1, 1.0), (3, 1, 1.0), (4, 1, 1.0), (5, 1, 1.0)]
+    assert sc.unproven == ()
+    with pytest.raises(mc.ScenarioError, match=r"schedule\.dwell \(overridden\): expected a dwell time .*found -1"):
+        mc.load("example1", fields={"schedule.dwell": -1})
+    # an override is validated like the file's own value, including the theorem conditions
+    with pytest.raises(mc.ScenarioError, match=r"gains \(overridden\): Theorem 1 needs"):
+        mc.load("example1", fields={"gains.a": [-1.0, 3.0, 3.0]})
+
+
+@pytest.mark.parametrize(
+    "key, pattern",
+    [
+        ("duration.x", r"override 'duration\.x': duration is not a table, so it has no field 'x'"),
+        ("gains.a.x", r"override 'gains\.a\.x': gains\.a is not a table, so it has no field 'x'"),
+        ("graphs[7].edges", r"override 'graphs\[7\]\.edges': graphs has no table at index 7"),
+        ("name[0]", r"override 'name\[0\]': name has no entry at index 0"),
+    ],
+)
+def test_a_dotted_override_into_a_non_table_is_one_line(key, pattern):
+    with pytest.raises(mc.ScenarioError, match=pattern) as err:
+        mc.load("example1", fields={key: 1})
+    assert "\n" not in str(err.value)
+    assert str(err.value).startswith("example1: ")  # the shipped name, not a path inside site-packages
+
+
+def test_run_refuses_a_python_scenario_that_fails_a_condition():
+    sc = bad_observer_chain()
+    with pytest.raises(mc.ConditionsNotMet, match=r"'bad-observer': observer\.K3: expected A \+ K3 C to be Hurwitz"):
+        mc.run(sc)
+    res = mc.run(sc, allow_unproven=True)
+    s = mc.summary(res)
+    assert s["unproven"] == [f.reason for f in mc.check_conditions(sc)]
+    # what the failed condition means: the observer error obeys de/dt = (A + K3 C) e, which grows like e^t
+    err0 = np.max(np.abs(sc.s0 - sc.x0))
+    assert s["final_estimate_error"] > 10 * err0
+
+
+def test_run_judges_a_scenario_changed_after_loading():
+    """dataclasses.replace keeps ``unproven`` from loading; run judges the scenario as it is now."""
+    sc = mc.load("example1", duration=1)
+    bad = replace(sc, gains=mc.ChainGains([-1.0, 3.0, 3.0]))
+    with pytest.raises(mc.ConditionsNotMet, match="gains: Theorem 1 needs"):
+        mc.run(bad, engine="reference")
+    # loaded with allow_unproven, the failures it lists were accepted then and are not asked again
+    accepted = mc.load("example1", duration=1, fields={"gains.a": [-1.0, 3.0, 3.0]}, allow_unproven=True)
+    assert len(accepted.unproven) == 1
+    assert mc.run(accepted, engine="reference").scenario.unproven == accepted.unproven
+
+
+def test_run_takes_a_name_or_a_path(tmp_path):
+    by_object = mc.run(mc.load("example2", duration=2))
+    by_name = mc.run("example2", duration=2)
+    path = tmp_path / "ex2.toml"
+    path.write_text(mc.dumps(mc.load("example2")))
+    by_path = mc.run(path, duration=2)
+    for res in (by_name, by_path):
+        assert res.engine == "reference" and res.duration == 2
+        np.testing.assert_array_equal(res.trajectory.states, by_object.trajectory.states)
+    with pytest.raises(mc.ScenarioError, match=r"example1: duration \(overridden\)"):
+        mc.run("example1", duration=0.0015)
+
+
+def test_summary_is_the_json_the_command_writes(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    assert main(["run", "example3", "--duration", "20", "--summary", str(path)]) == 0
+    capsys.readouterr()
+    written = json.loads(path.read_text())
+    ours = mc.summary(mc.run("example3", duration=20))
+    mc.write_summary(mc.run("example3", duration=20), tmp_path / "api.json")
+    again = json.loads((tmp_path / "api.json").read_text())
+    for d in (ours, again):
+        d.pop("wall_time_s")
+    written.pop("wall_time_s")
+    assert json.loads(json.dumps(ours)) == written == again
+
+
+def test_python_example_of_the_readme(tmp_path):
+    """The README's Python example, on the reference engine (MuJoCo's run is tested elsewhere)."""
+    sc = mc.load("example1", duration=30)
+    res = mc.run(sc, engine="reference")
+    s = mc.summary(res)
+    assert s["status"] == "completed" and s["spread_q_link"] < 1e-3
+    assert mc.write_figure(res, tmp_path / "example1.png").stat().st_size > 0
+    assert mc.topology(sc).min_intervals == 2
+    assert example1().name == sc.name
