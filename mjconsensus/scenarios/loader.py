@@ -41,6 +41,7 @@ from mjconsensus.scenarios.fields import (
 from mjconsensus.scenarios.sections import (
     AGENT_FIELDS,
     TOP_FIELDS,
+    blame_dt,
     hints_for,
     read_agent,
     read_gains,
@@ -48,7 +49,6 @@ from mjconsensus.scenarios.sections import (
     read_initial,
     read_observer,
     read_outputs,
-    blame_dt,
     read_schedule,
 )
 from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario

@@ -9,6 +9,7 @@ scipy.sparse); ``y`` is ``(N,)`` or ``(T, N)``.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 __all__ = [
     "state_feedback",
@@ -59,8 +60,15 @@ def general_lti_feedback(s, y, L, K1, K2, K3, A, B, C, T, a_g) -> tuple[np.ndarr
     return u, ds
 
 
-def normalized_laplacian(L: np.ndarray) -> np.ndarray:
-    """The paper's ``S[k]``: row ``i`` of ``L`` divided by ``1 + sum_j alpha^{ij}``."""
+def normalized_laplacian(L):
+    """The paper's ``S[k]``: row ``i`` of ``L`` divided by ``1 + sum_j alpha^{ij}`` (= ``1 + L[i, i]``).
+
+    ``L`` is ``(N, N)``, a dense array or a scipy.sparse matrix; the result is of the same kind
+    (sparse in CSR format).
+    """
+    if sp.issparse(L):
+        scale = 1.0 / (1.0 + L.diagonal().astype(float))
+        return sp.csr_matrix(sp.diags(scale) @ L.astype(float))
     L = np.asarray(L, float)
     return L / (1.0 + np.diag(L))[:, None]
 

@@ -110,7 +110,10 @@ def test_unknown_scenario(argv, capsys):
         (["run", "example2", "--duration", "abc"], "expected a number"),
         (["run", "example2", "--engine", "bogus"], "invalid choice"),
         (["run", "example3", "--dt", "0.5"], "dt = 1 step"),
-        (["run", "example1", "--engine", "reference", "--duration", "0.9", "--dt", "0.03"], "--dt 0.03: dt = 0.03 s does not divide"),
+        (
+            ["run", "example1", "--engine", "reference", "--duration", "0.9", "--dt", "0.03"],
+            "--dt 0.03: dt = 0.03 s does not divide",
+        ),
         (["run", "example2", "--duration", "1.05", "--dt", "0.1"], "whole number of steps"),
         (["run", "example2", "--engine", "mujoco"], "robot arms only"),
         (["run", "example3", "--duration", "10.5"], "whole number of steps"),

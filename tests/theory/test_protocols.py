@@ -167,6 +167,25 @@ def test_normalized_laplacian():
     np.testing.assert_allclose(S, [[2 / 3, -2 / 3, 0], [-1 / 5, 4 / 5, -3 / 5], [0, 0, 0]], rtol=4 * EPS)
 
 
+@pytest.mark.parametrize("fmt", ["csr", "csc", "coo"])
+def test_normalized_laplacian_of_a_sparse_laplacian_is_the_dense_one(rng, fmt):
+    """The module's promise: Laplacians may be scipy.sparse; S[k] stays sparse and equals the dense S[k]
+    (each entry is one division, the same floating-point operation on both paths)."""
+    w = random_weights(rng, n=30, density=0.1)
+    L = lap(w)
+    S = normalized_laplacian(sparse.csr_matrix(L).asformat(fmt))
+    assert sparse.issparse(S)
+    np.testing.assert_allclose(S.toarray(), normalized_laplacian(L), rtol=EPS, atol=0)
+    A, B = chain_matrices(M)
+    g = DiscreteGains([1 / 8, 3 / 4, 3 / 2])
+    C, K6 = np.eye(M)[0], np.array([-2.0, -1.5, -0.5, -1 / 16])
+    z = rng.normal(size=(30, M))
+    dense = discrete_observer_feedback(z, z[:, 0], L, g.K4, g.K5, K6, A, B.ravel(), C)
+    sparse_ = discrete_observer_feedback(z, z[:, 0], sparse.csr_matrix(L), g.K4, g.K5, K6, A, B.ravel(), C)
+    for a, b in zip(dense, sparse_):
+        np.testing.assert_allclose(b, a, rtol=0, atol=tol_for(z, g.K5, w))
+
+
 def test_discrete_observer_feedback_matches_formula(rng):
     w = random_weights(rng)
     L = lap(w)
