@@ -19,14 +19,36 @@ __all__ = ["main", "build_parser", "COMMANDS"]
 COMMANDS = ("run", "scenarios", "show", "topology", "bench")
 
 
+def version() -> str:
+    """The package's version (a submodule is only ever imported after its package top, which sets it)."""
+    return sys.modules[__name__.split(".")[0]].__version__
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = Parser(prog="mjconsensus", description="Consensus of high-order agents under switching directed graphs.")
-    sub = p.add_subparsers(dest="command", parser_class=Parser)
+    """The ``mjconsensus`` parser with every subcommand."""
+    p = Parser(
+        prog="mjconsensus",
+        description="Consensus of high-order agents under switching directed graphs.",
+        epilog="Each command has its own --help, e.g. 'mjconsensus run --help'.",
+    )
+    p.add_argument("--version", action="version", version=f"mjconsensus {version()}")
+    sub = p.add_subparsers(dest="command", parser_class=Parser, metavar="COMMAND")
     run.add_parser(sub)
     topology.add_parser(sub)
     bench.add_parser(sub)
     catalog.add_parsers(sub)
     return p
+
+
+def _usage_of(parser: argparse.ArgumentParser, argv: list[str]) -> str | None:
+    """The short usage line of the subcommand ``argv`` names (argparse reports some of its errors,
+    such as unrecognized arguments, from the top-level parser)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for word in argv:
+                if word in action.choices:
+                    return action.choices[word].short_usage()
+    return None
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -44,12 +66,18 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        try:
+            args = parser.parse_args(argv)
+        except UsageError as e:  # the command line itself: say how it is used
+            e.usage = _usage_of(parser, sys.argv[1:] if argv is None else argv) or e.usage
+            raise
         if args.command is None:
-            raise UsageError(f"a command is needed: {', '.join(COMMANDS)} (see --help)")
+            raise UsageError(f"a command is needed: {', '.join(COMMANDS)}", usage=parser.short_usage())
         return args.handler(args)
     except (UsageError, ScenarioError) as e:
         print(f"mjconsensus: error: {e}", file=sys.stderr)
+        if getattr(e, "usage", None):
+            print(e.usage, file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("mjconsensus: interrupted", file=sys.stderr)

@@ -13,12 +13,30 @@ __all__ = ["UsageError", "Parser", "positive_float", "positive", "load_scenario"
 
 
 class UsageError(Exception):
-    """Bad input: reported in one line, exit status 2."""
+    """Bad input: reported in one line, exit status 2.
+
+    ``usage``: for a command line argparse could not parse, the usage line of the (sub)command,
+    printed after the error.
+    """
+
+    def __init__(self, message: str, *, usage: str | None = None):
+        super().__init__(message)
+        self.usage = usage
 
 
 class Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, no usage dump
-        raise UsageError(message)
+    """An argument parser whose errors are a :class:`UsageError` carrying a short usage line."""
+
+    def error(self, message: str):  # type: ignore[override]  # raises instead of exiting
+        raise UsageError(message, usage=self.short_usage())
+
+    def short_usage(self) -> str:
+        """``usage: PROG ARGS [options]; see 'PROG --help'``: one line, however many options there are."""
+        positionals = [a for a in self._actions if not a.option_strings and a.help is not argparse.SUPPRESS]
+        words = []
+        for a in positionals:
+            words.append(f"{a.metavar} ..." if isinstance(a, argparse._SubParsersAction) else a.dest.upper())
+        return f"usage: {' '.join([self.prog, *words])} [options]; see '{self.prog} --help'"
 
 
 def positive_float(text: str) -> float:

@@ -55,10 +55,6 @@ def add_parser(sub) -> None:
     r.set_defaults(handler=cmd_run)
 
 
-def _fmt_row(v) -> str:
-    return "[" + ", ".join(f"{x: .6g}" for x in v) + "]"
-
-
 def _output_paths(args, sc):
     from mjconsensus.outputs.paths import OutputPaths
 
@@ -147,22 +143,47 @@ def _check_memory(sc, engine: str, paths) -> None:
     check_fits(need, discrete=sc.kind == "discrete")
 
 
+SHOWN_AGENTS = 6  # rows of the final-state table; the summary JSON has them all
+
+
+def _table(label: str, columns: list[str], rows: list[list[float]]) -> list[str]:
+    """Rows ``label 1..N`` under labelled columns, at most SHOWN_AGENTS of them."""
+    width = max(12, *(len(c) + 2 for c in columns))
+    lines = [" " * 10 + "".join(f"{c:>{width}}" for c in columns)]
+    for i, row in enumerate(rows[:SHOWN_AGENTS]):
+        lines.append(f"{label} {i + 1:<{9 - len(label)}}" + "".join(f"{x:>{width}.6g}" for x in row))
+    if len(rows) > SHOWN_AGENTS:
+        lines.append(f"... and {len(rows) - SHOWN_AGENTS} more {label}s (every one is in the summary JSON)")
+    return lines
+
+
 def _print_summary(s: dict, unit: str) -> None:
     reached = f"{s['steps']} steps" if unit == "steps" else f"{s['time_reached']:g} s in {s['steps']} steps"
     print(f"{s['scenario']} on {s['engine']}: {s['status']}, {reached}, {s['wall_time_s']:.2f} s wall")
     print(f"spread of the final states (max over components of max_i - min_i): {s['spread']:.3e}")
     if "final_q_link" in s:
-        print("final link angles  [rad]:", _fmt_row(s["final_q_link"]))
-        print("final rotor angles [rad]:", _fmt_row(s["final_q_rotor"]))
+        print("final joint angles and velocities:")
+        cols = ["q_link [rad]", "q_rotor [rad]", "dq_link [rad/s]", "dq_rotor [rad/s]"]
+        keys = ("final_q_link", "final_q_rotor", "final_dq_link", "final_dq_rotor")
+        rows = [list(r) for r in zip(*(s[k] for k in keys))]
+        print("\n".join(_table("arm", cols, rows)))
+        print(
+            f"spread of the link angles {s['spread_q_link']:.3e} rad, of the rotor angles {s['spread_q_rotor']:.3e} rad"
+        )
         tta = s["time_to_agreement_s"]
         print(
             f"time to agreement (link spread < {s['time_to_agreement_tol_rad']:g} rad): "
             + ("not reached" if tta is None else f"{tta:g} s")
         )
     else:
-        print("final state of agent 1:", _fmt_row(s["final_state"][0]))
+        m = len(s["final_state"][0])
+        print(f"final state (x1..x{m} of each agent):")
+        print("\n".join(_table("agent", [f"x{j + 1}" for j in range(m)], s["final_state"])))
     if "final_estimate_error" in s:
-        print(f"largest observer error at the end: {s['final_estimate_error']:.3e}")
+        print(
+            f"largest observer error at the end (max over agents and components of |estimate - x|): "
+            f"{s['final_estimate_error']:.3e}"
+        )
     if "mujoco_warnings" in s:
         raised = {k: v for k, v in s["mujoco_warnings"].items() if v}
         print("MuJoCo warnings:", ", ".join(f"{k}={v}" for k, v in raised.items()) if raised else "none")

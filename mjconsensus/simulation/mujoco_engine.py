@@ -18,6 +18,7 @@ a whole dwell interval, checks for divergence and records ``qpos``/``qvel`` afte
 from __future__ import annotations
 
 import contextlib
+import re
 import warnings
 from collections.abc import Callable, Iterator
 
@@ -134,10 +135,26 @@ _FATAL_WARNINGS = [
 ]
 
 
-def _with_texts(reason: str, texts: list[str]) -> str:
-    """A MuJoCo-warning reason with MuJoCo's own words (which say the DOF or actuator)."""
+def in_arm_numbering(text: str, world: ArmsWorld) -> str:
+    """MuJoCo's warning ``text`` with its 0-based ``DOF k`` and ``ACTUATOR k`` named by arm, 1..N.
+
+    ``"... CTRL at ACTUATOR 2 ..."`` becomes ``"... CTRL at the motor of arm 3 (MuJoCo's ACTUATOR 2) ..."``.
+    """
+    names = {("ACTUATOR", int(a)): f"the motor of arm {i + 1}" for i, a in enumerate(world.actuator)}
+    names.update({("DOF", int(v)): f"the link hinge of arm {i + 1}" for i, v in enumerate(world.link_dof)})
+    names.update({("DOF", int(v)): f"the rotor hinge of arm {i + 1}" for i, v in enumerate(world.rotor_dof)})
+
+    def named(m: re.Match) -> str:
+        what = names.get((m.group(1), int(m.group(2))))
+        return m.group(0) if what is None else f"{what} (MuJoCo's {m.group(0)})"
+
+    return re.sub(r"\b(ACTUATOR|DOF) (\d+)\b", named, text)
+
+
+def _with_texts(reason: str, texts: list[str], world: ArmsWorld) -> str:
+    """A MuJoCo-warning reason with MuJoCo's own words (which say the DOF or actuator), arms 1..N."""
     if reason.startswith("MuJoCo warned") and texts:
-        return f"{reason} ({' '.join(texts)})"
+        return f"{reason} ({' '.join(in_arm_numbering(t, world) for t in texts)})"
     return reason
 
 
@@ -270,7 +287,7 @@ def simulate_mujoco(
                                 raise KeyboardInterrupt
                             if code:
                                 reason = _divergence_reason(ctrl, d, limit) or STOP_REASONS[code]
-                                raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts)}")
+                                raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts, world)}")
                         if progress is not None:
                             progress(done, n_steps)
             else:
@@ -283,7 +300,7 @@ def simulate_mujoco(
                             raise KeyboardInterrupt
                         reason = _divergence_reason(ctrl, d, limit)
                         if reason is not None:
-                            raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts)}")
+                            raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts, world)}")
                         qpos[k + 1], qvel[k + 1] = d.qpos, d.qvel
                         done = k + 1
                     if progress is not None:
@@ -294,7 +311,7 @@ def simulate_mujoco(
             status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
     for text in texts:  # warnings that did not stop the run (e.g. a full contact buffer)
         if text not in message:
-            warnings.warn(f"MuJoCo: {text}", RuntimeWarning, stacklevel=2)
+            warnings.warn(f"MuJoCo: {in_arm_numbering(text, world)}", RuntimeWarning, stacklevel=2)
     n = done + 1
     gidx[done] = graph_at_step(scenario.schedule, done, dt)  # the step that would come next
     traj = _trajectory(world, ctrl, scenario, laplacians, qpos[:n], qvel[:n], gidx[:n], dt)

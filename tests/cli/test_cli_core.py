@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -15,9 +16,13 @@ from mjconsensus.simulation.trajectory import spread
 
 
 def assert_one_line_error(capsys, code, *needles):
+    """One error line; a command line argparse could not parse adds one usage line after it."""
     out, err = capsys.readouterr()
     assert code == 2
-    assert err.startswith("mjconsensus: error: ") and err.count("\n") == 1, err
+    lines = err.splitlines()
+    assert err.startswith("mjconsensus: error: ") and len(lines) in (1, 2) and err.endswith("\n"), err
+    if len(lines) == 2:
+        assert re.fullmatch(r"usage: mjconsensus( \w+)? .*; see 'mjconsensus( \w+)? --help'", lines[1]), err
     assert "Traceback" not in err + out
     for n in needles:
         assert n in err
@@ -88,7 +93,9 @@ def test_run_example1_on_reference_engine(tmp_path, capsys):
         == 0
     )
     out = capsys.readouterr().out
-    assert "final link angles" in out
+    header, *rows = out.split("final joint angles and velocities:\n")[1].splitlines()[:6]
+    assert header.split() == ["q_link", "[rad]", "q_rotor", "[rad]", "dq_link", "[rad/s]", "dq_rotor", "[rad/s]"]
+    assert [r.split()[:2] for r in rows] == [["arm", str(i)] for i in range(1, 6)]
     s = json.loads(path.read_text())
     assert s["engine"] == "reference" and s["steps"] == 20
     tr = reference.simulate(example1(duration=2.0, dt=0.1))
@@ -181,3 +188,60 @@ def test_topology_prints_and_writes_windows_without_float_noise(tmp_path, capsys
     assert f"a window of {d['window_s']!r} s suffices within the 20 s checked" in out
     assert f"T > {d['window_infimum_s']!r} s" in out
     assert "by construction every window of 2 p max_dwell = 1.23 s holds a whole round of the 3 graphs" in out
+
+
+def test_the_text_summary_labels_components(capsys):
+    assert main(["run", "example3"]) == 0
+    out = capsys.readouterr().out
+    header, *rows = out.split("final state (x1..x4 of each agent):\n")[1].splitlines()[:5]
+    assert header.split() == ["x1", "x2", "x3", "x4"]
+    final = reference.simulate(example3()).final_state
+    for i, row in enumerate(rows):
+        label, number, *values = row.split()
+        assert (label, number) == ("agent", str(i + 1))
+        np.testing.assert_allclose([float(v) for v in values], final[i], rtol=1e-5)  # printed to 6 digits
+
+
+@pytest.mark.parametrize(
+    "argv, usage",
+    [
+        (["run", "example1", "--bogus"], "usage: mjconsensus run SCENARIO [options]; see 'mjconsensus run --help'"),
+        (["run"], "usage: mjconsensus run SCENARIO [options]; see 'mjconsensus run --help'"),
+        (["topology", "--json"], "usage: mjconsensus topology SCENARIO [options]; see 'mjconsensus topology --help'"),
+        (["bench", "--arms", "0"], "usage: mjconsensus bench [options]; see 'mjconsensus bench --help'"),
+        (["frobnicate"], "usage: mjconsensus COMMAND ... [options]; see 'mjconsensus --help'"),
+        ([], "usage: mjconsensus COMMAND ... [options]; see 'mjconsensus --help'"),
+    ],
+)
+def test_a_usage_error_prints_the_usage_of_its_subcommand(argv, usage, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.splitlines()[1:] == [usage]
+    helped = usage.split("see '")[1].rstrip("'").split()[1:]  # the --help the line points to works
+    with pytest.raises(SystemExit) as done:
+        main(helped)
+    assert done.value.code == 0 and "usage: mjconsensus" in capsys.readouterr().out
+
+
+def test_an_error_in_a_valid_command_line_is_one_line(capsys):
+    """The command line parsed; what it asked for is wrong: no usage line."""
+    assert main(["run", "example1", "--dt", "0.0015"]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        "mjconsensus: error: example1: --dt 0.0015: dt = 0.0015 s does not divide the scenario's dwell time "
+        "of 0.1 s (schedule.dwell)\n"
+    )
+
+
+def test_version(capsys):
+    import mjconsensus
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out == f"mjconsensus {mjconsensus.__version__}\n"
+
+
+def test_an_unknown_name_suggests_the_nearest(capsys):
+    assert_one_line_error(capsys, main(["run", "exampel2"]), "did you mean 'example2'?")
+    assert_one_line_error(capsys, main(["show", "zzz"]), "unknown scenario 'zzz'")

@@ -251,6 +251,12 @@ def test_both_engines_call_an_unstable_gain_a_divergence(tmp_path):
     mj, warnings = simulate_mujoco(sc)
     assert ref.status == mj.status == "diverged"
     assert "the torque exceeded 1e+10" in ref.message and "BADCTRL" in mj.message and warnings["BADCTRL"]
+    # MuJoCo's 0-based actuator index is named as the arm, 1..N (actuator k drives arm k + 1 here)
+    import re
+
+    m = re.search(r"CTRL at the motor of arm (\d+) \(MuJoCo's ACTUATOR (\d+)\)", mj.message)
+    assert m is not None, mj.message
+    assert int(m.group(1)) == int(m.group(2)) + 1
     # Kept: the samples up to the one whose torque is the first beyond the bound (its state is fine).
     assert np.abs(ref.torques[:-1]).max() <= reference.MAX_VALUE < np.abs(ref.torques[-1]).max()
     # Where they stop differs (13.5 vs 15.9 s here): RK4 at 1 ms no longer follows a torque of 1e9 N m.

@@ -190,3 +190,20 @@ def test_the_loaders_inertia_floor_keeps_mujoco_clear_of_its_inertia_warning():
         assert (w.data.warning[mujoco.mjtWarning.mjWARN_INERTIA].number > 0) == warns, J
     pivots = w.data.qLD[w.model.dof_Madr[w.rotor_dof]]
     np.testing.assert_allclose(pivots, MIN_INERTIA, rtol=1e-5)
+
+
+def test_mujoco_warning_texts_are_named_by_arm():
+    """MuJoCo numbers DOFs and actuators from 0 in its own order; messages name arms 1..N."""
+    from mjconsensus.scenarios.examples import example1
+    from mjconsensus.simulation.arms_world import ArmsWorld
+    from mjconsensus.simulation.mujoco_engine import in_arm_numbering
+
+    sc = example1()
+    world = ArmsWorld.create(sc.params, 3)
+    for i in range(3):
+        act, link, rotor = int(world.actuator[i]), int(world.link_dof[i]), int(world.rotor_dof[i])
+        text = f"Nan, Inf or huge value in CTRL at ACTUATOR {act}. The simulation is unstable."
+        assert f"at the motor of arm {i + 1} (MuJoCo's ACTUATOR {act})." in in_arm_numbering(text, world)
+        assert f"the link hinge of arm {i + 1} (MuJoCo's DOF {link})" in in_arm_numbering(f"QACC at DOF {link}.", world)
+        assert f"the rotor hinge of arm {i + 1}" in in_arm_numbering(f"QVEL at DOF {rotor}.", world)
+    assert in_arm_numbering("at DOF 17.", world) == "at DOF 17."  # not a DOF of this world: left alone
