@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from mjconsensus.cli.common import UsageError, load_scenario, positive_float
+from mjconsensus.scenarios.fields import OUTPUT_KEYS  # the output options, and the keys of a file's [outputs]
 
 __all__ = ["add_parser", "cmd_run"]
 
@@ -43,6 +44,15 @@ def add_parser(sub) -> None:
     r.add_argument(
         "--video-fps", type=positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)"
     )
+    # --- the scenario file's [outputs], switched off from the command line ---
+    r.add_argument(
+        "--no-outputs",
+        action="store_true",
+        help="write none of the scenario file's [outputs] (an output option given here is still written)",
+    )
+    for key in OUTPUT_KEYS:
+        r.add_argument(f"--no-{key}", action="store_true", help=f"do not write the scenario file's [outputs] {key}")
+    # ---
     r.add_argument(
         "--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)"
     )
@@ -55,14 +65,25 @@ def add_parser(sub) -> None:
     r.set_defaults(handler=cmd_run)
 
 
+def _file_outputs(args, sc) -> dict[str, Path]:
+    """The scenario file's ``[outputs]`` that this run writes: none with ``--no-outputs``, and
+    none that ``--no-<key>`` switches off; an option giving a path replaces the file's."""
+    for key in OUTPUT_KEYS:
+        if getattr(args, f"no_{key}") and getattr(args, key) is not None:
+            raise UsageError(f"--no-{key} and --{key} contradict each other: give one of them")
+    if args.no_outputs:
+        return {}
+    return {k: Path(v) for k, v in sc.outputs.items() if k in OUTPUT_KEYS and not getattr(args, f"no_{k}")}
+
+
 def _output_paths(args, sc):
     from mjconsensus.outputs.paths import OutputPaths
 
+    from_file = _file_outputs(args, sc)
+
     def pick(flag, key):
         value = getattr(args, flag)
-        if value is None and key in sc.outputs:
-            value = Path(sc.outputs[key])
-        return value
+        return from_file.get(key) if value is None else value
 
     return OutputPaths(
         summary=pick("summary", "summary"),
@@ -94,6 +115,11 @@ def cmd_run(args) -> int:
     engine = args.engine or default_engine(sc)
     if args.controller is not None and engine != "mujoco":
         raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
+    if paths.video is not None and args.video is None and engine != "mujoco":
+        raise UsageError(
+            f"the scenario file's [outputs] video ({paths.video}) renders the MuJoCo arms; this run is on the "
+            f"{engine} engine (--no-video or --no-outputs skips the file's outputs)"
+        )
     try:
         paths.check_options(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt)
         _check_memory(sc, engine, paths)
