@@ -36,6 +36,10 @@ __all__ = ["run_bench", "format_table", "random_arborescence_graphs", "random_sc
 
 # The issue's targets: ratio to raw physics of the same N (RK4, dt = 1 ms, 2-core machine).
 TARGETS = {"example1_controlled": 1.5, "example1_controlled_recording": 1.7, "n1000_controlled": 1.3}
+# The run length (simulated s) each target is meant for: the defaults of `mjconsensus bench`. A shorter
+# run spends a larger share on fixed costs (building the trajectory, the recording's file), so its
+# ratio is reported but not judged against the target.
+TARGET_MIN_DURATION_S = {"example1_controlled": 60.0, "example1_controlled_recording": 60.0, "n1000_controlled": 1.0}
 ACCURACY_TOL_RAD = 1e-5
 
 
@@ -287,11 +291,22 @@ def run_bench(
         },
         "example1": ex1,
         "scaling": scaling,
-        "targets": {
-            k: {"ratio": v, "max_ratio": TARGETS[k], "met": None if v is None else bool(v <= TARGETS[k])}
-            for k, v in checks.items()
-        },
+        "targets": {k: _judge(k, v, arms_duration if k.startswith("n") else duration) for k, v in checks.items()},
     }
+
+
+def _judge(name: str, ratio: float | None, duration: float) -> dict:
+    """A target's verdict: ``met`` is None when the ratio is missing or the run too short to judge."""
+    out: dict = {"ratio": ratio, "max_ratio": TARGETS[name], "met": None, "min_duration_s": TARGET_MIN_DURATION_S[name]}
+    if ratio is None:
+        out["not_judged"] = "no ratio (the row did not run)"
+    elif duration < TARGET_MIN_DURATION_S[name]:
+        out["not_judged"] = (
+            f"the target is for runs of at least {TARGET_MIN_DURATION_S[name]:g} s; this one is {duration:g} s"
+        )
+    else:
+        out["met"] = bool(ratio <= TARGETS[name])
+    return out
 
 
 def format_table(res: dict) -> str:
@@ -327,7 +342,7 @@ def format_table(res: dict) -> str:
         )
     lines.append("Targets (ratio to raw physics):")
     for k, t in res["targets"].items():
-        verdict = "n/a" if t["met"] is None else ("met" if t["met"] else "NOT met")
+        verdict = f"not judged: {t['not_judged']}" if t["met"] is None else ("met" if t["met"] else "NOT met")
         ratio = "n/a" if t["ratio"] is None else f"{t['ratio']:.3f}"
         lines.append(f"  {k:<32}{ratio:>8} <= {t['max_ratio']:g}: {verdict}")
     return "\n".join(lines)
