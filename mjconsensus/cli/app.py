@@ -24,7 +24,7 @@ def version() -> str:
     return sys.modules[__name__.split(".")[0]].__version__
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> Parser:
     """The ``mjconsensus`` parser with every subcommand."""
     p = Parser(
         prog="mjconsensus",
@@ -40,14 +40,15 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _usage_of(parser: argparse.ArgumentParser, argv: list[str]) -> str | None:
+def _usage_of(parser: Parser, argv: list[str]) -> str | None:
     """The short usage line of the subcommand ``argv`` names (argparse reports some of its errors,
     such as unrecognized arguments, from the top-level parser)."""
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             for word in argv:
                 if word in action.choices:
-                    return action.choices[word].short_usage()
+                    sub = action.choices[word]
+                    return sub.short_usage() if isinstance(sub, Parser) else None
     return None
 
 
@@ -76,8 +77,9 @@ def _main(argv: list[str] | None) -> int:
         return args.handler(args)
     except (UsageError, ScenarioError) as e:
         print(f"mjconsensus: error: {e}", file=sys.stderr)
-        if getattr(e, "usage", None):
-            print(e.usage, file=sys.stderr)
+        usage = getattr(e, "usage", None)
+        if usage:
+            print(usage, file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("mjconsensus: interrupted", file=sys.stderr)

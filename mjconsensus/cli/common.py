@@ -27,7 +27,7 @@ class UsageError(Exception):
 class Parser(argparse.ArgumentParser):
     """An argument parser whose errors are a :class:`UsageError` carrying a short usage line."""
 
-    def error(self, message: str):  # type: ignore[override]  # raises instead of exiting
+    def error(self, message: str):  # raises instead of exiting
         raise UsageError(message, usage=self.short_usage())
 
     def short_usage(self) -> str:

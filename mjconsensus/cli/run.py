@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 from mjconsensus.cli.common import UsageError, load_scenario, positive_float
 from mjconsensus.scenarios.fields import OUTPUT_KEYS  # the output options, and the keys of a file's [outputs]
@@ -134,7 +135,7 @@ def cmd_run(args) -> int:
         unavailable = (NativeUnavailable,)
     with progress_hook(total, enabled=False if args.no_progress else None) as hook:
         try:
-            options = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
+            options: dict[str, Any] = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
             res = run(sc, engine=engine, progress=hook, **options)
         except ValueError as e:
             raise UsageError(str(e)) from None

@@ -16,8 +16,10 @@ def add_parser(sub) -> None:
     t.set_defaults(handler=cmd_topology)
 
 
-def _span(x: float) -> str:
+def _span(x: float | None) -> str:
     """A time or step count as the report rounded it (12 significant digits), without float noise."""
+    if x is None:
+        return "none"
     x = float(f"{x:.12g}")
     return str(int(x)) if x.is_integer() and abs(x) < 1e15 else repr(x)
 
@@ -34,13 +36,12 @@ def cmd_topology(args) -> int:
         return 0
     unit = "steps" if sc.kind == "discrete" else "s"
     name = lambda k: sch.graphs[k].name or f"G{k + 1}"
-    explicit = isinstance(sch, ExplicitSchedule)
     print(f"{sc.name}: {len(sch.graphs)} graphs on {sch.n_agents} agents (numbered 1..N)")
     how = (
         " (exact, periodic schedule)"
         if isinstance(sch, PeriodicSchedule)
         else f" (exact: one graph holds after the last switch, at {_span(sch.switch_times[-1])} {unit})"
-        if rep.exact
+        if rep.exact and isinstance(sch, ExplicitSchedule)
         else f" (checked over {_span(rep.horizon)} {unit})"
     )
     print(f"uniformly jointly quasi-strongly connected: {'yes' if rep.ujqsc else 'no'}{how}")
@@ -55,7 +56,7 @@ def cmd_topology(args) -> int:
             a, b = rep.rootless_stretch
             stretch = f" (the longest stretch whose graphs' union has no root: [{_span(a)}, {_span(b)}) {unit})"
         print(f"UJQSC holds for every window length T > {_span(rep.window_infimum_s)} {unit}{stretch}")
-        if explicit:
+        if isinstance(sch, ExplicitSchedule):
             print(
                 f"from t = {_span(sch.switch_times[-1])} {unit} on the last graph, {name(sch.indices[-1])}, "
                 "holds and has a root by itself, so it never needs a longer window"
@@ -65,7 +66,7 @@ def cmd_topology(args) -> int:
                 f"by construction every window of 2 p max_dwell = {_span(2 * len(sch.graphs) * sch.max_dwell)} {unit} "
                 f"holds a whole round of the {len(sch.graphs)} graphs, so UJQSC holds for all time"
             )
-    elif explicit and rep.union_roots and rep.exact:
+    elif isinstance(sch, ExplicitSchedule) and rep.union_roots and rep.exact:
         print(
             f"from t = {_span(sch.switch_times[-1])} {unit} on the last graph, {name(sch.indices[-1])}, "
             "holds, and it has no root by itself"

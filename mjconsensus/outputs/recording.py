@@ -21,6 +21,7 @@ from __future__ import annotations
 import functools
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -92,7 +93,7 @@ class _Writer:
         name: str,
         color,
         width: float = 1.5,
-        interpolation: str | None = None,
+        interpolation: Any = None,  # an rr.components.InterpolationModeLike, e.g. "StepAfter"
     ) -> None:
         self.rec.log(
             path, rr.SeriesLines(names=name, colors=color, widths=width, interpolation_mode=interpolation), static=True
@@ -105,6 +106,7 @@ class _Writer:
 
 def _log_robot(w: _Writer, scenario, tr: Trajectory, rows: np.ndarray) -> dict[str, list[str]]:
     """Per-arm series; returns the entity paths of each view."""
+    assert tr.joints is not None  # a robot trajectory has its joints
     t = tr.times[rows]
     derived = {"torque": tr.torques, "xbar": tr.states @ np.asarray(scenario.gains.K2, float), "u": tr.inputs}
     views: dict[str, list[str]] = {}
@@ -273,7 +275,7 @@ def _log_scene(w: _Writer, scene: Scene3D, times: np.ndarray, rows: np.ndarray) 
             leaf = f"{leaf}_{k}"
         leaves[g.body].add(leaf)
         path = f"{entity[g.body]}/{leaf}"
-        w.rec.log(path, rr.Transform3D(translation=g.pos, quaternion=_xyzw(g.quat)), static=True)
+        w.rec.log(path, rr.Transform3D(translation=g.pos, quaternion=rr.Quaternion(xyzw=_xyzw(g.quat))), static=True)
         w.rec.log(path, _geom_archetype(g, 0.75 * extent + 1.0), static=True)
     index = w.index(times[rows])
     for name in used:
@@ -334,7 +336,7 @@ def _blueprint(views: dict[str, list[str]], *, eye: dict | None, camera: str | N
         rrb.TimeSeriesView(name=title, contents=paths, axis_x=link, plot_legend=rrb.PlotLegend(visible=True))
         for title, paths in views.items()
     ]
-    left = []
+    left: list[rrb.View] = []
     if eye is not None:
         left.append(rrb.Spatial3DView(name="Arms (MuJoCo)", origin="world", eye_controls=rrb.EyeControls3D(**eye)))
     if camera is not None:

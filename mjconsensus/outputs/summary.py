@@ -45,8 +45,9 @@ def summary(res: RunResult) -> dict:
         out["time_to_agreement_tol_rad"] = AGREEMENT_TOL_RAD
     if getattr(res.scenario, "seed", None) is not None:  # the seed of a random initial state
         out["seed"] = res.scenario.seed
-    if getattr(res.scenario, "unproven", None) is not None:  # checked on loading: theorem conditions that fail
-        out["unproven"] = list(res.scenario.unproven)
+    unproven = getattr(res.scenario, "unproven", None)
+    if unproven is not None:  # judged on loading or by run(): theorem conditions that fail
+        out["unproven"] = list(unproven)
     if res.mujoco_warnings is not None:
         out["mujoco_warnings"] = res.mujoco_warnings
     if "controller" in tr.extra:

@@ -123,7 +123,7 @@ def write_mp4(path, frames, fps: float, *, codec: str = "libx264") -> Path:
         ) as w,
     ):
         for f in frames:
-            w.append_data(f)
+            w.append_data(f)  # type: ignore[attr-defined]  # imageio's v2 writer, typed as its base class
     return path
 
 

@@ -57,7 +57,7 @@ def write_recording(
     tr = result.trajectory
     world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
     scene = None
-    if world is not None:
+    if world is not None and qpos is not None:  # a MuJoCo run: its bodies' poses
         from mjconsensus.outputs.video import scene_from_qpos
 
         rows = sample_rows(tr.times, SCENE_RATE_HZ)
@@ -93,7 +93,7 @@ def render_video(
 
     tr = result.trajectory
     world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
-    if world is None:
+    if world is None or qpos is None:
         raise ValueError("a video needs a run of the mujoco engine (robot arms)")
     rows = sample_rows(tr.times, fps)
     w, h = size
@@ -162,6 +162,7 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
                 f"frames (up to t = {got.times[-1]:g} s)"
             )
         frames.append(got)
+        assert paths.video is not None  # only called when a video was asked for
         write_video(res, paths.video, fps=paths.video_fps, frames=got)
 
     if paths.video is not None:

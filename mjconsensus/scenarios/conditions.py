@@ -58,6 +58,7 @@ def _observer(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, s
     if isinstance(scenario, LTIScenario):
         return np.asarray(scenario.A, float), np.ravel(scenario.K3), np.ravel(scenario.C), "K3"
     if isinstance(scenario, ChainScenario) and scenario.observer:
+        assert scenario.K3 is not None and scenario.C is not None  # an observer chain has both
         return chain_matrices(scenario.gains.m)[0], np.ravel(scenario.K3), np.ravel(scenario.C), "K3"
     return None
 
@@ -90,8 +91,10 @@ def check_conditions(scenario: Scenario) -> list[ConditionFailure]:
                 why = observer_failure(A, K, C, discrete=discrete)
                 if why:
                     out.append(ConditionFailure(f"observer.{gain}", why))
-        g = scenario.gains
-        why = schur_gain_failure(g.b, theorem) if discrete else hurwitz_gain_failure(g.a, theorem)
+        if isinstance(scenario, DiscreteScenario):
+            why = schur_gain_failure(scenario.gains.b, theorem)
+        else:
+            why = hurwitz_gain_failure(scenario.gains.a, theorem)
         if why:
             out.append(ConditionFailure("gains", why))
         why = ujqsc_failure(scenario.schedule, scenario.duration, theorem, unit="steps" if discrete else "s")

@@ -6,9 +6,11 @@ a test keeps the two equal. Agents are numbered 1..N in edge lists (paper number
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
-from mjconsensus.scenarios.types import DiscreteScenario, LTIScenario, RobotScenario, graphs_from_edges
+from mjconsensus.scenarios.types import DiscreteScenario, LTIScenario, RobotScenario, Scenario, graphs_from_edges
 from mjconsensus.theory.gains import ChainGains, DiscreteGains
 from mjconsensus.theory.robot import RobotParams
 from mjconsensus.theory.schedules import PeriodicSchedule
@@ -119,4 +121,4 @@ def example3(*, duration: int = 160, seed: int = 2014) -> DiscreteScenario:
     )
 
 
-FACTORIES = {"example1": example1, "example2": example2, "example3": example3}
+FACTORIES: dict[str, Callable[..., Scenario]] = {"example1": example1, "example2": example2, "example3": example3}

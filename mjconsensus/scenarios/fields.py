@@ -131,7 +131,7 @@ class Ctx:
     def __init__(
         self,
         file: str,
-        overridden: Mapping[str, Any] | set[str] = frozenset(),
+        overridden: Mapping[str, Any] | set[str] | frozenset[str] = frozenset(),
         options: Mapping[str, str] | None = None,
     ):
         self.file = file

@@ -157,13 +157,13 @@ def _from_document(doc, file, default_name, allow_unproven, overrides, options) 
     )
 
     A = model["A"] if kind == "lti" else chain_matrices(m)[0]
-    gains = read_gains(ctx, top.get("gains"), kind, m)
+    gains: Any = read_gains(ctx, top.get("gains"), kind, m)  # DiscreteGains for kind discrete, else ChainGains
     obs = read_observer(ctx, top.get("observer"), kind, m, A)
     graphs = read_graphs(ctx, top.get("graphs"), n)
     schedule = read_schedule(ctx, top.get("schedule"), graphs, dt, duration, discrete, file_dt=file_dt)
     init, seed = read_initial(ctx, top.get("initial"), kind, n, m, obs is not None)
     outputs = read_outputs(ctx, top.get("outputs"))
-    common = dict(
+    common: dict[str, Any] = dict(
         name=name,
         schedule=schedule,
         duration=duration,
@@ -188,10 +188,12 @@ def _from_document(doc, file, default_name, allow_unproven, overrides, options) 
         C, K3 = obs if obs is not None else (None, None)
         sc = ChainScenario(gains=gains, x0=init["x"], dt=dt, C=C, K3=K3, s0=init.get("s"), **common)
     elif kind == "lti":
+        assert obs is not None  # [observer] is required for kind lti (read_observer checks it)
         sc = LTIScenario(
             A=A, B=model["B"], C=obs[0], gains=gains, K3=obs[1], x0=init["x"], s0=init["s"], dt=dt, **common
         )
     else:
+        assert obs is not None  # and for kind discrete
         sc = DiscreteScenario(gains=gains, K6=obs[1], C=obs[0], x0=init["x"], z0=init["z"], **common)
 
     failures = check_conditions(sc)

@@ -329,7 +329,8 @@ def read_schedule(
         sw = t.get("switches")
         if not isinstance(sw, list) or not sw:
             ctx.expect("schedule.switches", "a non-empty list of [time, graph number] pairs", sw)
-        times, idx = [], []
+        times: list[float] = []
+        idx: list[int] = []
         for k, s in enumerate(sw):
             path = f"schedule.switches[{k}]"
             if not isinstance(s, list) or len(s) != 2:
@@ -445,6 +446,7 @@ def read_initial(
         if v is None:
             out[key] = np.zeros(shape)
         elif v == "random":
+            assert rng is not None and lo is not None and hi is not None  # set above for random entries
             out[key] = rng.uniform(lo, hi, size=shape)
         elif kind == "robot":
             out[key] = ctx.vector(path, v, n, f'{what}, or "random"')

@@ -80,9 +80,10 @@ def dumps(sc: Scenario) -> str:
 
     coeff = "b" if discrete else "a"
     lines += ["", "[gains]", f"{coeff} = {_vec(getattr(sc.gains, coeff))}"]
-    if isinstance(sc, LTIScenario) or (isinstance(sc, ChainScenario) and sc.observer) or discrete:
-        gain = "K6" if discrete else "K3"
-        lines += ["", "[observer]", f"C = {_vec(sc.C)}", f"{gain} = {_vec(sc.K6 if discrete else sc.K3)}"]
+    if isinstance(sc, DiscreteScenario):
+        lines += ["", "[observer]", f"C = {_vec(sc.C)}", f"K6 = {_vec(sc.K6)}"]
+    elif isinstance(sc, LTIScenario) or (isinstance(sc, ChainScenario) and sc.observer):
+        lines += ["", "[observer]", f"C = {_vec(sc.C)}", f"K3 = {_vec(sc.K3)}"]
 
     sch = sc.schedule
     for k, g in enumerate(sch.graphs):
@@ -123,7 +124,7 @@ def dumps(sc: Scenario) -> str:
             lines.append(f"{key} = {_vec(np.asarray(sc.q0)[:, col])}")
     else:
         lines.append(f"x = {_mat(sc.x0)}")
-        est = sc.z0 if discrete else sc.s0
+        est = sc.z0 if isinstance(sc, DiscreteScenario) else sc.s0
         if est is not None:
             lines.append(f"{'z' if discrete else 's'} = {_mat(est)}")
     if sc.outputs:

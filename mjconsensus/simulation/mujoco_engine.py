@@ -298,9 +298,9 @@ def simulate_mujoco(
                         mujoco.mj_step(m, d)
                         if ctrl.interrupted or pressed():
                             raise KeyboardInterrupt
-                        reason = _divergence_reason(ctrl, d, limit)
-                        if reason is not None:
-                            raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts, world)}")
+                        why = _divergence_reason(ctrl, d, limit)
+                        if why is not None:
+                            raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(why, texts, world)}")
                         qpos[k + 1], qvel[k + 1] = d.qpos, d.qvel
                         done = k + 1
                     if progress is not None:

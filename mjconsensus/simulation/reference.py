@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from scipy.linalg import expm
@@ -114,7 +115,8 @@ def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
     x0 = state_from_joints(q0[:, 0], q0[:, 1], q0[:, 2], q0[:, 3], p)
     states, u, gidx = simulate_chain_states(sc.gains, sc.schedule, x0, n_steps, sc.dt)
     joints = joints_from_state(states, p)
-    tau = linearising_torque(*np.moveaxis(joints, -1, 0), u, p)
+    q1, dq1, q2, dq2 = np.moveaxis(joints, -1, 0)
+    tau = linearising_torque(q1, dq1, q2, dq2, u, p)
     tr = Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx, joints=joints, torques=tau)
     # Stop at the first sample that asks for more. MuJoCo also sees the torques of its RK4
     # stages between samples, so it can stop one step earlier.
@@ -138,6 +140,7 @@ def _simulate_chain(sc: ChainScenario, n_steps: int) -> Trajectory:
         return Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx)
     A, B = chain_matrices(m)
     B = B.ravel()
+    assert sc.K3 is not None and sc.C is not None  # an observer chain has both
     K1, K2, K3, C = sc.gains.K1, sc.gains.K2, np.ravel(sc.K3), np.ravel(sc.C)
 
     def protocol(x, s, L):
@@ -207,6 +210,7 @@ def simulate(scenario, *, duration: float | None = None, dt: float | None = None
     Ctrl-C stops it: the samples computed so far come back with ``status="interrupted"``.
     """
     duration = scenario.duration if duration is None else duration
+    runner: Callable[[Any, int], Trajectory]
     if isinstance(scenario, DiscreteScenario):
         n, runner = n_steps_for(duration, 1), _simulate_discrete
     else:
@@ -214,7 +218,11 @@ def simulate(scenario, *, duration: float | None = None, dt: float | None = None
         if dt != scenario.dt:
             scenario = replace(scenario, dt=dt)
         n = n_steps_for(duration, dt)
-        runners = {RobotScenario: _simulate_robot, ChainScenario: _simulate_chain, LTIScenario: _simulate_lti}
+        runners: dict[type, Callable[[Any, int], Trajectory]] = {
+            RobotScenario: _simulate_robot,
+            ChainScenario: _simulate_chain,
+            LTIScenario: _simulate_lti,
+        }
         if type(scenario) not in runners:
             raise TypeError(f"unknown scenario type {type(scenario).__name__}")
         runner = runners[type(scenario)]
@@ -253,7 +261,7 @@ def cut_at_blow_up(tr: Trajectory, bound: float = MAX_VALUE) -> Trajectory:
     """
     k_state = _first_bad_sample(tr, (tr.states, tr.estimates, tr.joints), bound)
     k_input = _first_bad_sample(tr, (tr.inputs, tr.torques), bound)
-    found = []
+    found: list[tuple[int, int, str, tuple]] = []
     if k_state is not None:
         found.append((max(k_state, 1), k_state, "state", (tr.states, tr.estimates, tr.joints)))
     if k_input is not None:

@@ -185,6 +185,7 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
     else:
         rows["controlled_recording"] = _row(rec, raw, n_steps, sc.n_agents)
     rows["reference"] = _row(ref, raw, n_steps, sc.n_agents)
+    assert traj is not None and ref_traj is not None  # repeat >= 1
     diff = np.abs(traj.joints - ref_traj.joints)
     return {
         "n_arms": sc.n_agents,
@@ -222,6 +223,7 @@ def _bench_arms(n: int, duration: float, repeat: int, controller: str, log) -> d
         ctrl.append(t)
         log(f"N = {n} repetition {r + 1}/{repeat}: raw {raw[-1]:.3f} s, controlled {ctrl[-1]:.3f} s")
     nnz = [int(np.count_nonzero(g.weights)) for g in sc.schedule.graphs]
+    assert traj is not None  # repeat >= 1
     return {
         "n_arms": n,
         "steps": n_steps,

@@ -16,9 +16,8 @@ applies the ones that fit a scenario.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
+from numpy.typing import ArrayLike
 
 from mjconsensus.theory.gains import (
     controllability_rank,
@@ -43,9 +42,9 @@ __all__ = [
 ]
 
 
-def polynomial_text(coeffs: Sequence[float], var: str = "s") -> str:
+def polynomial_text(coeffs: ArrayLike, var: str = "s") -> str:
     """``(c_1, ..., c_{m-1})`` -> ``"s^3 + 3 s^2 + 3 s + 1"`` (monic, ``c_1`` the constant term)."""
-    c = list(coeffs)[::-1]  # highest power first after the leading 1
+    c = [float(x) for x in np.ravel(coeffs)][::-1]  # highest power first after the leading 1
     deg = len(c)
     parts = [f"{var}^{deg}" if deg > 1 else var]
     for k, x in enumerate(c):
@@ -73,10 +72,11 @@ def values_in_parens(values) -> str:
     return "(" + values_text(values) + ")"
 
 
-def hurwitz_gain_failure(a: Sequence[float], theorem: str) -> str | None:
+def hurwitz_gain_failure(a: ArrayLike, theorem: str) -> str | None:
     """``s^{m-1} + a_{m-1} s^{m-2} + ... + a_1`` must be Hurwitz (Theorems 1 and 2)."""
     if is_hurwitz(a):
         return None
+    a = np.ravel(a)
     return (
         f"{theorem} needs all roots of s^{{m-1}} + a_{{m-1}} s^{{m-2}} + ... + a_1 in the open left half-plane "
         f"(Hurwitz); with a = ({', '.join(f'{x:g}' for x in a)}) the polynomial {polynomial_text(a)} "
@@ -84,10 +84,11 @@ def hurwitz_gain_failure(a: Sequence[float], theorem: str) -> str | None:
     )
 
 
-def schur_gain_failure(b: Sequence[float], theorem: str) -> str | None:
+def schur_gain_failure(b: ArrayLike, theorem: str) -> str | None:
     """``s^{m-1} + b_{m-1} s^{m-2} + ... + b_1`` must be Schur (Theorem 3)."""
     if is_schur(b):
         return None
+    b = np.ravel(b)
     return (
         f"{theorem} needs all roots of s^{{m-1}} + b_{{m-1}} s^{{m-2}} + ... + b_1 strictly inside the unit "
         f"circle (Schur); with b = ({', '.join(f'{x:g}' for x in b)}) the polynomial {polynomial_text(b)} "

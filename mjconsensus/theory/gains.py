@@ -10,8 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "chain_matrices",
@@ -40,19 +42,19 @@ def chain_matrices(m: int) -> tuple[np.ndarray, np.ndarray]:
     return np.eye(m, k=1), np.eye(m)[:, [m - 1]]
 
 
-def _as_coeffs(a: Sequence[float], name: str) -> np.ndarray:
-    a = np.asarray(a, dtype=float).ravel()
-    if a.size < 1:
+def _as_coeffs(a: ArrayLike, name: str) -> np.ndarray:
+    out = np.asarray(a, dtype=float).ravel()
+    if out.size < 1:
         raise ValueError(f"{name} needs at least one coefficient (m >= 2)")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite, got {a.tolist()}")
-    return a
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"{name} must be finite, got {out.tolist()}")
+    return out
 
 
-def polynomial_roots(a: Sequence[float]) -> np.ndarray:
+def polynomial_roots(a: ArrayLike) -> np.ndarray:
     """Roots of ``s^{m-1} + a_{m-1} s^{m-2} + ... + a_2 s + a_1`` with ``a = (a_1, ..., a_{m-1})``."""
-    a = _as_coeffs(a, "a")
-    return np.roots(np.concatenate([[1.0], a[::-1]]))
+    coeffs = _as_coeffs(a, "a")
+    return np.roots(np.concatenate([[1.0], coeffs[::-1]]))
 
 
 def coefficients_from_roots(roots: Sequence[complex]) -> np.ndarray:
@@ -68,13 +70,13 @@ def coefficients_from_roots(roots: Sequence[complex]) -> np.ndarray:
     return np.real(c[1:][::-1]).copy()
 
 
-def is_hurwitz(a: Sequence[float] | np.ndarray, *, matrix: bool = False) -> bool:
+def is_hurwitz(a: ArrayLike, *, matrix: bool = False) -> bool:
     """Polynomial (coefficients ``a``) or, with ``matrix=True``, square matrix: all roots in Re < 0."""
     ev = np.linalg.eigvals(np.asarray(a, dtype=float)) if matrix else polynomial_roots(a)
     return bool(np.all(ev.real < 0))
 
 
-def is_schur(a: Sequence[float] | np.ndarray, *, matrix: bool = False) -> bool:
+def is_schur(a: ArrayLike, *, matrix: bool = False) -> bool:
     """Polynomial or (``matrix=True``) matrix: all roots strictly inside the unit circle."""
     ev = np.linalg.eigvals(np.asarray(a, dtype=float)) if matrix else polynomial_roots(a)
     return bool(np.all(np.abs(ev) < 1))
@@ -85,6 +87,10 @@ class ChainGains:
     """Continuous-time gains from ``a = (a_1, ..., a_{m-1})``; ``m = len(a) + 1``."""
 
     a: np.ndarray
+
+    if TYPE_CHECKING:  # the constructor takes any array-like; the field holds a read-only array
+
+        def __init__(self, a: ArrayLike) -> None: ...
 
     def __post_init__(self) -> None:
         a = _as_coeffs(self.a, "a")
@@ -121,6 +127,10 @@ class DiscreteGains:
 
     b: np.ndarray
 
+    if TYPE_CHECKING:  # the constructor takes any array-like; the field holds a read-only array
+
+        def __init__(self, b: ArrayLike) -> None: ...
+
     def __post_init__(self) -> None:
         b = _as_coeffs(self.b, "b")
         b.setflags(write=False)
@@ -131,11 +141,11 @@ class DiscreteGains:
         return cls(coefficients_from_roots(roots))
 
     @classmethod
-    def from_K5(cls, K5: Sequence[float]) -> DiscreteGains:
-        K5 = np.asarray(K5, dtype=float).ravel()
-        if K5.size < 2 or K5[-1] != 1:
-            raise ValueError(f"K5 must be (b_1, ..., b_{{m-1}}, 1), got {K5.tolist()}")
-        return cls(K5[:-1])
+    def from_K5(cls, K5: ArrayLike) -> DiscreteGains:
+        k5 = np.asarray(K5, dtype=float).ravel()
+        if k5.size < 2 or k5[-1] != 1:
+            raise ValueError(f"K5 must be (b_1, ..., b_{{m-1}}, 1), got {k5.tolist()}")
+        return cls(k5[:-1])
 
     @property
     def m(self) -> int:

@@ -116,7 +116,7 @@ def union(graphs: Iterable[Digraph]) -> Digraph:
     n = graphs[0].n
     if any(g.n != n for g in graphs):
         raise ValueError("all graphs must have the same number of agents")
-    return Digraph(sum(g.weights for g in graphs), name="+".join(g.name for g in graphs if g.name))
+    return Digraph(np.sum([g.weights for g in graphs], axis=0), name="+".join(g.name for g in graphs if g.name))
 
 
 def reachable_from(weights: np.ndarray, source: int) -> np.ndarray:

@@ -99,4 +99,5 @@ def apply_by_graph(fn, graph_index: np.ndarray, laplacians, *samples: np.ndarray
         if out is None:
             out = np.empty((len(graph_index), *part.shape[1:]), dtype=part.dtype)
         out[sel] = part
+    assert out is not None, "no sample is under any graph"
     return out

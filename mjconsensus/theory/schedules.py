@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -74,7 +75,10 @@ class Schedule:
     """Base class. Subclasses provide ``graphs``, ``min_dwell`` and ``intervals(t_end)``."""
 
     graphs: tuple[Digraph, ...]
-    min_dwell: float
+    if TYPE_CHECKING:  # a field or a property in each subclass
+
+        @property
+        def min_dwell(self) -> float: ...
 
     @property
     def n_agents(self) -> int:
@@ -106,7 +110,11 @@ class PeriodicSchedule(Schedule):
 
     graphs: tuple[Digraph, ...]
     dwell: float
-    order: tuple[int, ...] | None = None
+    order: tuple[int, ...] = None  # type: ignore[assignment]  # None: each graph once, in turn (set on construction)
+
+    if TYPE_CHECKING:  # what the constructor takes; the fields hold tuples
+
+        def __init__(self, graphs: Sequence[Digraph], dwell: float, order: Sequence[int] | None = None) -> None: ...
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "graphs", _check_graphs(self.graphs))
@@ -362,10 +370,12 @@ def check_ujqsc(schedule: Schedule, horizon: float | None = None) -> UJQSCReport
     seq = [iv.index for iv in ivs]
     used = sorted(set(seq))
     union_roots = roots(union(graphs[i] for i in used))
-    explicit = isinstance(schedule, ExplicitSchedule)
-    exact = explicit and len(ivs) == len(schedule.indices)  # every switch checked; then one graph forever
+    exact = isinstance(schedule, ExplicitSchedule) and len(ivs) == len(schedule.indices)  # then one graph forever
     report = UJQSCReport(False, None, None, union_roots, exact, float(horizon), used_graphs=used)
-    if not union_roots or (explicit and not is_quasi_strongly_connected(graphs[schedule.indices[-1]])):
+    last_alone = isinstance(schedule, ExplicitSchedule) and not is_quasi_strongly_connected(
+        graphs[schedule.indices[-1]]
+    )
+    if not union_roots or last_alone:
         return report  # no root at all, or the last graph holds forever and alone has none
     runs = _rooted_run_lengths(seq, graphs)
     # min_intervals: the smallest k such that every k consecutive intervals (that fit) have a rooted union.
