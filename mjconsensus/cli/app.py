@@ -57,6 +57,7 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``mjconsensus`` command on ``argv`` (default: ``sys.argv[1:]``); returns the exit status."""
     import warnings
 
     with warnings.catch_warnings():  # restores the process's warning display afterwards

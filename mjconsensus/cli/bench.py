@@ -24,7 +24,8 @@ def _arms_list(text: str) -> tuple[int, ...]:
     return out
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add the subcommand of this module to ``sub``."""
     p = sub.add_parser("bench", help="time the MuJoCo demo against raw physics (--json PATH for the results)")
     p.add_argument("--json", type=Path, metavar="PATH", help="write the results here as JSON")
     p.add_argument("--duration", type=positive(float), default=60.0, help="simulated seconds of Example 1 (default 60)")
@@ -40,7 +41,8 @@ def add_parser(sub) -> None:
     p.set_defaults(handler=cmd_bench)
 
 
-def cmd_bench(args) -> int:
+def cmd_bench(args: argparse.Namespace) -> int:
+    """Run ``mjconsensus bench``; the exit status."""
     try:
         return _bench(args)
     except ValueError as e:

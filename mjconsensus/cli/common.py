@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -27,7 +29,8 @@ class UsageError(Exception):
 class Parser(argparse.ArgumentParser):
     """An argument parser whose errors are a :class:`UsageError` carrying a short usage line."""
 
-    def error(self, message: str):  # raises instead of exiting
+    def error(self, message: str) -> NoReturn:  # raises instead of exiting
+        """Raise :class:`UsageError` with ``message`` and this parser's short usage line."""
         raise UsageError(message, usage=self.short_usage())
 
     def short_usage(self) -> str:
@@ -40,6 +43,7 @@ class Parser(argparse.ArgumentParser):
 
 
 def positive_float(text: str) -> float:
+    """An argparse type: a positive finite float."""
     try:
         v = float(text)
     except ValueError:
@@ -49,7 +53,7 @@ def positive_float(text: str) -> float:
     return v
 
 
-def positive(kind):
+def positive(kind: type) -> Callable[[str], Any]:
     """An argparse type: a positive ``kind`` (int or float)."""
 
     def parse(text: str):

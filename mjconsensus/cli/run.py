@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 from typing import Any
@@ -12,7 +13,8 @@ from mjconsensus.scenarios.fields import OUTPUT_KEYS  # the output options, and 
 __all__ = ["add_parser", "cmd_run"]
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add the subcommand of this module to ``sub``."""
     r = sub.add_parser("run", help="simulate a scenario and print a summary")
     r.add_argument("scenario", help="a shipped scenario (see 'mjconsensus scenarios') or a scenario .toml file")
     r.add_argument(
@@ -97,7 +99,8 @@ def _output_paths(args, sc):
     )
 
 
-def cmd_run(args) -> int:
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run ``mjconsensus run``; the exit status."""
     from mjconsensus._util.progress import progress_hook
     from mjconsensus.outputs.summary import summary
     from mjconsensus.outputs.writers import write_outputs

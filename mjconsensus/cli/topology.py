@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 
 from mjconsensus.cli.common import load_scenario
@@ -9,7 +10,8 @@ from mjconsensus.cli.common import load_scenario
 __all__ = ["add_parser", "cmd_topology"]
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add the subcommand of this module to ``sub``."""
     t = sub.add_parser("topology", help="UJQSC verdict of a scenario's switching graphs")
     t.add_argument("scenario", help="a shipped scenario or a scenario .toml file")
     t.add_argument("--json", action="store_true", help="print JSON")
@@ -24,7 +26,8 @@ def _span(x: float | None) -> str:
     return str(int(x)) if x.is_integer() and abs(x) < 1e15 else repr(x)
 
 
-def cmd_topology(args) -> int:
+def cmd_topology(args: argparse.Namespace) -> int:
+    """Run ``mjconsensus topology``; the exit status."""
     from mjconsensus.theory.schedules import ExplicitSchedule, PeriodicSchedule, RandomSchedule, check_ujqsc
 
     sc = load_scenario(args.scenario, allow_unproven=True)  # reporting the verdict is the point

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from mjconsensus.simulation.runner import RunResult
@@ -13,7 +15,12 @@ AGREEMENT_TOL_RAD = 1e-3  # time_to_agreement: link-angle spread that must hold 
 
 
 def summary(res: RunResult) -> dict:
-    """The JSON summary: see the README for the fields."""
+    """The run's summary, the dict ``mjconsensus run`` prints and writes as JSON.
+
+    The fields are listed in docs/command-line.md (section "The summary"). Values are plain
+    Python (lists, floats, strings); pass the dict through :func:`json_safe` before writing it as
+    strict JSON (a non-finite number becomes null), as :func:`~mjconsensus.outputs.writers.write_summary` does.
+    """
     tr = res.trajectory
     out = {
         "scenario": res.scenario.name,
@@ -55,7 +62,7 @@ def summary(res: RunResult) -> dict:
     return out
 
 
-def json_safe(value):
+def json_safe(value: Any) -> Any:
     """``value`` with every non-finite float as None: JSON has no NaN or infinity."""
     if isinstance(value, dict):
         return {k: json_safe(v) for k, v in value.items()}

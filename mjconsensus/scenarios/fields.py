@@ -9,7 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -149,12 +149,14 @@ class Ctx:
     def _touched(self, path: str) -> bool:
         return any(k == path or k.startswith((f"{path}.", f"{path}[")) for k in self.overridden)
 
-    def error(self, path: str | None, reason: str):
+    def error(self, path: str | None, reason: str) -> NoReturn:
+        """Raise :class:`ScenarioError` for ``path`` (named by its option, or marked overridden)."""
         if path is not None:
             path = self.option_for(path) or (f"{path} (overridden)" if self._touched(path) else path)
         raise ScenarioError(reason, file=self.file, field=path)
 
-    def expect(self, path: str, expected: str, found: Any = MISSING):
+    def expect(self, path: str, expected: str, found: Any = MISSING) -> NoReturn:
+        """Raise ``expected ..., found ...`` for ``path``."""
         self.error(path, f"expected {expected}" + ("" if found is MISSING else f", found {describe_value(found)}"))
 
     # scalars

@@ -16,6 +16,7 @@ Fields every scenario has besides its model (all optional):
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,7 +79,8 @@ def _leading(sc, name: str, cols: int | None = None) -> tuple[int, int]:
     return a.shape
 
 
-def graphs_from_edges(n: int, edge_lists) -> tuple[Digraph, ...]:
+def graphs_from_edges(n: int, edge_lists: Iterable[Iterable[tuple]]) -> tuple[Digraph, ...]:
+    """One :class:`Digraph` per edge list, named G1, G2, ...; edges ``(receiver, sender[, weight])``, 1-based."""
     return tuple(Digraph.from_edges(n, e, name=f"G{k + 1}") for k, e in enumerate(edge_lists))
 
 

@@ -64,9 +64,9 @@ def judged(scenario: Scenario, *, allow_unproven: bool = False) -> Scenario:
     return replace(scenario, unproven=tuple(f.reason for f in failures))
 
 
-def default_engine(scenario) -> str:
+def default_engine(scenario: Scenario) -> str:
     """The scenario's own ``engine`` if set, else mujoco for robot arms and reference otherwise."""
-    if getattr(scenario, "engine", None):
+    if scenario.engine:
         return scenario.engine
     return "mujoco" if isinstance(scenario, RobotScenario) else "reference"
 

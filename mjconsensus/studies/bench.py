@@ -23,11 +23,13 @@ import os
 import platform
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from mjconsensus.scenarios.fields import MAX_AGENTS  # the cap on a scenario's agents applies to the scaling rows too
+from mjconsensus.scenarios.types import RobotScenario
 
 # MuJoCo, dm_control and the engine are imported where they are used, so that building the
 # command's parser (which adds the bench options) stays cheap.
@@ -71,13 +73,12 @@ def random_arborescence_graphs(n: int, *, n_graphs: int = 3, extra_edges: int | 
     return graphs
 
 
-def random_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int = 0):
+def random_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int = 0) -> RobotScenario:
     """Example 1's arms and gains, ``n`` of them, random start, on a random UJQSC schedule.
 
     Dwell times are random multiples of ``dt`` in [50 dt, 150 dt] (a :class:`RandomSchedule`).
     """
     from mjconsensus.scenarios.examples import example1
-    from mjconsensus.scenarios.types import RobotScenario
     from mjconsensus.theory.schedules import RandomSchedule
 
     base = example1(duration=duration, dt=dt)
@@ -244,7 +245,7 @@ def run_bench(
     arms: tuple[int, ...] = (5, 50, 500, 1000),
     arms_duration: float = 1.0,
     controller: str = "auto",
-    log=None,
+    log: Callable[[str], None] | None = None,
 ) -> dict:
     """Run every row once per repetition and return the results (see the module docstring).
 

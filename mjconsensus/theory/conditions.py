@@ -57,10 +57,10 @@ def polynomial_text(coeffs: ArrayLike, var: str = "s") -> str:
     return " ".join(parts)
 
 
-def values_text(values) -> str:
+def values_text(values: ArrayLike) -> str:
     """Complex numbers, sorted, to 4 digits: ``"-1-1i, -1+1i, 1"``."""
     out = []
-    for z in sorted((complex(v) for v in values), key=lambda z: (round(z.real, 9), round(z.imag, 9))):
+    for z in sorted((complex(v) for v in np.ravel(values)), key=lambda z: (round(z.real, 9), round(z.imag, 9))):
         if abs(z.imag) < 1e-9 * max(1.0, abs(z)):
             out.append(f"{z.real:.4g}")
         else:
@@ -68,7 +68,8 @@ def values_text(values) -> str:
     return ", ".join(out)
 
 
-def values_in_parens(values) -> str:
+def values_in_parens(values: ArrayLike) -> str:
+    """``values`` as ``(v1, v2, ...)`` (what :func:`values_text` writes, in parentheses)."""
     return "(" + values_text(values) + ")"
 
 

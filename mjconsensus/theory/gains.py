@@ -118,6 +118,7 @@ class ChainGains:
         return is_hurwitz(self.a)
 
     def roots(self) -> np.ndarray:
+        """Roots of ``s^{m-1} + a_{m-1} s^{m-2} + ... + a_1``."""
         return polynomial_roots(self.a)
 
 
@@ -164,6 +165,7 @@ class DiscreteGains:
         return is_schur(self.b)
 
     def roots(self) -> np.ndarray:
+        """Roots of ``s^{m-1} + b_{m-1} s^{m-2} + ... + b_1``."""
         return polynomial_roots(self.b)
 
 
@@ -186,11 +188,13 @@ def controllability_rank(A: np.ndarray, B: np.ndarray) -> int:
 
 
 def is_controllable(A: np.ndarray, B: np.ndarray) -> bool:
+    """``(A, B)`` controllable: the controllability matrix has full rank."""
     A = np.asarray(A, float)
     return controllability_rank(A, B) == A.shape[0]
 
 
 def is_observable(A: np.ndarray, C: np.ndarray) -> bool:
+    """``(A, C)`` observable: the observability matrix has full rank."""
     A = np.asarray(A, float)
     C = np.asarray(C, float).reshape(-1, A.shape[0])
     return is_controllable(A.T, C.T)

@@ -99,6 +99,7 @@ class Digraph:
         return [(int(i) + off, int(j) + off, float(self.weights[i, j])) for i, j in np.argwhere(self.weights > 0)]
 
     def laplacian(self) -> np.ndarray:
+        """``L[i, i] = sum_j alpha^{ij}``, ``L[i, j] = -alpha^{ij}`` (see :func:`laplacian`)."""
         return laplacian(self.weights)
 
 

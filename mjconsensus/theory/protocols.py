@@ -8,8 +8,14 @@ scipy.sparse); ``y`` is ``(N,)`` or ``(T, N)``.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from typing import Any
+
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike
+
+Laplacian = Any  # an (N, N) Laplacian: a dense numpy array or a scipy.sparse matrix
 
 __all__ = [
     "state_feedback",
@@ -21,12 +27,12 @@ __all__ = [
 ]
 
 
-def _coupling(L, v: np.ndarray) -> np.ndarray:
+def _coupling(L: Laplacian, v: np.ndarray) -> np.ndarray:
     """``L v`` for ``v`` of shape ``(N,)`` or ``(T, N)`` (a batch of samples)."""
     return (L @ v.T).T
 
 
-def state_feedback(x: np.ndarray, L, K1: np.ndarray, K2: np.ndarray) -> np.ndarray:
+def state_feedback(x: np.ndarray, L: Laplacian, K1: np.ndarray, K2: np.ndarray) -> np.ndarray:
     """Eq. (protocol): ``u_i = K1 x_i - sum_j alpha^{ij} K2 (x_i - x_j)``.
 
     ``x`` is ``(N, m)``, or ``(T, N, m)`` for ``T`` samples under the same graph; returns
@@ -36,7 +42,17 @@ def state_feedback(x: np.ndarray, L, K1: np.ndarray, K2: np.ndarray) -> np.ndarr
     return x @ K1 - _coupling(L, xbar)
 
 
-def observer_feedback(s, y, L, K1, K2, K3, A, B, C) -> tuple[np.ndarray, np.ndarray]:
+def observer_feedback(
+    s: np.ndarray,
+    y: ArrayLike,
+    L: Laplacian,
+    K1: np.ndarray,
+    K2: np.ndarray,
+    K3: np.ndarray,
+    A: np.ndarray,
+    B: ArrayLike,
+    C: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (observerprotocol): input and observer derivative.
 
     ``u_i = K1 s_i - sum_j alpha^{ij} K2 (s_i - s_j)``,
@@ -48,8 +64,20 @@ def observer_feedback(s, y, L, K1, K2, K3, A, B, C) -> tuple[np.ndarray, np.ndar
     return u, ds
 
 
-def general_lti_feedback(s, y, L, K1, K2, K3, A, B, C, T, a_g) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (tmp7), corrected as SPEC.md says: the estimate is mapped with ``T`` (z = T x).
+def general_lti_feedback(
+    s: np.ndarray,
+    y: ArrayLike,
+    L: Laplacian,
+    K1: np.ndarray,
+    K2: np.ndarray,
+    K3: np.ndarray,
+    A: np.ndarray,
+    B: ArrayLike,
+    C: np.ndarray,
+    T: np.ndarray,
+    a_g: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (tmp7), corrected as docs/paper.md says: the estimate is mapped with ``T`` (z = T x).
 
     ``u_i = -a_g^T T s_i + K1 T s_i - sum_j alpha^{ij} K2 T (s_i - s_j)``,
     ``ds_i/dt = (A + K3 C) s_i + B u_i - K3 y_i``. Returns ``(u (N,), ds (N, m))``.
@@ -60,7 +88,7 @@ def general_lti_feedback(s, y, L, K1, K2, K3, A, B, C, T, a_g) -> tuple[np.ndarr
     return u, ds
 
 
-def normalized_laplacian(L):
+def normalized_laplacian(L: Laplacian) -> Laplacian:
     """The paper's ``S[k]``: row ``i`` of ``L`` divided by ``1 + sum_j alpha^{ij}`` (= ``1 + L[i, i]``).
 
     ``L`` is ``(N, N)``, a dense array or a scipy.sparse matrix; the result is of the same kind
@@ -73,7 +101,17 @@ def normalized_laplacian(L):
     return L / (1.0 + np.diag(L))[:, None]
 
 
-def discrete_observer_feedback(z, y, L, K4, K5, K6, A, B, C) -> tuple[np.ndarray, np.ndarray]:
+def discrete_observer_feedback(
+    z: np.ndarray,
+    y: ArrayLike,
+    L: Laplacian,
+    K4: np.ndarray,
+    K5: np.ndarray,
+    K6: np.ndarray,
+    A: np.ndarray,
+    B: ArrayLike,
+    C: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (discreteobserverprotocol): input and the next estimate.
 
     ``u_i[k] = K4 z_i - (1 + sum_j alpha^{ij})^{-1} sum_j alpha^{ij} K5 (z_i - z_j)``,
@@ -84,7 +122,9 @@ def discrete_observer_feedback(z, y, L, K4, K5, K6, A, B, C) -> tuple[np.ndarray
     return u, z_next
 
 
-def apply_by_graph(fn, graph_index: np.ndarray, laplacians, *samples: np.ndarray) -> np.ndarray:
+def apply_by_graph(
+    fn: Callable[..., np.ndarray], graph_index: np.ndarray, laplacians: Sequence[Laplacian], *samples: np.ndarray
+) -> np.ndarray:
     """``fn(*samples_t, L_sigma(t))`` for every sample ``t``, one batched call per graph.
 
     ``samples`` are ``(T, ...)`` arrays; ``fn`` takes them batched with the Laplacian last and

@@ -85,6 +85,7 @@ class Schedule:
         return self.graphs[0].n
 
     def intervals(self, t_end: float) -> list[Interval]:  # pragma: no cover - abstract
+        """The dwell intervals that start before ``t_end``, in order."""
         raise NotImplementedError
 
     def index_at(self, t: float) -> int:
@@ -97,6 +98,7 @@ class Schedule:
         raise AssertionError("intervals do not cover t")  # pragma: no cover
 
     def laplacians(self) -> list[np.ndarray]:
+        """The Laplacian of each graph, in the order of ``graphs``."""
         return [g.laplacian() for g in self.graphs]
 
 
@@ -289,6 +291,7 @@ class UJQSCReport:
     rootless_stretch: tuple[float, float] | None = None
 
     def as_dict(self) -> dict:
+        """The report as plain JSON values (what ``mjconsensus topology --json`` prints)."""
         return {
             "ujqsc": self.ujqsc,
             "min_intervals": self.min_intervals,
