@@ -1,7 +1,8 @@
 #!/usr/bin/env python
 """Benchmark: raw MuJoCo physics vs the controlled run, recording, reference and N-arm scaling.
 
-Same as ``mjconsensus bench``; e.g. ``python scripts/bench.py --json out/bench.json``.
+The benchmark is a command, not part of the Python API: this script is ``mjconsensus bench``;
+e.g. ``python scripts/bench.py --json out/bench.json`` (docs/performance.md).
 """
 
 import sys

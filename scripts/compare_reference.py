@@ -1,7 +1,9 @@
 #!/usr/bin/env python
-"""Headless: run Example 1 in MuJoCo and compare it with the exact reference at several dt.
+"""Headless, public API only: Example 1 in MuJoCo against the exact reference at several dt.
 
 Usage: python scripts/compare_reference.py [--duration S] [--dt S ...] [--json PATH]
+
+RK4 is fourth order: halving dt divides the largest difference by about 16.
 """
 
 from __future__ import annotations
@@ -9,42 +11,38 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 
 import numpy as np
 
-from mjconsensus import reference, scenarios
-from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+import mjconsensus as mc
 
 
-def compare(duration: float, dt: float) -> dict:
-    sc = scenarios.example1(duration=duration, dt=dt)
-    t0 = time.perf_counter()
-    traj, warnings = simulate_mujoco(sc)
-    wall = time.perf_counter() - t0
-    ref = reference.simulate(sc)
-    err = np.abs(traj.joints - ref.joints)
+def compare(scenario: mc.RobotScenario) -> dict:
+    """MuJoCo against the exact reference for one robot scenario (the ideal, state-feedback case)."""
+    mujoco_run = mc.run(scenario, engine="mujoco")
+    reference_run = mc.run(scenario, engine="reference")
+    err = np.abs(mujoco_run.trajectory.joints - reference_run.trajectory.joints)
     return {
-        "dt": dt,
-        "duration": duration,
-        "status": traj.status,
-        "wall_time_s": wall,
+        "dt": scenario.dt,
+        "duration": scenario.duration,
+        "status": mujoco_run.trajectory.status,
+        "wall_time_s": mujoco_run.wall_time_s,
         "max_err_q_link_rad": float(err[:, :, 0].max()),
         "max_err_q_rotor_rad": float(err[:, :, 2].max()),
         "final_err_rad": float(err[-1][:, [0, 2]].max()),
-        "final_q_link": traj.joints[-1, :, 0].tolist(),
-        "final_q_rotor": traj.joints[-1, :, 2].tolist(),
-        "mujoco_warnings": {k: v for k, v in warnings.items() if v},
+        "final_q_link": mujoco_run.trajectory.joints[-1, :, 0].tolist(),
+        "final_q_rotor": mujoco_run.trajectory.joints[-1, :, 2].tolist(),
+        "mujoco_warnings": {k: v for k, v in (mujoco_run.mujoco_warnings or {}).items() if v},
     }
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--dt", type=float, nargs="+", default=[0.004, 0.002, 0.001])
     ap.add_argument("--json", help="write the rows as JSON")
     args = ap.parse_args(argv)
-    rows = [compare(args.duration, dt) for dt in args.dt]
+    rows = [compare(mc.example1(duration=args.duration, dt=dt)) for dt in args.dt]
     print(f"{'dt [s]':>8} {'max q_link err':>18} {'max q_rotor err':>18} {'final err':>11} {'wall [s]':>9}")
     for r in rows:
         print(
