@@ -81,7 +81,9 @@ np.save(sys.argv[1], frames)
 
 
 @pytest.mark.skipif(
-    not _gl._loadable("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"), reason="libOSMesa is not installed"
+    not _gl._loadable("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so")
+    and not os.environ.get("MJCONSENSUS_REQUIRE_OSMESA"),  # set by .ci/run once it has installed libosmesa6
+    reason="libOSMesa is not installed",
 )
 def test_osmesa_renders_the_same_scene(frames, tmp_path):
     """The software fallback, in a fresh process (MUJOCO_GL is read once, at mujoco's import)."""
