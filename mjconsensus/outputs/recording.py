@@ -28,6 +28,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from mjconsensus.outputs.scene3d import WORLD, Scene3D, VideoFrames
+from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
 __all__ = ["write_rrd"]
@@ -410,8 +411,8 @@ def _log_all(rec, scenario, tr, scene, scene_times, frames, max_rate_hz) -> None
 
 
 def write_rrd(
-    path,
-    scenario,
+    path: str | Path,
+    scenario: Scenario,
     trajectory: Trajectory,
     *,
     scene: Scene3D | None = None,

@@ -13,18 +13,31 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mjconsensus._util.gl import ensure_headless_gl  # re-exported; the package __init__ has run it already
 from mjconsensus.outputs.scene3d import WORLD, Geom, Scene3D
 
+if TYPE_CHECKING:  # mujoco is imported inside the functions, after the GL backend is chosen
+    import mujoco
+
 __all__ = ["ensure_headless_gl", "render_frames", "write_mp4", "encode_mp4", "scene_from_qpos"]
 
 
 def render_frames(
-    model, qpos_seq, *, width: int = 640, height: int = 480, camera=None, fps: float = 30, progress=None, stop=None
+    model: mujoco.MjModel,
+    qpos_seq: np.ndarray,
+    *,
+    width: int = 640,
+    height: int = 480,
+    camera: str | int | None = None,
+    fps: float = 30,
+    progress: Callable[[int, int], None] | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> np.ndarray:
     """Render one RGB image per row of ``qpos_seq``.
 
@@ -32,8 +45,9 @@ def render_frames(
       model: a compiled ``mujoco.MjModel``.
       qpos_seq: ``(F, nq)`` joint positions, one row per frame (already sampled at ``fps``;
         ``fps`` is only checked here, it belongs to the caller's timing).
-      width, height: image size [px]; must fit the model's offscreen buffer
+      width: image width [px]; with ``height``, it must fit the model's offscreen buffer
         (``<visual><global offwidth offheight>``).
+      height: image height [px].
       camera: camera name or id, or None for MuJoCo's free camera.
       progress: optional ``progress(done_frames, total_frames)``, called after each frame.
       stop: optional ``stop() -> bool``, asked after each frame; when it says True, rendering

@@ -1,5 +1,7 @@
 """Everything a run writes besides what it prints: summary JSON, rerun recording, figure, video.
 
+Each writer creates the missing folders of its path.
+
 All of it is made from the run's :class:`~mjconsensus.simulation.runner.RunResult`; nothing is
 re-simulated. Runs that stopped early (diverged, interrupted) write the same outputs up to
 the time they reached.
@@ -33,13 +35,20 @@ __all__ = [
 SCENE_RATE_HZ = 100.0  # 3D poses in recordings: plenty for scrubbing, a fraction of the samples
 
 
+def _ready(path: str | Path) -> Path:
+    """``path`` as a Path, its missing folders created (every writer does this first)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
 def write_summary(result: RunResult, path: str | Path, *, data: dict | None = None) -> Path:
     """Write the run's summary (:func:`~mjconsensus.outputs.summary.summary`) as strict JSON.
 
     ``data``: the summary, if the caller has it already. Non-finite numbers are written as null.
     """
     data = summary(result) if data is None else data
-    path = Path(path)
+    path = _ready(path)
     path.write_text(json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n")
     return path
 
@@ -62,7 +71,7 @@ def write_recording(
 
         rows = sample_rows(tr.times, SCENE_RATE_HZ)
         scene = scene_from_qpos(world.model, qpos[rows], times=tr.times[rows])
-    return write_rrd(path, result.scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
+    return write_rrd(_ready(path), result.scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
 
 
 def write_figure(result: RunResult, path: str | Path) -> Path:
@@ -72,7 +81,7 @@ def write_figure(result: RunResult, path: str | Path) -> Path:
     tr = result.trajectory
     if len(tr.times) < 2:
         raise ValueError(f"the run stopped at its first sample ({tr.message}); there is nothing to plot")
-    return plot_trajectory(result.scenario, tr, path)
+    return plot_trajectory(result.scenario, tr, _ready(path))
 
 
 def render_video(
@@ -116,7 +125,7 @@ def write_video(
     from mjconsensus.outputs.video import write_mp4
 
     frames = render_video(result, fps=fps, size=size) if frames is None else frames
-    return write_mp4(path, frames.images, fps)
+    return write_mp4(_ready(path), frames.images, fps)
 
 
 @dataclass
