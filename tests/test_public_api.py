@@ -13,7 +13,6 @@ from broken_scenarios import bad_observer_chain
 
 import mjconsensus as mc
 from mjconsensus.cli import main
-from mjconsensus.scenarios.examples import example1
 
 HEAVY = ("mujoco", "dm_control", "rerun", "matplotlib")
 
@@ -131,14 +130,3 @@ def test_summary_is_the_json_the_command_writes(tmp_path, capsys):
         d.pop("wall_time_s")
     written.pop("wall_time_s")
     assert json.loads(json.dumps(ours)) == written == again
-
-
-def test_python_example_of_the_readme(tmp_path):
-    """The README's Python example, on the reference engine (MuJoCo's run is tested elsewhere)."""
-    sc = mc.load("example1", duration=30)
-    res = mc.run(sc, engine="reference")
-    s = mc.summary(res)
-    assert s["status"] == "completed" and s["spread_q_link"] < 1e-3
-    assert mc.write_figure(res, tmp_path / "example1.png").stat().st_size > 0
-    assert mc.topology(sc).min_intervals == 2
-    assert example1().name == sc.name

@@ -1,6 +1,6 @@
 """Directed weighted communication graphs: Laplacians, unions and connectivity.
 
-Convention (SPEC.md): ``weights[i, j] = alpha^{ij} > 0`` means agent ``i`` receives
+Convention (docs/paper.md): ``weights[i, j] = alpha^{ij} > 0`` means agent ``i`` receives
 from agent ``j`` (edge ``j -> i``). Agents are 0..N-1 in code and 1..N in the paper;
 :func:`Digraph.from_edges` takes the paper's 1-based numbering.
 """

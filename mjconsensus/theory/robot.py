@@ -1,6 +1,6 @@
 """Single-link flexible-joint robot (Example 1): parameters, feedback linearisation.
 
-Equations of motion (paper eq. robotic; SPEC.md: ``I`` is the link's inertia about the
+Equations of motion (paper eq. robotic; docs/paper.md: ``I`` is the link's inertia about the
 joint axis, ``J`` the rotor's)::
 
     I q1'' + M g L sin q1 + k (q1 - q2) = 0
@@ -11,7 +11,7 @@ State map (eq. robotdynamics): ``x = (q1, q1', q1'', q1''')`` written in joint v
     x3 = -(M g L sin q1 + k (q1 - q2)) / I
     x4 = -(M g L q1' cos q1 + k (q1' - q2')) / I
 
-Differentiating ``x4`` and solving ``dx4/dt = u`` for ``tau`` gives (SPEC.md: the printed
+Differentiating ``x4`` and solving ``dx4/dt = u`` for ``tau`` gives (docs/paper.md: the printed
 eq. robotcontrol has the sign of its last term wrong)::
 
     tau = (I J / k) (u - (MgL/I) sin q1 (q1'^2 + (MgL/I) cos q1 + k/I)

@@ -58,7 +58,7 @@ def test_title_says_the_status_and_the_seed():
     tr = simulate(sc).truncated(100, status="diverged", message="diverged at t = 0.099 s")
     assert "[diverged: diverged at t = 0.099 s]" in _title(sc, tr, "Example 1")
     ex3 = example3(duration=5)
-    assert "seed 2014" in _title(ex3, simulate(ex3), None)  # SPEC: the seed in every output
+    assert "seed 2014" in _title(ex3, simulate(ex3), None)  # docs/paper.md: the seed in every output
     assert "seed" not in _title(sc, simulate(sc), None)
 
 

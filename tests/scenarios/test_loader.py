@@ -955,10 +955,10 @@ def test_random_schedule_and_random_robot_state_load(tmp_path):
 
 def test_the_documented_complete_example_loads_and_runs(tmp_path, monkeypatch, capsys):
     root = Path(__file__).resolve().parents[2]
-    text = (root / "README.md").read_text()
+    text = (root / "docs" / "scenario-files.md").read_text()
     blocks = [b.split("```", 1)[0] for b in text.split("```toml\n")[1:]]
     blocks = [b for b in blocks if 'name = "arms-random"' in b]
-    assert blocks, "the README's complete scenario-file example is missing"
+    assert blocks, "the complete scenario-file example of docs/scenario-files.md is missing"
     path = write(tmp_path, blocks[0], "arms-random.toml")
     sc = config.load_file(path)
     assert sc.name == "arms-random" and sc.kind == "robot" and sc.seed == 2024 and sc.torque_limit == 5000.0
@@ -1048,7 +1048,7 @@ RANDOM_CHAIN = mutate(
 
 
 def test_random_schedule_without_quantum_does_not_change_with_dt(tmp_path):
-    """The default quantum is the file's dt: --dt only changes the sampling, not sigma(t) (README)."""
+    """The default quantum is the file's dt: --dt only changes the sampling, not sigma(t) (docs/scenario-files.md)."""
     from mjconsensus.simulation import reference
 
     path = write(tmp_path, RANDOM_CHAIN)

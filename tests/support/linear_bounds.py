@@ -17,7 +17,7 @@ EPS = np.finfo(float).eps
 
 
 def lap(weights: np.ndarray) -> np.ndarray:
-    """``L[i, i] = sum_j alpha^{ij}``, ``L[i, j] = -alpha^{ij}`` written out from SPEC.md."""
+    """``L[i, i] = sum_j alpha^{ij}``, ``L[i, j] = -alpha^{ij}`` written out from docs/paper.md."""
     w = np.asarray(weights, float)
     n = w.shape[0]
     L = -w.copy()
@@ -88,7 +88,7 @@ def observer_closed_loop(L, A, B, C, K1, K2, K3) -> np.ndarray:
 
 
 def lti_closed_loop(L, A, B, C, K1, K2, K3, T, a_g) -> np.ndarray:
-    """Eq. tmp7 with ``T`` (SPEC.md): ``u = (I (x) (K1 - a_g^T) T - L (x) K2 T) s``."""
+    """Eq. tmp7 with ``T`` (docs/paper.md): ``u = (I (x) (K1 - a_g^T) T - L (x) K2 T) s``."""
     N = L.shape[0]
     F = np.kron(np.eye(N), ((K1 - a_g) @ T)[None]) - np.kron(L, (K2 @ T)[None])
     return _observer_blocks(N, A, B, C, K3, F)

@@ -95,7 +95,7 @@ def test_chain_relations_hold_for_any_torque():
 
 
 def test_printed_torque_fails_the_check():
-    """SPEC.md: the printed eq. robotcontrol has the sign of its last term wrong. With it,
+    """docs/paper.md: the printed eq. robotcontrol has the sign of its last term wrong. With it,
     dx4/dt - u = 2 (k/I) (q1 - q2) (k/I + k/J + (MgL/I) cos q1), not 0."""
     p = P
     rng = np.random.default_rng(3)

@@ -188,7 +188,7 @@ def test_general_lti_example2_aircraft_agree_level():
 
 
 def test_example2_with_printed_t_inv_in_protocol_diverges():
-    """SPEC.md: mapping the estimate with the printed T_g^{-1} instead of T_g diverges."""
+    """docs/paper.md: mapping the estimate with the printed T_g^{-1} instead of T_g diverges."""
     sc = example2()
     cf = sc.canonical
     K1, K2 = sc.gains.K1, sc.gains.K2
@@ -217,9 +217,12 @@ def test_discrete_theorem_example3_all_components_equal():
     np.testing.assert_allclose(z, x, atol=2 * pred.tol)
     zbar = x @ K5
     np.testing.assert_allclose(zbar, zbar.mean(), atol=2 * pred.tol * np.abs(K5).sum())
+    # Lemma 3: x_{i,1} -> z* / (1 + b_1 + ... + b_{m-1}) = z* / K5.sum(), not the z* the proof concludes
+    # (docs/paper.md): here the two differ by the factor 3.375, far beyond the tolerance.
     c = zbar.mean() / K5.sum()
     np.testing.assert_allclose(x, c, atol=pred.tol * (1 + np.abs(K5).sum() / K5.sum()))
     assert pred.tol < 1e-5 * abs(c)
+    assert K5.sum() == 1 + sc.gains.b.sum() == 3.375 and not np.allclose(x, zbar.mean(), atol=1e3 * pred.tol)
 
 
 # --- Remark 2: balanced graphs give the average ----------------------------------------

@@ -1,0 +1,45 @@
+# The documentation site: the pages in docs/ and an API reference generated from the docstrings.
+# Build it with `pip install -e '.[docs]' && mkdocs build --strict` (.ci/run does, so a broken
+# reference or link fails CI); `mkdocs serve` shows it at http://127.0.0.1:8000.
+site_name: mjconsensus
+site_description: Consensus of high-order integrator agents under switching directed topology, with a MuJoCo demo
+docs_dir: docs
+theme:
+  name: mkdocs
+  highlightjs: false  # no script from a CDN: the site works offline
+nav:
+  - Home: index.md
+  - Command line: command-line.md
+  - Scenario files: scenario-files.md
+  - Python API: python-api.md
+  - MuJoCo model and controllers: mujoco.md
+  - How we read the paper: paper.md
+  - Performance: performance.md
+  - Errors, signals and outputs: promises.md
+  - Tests: testing.md
+  - Architecture: architecture.md
+  - API reference:
+      - Public API (mjconsensus): reference/public.md
+      - theory: reference/theory.md
+      - scenarios: reference/scenarios.md
+      - simulation: reference/simulation.md
+      - outputs: reference/outputs.md
+      - studies: reference/studies.md
+validation:
+  omitted_files: warn
+  unrecognized_links: warn
+  anchors: warn
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            filters: ["!^_"]
+            show_signature_annotations: true
+            separate_signature: true
