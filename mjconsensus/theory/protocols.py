@@ -32,6 +32,12 @@ def _coupling(L: Laplacian, v: np.ndarray) -> np.ndarray:
     return (L @ v.T).T
 
 
+def _observer_step(s: np.ndarray, u: np.ndarray, y: ArrayLike, A, B: ArrayLike, C, K) -> np.ndarray:
+    """``(A + K C) s_i + B u_i - K y_i`` for every agent (and sample): the observers' right-hand
+    side in continuous time, their next estimate in discrete time."""
+    return s @ (A + np.outer(K, C)).T + u[..., None] * np.ravel(B) - np.asarray(y)[..., None] * K
+
+
 def state_feedback(x: np.ndarray, L: Laplacian, K1: np.ndarray, K2: np.ndarray) -> np.ndarray:
     """Eq. (protocol): ``u_i = K1 x_i - sum_j alpha^{ij} K2 (x_i - x_j)``.
 
@@ -60,7 +66,7 @@ def observer_feedback(
     Returns ``(u (N,), ds (N, m))``.
     """
     u = state_feedback(s, L, K1, K2)
-    ds = s @ (A + np.outer(K3, C)).T + u[..., None] * np.ravel(B) - np.asarray(y)[..., None] * K3
+    ds = _observer_step(s, u, y, A, B, C, K3)
     return u, ds
 
 
@@ -84,7 +90,7 @@ def general_lti_feedback(
     """
     zs = s @ T.T
     u = zs @ (K1 - a_g) - _coupling(L, zs @ K2)
-    ds = s @ (A + np.outer(K3, C)).T + u[..., None] * np.ravel(B) - np.asarray(y)[..., None] * K3
+    ds = _observer_step(s, u, y, A, B, C, K3)
     return u, ds
 
 
@@ -118,7 +124,7 @@ def discrete_observer_feedback(
     ``z_i[k+1] = (A + K6 C) z_i + B u_i - K6 y_i``. Returns ``(u (N,), z_next (N, m))``.
     """
     u = z @ K4 - _coupling(normalized_laplacian(L), z @ K5)
-    z_next = z @ (A + np.outer(K6, C)).T + u[..., None] * np.ravel(B) - np.asarray(y)[..., None] * K6
+    z_next = _observer_step(z, u, y, A, B, C, K6)
     return u, z_next
 
 
