@@ -130,3 +130,54 @@ def test_summary_is_the_json_the_command_writes(tmp_path, capsys):
         d.pop("wall_time_s")
     written.pop("wall_time_s")
     assert json.loads(json.dumps(ours)) == written == again
+
+
+# Modules whose public functions still lack some type hints; being reworked by the open issues on
+# the robots (10), sweeps (11), outputs (12) and live viewing (13). Remove a module from this set
+# once its functions are typed: the test below then keeps it so.
+NOT_YET_TYPED = {
+    "mjconsensus.outputs.figures",
+    "mjconsensus.outputs.video",
+    "mjconsensus.simulation.arms_world",
+    "mjconsensus.simulation.memory",
+    "mjconsensus.simulation.mujoco_engine",
+    "mjconsensus.simulation.native",
+    "mjconsensus.simulation.reference",
+    "mjconsensus.theory.robot",
+}
+
+
+def _public_functions():
+    import importlib
+    import inspect
+    import pkgutil
+
+    for info in pkgutil.walk_packages(mc.__path__, "mjconsensus."):
+        if info.name.endswith("__main__") or info.name in NOT_YET_TYPED:
+            continue
+        module = importlib.import_module(info.name)
+        for name in getattr(module, "__all__", []):
+            obj = getattr(module, name, None)
+            if inspect.isclass(obj) and obj.__module__ == module.__name__:
+                for attr, fn in vars(obj).items():
+                    if inspect.isfunction(fn) and not attr.startswith("_"):
+                        yield f"{info.name}.{name}.{attr}", fn, getattr(obj, attr)
+            elif inspect.isfunction(obj) and obj.__module__ == module.__name__:
+                yield f"{info.name}.{name}", obj, obj
+
+
+def test_public_functions_have_type_hints_and_docstrings():
+    import inspect
+
+    missing = []
+    for where, fn, bound in _public_functions():
+        sig = inspect.signature(fn)
+        untyped = [
+            p for p, v in sig.parameters.items() if v.annotation is inspect.Parameter.empty and p not in ("self", "cls")
+        ]
+        if sig.return_annotation is inspect.Signature.empty or untyped or not inspect.getdoc(bound):
+            missing.append(
+                f"{where}: {'no return type; ' if sig.return_annotation is inspect.Signature.empty else ''}"
+                f"{'untyped ' + ', '.join(untyped) + '; ' if untyped else ''}{'' if inspect.getdoc(bound) else 'no docstring'}"
+            )
+    assert not missing, "\n".join(missing)

@@ -161,6 +161,7 @@ class Ctx:
 
     # scalars
     def number(self, path: str, v: Any, what: str = "a number") -> float:
+        """``v`` as a finite float (not a boolean), or an error saying ``what`` was expected."""
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             self.expect(path, what, v)
         x = float(v) if not isinstance(v, int) or abs(v) < 2**1000 else math.inf
@@ -169,12 +170,14 @@ class Ctx:
         return x
 
     def positive(self, path: str, v: Any, what: str = "a positive number") -> float:
+        """``v`` as a finite float > 0."""
         x = self.number(path, v, what)
         if x <= 0:
             self.expect(path, what, v)
         return x
 
     def integer(self, path: str, v: Any, what: str = "an integer", lo: int | None = None, hi: int | None = None) -> int:
+        """``v`` as an int (not a boolean or a float) in ``[lo, hi]``."""
         if isinstance(v, bool) or not isinstance(v, int):
             self.expect(path, what, v)
         if (lo is not None and v < lo) or (hi is not None and v > hi):
@@ -182,6 +185,7 @@ class Ctx:
         return int(v)
 
     def string(self, path: str, v: Any, choices: tuple[str, ...] | None = None, *, fold: bool = False) -> str:
+        """``v`` as a string, one of ``choices`` if given (``fold``: case ignored, the choice returned)."""
         if not isinstance(v, str):
             self.expect(path, "a string" if choices is None else "one of " + ", ".join(map(repr, choices)), v)
         if choices is not None:
@@ -193,11 +197,13 @@ class Ctx:
 
     # arrays
     def vector(self, path: str, v: Any, n: int, what: str) -> np.ndarray:
+        """``v`` as ``n`` finite numbers (a flat list)."""
         if not isinstance(v, list) or len(v) != n or any(isinstance(x, list) for x in v):
             self.expect(path, f"a list of {n} numbers ({what})", v)
         return np.array([self.number(f"{path}[{i}]", x) for i, x in enumerate(v)])
 
     def matrix(self, path: str, v: Any, rows: int, cols: int, what: str) -> np.ndarray:
+        """``v`` as a ``rows`` x ``cols`` array of finite numbers (a list of lists)."""
         ok = isinstance(v, list) and len(v) == rows and all(isinstance(r, list) and len(r) == cols for r in v)
         if not ok:
             self.expect(path, f"a {rows}x{cols} array ({what})", v)
@@ -237,12 +243,14 @@ class Table:
                 ctx.error(self.sub(key), "missing: a required field" + (f", expected {what}" if what else ""))
 
     def sub(self, key: str) -> str:
+        """The dotted path of field ``key`` of this table."""
         return f"{self.path}.{key}" if self.path else key
 
     def __contains__(self, key: str) -> bool:
         return key in self.data
 
     def get(self, key: str, default: Any = None) -> Any:
+        """The raw value of field ``key``, or ``default``."""
         return self.data.get(key, default)
 
 
