@@ -26,9 +26,16 @@ nav:
       - outputs: reference/outputs.md
       - studies: reference/studies.md
 validation:
-  omitted_files: warn
-  unrecognized_links: warn
-  anchors: warn
+  # tests/test_docs.py checks every link against the repository (pages may link to ../examples/,
+  # which the site does not hold) and that nav and docs/index.md list every page; the build
+  # itself fails on a broken API reference, a broken anchor or a nav entry with no page.
+  nav:
+    omitted_files: info
+    not_found: warn
+  links:
+    not_found: info
+    anchors: warn
+    unrecognized_links: info
 plugins:
   - search
   - mkdocstrings:
