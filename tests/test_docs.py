@@ -4,7 +4,6 @@ and the Python examples they show run as written."""
 from __future__ import annotations
 
 import re
-import shutil
 from pathlib import Path
 
 import pytest
@@ -94,9 +93,3 @@ def test_license_and_citation():
     import mjconsensus
 
     assert f'version: "{mjconsensus.__version__}"' in cff
-
-
-@pytest.mark.skipif(shutil.which("mkdocs") is None, reason="the docs extra is not installed (.ci/run builds the site)")
-def test_mkdocs_config_is_strict_about_links():
-    nav = (ROOT / "mkdocs.yml").read_text()
-    assert "mkdocstrings" in nav and "docs_dir: docs" in nav
