@@ -80,6 +80,9 @@ _EXPORTS = {
     "load_sweep": "mjconsensus.studies.sweep",
     "run_sweep": "mjconsensus.studies.sweep_run",
     "read_results": "mjconsensus.studies.sweep_run",
+    "load_sweep_table": "mjconsensus.studies.sweep_report",
+    "sweep_figure": "mjconsensus.studies.sweep_report",
+    "agreement_markdown": "mjconsensus.studies.sweep_report",
 }
 
 __all__ = [
@@ -124,6 +127,9 @@ __all__ = [
     "load_sweep",
     "run_sweep",
     "read_results",
+    "load_sweep_table",
+    "sweep_figure",
+    "agreement_markdown",
 ]
 
 
@@ -162,6 +168,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
     from mjconsensus.simulation.runner import ConditionsNotMet, RunResult, run
     from mjconsensus.simulation.trajectory import Trajectory
     from mjconsensus.studies.sweep import load_sweep
+    from mjconsensus.studies.sweep_report import agreement_markdown, load_sweep_table, sweep_figure
     from mjconsensus.studies.sweep_run import read_results, run_sweep
     from mjconsensus.theory.gains import ChainGains, DiscreteGains
     from mjconsensus.theory.graphs import Digraph

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -10,7 +11,8 @@ from mjconsensus.cli.common import UsageError, positive, positive_float
 __all__ = ["add_parsers", "cmd_sweep", "cmd_sweep_report"]
 
 
-def add_parsers(sub) -> None:
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    """Add ``sweep`` and ``sweep-report`` to the command's subparsers."""
     s = sub.add_parser(
         "sweep",
         help="run every case of a sweep file on a Dask cluster into a Parquet table",
@@ -57,7 +59,8 @@ def add_parsers(sub) -> None:
     r.set_defaults(handler=cmd_sweep_report)
 
 
-def cmd_sweep(args) -> int:
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run a sweep (or ``--bench``); the exit status: 0, 1 if the cluster failed, 130 on Ctrl-C."""
     if args.bench:
         return _bench(args)
     if args.sweep is None:
@@ -105,11 +108,12 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-def cmd_sweep_report(args) -> int:
+def cmd_sweep_report(args: argparse.Namespace) -> int:
+    """Print the agreement table and write the figure of a sweep's results."""
     from mjconsensus.studies.sweep_report import (
         agreement_markdown,
         default_metric,
-        load_table,
+        load_sweep_table,
         sweep_figure,
         write_figure,
     )
@@ -125,7 +129,7 @@ def cmd_sweep_report(args) -> int:
             from mjconsensus.outputs.paths import check_output_file
 
             check_output_file(args.table, "table")
-        t = load_table(args.results)
+        t = load_sweep_table(args.results)
         if not t.axes:
             raise ValueError(f"{args.results}: the sweep has no axes (one case): nothing to plot against")
         x = args.x or t.axes[0]
@@ -144,7 +148,7 @@ def cmd_sweep_report(args) -> int:
     return 0
 
 
-def _bench(args) -> int:
+def _bench(args: argparse.Namespace) -> int:
     from mjconsensus.studies.sweep_bench import format_report, run_sweep_bench
 
     if args.sweep is not None or args.out is not None or args.resume:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from mjconsensus.simulation.runner import RunResult
@@ -13,7 +15,12 @@ AGREEMENT_TOL_RAD = 1e-3  # time_to_agreement: link-angle spread that must hold 
 
 
 def summary(res: RunResult) -> dict:
-    """The JSON summary: see the README for the fields."""
+    """The run's summary, the dict ``mjconsensus run`` prints and writes as JSON.
+
+    The fields are listed in docs/command-line.md (section "The summary"). Values are plain
+    Python (lists, floats, strings); pass the dict through :func:`json_safe` before writing it as
+    strict JSON (a non-finite number becomes null), as :func:`~mjconsensus.outputs.writers.write_summary` does.
+    """
     tr = res.trajectory
     out = {
         "scenario": res.scenario.name,
@@ -45,8 +52,9 @@ def summary(res: RunResult) -> dict:
         out["time_to_agreement_tol_rad"] = AGREEMENT_TOL_RAD
     if getattr(res.scenario, "seed", None) is not None:  # the seed of a random initial state
         out["seed"] = res.scenario.seed
-    if getattr(res.scenario, "unproven", None) is not None:  # checked on loading: theorem conditions that fail
-        out["unproven"] = list(res.scenario.unproven)
+    unproven = getattr(res.scenario, "unproven", None)
+    if unproven is not None:  # judged on loading or by run(): theorem conditions that fail
+        out["unproven"] = list(unproven)
     if res.mujoco_warnings is not None:
         out["mujoco_warnings"] = res.mujoco_warnings
     if "controller" in tr.extra:
@@ -54,7 +62,7 @@ def summary(res: RunResult) -> dict:
     return out
 
 
-def json_safe(value):
+def json_safe(value: Any) -> Any:
     """``value`` with every non-finite float as None: JSON has no NaN or infinity."""
     if isinstance(value, dict):
         return {k: json_safe(v) for k, v in value.items()}

@@ -119,8 +119,9 @@ def build_world(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrato
     for i in range(1, n_arms + 1):
         site = scene.worldbody.add("site", name=f"mount_{i}", pos=_mount(i, n_arms), size=(0.01,))
         site.attach(arm_model(params, name=f"arm_{i}"))
-    if _camera_pos(n_arms) is not None:
-        scene.find("camera", "front").pos = _camera_pos(n_arms)
+    camera = _camera_pos(n_arms)
+    if camera is not None:
+        scene.find("camera", "front").pos = camera
     return scene
 
 
@@ -161,8 +162,9 @@ def build_spec(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator
         for i in range(first, min(n_arms, first + GROUP - 1) + 1):
             _attach_arm(group, arm, f"{i}/", _mount(i, n_arms))
         spec.attach(group, prefix="arm_", frame=spec.worldbody.add_frame())  # "3/link" becomes "arm_3/link"
-    if _camera_pos(n_arms) is not None:
-        spec.camera("front").pos = list(_camera_pos(n_arms))
+    camera = _camera_pos(n_arms)
+    if camera is not None:
+        spec.camera("front").pos = list(camera)
     return spec
 
 
@@ -380,17 +382,21 @@ class ArmsWorld:
     def n_arms(self) -> int:
         return len(self.link_qpos)
 
-    # Named readouts (rad, rad/s).
+    # Named readouts, arm 1 first.
     def link_angles(self) -> np.ndarray:
+        """``(N,)`` link angles [rad]."""
         return self.data.qpos[self.link_qpos].copy()
 
     def rotor_angles(self) -> np.ndarray:
+        """``(N,)`` rotor angles [rad]."""
         return self.data.qpos[self.rotor_qpos].copy()
 
     def link_velocities(self) -> np.ndarray:
+        """``(N,)`` link angular velocities [rad/s]."""
         return self.data.qvel[self.link_dof].copy()
 
     def rotor_velocities(self) -> np.ndarray:
+        """``(N,)`` rotor angular velocities [rad/s]."""
         return self.data.qvel[self.rotor_dof].copy()
 
     def set_joints(self, q: np.ndarray) -> None:
@@ -404,6 +410,7 @@ class ArmsWorld:
         mujoco.mj_forward(self.model, d)
 
     def joints(self) -> np.ndarray:
+        """``(N, 4)`` ``(q_link, dq_link, q_rotor, dq_rotor)`` [rad, rad/s]."""
         return np.stack(
             [self.link_angles(), self.link_velocities(), self.rotor_angles(), self.rotor_velocities()], axis=1
         )

@@ -140,14 +140,20 @@ class Sweep:
         return Path(self.base_file).stem
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read, expand and validate a sweep file (:class:`SweepError` on any problem)."""
+def load_sweep(path: str | Path, *, fixed: Mapping[str, Any] | None = None) -> Sweep:
+    """Read, expand and validate a sweep file (:class:`SweepError` on any problem).
+
+    ``fixed``: fields set in every case on top of the file's ``[set]`` (``{"duration": 1.0}``
+    for a quick run); a field that is an axis of the sweep is refused.
+    """
     path = Path(path)
-    return loads_sweep(read_text(path, "sweep", SweepError), file=str(path), folder=path.parent)
+    return loads_sweep(read_text(path, "sweep", SweepError), file=str(path), folder=path.parent, fixed=fixed)
 
 
-def loads_sweep(text: str, *, file: str = "<sweep>", folder: str | Path = ".") -> Sweep:
-    """A sweep from TOML text; a relative ``base`` path is taken from ``folder``."""
+def loads_sweep(
+    text: str, *, file: str = "<sweep>", folder: str | Path = ".", fixed: Mapping[str, Any] | None = None
+) -> Sweep:
+    """A sweep from TOML text; a relative ``base`` path is taken from ``folder``; ``fixed`` as in :func:`load_sweep`."""
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -160,15 +166,19 @@ def loads_sweep(text: str, *, file: str = "<sweep>", folder: str | Path = ".") -
     allow = top.get("allow_unproven", False)
     if not isinstance(allow, bool):
         ctx.expect("allow_unproven", "true or false", allow)
-    fixed = _flat(ctx, "set", top.get("set", {}))
+    given = dict(fixed or {})
+    fields = {**_flat(ctx, "set", top.get("set", {})), **given}
     grid = _read_grid(ctx, top.get("grid", {}))
     count, seed, dists = _read_random(ctx, top.get("random"))
+    for name in given:
+        if name in grid or name in dists:
+            raise SweepError(f"{name!r} is an axis of this sweep; it cannot also be fixed", file=file)
     for name in grid:
-        if name in fixed:
+        if name in fields:
             ctx.error(f'grid["{name}"]', "expected each field in one of [set], [grid], [random], found it in [set] too")
     for name in dists:
-        if name in fixed or name in grid:
-            where = "[set]" if name in fixed else "[grid]"
+        if name in fields or name in grid:
+            where = "[set]" if name in fields else "[grid]"
             ctx.error(
                 f'random["{name}"]', f"expected each field in one of [set], [grid], [random], found it in {where} too"
             )
@@ -193,8 +203,7 @@ def loads_sweep(text: str, *, file: str = "<sweep>", folder: str | Path = ".") -
     for point in itertools.product(*grid.values()):
         for draw in draws:
             values = {**dict(zip(grid, point)), **draw}
-            fields = {**fixed, **values}
-            case = _build_case(file, len(cases), values, fields, base_doc, str(base_path), allow, version)
+            case = _build_case(file, len(cases), values, {**fields, **values}, base_doc, str(base_path), allow, version)
             if case.case_id in seen:
                 raise SweepError(
                     f"case {case.index} ({case.describe()}) repeats case {seen[case.case_id]}: expected every case "
@@ -300,9 +309,9 @@ def _read_random(ctx: Ctx, raw: Any) -> tuple[int, int, dict[str, tuple[str, lis
             if not (isinstance(args, list) and len(args) == 2):
                 ctx.expect(path, "a pair [lo, hi]", args)
             if kind == "integers":
-                lo, hi = (ctx.integer(f"{path}[{i}]", args[i], "an integer") for i in (0, 1))
-                if lo > hi:
-                    ctx.error(path, f"expected lo <= hi, found [{lo}, {hi}]")
+                first, last = (ctx.integer(f"{path}[{i}]", args[i], "an integer") for i in (0, 1))
+                if first > last:
+                    ctx.error(path, f"expected lo <= hi, found [{first}, {last}]")
             else:
                 lo, hi = (ctx.number(f"{path}[{i}]", args[i]) for i in (0, 1))
                 if not lo < hi:

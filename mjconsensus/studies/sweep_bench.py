@@ -24,6 +24,7 @@ from __future__ import annotations
 import os
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 __all__ = ["run_sweep_bench", "format_report", "TARGETS"]
@@ -36,7 +37,7 @@ def _sweep_text(cases: int, duration: float, first_dwell: float = 0.05) -> str:
     return f'base = "example1"\n[set]\nduration = {duration!r}\n[grid]\n"schedule.dwell" = [{dwells}]\n'
 
 
-def _build_times(log) -> dict:
+def _build_times(log: Callable[[str], None]) -> dict:
     from mjconsensus.simulation.arms_world import ArmsWorld, pymjcf_model
     from mjconsensus.theory.robot import RobotParams
 
@@ -52,7 +53,7 @@ def _build_times(log) -> dict:
     return {"mjspec_s": fast, "pymjcf_s": slow}
 
 
-def _throughput(workers: int, cases: int, duration: float, folder: Path, log) -> dict:
+def _throughput(workers: int, cases: int, duration: float, folder: Path, log: Callable[[str], None]) -> dict:
     from mjconsensus.studies.sweep import load_sweep
     from mjconsensus.studies.sweep_run import dask_client, run_sweep
 
@@ -88,7 +89,7 @@ def _throughput(workers: int, cases: int, duration: float, folder: Path, log) ->
     return res
 
 
-def run_sweep_bench(*, cases: int = 24, duration: float = 10.0, log=None) -> dict:
+def run_sweep_bench(*, cases: int = 24, duration: float = 10.0, log: Callable[[str], None] | None = None) -> dict:
     """Run the three measurements (module docstring) and return them with the machine's description."""
     from mjconsensus.studies.bench import machine_info
 

@@ -27,7 +27,15 @@ from matplotlib.figure import Figure
 
 from mjconsensus.studies.sweep_run import METADATA_KEY, read_results
 
-__all__ = ["SweepTable", "load_table", "agreement_markdown", "sweep_figure", "write_figure", "default_metric", "KINDS"]
+__all__ = [
+    "SweepTable",
+    "load_sweep_table",
+    "agreement_markdown",
+    "sweep_figure",
+    "write_figure",
+    "default_metric",
+    "KINDS",
+]
 
 KINDS = ("lines", "heatmap")
 _LABELS = {
@@ -65,7 +73,8 @@ class SweepTable:
             seen.setdefault(_key(v), v)
         return list(seen.values())
 
-    def check(self, name: str, *, what: str, numeric: bool = False, choices=None) -> None:
+    def check(self, name: str, *, what: str, numeric: bool = False, choices: list[str] | None = None) -> None:
+        """``ValueError`` naming the option ``what`` unless ``name`` is a column (in ``choices``, numeric)."""
         pool = choices if choices is not None else list(self.columns)
         if name not in pool:
             raise ValueError(f"{what} {name!r}: expected one of {', '.join(pool) or '(none)'}")
@@ -73,7 +82,7 @@ class SweepTable:
             raise ValueError(f"{what} {name!r}: expected a numeric column")
 
 
-def load_table(path: str | Path) -> SweepTable:
+def load_sweep_table(path: str | Path) -> SweepTable:
     """A sweep's results file (with the parts of a sweep still running or killed)."""
     path = Path(path)
     try:

@@ -313,6 +313,7 @@ class ResultsFile:
         self._pending = []
 
     def close(self, *, remove_parts: bool) -> None:
+        """Release the lock; ``remove_parts``: remove the (merged, empty) parts folder too."""
         self._lock.close()
         if remove_parts:
             with contextlib.suppress(OSError):
