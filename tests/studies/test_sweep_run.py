@@ -101,7 +101,7 @@ def _processing_worker(client) -> int:
 
 
 def test_a_worker_killed_mid_sweep_loses_no_case(cluster, tmp_path):
-    sweep = load_sweep(write_sweep(tmp_path, mujoco_cases(12, 20.0)))  # about 0.4 s a case
+    sweep = load_sweep(write_sweep(tmp_path, mujoco_cases(12, 10.0)))  # about 0.2 s a case
     out = tmp_path / "r.parquet"
     result = {}
     thread = threading.Thread(
