@@ -6,7 +6,45 @@ import ctypes
 import os
 import sys
 
-__all__ = ["ensure_headless_gl"]
+__all__ = ["ensure_headless_gl", "check_gl_choice", "GL_CHOICES", "GLChoiceError"]
+
+# What MUJOCO_GL may say: the values both dm_control (dm_control/_render/constants.py, exact
+# spelling) and mujoco (rendering/classic/gl_context.py, any case) accept; the first three are backends.
+GL_CHOICES = (
+    "egl",
+    "osmesa",
+    "glfw",
+    "on",
+    "enable",
+    "enabled",
+    "true",
+    "1",
+    "off",
+    "disable",
+    "disabled",
+    "false",
+    "0",
+)
+
+
+class GLChoiceError(ValueError):
+    """``MUJOCO_GL`` holds a value MuJoCo or dm_control would reject when imported."""
+
+
+def check_gl_choice() -> None:
+    """Raise :class:`GLChoiceError` (one line) if ``MUJOCO_GL`` is set to a value MuJoCo rejects.
+
+    mujoco and dm_control check the variable when they are imported and raise a
+    ``RuntimeError`` from deep inside the import; this says the same before that, and how to fix it.
+    """
+    value = os.environ.get("MUJOCO_GL")
+    if value is None or value in GL_CHOICES or value == "":
+        return
+    raise GLChoiceError(
+        f"environment variable MUJOCO_GL={value!r} is not a value MuJoCo accepts: expected egl (GPU or Mesa, "
+        "headless), osmesa (software, headless) or glfw (a window), or off to turn rendering off; "
+        "or leave it unset to let mjconsensus choose"
+    )
 
 
 def _loadable(*names: str) -> bool:

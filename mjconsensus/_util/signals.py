@@ -1,17 +1,22 @@
-"""Ctrl-C as a flag that the simulation loops poll, so that no press is lost.
+"""Ctrl-C, SIGTERM and SIGHUP as a flag that long work polls, so that no request to stop is lost.
 
 Python's default SIGINT handler raises ``KeyboardInterrupt`` wherever the main thread is
 when the handler runs. If that is inside a garbage-collector callback, a ``__del__`` or a
 weakref callback, the interpreter reports the exception as "ignored" and carries on: the
-press is gone and a long run finishes as if nothing happened. While :func:`ctrl_c_flag` is
-active the handler only records the press; the loops check it between steps and stop there
-themselves. A second press raises ``KeyboardInterrupt`` as usual, for a loop that is stuck
-somewhere that does not poll.
+press is gone and a long run finishes as if nothing happened. SIGTERM and SIGHUP kill the
+process outright by default, losing everything it had finished.
 
-Only Python's default handler is replaced, and only in the main thread (the one place a
-handler can be installed). Elsewhere, or when the process ignores SIGINT or has its own
-handler, the flag stays down and Ctrl-C behaves as it did, so the loops keep their
-``except KeyboardInterrupt`` too.
+While :func:`stop_requests` is active, the first of its signals only records the request
+(:attr:`StopRequest.signum`); the simulation loops and the video rendering check it between
+steps and stop there themselves, and what was computed is still written. A second signal
+raises :class:`StopNow` (a ``KeyboardInterrupt``) at once, for work that does not poll, except
+inside :func:`shielded` blocks (putting a finished file in place, removing a temporary one),
+which it interrupts when they end.
+
+Only default dispositions are replaced (SIGINT's ``default_int_handler``, SIGTERM's and
+SIGHUP's ``SIG_DFL``), and only in the main thread (the one place a handler can be
+installed). Elsewhere, or when the process ignores a signal (``nohup``) or has its own
+handler, that signal behaves as it did, so the loops keep their ``except KeyboardInterrupt`` too.
 """
 
 from __future__ import annotations
@@ -21,26 +26,133 @@ import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
+__all__ = [
+    "STOP_SIGNALS",
+    "EXIT_STATUS",
+    "StopRequest",
+    "StopNow",
+    "stop_requests",
+    "ctrl_c_flag",
+    "shielded",
+    "signal_name",
+]
+
+STOP_SIGNALS: tuple[int, ...] = tuple(
+    getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
+EXIT_STATUS = {s: 128 + int(s) for s in STOP_SIGNALS}  # 130, 143, 129: what a shell reports for them
+
+
+def signal_name(signum: int) -> str:
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+class StopNow(KeyboardInterrupt):
+    """A second stop signal: stop at once. ``signum`` is the signal that asked for it."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal_name(signum))
+        self.signum = signum
+
+
+class StopRequest:
+    """The stop requests received while :func:`stop_requests` is active.
+
+    ``signum``: the first signal received (None: none yet); ``count``: how many arrived.
+    """
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.count = 0
+
+    def __call__(self) -> bool:
+        """True once a stop was requested (the loops' ``pressed()``)."""
+        return self.signum is not None
+
+    @property
+    def exit_status(self) -> int | None:
+        """128 + the first signal's number (130 SIGINT, 143 SIGTERM, 129 SIGHUP), None if none came."""
+        return None if self.signum is None else EXIT_STATUS.get(self.signum, 128 + int(self.signum))
+
+    @property
+    def name(self) -> str:
+        return "" if self.signum is None else signal_name(self.signum)
+
+
+_active: list[StopRequest] = []  # innermost last
+_shield_depth = 0
+_pending: int | None = None  # a second signal that arrived inside a shielded block
+
+
+@contextmanager
+def shielded() -> Iterator[None]:
+    """A second stop signal inside this block raises :class:`StopNow` only when the block ends.
+
+    For the few statements that must not be cut in two: a rename into place, removing a
+    temporary file. Nested blocks are fine.
+    """
+    global _shield_depth, _pending
+    _shield_depth += 1
+    try:
+        yield
+    finally:
+        _shield_depth -= 1
+    if _shield_depth == 0 and _pending is not None:
+        signum, _pending = _pending, None
+        raise StopNow(signum)
+
+
+def _default(signum: int) -> object:
+    return signal.default_int_handler if signum == signal.SIGINT else signal.SIG_DFL
+
+
+@contextmanager
+def stop_requests(signals: tuple[int, ...] = STOP_SIGNALS) -> Iterator[StopRequest]:
+    """Yield a :class:`StopRequest` that records ``signals`` (default SIGINT, SIGTERM, SIGHUP).
+
+    Nested inside another, it yields the outer one: a request is seen by every loop.
+    """
+    global _pending
+    if _active:
+        yield _active[-1]
+        return
+    req = StopRequest()
+    if threading.current_thread() is not threading.main_thread():
+        yield req
+        return
+
+    def handler(signum, frame):
+        global _pending
+        req.count += 1
+        if req.signum is None:
+            req.signum = signum
+            return
+        if _shield_depth:
+            _pending = signum
+            return
+        raise StopNow(signum)
+
+    installed = {}
+    for s in signals:
+        if signal.getsignal(s) is _default(s):
+            installed[s] = signal.signal(s, handler)
+    _active.append(req)
+    try:
+        yield req
+    finally:
+        _active.remove(req)
+        for s, previous in installed.items():
+            signal.signal(s, previous)
+        _pending = None
+
 
 @contextmanager
 def ctrl_c_flag() -> Iterator[Callable[[], bool]]:
-    """Yield a function that tells whether Ctrl-C was pressed since entering the block."""
-    pressed = False
-
-    def handler(signum, frame):
-        nonlocal pressed
-        if pressed:
-            raise KeyboardInterrupt
-        pressed = True
-
-    if (
-        threading.current_thread() is not threading.main_thread()
-        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
-    ):
-        yield lambda: False
-        return
-    signal.signal(signal.SIGINT, handler)
-    try:
-        yield lambda: pressed
-    finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+    """Yield a function that tells whether a stop was requested (Ctrl-C, or inside
+    :func:`stop_requests` any of its signals). Outside any :func:`stop_requests` it records
+    SIGINT only, from entering the block."""
+    with stop_requests((signal.SIGINT,)) as req:
+        yield req
