@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from mjconsensus._util.files import is_special
+from mjconsensus._util.files import atomic_output, is_stream
 from mjconsensus.simulation.trajectory import Trajectory
 
 __all__ = ["plot_trajectory", "trajectory_figure", "plot_format", "PLOT_FORMATS", "MAX_LEGEND_AGENTS"]
@@ -26,7 +26,7 @@ def plot_format(path) -> str:
     A device or pipe without an extension (``/dev/null``, ``/dev/stdout``) gets PNG.
     """
     fmt = Path(path).suffix.lower().removeprefix(".")
-    if not fmt and is_special(path):
+    if not fmt and is_stream(path):
         return "png"
     if fmt not in PLOT_FORMATS:
         raise ValueError(f"expected a file name ending in .png, .pdf or .svg, got {Path(path).name!r}")
@@ -82,13 +82,12 @@ def _title(scenario, tr: Trajectory, title: str | None) -> str:
 def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None = None, dpi: int = 150) -> Path:
     """Save the scenario's paper-style figure of ``trajectory`` (:func:`trajectory_figure`);
     returns the path. The extension of ``path`` chooses the format: ``.png``, ``.pdf`` or
-    ``.svg`` (:func:`plot_format`)."""
+    ``.svg`` (:func:`plot_format`). Written whole or not at all (:func:`~mjconsensus._util.files.atomic_output`)."""
     fmt = plot_format(path)
     fig = trajectory_figure(scenario, trajectory, title=title)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, format=fmt)
-    return path
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=fmt)
+    return Path(path)
 
 
 def trajectory_figure(scenario, trajectory: Trajectory, *, title: str | None = None) -> Figure:

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import os
+import stat
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from mjconsensus._util.files import is_special
+from mjconsensus._util.files import is_stream
 from mjconsensus.scenarios.fields import OUTPUT_KEYS
 
 __all__ = ["OutputPaths", "check_output_file"]
@@ -60,12 +62,14 @@ class OutputPaths:
     def check_files(self, *, inputs: tuple[Path, ...] = ()) -> None:
         """The part of :meth:`check` that compares the paths and probes them.
 
-        Missing folders are created for the probe; if a check then fails, the folders it
-        created are removed again. Devices and pipes (``/dev/null``, ``/dev/stdout``, a FIFO)
-        are taken as they are: not compared, not probed.
+        Nothing is left behind: missing folders are not created here (the writers make them,
+        and remove them again if the write fails), and a probe file is removed at once.
+        Streams (``/dev/null``, ``/dev/stdout``, a FIFO) are not compared. Any ``OSError`` while
+        looking at a path (a name too long, a loop of symbolic links) is a ``ValueError``
+        naming the output.
         """
         given = [(kind, getattr(self, kind)) for kind in OUTPUT_KEYS if getattr(self, kind) is not None]
-        files = [(kind, path) for kind, path in given if not is_special(path)]
+        files = [(kind, path) for kind, path in given if not is_stream(path)]
         for i, (kind, path) in enumerate(files):
             for other, other_path in files[:i]:
                 if _same_file(path, other_path):
@@ -78,52 +82,71 @@ class OutputPaths:
                     raise ValueError(
                         f"the {kind} path {path} is the scenario file; writing it would overwrite the scenario"
                     )
-        created: list[Path] = []
-        try:
-            for kind, path in given:
-                check_output_file(path, kind, created=created)
-        except ValueError:
-            for folder in reversed(created):  # a refused run leaves nothing behind
-                try:
-                    folder.rmdir()
-                except OSError:
-                    pass
-            raise
+        for kind, path in given:
+            check_output_file(path, kind)
 
 
 def _same_file(a: Path, b: Path) -> bool:
     """``a`` and ``b`` name one file: the same file (hard links too) or, if not both exist, the same resolved path."""
     try:
         return os.path.samefile(a, b)
-    except OSError:
+    except (OSError, ValueError):
         return os.path.realpath(a) == os.path.realpath(b)  # realpath: no error on a symbolic-link loop
 
 
-def check_output_file(path: Path, kind: str, *, created: list[Path] | None = None) -> None:
-    """Refuse (``ValueError``) an output file that cannot be written; ``kind`` names it in the message.
+def check_output_file(path: Path, kind: str) -> None:
+    """Refuse (``ValueError``, one line naming ``kind`` and ``path``) an output that cannot be written.
 
-    It must not be a directory, its folder is created if it is missing (appended to
-    ``created``, outermost first), and it must open for writing: an existing file is opened
-    for appending and closed (its contents and time stamp stay as they were); a new one is
-    created exclusively and removed again. A device or pipe is accepted as it is.
+    A regular file: it must not be a folder, the nearest folder above it that exists must
+    be a folder, and it must open for writing: an existing file is opened for appending and
+    closed (its contents and time stamp stay as they were), a new one is created exclusively
+    and removed again (in its folder, or in the nearest existing folder above it, since the
+    folders are made only when the output is written). A stream: a pipe is taken as it is (its
+    reader may come later; the writer waits a bounded time), a character device is opened
+    without blocking and closed; a socket or a block device is refused.
     """
     path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{kind} path {path} is a directory; expected a file name")
-    if is_special(path):
-        return
-    missing = [d for d in (path.parent, *path.parent.parents) if not d.exists()]
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise ValueError(f"cannot create the folder for the {kind} ({path.parent}): {e.strerror or e}") from None
-    finally:
-        if created is not None:
-            created.extend(d for d in reversed(missing) if d.is_dir())
-    try:
-        _probe_writable(path)
+        if path.is_dir():
+            raise ValueError(f"{kind} path {path} is a directory; expected a file name")
+        if is_stream(path):
+            _check_stream(path, kind)
+            return
+        folder = _nearest_folder(path, kind)
+        if folder == path.parent:
+            _probe_writable(path)
+        else:
+            _probe_folder(folder)
     except OSError as e:
         raise ValueError(f"cannot write the {kind} to {path}: {e.strerror or e}") from None
+
+
+def _nearest_folder(path: Path, kind: str) -> Path:
+    """The nearest existing ancestor of ``path``; ``ValueError`` if it is not a folder."""
+    for d in (path.parent, *path.parent.parents):
+        try:
+            st = os.stat(d)
+        except (FileNotFoundError, NotADirectoryError):
+            continue
+        if not stat.S_ISDIR(st.st_mode):
+            raise ValueError(f"cannot create the folder for the {kind} ({path.parent}): {d} is not a folder")
+        return d
+    return Path(os.sep)  # pragma: no cover  (the root always exists)
+
+
+def _check_stream(path: Path, kind: str) -> None:
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as e:
+        raise ValueError(f"cannot write the {kind} to {path}: {e.strerror or e}") from None
+    if stat.S_ISSOCK(mode) or stat.S_ISBLK(mode):
+        what = "a socket" if stat.S_ISSOCK(mode) else "a block device"
+        raise ValueError(f"{kind} path {path} is {what}; expected a file, a pipe or a character device")
+    if stat.S_ISFIFO(mode):
+        if not os.access(path, os.W_OK):
+            raise ValueError(f"cannot write the {kind} to {path}: Permission denied")
+        return
+    os.close(os.open(path, os.O_WRONLY | os.O_APPEND | os.O_NONBLOCK | os.O_NOCTTY))
 
 
 def _probe_writable(path: Path) -> None:
@@ -135,3 +158,10 @@ def _probe_writable(path: Path) -> None:
     target = os.path.realpath(path)  # a dangling symbolic link: the file writing would create
     os.close(os.open(target, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
     os.unlink(target)
+
+
+def _probe_folder(folder: Path) -> None:
+    """Can a folder (and so a file) be made in ``folder``? A probe file is made there and removed."""
+    fd, name = tempfile.mkstemp(prefix=".mjconsensus-probe-", dir=folder)
+    os.close(fd)
+    os.unlink(name)

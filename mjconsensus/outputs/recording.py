@@ -26,6 +26,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from mjconsensus._util.files import write_atomic
 from mjconsensus.outputs.scene3d import WORLD, Scene3D, VideoFrames
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
@@ -420,7 +421,8 @@ def write_rrd(
     """Write a ``.rrd`` file with the run's time series, switching graph, 3D scene and video.
 
     Args:
-      path: output file (parent folders are created).
+      path: output file (parent folders are created); written whole or not at all
+        (:func:`~mjconsensus._util.files.write_atomic`): a failure leaves what was there.
       scenario: the scenario that was run (graphs, gains, name).
       trajectory: its result; robot arms are recognised by ``trajectory.joints``.
       scene: body poses and geometry; default ``trajectory.extra.get("scene")``. Its samples are
@@ -457,16 +459,14 @@ def write_rrd(
                 f"scene has {scene.n_samples} samples but the trajectory has {len(tr.times)}; set Scene3D.times"
             )
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    # Encoded in memory and written by write_atomic, not by rerun's file sink: that sink logs
+    # multi-line errors and then hangs in flush/disconnect when a write fails (full disk, file
+    # size limit; rerun 0.46), and a recording must be put in place whole or not at all.
     rec = rr.RecordingStream(application_id)
-    rec.save(path)
+    memory = rec.memory_recording()
     try:
         _log_all(rec, scenario, tr, scene, scene_times, frames, max_rate_hz)
-    except BaseException:
+        data = memory.drain_as_bytes()  # flushes the batcher; ends with the footer
+    finally:
         rec.disconnect()
-        path.unlink(missing_ok=True)  # no half-written recordings
-        raise
-    rec.flush()
-    rec.disconnect()
-    return path
+    return write_atomic(path, data)

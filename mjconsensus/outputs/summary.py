@@ -51,6 +51,10 @@ def summary(res: RunResult) -> dict:
         out["mujoco_warnings"] = res.mujoco_warnings
     if "controller" in tr.extra:
         out["controller"] = tr.extra["controller"]
+    if "out_of_memory" in tr.extra:  # only the first and last samples were kept: nothing over time is known
+        out["out_of_memory"] = tr.extra["out_of_memory"]
+        if "time_to_agreement_s" in out:
+            out["time_to_agreement_s"] = None
     return out
 
 

@@ -10,13 +10,15 @@ If EGL is present but fails at run time, start Python with ``MUJOCO_GL=osmesa``.
 
 from __future__ import annotations
 
-import contextlib
 import os
+import subprocess
 import tempfile
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 
+from mjconsensus._util.files import atomic_output
 from mjconsensus._util.gl import ensure_headless_gl  # re-exported; the package __init__ has run it already
 from mjconsensus.outputs.scene3d import WORLD, Geom, Scene3D
 
@@ -89,55 +91,93 @@ def _check_frames(frames) -> np.ndarray:
     return frames
 
 
+_CODEC_PARAMS = {
+    "libx264": ["-crf", "20", "-bf", "0", "-preset", "veryfast"],
+    "libsvtav1": ["-crf", "35", "-preset", "10"],
+}
+
+
 def write_mp4(path, frames, fps: float, *, codec: str = "libx264") -> Path:
     """Write ``(F, H, W, 3)`` uint8 frames as an MP4 file; returns the path.
 
     ``codec`` is an ffmpeg encoder of imageio-ffmpeg's bundled ffmpeg: ``"libx264"`` (H.264,
     plays anywhere; CRF 20, no B-frames) or ``"libsvtav1"`` (AV1, which rerun's viewer decodes
-    without a system ffmpeg). Height and width must be even (yuv420p).
+    without a system ffmpeg). Height and width must be even (yuv420p). The file is written
+    whole or not at all (:func:`~mjconsensus._util.files.atomic_output`): if ffmpeg fails (a
+    full disk, a file size limit) ``OSError`` says why in one line and ``path`` is left as it was.
     """
-    import imageio.v2 as imageio
-
     frames = _check_frames(frames)
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be positive, got {fps}")
-    params = {
-        "libx264": ["-crf", "20", "-bf", "0", "-preset", "veryfast"],
-        "libsvtav1": ["-crf", "35", "-preset", "10"],
-    }
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with (
-        _quiet_svt(),
-        imageio.get_writer(
-            path,
-            format="FFMPEG",
-            mode="I",
-            fps=fps,
-            codec=codec,
-            quality=None,
-            pixelformat="yuv420p",
-            macro_block_size=2,
-            output_params=params.get(codec, []),
-            ffmpeg_log_level="error",
-        ) as w,
-    ):
-        for f in frames:
-            w.append_data(f)
-    return path
+    with atomic_output(path, suffix=Path(path).suffix or ".mp4") as tmp:
+        _ffmpeg_encode(frames, fps, codec, tmp)
+    return Path(path)
 
 
-@contextlib.contextmanager
-def _quiet_svt():
-    """SVT-AV1 prints a banner to stderr unless SVT_LOG says otherwise (ffmpeg inherits the env)."""
-    unset = "SVT_LOG" not in os.environ
-    if unset:
-        os.environ["SVT_LOG"] = "1"  # errors only
-    try:
-        yield
-    finally:
-        if unset:
-            os.environ.pop("SVT_LOG", None)
+def _ffmpeg_encode(frames: np.ndarray, fps: float, codec: str, out: Path) -> None:
+    """Pipe raw RGB frames into ffmpeg; ``OSError`` with ffmpeg's last error line if it fails.
+
+    ffmpeg runs in its own session, so a Ctrl-C at the terminal reaches this process only
+    (which decides); if this process is interrupted, ffmpeg is killed. Its messages are kept
+    off the terminal: only the last one comes back, in the error.
+    """
+    import imageio_ffmpeg
+
+    _, h, w, _ = frames.shape
+    rate = Fraction(fps).limit_denominator(1_000_000)
+    cmd = [
+        imageio_ffmpeg.get_ffmpeg_exe(),
+        "-y",
+        "-hide_banner",
+        "-loglevel",
+        "error",
+        "-f",
+        "rawvideo",
+        "-pix_fmt",
+        "rgb24",
+        "-s",
+        f"{w}x{h}",
+        "-r",
+        f"{rate.numerator}/{rate.denominator}",
+        "-i",
+        "-",
+        "-an",
+        "-vcodec",
+        codec,
+        "-pix_fmt",
+        "yuv420p",
+        *_CODEC_PARAMS.get(codec, []),
+        str(out),
+    ]
+    env = {**os.environ, "SVT_LOG": os.environ.get("SVT_LOG", "1")}  # SVT-AV1 prints a banner unless told not to
+    with tempfile.TemporaryFile() as log:
+        proc = subprocess.Popen(  # restore_signals=False: an ignored SIGXFSZ stays ignored (EFBIG, not death)
+            cmd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=log,
+            env=env,
+            start_new_session=True,
+            restore_signals=False,
+        )
+        try:
+            assert proc.stdin is not None
+            try:
+                for f in frames:
+                    proc.stdin.write(np.ascontiguousarray(f).tobytes())
+                proc.stdin.close()
+            except BrokenPipeError:  # ffmpeg stopped; its message says why
+                pass
+            code = proc.wait()
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+        if code != 0:
+            log.seek(0)
+            lines = [x.strip() for x in log.read().decode("utf-8", "replace").splitlines() if x.strip()]
+            how = f"was stopped by signal {-code}" if code < 0 else f"failed (exit status {code})"
+            raise OSError(f"ffmpeg {how}: {lines[-1] if lines else 'no message'}")
 
 
 def encode_mp4(frames, fps: float, *, codec: str = "libx264") -> bytes:

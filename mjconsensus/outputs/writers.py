@@ -8,11 +8,13 @@ the time they reached.
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from mjconsensus._util.signals import ctrl_c_flag
+from mjconsensus._util.files import write_atomic
+from mjconsensus._util.signals import stop_requests
 from mjconsensus.outputs.paths import OutputPaths
 from mjconsensus.outputs.scene3d import VideoFrames
 from mjconsensus.outputs.summary import json_safe, summary
@@ -37,11 +39,10 @@ def write_summary(result: RunResult, path: str | Path, *, data: dict | None = No
     """Write the run's summary (:func:`~mjconsensus.outputs.summary.summary`) as strict JSON.
 
     ``data``: the summary, if the caller has it already. Non-finite numbers are written as null.
+    Written whole or not at all (:func:`~mjconsensus._util.files.write_atomic`).
     """
     data = summary(result) if data is None else data
-    path = Path(path)
-    path.write_text(json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n")
-    return path
+    return write_atomic(path, (json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n").encode())
 
 
 def write_recording(
@@ -121,58 +122,99 @@ def write_video(
 
 @dataclass
 class WrittenOutputs:
-    """What :func:`write_outputs` did: paths by kind, error messages by kind, and, if Ctrl-C
-    cut the video short, a message saying how much of it was written."""
+    """What :func:`write_outputs` did: paths by kind, one-line error messages by kind, a
+    message saying how much of the video was rendered if a stop signal cut it short, and the
+    kinds a second stop signal left unwritten (their files are as they were)."""
 
     written: dict[str, Path]
     failed: dict[str, str]
     interrupted: str | None = None
+    not_written: list[str] = field(default_factory=list)
+
+
+ORDER = ("summary", "video", "rrd", "plot")  # the summary first: it must survive anything that follows
+
+
+def one_line(e: BaseException) -> str:
+    """An exception as one line: an ``OSError``'s reason without the temporary file's name."""
+    text = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
+    if isinstance(e, MemoryError):
+        text = "out of memory" + (f" ({text})" if text else "")
+    return " ".join(text.split()) or type(e).__name__
+
+
+def _identity(path) -> tuple[int, int, int] | None:
+    """Which file is at ``path`` now (a file put in place by a rename is a new one); None if none."""
+    try:
+        st = os.stat(path)
+    except (OSError, ValueError):
+        return None
+    return st.st_dev, st.st_ino, st.st_mtime_ns
 
 
 def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | None = None) -> WrittenOutputs:
     """Write the requested outputs, each on its own: one that fails does not stop the others.
 
-    ``summary_data`` is ``summary(res)`` if the caller has it already. Rendering the
-    video is the one slow part: Ctrl-C during it ends the video at the frames rendered so far
-    (they are written, to the MP4 and the recording) and the other outputs are still written.
+    Each is written whole or not at all, so a destination holds its previous content or a
+    complete new file. ``summary_data`` is ``summary(res)`` if the caller has it already.
+
+    Stop signals (Ctrl-C, SIGTERM, SIGHUP; :func:`~mjconsensus._util.signals.stop_requests`):
+    after the first, outputs are still written, and the video (the one slow part) ends at the
+    frames rendered so far (they are written, to the MP4 and the recording). A second stops at
+    once: the output being written is abandoned (its file stays as it was) and the rest are not
+    written; they are listed in ``not_written``. A run that ran out of memory after stepping
+    (``trajectory.extra["out_of_memory"]``) has its summary only; the other outputs fail with that reason.
     """
     written: dict[str, Path] = {}
     failed: dict[str, str] = {}
     interrupted: list[str] = []
-
-    def attempt(kind: str, write) -> None:
-        try:
-            write()
-            written[kind] = getattr(paths, kind)
-        except (OSError, ValueError, RuntimeError) as e:
-            failed[kind] = f"could not write the {kind} to {getattr(paths, kind)}: {e}"
-
-    if paths.summary is not None:  # first: the summary must survive anything that follows
-        attempt("summary", lambda: write_summary(res, paths.summary, data=summary_data))
+    not_written: list[str] = []
     tr = res.trajectory
+    oom = tr.extra.get("out_of_memory")
     frames: list[VideoFrames] = []  # rendered once, written to the MP4 and, if asked for, into the recording
 
     def video() -> None:
         total = len(sample_rows(tr.times, paths.video_fps))
-        with ctrl_c_flag() as pressed:
-            got = render_video(res, fps=paths.video_fps, size=paths.video_size, progress=paths.progress, stop=pressed)
+        got = render_video(res, fps=paths.video_fps, size=paths.video_size, progress=paths.progress, stop=stop)
         if len(got.times) < total:
             interrupted.append(
-                f"video rendering interrupted: the video has the first {len(got.times)} of {total} "
-                f"frames (up to t = {got.times[-1]:g} s)"
+                f"the video has the first {len(got.times)} of {total} frames (up to t = {got.times[-1]:g} s)"
             )
         frames.append(got)
         write_video(res, paths.video, fps=paths.video_fps, frames=got)
 
-    if paths.video is not None:
-        attempt("video", video)
-    if paths.rrd is not None:
-        attempt(
-            "rrd",
-            lambda: write_recording(
-                res, paths.rrd, frames=frames[0] if frames else None, max_rate_hz=paths.rrd_max_rate_hz
-            ),
-        )
-    if paths.plot is not None:
-        attempt("plot", lambda: write_figure(res, paths.plot))
-    return WrittenOutputs(written, failed, interrupted[0] if interrupted else None)
+    writers = {
+        "summary": lambda: write_summary(res, paths.summary, data=summary_data),
+        "video": video,
+        "rrd": lambda: write_recording(
+            res, paths.rrd, frames=frames[0] if frames else None, max_rate_hz=paths.rrd_max_rate_hz
+        ),
+        "plot": lambda: write_figure(res, paths.plot),
+    }
+    wanted = [kind for kind in ORDER if getattr(paths, kind) is not None]
+    kind: str | None = None
+    before: tuple = (None, None)  # (kind, the file at its path before it was written)
+    with stop_requests() as stop:
+        try:
+            for kind in wanted:
+                before = (kind, _identity(getattr(paths, kind)))
+                if stop.count >= 2:
+                    raise KeyboardInterrupt
+                if oom is not None and kind != "summary":
+                    failed[kind] = f"could not write the {kind} to {getattr(paths, kind)}: {oom}"
+                    continue
+                try:
+                    writers[kind]()
+                    written[kind] = getattr(paths, kind)
+                except (OSError, ValueError, RuntimeError, MemoryError) as e:
+                    failed[kind] = f"could not write the {kind} to {getattr(paths, kind)}: {one_line(e)}"
+        except KeyboardInterrupt:  # a second signal: the output in progress stays as it was, the rest are not written
+            if (
+                kind is not None
+                and before[0] == kind
+                and kind not in written
+                and _identity(getattr(paths, kind)) != before[1]
+            ):
+                written[kind] = getattr(paths, kind)  # it arrived while the finished file was put in place
+            not_written.extend(kind for kind in wanted if kind not in written and kind not in failed)
+    return WrittenOutputs(written, failed, interrupted[0] if interrupted else None, not_written)
