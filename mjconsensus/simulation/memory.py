@@ -28,9 +28,9 @@ recording (``--rrd``), the plot and the summary are not counted.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 
+from mjconsensus._util import sysmem
 from mjconsensus.theory.schedules import n_steps as schedule_steps
 
 __all__ = ["MemoryEstimate", "estimate_run_memory", "physical_memory", "check_fits", "format_bytes"]
@@ -105,18 +105,10 @@ def estimate_run_memory(
 
 def physical_memory() -> int | None:
     """This machine's physical memory in bytes (None where the OS does not say)."""
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, OSError, ValueError):
-        return None
+    return sysmem.physical_memory()
 
 
-def format_bytes(n: float) -> str:
-    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB"):
-        if n < 1024 or unit == "TiB":
-            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
-        n /= 1024
-    raise AssertionError  # pragma: no cover
+format_bytes = sysmem.format_bytes
 
 
 _SHORTER = "use a shorter --duration or a larger --dt"
@@ -130,12 +122,17 @@ _PARTS = {  # name: (what it is, in a message; what makes it smaller)
 
 
 def check_fits(estimate: MemoryEstimate, *, available: int | None = None, discrete: bool = False) -> None:
-    """``ValueError`` if ``estimate.total`` exceeds ``available`` bytes (default: physical memory).
+    """``ValueError`` if ``estimate.total`` exceeds ``available`` bytes (default: the physical
+    memory, or less if this process is limited: a cgroup, ``ulimit -v``).
 
     The message says how much is needed, for what (the trajectory, and the largest other part
     if it is more than a tenth of the total) and what would shrink the larger of the two.
     """
-    available = physical_memory() if available is None else available
+    where = "this machine's"
+    if available is None:
+        available, limit = physical_memory(), sysmem.process_limit()
+        if limit is not None and (available is None or limit < available):
+            available, where = limit, "the memory this process may use,"
     if available is None or estimate.total <= available:
         return
     what = f"{estimate.samples:,} samples x {estimate.bytes_per_sample} bytes of trajectory arrays"
@@ -148,6 +145,6 @@ def check_fits(estimate: MemoryEstimate, *, available: int | None = None, discre
     if discrete:
         advice = advice.replace(" or a larger --dt", "")
     raise ValueError(
-        f"this run needs about {format_bytes(estimate.total)} of memory ({what}), more than this "
-        f"machine's {format_bytes(available)}; {advice}"
+        f"this run needs about {format_bytes(estimate.total)} of memory ({what}), more than "
+        f"{where} {format_bytes(available)}; {advice}"
     )

@@ -297,17 +297,28 @@ def simulate_mujoco(
             warnings.warn(f"MuJoCo: {text}", RuntimeWarning, stacklevel=2)
     n = done + 1
     gidx[done] = graph_at_step(scenario.schedule, done, dt)  # the step that would come next
-    traj = _trajectory(world, ctrl, scenario, laplacians, qpos[:n], qvel[:n], gidx[:n], dt)
+    rows = slice(0, n)
+    try:
+        traj = _trajectory(world, ctrl, scenario, laplacians, qpos[rows], qvel[rows], gidx[rows], dt)
+    except MemoryError as e:  # the stepping is done: keep what the summary needs, the first and last samples
+        rows = np.unique([0, n - 1])
+        traj = _trajectory(world, ctrl, scenario, laplacians, qpos[rows], qvel[rows], gidx[rows], dt, times=rows * dt)
+        traj.extra["steps"] = n - 1
+        traj.extra["out_of_memory"] = (
+            f"out of memory assembling the results of {n - 1:,} steps ({' '.join(str(e).split()) or 'MemoryError'}); "
+            "the summary has the final state only (no time to agreement), the other outputs need every sample"
+        )
     if status != "completed":
-        traj = traj.truncated(n, status=status, message=message)
+        traj = traj.truncated(len(traj.times), status=status, message=message)
     traj.extra["world"] = world
-    traj.extra["qpos"] = qpos[:n]
+    traj.extra["qpos"] = qpos[rows]
     traj.extra["controller"] = kind
     return traj, warning_counts(d)
 
 
-def _trajectory(world, ctrl, scenario, laplacians, qpos, qvel, gidx, dt) -> Trajectory:
-    """States, inputs and torques at the samples, computed with the controller's own functions."""
+def _trajectory(world, ctrl, scenario, laplacians, qpos, qvel, gidx, dt, *, times=None) -> Trajectory:
+    """States, inputs and torques at the samples (at ``times``, default ``k dt``), computed with
+    the controller's own functions."""
     cols = (qpos[:, world.link_qpos], qvel[:, world.link_dof], qpos[:, world.rotor_qpos], qvel[:, world.rotor_dof])
     p = scenario.params
     x = state_from_joints(*cols, p)
@@ -315,4 +326,5 @@ def _trajectory(world, ctrl, scenario, laplacians, qpos, qvel, gidx, dt) -> Traj
     sparse_laps = [sparse.csr_matrix(L) for L in laplacians]
     u = apply_by_graph(lambda xs, L: state_feedback(xs, L, ctrl.K1, ctrl.K2), gidx, sparse_laps, x)
     tau = linearising_torque(*cols, u, p)
-    return Trajectory(np.arange(len(qpos)) * dt, x, u, gidx, joints=np.stack(cols, axis=-1), torques=tau)
+    times = np.arange(len(qpos)) * dt if times is None else np.asarray(times, float)
+    return Trajectory(times, x, u, gidx, joints=np.stack(cols, axis=-1), torques=tau)

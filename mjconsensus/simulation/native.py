@@ -10,8 +10,10 @@ interval runs without returning to Python.
 
 Compilation happens at first use, never at import, into a cache directory
 (``$MJCONSENSUS_CACHE``, else ``$XDG_CACHE_HOME/mjconsensus``, else ``~/.cache/mjconsensus``),
-in a file named by a hash of the source, the MuJoCo version and the compile command. Two
-processes may compile at once: each writes its own temporary file and renames it into place.
+in a file named by a hash of the source, the MuJoCo version and the compile command, beside
+a ``.sha256`` file with the library's own digest: a cached library whose digest does not match
+(a damaged or truncated file), or that does not load, is compiled again. Two processes may
+compile at once: each writes its own temporary file and renames it into place.
 If anything fails (no compiler, no headers), :func:`load_library` raises
 :class:`NativeUnavailable` saying why, and callers fall back to the Python controller.
 """
@@ -34,6 +36,7 @@ import mujoco
 import numpy as np
 from scipy import sparse
 
+from mjconsensus._util.files import write_atomic
 from mjconsensus.theory.robot import RobotParams
 
 __all__ = [
@@ -127,7 +130,20 @@ def _compile_command(compiler: list[str], src: Path, out: Path, pkg: Path, lib: 
     return [*compiler, *CFLAGS, f"-I{pkg / 'include'}", str(src), "-o", str(out), str(lib), f"-Wl,-rpath,{pkg}", "-lm"]
 
 
-def _build() -> Path:
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _intact(library: Path, stamp: Path) -> bool:
+    """The cached library is there and is what was built (its digest matches the one recorded)."""
+    try:
+        return library.is_file() and stamp.read_text().strip() == _digest(library)
+    except OSError:
+        return False
+
+
+def _build(*, rebuild: bool = False) -> Path:
+    """The path of the compiled library: the cached one if it is intact, else built now (``rebuild``: always)."""
     if not SOURCE.is_file():
         raise NativeUnavailable(f"C source {SOURCE.name} is not installed beside {Path(__file__).name}")
     if sys.platform not in ("linux", "darwin"):
@@ -149,7 +165,8 @@ def _build() -> Path:
     key = hashlib.sha256(b"\0".join(parts)).hexdigest()[:16]
     root = cache_dir()
     final = root / f"native_controller-{key}.so"
-    if final.is_file():
+    stamp = final.with_suffix(".sha256")  # the library's own digest: a damaged cache file is rebuilt
+    if not rebuild and _intact(final, stamp):
         return final
     try:
         root.mkdir(parents=True, exist_ok=True)
@@ -165,7 +182,13 @@ def _build() -> Path:
             raise NativeUnavailable(f"running the C compiler failed: {e}") from None
         if res.returncode != 0:
             raise NativeUnavailable(f"compiling {SOURCE.name} failed ({' '.join(cmd)}):\n{res.stderr.strip()}")
-        os.replace(tmp, final)  # atomic: a concurrent build of the same key is identical
+        try:
+            write_atomic(stamp, _digest(Path(tmp)).encode())
+            os.replace(tmp, final)  # atomic: a concurrent build of the same key is identical
+        except OSError as e:
+            raise NativeUnavailable(
+                f"cannot write to the cache directory {root} (set MJCONSENSUS_CACHE): {e}"
+            ) from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -176,6 +199,17 @@ _LIB: ctypes.CDLL | None = None
 _LIB_ERROR: NativeUnavailable | None = None
 
 
+def _open(path: Path) -> ctypes.CDLL:
+    try:
+        lib = ctypes.CDLL(str(path))
+        size = lib.mjc_ctx_size()
+    except (OSError, AttributeError) as e:
+        raise NativeUnavailable(f"loading {path} failed: {e}") from None
+    if size != ctypes.sizeof(_Context):
+        raise NativeUnavailable(f"context layout mismatch: C {size} bytes, Python {ctypes.sizeof(_Context)}")
+    return lib
+
+
 def load_library() -> ctypes.CDLL:
     """Build (once per source/MuJoCo version, cached on disk) and load the native library."""
     global _LIB, _LIB_ERROR
@@ -184,15 +218,12 @@ def load_library() -> ctypes.CDLL:
     if _LIB_ERROR is not None:
         raise _LIB_ERROR
     try:
-        path = _build()
         try:
-            lib = ctypes.CDLL(str(path))
-        except OSError as e:
-            raise NativeUnavailable(f"loading {path} failed: {e}") from None
-        if lib.mjc_ctx_size() != ctypes.sizeof(_Context):
-            raise NativeUnavailable(
-                f"context layout mismatch: C {lib.mjc_ctx_size()} bytes, Python {ctypes.sizeof(_Context)}"
-            )
+            lib = _open(_build())
+        except NativeUnavailable as e:
+            if "loading" not in str(e):
+                raise
+            lib = _open(_build(rebuild=True))  # a cached library that does not load (a damaged file): build it again
     except NativeUnavailable as e:
         _LIB_ERROR = e
         raise

@@ -14,6 +14,7 @@ from mjconsensus.scenarios.conditions import check_conditions
 from mjconsensus.scenarios.types import ENGINES, DiscreteScenario, RobotScenario, Scenario
 from mjconsensus.simulation import reference
 from mjconsensus.simulation.trajectory import Trajectory
+from mjconsensus.theory.schedules import STEP_TOL
 
 __all__ = ["RunResult", "run", "judged", "default_engine", "ConditionsNotMet", "ENGINES"]
 
@@ -110,6 +111,8 @@ def run(
         raise ValueError(f"duration must be positive, got {duration}")
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be positive, got {dt}")
+    if duration < dt * (1 - STEP_TOL):
+        raise ValueError(f"duration {duration:g} is shorter than one step of dt = {dt:g}; expected at least one step")
     t0 = time.perf_counter()
     warnings = None
     if engine == "mujoco":
@@ -123,5 +126,5 @@ def run(
     else:
         traj = reference.simulate(scenario, duration=duration, dt=dt)
     wall = time.perf_counter() - t0
-    steps = len(traj.times) - 1
+    steps = traj.extra.get("steps", len(traj.times) - 1)  # "steps": kept when only the endpoints are (out of memory)
     return RunResult(scenario, traj, engine, float(duration), float(dt), steps, wall, warnings)
