@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from mjconsensus._util.files import is_stream
 from mjconsensus.scenarios.conditions import check_conditions
 from mjconsensus.scenarios.fields import (
     ENGINES,
@@ -31,6 +32,7 @@ from mjconsensus.scenarios.fields import (
     KINDS,
     MAX_STEPS,
     OUTPUT_KEYS,
+    STEP_TOL,
     Ctx,
     ScenarioError,
     Table,
@@ -139,8 +141,8 @@ def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenar
         ctx.expect("duration", "a whole number of steps", top.get("duration"))
     if duration / dt > MAX_STEPS:
         ctx.expect("duration", f"at most {MAX_STEPS:.0e} steps of dt = {dt:g} s", top.get("duration"))
-    if not multiple_of(duration, dt):
-        ctx.expect("duration", f"a whole number of steps of dt = {dt:g} s", top.get("duration"))
+    if not multiple_of(duration, dt) or duration < dt * (1 - STEP_TOL):  # 1e-12 s is "0 steps" to the tolerance
+        ctx.expect("duration", f"a whole number of steps of dt = {dt:g} s, at least one", top.get("duration"))
     duration = int(duration) if discrete else duration
     engine = None
     if "engine" in top:
@@ -258,28 +260,88 @@ def shipped() -> dict[str, Path]:
     }
 
 
+MAX_FILE_BYTES = 32 * 2**20  # a scenario file larger than this is surely not one (10 000 agents' states fit)
+
+
 def loads(text: str, *, file: str = "<string>", default_name: str = "scenario", **kw) -> Scenario:
-    """Load a scenario from TOML text (``file`` labels the messages)."""
+    """Load a scenario from TOML text (``file`` labels the messages).
+
+    A leading byte-order mark is ignored. Nesting so deep that the parser or the checks would
+    recurse without end is refused like a syntax error.
+    """
+    text = text.removeprefix("\ufeff")
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"TOML syntax error: {e}", file=file) from None
-    return from_document(doc, file=file, default_name=default_name, **kw)
+    except RecursionError:
+        raise ScenarioError(
+            "TOML nesting too deep for the parser (arrays or tables inside each other)", file=file
+        ) from None
+    try:
+        return from_document(doc, file=file, default_name=default_name, **kw)
+    except RecursionError:
+        raise ScenarioError("values nested too deeply (arrays or tables inside each other)", file=file) from None
+
+
+_BOMS = {
+    b"\xff\xfe\x00\x00": "UTF-32",
+    b"\x00\x00\xfe\xff": "UTF-32",
+    b"\xff\xfe": "UTF-16",
+    b"\xfe\xff": "UTF-16",
+}
+
+
+def _decode(data: bytes, file: str) -> str:
+    """UTF-8 text, with or without a byte-order mark; UTF-16/32 and other encodings are named."""
+    for bom, name in _BOMS.items():
+        if data.startswith(bom):
+            raise ScenarioError(
+                f"the file is {name} (it starts with a {name} byte-order mark); scenario files are UTF-8", file=file
+            )
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(
+            f"the file is not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start}); scenario files are UTF-8",
+            file=file,
+        ) from None
+
+
+def _read(path: Path) -> str:
+    """The file's text, read with a bound on its size and, for a pipe or device, on the wait."""
+    from mjconsensus._util.files import TooLarge, read_bounded, stream_wait
+
+    try:
+        data = read_bounded(path, limit=MAX_FILE_BYTES)
+    except FileNotFoundError:
+        raise UnknownScenarioError("scenario file not found", file=str(path)) from None
+    except IsADirectoryError:
+        raise ScenarioError("expected a scenario file, found a directory", file=str(path)) from None
+    except TooLarge as e:
+        raise ScenarioError(
+            f"expected a scenario file of at most {e.limit // 2**20} MiB, found a larger one", file=str(path)
+        ) from None
+    except TimeoutError:
+        raise ScenarioError(
+            f"expected a scenario file, found a pipe or device that sent no complete text within {stream_wait():g} s",
+            file=str(path),
+        ) from None
+    except OSError as e:
+        raise ScenarioError(f"cannot read the scenario file: {e.strerror or e}", file=str(path)) from None
+    return _decode(data, str(path))
 
 
 def load_file(
     path: str | Path, *, allow_unproven: bool = False, overrides: Mapping[str, Any] | None = None
 ) -> Scenario:
-    """Load and validate a scenario file; its name defaults to the file's stem."""
+    """Load and validate a scenario file; its name defaults to the file's stem.
+
+    UTF-8, at most :data:`MAX_FILE_BYTES`; a pipe or a device is read for at most
+    :func:`~mjconsensus._util.files.stream_wait` seconds (10 by default).
+    """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UnknownScenarioError("scenario file not found", file=str(path)) from None
-    except IsADirectoryError:
-        raise ScenarioError("expected a scenario file, found a directory", file=str(path)) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"cannot read the scenario file: {e}", file=str(path)) from None
+    text = _read(path)
     return loads(text, file=str(path), default_name=path.stem, allow_unproven=allow_unproven, overrides=overrides)
 
 
@@ -343,8 +405,11 @@ def load(
 def scenario_file(spec: str) -> Path:
     """The file :func:`resolve` reads for ``spec`` (``UnknownScenarioError`` for an unknown name)."""
     p = Path(spec)
-    if spec.endswith(".toml") or p.is_file():
-        return p
-    if p.is_dir() and spec not in shipped():
-        raise ScenarioError("expected a scenario file or a shipped name, found a directory", file=spec)
+    try:
+        if spec.endswith(".toml") or p.is_file() or is_stream(p):
+            return p
+        if p.is_dir() and spec not in shipped():
+            raise ScenarioError("expected a scenario file or a shipped name, found a directory", file=spec)
+    except OSError as e:  # a name too long, a loop of symbolic links
+        raise ScenarioError(f"cannot read the scenario file: {e.strerror or e}", file=spec) from None
     return _shipped_file(spec)

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from mjconsensus._util.files import names_directory
+from mjconsensus._util.sysmem import format_bytes, memory_limit
 from mjconsensus.scenarios.fields import (
     KINDS,
     MAX_AGENTS,
@@ -214,9 +216,32 @@ def read_observer(ctx: Ctx, raw: Any, kind: str, m: int, A: np.ndarray) -> tuple
     return C, K
 
 
+DENSE_WORK_MATRICES = 3  # the peak of loading besides the graphs: 2.1 more N x N matrices (measured), and a margin
+
+
+def graphs_memory(n: int, count: int) -> int:
+    """Bytes that loading ``count`` graphs on ``n`` agents needs at its peak: each graph is a dense
+    ``n x n`` float64 weight matrix, and the checks (Laplacians, unions) work in about
+    :data:`DENSE_WORK_MATRICES` more of them."""
+    return (count + DENSE_WORK_MATRICES) * n * n * 8
+
+
 def read_graphs(ctx: Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
+    """The ``[[graphs]]`` as :class:`~mjconsensus.theory.graphs.Digraph` objects.
+
+    Their memory (:func:`graphs_memory`) is checked against what this process may use
+    (:func:`~mjconsensus._util.sysmem.memory_limit`) before any matrix is allocated.
+    """
     if not isinstance(raw, list) or not raw or not all(isinstance(g, dict) for g in raw):
         ctx.expect("graphs", "one or more [[graphs]] tables, each with edges = [[receiver, sender], ...]", raw)
+    need, limit = graphs_memory(n, len(raw)), memory_limit()
+    if limit is not None and need > limit:
+        ctx.error(
+            "graphs",
+            f"expected graphs that fit in memory: {len(raw)} graphs on {n} agents are dense {n} x {n} "
+            f"weight matrices, about {format_bytes(need)} while loading, more than the {format_bytes(limit)} "
+            "this process may use; use fewer agents or fewer graphs",
+        )
     out = []
     for k, g in enumerate(raw):
         path = f"graphs[{k}]"
@@ -364,7 +389,11 @@ def read_schedule(
         ctx.expect("schedule.max_dwell", f"a maximum dwell time >= min_dwell = {lo:g} {unit}", t.get("max_dwell"))
     groups = source_groups(union(graphs).weights)
     if len(groups) != 1:
-        text = " and ".join("{" + ", ".join(str(i + 1) for i in g) + "}" for g in groups)
+        shown = [
+            "{" + ", ".join(map(str, (i + 1 for i in g[:10]))) + (", ..." if len(g) > 10 else "") + "}"
+            for g in groups[:5]
+        ]
+        text = " and ".join(shown) + (f" and {len(groups) - 5} more groups" if len(groups) > 5 else "")
         ctx.error(
             "schedule",
             "expected graphs whose union has a root (a random schedule visits them all; without a "
@@ -451,5 +480,7 @@ def read_outputs(ctx: Ctx, raw: Any) -> dict[str, str]:
             v = ctx.string(f"outputs.{key}", t.get(key))
             if not v.strip():
                 ctx.expect(f"outputs.{key}", "a non-empty path", v)
+            if names_directory(v):
+                ctx.expect(f"outputs.{key}", "a file name (a path ending in '/' names a folder)", v)
             out[key] = v
     return out
