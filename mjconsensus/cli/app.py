@@ -1,15 +1,26 @@
 """The ``mjconsensus`` command: the parser, the dispatch to a subcommand, exit statuses.
 
 Each subcommand lives in its own module of :mod:`mjconsensus.cli` with ``add_parser`` (its
-options) and a handler that returns the exit status.
+options) and a handler that returns the exit status. The statuses (docs/promises.md):
+
+- 0: done; 1: the run diverged, an output could not be written, or stdout/stderr failed;
+- 2: refused before anything ran (bad input, one line naming it);
+- 129, 130, 143: stopped by SIGHUP, SIGINT (Ctrl-C), SIGTERM (what was finished is kept);
+- 141: stdout is a pipe whose reader went away (as if killed by SIGPIPE); the files are written.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import os
+import signal
 import sys
+import threading
 
+from mjconsensus._util.signals import EXIT_STATUS, signal_name
+from mjconsensus._util.streams import guarded_streams
 from mjconsensus.cli import bench, catalog, run, topology
 from mjconsensus.cli.common import Parser, UsageError
 from mjconsensus.scenarios.fields import ScenarioError
@@ -36,9 +47,35 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 def main(argv: list[str] | None = None) -> int:
     import warnings
 
-    with warnings.catch_warnings():  # restores the process's warning display afterwards
+    with guarded_streams() as streams, warnings.catch_warnings(), _file_size_limit_as_error():
         warnings.showwarning = _one_line_warning  # e.g. the native controller falling back to Python
-        return _main(argv)
+        code = _main(argv)
+        sys.stdout.flush()
+        failed = streams.failed
+        if "stdout" in failed:
+            reason = failed["stdout"].strerror or str(failed["stdout"])
+            print(f"mjconsensus: error: could not write to stdout ({reason}); files were not affected", file=sys.stderr)
+        sys.stderr.flush()
+        failed = streams.failed
+    if code == 0 and failed:
+        pipe = "stdout" in failed and failed["stdout"].errno == errno.EPIPE
+        return 141 if pipe else 1
+    return code
+
+
+@contextlib.contextmanager
+def _file_size_limit_as_error():
+    """A file size limit (``ulimit -f``) makes a write fail with EFBIG, reported like a full disk,
+    instead of SIGXFSZ killing the process (and ffmpeg, which inherits the disposition)."""
+    xfsz = getattr(signal, "SIGXFSZ", None)
+    if xfsz is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(xfsz, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(xfsz, previous)
 
 
 def _main(argv: list[str] | None) -> int:
@@ -51,9 +88,12 @@ def _main(argv: list[str] | None) -> int:
     except (UsageError, ScenarioError) as e:
         print(f"mjconsensus: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("mjconsensus: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:  # a second stop signal where nothing was left to keep, or no handler of ours
+        signum = getattr(e, "signum", signal.SIGINT)
+        print(f"mjconsensus: stopped by {signal_name(signum)}", file=sys.stderr)
+        return EXIT_STATUS.get(signum, 130)
+    except SystemExit as e:  # --help and --version print, then exit
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
     except MemoryError as e:  # e.g. numpy's "Unable to allocate ..." where the estimate before the run fell short
         print(
             f"mjconsensus: error: out of memory: {' '.join(str(e).split()) or 'an allocation failed'}", file=sys.stderr

@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
-from mjconsensus.cli.common import UsageError, positive
+from mjconsensus.cli.common import UsageError, output_path, positive
 from mjconsensus.scenarios.fields import MAX_AGENTS
 
 __all__ = ["add_parser", "cmd_bench"]
@@ -26,7 +25,7 @@ def _arms_list(text: str) -> tuple[int, ...]:
 
 def add_parser(sub) -> None:
     p = sub.add_parser("bench", help="time the MuJoCo demo against raw physics (--json PATH for the results)")
-    p.add_argument("--json", type=Path, metavar="PATH", help="write the results here as JSON")
+    p.add_argument("--json", type=output_path, metavar="PATH", help="write the results here as JSON")
     p.add_argument("--duration", type=positive(float), default=60.0, help="simulated seconds of Example 1 (default 60)")
     p.add_argument("--repeat", type=positive(int), default=5, help="repetitions; figures are medians (default 5)")
     p.add_argument(
@@ -48,8 +47,10 @@ def cmd_bench(args) -> int:
 
 
 def _bench(args) -> int:
+    from mjconsensus._util.gl import check_gl_choice
     from mjconsensus.studies.bench import format_table, run_bench
 
+    check_gl_choice()  # the benchmark runs MuJoCo
     if args.json:  # before the benchmark's minutes, not after them
         from mjconsensus.outputs.paths import check_output_file
 
@@ -65,7 +66,12 @@ def _bench(args) -> int:
     )
     print(format_table(res))
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(res, indent=2) + "\n")
+        from mjconsensus._util.files import write_atomic
+
+        try:
+            write_atomic(args.json, (json.dumps(res, indent=2) + "\n").encode())
+        except OSError as e:
+            print(f"mjconsensus: error: could not write the results to {args.json}: {e.strerror or e}", file=sys.stderr)
+            return 1
         print(f"results written to {args.json}")
     return 0 if res["example1"]["accuracy"]["ok"] else 1

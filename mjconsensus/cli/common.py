@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 
+from mjconsensus._util.files import names_directory
 from mjconsensus.scenarios.loader import resolve
 from mjconsensus.scenarios.types import Scenario
 
-__all__ = ["UsageError", "Parser", "positive_float", "positive", "load_scenario"]
+__all__ = ["UsageError", "Parser", "positive_float", "positive", "output_path", "load_scenario"]
 
 
 class UsageError(Exception):
@@ -44,6 +46,16 @@ def positive(kind):
         return v
 
     return parse
+
+
+def output_path(text: str) -> Path:
+    """An argparse type: the path of a file to write. One that names a folder (``out/``) is refused
+    here, since ``Path`` would drop the trailing ``/``."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a file name, got an empty string")
+    if names_directory(text):
+        raise argparse.ArgumentTypeError(f"expected a file name, got {text!r}, which names a folder")
+    return Path(text)
 
 
 def load_scenario(spec: str, *, allow_unproven: bool = False, overrides: dict | None = None) -> Scenario:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from mjconsensus.cli.common import UsageError, load_scenario, positive_float
+from mjconsensus.cli.common import UsageError, load_scenario, output_path, positive_float
 
 __all__ = ["add_parser", "cmd_run"]
 
@@ -22,7 +22,7 @@ def add_parser(sub) -> None:
     )
     r.add_argument(
         "--summary",
-        type=Path,
+        type=output_path,
         metavar="PATH",
         help="write the JSON summary here (default: the file's [outputs] summary)",
     )
@@ -31,15 +31,15 @@ def add_parser(sub) -> None:
         action="store_true",
         help="run even if the theorems' conditions (Hurwitz/Schur gains, UJQSC) fail; the summary lists them",
     )
-    r.add_argument("--rrd", type=Path, metavar="PATH", help="write a rerun recording (open with: rerun PATH)")
+    r.add_argument("--rrd", type=output_path, metavar="PATH", help="write a rerun recording (open with: rerun PATH)")
     r.add_argument(
         "--rrd-max-rate",
         type=positive_float,
         metavar="HZ",
         help="record at most HZ samples per simulated second (default: every sample)",
     )
-    r.add_argument("--plot", type=Path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
-    r.add_argument("--video", type=Path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
+    r.add_argument("--plot", type=output_path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
+    r.add_argument("--video", type=output_path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
     r.add_argument(
         "--video-fps", type=positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)"
     )
@@ -80,6 +80,15 @@ def _output_paths(args, sc):
 
 
 def cmd_run(args) -> int:
+    from mjconsensus._util.signals import stop_requests
+
+    # SIGINT, SIGTERM and SIGHUP from here on: the first stops the simulation (or the video
+    # rendering) where it is and what was computed is written; a second stops at once.
+    with stop_requests() as stop:
+        return _run(args, stop)
+
+
+def _run(args, stop) -> int:
     from mjconsensus._util.progress import progress_hook
     from mjconsensus.outputs.summary import summary
     from mjconsensus.outputs.writers import write_outputs
@@ -96,42 +105,74 @@ def cmd_run(args) -> int:
     if args.controller is not None and engine != "mujoco":
         raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
     try:
+        if engine == "mujoco":
+            from mjconsensus._util.gl import check_gl_choice
+
+            check_gl_choice()
         paths.check_options(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt)
         _check_memory(sc, engine, paths)
-        paths.check_files(inputs=(scenario_file(args.scenario),))  # last: it creates missing folders
+        paths.check_files(inputs=(scenario_file(args.scenario),))
     except ValueError as e:
         raise UsageError(str(e)) from None
+    if stop():
+        print(f"mjconsensus: stopped by {stop.name} before the run started; nothing was written", file=sys.stderr)
+        return stop.exit_status
     total = n_steps(sc.duration, sc.dt)
     unavailable: tuple[type[BaseException], ...] = ()
     if engine == "mujoco":
         from mjconsensus.simulation.native import NativeUnavailable
 
         unavailable = (NativeUnavailable,)
-    with progress_hook(total, enabled=False if args.no_progress else None) as hook:
-        try:
-            options = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
-            res = run(sc, engine=engine, progress=hook, **options)
-        except ValueError as e:
-            raise UsageError(str(e)) from None
-        except unavailable as e:
-            raise UsageError(f"the native controller is unavailable ({e}); use --controller auto or python") from None
-    s = summary(res)
+    try:
+        with progress_hook(total, enabled=False if args.no_progress else None) as hook:
+            try:
+                options = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
+                res = run(sc, engine=engine, progress=hook, **options)
+            except ValueError as e:
+                raise UsageError(str(e)) from None
+            except unavailable as e:
+                raise UsageError(
+                    f"the native controller is unavailable ({e}); use --controller auto or python"
+                ) from None
+        if stop.count >= 2:  # a second signal during the run: stop at once
+            raise KeyboardInterrupt
+        s = summary(res)
+    except KeyboardInterrupt:
+        print(f"mjconsensus: stopped by {stop.name or 'SIGINT'} during the run; nothing was written", file=sys.stderr)
+        return stop.exit_status or 130
     _print_summary(s, "steps" if res.trajectory.discrete else "s")
-    if res.trajectory.status != "completed":
-        print(
-            f"mjconsensus: {res.trajectory.message}; writing what was computed up to t = {s['time_reached']:g}",
-            file=sys.stderr,
-        )
+    reached = f"t = {s['time_reached']:g} s" if not res.trajectory.discrete else f"step {s['steps']}"
+    if res.trajectory.status == "diverged" or (res.trajectory.status == "interrupted" and not stop()):
+        print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to {reached}", file=sys.stderr)
+    if "out_of_memory" in res.trajectory.extra:
+        print(f"mjconsensus: error: {res.trajectory.extra['out_of_memory']}", file=sys.stderr)
     out = write_outputs(res, paths, summary_data=s)
     for kind, path in out.written.items():
         print(f"{kind} written to {path}")
     for message in out.failed.values():
         print(f"mjconsensus: error: {message}", file=sys.stderr)
-    if out.interrupted:
-        print(f"mjconsensus: {out.interrupted}", file=sys.stderr)
-        return 130
+    if stop():
+        print(f"mjconsensus: {_stopped_message(stop, res, out, reached)}", file=sys.stderr)
+        return stop.exit_status
     code = {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
-    return 1 if out.failed and code == 0 else code
+    return 1 if (out.failed or "out_of_memory" in res.trajectory.extra) and code == 0 else code
+
+
+def _stopped_message(stop, res, out, reached: str) -> str:
+    """One line: which signal stopped the run, where, what was kept and what was not written."""
+    when = f"at {reached}" if res.trajectory.status == "interrupted" else "after the run"
+    kept = [f"the {OUTPUT_NAMES[kind]} ({path})" for kind, path in out.written.items()]
+    if out.interrupted and "video" in out.written:
+        kept[list(out.written).index("video")] = f"the video ({out.written['video']}; {out.interrupted})"
+    text = f"stopped by {stop.name} {when}; kept " + (", ".join(kept) if kept else "nothing")
+    if out.not_written:
+        text += f"; not written (a second signal): {', '.join(OUTPUT_NAMES[k] for k in out.not_written)}"
+    if out.failed:
+        text += f"; failed: {', '.join(OUTPUT_NAMES[k] for k in out.failed)}"
+    return text
+
+
+OUTPUT_NAMES = {"summary": "summary", "rrd": "recording", "plot": "plot", "video": "video"}
 
 
 def _check_memory(sc, engine: str, paths) -> None:
