@@ -172,7 +172,7 @@ def test_the_writability_probe_leaves_files_as_they_were(tmp_path):
     new = tmp_path / "sub" / "new.rrd"
     OutputPaths(summary=existing, rrd=new).check(engine="reference", discrete=False)
     assert existing.read_text() == "previous summary" and existing.stat().st_mtime == 1_000_000
-    assert not new.exists() and new.parent.is_dir()  # the folder is made, the file is not left behind
+    assert not new.exists() and not new.parent.exists()  # checks make no folders: the writer makes them
     dangling = tmp_path / "link.json"
     dangling.symlink_to(tmp_path / "target.json")
     OutputPaths(summary=dangling).check(engine="reference", discrete=False)

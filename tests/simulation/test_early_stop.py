@@ -199,7 +199,8 @@ def test_ctrl_c_while_rendering_keeps_the_frames_so_far_and_the_other_outputs(tm
     )
     assert code == 130
     err = capsys.readouterr().err
-    assert "video rendering interrupted: the video has the first 4 of 11 frames (up to t = 0.3 s)" in err
+    assert err.count("\n") == 1 and err.startswith("mjconsensus: stopped by SIGINT after the run; kept the summary")
+    assert "the video has the first 4 of 11 frames (up to t = 0.3 s)" in err
     assert "Traceback" not in err
     assert iio.imread(out / "v.mp4").shape[0] == 4
     s = json.loads((out / "s.json").read_text())

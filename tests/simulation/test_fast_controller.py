@@ -159,7 +159,8 @@ def test_concurrent_builds_share_one_cache_file(monkeypatch, tmp_path):
     for t in threads:
         t.join()
     assert not errors and len(out) == 2 and out[0] == out[1]
-    assert [p.name for p in tmp_path.iterdir()] == [out[0].name]  # no temporary files left
+    # no temporary files left: the library and the record of its digest
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([out[0].name, out[0].with_suffix(".sha256").name])
 
 
 def test_random_graphs_are_jointly_rooted_but_not_each():
