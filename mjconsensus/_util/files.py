@@ -151,14 +151,14 @@ def atomic_output(dest: str | os.PathLike, *, suffix: str | None = None) -> Iter
     if is_stream(dest):
         fd, name = tempfile.mkstemp(prefix="mjconsensus-", suffix=suffix or dest.suffix)
         os.close(fd)
-        tmp = Path(name)
+        staged = Path(name)
         try:
-            yield tmp
-            with open(tmp, "rb") as source:
+            yield staged
+            with open(staged, "rb") as source:
                 write_stream(dest, source)
         finally:
             with shielded():
-                tmp.unlink(missing_ok=True)
+                staged.unlink(missing_ok=True)
         return
     target = Path(os.path.realpath(dest)) if os.path.islink(dest) else dest
     folder = target.parent

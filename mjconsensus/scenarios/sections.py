@@ -480,6 +480,8 @@ def read_outputs(ctx: Ctx, raw: Any) -> dict[str, str]:
             v = ctx.string(f"outputs.{key}", t.get(key))
             if not v.strip():
                 ctx.expect(f"outputs.{key}", "a non-empty path", v)
+            if "\0" in v:
+                ctx.expect(f"outputs.{key}", "a path without NUL characters", v)
             if names_directory(v):
                 ctx.expect(f"outputs.{key}", "a file name (a path ending in '/' names a folder)", v)
             out[key] = v

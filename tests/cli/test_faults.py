@@ -169,6 +169,21 @@ def test_a_second_signal_while_the_video_is_encoded_leaves_it_as_it_was(tmp_path
     assert _written(res.stdout) == {"summary"} and summary["steps"] == 300
 
 
+def test_a_signal_while_rendering_keeps_the_frames_so_far(tmp_path):
+    """MuJoCo: HUP after the third frame is rendered ends the video there (it is written, with
+    those frames); HUP again while the recording is encoded leaves it and the figure as they were."""
+    out, dest, options = _prepare(tmp_path, ("summary", "video", "rrd", "plot"))
+    faults = ["mujoco:Renderer.render#3=HUP", "mjconsensus.outputs.recording:_log_topology=HUP"]
+    res = _run(tmp_path, faults, ["run", "example1", "--duration", "0.3", "--video-fps", "10", *options])
+    assert res.returncode == 129, res.stderr
+    line = _last_line(res.stderr)
+    assert line.startswith("mjconsensus: stopped by SIGHUP after the run; kept the summary")
+    assert f"the video ({dest['video']}; the video has the first 3 of 4 frames (up to t = 0.2 s))" in line
+    assert "not written (a second signal): recording, plot" in line
+    check_destinations(out, dest, _written(res.stdout), tmp_path)
+    assert _written(res.stdout) == {"summary", "video"} and iio.imread(dest["video"]).shape[0] == 3
+
+
 def test_sigterm_from_outside_while_stepping_keeps_every_output(tmp_path):
     """A plain `mjconsensus run`, stopped by `kill` (as `timeout` does) while it steps a long run."""
     out, dest, options = _prepare(tmp_path, ("summary", "rrd"))
@@ -226,14 +241,19 @@ def test_a_file_size_limit_fails_each_large_output_alone(tmp_path):
     reported in one line naming its path and the reason; exit status 1; their old files stay.
     """
     out, dest, options = _prepare(tmp_path, ("summary", "video", "rrd", "plot"))
+    fresh = out / "fresh" / "r.rrd"  # the recording into a new folder: it is removed with the failed file
+    options[options.index(str(dest["rrd"]))] = str(fresh)
     argv = ["run", "example1", "--duration", "0.2", "--video-fps", "10", *options]
     res = _run(tmp_path, [], argv, preexec_fn=_limit_file_size(4096))
     assert res.returncode == 1, res.stderr
     errors = res.stderr.strip().splitlines()
     assert "Traceback" not in res.stderr and len(errors) == 3, res.stderr
     for kind, line in zip(("video", "rrd", "plot"), errors):
-        assert line.startswith(f"mjconsensus: error: could not write the {kind} to {dest[kind]}: ")
+        assert line.startswith(
+            f"mjconsensus: error: could not write the {kind} to {fresh if kind == 'rrd' else dest[kind]}: "
+        )
         assert "File too large" in line
+    assert not fresh.parent.exists()
     assert check_destinations(out, dest, _written(res.stdout), tmp_path)["status"] == "completed"
     assert _written(res.stdout) == {"summary"}
 

@@ -162,6 +162,12 @@ def test_a_duration_shorter_than_one_step_is_refused_in_a_file():
     )
 
 
+def test_an_output_path_with_a_nul_character_is_refused_in_a_file():
+    with pytest.raises(ScenarioError) as e:
+        loader.loads(CHAIN + '\n[outputs]\nsummary = "a\\u0000b.json"\n', file="o.toml")
+    assert _one_line(e).startswith("o.toml: outputs.summary: expected a path without NUL characters")
+
+
 @pytest.mark.parametrize("path", ["out/", "out/.", "..", "out/s.json/"])
 def test_an_output_path_naming_a_folder_is_refused_in_a_file(path):
     with pytest.raises(ScenarioError) as e:

@@ -1,0 +1,140 @@
+"""atomic_output and the stream helpers: a destination is replaced whole or left as it was."""
+
+from __future__ import annotations
+
+import os
+import signal
+import stat
+import threading
+
+import pytest
+
+from mjconsensus._util import files
+from mjconsensus._util.files import TooLarge, atomic_output, is_stream, names_directory, read_bounded, write_atomic
+from mjconsensus._util.signals import StopNow, stop_requests
+
+
+def _listing(folder):
+    return sorted(p.name for p in folder.iterdir())
+
+
+def test_the_new_content_replaces_the_old_at_once(tmp_path):
+    dest = tmp_path / "s.json"
+    dest.write_text("old")
+    dest.chmod(0o640)
+    inode = dest.stat().st_ino
+    with atomic_output(dest) as tmp:
+        assert tmp.parent == tmp_path and tmp.name.startswith(".s.json.") and tmp.suffix == ".json"
+        tmp.write_text("new")
+        assert dest.read_text() == "old"  # nothing changes until the block ends
+    assert dest.read_text() == "new" and dest.stat().st_ino != inode
+    assert stat.S_IMODE(dest.stat().st_mode) == 0o640  # a replaced file keeps its permissions
+    assert _listing(tmp_path) == ["s.json"]
+
+
+@pytest.mark.parametrize("error", [OSError(28, "No space left on device"), KeyboardInterrupt(), SystemExit(3)])
+def test_a_failed_block_leaves_the_old_file_and_no_temporary(error, tmp_path):
+    dest = tmp_path / "s.json"
+    dest.write_text("old")
+    with pytest.raises(type(error)), atomic_output(dest) as tmp:
+        tmp.write_text("half of it")
+        raise error
+    assert dest.read_text() == "old" and _listing(tmp_path) == ["s.json"]
+
+
+def test_folders_made_for_a_failed_write_are_removed(tmp_path):
+    (tmp_path / "a").mkdir()
+    dest = tmp_path / "a" / "b" / "c" / "s.json"
+    with pytest.raises(OSError), atomic_output(dest) as tmp:
+        assert tmp.parent.is_dir()
+        raise OSError(5, "Input/output error")
+    assert _listing(tmp_path) == ["a"] and _listing(tmp_path / "a") == []  # "a" was there before
+
+
+def test_a_symbolic_link_is_followed_and_kept(tmp_path):
+    target = tmp_path / "data" / "s.json"
+    target.parent.mkdir()
+    target.write_text("old")
+    link = tmp_path / "s.json"
+    link.symlink_to(target)
+    write_atomic(link, b"new")
+    assert link.is_symlink() and target.read_text() == "new"
+
+
+@pytest.mark.parametrize("text", ["out/", "out/.", "..", "."])
+def test_a_path_naming_a_folder_is_refused(text, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert names_directory(text)
+    with pytest.raises(IsADirectoryError):
+        write_atomic(text, b"x")
+    assert _listing(tmp_path) == []
+
+
+def test_streams_are_told_from_files(tmp_path):
+    os.mkfifo(tmp_path / "fifo")
+    (tmp_path / "f").write_text("")
+    assert is_stream("/dev/null") and is_stream("/dev/stdout") and is_stream("/proc/self/fd/1")
+    assert is_stream(tmp_path / "fifo")
+    assert not is_stream(tmp_path / "f") and not is_stream(tmp_path / "missing") and not is_stream(tmp_path)
+
+
+def test_a_stream_gets_the_whole_content_once_it_is_complete(tmp_path, monkeypatch):
+    monkeypatch.setenv("TMPDIR", str(tmp_path / "t"))
+    (tmp_path / "t").mkdir()
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(open(fifo, "rb").read()))
+    reader.start()
+    data = os.urandom(1 << 20)  # more than a pipe holds: the writer waits for the reader
+    write_atomic(fifo, data)
+    reader.join()
+    assert got == [data] and list((tmp_path / "t").iterdir()) == []
+
+
+def test_a_pipe_nobody_reads_is_given_up(tmp_path, monkeypatch):
+    monkeypatch.setenv("MJCONSENSUS_STREAM_WAIT", "0.3")
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    with pytest.raises(TimeoutError, match="no process opened the pipe for reading within 0.3 s"):
+        write_atomic(fifo, b"x")
+
+
+def test_a_reader_that_stops_reading_is_given_up(tmp_path, monkeypatch):
+    monkeypatch.setenv("MJCONSENSUS_STREAM_WAIT", "0.3")
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    fd = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # a reader that never reads
+    try:
+        with pytest.raises(TimeoutError, match="the reader took no data for 0.3 s"):
+            write_atomic(fifo, os.urandom(1 << 20))
+    finally:
+        os.close(fd)
+
+
+def test_bounded_reads(tmp_path):
+    path = tmp_path / "f"
+    path.write_bytes(b"x" * 100)
+    assert read_bounded(path, limit=100) == b"x" * 100
+    with pytest.raises(TooLarge):
+        read_bounded(path, limit=99)
+    assert read_bounded("/dev/null", limit=10) == b""
+    with pytest.raises(TooLarge):
+        read_bounded("/dev/zero", limit=1 << 16)
+
+
+def test_a_second_signal_during_the_rename_waits_for_it(tmp_path, monkeypatch):
+    """The rename runs shielded: a second stop signal arriving in it takes effect once it is done."""
+    dest = tmp_path / "s.json"
+    dest.write_text("old")
+    real = os.replace
+
+    def replace_with_signals(a, b):
+        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), signal.SIGTERM)  # the second: would raise at once outside a shield
+        real(a, b)
+
+    monkeypatch.setattr(files.os, "replace", replace_with_signals)
+    with stop_requests() as stop, pytest.raises(StopNow):
+        write_atomic(dest, b"new")
+    assert stop.count == 2 and dest.read_text() == "new" and _listing(tmp_path) == ["s.json"]

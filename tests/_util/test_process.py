@@ -1,0 +1,98 @@
+"""Stop signals as a flag, the guarded stdout/stderr, and the memory this process may use."""
+
+from __future__ import annotations
+
+import errno
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from mjconsensus._util.signals import EXIT_STATUS, StopNow, ctrl_c_flag, shielded, stop_requests
+from mjconsensus._util.streams import GuardedStream
+from mjconsensus._util.sysmem import memory_limit, physical_memory
+
+
+def _spin():
+    for _ in range(1000):  # Python runs a signal handler at the next bytecode boundary
+        pass
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_the_first_signal_is_a_request_the_second_stops_at_once(sig):
+    with stop_requests() as stop:
+        os.kill(os.getpid(), sig)
+        _spin()
+        assert stop() and stop.signum == sig and stop.exit_status == EXIT_STATUS[sig] == 128 + sig
+        with pytest.raises(StopNow) as e:
+            os.kill(os.getpid(), sig)
+            _spin()
+        assert e.value.signum == sig and isinstance(e.value, KeyboardInterrupt)
+    assert signal.getsignal(sig) is (signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL)
+
+
+def test_a_shielded_block_ends_before_the_second_signal_stops_it():
+    done = []
+    with stop_requests(), pytest.raises(StopNow):
+        os.kill(os.getpid(), signal.SIGTERM)
+        with shielded():
+            os.kill(os.getpid(), signal.SIGTERM)
+            _spin()
+            done.append("the block went on")
+    assert done == ["the block went on"]
+
+
+def test_loops_inside_see_every_stop_signal():
+    """The engines' ctrl_c_flag sees SIGTERM too while the command's stop_requests is active."""
+    with stop_requests(), ctrl_c_flag() as pressed:
+        os.kill(os.getpid(), signal.SIGTERM)
+        _spin()
+        assert pressed()
+
+
+def test_an_ignored_signal_stays_ignored():
+    """As under nohup: SIGHUP ignored before stays ignored (no handler of ours is put in)."""
+    previous = signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    try:
+        with stop_requests() as stop:
+            os.kill(os.getpid(), signal.SIGHUP)
+            _spin()
+            assert not stop()
+        assert signal.getsignal(signal.SIGHUP) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGHUP, previous)
+
+
+class _Broken:
+    def write(self, text):
+        raise BrokenPipeError(errno.EPIPE, "Broken pipe")
+
+    def flush(self):
+        raise BrokenPipeError(errno.EPIPE, "Broken pipe")
+
+
+def test_a_failing_stream_records_the_failure_and_drops_the_text():
+    read, write = os.pipe()  # a descriptor of its own: the guard points it at /dev/null after the failure
+    try:
+        s = GuardedStream(_Broken(), "stdout", write)
+        assert s.write("hello\n") == 6 and s.failure.errno == errno.EPIPE
+        s.write("more")
+        s.flush()
+        os.write(write, b"to /dev/null now")
+        os.close(write)
+        assert os.read(read, 100) == b""
+    finally:
+        os.close(read)
+
+
+def test_memory_limit_sees_ulimit_v():
+    """Under ``ulimit -v`` the limit is the address space left, well under the physical memory."""
+    code = (
+        "import resource; resource.setrlimit(resource.RLIMIT_AS, (3 * 2**30, resource.RLIM_INFINITY)); "
+        "from mjconsensus._util.sysmem import memory_limit; print(memory_limit())"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert 0 < int(out) < 3 * 2**30
+    assert memory_limit() <= physical_memory()
