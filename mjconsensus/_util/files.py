@@ -25,6 +25,7 @@ import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import BinaryIO
 
 from mjconsensus._util.signals import shielded
 
@@ -226,7 +227,7 @@ def _open_stream(path: Path, wait: float) -> int:
             time.sleep(0.05)
 
 
-def write_stream(path: str | os.PathLike, source, *, wait: float | None = None) -> None:
+def write_stream(path: str | os.PathLike, source: BinaryIO, *, wait: float | None = None) -> None:
     """Copy the binary file object ``source`` to the stream ``path``, appending, never blocking for long.
 
     A pipe's reader has ``wait`` seconds (default :func:`stream_wait`) to appear and, at every

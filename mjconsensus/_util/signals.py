@@ -44,6 +44,7 @@ EXIT_STATUS = {s: 128 + int(s) for s in STOP_SIGNALS}  # 130, 143, 129: what a s
 
 
 def signal_name(signum: int) -> str:
+    """``"SIGTERM"`` for 15: the name of a signal number (``"signal N"`` for one without a name)."""
     try:
         return signal.Signals(signum).name
     except ValueError:

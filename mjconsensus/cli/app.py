@@ -30,9 +30,20 @@ __all__ = ["main", "build_parser", "COMMANDS"]
 COMMANDS = ("run", "scenarios", "show", "topology", "bench")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = Parser(prog="mjconsensus", description="Consensus of high-order agents under switching directed graphs.")
-    sub = p.add_subparsers(dest="command", parser_class=Parser)
+def version() -> str:
+    """The package's version (a submodule is only ever imported after its package top, which sets it)."""
+    return sys.modules[__name__.split(".")[0]].__version__
+
+
+def build_parser() -> Parser:
+    """The ``mjconsensus`` parser with every subcommand."""
+    p = Parser(
+        prog="mjconsensus",
+        description="Consensus of high-order agents under switching directed graphs.",
+        epilog="Each command has its own --help, e.g. 'mjconsensus run --help'.",
+    )
+    p.add_argument("--version", action="version", version=f"mjconsensus {version()}")
+    sub = p.add_subparsers(dest="command", parser_class=Parser, metavar="COMMAND")
     run.add_parser(sub)
     topology.add_parser(sub)
     bench.add_parser(sub)
@@ -40,16 +51,33 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _usage_of(parser: Parser, argv: list[str]) -> str | None:
+    """The short usage line of the subcommand ``argv`` names (argparse reports some of its errors,
+    such as unrecognized arguments, from the top-level parser)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for word in argv:
+                if word in action.choices:
+                    sub = action.choices[word]
+                    return sub.short_usage() if isinstance(sub, Parser) else None
+    return None
+
+
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
     print(f"mjconsensus: warning: {message}", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``mjconsensus`` command on ``argv`` (default: ``sys.argv[1:]``); returns the exit status."""
     import warnings
 
     with guarded_streams() as streams, warnings.catch_warnings(), _file_size_limit_as_error():
         warnings.showwarning = _one_line_warning  # e.g. the native controller falling back to Python
-        code = _main(argv)
+        exiting = False
+        try:
+            code = _main(argv)
+        except SystemExit as e:  # --help and --version print, then exit as argparse does
+            exiting, code = True, e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
         sys.stdout.flush()
         failed = streams.failed
         if "stdout" in failed:
@@ -59,7 +87,9 @@ def main(argv: list[str] | None = None) -> int:
         failed = streams.failed
     if code == 0 and failed:
         pipe = "stdout" in failed and failed["stdout"].errno == errno.EPIPE
-        return 141 if pipe else 1
+        code = 141 if pipe else 1
+    if exiting:
+        raise SystemExit(code)
     return code
 
 
@@ -81,19 +111,24 @@ def _file_size_limit_as_error():
 def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        try:
+            args = parser.parse_args(argv)
+        except UsageError as e:  # the command line itself: say how it is used
+            e.usage = _usage_of(parser, sys.argv[1:] if argv is None else argv) or e.usage
+            raise
         if args.command is None:
-            raise UsageError(f"a command is needed: {', '.join(COMMANDS)} (see --help)")
+            raise UsageError(f"a command is needed: {', '.join(COMMANDS)}", usage=parser.short_usage())
         return args.handler(args)
     except (UsageError, ScenarioError) as e:
         print(f"mjconsensus: error: {e}", file=sys.stderr)
+        usage = getattr(e, "usage", None)
+        if usage:
+            print(usage, file=sys.stderr)
         return 2
     except KeyboardInterrupt as e:  # a second stop signal where nothing was left to keep, or no handler of ours
         signum = getattr(e, "signum", signal.SIGINT)
         print(f"mjconsensus: stopped by {signal_name(signum)}", file=sys.stderr)
         return EXIT_STATUS.get(signum, 130)
-    except SystemExit as e:  # --help and --version print, then exit
-        return e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
     except MemoryError as e:  # e.g. numpy's "Unable to allocate ..." where the estimate before the run fell short
         print(
             f"mjconsensus: error: out of memory: {' '.join(str(e).split()) or 'an allocation failed'}", file=sys.stderr

@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from mjconsensus.cli.common import UsageError, load_scenario, output_path, positive_float
+from mjconsensus.scenarios.fields import OUTPUT_KEYS  # the output options, and the keys of a file's [outputs]
 
 __all__ = ["add_parser", "cmd_run"]
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add the subcommand of this module to ``sub``."""
     r = sub.add_parser("run", help="simulate a scenario and print a summary")
     r.add_argument("scenario", help="a shipped scenario (see 'mjconsensus scenarios') or a scenario .toml file")
     r.add_argument(
@@ -43,6 +47,15 @@ def add_parser(sub) -> None:
     r.add_argument(
         "--video-fps", type=positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)"
     )
+    # --- the scenario file's [outputs], switched off from the command line ---
+    r.add_argument(
+        "--no-outputs",
+        action="store_true",
+        help="write none of the scenario file's [outputs] (an output option given here is still written)",
+    )
+    for key in OUTPUT_KEYS:
+        r.add_argument(f"--no-{key}", action="store_true", help=f"do not write the scenario file's [outputs] {key}")
+    # ---
     r.add_argument(
         "--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)"
     )
@@ -55,18 +68,25 @@ def add_parser(sub) -> None:
     r.set_defaults(handler=cmd_run)
 
 
-def _fmt_row(v) -> str:
-    return "[" + ", ".join(f"{x: .6g}" for x in v) + "]"
+def _file_outputs(args, sc) -> dict[str, Path]:
+    """The scenario file's ``[outputs]`` that this run writes: none with ``--no-outputs``, and
+    none that ``--no-<key>`` switches off; an option giving a path replaces the file's."""
+    for key in OUTPUT_KEYS:
+        if getattr(args, f"no_{key}") and getattr(args, key) is not None:
+            raise UsageError(f"--no-{key} and --{key} contradict each other: give one of them")
+    if args.no_outputs:
+        return {}
+    return {k: Path(v) for k, v in sc.outputs.items() if k in OUTPUT_KEYS and not getattr(args, f"no_{k}")}
 
 
 def _output_paths(args, sc):
     from mjconsensus.outputs.paths import OutputPaths
 
+    from_file = _file_outputs(args, sc)
+
     def pick(flag, key):
         value = getattr(args, flag)
-        if value is None and key in sc.outputs:
-            value = Path(sc.outputs[key])
-        return value
+        return from_file.get(key) if value is None else value
 
     return OutputPaths(
         summary=pick("summary", "summary"),
@@ -79,16 +99,20 @@ def _output_paths(args, sc):
     )
 
 
-def cmd_run(args) -> int:
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run ``mjconsensus run``; the exit status.
+
+    SIGINT, SIGTERM and SIGHUP from here on: the first stops the simulation (or the video
+    rendering) where it is and what was computed is written; a second stops at once
+    (docs/promises.md).
+    """
     from mjconsensus._util.signals import stop_requests
 
-    # SIGINT, SIGTERM and SIGHUP from here on: the first stops the simulation (or the video
-    # rendering) where it is and what was computed is written; a second stops at once.
     with stop_requests() as stop:
         return _run(args, stop)
 
 
-def _run(args, stop) -> int:
+def _run(args: argparse.Namespace, stop) -> int:
     from mjconsensus._util.progress import progress_hook
     from mjconsensus.outputs.summary import summary
     from mjconsensus.outputs.writers import write_outputs
@@ -98,12 +122,20 @@ def _run(args, stop) -> int:
 
     # --duration/--dt go through the loader, so they are validated like the file's values.
     sc = load_scenario(
-        args.scenario, allow_unproven=args.allow_unproven, overrides={"duration": args.duration, "dt": args.dt}
+        args.scenario,
+        allow_unproven=args.allow_unproven,
+        overrides={"duration": args.duration, "dt": args.dt},
+        options={"duration": "--duration", "dt": "--dt"},
     )
     paths = _output_paths(args, sc)
     engine = args.engine or default_engine(sc)
     if args.controller is not None and engine != "mujoco":
         raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
+    if paths.video is not None and args.video is None and engine != "mujoco":
+        raise UsageError(
+            f"the scenario file's [outputs] video ({paths.video}) renders the MuJoCo arms; this run is on the "
+            f"{engine} engine (--no-video or --no-outputs skips the file's outputs)"
+        )
     try:
         if engine == "mujoco":
             from mjconsensus._util.gl import check_gl_choice
@@ -126,7 +158,7 @@ def _run(args, stop) -> int:
     try:
         with progress_hook(total, enabled=False if args.no_progress else None) as hook:
             try:
-                options = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
+                options: dict[str, Any] = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
                 res = run(sc, engine=engine, progress=hook, **options)
             except ValueError as e:
                 raise UsageError(str(e)) from None
@@ -185,22 +217,47 @@ def _check_memory(sc, engine: str, paths) -> None:
     check_fits(need, discrete=sc.kind == "discrete")
 
 
+SHOWN_AGENTS = 6  # rows of the final-state table; the summary JSON has them all
+
+
+def _table(label: str, columns: list[str], rows: list[list[float]]) -> list[str]:
+    """Rows ``label 1..N`` under labelled columns, at most SHOWN_AGENTS of them."""
+    width = max(12, *(len(c) + 2 for c in columns))
+    lines = [" " * 10 + "".join(f"{c:>{width}}" for c in columns)]
+    for i, row in enumerate(rows[:SHOWN_AGENTS]):
+        lines.append(f"{label} {i + 1:<{9 - len(label)}}" + "".join(f"{x:>{width}.6g}" for x in row))
+    if len(rows) > SHOWN_AGENTS:
+        lines.append(f"... and {len(rows) - SHOWN_AGENTS} more {label}s (every one is in the summary JSON)")
+    return lines
+
+
 def _print_summary(s: dict, unit: str) -> None:
     reached = f"{s['steps']} steps" if unit == "steps" else f"{s['time_reached']:g} s in {s['steps']} steps"
     print(f"{s['scenario']} on {s['engine']}: {s['status']}, {reached}, {s['wall_time_s']:.2f} s wall")
     print(f"spread of the final states (max over components of max_i - min_i): {s['spread']:.3e}")
     if "final_q_link" in s:
-        print("final link angles  [rad]:", _fmt_row(s["final_q_link"]))
-        print("final rotor angles [rad]:", _fmt_row(s["final_q_rotor"]))
+        print("final joint angles and velocities:")
+        cols = ["q_link [rad]", "q_rotor [rad]", "dq_link [rad/s]", "dq_rotor [rad/s]"]
+        keys = ("final_q_link", "final_q_rotor", "final_dq_link", "final_dq_rotor")
+        rows = [list(r) for r in zip(*(s[k] for k in keys))]
+        print("\n".join(_table("arm", cols, rows)))
+        print(
+            f"spread of the link angles {s['spread_q_link']:.3e} rad, of the rotor angles {s['spread_q_rotor']:.3e} rad"
+        )
         tta = s["time_to_agreement_s"]
         print(
             f"time to agreement (link spread < {s['time_to_agreement_tol_rad']:g} rad): "
             + ("not reached" if tta is None else f"{tta:g} s")
         )
     else:
-        print("final state of agent 1:", _fmt_row(s["final_state"][0]))
+        m = len(s["final_state"][0])
+        print(f"final state (x1..x{m} of each agent):")
+        print("\n".join(_table("agent", [f"x{j + 1}" for j in range(m)], s["final_state"])))
     if "final_estimate_error" in s:
-        print(f"largest observer error at the end: {s['final_estimate_error']:.3e}")
+        print(
+            f"largest observer error at the end (max over agents and components of |estimate - x|): "
+            f"{s['final_estimate_error']:.3e}"
+        )
     if "mujoco_warnings" in s:
         raised = {k: v for k, v in s["mujoco_warnings"].items() if v}
         print("MuJoCo warnings:", ", ".join(f"{k}={v}" for k, v in raised.items()) if raised else "none")

@@ -69,6 +69,8 @@ class OutputPaths:
         naming the output.
         """
         given = [(kind, getattr(self, kind)) for kind in OUTPUT_KEYS if getattr(self, kind) is not None]
+        for kind, path in given:
+            _no_nul(path, kind)
         files = [(kind, path) for kind, path in given if not is_stream(path)]
         for i, (kind, path) in enumerate(files):
             for other, other_path in files[:i]:
@@ -106,6 +108,7 @@ def check_output_file(path: Path, kind: str) -> None:
     without blocking and closed; a socket or a block device is refused.
     """
     path = Path(path)
+    _no_nul(path, kind)
     try:
         if path.is_dir():
             raise ValueError(f"{kind} path {path} is a directory; expected a file name")
@@ -119,6 +122,11 @@ def check_output_file(path: Path, kind: str) -> None:
             _probe_folder(folder)
     except OSError as e:
         raise ValueError(f"cannot write the {kind} to {path}: {e.strerror or e}") from None
+
+
+def _no_nul(path: Path, kind: str) -> None:
+    if "\0" in str(path):
+        raise ValueError(f"cannot write the {kind} to {str(path)!r}: a path cannot hold a NUL character")
 
 
 def _nearest_folder(path: Path, kind: str) -> Path:

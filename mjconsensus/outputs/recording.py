@@ -21,6 +21,7 @@ from __future__ import annotations
 import functools
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -28,6 +29,7 @@ import rerun.blueprint as rrb
 
 from mjconsensus._util.files import write_atomic
 from mjconsensus.outputs.scene3d import WORLD, Scene3D, VideoFrames
+from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
 __all__ = ["write_rrd"]
@@ -93,7 +95,7 @@ class _Writer:
         name: str,
         color,
         width: float = 1.5,
-        interpolation: str | None = None,
+        interpolation: Any = None,  # an rr.components.InterpolationModeLike, e.g. "StepAfter"
     ) -> None:
         self.rec.log(
             path, rr.SeriesLines(names=name, colors=color, widths=width, interpolation_mode=interpolation), static=True
@@ -106,6 +108,7 @@ class _Writer:
 
 def _log_robot(w: _Writer, scenario, tr: Trajectory, rows: np.ndarray) -> dict[str, list[str]]:
     """Per-arm series; returns the entity paths of each view."""
+    assert tr.joints is not None  # a robot trajectory has its joints
     t = tr.times[rows]
     derived = {"torque": tr.torques, "xbar": tr.states @ np.asarray(scenario.gains.K2, float), "u": tr.inputs}
     views: dict[str, list[str]] = {}
@@ -274,7 +277,7 @@ def _log_scene(w: _Writer, scene: Scene3D, times: np.ndarray, rows: np.ndarray) 
             leaf = f"{leaf}_{k}"
         leaves[g.body].add(leaf)
         path = f"{entity[g.body]}/{leaf}"
-        w.rec.log(path, rr.Transform3D(translation=g.pos, quaternion=_xyzw(g.quat)), static=True)
+        w.rec.log(path, rr.Transform3D(translation=g.pos, quaternion=rr.Quaternion(xyzw=_xyzw(g.quat))), static=True)
         w.rec.log(path, _geom_archetype(g, 0.75 * extent + 1.0), static=True)
     index = w.index(times[rows])
     for name in used:
@@ -335,7 +338,7 @@ def _blueprint(views: dict[str, list[str]], *, eye: dict | None, camera: str | N
         rrb.TimeSeriesView(name=title, contents=paths, axis_x=link, plot_legend=rrb.PlotLegend(visible=True))
         for title, paths in views.items()
     ]
-    left = []
+    left: list[rrb.View] = []
     if eye is not None:
         left.append(rrb.Spatial3DView(name="Arms (MuJoCo)", origin="world", eye_controls=rrb.EyeControls3D(**eye)))
     if camera is not None:
@@ -409,8 +412,8 @@ def _log_all(rec, scenario, tr, scene, scene_times, frames, max_rate_hz) -> None
 
 
 def write_rrd(
-    path,
-    scenario,
+    path: str | Path,
+    scenario: Scenario,
     trajectory: Trajectory,
     *,
     scene: Scene3D | None = None,

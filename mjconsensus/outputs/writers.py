@@ -1,5 +1,8 @@
 """Everything a run writes besides what it prints: summary JSON, rerun recording, figure, video.
 
+Each writer puts its file in place whole or not at all (:func:`~mjconsensus._util.files.atomic_output`):
+it creates the missing folders of its path, and removes them again if the write fails.
+
 All of it is made from the run's :class:`~mjconsensus.simulation.runner.RunResult`; nothing is
 re-simulated. Runs that stopped early (diverged, interrupted) write the same outputs up to
 the time they reached.
@@ -58,7 +61,7 @@ def write_recording(
     tr = result.trajectory
     world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
     scene = None
-    if world is not None:
+    if world is not None and qpos is not None:  # a MuJoCo run: its bodies' poses
         from mjconsensus.outputs.video import scene_from_qpos
 
         rows = sample_rows(tr.times, SCENE_RATE_HZ)
@@ -94,7 +97,7 @@ def render_video(
 
     tr = result.trajectory
     world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
-    if world is None:
+    if world is None or qpos is None:
         raise ValueError("a video needs a run of the mujoco engine (robot arms)")
     rows = sample_rows(tr.times, fps)
     w, h = size
@@ -173,7 +176,7 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
     oom = tr.extra.get("out_of_memory")
     frames: list[VideoFrames] = []  # rendered once, written to the MP4 and, if asked for, into the recording
 
-    def video() -> None:
+    def video(path: Path) -> None:
         total = len(sample_rows(tr.times, paths.video_fps))
         got = render_video(res, fps=paths.video_fps, size=paths.video_size, progress=paths.progress, stop=stop)
         if len(got.times) < total:
@@ -181,15 +184,15 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
                 f"the video has the first {len(got.times)} of {total} frames (up to t = {got.times[-1]:g} s)"
             )
         frames.append(got)
-        write_video(res, paths.video, fps=paths.video_fps, frames=got)
+        write_video(res, path, fps=paths.video_fps, frames=got)
 
-    writers = {
-        "summary": lambda: write_summary(res, paths.summary, data=summary_data),
+    writers: dict[str, Callable[[Path], object]] = {  # each called with its (given) path
+        "summary": lambda path: write_summary(res, path, data=summary_data),
         "video": video,
-        "rrd": lambda: write_recording(
-            res, paths.rrd, frames=frames[0] if frames else None, max_rate_hz=paths.rrd_max_rate_hz
+        "rrd": lambda path: write_recording(
+            res, path, frames=frames[0] if frames else None, max_rate_hz=paths.rrd_max_rate_hz
         ),
-        "plot": lambda: write_figure(res, paths.plot),
+        "plot": lambda path: write_figure(res, path),
     }
     wanted = [kind for kind in ORDER if getattr(paths, kind) is not None]
     kind: str | None = None
@@ -204,7 +207,7 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
                     failed[kind] = f"could not write the {kind} to {getattr(paths, kind)}: {oom}"
                     continue
                 try:
-                    writers[kind]()
+                    writers[kind](getattr(paths, kind))
                     written[kind] = getattr(paths, kind)
                 except (OSError, ValueError, RuntimeError, MemoryError) as e:
                     failed[kind] = f"could not write the {kind} to {getattr(paths, kind)}: {one_line(e)}"

@@ -23,11 +23,13 @@ import os
 import platform
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from mjconsensus.scenarios.fields import MAX_AGENTS  # the cap on a scenario's agents applies to the scaling rows too
+from mjconsensus.scenarios.types import RobotScenario
 
 # MuJoCo, dm_control and the engine are imported where they are used, so that building the
 # command's parser (which adds the bench options) stays cheap.
@@ -36,6 +38,10 @@ __all__ = ["run_bench", "format_table", "random_arborescence_graphs", "random_sc
 
 # The issue's targets: ratio to raw physics of the same N (RK4, dt = 1 ms, 2-core machine).
 TARGETS = {"example1_controlled": 1.5, "example1_controlled_recording": 1.7, "n1000_controlled": 1.3}
+# The run length (simulated s) each target is meant for: the defaults of `mjconsensus bench`. A shorter
+# run spends a larger share on fixed costs (building the trajectory, the recording's file), so its
+# ratio is reported but not judged against the target.
+TARGET_MIN_DURATION_S = {"example1_controlled": 60.0, "example1_controlled_recording": 60.0, "n1000_controlled": 1.0}
 ACCURACY_TOL_RAD = 1e-5
 
 
@@ -67,13 +73,12 @@ def random_arborescence_graphs(n: int, *, n_graphs: int = 3, extra_edges: int | 
     return graphs
 
 
-def random_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int = 0):
+def random_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int = 0) -> RobotScenario:
     """Example 1's arms and gains, ``n`` of them, random start, on a random UJQSC schedule.
 
     Dwell times are random multiples of ``dt`` in [50 dt, 150 dt] (a :class:`RandomSchedule`).
     """
     from mjconsensus.scenarios.examples import example1
-    from mjconsensus.scenarios.types import RobotScenario
     from mjconsensus.theory.schedules import RandomSchedule
 
     base = example1(duration=duration, dt=dt)
@@ -181,6 +186,7 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
     else:
         rows["controlled_recording"] = _row(rec, raw, n_steps, sc.n_agents)
     rows["reference"] = _row(ref, raw, n_steps, sc.n_agents)
+    assert traj is not None and ref_traj is not None  # repeat >= 1
     diff = np.abs(traj.joints - ref_traj.joints)
     return {
         "n_arms": sc.n_agents,
@@ -218,6 +224,7 @@ def _bench_arms(n: int, duration: float, repeat: int, controller: str, log) -> d
         ctrl.append(t)
         log(f"N = {n} repetition {r + 1}/{repeat}: raw {raw[-1]:.3f} s, controlled {ctrl[-1]:.3f} s")
     nnz = [int(np.count_nonzero(g.weights)) for g in sc.schedule.graphs]
+    assert traj is not None  # repeat >= 1
     return {
         "n_arms": n,
         "steps": n_steps,
@@ -238,7 +245,7 @@ def run_bench(
     arms: tuple[int, ...] = (5, 50, 500, 1000),
     arms_duration: float = 1.0,
     controller: str = "auto",
-    log=None,
+    log: Callable[[str], None] | None = None,
 ) -> dict:
     """Run every row once per repetition and return the results (see the module docstring).
 
@@ -287,11 +294,22 @@ def run_bench(
         },
         "example1": ex1,
         "scaling": scaling,
-        "targets": {
-            k: {"ratio": v, "max_ratio": TARGETS[k], "met": None if v is None else bool(v <= TARGETS[k])}
-            for k, v in checks.items()
-        },
+        "targets": {k: _judge(k, v, arms_duration if k.startswith("n") else duration) for k, v in checks.items()},
     }
+
+
+def _judge(name: str, ratio: float | None, duration: float) -> dict:
+    """A target's verdict: ``met`` is None when the ratio is missing or the run too short to judge."""
+    out: dict = {"ratio": ratio, "max_ratio": TARGETS[name], "met": None, "min_duration_s": TARGET_MIN_DURATION_S[name]}
+    if ratio is None:
+        out["not_judged"] = "no ratio (the row did not run)"
+    elif duration < TARGET_MIN_DURATION_S[name]:
+        out["not_judged"] = (
+            f"the target is for runs of at least {TARGET_MIN_DURATION_S[name]:g} s; this one is {duration:g} s"
+        )
+    else:
+        out["met"] = bool(ratio <= TARGETS[name])
+    return out
 
 
 def format_table(res: dict) -> str:
@@ -327,7 +345,7 @@ def format_table(res: dict) -> str:
         )
     lines.append("Targets (ratio to raw physics):")
     for k, t in res["targets"].items():
-        verdict = "n/a" if t["met"] is None else ("met" if t["met"] else "NOT met")
+        verdict = f"not judged: {t['not_judged']}" if t["met"] is None else ("met" if t["met"] else "NOT met")
         ratio = "n/a" if t["ratio"] is None else f"{t['ratio']:.3f}"
         lines.append(f"  {k:<32}{ratio:>8} <= {t['max_ratio']:g}: {verdict}")
     return "\n".join(lines)

@@ -10,6 +10,7 @@ import threading
 import time
 
 import pytest
+from scenario_texts import CHAIN
 from test_cli_core import assert_one_line_error
 
 from mjconsensus._util import gl
@@ -63,6 +64,13 @@ def test_an_os_error_while_checking_a_path_is_one_line(make, needle, tmp_path, c
     (tmp_path / "loop").symlink_to(tmp_path / "loop")
     path = make(tmp_path)
     assert_one_line_error(capsys, main(["run", "example3", "--summary", str(path)]), "the summary", needle)
+
+
+def test_a_nul_character_in_a_file_s_output_path_is_one_line(tmp_path, capsys, no_run):
+    path = tmp_path / "s.toml"
+    path.write_text(CHAIN + '\n[outputs]\nsummary = "a\\u0000b.json"\n')
+    err = assert_one_line_error(capsys, main(["run", str(path)]), "cannot write the summary to 'a\\x00b.json'")
+    assert "a path cannot hold a NUL character" in err
 
 
 def test_an_os_error_on_the_scenario_path_is_one_line(capsys):
@@ -129,7 +137,9 @@ def test_a_full_device_is_a_failed_output_not_a_failed_run(tmp_path, capsys):
 
 def test_a_duration_shorter_than_one_step_is_refused_on_the_command_line(capsys, no_run):
     code = main(["run", "example2", "--duration", "1e-12"])
-    assert_one_line_error(capsys, code, "duration (overridden): expected a whole number of steps of dt = 0.01 s")
+    assert_one_line_error(
+        capsys, code, "--duration 1e-12: expected a whole number of steps of dt = 0.01 s, at least one"
+    )
 
 
 def test_run_refuses_a_duration_shorter_than_one_step():

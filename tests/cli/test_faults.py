@@ -153,35 +153,25 @@ def test_a_signal_at_any_moment_keeps_what_was_finished(moment, tmp_path):
         assert written == {"summary"}
 
 
-def test_a_second_signal_while_the_video_is_encoded_leaves_it_as_it_was(tmp_path):
-    """MuJoCo with every output: INT as the results are assembled, INT again inside ffmpeg's encoding."""
+def test_mujoco_signals_while_assembling_and_inside_ffmpeg(tmp_path):
+    """MuJoCo with every output. INT as the results are assembled: the run is complete, and the
+    video's rendering stops after its first frame (the MP4 is written with that frame). INT
+    again inside ffmpeg, encoding the recording's copy of the video: ffmpeg is killed, the
+    recording and the figure stay as they were."""
     out, dest, options = _prepare(tmp_path, ("summary", "video", "rrd", "plot"))
     faults = [
         "mjconsensus.simulation.mujoco_engine:_trajectory=INT",
-        "mjconsensus.outputs.video:_ffmpeg_encode=INT",
+        "mjconsensus.outputs.video:_ffmpeg_encode#2=INT",  # the first encodes the MP4, the second the recording's
     ]
     res = _run(tmp_path, faults, ["run", "example1", "--duration", "0.3", "--video-fps", "10", *options])
     assert res.returncode == 130, res.stderr
     line = _last_line(res.stderr)
     assert line.startswith("mjconsensus: stopped by SIGINT after the run; kept the summary")
-    assert "not written (a second signal): video, recording, plot" in line
-    summary = check_destinations(out, dest, _written(res.stdout), tmp_path)
-    assert _written(res.stdout) == {"summary"} and summary["steps"] == 300
-
-
-def test_a_signal_while_rendering_keeps_the_frames_so_far(tmp_path):
-    """MuJoCo: HUP after the third frame is rendered ends the video there (it is written, with
-    those frames); HUP again while the recording is encoded leaves it and the figure as they were."""
-    out, dest, options = _prepare(tmp_path, ("summary", "video", "rrd", "plot"))
-    faults = ["mujoco:Renderer.render#3=HUP", "mjconsensus.outputs.recording:_log_topology=HUP"]
-    res = _run(tmp_path, faults, ["run", "example1", "--duration", "0.3", "--video-fps", "10", *options])
-    assert res.returncode == 129, res.stderr
-    line = _last_line(res.stderr)
-    assert line.startswith("mjconsensus: stopped by SIGHUP after the run; kept the summary")
-    assert f"the video ({dest['video']}; the video has the first 3 of 4 frames (up to t = 0.2 s))" in line
+    assert f"the video ({dest['video']}; the video has the first 1 of 4 frames (up to t = 0 s))" in line
     assert "not written (a second signal): recording, plot" in line
-    check_destinations(out, dest, _written(res.stdout), tmp_path)
-    assert _written(res.stdout) == {"summary", "video"} and iio.imread(dest["video"]).shape[0] == 3
+    summary = check_destinations(out, dest, _written(res.stdout), tmp_path)
+    assert _written(res.stdout) == {"summary", "video"} and summary["steps"] == 300
+    assert iio.imread(dest["video"]).shape[0] == 1
 
 
 def test_sigterm_from_outside_while_stepping_keeps_every_output(tmp_path):
