@@ -93,9 +93,13 @@ def shielded() -> Iterator[None]:
     """A second stop signal inside this block raises :class:`StopNow` only when the block ends.
 
     For the few statements that must not be cut in two: a rename into place, removing a
-    temporary file. Nested blocks are fine.
+    temporary file. Nested blocks are fine. Signal handlers run in the main thread only, so in
+    any other thread (a pool of workers writing files) this does nothing.
     """
     global _shield_depth, _pending
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
     _shield_depth += 1
     try:
         yield

@@ -138,3 +138,15 @@ def test_a_second_signal_during_the_rename_waits_for_it(tmp_path, monkeypatch):
     with stop_requests() as stop, pytest.raises(StopNow):
         write_atomic(dest, b"new")
     assert stop.count == 2 and dest.read_text() == "new" and _listing(tmp_path) == ["s.json"]
+
+
+def test_writers_in_threads_never_mix_their_files(tmp_path):
+    """Several threads replacing one file (a pool of workers): it is always one of their files, whole."""
+    dest = tmp_path / "table.bin"
+    blobs = [bytes([k]) * 300_000 for k in range(8)]
+    threads = [threading.Thread(target=write_atomic, args=(dest, blob)) for blob in blobs]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert dest.read_bytes() in blobs and _listing(tmp_path) == ["table.bin"]
