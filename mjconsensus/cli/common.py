@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
 
+from mjconsensus._util.files import names_directory
 from mjconsensus.scenarios.loader import resolve
 from mjconsensus.scenarios.types import Scenario
 
-__all__ = ["UsageError", "Parser", "positive_float", "positive", "load_scenario"]
+__all__ = ["UsageError", "Parser", "positive_float", "positive", "output_path", "load_scenario"]
 
 
 class UsageError(Exception):
@@ -66,6 +68,16 @@ def positive(kind: type) -> Callable[[str], Any]:
         return v
 
     return parse
+
+
+def output_path(text: str) -> Path:
+    """An argparse type: the path of a file to write. One that names a folder (``out/``) is refused
+    here, since ``Path`` would drop the trailing ``/``."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a file name, got an empty string")
+    if names_directory(text):
+        raise argparse.ArgumentTypeError(f"expected a file name, got {text!r}, which names a folder")
+    return Path(text)
 
 
 def load_scenario(

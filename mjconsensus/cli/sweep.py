@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
+from mjconsensus._util.files import write_atomic
+from mjconsensus._util.signals import EXIT_STATUS, signal_name
 from mjconsensus.cli.common import UsageError, positive, positive_float
 
 __all__ = ["add_parsers", "cmd_sweep", "cmd_sweep_report"]
@@ -103,8 +106,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if outcome.counts.get("error"):
         print(f"mjconsensus: {outcome.counts['error']} cases raised: see their message column", file=sys.stderr)
     if outcome.interrupted:
-        print("mjconsensus: interrupted; run again with --resume to finish the sweep", file=sys.stderr)
-        return 130
+        signum = outcome.stopped_by or signal.SIGINT
+        print(
+            f"mjconsensus: stopped by {signal_name(signum)}; every finished case is in {outcome.out}: run again with "
+            "--resume to finish the sweep",
+            file=sys.stderr,
+        )
+        return EXIT_STATUS.get(signum, 130)
     return 0
 
 
@@ -141,7 +149,7 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
         raise UsageError(str(e)) from None
     print(text, end="")
     if args.table is not None:
-        args.table.write_text(text)
+        write_atomic(args.table, text.encode())
         print(f"table written to {args.table}")
     if args.out is not None:
         print(f"figure written to {write_figure(fig, args.out)}")
@@ -167,6 +175,6 @@ def _bench(args: argparse.Namespace) -> int:
     if args.json is not None:
         import json
 
-        args.json.write_text(json.dumps(report, indent=2) + "\n")
+        write_atomic(args.json, (json.dumps(report, indent=2) + "\n").encode())
         print(f"JSON written to {args.json}")
     return 0

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from mjconsensus._util.files import names_directory
+from mjconsensus._util.sysmem import format_bytes, memory_limit
 from mjconsensus.scenarios.fields import (
     KINDS,
     MAX_AGENTS,
@@ -215,14 +217,38 @@ def read_observer(ctx: Ctx, raw: Any, kind: str, m: int, A: np.ndarray) -> tuple
     return C, K
 
 
+DENSE_WORK_MATRICES = 3  # the peak of loading besides the graphs: 2.1 more N x N matrices (measured), and a margin
+
+
+def graphs_memory(n: int, count: int) -> int:
+    """Bytes that loading ``count`` graphs on ``n`` agents needs at its peak: each graph is a dense
+    ``n x n`` float64 weight matrix, and the checks (Laplacians, unions) work in about
+    :data:`DENSE_WORK_MATRICES` more of them."""
+    return (count + DENSE_WORK_MATRICES) * n * n * 8
+
+
 def read_graphs(ctx: Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
-    """The graphs in ``sigma``'s numbering: each table is one graph, or a generated family of ``split``."""
+    """The graphs in ``sigma``'s numbering, as :class:`~mjconsensus.theory.graphs.Digraph` objects:
+    each table is one graph, or a generated family of ``split`` (:mod:`mjconsensus.theory.families`).
+
+    Their memory (:func:`graphs_memory`) is checked against what this process may use
+    (:func:`~mjconsensus._util.sysmem.memory_limit`) before any matrix is allocated.
+    """
     if not isinstance(raw, list) or not raw or not all(isinstance(g, dict) for g in raw):
         ctx.expect(
             "graphs",
             "one or more [[graphs]] tables, each with edges = [[receiver, sender], ...] or generate = 'ring', "
             "'star' or 'random'",
             raw,
+        )
+    count = sum(_tables_graphs(g) for g in raw)
+    need, limit = graphs_memory(n, count), memory_limit()
+    if limit is not None and need > limit:
+        ctx.error(
+            "graphs",
+            f"expected graphs that fit in memory: {count} graphs on {n} agents are dense {n} x {n} "
+            f"weight matrices, about {format_bytes(need)} while loading, more than the {format_bytes(limit)} "
+            "this process may use; use fewer agents or fewer graphs",
         )
     out: list[Digraph] = []
     for k, g in enumerate(raw):
@@ -272,6 +298,12 @@ def blame_dt(ctx: Ctx, path: str, what: str, v: Any, dt: float) -> None:
     if "dt" in ctx.overridden and not ctx._touched(path):
         what = what.removeprefix("a ").removeprefix("an ")
         ctx.error("dt", f"dt = {dt:g} s does not divide the scenario's {what} of {describe_value(v)} s ({path})")
+
+
+def _tables_graphs(g: dict) -> int:
+    """How many graphs a ``[[graphs]]`` table makes (a family's ``split``), for the memory check."""
+    split = g.get("split", 1) if "generate" in g else 1
+    return split if isinstance(split, int) and not isinstance(split, bool) and split >= 1 else 1
 
 
 _FAMILY_FIELDS = {"ring": (), "star": (), "random": ("seed", "edges_per_agent")}
@@ -450,7 +482,11 @@ def read_schedule(
         ctx.expect("schedule.max_dwell", f"a maximum dwell time >= min_dwell = {lo:g} {unit}", t.get("max_dwell"))
     groups = source_groups(union(graphs).weights)
     if len(groups) != 1:
-        text = " and ".join("{" + ", ".join(str(i + 1) for i in g) + "}" for g in groups)
+        shown = [
+            "{" + ", ".join(map(str, (i + 1 for i in g[:10]))) + (", ..." if len(g) > 10 else "") + "}"
+            for g in groups[:5]
+        ]
+        text = " and ".join(shown) + (f" and {len(groups) - 5} more groups" if len(groups) > 5 else "")
         ctx.error(
             "schedule",
             "expected graphs whose union has a root (a random schedule visits them all; without a "
@@ -538,5 +574,7 @@ def read_outputs(ctx: Ctx, raw: Any) -> dict[str, str]:
             v = ctx.string(f"outputs.{key}", t.get(key))
             if not v.strip():
                 ctx.expect(f"outputs.{key}", "a non-empty path", v)
+            if names_directory(v):
+                ctx.expect(f"outputs.{key}", "a file name (a path ending in '/' names a folder)", v)
             out[key] = v
     return out

@@ -42,9 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from mjconsensus._util.files import read_text
 from mjconsensus.scenarios.fields import Ctx, ScenarioError, Table
-from mjconsensus.scenarios.loader import from_document, scenario_file, with_overrides
+from mjconsensus.scenarios.loader import from_document, read_input, scenario_file, with_overrides
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.scenarios.writer import dumps
 from mjconsensus.simulation.runner import default_engine
@@ -147,7 +146,8 @@ def load_sweep(path: str | Path, *, fixed: Mapping[str, Any] | None = None) -> S
     for a quick run); a field that is an axis of the sweep is refused.
     """
     path = Path(path)
-    return loads_sweep(read_text(path, "sweep", SweepError), file=str(path), folder=path.parent, fixed=fixed)
+    text = read_input(path, str(path), kind="sweep", error=SweepError, missing=SweepError)
+    return loads_sweep(text, file=str(path), folder=path.parent, fixed=fixed)
 
 
 def loads_sweep(
@@ -189,10 +189,11 @@ def loads_sweep(
 
     base_path = _base_file(ctx, base, Path(folder))
     try:
-        base_text = base_path.read_text(encoding="utf-8")
+        base_text = read_input(base_path, str(base_path))
+    except ScenarioError as e:
+        raise SweepError(str(e), file=file, field="base") from None
+    try:
         base_doc = tomllib.loads(base_text)
-    except (OSError, UnicodeDecodeError) as e:
-        raise SweepError(f"cannot read the base scenario {base_path}: {e}", file=file, field="base") from None
     except tomllib.TOMLDecodeError as e:
         raise SweepError(f"{base_path}: TOML syntax error: {e}", file=file, field="base") from None
 

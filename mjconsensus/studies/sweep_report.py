@@ -25,6 +25,7 @@ import numpy as np
 import pyarrow as pa
 from matplotlib.figure import Figure
 
+from mjconsensus._util.files import atomic_output
 from mjconsensus.studies.sweep_run import METADATA_KEY, read_results
 
 __all__ = [
@@ -242,11 +243,11 @@ def _heatmap(fig, ax, t, x, y, metric, xpos, xticks, label) -> None:
 
 
 def write_figure(fig: Figure, path: str | Path) -> Path:
-    """Save as PNG, PDF or SVG (by the extension) to ``path``."""
+    """Save as PNG, PDF or SVG (by the extension) to ``path``, whole or not at all."""
     from mjconsensus.outputs.figures import plot_format
 
     path = Path(path)
     fmt = plot_format(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format=fmt, dpi=130)
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format=fmt, dpi=130)
     return path

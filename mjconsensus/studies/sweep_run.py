@@ -41,6 +41,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from mjconsensus._util.files import atomic_output, temporary_name_pattern
+from mjconsensus._util.signals import shielded, stop_requests
 from mjconsensus.studies.sweep import Case, Sweep, canonical, case_scenario, package_version
 
 __all__ = [
@@ -293,32 +295,35 @@ class ResultsFile:
         self._pending = _part_files(self.parts)
 
     def add(self, row: dict) -> None:
-        """Keep ``row`` and write it to its own part file at once."""
+        """Keep ``row`` and write it to its own part file at once (whole or not at all)."""
         self.rows[row["case_id"]] = row
-        name = f"{row['case']:08d}-{row['case_id']}.parquet"
-        tmp = self.parts / f".{name}.{os.getpid()}.tmp"
-        pq.write_table(pa.Table.from_pylist([row], schema=self.schema), tmp)
-        os.replace(tmp, self.parts / name)
-        self._pending.append(self.parts / name)
+        part = self.parts / f"{row['case']:08d}-{row['case_id']}.parquet"
+        with atomic_output(part) as tmp:
+            pq.write_table(pa.Table.from_pylist([row], schema=self.schema), tmp)
+        self._pending.append(part)
 
     def compact(self) -> None:
-        """Write every row kept into ``<out>`` (temporary name, then renamed), then drop the merged parts."""
+        """Write every row kept into ``<out>`` (whole or not at all: a temporary file synced and renamed
+        into place, :func:`~mjconsensus._util.files.atomic_output`), then drop the merged parts."""
         table = pa.Table.from_pylist(sorted(self.rows.values(), key=lambda r: r["case"]), schema=self.schema)
-        tmp = self.out.with_name(f".{self.out.name}.{os.getpid()}.tmp")
-        pq.write_table(table, tmp)
-        os.replace(tmp, self.out)
+        with atomic_output(self.out) as tmp:
+            pq.write_table(table, tmp)
         for part in self._pending:
             with contextlib.suppress(FileNotFoundError):
                 part.unlink()
         self._pending = []
 
     def close(self, *, remove_parts: bool) -> None:
-        """Release the lock; ``remove_parts``: remove the (merged, empty) parts folder too."""
-        self._lock.close()
+        """Release the lock; ``remove_parts``: remove the (merged) parts folder too, with what a
+        killed writer left half-written beside the table and in it (this one holds the lock)."""
         if remove_parts:
+            stale = [*self.out.parent.glob(temporary_name_pattern(self.out)), *self.parts.glob(".*.tmp*")]
+            for path in [*stale, self.parts / ".lock"]:
+                with contextlib.suppress(OSError):
+                    path.unlink()
             with contextlib.suppress(OSError):
-                (self.parts / ".lock").unlink()
                 self.parts.rmdir()
+        self._lock.close()
 
 
 # ---------------------------------------------------------------- the command's driver
@@ -330,7 +335,8 @@ class ClusterLost(RuntimeError):
 
 @dataclass(frozen=True)
 class SweepOutcome:
-    """What a sweep did: ``counts`` of rows by status in the file, cases ``ran`` now, ``interrupted``."""
+    """What a sweep did: ``counts`` of rows by status in the file, cases ``ran`` now, ``interrupted``
+    (by the signal ``stopped_by``: Ctrl-C, SIGTERM, SIGHUP)."""
 
     out: Path
     total: int
@@ -338,6 +344,7 @@ class SweepOutcome:
     ran: int
     counts: dict[str, int]
     interrupted: bool
+    stopped_by: int | None
     elapsed_s: float
     workers: int
     rows: list[dict] = field(default_factory=list, repr=False)
@@ -414,8 +421,8 @@ def run_sweep(
     """Run the cases of ``sweep`` not yet in ``out`` and write the table (module docstring).
 
     ``ValueError`` (one line) for an output that cannot be written or resumed, or a scheduler
-    that cannot be reached. Ctrl-C stops it with every finished case written
-    (``interrupted=True``).
+    that cannot be reached. Ctrl-C, SIGTERM or SIGHUP stop it with every finished case written
+    (``interrupted=True``; the cases running are cancelled).
     """
     from distributed import as_completed
 
@@ -436,6 +443,7 @@ def run_sweep(
     done_before = len(sweep.cases) - len(todo)
     t0 = time.perf_counter()
     interrupted, failures, n_workers, compacted = False, 0, 0, False
+    stopped_by: int | None = None
     try:
         if todo:
             with dask_client(scheduler=scheduler, workers=workers) as client:
@@ -453,25 +461,35 @@ def run_sweep(
                     futures.append(client.submit(run_case, case_task(sweep, case), key=key, pure=False))
                 last = time.monotonic()
                 try:
-                    with count_bar(len(todo), enabled=progress, desc="sweep") as tick:
-                        for future in as_completed(futures):
-                            result = _future_result(future)
-                            failures += result["status"] == "error"
-                            results.add(table_row(schema, cases[future.key], result))
-                            future.release()
-                            tick(failures)
+                    with count_bar(len(todo), enabled=progress, desc="sweep") as tick, stop_requests() as stop:
+                        pending = as_completed(futures)
+                        while not pending.is_empty() and not stop():  # polled, so that a request is seen at once
+                            batch = pending.next_batch(block=False)
+                            if not batch:
+                                time.sleep(0.05)
+                            for future in batch:
+                                result = _future_result(future)
+                                failures += result["status"] == "error"
+                                with shielded():  # a part file is renamed into place whole
+                                    results.add(table_row(schema, cases[future.key], result))
+                                future.release()
+                                tick(failures)
                             if time.monotonic() - last > compact_every_s:
-                                results.compact()
+                                with shielded():
+                                    results.compact()
                                 last = time.monotonic()
-                except KeyboardInterrupt:
-                    interrupted = True
-                    client.cancel(futures)
+                        stopped_by = stop.signum
+                except KeyboardInterrupt as e:  # a second request, or Ctrl-C where no handler of ours is installed
+                    stopped_by = getattr(e, "signum", signal.SIGINT)
                 except (OSError, TimeoutError, ClusterLost) as e:  # CommClosedError is an OSError
                     results.compact()
                     raise ClusterLost(
                         f"the Dask cluster failed ({' '.join(str(e).split()) or type(e).__name__}); the "
                         f"{len(results.rows)} finished cases are in {out}: run again with --resume"
                     ) from None
+                if stopped_by is not None:
+                    interrupted = True
+                    client.cancel(futures)
         results.compact()
         compacted = True
     finally:
@@ -486,6 +504,7 @@ def run_sweep(
         ran=len(results.rows) - done_before,
         counts=counts,
         interrupted=interrupted,
+        stopped_by=stopped_by,
         elapsed_s=time.perf_counter() - t0,
         workers=n_workers,
         rows=sorted(results.rows.values(), key=lambda r: r["case"]),

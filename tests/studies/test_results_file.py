@@ -118,3 +118,23 @@ def test_a_finished_sweep_resumed_runs_nothing(sweep, tmp_path):
     outcome = run_sweep(sweep, out, resume=True, progress=False)  # no cluster is started for no case
     assert outcome.ran == 0 and outcome.done_before == 3 and outcome.workers == 0
     assert pq.read_table(out).to_pylist() == rows
+
+
+def test_what_a_killed_writer_left_half_written_is_cleared_when_the_sweep_completes(sweep, tmp_path):
+    out = tmp_path / "r.parquet"
+    schema, rows = _rows(sweep)
+    first = ResultsFile(out, schema, resume=False)
+    first.add(rows[0])
+    first._lock.close()  # killed while writing a part and the table: their temporary files stay
+    half_part = tmp_path / "r.parquet.parts" / ".00000001-x.parquet.k3j2.tmp.parquet"
+    half_table = tmp_path / ".r.parquet.9f8e.tmp.parquet"
+    half_part.write_bytes(b"PAR1")
+    half_table.write_bytes(b"PAR1")
+    assert read_results(out).to_pylist() == rows[:1]  # a half-written file is not a part
+    again = ResultsFile(out, schema, resume=True)
+    for row in rows[1:]:
+        again.add(row)
+    again.compact()
+    again.close(remove_parts=True)
+    assert pq.read_table(out).to_pylist() == rows
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["arms.toml", "r.parquet", "sweep.toml"]

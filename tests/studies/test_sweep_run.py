@@ -37,6 +37,11 @@ def _table(path) -> list[dict]:
     return read_results(path).to_pylist()
 
 
+def _parts(folder) -> int:
+    """Finished cases in a parts folder (not the temporary files being written there)."""
+    return len([p for p in folder.glob("*.parquet") if not p.name.startswith(".")])
+
+
 def _without_timing(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
 
@@ -110,7 +115,7 @@ def test_a_worker_killed_mid_sweep_loses_no_case(cluster, tmp_path):
     thread.start()
     parts = tmp_path / "r.parquet.parts"
     deadline = time.monotonic() + 60
-    while len(list(parts.glob("*.parquet"))) < 2 and time.monotonic() < deadline:
+    while _parts(parts) < 2 and time.monotonic() < deadline:
         time.sleep(0.02)
     victim = _processing_worker(cluster)
     os.kill(victim, signal.SIGKILL)
@@ -133,7 +138,7 @@ def test_resume_after_a_killed_sweep_runs_only_what_is_missing(cluster, tmp_path
     proc = subprocess.Popen(argv, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     parts = tmp_path / "r.parquet.parts"
     deadline = time.monotonic() + 90
-    while len(list(parts.glob("*.parquet"))) < 3 and time.monotonic() < deadline and proc.poll() is None:
+    while _parts(parts) < 3 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.01)
     os.killpg(proc.pid, signal.SIGKILL)  # the command and anything it started
     proc.wait()
@@ -225,3 +230,24 @@ def test_the_command_and_its_report(cluster, tmp_path, capsys):
     ):
         assert_one_line_error(capsys, main(["sweep-report", str(out), *bad]), needle)
     assert_one_line_error(capsys, main(["sweep-report", str(tmp_path / "none.parquet")]), "no such results file")
+
+
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_stopped_sweep_keeps_every_finished_case(cluster, tmp_path, signum, status):
+    path = write_sweep(tmp_path, mujoco_cases(10, 10.0))
+    out = tmp_path / "r.parquet"
+    argv = [sys.executable, "-m", "mjconsensus", "sweep", str(path), "--out", str(out), "--no-progress"]
+    argv += ["--scheduler", cluster.scheduler.address]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    parts = tmp_path / "r.parquet.parts"
+    deadline = time.monotonic() + 90
+    while _parts(parts) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.01)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == status, err
+    assert f"stopped by {signal.Signals(signum).name}; every finished case is in {out}: run again with --resume" in err
+    assert "Traceback" not in err
+    rows = pq.read_table(out).to_pylist()  # merged into the table, which is whole
+    assert 2 <= len(rows) < 10 and not parts.exists()
+    assert {r["status"] for r in rows} == {"completed"}
