@@ -310,8 +310,9 @@ def simulate_mujoco(
         except KeyboardInterrupt:
             status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
     for text in texts:  # warnings that did not stop the run (e.g. a full contact buffer)
+        text = in_arm_numbering(text, world)
         if text not in message:
-            warnings.warn(f"MuJoCo: {in_arm_numbering(text, world)}", RuntimeWarning, stacklevel=2)
+            warnings.warn(f"MuJoCo: {text}", RuntimeWarning, stacklevel=2)
     n = done + 1
     gidx[done] = graph_at_step(scenario.schedule, done, dt)  # the step that would come next
     rows: slice | np.ndarray = slice(0, n)

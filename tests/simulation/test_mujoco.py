@@ -1,5 +1,7 @@
 """The MuJoCo demo of Example 1: the plant is the paper's plant, and consensus is reached."""
 
+import warnings
+
 import mujoco
 import numpy as np
 import pytest
@@ -159,7 +161,8 @@ def test_mujoco_warning_texts_go_into_the_message_not_the_log(caplog):
     before = mujoco.get_mju_user_warning()
     q0 = scenarios.example1().q0.copy()
     q0[0, 1] = 1e300  # the first step overflows: BADQVEL
-    with np.errstate(over="ignore", invalid="ignore"):
+    with np.errstate(over="ignore", invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("error")  # the texts are in the message: none is warned about again
         traj, _ = simulate_mujoco(replace(scenarios.example1(duration=0.1), q0=q0))
     assert traj.status == "diverged"
     assert "MuJoCo warned BADQVEL" in traj.message and "QVEL" in traj.message.split("(", 1)[1]  # MuJoCo's text
