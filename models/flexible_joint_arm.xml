@@ -3,8 +3,15 @@
      A rotor and a link turn on coaxial hinges about the base's y axis; they are coupled only by
      a torsional spring, the fixed tendon `spring` (length q_link - q_rotor, stiffness k, rest
      length 0). The motor drives the rotor. At q_link = 0 the link hangs straight down.
-     The inertial values here are placeholders: mjconsensus writes the scenario's M, L, I, J, k
-     into the model before compiling (see mjconsensus/arms.py). No contacts. -->
+     The inertial values here are placeholders: mjconsensus writes the scenario's M, L, I, J, k,
+     and the [plant] section's damping, friction, armature and motor range, into the model before
+     compiling (mjconsensus/simulation/arms_world.py, arm_model). No contacts.
+
+     The sensor `link_angle` is the link's encoder: what an arm measures with
+     [sensing] measure = "link_angle". The four `observer_<k>` actuators carry no force (zero
+     gain); their activations are the arm's observer state s = (s1, s2, s3, s4), integrated by
+     MuJoCo's integrator together with the arm (act_dot = ctrl, which the control callback sets
+     to ds/dt). They are removed when no observer runs. -->
 <mujoco model="flexible_joint_arm">
   <compiler angle="radian" autolimits="true"/>
 
@@ -20,6 +27,10 @@
       </default>
       <default class="mount_visual">
         <geom type="box" rgba="0.35 0.35 0.38 1"/>
+      </default>
+      <default class="observer">
+        <general dyntype="integrator" gaintype="fixed" gainprm="0" biastype="none" ctrllimited="false"
+                 actlimited="false"/>
       </default>
     </default>
   </default>
@@ -49,7 +60,15 @@
     </fixed>
   </tendon>
 
+  <sensor>
+    <jointpos name="link_angle" joint="link"/>
+  </sensor>
+
   <actuator>
-    <motor name="motor" joint="rotor" gear="1"/>
+    <motor name="motor" joint="rotor" gear="1" ctrllimited="false"/>
+    <general name="observer_1" class="observer" joint="link"/>
+    <general name="observer_2" class="observer" joint="link"/>
+    <general name="observer_3" class="observer" joint="link"/>
+    <general name="observer_4" class="observer" joint="link"/>
   </actuator>
 </mujoco>

@@ -20,9 +20,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mjconsensus.scenarios.robot_effects import (
+    ControllerTiming,
+    EffectError,
+    Network,
+    Plant,
+    Sensing,
+    plant_arms,
+    timing_problem,
+)
 from mjconsensus.theory.gains import ChainGains, DiscreteGains, canonical_transform
 from mjconsensus.theory.graphs import Digraph
-from mjconsensus.theory.robot import RobotParams
+from mjconsensus.theory.robot import ArmParams, RobotParams
 from mjconsensus.theory.schedules import Schedule
 
 __all__ = [
@@ -84,9 +93,21 @@ def graphs_from_edges(n: int, edge_lists) -> tuple[Digraph, ...]:
 
 @dataclass(frozen=True, eq=False)
 class RobotScenario:
-    """N flexible-joint arms under the state-feedback protocol via feedback linearisation.
+    """N flexible-joint arms under the consensus protocol via feedback linearisation.
 
     ``q0`` is ``(N, 4)``: ``(q_link, dq_link, q_rotor, dq_rotor)`` in rad and rad/s.
+
+    The ideal run of the paper (state feedback, Theorem 1) unless these say otherwise
+    (:mod:`mjconsensus.scenarios.robot_effects`, docs/robots.md):
+      sensing: what each controller measures; ``measure = "link_angle"`` runs an observer.
+      K3: ``(4,)`` the observer gain (``ds/dt = (A + K3 C) s + B u - K3 y``, ``C = e1``), given
+        exactly when ``sensing.measure == "link_angle"``.
+      s0: ``(N, 4)`` initial estimates, or None: each arm's first measured link angle, then zeros.
+      controller, network, plant: sampling and actuation delay; message delay and loss; the
+        simulated arms' damping, friction, armature, motor saturation and parameter mismatch.
+      arms: one :class:`RobotParams` per arm when the arms are not alike (``params`` is then
+        arm 1's, and all share its gravity); None: every arm is ``params``. Each arm's
+        controller uses its own arm's nominal values.
     """
 
     name: str
@@ -103,7 +124,15 @@ class RobotScenario:
     engine: str | None = None
     outputs: dict = field(default_factory=dict)
     unproven: tuple[str, ...] | None = None
+    sensing: Sensing = field(default_factory=Sensing)
+    K3: np.ndarray | None = None
+    s0: np.ndarray | None = None
+    controller: ControllerTiming = field(default_factory=ControllerTiming)
+    network: Network = field(default_factory=Network)
+    plant: Plant = field(default_factory=Plant)
+    arms: tuple[RobotParams, ...] | None = None
     kind: str = field(default="robot", init=False)
+    simulated_arms: tuple[RobotParams, ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n, _ = _leading(self, "q0", 4)
@@ -116,10 +145,63 @@ class RobotScenario:
             )
         if self.torque_limit is not None and not self.torque_limit > 0:
             raise ValueError(f"RobotScenario {self.name!r}: torque_limit must be positive, got {self.torque_limit}")
+        for name, cls in (
+            ("sensing", Sensing),
+            ("controller", ControllerTiming),
+            ("network", Network),
+            ("plant", Plant),
+        ):
+            if not isinstance(getattr(self, name), cls):
+                raise TypeError(f"RobotScenario {self.name!r}: {name} must be a {cls.__name__}")
+        if self.sensing.observer and self.K3 is None:
+            raise EffectError("observer", 'missing: sensing.measure = "link_angle" needs an observer gain K3')
+        if self.K3 is not None:
+            if not self.sensing.observer:
+                raise EffectError(
+                    "observer", 'expected no observer: the arms measure their joints (sensing.measure = "joints")'
+                )
+            _array(self, "K3", (4,))
+        if self.s0 is not None:
+            if self.K3 is None:
+                raise EffectError("initial.estimate", "expected no initial estimate: no observer runs")
+            _array(self, "s0", (n, 4))
+        if self.arms is not None:
+            arms = tuple(self.arms)
+            if len(arms) != n or not all(isinstance(a, RobotParams) for a in arms):
+                raise ValueError(f"RobotScenario {self.name!r}: arms must be {n} RobotParams, one per arm")
+            if arms[0] != self.params:
+                raise ValueError(f"RobotScenario {self.name!r}: params must be arm 1's, arms[0]")
+            if any(a.gravity != self.params.gravity for a in arms):
+                raise EffectError("agent.gravity", "expected one gravity for all arms (they share one world)")
+            object.__setattr__(self, "arms", arms)
+        problem = timing_problem(self.controller, self.network, self.dt, self.schedule)
+        if problem is not None:
+            raise problem
+        object.__setattr__(self, "simulated_arms", plant_arms(self.nominal_arms, self.plant))
 
     @property
     def n_agents(self) -> int:
         return self.q0.shape[0]
+
+    @property
+    def observer(self) -> bool:
+        """An observer runs: the arms measure their link angle only."""
+        return self.K3 is not None
+
+    @property
+    def nominal_arms(self) -> tuple[RobotParams, ...]:
+        """Each arm's ``[agent]`` values: what its controller assumes."""
+        return self.arms if self.arms is not None else (self.params,) * self.n_agents
+
+    @property
+    def arm_params(self) -> ArmParams:
+        """The nominal values side by side (``(N,)`` arrays), for the robot formulas."""
+        return ArmParams.of(self.nominal_arms)
+
+    @property
+    def plant_params(self) -> ArmParams:
+        """The simulated arms' values (the nominal ones unless ``plant.mismatch``)."""
+        return ArmParams.of(self.simulated_arms)
 
 
 @dataclass(frozen=True, eq=False)

@@ -7,6 +7,7 @@ its names are prefixed ``arm_<i>/`` with ``i = 1..N`` (the paper's numbering).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -15,6 +16,7 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
+from mjconsensus.scenarios.robot_effects import Plant
 from mjconsensus.theory.robot import RobotParams
 
 __all__ = ["model_path", "arm_model", "build_world", "ArmsWorld", "ARM_SPACING_M", "MOUNT_HEIGHT_M"]
@@ -37,12 +39,20 @@ def model_path(name: str) -> Path:
     return p
 
 
-def arm_model(params: RobotParams, *, name: str = "arm") -> mjcf.RootElement:
+OBSERVER_STATES = 4  # observer_1..observer_4 in the arm's MJCF: one activation per component of s
+
+
+def arm_model(
+    params: RobotParams, *, plant: Plant | None = None, observer: bool = False, name: str = "arm"
+) -> mjcf.RootElement:
     """One arm with the scenario's physical parameters written into it.
 
     Link: mass M with its centre at distance L below the axis, inertia I about the axis
     (so ``I - M L^2`` about the centre of mass). Rotor: inertia J about the axis, centre
     of mass on the axis (gravity exerts no torque on it). Spring: tendon stiffness k.
+    ``plant`` (the ``[plant]`` section): joint damping and dry friction on link and rotor,
+    rotor armature, and the motor's control range (``ctrllimited``) for a saturating motor.
+    ``observer``: keep the four zero-force observer actuators (removed otherwise).
     """
     arm = mjcf.from_path(str(model_path("flexible_joint_arm.xml")))
     arm.model = name
@@ -57,23 +67,60 @@ def arm_model(params: RobotParams, *, name: str = "arm") -> mjcf.RootElement:
     rotor = arm.find("body", "rotor")
     rotor.inertial.diaginertia = (params.rotor_inertia,) * 3
     arm.find("tendon", "spring").stiffness = params.stiffness
+    plant = Plant() if plant is None else plant
+    for joint in ("link", "rotor"):
+        j = arm.find("joint", joint)
+        j.damping = plant.damping
+        j.frictionloss = plant.frictionloss
+    arm.find("joint", "rotor").armature = plant.armature
+    if plant.saturates:
+        motor = arm.find("actuator", "motor")
+        motor.ctrllimited = True
+        motor.ctrlrange = (-plant.torque_saturation, plant.torque_saturation)
+    if not observer:
+        for k in range(1, OBSERVER_STATES + 1):
+            arm.find("actuator", f"observer_{k}").remove()
     return arm
 
 
-def build_world(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator: str = "RK4") -> mjcf.RootElement:
-    """The scene with ``n_arms`` arms attached to mount sites in a row along x."""
+def _per_arm(params: RobotParams | Sequence[RobotParams], n_arms: int) -> tuple[RobotParams, ...]:
+    if isinstance(params, RobotParams):
+        return (params,) * int(n_arms)
+    arms = tuple(params)
+    if len(arms) != n_arms:
+        raise ValueError(f"expected one RobotParams per arm ({n_arms}), got {len(arms)}")
+    if len({a.gravity for a in arms}) > 1:
+        raise ValueError("the arms share one world, so they must have one gravity")
+    return arms
+
+
+def build_world(
+    params: RobotParams | Sequence[RobotParams],
+    n_arms: int,
+    *,
+    dt: float = 1e-3,
+    integrator: str = "RK4",
+    plant: Plant | None = None,
+    observer: bool = False,
+) -> mjcf.RootElement:
+    """The scene with ``n_arms`` arms attached to mount sites in a row along x.
+
+    ``params``: one :class:`RobotParams` for all arms or one per arm (arm 1 first); ``plant``
+    and ``observer`` as in :func:`arm_model`.
+    """
     if int(n_arms) != n_arms or n_arms < 1:
         raise ValueError(f"n_arms must be a positive integer, got {n_arms!r}")
+    arms = _per_arm(params, int(n_arms))
     scene = mjcf.from_path(str(model_path("scene.xml")))
     scene.option.timestep = dt
     scene.option.integrator = integrator
-    scene.option.gravity = (0.0, 0.0, -params.gravity)
+    scene.option.gravity = (0.0, 0.0, -arms[0].gravity)
     x0 = -(n_arms - 1) * ARM_SPACING_M / 2
     for i in range(1, int(n_arms) + 1):
         site = scene.worldbody.add(
             "site", name=f"mount_{i}", pos=(x0 + (i - 1) * ARM_SPACING_M, 0, MOUNT_HEIGHT_M), size=(0.01,)
         )
-        site.attach(arm_model(params, name=f"arm_{i}"))
+        site.attach(arm_model(arms[i - 1], plant=plant, observer=observer, name=f"arm_{i}"))
     if n_arms > 5:  # pull the camera back so a long row stays in view
         cam = scene.find("camera", "front")
         cam.pos = (0.0, -8.6 * n_arms / 5, 1.5)
@@ -88,6 +135,9 @@ class ArmsWorld:
       model, data: the compiled ``mujoco.MjModel`` / ``mujoco.MjData``.
       physics: the dm_control ``mjcf.Physics`` they belong to.
       link_qpos, rotor_qpos, link_dof, rotor_dof, actuator: ``(N,)`` int index arrays.
+      link_sensor: ``(N,)`` address in ``sensordata`` of each arm's link-angle sensor.
+      observer_act, observer_ctrl: ``(N,)`` the address in ``act`` and the actuator (``ctrl``)
+        index of each arm's ``observer_1``, its four states being consecutive; None without observers.
     """
 
     mjcf_model: mjcf.RootElement
@@ -99,10 +149,23 @@ class ArmsWorld:
     link_dof: np.ndarray
     rotor_dof: np.ndarray
     actuator: np.ndarray
+    link_sensor: np.ndarray
+    observer_act: np.ndarray | None = None
+    observer_ctrl: np.ndarray | None = None
 
     @classmethod
-    def create(cls, params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator: str = "RK4") -> ArmsWorld:
-        scene = build_world(params, n_arms, dt=dt, integrator=integrator)
+    def create(
+        cls,
+        params: RobotParams | Sequence[RobotParams],
+        n_arms: int,
+        *,
+        dt: float = 1e-3,
+        integrator: str = "RK4",
+        plant: Plant | None = None,
+        observer: bool = False,
+    ) -> ArmsWorld:
+        """Build and compile the world (arguments as in :func:`build_world`)."""
+        scene = build_world(params, n_arms, dt=dt, integrator=integrator, plant=plant, observer=observer)
         physics = mjcf.Physics.from_mjcf_model(scene)
         m, d = physics.model.ptr, physics.data.ptr
         # A diverging run must stop with a message, not be reset silently.
@@ -112,6 +175,13 @@ class ArmsWorld:
             return np.array([mujoco.mj_name2id(m, kind, f"arm_{i}/{suffix}") for i in range(1, n_arms + 1)])
 
         jl, jr = ids(mujoco.mjtObj.mjOBJ_JOINT, "link"), ids(mujoco.mjtObj.mjOBJ_JOINT, "rotor")
+        obs_act = obs_ctrl = None
+        if observer:
+            first = [ids(mujoco.mjtObj.mjOBJ_ACTUATOR, f"observer_{k}") for k in range(1, OBSERVER_STATES + 1)]
+            act = np.stack([m.actuator_actadr[a] for a in first], axis=1)
+            if not (np.all(np.diff(act, axis=1) == 1) and np.all(np.diff(np.stack(first, axis=1), axis=1) == 1)):
+                raise RuntimeError("the observer actuators of an arm did not compile to consecutive states")
+            obs_act, obs_ctrl = act[:, 0].copy(), first[0].copy()
         return cls(
             scene,
             physics,
@@ -122,7 +192,26 @@ class ArmsWorld:
             link_dof=m.jnt_dofadr[jl].copy(),
             rotor_dof=m.jnt_dofadr[jr].copy(),
             actuator=ids(mujoco.mjtObj.mjOBJ_ACTUATOR, "motor"),
+            link_sensor=m.sensor_adr[ids(mujoco.mjtObj.mjOBJ_SENSOR, "link_angle")].copy(),
+            observer_act=obs_act,
+            observer_ctrl=obs_ctrl,
         )
+
+    @classmethod
+    def for_scenario(cls, scenario, *, dt: float | None = None, integrator: str | None = None) -> ArmsWorld:
+        """The world a robot scenario runs in: its simulated arms, ``[plant]``, and observers if any."""
+        return cls.create(
+            scenario.simulated_arms,
+            scenario.n_agents,
+            dt=scenario.dt if dt is None else dt,
+            integrator=scenario.integrator if integrator is None else integrator,
+            plant=scenario.plant,
+            observer=scenario.observer,
+        )
+
+    @property
+    def has_observers(self) -> bool:
+        return self.observer_act is not None
 
     @property
     def n_arms(self) -> int:

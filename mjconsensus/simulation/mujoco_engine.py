@@ -1,18 +1,30 @@
-"""Example 1 in MuJoCo: the consensus torque applied by a control callback.
+"""Robot arms in MuJoCo: the consensus torque applied by a control callback.
 
-The callback runs at every RK4 stage (MuJoCo calls ``mjcb_control`` from each forward
-pass), reads the joints by name-bound indices, and applies, for every arm, the
-feedback-linearising torque for the high-order protocol ``u_i`` of the active graph, using
-the same functions as the reference (:func:`~mjconsensus.protocols.state_feedback`,
-:func:`~mjconsensus.robot.linearising_torque`). The active graph is set between steps from
-an integer step count, so it is constant within each step and switches exactly at each
+MuJoCo calls ``mjcb_control`` in every forward pass, so at every RK4 stage, after the position
+and velocity stages and before the actuators' dynamics (MuJoCo's ``mj_forwardSkip``). The
+callback reads each arm by name-bound indices and applies, for every arm, the
+feedback-linearising torque for the high-order protocol ``u_i`` of the active graph, using the
+same functions as the reference (:func:`~mjconsensus.theory.protocols.state_feedback`,
+:func:`~mjconsensus.theory.robot.linearising_torque`). The active graph is set between steps
+from an integer step count, so it is constant within each step and switches exactly at each
 switching instant.
 
-Two interchangeable controllers compute that torque: :class:`ConsensusController`, the
-readable numpy version in a Python callback, and :class:`~mjconsensus.native.NativeController`,
+What a physical arm adds (:mod:`mjconsensus.scenarios.robot_effects`, docs/robots.md) is in the
+same callback: with ``measure = "link_angle"`` the arm's ``jointpos`` sensor gives ``y_i`` and
+each arm's observer state ``s_i`` lives in the activations of four zero-force actuators with
+integrator dynamics (``act_dot = ctrl``): the callback sets their ``ctrl`` to ``ds_i/dt``, which
+MuJoCo's ``mj_fwdActuation`` then turns into ``act_dot`` in the same forward pass, so RK4
+integrates the observers with the arms, stage by stage. RK4's later stages skip the sensors,
+so a controller that evaluates at every stage refreshes them (``mj_sensorPos``). Sampling,
+actuation and network delays, message loss, noise and quantisation follow
+:mod:`mjconsensus.simulation.control_plan`.
+
+Two interchangeable controllers compute all this: :class:`ConsensusController`, the readable
+numpy version in a Python callback, and :class:`~mjconsensus.simulation.native.NativeController`,
 the same formulas compiled to C and installed as a native callback, with a C loop that steps
-a whole dwell interval, checks for divergence and records ``qpos``/``qvel`` after every step
-(see ``simulate_mujoco(controller=...)``).
+many steps, checks for divergence and records ``qpos``/``qvel``/``act`` after every step
+(see ``simulate_mujoco(controller=...)``). Both record, at the first stage of every step,
+the torque they apply, ``u`` and the measured link angle.
 """
 
 from __future__ import annotations
@@ -29,15 +41,17 @@ from mjconsensus._util.signals import ctrl_c_flag
 from mjconsensus.scenarios.types import INTEGRATORS as INTEGRATOR_NAMES
 from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.simulation.arms_world import ArmsWorld
+from mjconsensus.simulation.control_plan import ControlPlan, Draws, first_sample, quantise
 from mjconsensus.simulation.trajectory import Trajectory
-from mjconsensus.theory.protocols import apply_by_graph, state_feedback
-from mjconsensus.theory.robot import RobotParams, linearising_torque, state_from_joints, torque_limit_reason
+from mjconsensus.theory.protocols import observer_derivative, state_feedback
+from mjconsensus.theory.robot import joints_from_state, linearising_torque, state_from_joints, torque_limit_reason
 from mjconsensus.theory.schedules import graph_at_step, step_segments
 from mjconsensus.theory.schedules import n_steps as schedule_steps
 
 __all__ = [
     "control_callback",
     "ConsensusController",
+    "ControllerRecords",
     "simulate_mujoco",
     "make_controller",
     "CONTROLLERS",
@@ -66,36 +80,162 @@ def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None]) -> Ite
         mujoco.set_mjcb_control(None)
 
 
-class ConsensusController:
-    """The callback body: protocol ``u`` of the active graph, then the linearising torque.
+class ControllerRecords:
+    """What a controller records at the first stage of each step ``k``, row ``k`` (``(rows, N)``).
 
-    ``graph`` (an index into ``laplacians``) is set by the stepping loop between steps.
-    ``max_abs_torque`` keeps the largest torque applied since the last reset.
+    ``torque``: the torque applied (after saturation), ``u``: the protocol input it realises,
+    ``measured``: the link angle as the controller measured it (noise, quantisation, held between
+    samples). ``recorded``: rows written so far (steps ``0 .. recorded - 1``).
     """
 
-    def __init__(self, world: ArmsWorld, params: RobotParams, K1, K2, laplacians):
-        self.world = world
-        self.params = params
-        self.K1 = np.asarray(K1, float)
-        self.K2 = np.asarray(K2, float)
+    def __init__(self, rows: int, n: int):
+        self.torque = np.full((rows, n), np.nan)
+        self.u = np.full((rows, n), np.nan)
+        self.measured = np.full((rows, n), np.nan)
+        self.recorded = 0
+
+
+class ConsensusController:
+    """The callback body, readable: measure, estimate, exchange, protocol ``u``, linearising torque.
+
+    Built from a :class:`~mjconsensus.simulation.control_plan.ControlPlan`. The stepping loop
+    sets ``graph`` (an index into the plan's Laplacians) between steps and calls
+    :meth:`begin_step` before each step, :meth:`prepare` before a run of steps (it fetches
+    their random draws). ``max_abs_torque`` is the largest torque asked for since construction,
+    ``peak_applied`` the largest applied (after the motor's saturation).
+    """
+
+    def __init__(self, world: ArmsWorld, plan: ControlPlan, records: ControllerRecords | None = None):
+        if plan.observer and not getattr(world, "has_observers", False):
+            raise ValueError("the plan runs observers, the world has no observer actuators")
+        self.world, self.plan = world, plan
+        self.K1, self.K2 = plan.K1, plan.K2
+        n = plan.n
         # Sparse for many arms, so a step costs O(edges), not O(N^2); dense is quicker for a few.
-        self.laplacians = [
-            sparse.csr_matrix(L, dtype=float) if np.shape(L)[0] > 64 else np.asarray(L, float) for L in laplacians
-        ]
+        self.laplacians = [sparse.csr_matrix(L) if n > 64 else L for L in plan.laplacians]
+        self.records = records
+        self.draws = Draws(plan)
         self.graph = 0
+        self.step = 0
+        self.stage = 0
         self.max_abs_torque = 0.0
+        self.peak_applied = 0.0
         self.error: BaseException | None = None
         self.interrupted = False
+        self.tau_applied = np.zeros(n)
+        self.u_applied = np.zeros(n)
+        self.y = np.zeros(n)
+        self._noise = self._lost = None
+        self._draw_base = 0
+        d_net, d_act = plan.network_delay, plan.actuation_delay
+        self._sent = np.full((d_net + 1, n), np.nan)  # broadcast K2 x_j, one row per sample, a ring
+        self._last = np.full(plan.n_edges, np.nan)  # last message received on each edge; NaN: none yet
+        self._fifo = np.zeros((d_act + 1, 2, n))  # (torque, u) computed at each sample, a ring
+        self.messages_sent = 0
+        self.messages_lost = 0
+        if plan.observer:
+            self._act = world.observer_act[:, None] + np.arange(4)
+            self._obs_ctrl = world.observer_ctrl[:, None] + np.arange(4)
+            self._A, self._B, self._C = plan.chain
 
+    # --- driven by the stepping loop --------------------------------------------------------
+    def prepare(self, first_step: int, stop_step: int) -> None:
+        """Fetch the draws of the samples taken on steps ``first_step .. stop_step - 1``."""
+        a, b = first_sample(first_step, self.plan.period), first_sample(stop_step, self.plan.period)
+        self._noise, self._lost = self.draws.take(a, b)
+        self._draw_base = a
+
+    def begin_step(self, k: int) -> None:
+        self.step, self.stage = k, 0
+
+    def measure_link_angles(self, true_angles: np.ndarray, sample: int) -> np.ndarray:
+        """What the encoders read at ``sample``: the angles plus noise, quantised."""
+        y = np.array(true_angles, dtype=float)
+        if self._noise is not None:
+            y = y + self.plan.noise_std * self._noise[sample - self._draw_base][:, 0]
+        return quantise(y, self.plan.angle_step)
+
+    # --- the protocol ------------------------------------------------------------------------
     def torque(self, q1, dq1, q2, dq2) -> np.ndarray:
-        x = state_from_joints(q1, dq1, q2, dq2, self.params)
+        """The ideal torque for exactly measured joints and an ideal network (``(N,)`` arrays)."""
+        p = self.plan.nominal
+        x = state_from_joints(q1, dq1, q2, dq2, p)
         u = state_feedback(x, self.laplacians[self.graph], self.K1, self.K2)
-        return linearising_torque(q1, dq1, q2, dq2, u, self.params)
+        return linearising_torque(q1, dq1, q2, dq2, u, p)
+
+    def _measure(self, m, d, sample: int, first: bool):
+        """``(x, joints, y)``: the agent states the protocol uses, the joints the torque uses, the link angles."""
+        w, plan = self.world, self.plan
+        if plan.observer:
+            if not first:  # RK4's later stages do not compute sensors: read the encoder at this stage
+                mujoco.mj_sensorPos(m, d)
+            y = self.measure_link_angles(d.sensordata[w.link_sensor], sample)
+            s = d.act[self._act]
+            return s, tuple(joints_from_state(s, plan.nominal).T), y
+        q = [d.qpos[w.link_qpos], d.qvel[w.link_dof], d.qpos[w.rotor_qpos], d.qvel[w.rotor_dof]]
+        if self._noise is not None:
+            noise = self._noise[sample - self._draw_base]
+            q = [q[c] + plan.noise_std * noise[:, c] for c in range(4)]
+        q[0], q[2] = quantise(q[0], plan.angle_step), quantise(q[2], plan.angle_step)
+        return state_from_joints(*q, plan.nominal), tuple(q), q[0]
+
+    def _exchange(self, xbar: np.ndarray, sample: int) -> None:
+        """Broadcast ``K2 x_i``; deliver, on each edge, the message sent ``network_delay`` samples ago."""
+        delay = self.plan.network_delay
+        self._sent[sample % (delay + 1)] = xbar
+        if sample < delay:
+            return
+        sent = self._sent[(sample - delay) % (delay + 1)][self.plan.edges[:, 1]]
+        if self._lost is None:
+            self._last = sent
+        else:
+            lost = self._lost[sample - self._draw_base]
+            self._last = np.where(lost, self._last, sent)
+            self.messages_lost += int(lost.sum())
+        self.messages_sent += self.plan.n_edges
+
+    def _coupling(self, xbar: np.ndarray) -> np.ndarray:
+        """``sum_j alpha^{ij} (xbar_i - xbar_j)`` over the active graph, ``xbar_j`` the last message received."""
+        e = self.plan.graph_edges[self.graph]
+        received = self._last[e.edge]
+        have = ~np.isnan(received)
+        rows = e.receivers[have]
+        return np.bincount(rows, e.weights[have] * (xbar[rows] - received[have]), minlength=self.plan.n)
+
+    def _evaluate(self, m, d, sample: int, first: bool) -> None:
+        plan = self.plan
+        x, joints, y = self._measure(m, d, sample, first)
+        if plan.ideal_network:
+            u = state_feedback(x, self.laplacians[self.graph], self.K1, self.K2)
+        else:
+            xbar = x @ self.K2
+            if first:
+                self._exchange(xbar, sample)
+            u = x @ self.K1 - self._coupling(xbar)
+        tau = linearising_torque(*joints, u, plan.nominal)
+        peak = float(np.max(np.abs(tau)))
+        if not peak <= self.max_abs_torque:  # also catches NaN
+            self.max_abs_torque = peak
+        self.y = y
+        if plan.continuous:
+            self.tau_applied, self.u_applied = tau, u
+            return
+        delay = plan.actuation_delay
+        self._fifo[sample % (delay + 1)] = (tau, u)
+        if sample >= delay:
+            self.tau_applied, self.u_applied = self._fifo[(sample - delay) % (delay + 1)]
 
     def __call__(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        w = self.world
+        plan, w = self.plan, self.world
+        first = self.stage == 0
+        self.stage += 1
         try:
-            tau = self.torque(d.qpos[w.link_qpos], d.qvel[w.link_dof], d.qpos[w.rotor_qpos], d.qvel[w.rotor_dof])
+            if plan.continuous or (first and self.step % plan.period == 0):
+                self._evaluate(m, d, self.step // plan.period, first)
+            tau = self.tau_applied
+            if plan.observer:
+                ds = observer_derivative(d.act[self._act], self.u_applied, self.y, plan.K3, self._A, self._B, self._C)
+                d.ctrl[self._obs_ctrl] = ds
         except KeyboardInterrupt:  # Ctrl-C landed in here: the stepping loop re-raises it after this step
             self.interrupted = True
             return
@@ -103,9 +243,14 @@ class ConsensusController:
             self.error = e
             tau = np.full(w.n_arms, np.nan)
         d.ctrl[w.actuator] = tau
-        peak = float(np.max(np.abs(tau)))
-        if not peak <= self.max_abs_torque:  # also catches NaN
-            self.max_abs_torque = peak
+        applied = np.clip(tau, -plan.saturation, plan.saturation)  # what MuJoCo's ctrlrange lets through
+        peak = float(np.max(np.abs(applied)))
+        if not peak <= self.peak_applied:
+            self.peak_applied = peak
+        r = self.records
+        if first and r is not None and self.step < len(r.torque):
+            r.torque[self.step], r.u[self.step], r.measured[self.step] = applied, self.u_applied, self.y
+            r.recorded = self.step + 1
 
 
 @contextlib.contextmanager
@@ -147,7 +292,7 @@ def _divergence_reason(ctrl: ConsensusController, d: mujoco.MjData, torque_limit
     bad = [name for i, name in _FATAL_WARNINGS if d.warning[i].number]
     if bad:
         return "MuJoCo warned " + ", ".join(bad)
-    if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+    if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.act))):
         return "the state became non-finite"
     if not np.isfinite(ctrl.max_abs_torque):
         return "the torque became non-finite"
@@ -162,12 +307,12 @@ CONTROLLERS = ("auto", "native", "python")
 _CHUNK_ARM_STEPS = 20_000
 
 
-def make_controller(kind: str, world: ArmsWorld, params: RobotParams, K1, K2, laplacians):
+def make_controller(kind: str, world: ArmsWorld, plan: ControlPlan, records: ControllerRecords | None = None):
     """``(controller, name)`` for ``kind`` in :data:`CONTROLLERS`.
 
     ``"auto"`` is the native (compiled) controller if it can be built here, else the Python
     one with a ``RuntimeWarning`` saying why; ``"native"`` raises
-    :class:`~mjconsensus.native.NativeUnavailable` instead of falling back.
+    :class:`~mjconsensus.simulation.native.NativeUnavailable` instead of falling back.
     """
     if kind not in CONTROLLERS:
         raise ValueError(f"unknown controller {kind!r}; expected one of {', '.join(CONTROLLERS)}")
@@ -175,24 +320,39 @@ def make_controller(kind: str, world: ArmsWorld, params: RobotParams, K1, K2, la
         from mjconsensus.simulation.native import NativeController, NativeUnavailable
 
         try:
-            return NativeController(world, params, K1, K2, laplacians), "native"
+            return NativeController(world, plan, records), "native"
         except NativeUnavailable as e:
             if kind == "native":
                 raise
             warnings.warn(
                 f"native controller unavailable, using the (much slower) Python one: {e}", RuntimeWarning, stacklevel=3
             )
-    return ConsensusController(world, params, K1, K2, laplacians), "python"
+    return ConsensusController(world, plan, records), "python"
 
 
-def _check_world(world: ArmsWorld, n_arms: int, dt: float, integrator: str) -> None:
+def _check_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrator: str) -> None:
     opt = world.model.opt
-    if world.n_arms != n_arms:
-        raise ValueError(f"world has {world.n_arms} arms, the scenario {n_arms}")
+    if world.n_arms != scenario.n_agents:
+        raise ValueError(f"world has {world.n_arms} arms, the scenario {scenario.n_agents}")
     if opt.timestep != dt:
         raise ValueError(f"world has timestep {opt.timestep:g} s, expected dt = {dt:g} s")
     if opt.integrator != INTEGRATORS[integrator]:
         raise ValueError(f"world integrates with {mujoco.mjtIntegrator(opt.integrator).name}, expected {integrator}")
+    if world.has_observers != scenario.observer:
+        have = "has" if world.has_observers else "has no"
+        raise ValueError(
+            f"world {have} observer actuators, the scenario {'runs' if scenario.observer else 'runs no'} observers"
+        )
+
+
+def _initial_estimates(ctrl, world: ArmsWorld, plan: ControlPlan) -> np.ndarray:
+    """``s_i(0)``: the plan's, else each arm's first measured link angle (sample 0) and zeros."""
+    if plan.s0 is not None:
+        return plan.s0
+    s0 = np.zeros((plan.n, 4))
+    ctrl.prepare(0, 1)
+    s0[:, 0] = ctrl.measure_link_angles(world.data.sensordata[world.link_sensor], 0)
+    return s0
 
 
 def simulate_mujoco(
@@ -205,21 +365,25 @@ def simulate_mujoco(
     controller: str = "auto",
     world: ArmsWorld | None = None,
 ) -> tuple[Trajectory, dict[str, int]]:
-    """Run Example 1 (or any :class:`RobotScenario`) in MuJoCo.
+    """Run a :class:`RobotScenario` in MuJoCo (Example 1, or arms with the effects of docs/robots.md).
 
     Returns the trajectory sampled at every step (``joints``, ``states`` = the paper's ``x``
-    computed from the joints, ``inputs`` = protocol ``u``, ``torques``) and MuJoCo's warning
-    counts. A diverging run (non-finite state, a MuJoCo BADQ*/BADCTRL/INERTIA warning, a torque
-    above ``scenario.torque_limit``) stops at once and the trajectory up to the last good
-    sample is returned with ``status="diverged"``; Ctrl-C gives ``status="interrupted"``.
+    computed from the true joints with the nominal model, ``estimates`` = the observers' ``s``
+    if they run, and what the controller recorded at the first stage of each step: ``inputs``
+    = ``u``, ``torques`` = the torque applied, ``measured`` = the measured link angle) and
+    MuJoCo's warning counts. A diverging run (non-finite state, a MuJoCo
+    BADQ*/BADCTRL/INERTIA warning, a torque asked for above ``scenario.torque_limit``) stops at
+    once and the trajectory up to the last good sample is returned with ``status="diverged"``;
+    Ctrl-C gives ``status="interrupted"``.
 
     ``controller``: ``"native"`` computes the torque in compiled C installed as MuJoCo's
-    native callback and steps whole dwell intervals in C; ``"python"`` runs
-    :class:`ConsensusController` in a Python callback, one ``mj_step`` per Python call;
-    ``"auto"`` (default) is native where it can be built, else Python. Both give the same
-    trajectory to rounding. ``world``: an :class:`ArmsWorld` to reuse (reset to ``q0``);
-    it must have the scenario's arms, ``dt`` and integrator. ``trajectory.extra`` names the
-    controller used (``"controller"``).
+    native callback and steps in C; ``"python"`` runs :class:`ConsensusController` in a Python
+    callback, one ``mj_step`` per Python call; ``"auto"`` (default) is native where it can be
+    built, else Python. Both give the same trajectory to rounding. ``world``: an
+    :class:`ArmsWorld` to reuse (reset to ``q0``); it must have the scenario's arms, ``dt``,
+    integrator and observers. ``trajectory.extra`` names the controller used
+    (``"controller"``) and holds ``peak_torque`` (largest |torque| applied, every stage) and
+    the network's ``messages_sent`` / ``messages_lost``.
     """
     duration = scenario.duration if duration is None else duration
     dt = scenario.dt if dt is None else dt
@@ -228,91 +392,126 @@ def simulate_mujoco(
         raise ValueError(f"unknown integrator {integrator!r}; expected one of {', '.join(INTEGRATORS)}")
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
+    if dt != scenario.dt:
+        from dataclasses import replace
+
+        scenario = replace(scenario, dt=dt)  # re-checks the sample period and delays on the new grid
     n_steps = schedule_steps(duration, dt)
     segments = step_segments(scenario.schedule, n_steps, dt)
-    p = scenario.params
     if world is None:
-        world = ArmsWorld.create(p, scenario.n_agents, dt=dt, integrator=integrator)
+        world = ArmsWorld.for_scenario(scenario, dt=dt, integrator=integrator)
     else:
-        _check_world(world, scenario.n_agents, dt, integrator)
+        _check_world(world, scenario, dt, integrator)
         mujoco.mj_resetData(world.model, world.data)
     m, d = world.model, world.data
     world.set_joints(scenario.q0)
-    laplacians = scenario.schedule.laplacians()
-    ctrl, kind = make_controller(controller, world, p, scenario.gains.K1, scenario.gains.K2, laplacians)
+    plan = ControlPlan.from_scenario(scenario, dt)
+    records = ControllerRecords(n_steps + 1, scenario.n_agents)
+    ctrl, kind = make_controller(controller, world, plan, records)
+    if plan.observer:
+        d.act[world.observer_act[:, None] + np.arange(4)] = _initial_estimates(ctrl, world, plan)
 
     qpos = np.empty((n_steps + 1, m.nq))
     qvel = np.empty((n_steps + 1, m.nv))
+    act = np.empty((n_steps + 1, m.na))
     gidx = np.empty(n_steps + 1, dtype=int)
-    qpos[0], qvel[0] = d.qpos, d.qvel
+    qpos[0], qvel[0], act[0] = d.qpos, d.qvel, d.act
     limit = scenario.torque_limit
+    chunk = max(1, _CHUNK_ARM_STEPS // world.n_arms)
     done, status, message = 0, "completed", ""
     with (
         control_callback(ctrl.callback if kind == "native" else ctrl),
         ctrl_c_flag() as pressed,
         captured_mujoco_warnings() as texts,
     ):
-        try:
-            if kind == "native":
-                from mjconsensus.simulation.native import STOP_REASONS, active
+        native_active = contextlib.nullcontext()
+        if kind == "native":
+            from mjconsensus.simulation.native import STOP_REASONS, active
 
-                chunk = max(1, _CHUNK_ARM_STEPS // world.n_arms)
-                with active(ctrl):
-                    for a, b, g in segments:
-                        ctrl.graph = g
-                        gidx[a:b] = g
-                        k = a
-                        while k < b:
-                            n = min(chunk, b - k)
-                            got, code = ctrl.run(m, d, n, qpos[k + 1 : k + 1 + n], qvel[k + 1 : k + 1 + n], limit)
+            native_active = active(ctrl)
+        with native_active:
+            try:
+                for a, b, g in segments:
+                    ctrl.graph = g
+                    gidx[a:b] = g
+                    k = a
+                    while k < b:
+                        n = min(chunk, b - k)
+                        ctrl.prepare(k, k + n)
+                        if kind == "native":
+                            rows = slice(k + 1, k + 1 + n)
+                            got, code = ctrl.run(m, d, k, n, qpos[rows], qvel[rows], act[rows], limit)
                             k = done = k + got
                             if pressed():
                                 raise KeyboardInterrupt
                             if code:
                                 reason = _divergence_reason(ctrl, d, limit) or STOP_REASONS[code]
                                 raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts)}")
-                        if progress is not None:
-                            progress(done, n_steps)
-            else:
-                for a, b, g in segments:
-                    ctrl.graph = g
-                    gidx[a:b] = g
-                    for k in range(a, b):
-                        mujoco.mj_step(m, d)
-                        if ctrl.interrupted or pressed():
-                            raise KeyboardInterrupt
-                        reason = _divergence_reason(ctrl, d, limit)
-                        if reason is not None:
-                            raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts)}")
-                        qpos[k + 1], qvel[k + 1] = d.qpos, d.qvel
-                        done = k + 1
+                            continue
+                        for kk in range(k, k + n):
+                            ctrl.begin_step(kk)
+                            mujoco.mj_step(m, d)
+                            if ctrl.interrupted or pressed():
+                                raise KeyboardInterrupt
+                            reason = _divergence_reason(ctrl, d, limit)
+                            if reason is not None:
+                                raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts)}")
+                            qpos[kk + 1], qvel[kk + 1], act[kk + 1] = d.qpos, d.qvel, d.act
+                            done = kk + 1
+                        k += n
                     if progress is not None:
                         progress(done, n_steps)
-        except Divergence as e:
-            status, message = "diverged", str(e)
-        except KeyboardInterrupt:
-            status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
+            except Divergence as e:
+                status, message = "diverged", str(e)
+            except KeyboardInterrupt:
+                status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
+            gidx[done] = graph_at_step(scenario.schedule, done, dt)  # the step that would come next
+            if records.recorded <= done:  # what the controller would apply from the last sample on
+                _evaluate_last_sample(ctrl, world, done, gidx[done], qpos[done], qvel[done], act[done], dt)
     for text in texts:  # warnings that did not stop the run (e.g. a full contact buffer)
         if text not in message:
             warnings.warn(f"MuJoCo: {text}", RuntimeWarning, stacklevel=2)
     n = done + 1
-    gidx[done] = graph_at_step(scenario.schedule, done, dt)  # the step that would come next
-    traj = _trajectory(world, ctrl, scenario, laplacians, qpos[:n], qvel[:n], gidx[:n], dt)
+    traj = _trajectory(world, scenario, plan, records, qpos[:n], qvel[:n], act[:n], gidx[:n], dt)
     if status != "completed":
         traj = traj.truncated(n, status=status, message=message)
-    traj.extra["world"] = world
-    traj.extra["qpos"] = qpos[:n]
-    traj.extra["controller"] = kind
+    traj.extra.update(
+        world=world,
+        qpos=qpos[:n],
+        controller=kind,
+        peak_torque=ctrl.peak_applied,
+        messages_sent=ctrl.messages_sent,
+        messages_lost=ctrl.messages_lost,
+    )
     return traj, warning_counts(d)
 
 
-def _trajectory(world, ctrl, scenario, laplacians, qpos, qvel, gidx, dt) -> Trajectory:
-    """States, inputs and torques at the samples, computed with the controller's own functions."""
+def _evaluate_last_sample(ctrl, world: ArmsWorld, k: int, graph: int, qpos, qvel, act, dt: float) -> None:
+    """One forward pass at the last recorded state, so the controller records its row ``k``."""
+    m, d = world.model, world.data
+    d.qpos[:], d.qvel[:], d.act[:] = qpos, qvel, act
+    d.time = k * dt
+    ctrl.graph = graph
+    ctrl.prepare(k, k + 1)
+    ctrl.begin_step(k)
+    with np.errstate(all="ignore"):
+        mujoco.mj_forward(m, d)
+
+
+def _trajectory(world, scenario, plan, records, qpos, qvel, act, gidx, dt) -> Trajectory:
+    """The samples: true joints and states, the estimates, and what the controller recorded."""
+    n = len(qpos)
     cols = (qpos[:, world.link_qpos], qvel[:, world.link_dof], qpos[:, world.rotor_qpos], qvel[:, world.rotor_dof])
-    p = scenario.params
-    x = state_from_joints(*cols, p)
-    # The protocol for all samples of one graph at once; sparse L: O(edges) per sample.
-    sparse_laps = [sparse.csr_matrix(L) for L in laplacians]
-    u = apply_by_graph(lambda xs, L: state_feedback(xs, L, ctrl.K1, ctrl.K2), gidx, sparse_laps, x)
-    tau = linearising_torque(*cols, u, p)
-    return Trajectory(np.arange(len(qpos)) * dt, x, u, gidx, joints=np.stack(cols, axis=-1), torques=tau)
+    x = state_from_joints(*cols, plan.nominal)
+    est = act[:, world.observer_act[:, None] + np.arange(4)] if plan.observer else None
+    measured = None if scenario.sensing.ideal else records.measured[:n].copy()
+    return Trajectory(
+        np.arange(n) * dt,
+        x,
+        records.u[:n].copy(),
+        gidx,
+        estimates=est,
+        joints=np.stack(cols, axis=-1),
+        torques=records.torque[:n].copy(),
+        measured=measured,
+    )

@@ -34,7 +34,7 @@ import mujoco
 import numpy as np
 from scipy import sparse
 
-from mjconsensus.theory.robot import RobotParams
+from mjconsensus.simulation.control_plan import ControlPlan, Draws, first_sample, quantise
 
 __all__ = [
     "NativeUnavailable",
@@ -70,28 +70,38 @@ class _Context(ctypes.Structure):
     """Mirror of ``mjc_ctx`` in native_controller.c (checked against ``mjc_ctx_size``)."""
 
     _fields_ = [
-        ("n", ctypes.c_int),
-        ("ngraph", ctypes.c_int),
-        ("graph", ctypes.c_int),
-        ("pad_", ctypes.c_int),
-        ("link_qpos", _INT_P),
-        ("link_dof", _INT_P),
-        ("rotor_qpos", _INT_P),
-        ("rotor_dof", _INT_P),
-        ("actuator", _INT_P),
+        *((name, ctypes.c_int) for name in ("n", "ngraph", "graph", "flags", "period", "stage", "nedge", "nch")),
+        ("net_delay", ctypes.c_int),
+        ("act_delay", ctypes.c_int),
+        *(
+            (name, ctypes.c_longlong)
+            for name in ("step", "ncall", "recorded", "nrow", "noise_base", "lost_base", "sent", "nlost")
+        ),
+        *(
+            (name, _INT_P)
+            for name in ("link_qpos", "link_dof", "rotor_qpos", "rotor_dof", "actuator", "sensor", "obs_act")
+        ),
+        ("obs_ctrl", _INT_P),
         ("indptr", _INT_P),
         ("indices", _INT_P),
         ("data", _DBL_P),
-        ("work", _DBL_P),
+        ("edge", _INT_P),
+        ("edge_src", _INT_P),
+        *((name, _DBL_P) for name in ("I", "J", "k", "mgl", "noise")),
+        ("lost", ctypes.POINTER(ctypes.c_ubyte)),
+        *((name, _DBL_P) for name in ("hist", "last", "fifo", "tau_app", "u_app", "y", "work")),
+        *((name, _DBL_P) for name in ("tau_out", "u_out", "y_out")),
         ("K1", ctypes.c_double * 4),
         ("K2", ctypes.c_double * 4),
-        ("I", ctypes.c_double),
-        ("J", ctypes.c_double),
-        ("k", ctypes.c_double),
-        ("mgl", ctypes.c_double),
-        ("max_abs_torque", ctypes.c_double),
-        ("ncall", ctypes.c_longlong),
+        ("K3", ctypes.c_double * 4),
+        *(
+            (name, ctypes.c_double)
+            for name in ("noise_std", "angle_step", "saturation", "max_abs_torque", "peak_applied")
+        ),
     ]
+
+
+_F_OBSERVER, _F_CONTINUOUS, _F_IDEAL_NET = 1, 2, 4
 
 
 def _mujoco_dir() -> Path:
@@ -210,6 +220,7 @@ def load_library() -> ctypes.CDLL:
         ctypes.c_int,
         _DBL_P,
         _DBL_P,
+        _DBL_P,
         ctypes.c_double,
         _INT_P,
     ]
@@ -236,50 +247,93 @@ def _ptr(a: np.ndarray, kind):
 
 
 class NativeController:
-    """Same torques as :class:`~mjconsensus.mujoco_engine.ConsensusController`, in C.
+    """Same torques as :class:`~mjconsensus.simulation.mujoco_engine.ConsensusController`, in C.
 
-    ``graph`` (an index into ``laplacians``) is set between steps; ``max_abs_torque`` is the
-    largest torque applied since construction. ``callback`` is the ctypes function pointer
-    to install with :func:`~mjconsensus.mujoco_engine.control_callback`; it reads this
-    controller only while :meth:`activate` is in effect.
+    Built from the same :class:`~mjconsensus.simulation.control_plan.ControlPlan` and fed the
+    same :class:`~mjconsensus.simulation.control_plan.Draws`. ``graph`` (an index into the
+    plan's Laplacians) is set between steps; ``max_abs_torque`` is the largest torque asked for
+    since construction, ``peak_applied`` the largest applied. ``callback`` is the ctypes
+    function pointer to install with :func:`~mjconsensus.simulation.mujoco_engine.control_callback`;
+    it reads this controller only while :meth:`activate` is in effect.
     """
 
     error: BaseException | None = None  # the C code cannot raise; kept for the divergence check
 
-    def __init__(self, world, params: RobotParams, K1, K2, laplacians):
+    def __init__(self, world, plan: ControlPlan, records=None):
         lib = load_library()
         self._lib = lib
-        K1, K2 = np.asarray(K1, float).ravel(), np.asarray(K2, float).ravel()
-        if K1.shape != (4,) or K2.shape != (4,):
-            raise ValueError(f"K1 and K2 must have 4 entries (fourth-order arms), got {K1.shape} and {K2.shape}")
-        n = world.n_arms
-        csr = [sparse.csr_matrix(L, dtype=float) for L in laplacians]
+        n = plan.n
+        if plan.observer and not getattr(world, "has_observers", False):
+            raise ValueError("the plan runs observers, the world has no observer actuators")
+        csr = [sparse.csr_matrix(L, dtype=float) for L in plan.laplacians]
+        edge_id = -np.ones((n, n), dtype=np.int32)
+        edge_id[plan.edges[:, 0], plan.edges[:, 1]] = np.arange(plan.n_edges)
         for g, L in enumerate(csr):
             if L.shape != (n, n):
                 raise ValueError(f"Laplacian {g} must be ({n}, {n}), got {L.shape}")
             L.sort_indices()
         offsets = np.cumsum([0] + [L.nnz for L in csr])
-        self._indptr = _int32(np.concatenate([L.indptr + off for L, off in zip(csr, offsets[:-1])]))
-        self._indices = _int32(np.concatenate([L.indices for L in csr]) if offsets[-1] else np.zeros(1))
-        self._data = np.ascontiguousarray(np.concatenate([L.data for L in csr]) if offsets[-1] else np.zeros(1))
-        self._index = [
-            _int32(a) for a in (world.link_qpos, world.link_dof, world.rotor_qpos, world.rotor_dof, world.actuator)
-        ]
-        self._work = np.zeros(6 * n)
+        keep = []  # every array the context points into lives as long as this controller
+        self._keep = keep
+
+        def arr(a, dtype=np.float64):
+            a = np.ascontiguousarray(a, dtype=dtype)
+            if a.size == 0:
+                a = np.zeros(1, dtype=dtype)
+            keep.append(a)
+            return a
+
+        rows = [np.repeat(np.arange(n), np.diff(L.indptr)) for L in csr]
+        entries_edge = [edge_id[r, L.indices] for r, L in zip(rows, csr)]
         c = _Context()
         c.n, c.ngraph, c.graph = n, len(csr), 0
-        c.link_qpos, c.link_dof, c.rotor_qpos, c.rotor_dof, c.actuator = (_ptr(a, _INT_P) for a in self._index)
-        c.indptr, c.indices = _ptr(self._indptr, _INT_P), _ptr(self._indices, _INT_P)
-        c.data, c.work = _ptr(self._data, _DBL_P), _ptr(self._work, _DBL_P)
-        c.K1[:], c.K2[:] = K1.tolist(), K2.tolist()
-        c.I, c.J, c.k, c.mgl = params.link_inertia, params.rotor_inertia, params.stiffness, params.mgl
-        c.max_abs_torque = 0.0
+        c.flags = (
+            (_F_OBSERVER if plan.observer else 0)
+            | (_F_CONTINUOUS if plan.continuous else 0)
+            | (_F_IDEAL_NET if plan.ideal_network else 0)
+        )
+        c.period, c.nedge, c.nch = plan.period, plan.n_edges, plan.channels
+        c.net_delay, c.act_delay = plan.network_delay, plan.actuation_delay
+        index = [world.link_qpos, world.link_dof, world.rotor_qpos, world.rotor_dof, world.actuator, world.link_sensor]
+        c.link_qpos, c.link_dof, c.rotor_qpos, c.rotor_dof, c.actuator, c.sensor = (
+            _ptr(arr(a, np.int32), _INT_P) for a in index
+        )
+        if plan.observer:
+            c.obs_act = _ptr(arr(world.observer_act, np.int32), _INT_P)
+            c.obs_ctrl = _ptr(arr(world.observer_ctrl, np.int32), _INT_P)
+        c.indptr = _ptr(arr(np.concatenate([L.indptr + off for L, off in zip(csr, offsets[:-1])]), np.int32), _INT_P)
+        c.indices = _ptr(arr(np.concatenate([L.indices for L in csr]), np.int32), _INT_P)
+        c.data = _ptr(arr(np.concatenate([L.data for L in csr])), _DBL_P)
+        c.edge = _ptr(arr(np.concatenate(entries_edge), np.int32), _INT_P)
+        c.edge_src = _ptr(arr(plan.edges[:, 1], np.int32), _INT_P)
+        p = plan.nominal
+        c.I, c.J, c.k, c.mgl = (_ptr(arr(a), _DBL_P) for a in (p.link_inertia, p.rotor_inertia, p.stiffness, p.mgl))
+        c.hist = _ptr(arr(np.full((plan.network_delay + 1) * n, np.nan)), _DBL_P)
+        c.last = _ptr(arr(np.full(plan.n_edges, np.nan)), _DBL_P)
+        c.fifo = _ptr(arr(np.zeros((plan.actuation_delay + 1) * 2 * n)), _DBL_P)
+        self._held = [arr(np.zeros(n)) for _ in range(3)]
+        c.tau_app, c.u_app, c.y = (_ptr(a, _DBL_P) for a in self._held)
+        c.work = _ptr(arr(np.zeros(8 * n)), _DBL_P)
+        self.records = records
+        if records is not None:
+            for name in ("torque", "u", "measured"):
+                a = getattr(records, name)
+                if a.dtype != np.float64 or not a.flags.c_contiguous or a.shape[1:] != (n,):
+                    raise ValueError(f"records.{name} must be a C-contiguous float64 (rows, {n}) array")
+            c.tau_out, c.u_out, c.y_out = (_ptr(getattr(records, k), _DBL_P) for k in ("torque", "u", "measured"))
+            c.nrow = len(records.torque)
+        c.K1[:], c.K2[:] = plan.K1.tolist(), plan.K2.tolist()
+        if plan.observer:
+            c.K3[:] = plan.K3.tolist()
+        c.noise_std, c.angle_step, c.saturation = plan.noise_std, plan.angle_step, plan.saturation
+        c.max_abs_torque = c.peak_applied = 0.0
         self._ctx = c
         self._ctx_p = ctypes.pointer(c)
-        self.world = world
-        self.params = params
-        self.K1, self.K2 = K1, K2
+        self.world, self.plan = world, plan
+        self.K1, self.K2 = plan.K1, plan.K2
         self.n_graphs = len(csr)
+        self.draws = Draws(plan)
+        self._draws: tuple = (None, None)
 
     @property
     def callback(self):
@@ -299,6 +353,18 @@ class NativeController:
     def max_abs_torque(self) -> float:
         return float(self._ctx.max_abs_torque)
 
+    @property
+    def peak_applied(self) -> float:
+        return float(self._ctx.peak_applied)
+
+    @property
+    def messages_sent(self) -> int:
+        return int(self._ctx.sent + self._ctx.nlost)
+
+    @property
+    def messages_lost(self) -> int:
+        return int(self._ctx.nlost)
+
     def activate(self) -> None:
         """Make the callback read this controller (one controller at a time per process)."""
         self._lib.mjc_set_context(self._ctx_p)
@@ -306,8 +372,29 @@ class NativeController:
     def deactivate(self) -> None:
         self._lib.mjc_set_context(None)
 
+    def prepare(self, first_step: int, stop_step: int) -> None:
+        """Hand the C code the draws of the samples taken on steps ``first_step .. stop_step - 1``."""
+        a = first_sample(first_step, self.plan.period)
+        noise, lost = self.draws.take(a, first_sample(stop_step, self.plan.period))
+        self._draws = (noise, lost)  # kept alive while the C code reads them
+        c = self._ctx
+        c.noise = None if noise is None else _ptr(noise, _DBL_P)
+        c.lost = None if lost is None else lost.view(np.uint8).ctypes.data_as(ctypes.POINTER(ctypes.c_ubyte))
+        c.noise_base = c.lost_base = a
+
+    def begin_step(self, k: int) -> None:
+        self._ctx.step, self._ctx.stage = int(k), 0
+
+    def measure_link_angles(self, true_angles: np.ndarray, sample: int) -> np.ndarray:
+        """What the encoders read at ``sample`` (the Python formula: used before the first step only)."""
+        y = np.array(true_angles, dtype=float)
+        noise = self._draws[0]
+        if noise is not None:
+            y = y + self.plan.noise_std * noise[sample - self._ctx.noise_base][:, 0]
+        return quantise(y, self.plan.angle_step)
+
     def torque(self, q1, dq1, q2, dq2) -> np.ndarray:
-        """``(N,)`` torques for ``(N,)`` joint arrays (the C code, called directly; for tests)."""
+        """``(N,)`` ideal torques for ``(N,)`` joint arrays (the C code, called directly; for tests)."""
         w = self.world
         m = w.model
         qpos, qvel, ctrl = np.zeros(m.nq), np.zeros(m.nv), np.zeros(m.nu)
@@ -322,17 +409,24 @@ class NativeController:
         self,
         m: mujoco.MjModel,
         d: mujoco.MjData,
+        first_step: int,
         nstep: int,
         qpos_out: np.ndarray | None,
         qvel_out: np.ndarray | None,
+        act_out: np.ndarray | None,
         torque_limit: float | None,
     ) -> tuple[int, int]:
-        """Take up to ``nstep`` steps; record into ``(nstep, nq)`` / ``(nstep, nv)`` rows.
+        """Take up to ``nstep`` steps from step ``first_step``; record into ``(nstep, nq)`` ... rows.
 
         Returns ``(steps_done, stop_code)``; ``stop_code`` is 0 unless a check failed after
-        step ``steps_done + 1`` (which is then not recorded). The callback must be installed.
+        step ``steps_done + 1`` (which is then not recorded). The callback must be installed
+        and :meth:`prepare` called for these steps.
         """
-        for name, out, width in (("qpos_out", qpos_out, m.nq), ("qvel_out", qvel_out, m.nv)):
+        for name, out, width in (
+            ("qpos_out", qpos_out, m.nq),
+            ("qvel_out", qvel_out, m.nv),
+            ("act_out", act_out, m.na),
+        ):
             if out is not None and (
                 out.dtype != np.float64
                 or not out.flags.c_contiguous
@@ -342,6 +436,7 @@ class NativeController:
                 raise ValueError(
                     f"{name} must be a C-contiguous float64 ({nstep}, {width}) array, got {out.dtype} {out.shape}"
                 )
+        self._ctx.step = int(first_step)
         done = ctypes.c_int(0)
         calls = self._ctx.ncall
         code = self._lib.mjc_run(
@@ -351,9 +446,12 @@ class NativeController:
             int(nstep),
             None if qpos_out is None else _ptr(qpos_out, _DBL_P),
             None if qvel_out is None else _ptr(qvel_out, _DBL_P),
+            None if act_out is None or m.na == 0 else _ptr(act_out, _DBL_P),
             -1.0 if torque_limit is None else float(torque_limit),
             ctypes.byref(done),
         )
+        if self.records is not None:
+            self.records.recorded = int(self._ctx.recorded)
         if nstep and self._ctx.ncall == calls:  # e.g. a second copy of libmujoco: its steps are not controlled
             raise RuntimeError(
                 "MuJoCo stepped without calling the native controller: is it installed with control_callback?"

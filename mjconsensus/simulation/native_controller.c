@@ -1,13 +1,23 @@
-/* Compiled twin of mjconsensus.mujoco_engine.ConsensusController, and a stepping loop.
+/* Compiled twin of mjconsensus.simulation.mujoco_engine.ConsensusController, and a stepping loop.
  *
- * Built on first use by mjconsensus/native.py against the MuJoCo headers and library that
- * ship with the `mujoco` Python package, and loaded with ctypes. The formulas are those of
- * mjconsensus/robot.py and protocols.py, term for term:
+ * Built on first use by mjconsensus/simulation/native.py against the MuJoCo headers and library
+ * that ship with the `mujoco` Python package, and loaded with ctypes. The formulas are those of
+ * theory/robot.py and theory/protocols.py, term for term, arm i with its own nominal I, J, k, MgL:
  *
  *   x    = (q1, dq1, -(MgL sin q1 + k (q1 - q2)) / I, -(MgL dq1 cos q1 + k (dq1 - dq2)) / I)
  *   u_i  = K1 . x_i - sum_j L_ij (K2 . x_j)              (L sparse, CSR, one per graph)
  *   tau  = (I J / k) (u - (MgL/I) sin q1 (dq1^2 + (MgL/I) cos q1 + k/I)
  *                     - (k/I) (q1 - q2) (k/I + k/J + (MgL/I) cos q1))
+ *
+ * and what docs/robots.md adds, as simulation/control_plan.py describes it: with an observer
+ * x_i is the estimate s_i (four activations of the arm's observer actuators), the joints for the
+ * torque are recovered from it, y_i is the link-angle sensor, and the observer actuators' ctrl is
+ *
+ *   ds_i/dt = A s_i + K3 (s_i1 - y_i) + B u_i       (A shift, B = e4, C = e1)
+ *
+ * which MuJoCo integrates with the arms (act_dot = ctrl). Samples every `period` steps (noise
+ * and losses come as rows of pre-drawn numbers, one row per sample), a network of per-edge
+ * messages with a delay, an actuation delay, encoder quantisation.
  *
  * mjcb_control has no user pointer, so the callback reads one process-global context, set
  * by mjc_set_context (the callback itself is process-global too).
@@ -18,25 +28,63 @@
 
 #include <mujoco/mujoco.h>
 
+enum { F_OBSERVER = 1, F_CONTINUOUS = 2, F_IDEAL_NET = 4 };
+
 typedef struct {
   int n;                  /* arms */
   int ngraph;             /* graphs */
   int graph;              /* active graph, 0..ngraph-1; set between steps */
-  int pad_;
+  int flags;              /* F_* */
+  int period;             /* time steps per sample */
+  int stage;              /* forward passes so far in this step (0 before the first) */
+  int nedge;              /* directed edges of the union of the graphs */
+  int nch;                /* measured channels per arm: 1 (link angle) or 4 (joints) */
+  int net_delay;          /* network delay [samples] */
+  int act_delay;          /* actuation delay [samples] */
+  long long step;         /* the step being taken; advanced by mjc_run */
+  long long ncall;        /* callback invocations */
+  long long recorded;     /* rows of tau_out/u_out/y_out written (steps 0..recorded-1) */
+  long long nrow;         /* rows available in the records */
+  long long noise_base;   /* sample of the first row of noise */
+  long long lost_base;    /* sample of the first row of lost */
+  long long sent, nlost;  /* messages delivered or lost so far, and lost */
   const int* link_qpos;   /* (n,) index arrays, arm 1 first */
   const int* link_dof;
   const int* rotor_qpos;
   const int* rotor_dof;
   const int* actuator;
-  const int* indptr;      /* (ngraph, n + 1) CSR row pointers into indices/data */
+  const int* sensor;      /* (n,) sensordata address of the link-angle sensor */
+  const int* obs_act;     /* (n,) act address of s_i1 (s_i1..s_i4 consecutive) */
+  const int* obs_ctrl;    /* (n,) ctrl index of observer_1 (four consecutive) */
+  const int* indptr;      /* (ngraph, n + 1) CSR row pointers into indices/data/edge */
   const int* indices;     /* column indices, all graphs one after another */
   const double* data;     /* Laplacian entries L_ij (diagonal included) */
-  double* work;           /* (6 n,) scratch */
+  const int* edge;        /* per entry: union edge id, -1 on the diagonal */
+  const int* edge_src;    /* (nedge,) sender of each edge */
+  const double* I;        /* (n,) each arm's nominal model */
+  const double* J;
+  const double* k;
+  const double* mgl;
+  const double* noise;    /* (samples, n, nch) standard normal draws, or NULL */
+  const unsigned char* lost;  /* (samples, nedge) 1 = lost, or NULL */
+  double* hist;           /* (net_delay + 1, n) broadcast K2 x, a ring */
+  double* last;           /* (nedge,) last message received; NaN: none yet */
+  double* fifo;           /* (act_delay + 1, 2, n) (tau, u) of each sample, a ring */
+  double* tau_app;        /* (n,) torque applied (held between samples) */
+  double* u_app;          /* (n,) the u it realises */
+  double* y;              /* (n,) measured link angle */
+  double* work;           /* (8 n,) scratch */
+  double* tau_out;        /* (nrow, n) records at the first stage of each step, or NULL */
+  double* u_out;
+  double* y_out;
   double K1[4];
   double K2[4];
-  double I, J, k, mgl;
-  double max_abs_torque;  /* largest |tau| since reset; NaN once a torque was NaN */
-  long long ncall;        /* callback invocations */
+  double K3[4];
+  double noise_std;       /* [rad, rad/s] */
+  double angle_step;      /* encoder resolution [rad], 0: none */
+  double saturation;      /* the motor's range [N m], inf: none */
+  double max_abs_torque;  /* largest |tau| asked for; NaN once a torque was NaN */
+  double peak_applied;    /* largest |tau| applied (after saturation) */
 } mjc_ctx;
 
 static mjc_ctx* g_ctx = NULL;
@@ -45,51 +93,162 @@ void mjc_set_context(mjc_ctx* c) { g_ctx = c; }
 
 int mjc_ctx_size(void) { return (int)sizeof(mjc_ctx); }
 
-/* Torques for the joint state in qpos/qvel, written to ctrl[actuator[i]]. */
-void mjc_torque(mjc_ctx* c, const double* qpos, const double* qvel, double* ctrl) {
+static double quantise(double v, double step) { return step > 0 ? step * nearbyint(v / step) : v; }
+
+/* Per arm into w[8 i ..]: the joints the torque uses (4), K2 . x, K1 . x, the measured link angle. */
+static void measure(mjc_ctx* c, const mjModel* m, mjData* d, int first, long long sample) {
   const int n = c->n;
-  const double I = c->I, J = c->J, k = c->k, mgl = c->mgl;
+  const double* noise = c->noise ? c->noise + (size_t)(sample - c->noise_base) * n * c->nch : NULL;
   const double* K1 = c->K1;
   const double* K2 = c->K2;
-  double* w = c->work;  /* per arm: K2 . x, K1 . x, q1 - q2, sin q1, cos q1, dq1 */
+  if ((c->flags & F_OBSERVER) && !first) mj_sensorPos(m, d); /* RK4's later stages skip sensors */
   for (int i = 0; i < n; i++) {
-    double q1 = qpos[c->link_qpos[i]], dq1 = qvel[c->link_dof[i]];
-    double q2 = qpos[c->rotor_qpos[i]], dq2 = qvel[c->rotor_dof[i]];
-    double s = sin(q1), co = cos(q1);
-    double x3 = -(mgl * s + k * (q1 - q2)) / I;
-    double x4 = -(mgl * dq1 * co + k * (dq1 - dq2)) / I;
-    double* wi = w + 6 * (size_t)i;
-    wi[0] = q1 * K2[0] + dq1 * K2[1] + x3 * K2[2] + x4 * K2[3];
-    wi[1] = q1 * K1[0] + dq1 * K1[1] + x3 * K1[2] + x4 * K1[3];
-    wi[2] = q1 - q2;
-    wi[3] = s;
-    wi[4] = co;
-    wi[5] = dq1;
+    const double I = c->I[i], k = c->k[i], mgl = c->mgl[i];
+    double* wi = c->work + 8 * (size_t)i;
+    double q1, dq1, q2, dq2, x3, x4, y;
+    if (c->flags & F_OBSERVER) {
+      y = d->sensordata[c->sensor[i]];
+      if (noise) y += c->noise_std * noise[i];
+      y = quantise(y, c->angle_step);
+      const double* s = d->act + c->obs_act[i];
+      q1 = s[0], dq1 = s[1], x3 = s[2], x4 = s[3];
+      q2 = q1 + (I * x3 + mgl * sin(q1)) / k;
+      dq2 = dq1 + (I * x4 + mgl * dq1 * cos(q1)) / k;
+    } else {
+      q1 = d->qpos[c->link_qpos[i]], dq1 = d->qvel[c->link_dof[i]];
+      q2 = d->qpos[c->rotor_qpos[i]], dq2 = d->qvel[c->rotor_dof[i]];
+      if (noise) {
+        const double* ni = noise + 4 * (size_t)i;
+        q1 += c->noise_std * ni[0], dq1 += c->noise_std * ni[1];
+        q2 += c->noise_std * ni[2], dq2 += c->noise_std * ni[3];
+      }
+      q1 = quantise(q1, c->angle_step), q2 = quantise(q2, c->angle_step);
+      x3 = -(mgl * sin(q1) + k * (q1 - q2)) / I;
+      x4 = -(mgl * dq1 * cos(q1) + k * (dq1 - dq2)) / I;
+      y = q1;
+    }
+    wi[0] = q1, wi[1] = dq1, wi[2] = q2, wi[3] = dq2;
+    wi[4] = q1 * K2[0] + dq1 * K2[1] + x3 * K2[2] + x4 * K2[3];
+    wi[5] = q1 * K1[0] + dq1 * K1[1] + x3 * K1[2] + x4 * K1[3];
+    wi[6] = y;
   }
-  const int* ptr = c->indptr + (size_t)c->graph * (n + 1);
-  const double g_i = mgl / I, kI = k / I, kJ = k / J, gain = I * J / k;
-  double peak = c->max_abs_torque;
-  for (int i = 0; i < n; i++) {
-    const double* wi = w + 6 * (size_t)i;
-    double lx = 0.0;
-    for (int p = ptr[i]; p < ptr[i + 1]; p++) lx += c->data[p] * w[6 * (size_t)c->indices[p]];
-    double u = wi[1] - lx;
-    double s = wi[3], co = wi[4], dq1 = wi[5];
-    double tau = gain * (u - g_i * s * (dq1 * dq1 + g_i * co + kI) - kI * wi[2] * (kI + kJ + g_i * co));
-    ctrl[c->actuator[i]] = tau;
-    double a = fabs(tau);
-    if (!(a <= peak) && !isnan(peak)) peak = a;  /* a NaN torque sticks */
-  }
-  c->max_abs_torque = peak;
 }
 
-/* The mjcb_control callback: one call into the controller. */
+/* Broadcast K2 x_i; deliver on each edge the message sent net_delay samples ago, unless lost. */
+static void exchange(mjc_ctx* c, long long sample) {
+  const int n = c->n, ring = c->net_delay + 1;
+  double* now = c->hist + (size_t)(sample % ring) * n;
+  for (int i = 0; i < n; i++) now[i] = c->work[8 * (size_t)i + 4];
+  if (sample < c->net_delay) return;
+  const double* sent = c->hist + (size_t)((sample - c->net_delay) % ring) * n;
+  const unsigned char* lost = c->lost ? c->lost + (size_t)(sample - c->lost_base) * c->nedge : NULL;
+  for (int e = 0; e < c->nedge; e++) {
+    if (lost && lost[e]) {
+      c->nlost++;
+      continue;
+    }
+    c->last[e] = sent[c->edge_src[e]];
+  }
+  c->sent += c->nedge;
+}
+
+static void evaluate(mjc_ctx* c, const mjModel* m, mjData* d, int first, long long sample) {
+  const int n = c->n;
+  const double* w = c->work;
+  measure(c, m, d, first, sample);
+  if (!(c->flags & F_IDEAL_NET) && first) exchange(c, sample);
+  const int* ptr = c->indptr + (size_t)c->graph * (n + 1);
+  double peak = c->max_abs_torque;
+  for (int i = 0; i < n; i++) {
+    const double* wi = w + 8 * (size_t)i;
+    double lx = 0.0;
+    if (c->flags & F_IDEAL_NET) {
+      for (int p = ptr[i]; p < ptr[i + 1]; p++) lx += c->data[p] * w[8 * (size_t)c->indices[p] + 4];
+    } else {
+      for (int p = ptr[i]; p < ptr[i + 1]; p++) {
+        int e = c->edge[p];
+        if (e < 0 || isnan(c->last[e])) continue; /* the diagonal; an edge with no message yet */
+        lx += -c->data[p] * (wi[4] - c->last[e]);
+      }
+    }
+    const double I = c->I[i], J = c->J[i], k = c->k[i], mgl = c->mgl[i];
+    const double g_i = mgl / I, kI = k / I, kJ = k / J, gain = I * J / k;
+    double u = wi[5] - lx;
+    double q1 = wi[0], dq1 = wi[1], q2 = wi[2], s = sin(q1), co = cos(q1);
+    double tau = gain * (u - g_i * s * (dq1 * dq1 + g_i * co + kI) - kI * (q1 - q2) * (kI + kJ + g_i * co));
+    double a = fabs(tau);
+    if (!(a <= peak) && !isnan(peak)) peak = a; /* a NaN torque sticks */
+    c->y[i] = wi[6];
+    if (c->flags & F_CONTINUOUS) {
+      c->tau_app[i] = tau, c->u_app[i] = u;
+    } else {
+      const int ring = c->act_delay + 1;
+      double* slot = c->fifo + (size_t)(sample % ring) * 2 * n;
+      slot[i] = tau, slot[n + i] = u;
+    }
+  }
+  c->max_abs_torque = peak;
+  if (!(c->flags & F_CONTINUOUS) && sample >= c->act_delay) {
+    const double* slot = c->fifo + (size_t)((sample - c->act_delay) % (c->act_delay + 1)) * 2 * n;
+    memcpy(c->tau_app, slot, sizeof(double) * n);
+    memcpy(c->u_app, slot + n, sizeof(double) * n);
+  }
+}
+
+/* The ideal torques (joints measured exactly, ideal network) for the state in qpos/qvel, written
+ * to ctrl[actuator[i]]; for tests. Leaves the records and the held values alone. */
+void mjc_torque(mjc_ctx* c, const double* qpos, const double* qvel, double* ctrl) {
+  const int n = c->n;
+  mjData d;
+  memset(&d, 0, sizeof(d));
+  d.qpos = (double*)qpos, d.qvel = (double*)qvel;
+  const int flags = c->flags;
+  const double* noise = c->noise;
+  c->flags = F_CONTINUOUS | F_IDEAL_NET, c->noise = NULL;
+  evaluate(c, NULL, &d, 1, 0);
+  c->flags = flags, c->noise = noise;
+  for (int i = 0; i < n; i++) ctrl[c->actuator[i]] = c->tau_app[i];
+}
+
+/* The mjcb_control callback. */
 void mjc_control(const mjModel* m, mjData* d) {
-  (void)m;
   mjc_ctx* c = g_ctx;
   if (c == NULL) return;
   c->ncall++;
-  mjc_torque(c, d->qpos, d->qvel, d->ctrl);
+  const int first = c->stage == 0, n = c->n;
+  c->stage++;
+  if ((c->flags & F_CONTINUOUS) || (first && c->step % c->period == 0)) evaluate(c, m, d, first, c->step / c->period);
+  const double sat = c->saturation;
+  double peak = c->peak_applied;
+  int rec = first && c->tau_out && c->step < c->nrow;
+  double* row_tau = rec ? c->tau_out + (size_t)c->step * n : NULL;
+  for (int i = 0; i < n; i++) {
+    double tau = c->tau_app[i];
+    d->ctrl[c->actuator[i]] = tau;
+    double applied = fmin(fmax(tau, -sat), sat); /* what MuJoCo's ctrlrange lets through */
+    if (isnan(tau)) applied = tau;
+    double a = fabs(applied);
+    if (!(a <= peak) && !isnan(peak)) peak = a;
+    if (rec) row_tau[i] = applied;
+  }
+  c->peak_applied = peak;
+  if (c->flags & F_OBSERVER) {
+    const double* K3 = c->K3;
+    for (int i = 0; i < n; i++) {
+      const double* s = d->act + c->obs_act[i];
+      double* ds = d->ctrl + c->obs_ctrl[i];
+      double innovation = s[0] - c->y[i];
+      ds[0] = s[1] + innovation * K3[0];
+      ds[1] = s[2] + innovation * K3[1];
+      ds[2] = s[3] + innovation * K3[2];
+      ds[3] = innovation * K3[3] + c->u_app[i];
+    }
+  }
+  if (rec) {
+    memcpy(c->u_out + (size_t)c->step * n, c->u_app, sizeof(double) * n);
+    memcpy(c->y_out + (size_t)c->step * n, c->y, sizeof(double) * n);
+    c->recorded = c->step + 1;
+  }
 }
 
 /* Why a run stopped (same checks, same order, as mujoco_engine._divergence_reason). */
@@ -103,25 +262,30 @@ static int check(const mjModel* m, const mjData* d, const mjc_ctx* c, double tor
     if (!isfinite(d->qpos[i])) return MJC_NONFINITE_STATE;
   for (int i = 0; i < m->nv; i++)
     if (!isfinite(d->qvel[i])) return MJC_NONFINITE_STATE;
+  for (int i = 0; i < m->na; i++)
+    if (!isfinite(d->act[i])) return MJC_NONFINITE_STATE;
   if (!isfinite(c->max_abs_torque)) return MJC_NONFINITE_TORQUE;
   if (torque_limit >= 0 && c->max_abs_torque > torque_limit) return MJC_TORQUE_LIMIT;
   return MJC_OK;
 }
 
-/* Take up to nstep steps with the installed callback, checking after every step.
- * Copies qpos/qvel after step s to qpos_out + s*nq, qvel_out + s*nv (if not NULL).
+/* Take up to nstep steps with the installed callback, from step c->step on, checking after
+ * every step. Copies qpos/qvel/act after step s to qpos_out + s*nq, ... (if not NULL).
  * *done = steps completed and recorded; returns MJC_OK or why it stopped (the failing
  * step is not recorded). torque_limit < 0 means none. */
-int mjc_run(const mjModel* m, mjData* d, const mjc_ctx* c, int nstep, double* qpos_out, double* qvel_out,
-            double torque_limit, int* done) {
-  const int nq = m->nq, nv = m->nv;
+int mjc_run(const mjModel* m, mjData* d, mjc_ctx* c, int nstep, double* qpos_out, double* qvel_out,
+            double* act_out, double torque_limit, int* done) {
+  const int nq = m->nq, nv = m->nv, na = m->na;
   *done = 0;
   for (int s = 0; s < nstep; s++) {
+    c->stage = 0;
     mj_step(m, d);
     int why = check(m, d, c, torque_limit);
     if (why != MJC_OK) return why;
+    c->step++;
     if (qpos_out) memcpy(qpos_out + (size_t)s * nq, d->qpos, sizeof(double) * nq);
     if (qvel_out) memcpy(qvel_out + (size_t)s * nv, d->qvel, sizeof(double) * nv);
+    if (act_out && na) memcpy(act_out + (size_t)s * na, d->act, sizeof(double) * na);
     *done = s + 1;
   }
   return MJC_OK;

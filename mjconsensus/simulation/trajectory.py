@@ -22,7 +22,11 @@ class Trajectory:
         each sample (for the last row, the step that would come next: ``sigma(t_end)``).
       estimates: ``(T, N, m)`` observer states ``s_i`` / ``z_i``, or None.
       joints: ``(T, N, 4)`` ``(q_link, dq_link, q_rotor, dq_rotor)`` for robot arms, or None.
-      torques: ``(T, N)`` applied joint torques for robot arms, or None.
+      torques: ``(T, N)`` applied joint torques for robot arms (MuJoCo: as the controller
+        applied them at the first integrator stage of the step from each sample, after the
+        motor's saturation), or None.
+      measured: ``(T, N)`` the link angles as the arms' controllers measured them (noise,
+        quantisation, held between controller samples), or None where they measure exactly.
       discrete: True if ``times`` counts steps.
       status: ``"completed"``, ``"diverged"`` or ``"interrupted"``.
       message: why the run stopped early, if it did.
@@ -35,6 +39,7 @@ class Trajectory:
     estimates: np.ndarray | None = None
     joints: np.ndarray | None = None
     torques: np.ndarray | None = None
+    measured: np.ndarray | None = None
     discrete: bool = False
     status: str = "completed"
     message: str = ""
@@ -63,6 +68,7 @@ class Trajectory:
             cut(self.estimates),
             cut(self.joints),
             cut(self.torques),
+            cut(self.measured),
             self.discrete,
             status,
             message,

@@ -13,6 +13,7 @@ import numpy as np
 __all__ = [
     "state_feedback",
     "observer_feedback",
+    "observer_derivative",
     "general_lti_feedback",
     "discrete_observer_feedback",
     "normalized_laplacian",
@@ -43,8 +44,18 @@ def observer_feedback(s, y, L, K1, K2, K3, A, B, C) -> tuple[np.ndarray, np.ndar
     Returns ``(u (N,), ds (N, m))``.
     """
     u = state_feedback(s, L, K1, K2)
-    ds = s @ (A + np.outer(K3, C)).T + u[..., None] * np.ravel(B) - np.asarray(y)[..., None] * K3
-    return u, ds
+    return u, observer_derivative(s, u, y, K3, A, B, C)
+
+
+def observer_derivative(s, u, y, K3, A, B, C) -> np.ndarray:
+    """The observer of eq. (observerprotocol) alone: ``ds_i/dt = (A + K3 C) s_i + B u_i - K3 y_i``.
+
+    Written ``A s_i + K3 (C s_i - y_i) + B u_i``: the output error is formed first, so that a
+    converged estimate does not lose digits to ``K3 C s_i - K3 y_i``. ``s`` is ``(..., m)``,
+    ``u`` and ``y`` are ``(...)``; returns ``(..., m)``.
+    """
+    innovation = s @ np.ravel(C) - np.asarray(y)
+    return s @ np.asarray(A).T + innovation[..., None] * np.ravel(K3) + np.asarray(u)[..., None] * np.ravel(B)
 
 
 def general_lti_feedback(s, y, L, K1, K2, K3, A, B, C, T, a_g) -> tuple[np.ndarray, np.ndarray]:
@@ -55,8 +66,7 @@ def general_lti_feedback(s, y, L, K1, K2, K3, A, B, C, T, a_g) -> tuple[np.ndarr
     """
     zs = s @ T.T
     u = zs @ (K1 - a_g) - _coupling(L, zs @ K2)
-    ds = s @ (A + np.outer(K3, C)).T + u[..., None] * np.ravel(B) - np.asarray(y)[..., None] * K3
-    return u, ds
+    return u, observer_derivative(s, u, y, K3, A, B, C)
 
 
 def normalized_laplacian(L: np.ndarray) -> np.ndarray:

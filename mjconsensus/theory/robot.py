@@ -26,6 +26,7 @@ import numpy as np
 
 __all__ = [
     "RobotParams",
+    "ArmParams",
     "state_from_joints",
     "joints_from_state",
     "linearising_torque",
@@ -98,7 +99,51 @@ class RobotParams:
         return self.mass * self.gravity * self.com_length
 
 
-def state_from_joints(q1, dq1, q2, dq2, p: RobotParams) -> np.ndarray:
+@dataclass(frozen=True, eq=False)
+class ArmParams:
+    """The parameters of N arms side by side: each attribute of :class:`RobotParams` as an ``(N,)`` array.
+
+    The formulas of this module take it wherever they take a :class:`RobotParams`: its arrays
+    broadcast over the last (arm) axis of the joint arrays, so arm ``i`` uses its own values.
+    Build it with :meth:`of` (one :class:`RobotParams` per arm, each validated) or :meth:`uniform`.
+    """
+
+    mass: np.ndarray
+    gravity: np.ndarray
+    rotor_inertia: np.ndarray
+    link_inertia: np.ndarray
+    com_length: np.ndarray
+    stiffness: np.ndarray
+
+    @classmethod
+    def of(cls, arms) -> ArmParams:
+        arms = tuple(arms)
+        if not arms or not all(isinstance(a, RobotParams) for a in arms):
+            raise TypeError("ArmParams.of needs one RobotParams per arm")
+        values = {}
+        for f in fields(RobotParams):
+            a = np.array([getattr(p, f.name) for p in arms], dtype=float)
+            a.setflags(write=False)
+            values[f.name] = a
+        return cls(**values)
+
+    @classmethod
+    def uniform(cls, params: RobotParams, n: int) -> ArmParams:
+        return cls.of((params,) * int(n))
+
+    def __len__(self) -> int:
+        return len(self.mass)
+
+    def arm(self, i: int) -> RobotParams:
+        """Arm ``i``'s parameters (0-based)."""
+        return RobotParams(**{f.name: float(getattr(self, f.name)[i]) for f in fields(RobotParams)})
+
+    @property
+    def mgl(self) -> np.ndarray:
+        return self.mass * self.gravity * self.com_length
+
+
+def state_from_joints(q1, dq1, q2, dq2, p: RobotParams | ArmParams) -> np.ndarray:
     """``x = (x1, x2, x3, x4)`` of eq. robotdynamics. Inputs ``(N,)``; returns ``(N, 4)``."""
     I, k, mgl = p.link_inertia, p.stiffness, p.mgl
     x3 = -(mgl * np.sin(q1) + k * (q1 - q2)) / I
@@ -106,7 +151,7 @@ def state_from_joints(q1, dq1, q2, dq2, p: RobotParams) -> np.ndarray:
     return np.stack([q1, dq1, x3, x4], axis=-1)
 
 
-def joints_from_state(x: np.ndarray, p: RobotParams) -> np.ndarray:
+def joints_from_state(x: np.ndarray, p: RobotParams | ArmParams) -> np.ndarray:
     """Inverse of :func:`state_from_joints`: ``(..., 4)`` x to ``(..., 4)`` ``(q1, dq1, q2, dq2)``."""
     I, k, mgl = p.link_inertia, p.stiffness, p.mgl
     q1, dq1, x3, x4 = np.moveaxis(np.asarray(x, float), -1, 0)
@@ -115,7 +160,7 @@ def joints_from_state(x: np.ndarray, p: RobotParams) -> np.ndarray:
     return np.stack([q1, dq1, q2, dq2], axis=-1)
 
 
-def linearising_torque(q1, dq1, q2, dq2, u, p: RobotParams) -> np.ndarray:
+def linearising_torque(q1, dq1, q2, dq2, u, p: RobotParams | ArmParams) -> np.ndarray:
     """Torque ``tau`` that makes ``dx4/dt = u`` exactly (corrected eq. robotcontrol)."""
     I, J, k, mgl = p.link_inertia, p.rotor_inertia, p.stiffness, p.mgl
     g_i = mgl / I
@@ -125,7 +170,7 @@ def linearising_torque(q1, dq1, q2, dq2, u, p: RobotParams) -> np.ndarray:
     )
 
 
-def joint_accelerations(q1, dq1, q2, dq2, tau, p: RobotParams) -> tuple[np.ndarray, np.ndarray]:
+def joint_accelerations(q1, dq1, q2, dq2, tau, p: RobotParams | ArmParams) -> tuple[np.ndarray, np.ndarray]:
     """``(q1'', q2'')`` from the equations of motion (eq. robotic)."""
     spring = p.stiffness * (q1 - q2)
     ddq1 = -(p.mgl * np.sin(q1) + spring) / p.link_inertia
@@ -138,6 +183,6 @@ def torque_limit_reason(peak: float, limit: float) -> str:
     return f"a torque of {peak:.4g} N m exceeded the limit of {limit:g} N m"
 
 
-def static_rotor_angle(q1, p: RobotParams):
+def static_rotor_angle(q1, p: RobotParams | ArmParams):
     """Rotor angle holding the link still at ``q1``: ``q2 = q1 + M g L sin(q1) / k``."""
     return q1 + p.mgl * np.sin(q1) / p.stiffness

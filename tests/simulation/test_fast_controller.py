@@ -17,6 +17,7 @@ from mjconsensus.cli import main as cli_main
 from mjconsensus.scenarios.examples import example1
 from mjconsensus.simulation import native
 from mjconsensus.simulation.arms_world import ArmsWorld
+from mjconsensus.simulation.control_plan import ControlPlan
 from mjconsensus.simulation.mujoco_engine import ConsensusController, simulate_mujoco
 from mjconsensus.studies.bench import random_arborescence_graphs, random_scenario, run_bench
 from mjconsensus.theory.graphs import is_quasi_strongly_connected, union
@@ -43,6 +44,8 @@ def _index_only_world(n: int, seed: int = 0) -> SimpleNamespace:
         link_dof=perm[n:],
         rotor_dof=perm[:n],
         actuator=np.random.default_rng(seed + 1).permutation(n),
+        link_sensor=np.arange(n),
+        has_observers=False,
     )
 
 
@@ -52,8 +55,9 @@ def test_native_torque_equals_python_at_random_states(n, world5):
     sc = example1() if n == 5 else random_scenario(n, duration=0.1)
     world = world5 if n == 5 else _index_only_world(n)
     laps = sc.schedule.laplacians()
-    fast = native.NativeController(world, sc.params, sc.gains.K1, sc.gains.K2, laps)
-    slow = ConsensusController(world, sc.params, sc.gains.K1, sc.gains.K2, laps)
+    plan = ControlPlan.from_scenario(sc, sc.dt)
+    fast = native.NativeController(world, plan)
+    slow = ConsensusController(world, plan)
     rng = np.random.default_rng(7)
     for g in range(len(laps)):
         fast.graph = slow.graph = g

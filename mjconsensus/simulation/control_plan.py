@@ -1,0 +1,191 @@
+"""What both MuJoCo controllers need to know of a robot scenario, and the run's random draws.
+
+:class:`ControlPlan` is read once from a :class:`~mjconsensus.scenarios.types.RobotScenario`
+at a time step: gains, each arm's nominal model, the Laplacians and the directed edges of their
+union, the sample period and delays in steps and samples, noise, quantisation, saturation. The
+readable Python controller (:class:`~mjconsensus.simulation.mujoco_engine.ConsensusController`)
+and the compiled one (:class:`~mjconsensus.simulation.native.NativeController`) are built from
+the same plan and consume the same :class:`Draws`, so they give the same trajectory to rounding.
+
+Timing (docs/robots.md): a *sample* is taken every ``period`` time steps (every step when
+``rate_hz = 0``). Noise and message losses are drawn once per sample. With ``continuous`` (no
+sampling, no actuation delay) the torque is evaluated at every integrator stage, else at the
+first stage of a sample's step and held. With an ideal network the protocol reads the
+neighbours' current values; otherwise each agent broadcasts ``K2 x_i`` once per sample, and the
+message on a directed edge arrives ``network_delay`` samples later unless it is lost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mjconsensus.scenarios.robot_effects import delay_samples, steps_per_sample
+from mjconsensus.scenarios.types import RobotScenario
+from mjconsensus.theory.gains import chain_matrices
+from mjconsensus.theory.robot import ArmParams
+
+__all__ = ["ControlPlan", "GraphEdges", "Draws", "quantise", "first_sample", "CHANNELS"]
+
+CHANNELS = ("q_link", "dq_link", "q_rotor", "dq_rotor")  # measured with sensing.measure = "joints"
+
+
+@dataclass(frozen=True, eq=False)
+class GraphEdges:
+    """One graph's edges as entries of the union's edge list: ``receivers``, ``edge`` ids, ``weights`` ``(E_g,)``."""
+
+    receivers: np.ndarray
+    edge: np.ndarray
+    weights: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class ControlPlan:
+    """A robot scenario as its controllers use it (arrays are read-only; agents 0..N-1).
+
+    Attributes:
+      n: arms. K1, K2: ``(4,)`` protocol gains. K3: ``(4,)`` observer gain, or None (joints measured).
+      nominal: each arm's model (the ``[agent]`` values) as ``(N,)`` arrays.
+      laplacians: ``(N, N)`` dense, one per graph.
+      edges: ``(E, 2)`` the directed edges ``(receiver, sender)`` of the union of all graphs.
+      graph_edges: per graph, its edges as union edge ids with their weights.
+      period: time steps per sample. continuous: the torque is evaluated at every integrator stage.
+      ideal_network: neighbours' current values (no delay, no loss).
+      network_delay, actuation_delay: in samples.
+      noise_std [rad, rad/s], angle_step [rad] (0: none), saturation [N m] (inf: none).
+      loss: message loss probability; noise_seed, loss_seed: the draws' seeds.
+      s0: ``(N, 4)`` initial estimates, or None (each arm's first measured link angle, then 0).
+    """
+
+    n: int
+    K1: np.ndarray
+    K2: np.ndarray
+    K3: np.ndarray | None
+    nominal: ArmParams
+    laplacians: tuple[np.ndarray, ...]
+    edges: np.ndarray
+    graph_edges: tuple[GraphEdges, ...]
+    period: int
+    continuous: bool
+    ideal_network: bool
+    network_delay: int
+    actuation_delay: int
+    noise_std: float
+    angle_step: float
+    saturation: float
+    loss: float
+    noise_seed: int
+    loss_seed: int
+    s0: np.ndarray | None
+
+    @classmethod
+    def from_scenario(cls, sc: RobotScenario, dt: float) -> ControlPlan:
+        laplacians = tuple(np.asarray(L, float) for L in sc.schedule.laplacians())
+        union = np.zeros((sc.n_agents, sc.n_agents), dtype=bool)
+        for g in sc.schedule.graphs:
+            union |= np.asarray(g.weights) != 0
+        np.fill_diagonal(union, False)
+        receivers, senders = np.nonzero(union)  # row-major: edges sorted by receiver, then sender
+        edge_id = -np.ones(union.shape, dtype=int)
+        edge_id[receivers, senders] = np.arange(len(receivers))
+        graph_edges = []
+        for g in sc.schedule.graphs:
+            w = np.asarray(g.weights, float).copy()
+            np.fill_diagonal(w, 0.0)
+            r, s = np.nonzero(w)
+            graph_edges.append(GraphEdges(r, edge_id[r, s], w[r, s]))
+        timing = sc.controller
+        return cls(
+            n=sc.n_agents,
+            K1=np.asarray(sc.gains.K1, float),
+            K2=np.asarray(sc.gains.K2, float),
+            K3=None if sc.K3 is None else np.asarray(sc.K3, float),
+            nominal=sc.arm_params,
+            laplacians=laplacians,
+            edges=np.stack([receivers, senders], axis=1),
+            graph_edges=tuple(graph_edges),
+            period=steps_per_sample(timing, dt),
+            continuous=timing.continuous,
+            ideal_network=sc.network.ideal,
+            network_delay=delay_samples(sc.network.delay_s, timing, dt),
+            actuation_delay=delay_samples(timing.delay_s, timing, dt),
+            noise_std=sc.sensing.noise_std,
+            angle_step=sc.sensing.angle_step,
+            saturation=sc.plant.torque_saturation,
+            loss=sc.network.loss,
+            noise_seed=sc.sensing.seed,
+            loss_seed=sc.network.seed,
+            s0=None if sc.s0 is None else np.asarray(sc.s0, float),
+        )
+
+    @property
+    def observer(self) -> bool:
+        return self.K3 is not None
+
+    @property
+    def channels(self) -> int:
+        """Measured channels per arm: the link angle, or the four joint values."""
+        return 1 if self.observer else len(CHANNELS)
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.edges)
+
+    @property
+    def chain(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, C)`` of each arm's linearised chain: shift, ``e4`` and ``C = e1`` (the link angle)."""
+        A, B = chain_matrices(4)
+        return A, B.ravel(), np.eye(4)[0]
+
+
+def quantise(angle, step: float):
+    """An encoder reading: ``angle`` rounded to the nearest multiple of ``step`` (ties to even); 0: as is."""
+    return angle if step == 0 else step * np.rint(np.asarray(angle) / step)
+
+
+def first_sample(step: int, period: int) -> int:
+    """The first sample taken at or after time step ``step``."""
+    return -(-step // period)
+
+
+class Draws:
+    """The seeded draws of a run, per sample, in sample order; any sample from the oldest one kept on.
+
+    ``take(a, b)`` returns ``(noise, lost)`` for samples ``a .. b-1``: noise ``(b - a, N, channels)``
+    standard normal (None without noise) from ``default_rng(noise_seed)``, and lost ``(b - a, E)``
+    booleans, True with probability ``loss`` (None without loss), from ``default_rng(loss_seed)``.
+    Samples are drawn in order and kept from ``a`` on, so a sample read twice (the first one,
+    for the initial estimate and at its step) is the same draw, however the run is chunked.
+    """
+
+    def __init__(self, plan: ControlPlan):
+        self._start = 0
+        self._noise = self._lost = None
+        self._noise_rng = self._loss_rng = None
+        if plan.noise_std > 0:
+            self._noise_rng = np.random.default_rng(plan.noise_seed)
+            self._noise = np.empty((0, plan.n, plan.channels))
+        if plan.loss > 0 and plan.n_edges:
+            self._loss_rng = np.random.default_rng(plan.loss_seed)
+            self._loss_p = plan.loss
+            self._lost = np.empty((0, plan.n_edges), dtype=bool)
+
+    def take(self, a: int, b: int) -> tuple[np.ndarray | None, np.ndarray | None]:
+        if a < self._start or b < a:
+            raise ValueError(f"samples {a}..{b - 1} were requested, but draws before {self._start} are gone")
+        have = self._start + (0 if self._noise is None and self._lost is None else len(self._buffer()))
+        more = max(0, b - have)
+        drop = a - self._start
+        if self._noise is not None:
+            new = self._noise_rng.standard_normal((more, *self._noise.shape[1:]))
+            self._noise = np.concatenate([self._noise[drop:], new])
+        if self._lost is not None:
+            new = self._loss_rng.random((more, self._lost.shape[1])) < self._loss_p
+            self._lost = np.concatenate([self._lost[drop:], new])
+        self._start = a
+        cut = lambda x: None if x is None else np.ascontiguousarray(x[: b - a])
+        return cut(self._noise), cut(self._lost)
+
+    def _buffer(self) -> np.ndarray:
+        return self._noise if self._noise is not None else self._lost
