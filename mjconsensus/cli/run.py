@@ -116,7 +116,7 @@ def cmd_run(args) -> int:
         except unavailable as e:
             raise UsageError(f"the native controller is unavailable ({e}); use --controller auto or python") from None
     s = summary(res)
-    _print_summary(s, "steps" if res.trajectory.discrete else "s")
+    _print_summary(s, "steps" if res.trajectory.discrete else "s", beyond_paper=_beyond_paper(res.scenario))
     if res.trajectory.status != "completed":
         print(
             f"mjconsensus: {res.trajectory.message}; writing what was computed up to t = {s['time_reached']:g}",
@@ -134,6 +134,13 @@ def cmd_run(args) -> int:
     return 1 if out.failed and code == 0 else code
 
 
+def _beyond_paper(sc) -> set[str]:
+    """The ``unproven`` entries that are settings beyond the paper, not failed conditions."""
+    from mjconsensus.scenarios.conditions import check_conditions
+
+    return {f.reason for f in check_conditions(sc) if f.advisory}
+
+
 def _check_memory(sc, engine: str, paths) -> None:
     """``ValueError`` for a run whose arrays would not fit in this machine's physical memory."""
     from mjconsensus.simulation.memory import check_fits, estimate_run_memory
@@ -144,7 +151,7 @@ def _check_memory(sc, engine: str, paths) -> None:
     check_fits(need, discrete=sc.kind == "discrete")
 
 
-def _print_summary(s: dict, unit: str) -> None:
+def _print_summary(s: dict, unit: str, *, beyond_paper: set[str] = frozenset()) -> None:
     reached = f"{s['steps']} steps" if unit == "steps" else f"{s['time_reached']:g} s in {s['steps']} steps"
     print(f"{s['scenario']} on {s['engine']}: {s['status']}, {reached}, {s['wall_time_s']:.2f} s wall")
     print(f"spread of the final states (max over components of max_i - min_i): {s['spread']:.3e}")
@@ -160,8 +167,15 @@ def _print_summary(s: dict, unit: str) -> None:
         print("final state of agent 1:", _fmt_row(s["final_state"][0]))
     if "final_estimate_error" in s:
         print(f"largest observer error at the end: {s['final_estimate_error']:.3e}")
+    if "peak_torque" in s:
+        print(f"largest torque applied: {s['peak_torque']:.4g} N m")
+    if "messages_lost_fraction" in s:
+        print(f"messages lost: {s['messages_lost_fraction']:.2%} of {s['messages_sent']}")
     if "mujoco_warnings" in s:
         raised = {k: v for k, v in s["mujoco_warnings"].items() if v}
         print("MuJoCo warnings:", ", ".join(f"{k}={v}" for k, v in raised.items()) if raised else "none")
     for reason in s.get("unproven", []):
-        print(f"theorem condition that does not hold (run allowed by --allow-unproven): {reason}")
+        if reason in beyond_paper:
+            print(f"beyond what the paper proves: {reason}")
+        else:
+            print(f"theorem condition that does not hold (run allowed by --allow-unproven): {reason}")

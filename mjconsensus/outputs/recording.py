@@ -5,7 +5,9 @@ Everything is read from the :class:`~mjconsensus.trajectory.Trajectory` (and an 
 arrays go out as columns (``send_columns``), static data once. Entity tree, agents numbered
 1..N as in the paper:
 
-- ``arms/arm_<i>/{q_link, dq_link, q_rotor, dq_rotor, torque, xbar, u}`` (robot arms) or
+- ``arms/arm_<i>/{q_link, dq_link, q_rotor, dq_rotor, torque, xbar, u}`` (robot arms; ``torque``
+  as applied, and beside ``q_link`` what the controller had: ``q_link_measured`` where the arms
+  measure with noise or quantisation, ``q_link_estimate`` where an observer runs) or
   ``agents/agent_<i>/{state/x<k>, estimate/x<k>, u, y}`` (other scenarios);
 - ``consensus/spread_<quantity>``: ``max_i - min_i`` over the agents at each sample;
 - ``topology/graph``: the active graph (``GraphNodes`` "1".."N", directed ``GraphEdges``
@@ -117,6 +119,17 @@ def _log_robot(w: _Writer, scenario, tr: Trajectory, rows: np.ndarray) -> dict[s
             path = f"arms/arm_{i + 1}/{leaf}"
             w.series(path, t, data[rows, i], name=f"arm {i + 1}", color=_color(i))
             paths.append(path)
+        if leaf == "q_link":  # what the controllers saw beside the truth: measured and estimated angles
+            extra = (("q_link_measured", tr.measured, "measured"), ("q_link_estimate", tr.estimates, "estimate"))
+            for sub, values, label in extra:
+                if values is None:
+                    continue
+                values = values if values.ndim == 2 else values[:, :, 0]
+                for i in range(tr.n_agents):
+                    path = f"arms/arm_{i + 1}/{sub}"
+                    color = _lighter(_color(i), 0.35 if sub.endswith("measured") else 0.6)
+                    w.series(path, t, values[rows, i], name=f"arm {i + 1} {label}", color=color, width=1.0)
+                    paths.append(path)
     spreads = (
         ("q_link", tr.joints[:, :, 0], "link angle"),
         ("q_rotor", tr.joints[:, :, 2], "rotor angle"),

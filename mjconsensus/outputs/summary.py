@@ -43,6 +43,15 @@ def summary(res: RunResult) -> dict:
         out["spread_q_rotor"] = spread(q_rotor)
         out["time_to_agreement_s"] = time_to_agreement(tr.times, tr.joints[:, :, 0], AGREEMENT_TOL_RAD)
         out["time_to_agreement_tol_rad"] = AGREEMENT_TOL_RAD
+    if tr.torques is not None:  # MuJoCo: over every integrator stage; the reference: at the samples
+        peak = tr.extra.get("peak_torque")
+        out["peak_torque"] = float(np.max(np.abs(tr.torques))) if peak is None else float(peak)
+    if tr.extra.get("messages_sent"):
+        out["messages_sent"] = tr.extra["messages_sent"]
+        out["messages_lost_fraction"] = tr.extra["messages_lost"] / tr.extra["messages_sent"]
+    seeds = _effect_seeds(res.scenario)
+    if seeds:
+        out["seeds"] = seeds
     if getattr(res.scenario, "seed", None) is not None:  # the seed of a random initial state
         out["seed"] = res.scenario.seed
     if getattr(res.scenario, "unproven", None) is not None:  # checked on loading: theorem conditions that fail
@@ -51,6 +60,21 @@ def summary(res: RunResult) -> dict:
         out["mujoco_warnings"] = res.mujoco_warnings
     if "controller" in tr.extra:
         out["controller"] = tr.extra["controller"]
+    return out
+
+
+def _effect_seeds(scenario) -> dict[str, int]:
+    """The seeds of a robot scenario's random draws that were used: noise, message loss, mismatch."""
+    used = {
+        "sensing": ("sensing", "noise_std"),
+        "network": ("network", "loss"),
+        "plant": ("plant", "mismatch"),
+    }
+    out = {}
+    for name, (section, amount) in used.items():
+        part = getattr(scenario, section, None)
+        if part is not None and getattr(part, amount):
+            out[name] = part.seed
     return out
 
 

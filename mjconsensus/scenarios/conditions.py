@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from mjconsensus.scenarios.robot_effects import active_effects
 from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
 from mjconsensus.theory.conditions import (
     controllability_failure,
@@ -33,11 +34,15 @@ class ConditionFailure(NamedTuple):
       reason: one sentence: what the theorem needs and what was found.
       required: the protocol cannot even be built without it (``(A, B)`` controllable for
         protocol tmp7); such a scenario cannot run, with or without ``allow_unproven``.
+      advisory: not a failed condition but a setting beyond what the paper proves (an observer
+        on the nonlinear arms, sampling, delays, noise, unmodelled physics): listed in
+        ``unproven``, never refused.
     """
 
     field: str
     reason: str
     required: bool = False
+    advisory: bool = False
 
 
 def theorem_for(scenario: Scenario) -> str:
@@ -48,6 +53,8 @@ def theorem_for(scenario: Scenario) -> str:
         return "Theorem 2 as extended to general LTI agents (protocol tmp7)"
     if isinstance(scenario, ChainScenario) and scenario.observer:
         return "Theorem 2"
+    if isinstance(scenario, RobotScenario) and scenario.observer:
+        return "Theorem 2 (on the arms' linearised chains)"
     return "Theorem 1"
 
 
@@ -59,7 +66,34 @@ def _observer(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, s
         return np.asarray(scenario.A, float), np.ravel(scenario.K3), np.ravel(scenario.C), "K3"
     if isinstance(scenario, ChainScenario) and scenario.observer:
         return chain_matrices(scenario.gains.m)[0], np.ravel(scenario.K3), np.ravel(scenario.C), "K3"
+    if isinstance(scenario, RobotScenario) and scenario.observer:  # the link angle: C = e1
+        return chain_matrices(4)[0], np.ravel(scenario.K3), np.eye(4)[0], "K3"
     return None
+
+
+ARM_OBSERVER_NOTE = (
+    "the torque is computed from the joints recovered from each arm's estimate (certainty equivalence): "
+    "Theorem 2 covers the linear chain, not the feedback-linearised arms, so consensus of the arms is not proven"
+)
+
+
+def _beyond_the_paper(scenario: RobotScenario) -> list[ConditionFailure]:
+    """What a robot scenario adds to the paper's model: listed in ``unproven``, not refused."""
+    out = []
+    if scenario.observer:
+        out.append(ConditionFailure("observer", ARM_OBSERVER_NOTE, advisory=True))
+    effects = active_effects(scenario)
+    if effects:
+        settings = ", ".join(text for _, text in effects)
+        out.append(
+            ConditionFailure(
+                effects[0][0],
+                f"{settings}: beyond the paper's model (ideal arms, exact measurements, continuous-time control, "
+                "instant messages), so consensus is not proven",
+                advisory=True,
+            )
+        )
+    return out
 
 
 def check_conditions(scenario: Scenario) -> list[ConditionFailure]:
@@ -68,7 +102,8 @@ def check_conditions(scenario: Scenario) -> list[ConditionFailure]:
     In this order: controllability of ``(A, B)`` (general LTI agents, required), detectability
     of ``(A, C)`` and the observer matrix ``A + K C`` (observer protocols; a scenario that is not
     detectable reports that alone), the gain polynomial (Hurwitz, or Schur in discrete time),
-    and UJQSC of the switching graphs (over the scenario's duration for an explicit schedule).
+    and UJQSC of the switching graphs (over the scenario's duration for an explicit schedule);
+    last, for robot arms, what goes beyond the paper (``advisory``: never refused).
     """
     if not isinstance(scenario, (RobotScenario, ChainScenario, LTIScenario, DiscreteScenario)):
         raise TypeError(f"expected a scenario, got {type(scenario).__name__}")
@@ -97,4 +132,6 @@ def check_conditions(scenario: Scenario) -> list[ConditionFailure]:
         why = ujqsc_failure(scenario.schedule, scenario.duration, theorem, unit="steps" if discrete else "s")
         if why:
             out.append(ConditionFailure("schedule", why))
+    if isinstance(scenario, RobotScenario):
+        out += _beyond_the_paper(scenario)
     return out

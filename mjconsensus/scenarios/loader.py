@@ -37,11 +37,14 @@ from mjconsensus.scenarios.fields import (
     UnknownScenarioError,
     multiple_of,
 )
+from mjconsensus.scenarios.robot_effects import EffectError, reference_refusal
 from mjconsensus.scenarios.sections import (
     AGENT_FIELDS,
+    EFFECT_SECTIONS,
     TOP_FIELDS,
     hints_for,
     read_agent,
+    read_effect,
     read_gains,
     read_graphs,
     read_initial,
@@ -120,11 +123,10 @@ def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenar
         "outputs",
         *(() if discrete else ("dt",)),
         *(("integrator",) if kind in ("robot", None) else ()),
-        *(("observer",) if kind != "robot" else ()),
+        "observer",
+        *(tuple(EFFECT_SECTIONS) if kind in ("robot", None) else ()),
     )
     hints = hints_for(kind, TOP_FIELDS, AGENT_FIELDS, "[agent]")
-    if kind == "robot":
-        hints["observer"] = "kind 'robot' uses state feedback: it has no [observer]"
     top = Table(ctx, doc, "", top_req, top_opt, hints)
     kind, n, m, model = read_agent(ctx, raw_agent)
 
@@ -170,15 +172,27 @@ def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenar
 
     if kind == "robot":
         q0 = np.stack([init["q_link"], init["dq_link"], init["q_rotor"], init["dq_rotor"]], axis=1)
-        sc: Scenario = RobotScenario(
-            params=model["params"],
-            gains=gains,
-            q0=q0,
-            dt=dt,
-            integrator=integrator,
-            torque_limit=model["torque_limit"],
-            **common,
-        )
+        effects = {name: read_effect(ctx, top.get(name, {}), name) for name in EFFECT_SECTIONS}
+        try:
+            sc: Scenario = RobotScenario(
+                params=model["params"],
+                gains=gains,
+                q0=q0,
+                dt=dt,
+                integrator=integrator,
+                torque_limit=model["torque_limit"],
+                K3=None if obs is None else obs[1],
+                s0=init.get("estimate"),
+                arms=model["arms"],
+                **effects,
+                **common,
+            )
+        except EffectError as e:
+            ctx.error(e.field, e.reason)
+        if engine == "reference":
+            refusal = reference_refusal(sc)
+            if refusal is not None:
+                ctx.error(refusal.field, refusal.reason)
     elif kind == "chain":
         C, K3 = obs if obs is not None else (None, None)
         sc = ChainScenario(gains=gains, x0=init["x"], dt=dt, C=C, K3=K3, s0=init.get("s"), **common)
@@ -193,9 +207,10 @@ def _from_document(doc, file, default_name, allow_unproven, overrides) -> Scenar
     for f in failures:
         if f.required:
             ctx.error(f.field, f.reason)
-    if failures and not allow_unproven:
+    refused = [f for f in failures if not f.advisory]
+    if refused and not allow_unproven:
         ctx.error(
-            failures[0].field, failures[0].reason + "; pass --allow-unproven (allow_unproven=True) to run it anyway"
+            refused[0].field, refused[0].reason + "; pass --allow-unproven (allow_unproven=True) to run it anyway"
         )
     return replace(sc, unproven=tuple(f.reason for f in failures))
 

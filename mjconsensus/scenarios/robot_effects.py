@@ -33,6 +33,8 @@ __all__ = [
     "delay_samples",
     "timing_problem",
     "plant_arms",
+    "active_effects",
+    "reference_refusal",
 ]
 
 MEASURES = ("joints", "link_angle")
@@ -311,7 +313,7 @@ def plant_arms(nominal: tuple[RobotParams, ...], plant: Plant) -> tuple[RobotPar
     for i, p in enumerate(nominal):
         for _ in range(_MAX_REDRAWS):
             e = rng.uniform(-plant.mismatch, plant.mismatch, size=len(MISMATCHED))
-            v = {name: getattr(p, name) * (1 + ei) for name, ei in zip(MISMATCHED, e)}
+            v = {name: float(getattr(p, name) * (1 + ei)) for name, ei in zip(MISMATCHED, e)}
             if not below_point_mass(v["link_inertia"], v["mass"] * v["com_length"] ** 2):
                 break
         else:
@@ -322,3 +324,40 @@ def plant_arms(nominal: tuple[RobotParams, ...], plant: Plant) -> tuple[RobotPar
             )
         out.append(RobotParams(**{f.name: v.get(f.name, getattr(p, f.name)) for f in fields(RobotParams)}))
     return tuple(out)
+
+
+def _text(v) -> str:
+    return repr(v) if isinstance(v, str) else f"{v:g}"
+
+
+def active_effects(sc) -> list[tuple[str, str]]:
+    """``(field, "field = value")`` for every setting of a robot scenario that departs from the ideal arms.
+
+    The observer (``sensing.measure = "link_angle"``) is not listed: it has its own theory.
+    """
+    out = []
+    for section, neutral in (
+        ("sensing", Sensing(seed=sc.sensing.seed, measure=sc.sensing.measure)),
+        ("controller", ControllerTiming()),
+        ("network", Network(seed=sc.network.seed)),
+        ("plant", Plant(seed=sc.plant.seed)),
+    ):
+        value = getattr(sc, section)
+        for f in fields(value):
+            v = getattr(value, f.name)
+            if f.name != "seed" and v != getattr(neutral, f.name):
+                out.append((f"{section}.{f.name}", f"{section}.{f.name} = {_text(v)}"))
+    return out
+
+
+def reference_refusal(sc) -> EffectError | None:
+    """Why the reference engine cannot run this robot scenario (it models the ideal arms, observers at most)."""
+    effects = active_effects(sc)
+    if not effects:
+        return None
+    field, setting = effects[0]
+    return EffectError(
+        field,
+        f"the reference engine simulates the ideal arms only (with observers at most); {setting} "
+        f"needs the mujoco engine",
+    )

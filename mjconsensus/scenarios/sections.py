@@ -8,6 +8,7 @@ polynomials, UJQSC) are judged afterwards, on the built scenario, by
 
 from __future__ import annotations
 
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
@@ -26,9 +27,11 @@ from mjconsensus.scenarios.fields import (
     describe_value,
     multiple_of,
 )
+from mjconsensus.scenarios.robot_effects import ControllerTiming, EffectError, Network, Plant, Sensing
 from mjconsensus.theory.gains import (
     ChainGains,
     DiscreteGains,
+    chain_matrices,
     coefficients_from_roots,
     controllability_matrix,
 )
@@ -46,10 +49,12 @@ AGENT_FIELDS = {
     "torque_limit": ("robot",),
     **{k: ("robot",) for k in ROBOT_PARAMS},
 }
+EFFECT_SECTIONS = {"sensing": Sensing, "controller": ControllerTiming, "network": Network, "plant": Plant}
 TOP_FIELDS = {
     "dt": ("robot", "chain", "lti"),
     "integrator": ("robot",),
-    "observer": ("chain", "lti", "discrete"),
+    "observer": KINDS,
+    **{k: ("robot",) for k in EFFECT_SECTIONS},
     **{
         k: KINDS
         for k in (
@@ -105,28 +110,32 @@ def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
     n = ctx.integer("agent.count", t.get("count"), f"a whole number of agents, 1..{MAX_AGENTS}", lo=1, hi=MAX_AGENTS)
     model: dict = {}
     if kind == "robot":
-        vals = {}
+        per_arm = [{} for _ in range(n)]
         for key, what in ROBOT_PARAMS.items():
-            x = ctx.number(f"agent.{key}", t.get(key), what)
-            if (x < 0) if key == "gravity" else (x <= 0):
-                ctx.expect(f"agent.{key}", f"{what}, " + (">= 0" if key == "gravity" else "> 0"), t.get(key))
-            if key in ("rotor_inertia", "link_inertia") and x < MIN_INERTIA:
+            raw_value = t.get(key)
+            listed = isinstance(raw_value, list)
+            if listed and key == "gravity":
+                ctx.expect(f"agent.{key}", f"one {what} for all arms (they share one world)", raw_value)
+            if listed and len(raw_value) != n:
+                ctx.expect(f"agent.{key}", f"{what}: a number, or a list of one per arm (N = {n})", raw_value)
+            for i in range(n):
+                path, v = (f"agent.{key}[{i}]", raw_value[i]) if listed else (f"agent.{key}", raw_value)
+                per_arm[i][key] = _robot_value(ctx, path, key, what, v)
+        for i, vals in enumerate(per_arm):
+            ml2 = vals["mass"] * vals["com_length"] * vals["com_length"]  # (** raises on overflow)
+            if below_point_mass(vals["link_inertia"], ml2):
+                raw_value = t.get("link_inertia")
+                path = f"agent.link_inertia[{i}]" if isinstance(raw_value, list) else "agent.link_inertia"
+                which = f" for arm {i + 1}" if any(isinstance(t.get(k), list) for k in ("mass", "com_length")) else ""
                 ctx.expect(
-                    f"agent.{key}",
-                    f"{what}, at least {MIN_INERTIA:g} (MuJoCo warns INERTIA when a pivot of "
-                    "its mass matrix, which is this inertia up to rounding, falls below mjMINVAL = 1e-15)",
-                    t.get(key),
+                    path,
+                    f"a link inertia about the joint axis of at least M L^2 = {ml2:g} kg m^2{which} "
+                    f"(to a relative {INERTIA_RTOL:g}, for rounding; it includes the link's own M L^2)",
+                    raw_value[i] if isinstance(raw_value, list) else raw_value,
                 )
-            vals[key] = x
-        ml2 = vals["mass"] * vals["com_length"] * vals["com_length"]  # (** raises on overflow)
-        if below_point_mass(vals["link_inertia"], ml2):
-            ctx.expect(
-                "agent.link_inertia",
-                f"a link inertia about the joint axis of at least M L^2 = {ml2:g} kg m^2 "
-                f"(to a relative {INERTIA_RTOL:g}, for rounding; it includes the link's own M L^2)",
-                t.get("link_inertia"),
-            )
-        model["params"] = RobotParams(**vals)
+        arms = tuple(RobotParams(**vals) for vals in per_arm)
+        model["params"] = arms[0]
+        model["arms"] = arms if any(isinstance(t.get(key), list) for key in ROBOT_PARAMS) else None
         model["torque_limit"] = None
         if "torque_limit" in t:
             model["torque_limit"] = ctx.positive("agent.torque_limit", t.get("torque_limit"), "a positive torque [N m]")
@@ -148,6 +157,21 @@ def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
         return kind, n, m, model
     m = ctx.integer("agent.order", t.get("order"), f"the agent order m, an integer 2..{MAX_ORDER}", lo=2, hi=MAX_ORDER)
     return kind, n, m, model
+
+
+def _robot_value(ctx: Ctx, path: str, key: str, what: str, v: Any) -> float:
+    """One arm's value of ``[agent].key``: positive (gravity: >= 0), an inertia above MuJoCo's floor."""
+    x = ctx.number(path, v, what)
+    if (x < 0) if key == "gravity" else (x <= 0):
+        ctx.expect(path, f"{what}, " + (">= 0" if key == "gravity" else "> 0"), v)
+    if key in ("rotor_inertia", "link_inertia") and x < MIN_INERTIA:
+        ctx.expect(
+            path,
+            f"{what}, at least {MIN_INERTIA:g} (MuJoCo warns INERTIA when a pivot of "
+            "its mass matrix, which is this inertia up to rounding, falls below mjMINVAL = 1e-15)",
+            v,
+        )
+    return x
 
 
 def _read_roots(ctx: Ctx, path: str, v: Any, count: int) -> np.ndarray:
@@ -204,7 +228,7 @@ def read_observer(ctx: Ctx, raw: Any, kind: str, m: int, A: np.ndarray) -> tuple
             )
         return None
     if kind == "robot":
-        ctx.error("observer", "unknown section for kind 'robot': the robot protocol is state feedback")
+        return _read_robot_observer(ctx, raw)
     gain = "K6" if kind == "discrete" else "K3"
     t = Table(ctx, raw, "observer", ("C", gain), (), {("K3" if gain == "K6" else "K6"): f"kind {kind!r} has {gain!r}"})
     C = ctx.vector("observer.C", t.get("C"), m, f"the output row C, agent order m = {m}")
@@ -212,6 +236,57 @@ def read_observer(ctx: Ctx, raw: Any, kind: str, m: int, A: np.ndarray) -> tuple
     if not np.all(np.isfinite(A + np.outer(K, C))):
         ctx.error(f"observer.{gain}", f"expected A + {gain} C to be finite, found overflow")
     return C, K
+
+
+def _read_robot_observer(ctx: Ctx, raw: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(C, K3)`` of the arms' observer: C = e1 (the link angle), K3 given or placed by its roots."""
+    t = Table(
+        ctx,
+        raw,
+        "observer",
+        (),
+        ("K3", "roots"),
+        {"C": "the arms measure their link angle: C = (1, 0, 0, 0) is fixed"},
+    )
+    if ("K3" in t) == ("roots" in t):
+        ctx.error(
+            "observer",
+            "expected exactly one of 'K3' (the gain) or 'roots' (the poles of A + K3 C), found "
+            + ("both" if "K3" in t else "neither"),
+        )
+    A, C = chain_matrices(4)[0], np.eye(4)[0]
+    if "K3" in t:
+        K3 = ctx.vector("observer.K3", t.get("K3"), 4, "the observer gain column of the arm's order-4 chain")
+    else:
+        poles = t.get("roots")
+        if not isinstance(poles, list) or len(poles) != 4:
+            ctx.expect("observer.roots", "a list of 4 poles of A + K3 C, each a number or [re, im]", poles)
+        # A + K3 C with A the shift and C = e1 has characteristic polynomial s^4 - K3_1 s^3 - ... - K3_4.
+        K3 = -_read_roots(ctx, "observer.roots", poles, 4)[::-1]
+    if not np.all(np.isfinite(A + np.outer(K3, C))):
+        ctx.error("observer.K3", "expected A + K3 C to be finite, found overflow")
+    return C, K3
+
+
+def read_effect(ctx: Ctx, raw: Any, section: str):
+    """One of ``[sensing]``, ``[controller]``, ``[network]``, ``[plant]`` (robot scenarios) as its dataclass."""
+    cls = EFFECT_SECTIONS[section]
+    t = Table(ctx, raw, section, (), tuple(f.name for f in fields(cls)))
+    values = {}
+    for f in fields(cls):
+        if f.name not in t:
+            continue
+        v, path = t.get(f.name), f"{section}.{f.name}"
+        integer = isinstance(f.default, int)
+        if isinstance(f.default, str):
+            ctx.string(path, v)
+        elif isinstance(v, bool) or not isinstance(v, int if integer else (int, float)):
+            ctx.expect(path, "an integer" if integer else "a number", v)
+        values[f.name] = v
+    try:
+        return cls(**values)
+    except EffectError as e:
+        ctx.error(e.field, e.reason)
 
 
 def read_graphs(ctx: Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
@@ -390,8 +465,13 @@ def read_initial(
         "s": "'s' (initial estimates) needs an observer: add [observer] with C and K3",
         "z": "'z' applies to kind 'discrete' only",
         "x": "kind 'robot' has q_link, q_rotor, dq_link, dq_rotor",
+        "estimate": "'estimate' (the observers' initial estimates) needs an observer: "
+        '[sensing] measure = "link_angle" and [observer]',
     }
-    t = Table(ctx, raw, "initial", required, (*optional, "seed", "range"), hints)
+    if kind == "robot":
+        hints["s"] = "kind 'robot' calls the observers' initial estimates 'estimate'"
+    robot_estimate = ("estimate",) if kind == "robot" and observer else ()
+    t = Table(ctx, raw, "initial", required, (*optional, *robot_estimate, "seed", "range"), hints)
     order = ("q_link", "dq_link", "q_rotor", "dq_rotor") if kind == "robot" else (*required, *optional)
     random_keys = [k for k in order if t.get(k) == "random"]
     seed = None
@@ -438,6 +518,10 @@ def read_initial(
             out[key] = ctx.vector(path, v, n, f'{what}, or "random"')
         else:
             out[key] = ctx.matrix(path, v, n, m, f'{what}, or "random"')
+    if "estimate" in t:
+        out["estimate"] = ctx.matrix(
+            "initial.estimate", t.get("estimate"), n, 4, "the observers' initial estimates s_i, N rows of 4"
+        )
     return out, seed
 
 

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 
 from mjconsensus.scenarios.conditions import check_conditions, theorem_for
 from mjconsensus.scenarios.fields import ROBOT_PARAMS
+from mjconsensus.scenarios.sections import EFFECT_SECTIONS
 from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
 from mjconsensus.theory.schedules import ExplicitSchedule, PeriodicSchedule, RandomSchedule
 
@@ -43,6 +46,25 @@ def _str(s: str) -> str:
     return '"' + "".join(map(esc, s)) + '"'
 
 
+def _value(v) -> str:
+    if isinstance(v, str):
+        return _str(v)
+    if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+        return str(int(v))
+    return _f(v)
+
+
+def _effect_sections(sc: RobotScenario) -> list[str]:
+    """The ``[sensing]``, ``[controller]``, ``[network]``, ``[plant]`` fields that differ from the ideal run's."""
+    lines = []
+    for section, cls in EFFECT_SECTIONS.items():
+        value, default = getattr(sc, section), cls()
+        changed = [f.name for f in fields(cls) if getattr(value, f.name) != getattr(default, f.name)]
+        if changed:
+            lines += ["", f"[{section}]"] + [f"{name} = {_value(getattr(value, name))}" for name in changed]
+    return lines
+
+
 def dumps(sc: Scenario) -> str:
     """The scenario as a TOML scenario file, fully resolved (random draws written out).
 
@@ -51,11 +73,11 @@ def dumps(sc: Scenario) -> str:
     discrete = isinstance(sc, DiscreteScenario)
     unit = "steps" if discrete else "s"
     lines = ["# mjconsensus scenario (resolved; format: the README's section 'Scenario files')"]
-    failures = [r for _, r in check_conditions(sc)] if sc.unproven is None else list(sc.unproven)
-    if failures:
-        lines += [f"# UNPROVEN (loads only with --allow-unproven): {r}" for r in failures]
-    else:
+    failures = check_conditions(sc)
+    lines += [f"# UNPROVEN (loads only with --allow-unproven): {f.reason}" for f in failures if not f.advisory]
+    if not any(not f.advisory for f in failures):
         lines.append(f"# the conditions of {theorem_for(sc)} hold")
+    lines += [f"# BEYOND THE PAPER (runs, not proven): {f.reason}" for f in failures if f.advisory]
     lines += [f"name = {_str(sc.name)}"]
     if sc.description:
         lines.append(f"description = {_str(sc.description)}")
@@ -70,7 +92,9 @@ def dumps(sc: Scenario) -> str:
     lines += ["", "[agent]", f"kind = {_str(sc.kind)}", f"count = {sc.n_agents}"]
     if isinstance(sc, RobotScenario):
         for key, what in ROBOT_PARAMS.items():
-            lines.append(f"{key} = {_f(getattr(sc.params, key))}  # {what}")
+            values = [getattr(p, key) for p in sc.nominal_arms]
+            text = _f(values[0]) if len(set(values)) == 1 else _vec(values)
+            lines.append(f"{key} = {text}  # {what}")
         if sc.torque_limit is not None:
             lines.append(f"torque_limit = {_f(sc.torque_limit)}  # N m")
     elif isinstance(sc, LTIScenario):
@@ -83,6 +107,10 @@ def dumps(sc: Scenario) -> str:
     if isinstance(sc, LTIScenario) or (isinstance(sc, ChainScenario) and sc.observer) or discrete:
         gain = "K6" if discrete else "K3"
         lines += ["", "[observer]", f"C = {_vec(sc.C)}", f"{gain} = {_vec(sc.K6 if discrete else sc.K3)}"]
+    if isinstance(sc, RobotScenario):
+        if sc.observer:
+            lines += ["", "[observer]  # C = (1, 0, 0, 0): the link angle", f"K3 = {_vec(sc.K3)}"]
+        lines += _effect_sections(sc)
 
     sch = sc.schedule
     for k, g in enumerate(sch.graphs):
@@ -121,6 +149,8 @@ def dumps(sc: Scenario) -> str:
     if isinstance(sc, RobotScenario):
         for col, key in enumerate(("q_link", "dq_link", "q_rotor", "dq_rotor")):
             lines.append(f"{key} = {_vec(np.asarray(sc.q0)[:, col])}")
+        if sc.s0 is not None:
+            lines.append(f"estimate = {_mat(sc.s0)}")
     else:
         lines.append(f"x = {_mat(sc.x0)}")
         est = sc.z0 if discrete else sc.s0

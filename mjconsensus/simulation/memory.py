@@ -5,9 +5,11 @@ A run keeps its whole trajectory in memory, so what it needs grows with the numb
 by name, from their shapes (float64 and int64: 8 bytes a number):
 
 - MuJoCo (:func:`~mjconsensus.mujoco_engine.simulate_mujoco`), per sample: ``qpos`` and
-  ``qvel`` (2N each), the graph index, then in ``_trajectory`` the four joint columns (4N),
-  the states ``x`` (4N), the inputs and torques (N each) and the stacked joints (4N); plus the
-  world itself (PyMJCF model, compiled model and data), about 1 MB an arm.
+  ``qvel`` (2N each), the graph index, the controller's records (torque, u, measured angle:
+  3N), then in ``_trajectory`` the four joint columns (4N), the states ``x`` (4N), the inputs
+  and torques (N each) and the stacked joints (4N); with observers also ``act`` and the
+  estimates (4N each), with inexact sensing the measured angles (N); plus the world itself
+  (PyMJCF model, compiled model and data), about 1 MB an arm.
 - reference, continuous time (:func:`~mjconsensus.reference.simulate`), per sample: the
   closed-loop state (``dim = N m``, or ``2 N m`` with observers), a copy of it made while the
   inputs are computed graph by graph and the inputs (N); for robot arms, whose peak comes
@@ -84,7 +86,13 @@ def estimate_run_memory(
     other["segments"] = (math.floor(samples / dwell_steps) + 1) * SEGMENT_BYTES
 
     if engine == "mujoco":
-        numbers = 2 * n + 2 * n + 1 + 4 * n + 4 * n + n + n + 4 * n  # qpos qvel graph | columns x u tau joints
+        # qpos qvel graph, the controller's records (torque, u, measured) | columns x u tau joints
+        numbers = 2 * n + 2 * n + 1 + 3 * n + 4 * n + 4 * n + n + n + 4 * n
+        if getattr(scenario, "observer", False):
+            numbers += 4 * n + 4 * n  # act, and the estimates taken from it
+        sensing = getattr(scenario, "sensing", None)
+        if sensing is not None and not sensing.ideal:
+            numbers += n  # the measured angles kept in the trajectory
         other["world"] = n * WORLD_BYTES_PER_ARM
     elif discrete:
         numbers = n * m + n * m + n + 1  # states estimates inputs graph

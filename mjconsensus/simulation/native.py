@@ -359,7 +359,7 @@ class NativeController:
 
     @property
     def messages_sent(self) -> int:
-        return int(self._ctx.sent + self._ctx.nlost)
+        return int(self._ctx.sent)
 
     @property
     def messages_lost(self) -> int:

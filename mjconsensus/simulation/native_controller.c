@@ -47,7 +47,7 @@ typedef struct {
   long long nrow;         /* rows available in the records */
   long long noise_base;   /* sample of the first row of noise */
   long long lost_base;    /* sample of the first row of lost */
-  long long sent, nlost;  /* messages delivered or lost so far, and lost */
+  long long sent, nlost;  /* messages due so far (delivered or lost), and of them lost */
   const int* link_qpos;   /* (n,) index arrays, arm 1 first */
   const int* link_dof;
   const int* rotor_qpos;

@@ -7,9 +7,16 @@ functions themselves by applying them to unit vectors, so the reference runs the
 protocol code as the MuJoCo controller. Discrete time runs the recurrence.
 
 Example 1's robots are feedback-linearised: their ``x`` obeys the linear chain exactly and
-is mapped back to joints with :func:`~mjconsensus.robot.joints_from_state`.
-:func:`simulate_robot_ode` instead integrates the nonlinear equations of motion with the
-torque law (DOP853, restarted at every switch) as an independent check.
+is mapped back to joints with :func:`~mjconsensus.robot.joints_from_state` (each arm with its
+own parameters when they differ). :func:`simulate_robot_ode` instead integrates the nonlinear
+equations of motion with the torque law (DOP853, restarted at every switch) as an independent
+check.
+
+Arms with observers (``[sensing] measure = "link_angle"``) are no longer linear in any
+coordinates (the torque is computed from the estimate), so :func:`simulate_robot_observers`
+integrates the arms' equations of motion and every observer as one ODE, DOP853 at tight
+tolerances, restarted at every switching instant, sampled every ``dt`` by its dense output.
+Every other effect of docs/robots.md is refused (:func:`~mjconsensus.scenarios.robot_effects.reference_refusal`).
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from mjconsensus._util.signals import ctrl_c_flag
+from mjconsensus.scenarios.robot_effects import reference_refusal
 from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
 from mjconsensus.simulation.trajectory import Trajectory
 from mjconsensus.theory.gains import chain_matrices
@@ -47,6 +55,7 @@ __all__ = [
     "simulate_linear",
     "simulate",
     "simulate_robot_ode",
+    "simulate_robot_observers",
     "n_steps_for",
 ]
 
@@ -109,15 +118,25 @@ def simulate_chain_states(gains, schedule, x0, n_steps, dt):
 
 
 def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
-    p = sc.params
+    refusal = reference_refusal(sc)
+    if refusal is not None:
+        raise refusal
+    if sc.observer:
+        return simulate_robot_observers(sc, n_steps)
+    p = sc.arm_params
     q0 = np.asarray(sc.q0, float)
     x0 = state_from_joints(q0[:, 0], q0[:, 1], q0[:, 2], q0[:, 3], p)
     states, u, gidx = simulate_chain_states(sc.gains, sc.schedule, x0, n_steps, sc.dt)
     joints = joints_from_state(states, p)
     tau = linearising_torque(*np.moveaxis(joints, -1, 0), u, p)
     tr = Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx, joints=joints, torques=tau)
-    # Stop at the first sample that asks for more. MuJoCo also sees the torques of its RK4
-    # stages between samples, so it can stop one step earlier.
+    return _stop_at_torque_limit(sc, tr)
+
+
+def _stop_at_torque_limit(sc: RobotScenario, tr: Trajectory) -> Trajectory:
+    """Stop at the first sample that asks for more. MuJoCo also sees the torques of its RK4
+    stages between samples, so it can stop one step earlier."""
+    tau = tr.torques
     if sc.torque_limit is not None:
         k = _first_bad_sample(tr, (tau,), sc.torque_limit)
         if k is not None:
@@ -128,6 +147,80 @@ def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
                 + torque_limit_reason(np.abs(tau[k]).max(), sc.torque_limit),
             )
     return tr
+
+
+def simulate_robot_observers(
+    sc: RobotScenario, n_steps: int, *, rtol: float = 1e-12, atol: float = 1e-12
+) -> Trajectory:
+    """Arms with link-angle observers: the equations of motion and every observer as one ODE.
+
+    State: the joints ``(q1, dq1, q2, dq2)`` and the estimates ``s_i`` of all arms. Each arm's
+    torque is :func:`~mjconsensus.theory.robot.linearising_torque` at the joints recovered from
+    its estimate (:func:`~mjconsensus.theory.robot.joints_from_state`) for the protocol ``u_i``
+    on the estimates, and ``ds_i/dt`` is eq. (observerprotocol) with ``y_i = q1_i``
+    (:func:`~mjconsensus.theory.protocols.observer_feedback`, as the MuJoCo controllers use it).
+    The estimates start at ``sc.s0``, else at ``(q1_i(0), 0, 0, 0)``. DOP853 at ``rtol``,
+    ``atol``, one solve per constant-graph interval, sampled at every step ``k dt`` by the
+    solver's dense output. Ctrl-C stops it between intervals (the samples so far are kept).
+    """
+    from scipy.integrate import solve_ivp  # only this engine needs it; keep it off the import of every run
+
+    p = sc.arm_params
+    N, dt = sc.n_agents, sc.dt
+    A, B = chain_matrices(4)
+    B, C = B.ravel(), np.eye(4)[0]
+    K1, K2, K3 = sc.gains.K1, sc.gains.K2, np.ravel(sc.K3)
+    laps = sc.schedule.laplacians()
+    q0 = np.asarray(sc.q0, float)
+    if sc.s0 is not None:
+        s0 = np.asarray(sc.s0, float)
+    else:
+        s0 = np.zeros((N, 4))
+        s0[:, 0] = q0[:, 0]
+
+    def protocol(s, y, L):
+        u, ds = observer_feedback(s, y, L, K1, K2, K3, A, B, C)
+        joints = joints_from_state(s, p)
+        return u, ds, linearising_torque(*np.moveaxis(joints, -1, 0), u, p)
+
+    def rhs(_t, v, L):
+        q1, dq1, q2, dq2 = v[: 4 * N].reshape(4, N)
+        _, ds, tau = protocol(v[4 * N :].reshape(N, 4), q1, L)
+        ddq1, ddq2 = joint_accelerations(q1, dq1, q2, dq2, tau, p)
+        return np.concatenate([dq1, ddq1, dq2, ddq2, ds.ravel()])
+
+    out = np.empty((n_steps + 1, 8 * N))
+    out[0] = np.concatenate([q0.T.ravel(), s0.ravel()])
+    gidx = np.empty(n_steps + 1, dtype=int)
+    done, status, message = 0, "completed", ""
+    with ctrl_c_flag() as pressed:
+        for a, b, g in step_segments(sc.schedule, n_steps, dt):
+            if pressed():
+                break
+            gidx[a:b] = g
+            t_eval = np.arange(a + 1, b + 1) * dt
+            sol = solve_ivp(rhs, (a * dt, b * dt), out[a], "DOP853", t_eval, rtol=rtol, atol=atol, args=(laps[g],))
+            got = sol.y.shape[1]
+            out[a + 1 : a + 1 + got] = sol.y.T
+            done = a + got
+            if not sol.success or got < b - a or not np.all(np.isfinite(sol.y)):
+                status, message = (
+                    "diverged",
+                    f"diverged at t = {done * dt:.6g} s: the ODE solver stopped ({sol.message})",
+                )
+                break
+    gidx[done] = graph_at_step(sc.schedule, done, dt)
+    n = done + 1
+    q = out[:n, : 4 * N].reshape(n, 4, N)
+    est = out[:n, 4 * N :].reshape(n, N, 4)
+    joints = np.moveaxis(q, 1, 2)
+    states = state_from_joints(q[:, 0], q[:, 1], q[:, 2], q[:, 3], p)
+    u = apply_by_graph(lambda s, y, L: protocol(s, y, L)[0], gidx[:n], laps, est, q[:, 0])
+    tau = apply_by_graph(lambda s, y, L: protocol(s, y, L)[2], gidx[:n], laps, est, q[:, 0])
+    tr = Trajectory(np.arange(n) * dt, states, u, gidx[:n], estimates=est, joints=joints, torques=tau)
+    if status != "completed":
+        tr = tr.truncated(n, status=status, message=message)
+    return _stop_at_torque_limit(sc, tr)
 
 
 def _simulate_chain(sc: ChainScenario, n_steps: int) -> Trajectory:
@@ -281,7 +374,7 @@ def simulate_robot_ode(sc: RobotScenario, *, duration: float | None = None, rtol
     from scipy.integrate import solve_ivp  # only this check needs it; keep it off the import of every run
 
     duration = sc.duration if duration is None else duration
-    p = sc.params
+    p = sc.arm_params
     K1, K2 = sc.gains.K1, sc.gains.K2
     laps = sc.schedule.laplacians()
     N = sc.n_agents

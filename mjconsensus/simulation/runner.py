@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from mjconsensus.scenarios.conditions import check_conditions
+from mjconsensus.scenarios.robot_effects import reference_refusal
 from mjconsensus.scenarios.types import ENGINES, DiscreteScenario, RobotScenario, Scenario
 from mjconsensus.simulation import reference
 from mjconsensus.simulation.trajectory import Trajectory
@@ -54,7 +55,7 @@ def judged(scenario: Scenario, *, allow_unproven: bool = False) -> Scenario:
     """
     failures = check_conditions(scenario)
     for f in failures:
-        if f.required or not allow_unproven:
+        if f.required or not (allow_unproven or f.advisory):
             hint = "" if f.required else "; pass allow_unproven=True to run it anyway"
             raise ConditionsNotMet(f"scenario {scenario.name!r}: {f.field}: {f.reason}{hint}")
     return replace(scenario, unproven=tuple(f.reason for f in failures))
@@ -121,6 +122,10 @@ def run(
 
         traj, warnings = simulate_mujoco(scenario, duration=duration, dt=dt, progress=progress, **engine_options)
     else:
+        if isinstance(scenario, RobotScenario):
+            refusal = reference_refusal(scenario)  # the reference models the ideal arms (and observers) only
+            if refusal is not None:
+                raise ValueError(str(refusal))
         traj = reference.simulate(scenario, duration=duration, dt=dt)
     wall = time.perf_counter() - t0
     steps = len(traj.times) - 1

@@ -27,7 +27,6 @@ __all__ = [
     "is_detectable",
     "is_detectable_discrete",
     "unobservable_modes",
-    "observer_gain_from_roots",
     "CanonicalForm",
     "canonical_transform",
 ]
@@ -201,30 +200,6 @@ def unobservable_modes(A: np.ndarray, C: np.ndarray, *, discrete: bool = False) 
         for lam in np.linalg.eigvals(A)
         if unstable(lam) and _rank_tol(np.vstack([A - lam * np.eye(A.shape[0]), C])) < A.shape[0]
     ]
-
-
-def observer_gain_from_roots(A: np.ndarray, C: np.ndarray, roots: Sequence[complex]) -> np.ndarray:
-    """The gain ``K`` (``(m,)``) that puts the eigenvalues of ``A + K C`` at ``roots`` (Ackermann).
-
-    For a single output ``y = C x`` with ``(A, C)`` observable: ``K = -p(A) O^{-1} e_m``, where
-    ``p`` is the monic polynomial with these roots and ``O = [C; C A; ...; C A^{m-1}]``.
-    Complex roots come in conjugate pairs.
-    """
-    A = np.asarray(A, float)
-    m = A.shape[0]
-    C = np.asarray(C, float).reshape(m)
-    r = np.asarray(roots, dtype=complex).ravel()
-    if r.size != m:
-        raise ValueError(f"need {m} roots for an order-{m} observer, got {r.size}")
-    if not is_observable(A, C):
-        raise ValueError("(A, C) is not observable: the observer's poles cannot all be placed")
-    c = np.poly(r)
-    if np.max(np.abs(c.imag)) > 1e-9 * max(1.0, np.max(np.abs(c))):
-        raise ValueError("complex roots must come in conjugate pairs")
-    c = c.real
-    pA = sum(ck * np.linalg.matrix_power(A, m - k) for k, ck in enumerate(c))
-    O = np.vstack([C @ np.linalg.matrix_power(A, k) for k in range(m)])
-    return -pA @ np.linalg.solve(O, np.eye(m)[:, -1])
 
 
 def is_detectable(A: np.ndarray, C: np.ndarray) -> bool:

@@ -251,10 +251,15 @@ REJECTIONS = {
         [("duration = 0.2", "schedule = 3\nduration = 0.2"), ('[schedule]\nkind = "periodic"\ndwell = 0.05\n', "")],
         r"schedule: expected a table \[schedule\].*found 3",
     ),
-    "observer on robot": (
+    "observer output on robot": (
         "robot",
         [("[gains]", "[observer]\nC = [1.0, 0.0, 0.0, 0.0]\n\n[gains]")],
-        r"observer: unknown field here: kind 'robot' uses state feedback",
+        r"observer\.C: unknown field here: the arms measure their link angle: C = \(1, 0, 0, 0\) is fixed",
+    ),
+    "observer on robot measuring joints": (
+        "robot",
+        [("[gains]", "[observer]\nroots = [-4, -5, -6, -7]\n\n[gains]")],
+        r"observer: expected no observer: the arms measure their joints \(sensing.measure = \"joints\"\)",
     ),
     "unknown kind": (
         "chain",
@@ -1029,7 +1034,7 @@ def test_ujqsc_explanation_when_only_the_last_explicit_graph_lacks_a_root(monkey
 
     sc = config.loads(EXPLICIT.replace("[0.17, 2]", "[0.17, 1]"), allow_unproven=True)
     monkeypatch.setattr(conditions, "check_ujqsc", lambda *a, **k: UJQSCReport(False, None, None, [0], False, 0.2))
-    ((field, reason, _),) = check_conditions(sc)
+    ((field, reason, *_),) = check_conditions(sc)
     assert field == "schedule"
     assert (
         "the last graph, G1, holds from t = 0.17 s on forever and alone has no root: the agent groups {1} and {3}"

@@ -51,7 +51,7 @@ def test_estimate_is_within_a_factor_of_the_real_allocation(make, engine):
 
 def test_estimate_grows_with_samples_and_counts_the_video():
     short, long = (estimate_run_memory(example1(duration=d), "mujoco") for d in (1.0, 2.0))
-    assert long.samples == 2001 and long.bytes_per_sample == short.bytes_per_sample == 8 * (18 * 5 + 1)
+    assert long.samples == 2001 and long.bytes_per_sample == short.bytes_per_sample == 8 * (21 * 5 + 1)
     video = estimate_run_memory(example1(duration=2.0), "mujoco", video_fps=10, video_size=(640, 360))
     assert video.other["video frames"] == 22 * 640 * 360 * 3  # at most 21 ticks and the last sample
     assert video.total - long.total == video.other["video frames"]
