@@ -126,8 +126,8 @@ class Ctx:
         self.file, self.overridden = file, set(overridden)
 
     def error(self, path: str | None, reason: str):
-        if path in self.overridden:
-            path = f"{path} (overridden)"
+        if path is not None and any(path == o or path.startswith((f"{o}[", f"{o}.")) for o in self.overridden):
+            path = f"{path} (overridden)"  # the field, or a part of it, came from an override
         raise ScenarioError(reason, file=self.file, field=path)
 
     def expect(self, path: str, expected: str, found: Any = MISSING):

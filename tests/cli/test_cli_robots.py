@@ -1,0 +1,51 @@
+"""`mjconsensus run` and `show` on the robot examples of docs/robots.md."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from test_cli_core import assert_one_line_error
+
+import mjconsensus as mc
+from mjconsensus.cli import main
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "robots"
+
+
+@pytest.mark.parametrize("name", ["output_feedback", "realistic_arm", "weak_motor"])
+def test_shipped_robot_examples_load_and_show(name, capsys):
+    path = EXAMPLES / f"{name}.toml"
+    assert main(["show", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "# BEYOND THE PAPER (runs, not proven)" in out
+    assert mc.dumps(mc.loads(out)) == out
+
+
+def test_reference_engine_refuses_an_effect_in_one_line(capsys):
+    code = main(["run", str(EXAMPLES / "realistic_arm.toml"), "--engine", "reference", "--duration", "0.1"])
+    assert_one_line_error(capsys, code, "sensing.noise_std: the reference engine simulates the ideal arms only")
+
+
+def test_summary_of_a_realistic_run(tmp_path, capsys):
+    summary = tmp_path / "s.json"
+    code = main(["run", str(EXAMPLES / "realistic_arm.toml"), "--duration", "0.5", "--summary", str(summary)])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "largest torque applied: 500 N m" in out and "messages lost: " in out
+    assert "beyond what the paper proves: sensing.noise_std = 0.0001" in out
+    s = json.loads(summary.read_text())
+    assert s["peak_torque"] == 500.0  # the 500 N m motor saturates in the first second
+    assert s["seeds"] == {"sensing": 1, "network": 1, "plant": 1}
+    assert 0 < s["messages_lost_fraction"] < 0.05
+    assert s["messages_sent"] == 9 * (501 - 2)  # nine edges, a message due at each sample from the delay (2) on
+    assert any("consensus is not proven" in r for r in s["unproven"])
+
+
+def test_output_feedback_runs_on_the_reference_engine(tmp_path, capsys):
+    summary = tmp_path / "s.json"
+    path = EXAMPLES / "output_feedback.toml"
+    assert main(["run", str(path), "--engine", "reference", "--duration", "0.5", "--summary", str(summary)]) == 0
+    s = json.loads(summary.read_text())
+    assert s["engine"] == "reference" and len(s["final_estimate"]) == 5 and s["final_estimate_error"] > 0

@@ -1,0 +1,298 @@
+"""What a physical arm and a real network add (docs/robots.md): each effect's signature in the simulation.
+
+Every test runs Example 1's arms in MuJoCo with one effect switched on through the scenario file's
+dotted fields, and checks what that effect must do to the simulated physics or to what the
+controller sees, with tolerances from the method (RK4's error, Simpson's rule, binomial and
+chi-square bounds) or from rounding.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.integrate import simpson
+
+import mjconsensus as mc
+from mjconsensus.simulation import native
+from mjconsensus.simulation.arms_world import ArmsWorld
+from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+from mjconsensus.theory.protocols import state_feedback
+from mjconsensus.theory.robot import linearising_torque, state_from_joints
+
+available, why = native.native_available()
+needs_native = pytest.mark.skipif(not available, reason=f"native controller unavailable: {why}")
+EPS = np.finfo(float).eps
+
+
+def arms(duration: float, **fields) -> mc.RobotScenario:
+    """Example 1 for ``duration`` s with the given dotted fields (``plant__damping`` for ``plant.damping``)."""
+    return mc.load("example1", duration=duration, fields={k.replace("__", "."): v for k, v in fields.items()})
+
+
+def energies(world: ArmsWorld, joints: np.ndarray) -> np.ndarray:
+    """MuJoCo's energy (potential + kinetic, all arms) at each ``(T, N, 4)`` joint sample."""
+    m = world.model
+    d = mujoco.MjData(m)
+    flags = m.opt.enableflags
+    m.opt.enableflags = flags | int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    out = np.empty(len(joints))
+    try:
+        for k, q in enumerate(joints):
+            d.qpos[world.link_qpos], d.qvel[world.link_dof] = q[:, 0], q[:, 1]
+            d.qpos[world.rotor_qpos], d.qvel[world.rotor_dof] = q[:, 2], q[:, 3]
+            mujoco.mj_forward(m, d)
+            out[k] = d.energy[0] + d.energy[1]
+    finally:
+        m.opt.enableflags = flags
+    return out
+
+
+def test_damping_dissipates_energy_at_the_rate_damping_times_velocity_squared():
+    """Motor off: dE/dt = -b (dq_link^2 + dq_rotor^2), MuJoCo's energy against the integral."""
+    b, dt, T = 0.3, 1e-3, 3.0
+    sc = arms(T, plant__damping=b)
+    world = ArmsWorld.for_scenario(sc)
+    m, d = world.model, world.data
+    world.set_joints(sc.q0)
+    joints = [world.joints()]
+    for _ in range(int(round(T / dt))):
+        mujoco.mj_step(m, d)  # no callback installed: zero torque
+        joints.append(world.joints())
+    joints = np.array(joints)
+    E = energies(world, joints)
+    rate = b * (joints[:, :, 1] ** 2 + joints[:, :, 3] ** 2).sum(axis=1)
+    dissipated = simpson(rate, dx=dt)
+    # Simpson's error: T h^4 / 180 max|f''''| (f'''' from the samples' fourth differences); RK4's
+    # own error at 1 ms is far below it. The energy lost is ~40 J, so the check is to ~1e-9.
+    f4 = np.abs(np.diff(rate, 4)).max() / dt**4
+    tol = 2 * T * dt**4 / 180 * f4 + 1e-9 * abs(dissipated)
+    assert dissipated > 1.0  # the arms swing and lose a good part of their energy
+    assert abs((E[0] - E[-1]) - dissipated) < tol
+    without = arms(T)
+    assert ArmsWorld.for_scenario(without).model.dof_damping.max() == 0  # and the ideal arm has none
+
+
+def test_energy_balance_under_a_saturated_sample_and_hold_torque():
+    """Held torque, no damping: each step's energy gain is tau_k (q_rotor(k+1) - q_rotor(k)), and |tau| <= 20."""
+    sat = 20.0
+    sc = arms(1.0, plant__torque_saturation=sat, controller__rate_hz=1000.0)
+    tr, _ = simulate_mujoco(sc)
+    assert tr.status == "completed"
+    tau = tr.torques
+    assert np.abs(tau).max() <= sat and tr.extra["peak_torque"] == sat  # the protocol asks for ~2000 N m
+    world = tr.extra["world"]
+    np.testing.assert_array_equal(world.model.actuator_ctrlrange[world.actuator], [[-sat, sat]] * 5)
+    E = energies(world, tr.joints)
+    work = (tau[:-1] * np.diff(tr.joints[:, :, 2], axis=0)).sum(axis=1)
+    # RK4's local error per step at 1 ms, on energies of ~100 J: well below 1e-9 J.
+    np.testing.assert_allclose(np.diff(E), work, rtol=0, atol=1e-9)
+
+
+def test_sampled_torque_is_constant_between_samples():
+    sc = arms(0.5, controller__rate_hz=100.0)  # a sample every 10 steps
+    tr, _ = simulate_mujoco(sc)
+    blocks = tr.torques[:-1].reshape(50, 10, 5)
+    assert np.all(blocks == blocks[:, :1])  # held: equal, not close
+    assert np.all(np.abs(np.diff(blocks[:, 0], axis=0)).max(axis=1) > 0)  # and a new value at each sample
+    # The held torque is the protocol's at the sample, applied from the joints sampled then.
+    p = sc.arm_params
+    cols = np.moveaxis(tr.joints[::10][:-1], -1, 0)
+    x = state_from_joints(*cols, p)
+    L = sc.schedule.laplacians()
+    u = np.stack([state_feedback(x[s], L[tr.graph_index[10 * s]], sc.gains.K1, sc.gains.K2) for s in range(50)])
+    np.testing.assert_allclose(blocks[:, 0], linearising_torque(*cols, u, p), rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("rate_hz", [0.0, 200.0])
+def test_network_delay_shifts_a_neighbours_message_by_exactly_the_delay(rate_hz):
+    """u_i uses K2 x_j from `delay` samples earlier: checked against the recorded states, sample by sample."""
+    delay_samples = 7
+    step_s = 1e-3 if rate_hz == 0 else 1 / rate_hz
+    sc = arms(0.4, controller__rate_hz=rate_hz, network__delay_s=delay_samples * step_s)
+    tr, _ = simulate_mujoco(sc)
+    period = 1 if rate_hz == 0 else int(round(1 / (rate_hz * sc.dt)))
+    rows = np.arange(0, len(tr.times) - 1, period)  # the samples
+    xbar = tr.states[rows] @ sc.gains.K2
+    K1x = tr.states[rows] @ sc.gains.K1
+    graphs = sc.schedule.graphs
+    for s, row in enumerate(rows):
+        W = graphs[tr.graph_index[row]].weights
+        if s < delay_samples:  # nothing has arrived yet: no coupling
+            expected = K1x[s]
+        else:
+            expected = K1x[s] - (W * (xbar[s][:, None] - xbar[s - delay_samples][None, :])).sum(axis=1)
+        np.testing.assert_allclose(tr.inputs[row], expected, rtol=0, atol=1e-9 * max(1, np.abs(expected).max()))
+
+
+def test_actuation_delay_applies_each_sample_that_much_later():
+    sc = arms(0.3, controller__rate_hz=100.0, controller__delay_s=0.03)  # three samples
+    tr, _ = simulate_mujoco(sc)
+    ideal, _ = simulate_mujoco(arms(0.3, controller__rate_hz=100.0))
+    assert np.all(tr.torques[:30] == 0)  # nothing computed has arrived yet
+    # While the arms coast (zero torque) the delayed run differs; the torque applied at sample s
+    # is the one computed from the joints at sample s - 3.
+    p, L = sc.arm_params, sc.schedule.laplacians()
+    for s in range(3, 30):
+        q = np.moveaxis(tr.joints[10 * (s - 3)], -1, 0)
+        u = state_feedback(state_from_joints(*q, p), L[tr.graph_index[10 * (s - 3)]], sc.gains.K1, sc.gains.K2)
+        np.testing.assert_allclose(tr.torques[10 * s], linearising_torque(*q, u, p), rtol=1e-12, atol=1e-9)
+    assert np.abs(ideal.torques[:30]).max() > 1
+
+
+def test_realised_loss_matches_the_probability_within_a_binomial_bound():
+    loss = 0.2
+    sc = arms(2.0, network__loss=loss, network__seed=11)
+    tr, _ = simulate_mujoco(sc)
+    n, lost = tr.extra["messages_sent"], tr.extra["messages_lost"]
+    assert n == 9 * 2001  # the nine directed edges of the graphs' union, one message each per sample
+    assert abs(lost - n * loss) <= 5 * math.sqrt(n * loss * (1 - loss))  # 5 sigma
+    s = mc.summary(mc.run(sc))
+    assert s["messages_lost_fraction"] == pytest.approx(lost / n) and s["seeds"] == {"network": 11}
+
+
+def test_a_network_that_loses_every_message_leaves_each_arm_alone():
+    sc = arms(0.3, network__loss=1.0)
+    tr, _ = simulate_mujoco(sc)
+    np.testing.assert_allclose(tr.inputs, tr.states @ sc.gains.K1, rtol=0, atol=1e-9)  # no coupling term
+    assert tr.extra["messages_lost"] == tr.extra["messages_sent"] > 0
+
+
+def test_measurement_noise_has_the_requested_standard_deviation():
+    std = 0.01
+    sc = arms(2.0, sensing__noise_std=std, sensing__seed=5)
+    tr, _ = simulate_mujoco(sc)
+    e = (tr.measured - tr.joints[:, :, 0]).ravel()  # one draw per arm and step
+    n = e.size
+    assert abs(e.mean()) < 5 * std / math.sqrt(n)
+    assert abs(e.std() / std - 1) < 5 / math.sqrt(2 * n)  # the sample std's own spread, 5 sigma
+    again, _ = simulate_mujoco(sc)
+    np.testing.assert_array_equal(again.measured, tr.measured)  # seeded
+
+
+def test_quantised_angles_are_multiples_of_the_encoder_step():
+    counts = 1024
+    step = 2 * np.pi / counts
+    for measure in ("joints", "link_angle"):
+        extra = {"observer__roots": [-8.0, -10.0, -12.0, -14.0]} if measure == "link_angle" else {}
+        sc = arms(0.5, sensing__encoder_counts=counts, sensing__measure=measure, **extra)
+        tr, _ = simulate_mujoco(sc)
+        k = tr.measured / step
+        np.testing.assert_allclose(k, np.round(k), rtol=0, atol=1e-9)
+        assert np.abs(tr.measured - tr.joints[:, :, 0]).max() <= step / 2 * (1 + 1e-9)
+        assert len(np.unique(np.round(k))) > 10
+
+
+def test_neutral_settings_reproduce_the_ideal_run():
+    base, _ = simulate_mujoco(arms(2.0))
+    neutral = arms(
+        2.0,
+        sensing__noise_std=0.0,
+        sensing__encoder_counts=0,
+        controller__rate_hz=0.0,
+        controller__delay_s=0.0,
+        network__delay_s=0.0,
+        network__loss=0.0,
+        plant__damping=0.0,
+        plant__frictionloss=0.0,
+        plant__armature=0.0,
+        plant__torque_saturation=math.inf,
+        plant__mismatch=0.0,
+    )
+    tr, _ = simulate_mujoco(neutral)
+    np.testing.assert_array_equal(tr.joints, base.joints)
+    # A motor range above every torque asked for changes the model (ctrllimited), not the run.
+    wide, _ = simulate_mujoco(arms(2.0, plant__torque_saturation=1e6))
+    assert wide.extra["world"].model.actuator_ctrllimited[0]
+    np.testing.assert_array_equal(wide.joints, base.joints)
+    # And the ideal run is still today's: the exact reference to RK4's error at 1 ms.
+    ref = mc.run(arms(2.0), engine="reference").trajectory
+    assert np.abs(tr.joints - ref.joints).max() < 1e-8
+
+
+def test_mismatch_changes_the_simulated_arms_only_and_is_seeded():
+    sc = arms(0.2, plant__mismatch=0.05, plant__seed=3)
+    nominal, plant = sc.arm_params, sc.plant_params
+    for name in ("mass", "com_length", "link_inertia", "rotor_inertia", "stiffness"):
+        rel = getattr(plant, name) / getattr(nominal, name) - 1
+        assert np.all(np.abs(rel) <= 0.05) and np.all(rel != 0)
+    assert np.all(plant.link_inertia >= plant.mass * plant.com_length**2)
+    assert plant.gravity.tolist() == nominal.gravity.tolist()
+    world = ArmsWorld.for_scenario(sc)
+    m = world.model
+    links = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"arm_{i}/link") for i in range(1, 6)]
+    np.testing.assert_allclose(m.body_mass[links], plant.mass, rtol=1e-12)
+    again = arms(0.2, plant__mismatch=0.05, plant__seed=3)
+    assert again.simulated_arms == sc.simulated_arms
+    assert arms(0.2, plant__mismatch=0.05, plant__seed=4).simulated_arms != sc.simulated_arms
+    # The controller keeps the nominal model: the torque at t = 0 is the ideal run's.
+    tr, _ = simulate_mujoco(sc)
+    ideal, _ = simulate_mujoco(arms(0.2))
+    np.testing.assert_allclose(tr.torques[0], ideal.torques[0], rtol=1e-13)
+    assert np.abs(tr.joints[-1] - ideal.joints[-1]).max() > 1e-4
+
+
+def test_unequal_arms_each_with_its_own_controller_model_still_agree():
+    """Each controller knows its own arm exactly, so each x_i obeys the chain: Theorem 1 still holds."""
+    sc = mc.load(
+        "example1",
+        duration=60.0,
+        fields={"agent.mass": [1.5, 1.2, 1.0, 1.4, 1.1], "agent.stiffness": [2.5, 3.0, 2.0, 2.8, 2.2]},
+    )
+    tr, _ = simulate_mujoco(sc)
+    ref = mc.run(sc, engine="reference").trajectory  # the reference handles unequal arms exactly
+    assert np.ptp(tr.joints[-1, :, 0]) < 1e-6
+    assert np.abs(tr.joints - ref.joints).max() < 1e-5
+    p = sc.arm_params
+    np.testing.assert_allclose(
+        tr.joints[-1, :, 2], tr.joints[-1, :, 0] + p.mgl * np.sin(tr.joints[-1, :, 0]) / p.stiffness, atol=1e-6
+    )
+
+
+def _everything(duration: float, continuous: bool) -> mc.RobotScenario:
+    fields = {
+        "sensing.measure": "link_angle",
+        "observer.roots": [-8.0, -10.0, -12.0, -14.0],
+        "sensing.noise_std": 1e-4,
+        "sensing.encoder_counts": 65536,
+        "network.delay_s": 0.002 if continuous else 0.004,
+        "network.loss": 0.05,
+        "plant.damping": 0.01,
+        "plant.frictionloss": 0.01,
+        "plant.armature": 0.01,
+        "plant.torque_saturation": 300.0,
+        "plant.mismatch": 0.05,
+        "agent.link_inertia": [1.0, 1.1, 1.0, 1.2, 1.0],
+    }
+    if not continuous:
+        fields.update({"controller.rate_hz": 500.0, "controller.delay_s": 0.002})
+    return mc.load("example1", duration=duration, fields=fields)
+
+
+@needs_native
+@pytest.mark.parametrize("continuous", [True, False], ids=["every-stage", "sampled"])
+def test_both_controllers_give_the_same_run_with_every_effect_on(continuous):
+    sc = _everything(0.5, continuous)
+    world = ArmsWorld.for_scenario(sc)
+    fast, wf = simulate_mujoco(sc, controller="native", world=world)
+    slow, ws = simulate_mujoco(sc, controller="python", world=world)
+    assert fast.status == slow.status == "completed" and wf == ws
+    # The same draws, the same formulas in another order of rounding, over 500 steps.
+    for name in ("joints", "estimates", "torques", "inputs", "measured"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max()), name
+    for key in ("messages_sent", "messages_lost"):
+        assert fast.extra[key] == slow.extra[key] > 0
+    assert fast.extra["peak_torque"] == pytest.approx(slow.extra["peak_torque"], rel=1e-12)
+
+
+def test_reference_engine_refuses_effects_with_the_field_named():
+    sc = arms(1.0, network__delay_s=0.002)
+    with pytest.raises(ValueError, match=r"^network\.delay_s: the reference engine simulates the ideal arms only"):
+        mc.run(sc, engine="reference")
+    with pytest.raises(
+        mc.ScenarioError, match=r"plant\.damping \(overridden\): the reference engine simulates the ideal arms only"
+    ):
+        mc.load("example1", fields={"engine": "reference", "plant.damping": 0.1})
