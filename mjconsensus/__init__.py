@@ -47,6 +47,10 @@ _EXPORTS = {
     "ChainScenario": "mjconsensus.scenarios.types",
     "LTIScenario": "mjconsensus.scenarios.types",
     "DiscreteScenario": "mjconsensus.scenarios.types",
+    "Sensing": "mjconsensus.scenarios.robot_effects",
+    "ControllerTiming": "mjconsensus.scenarios.robot_effects",
+    "Network": "mjconsensus.scenarios.robot_effects",
+    "Plant": "mjconsensus.scenarios.robot_effects",
     "check_conditions": "mjconsensus.scenarios.conditions",
     "ConditionFailure": "mjconsensus.scenarios.conditions",
     "theorem_for": "mjconsensus.scenarios.conditions",
@@ -91,6 +95,10 @@ __all__ = [
     "ChainScenario",
     "LTIScenario",
     "DiscreteScenario",
+    "Sensing",
+    "ControllerTiming",
+    "Network",
+    "Plant",
     "check_conditions",
     "ConditionFailure",
     "theorem_for",
@@ -149,6 +157,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
     from mjconsensus.scenarios.examples import example1, example2, example3
     from mjconsensus.scenarios.fields import ScenarioError, UnknownScenarioError
     from mjconsensus.scenarios.loader import load, loads, shipped
+    from mjconsensus.scenarios.robot_effects import ControllerTiming, Network, Plant, Sensing
     from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
     from mjconsensus.scenarios.writer import dumps
     from mjconsensus.simulation.runner import ConditionsNotMet, RunResult, run

@@ -35,6 +35,12 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--arms-duration", type=positive(float), default=1.0, help="simulated seconds per scaling run (default 1)"
     )
+    p.add_argument(
+        "--realistic",
+        type=_arms_list,
+        default=(5, 1000),
+        help="N for the realistic-arm rows, every effect of docs/robots.md on (default 5,1000)",
+    )
     p.add_argument("--controller", default="auto", choices=("auto", "native", "python"), help="default auto")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=cmd_bench)
@@ -60,6 +66,7 @@ def _bench(args) -> int:
         repeat=args.repeat,
         arms=args.arms,
         arms_duration=args.arms_duration,
+        realistic=args.realistic,
         controller=args.controller,
         log=log,
     )

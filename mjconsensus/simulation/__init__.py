@@ -3,8 +3,10 @@
 - :mod:`~mjconsensus.simulation.trajectory`: the result every output is drawn from.
 - :mod:`~mjconsensus.simulation.reference`: exact reference simulations (no MuJoCo).
 - :mod:`~mjconsensus.simulation.arms_world`: the MuJoCo world of N flexible-joint arms (PyMJCF).
-- :mod:`~mjconsensus.simulation.mujoco_engine`: the controlled MuJoCo run and the Python controller.
+- :mod:`~mjconsensus.simulation.control_plan`: what both controllers read of a robot scenario, and its random draws.
+- :mod:`~mjconsensus.simulation.controller`: the readable controller (the Python control callback).
 - :mod:`~mjconsensus.simulation.native`: the same controller compiled to C.
+- :mod:`~mjconsensus.simulation.mujoco_engine`: the controlled MuJoCo run (either controller).
 - :mod:`~mjconsensus.simulation.memory`: the memory a run needs, estimated before it starts.
 - :mod:`~mjconsensus.simulation.runner`: :func:`run`, one entry point for both engines.
 """

@@ -19,8 +19,9 @@ so a controller that evaluates at every stage refreshes them (``mj_sensorPos``).
 actuation and network delays, message loss, noise and quantisation follow
 :mod:`mjconsensus.simulation.control_plan`.
 
-Two interchangeable controllers compute all this: :class:`ConsensusController`, the readable
-numpy version in a Python callback, and :class:`~mjconsensus.simulation.native.NativeController`,
+Two interchangeable controllers compute all this:
+:class:`~mjconsensus.simulation.controller.ConsensusController`, the readable numpy version in
+a Python callback, and :class:`~mjconsensus.simulation.native.NativeController`,
 the same formulas compiled to C and installed as a native callback, with a C loop that steps
 many steps, checks for divergence and records ``qpos``/``qvel``/``act`` after every step
 (see ``simulate_mujoco(controller=...)``). Both record, at the first stage of every step,
@@ -35,16 +36,15 @@ from collections.abc import Callable, Iterator
 
 import mujoco
 import numpy as np
-from scipy import sparse
 
 from mjconsensus._util.signals import ctrl_c_flag
 from mjconsensus.scenarios.types import INTEGRATORS as INTEGRATOR_NAMES
 from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.simulation.arms_world import ArmsWorld
-from mjconsensus.simulation.control_plan import ControlPlan, Draws, first_sample, quantise
+from mjconsensus.simulation.control_plan import ControlPlan
+from mjconsensus.simulation.controller import ConsensusController, ControllerRecords
 from mjconsensus.simulation.trajectory import Trajectory
-from mjconsensus.theory.protocols import observer_derivative, state_feedback
-from mjconsensus.theory.robot import joints_from_state, linearising_torque, state_from_joints, torque_limit_reason
+from mjconsensus.theory.robot import state_from_joints, torque_limit_reason
 from mjconsensus.theory.schedules import graph_at_step, step_segments
 from mjconsensus.theory.schedules import n_steps as schedule_steps
 
@@ -78,179 +78,6 @@ def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None]) -> Ite
         yield
     finally:
         mujoco.set_mjcb_control(None)
-
-
-class ControllerRecords:
-    """What a controller records at the first stage of each step ``k``, row ``k`` (``(rows, N)``).
-
-    ``torque``: the torque applied (after saturation), ``u``: the protocol input it realises,
-    ``measured``: the link angle as the controller measured it (noise, quantisation, held between
-    samples). ``recorded``: rows written so far (steps ``0 .. recorded - 1``).
-    """
-
-    def __init__(self, rows: int, n: int):
-        self.torque = np.full((rows, n), np.nan)
-        self.u = np.full((rows, n), np.nan)
-        self.measured = np.full((rows, n), np.nan)
-        self.recorded = 0
-
-
-class ConsensusController:
-    """The callback body, readable: measure, estimate, exchange, protocol ``u``, linearising torque.
-
-    Built from a :class:`~mjconsensus.simulation.control_plan.ControlPlan`. The stepping loop
-    sets ``graph`` (an index into the plan's Laplacians) between steps and calls
-    :meth:`begin_step` before each step, :meth:`prepare` before a run of steps (it fetches
-    their random draws). ``max_abs_torque`` is the largest torque asked for since construction,
-    ``peak_applied`` the largest applied (after the motor's saturation).
-    """
-
-    def __init__(self, world: ArmsWorld, plan: ControlPlan, records: ControllerRecords | None = None):
-        if plan.observer and not getattr(world, "has_observers", False):
-            raise ValueError("the plan runs observers, the world has no observer actuators")
-        self.world, self.plan = world, plan
-        self.K1, self.K2 = plan.K1, plan.K2
-        n = plan.n
-        # Sparse for many arms, so a step costs O(edges), not O(N^2); dense is quicker for a few.
-        self.laplacians = [sparse.csr_matrix(L) if n > 64 else L for L in plan.laplacians]
-        self.records = records
-        self.draws = Draws(plan)
-        self.graph = 0
-        self.step = 0
-        self.stage = 0
-        self.max_abs_torque = 0.0
-        self.peak_applied = 0.0
-        self.error: BaseException | None = None
-        self.interrupted = False
-        self.tau_applied = np.zeros(n)
-        self.u_applied = np.zeros(n)
-        self.y = np.zeros(n)
-        self._noise = self._lost = None
-        self._draw_base = 0
-        d_net, d_act = plan.network_delay, plan.actuation_delay
-        self._sent = np.full((d_net + 1, n), np.nan)  # broadcast K2 x_j, one row per sample, a ring
-        self._last = np.full(plan.n_edges, np.nan)  # last message received on each edge; NaN: none yet
-        self._fifo = np.zeros((d_act + 1, 2, n))  # (torque, u) computed at each sample, a ring
-        self.messages_sent = 0
-        self.messages_lost = 0
-        if plan.observer:
-            self._act = world.observer_act[:, None] + np.arange(4)
-            self._obs_ctrl = world.observer_ctrl[:, None] + np.arange(4)
-            self._A, self._B, self._C = plan.chain
-
-    # --- driven by the stepping loop --------------------------------------------------------
-    def prepare(self, first_step: int, stop_step: int) -> None:
-        """Fetch the draws of the samples taken on steps ``first_step .. stop_step - 1``."""
-        a, b = first_sample(first_step, self.plan.period), first_sample(stop_step, self.plan.period)
-        self._noise, self._lost = self.draws.take(a, b)
-        self._draw_base = a
-
-    def begin_step(self, k: int) -> None:
-        self.step, self.stage = k, 0
-
-    def measure_link_angles(self, true_angles: np.ndarray, sample: int) -> np.ndarray:
-        """What the encoders read at ``sample``: the angles plus noise, quantised."""
-        y = np.array(true_angles, dtype=float)
-        if self._noise is not None:
-            y = y + self.plan.noise_std * self._noise[sample - self._draw_base][:, 0]
-        return quantise(y, self.plan.angle_step)
-
-    # --- the protocol ------------------------------------------------------------------------
-    def torque(self, q1, dq1, q2, dq2) -> np.ndarray:
-        """The ideal torque for exactly measured joints and an ideal network (``(N,)`` arrays)."""
-        p = self.plan.nominal
-        x = state_from_joints(q1, dq1, q2, dq2, p)
-        u = state_feedback(x, self.laplacians[self.graph], self.K1, self.K2)
-        return linearising_torque(q1, dq1, q2, dq2, u, p)
-
-    def _measure(self, m, d, sample: int, first: bool):
-        """``(x, joints, y)``: the agent states the protocol uses, the joints the torque uses, the link angles."""
-        w, plan = self.world, self.plan
-        if plan.observer:
-            if not first:  # RK4's later stages do not compute sensors: read the encoder at this stage
-                mujoco.mj_sensorPos(m, d)
-            y = self.measure_link_angles(d.sensordata[w.link_sensor], sample)
-            s = d.act[self._act]
-            return s, tuple(joints_from_state(s, plan.nominal).T), y
-        q = [d.qpos[w.link_qpos], d.qvel[w.link_dof], d.qpos[w.rotor_qpos], d.qvel[w.rotor_dof]]
-        if self._noise is not None:
-            noise = self._noise[sample - self._draw_base]
-            q = [q[c] + plan.noise_std * noise[:, c] for c in range(4)]
-        q[0], q[2] = quantise(q[0], plan.angle_step), quantise(q[2], plan.angle_step)
-        return state_from_joints(*q, plan.nominal), tuple(q), q[0]
-
-    def _exchange(self, xbar: np.ndarray, sample: int) -> None:
-        """Broadcast ``K2 x_i``; deliver, on each edge, the message sent ``network_delay`` samples ago."""
-        delay = self.plan.network_delay
-        self._sent[sample % (delay + 1)] = xbar
-        if sample < delay:
-            return
-        sent = self._sent[(sample - delay) % (delay + 1)][self.plan.edges[:, 1]]
-        if self._lost is None:
-            self._last = sent
-        else:
-            lost = self._lost[sample - self._draw_base]
-            self._last = np.where(lost, self._last, sent)
-            self.messages_lost += int(lost.sum())
-        self.messages_sent += self.plan.n_edges
-
-    def _coupling(self, xbar: np.ndarray) -> np.ndarray:
-        """``sum_j alpha^{ij} (xbar_i - xbar_j)`` over the active graph, ``xbar_j`` the last message received."""
-        e = self.plan.graph_edges[self.graph]
-        received = self._last[e.edge]
-        have = ~np.isnan(received)
-        rows = e.receivers[have]
-        return np.bincount(rows, e.weights[have] * (xbar[rows] - received[have]), minlength=self.plan.n)
-
-    def _evaluate(self, m, d, sample: int, first: bool) -> None:
-        plan = self.plan
-        x, joints, y = self._measure(m, d, sample, first)
-        if plan.ideal_network:
-            u = state_feedback(x, self.laplacians[self.graph], self.K1, self.K2)
-        else:
-            xbar = x @ self.K2
-            if first:
-                self._exchange(xbar, sample)
-            u = x @ self.K1 - self._coupling(xbar)
-        tau = linearising_torque(*joints, u, plan.nominal)
-        peak = float(np.max(np.abs(tau)))
-        if not peak <= self.max_abs_torque:  # also catches NaN
-            self.max_abs_torque = peak
-        self.y = y
-        if plan.continuous:
-            self.tau_applied, self.u_applied = tau, u
-            return
-        delay = plan.actuation_delay
-        self._fifo[sample % (delay + 1)] = (tau, u)
-        if sample >= delay:
-            self.tau_applied, self.u_applied = self._fifo[(sample - delay) % (delay + 1)]
-
-    def __call__(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        plan, w = self.plan, self.world
-        first = self.stage == 0
-        self.stage += 1
-        try:
-            if plan.continuous or (first and self.step % plan.period == 0):
-                self._evaluate(m, d, self.step // plan.period, first)
-            tau = self.tau_applied
-            if plan.observer:
-                ds = observer_derivative(d.act[self._act], self.u_applied, self.y, plan.K3, self._A, self._B, self._C)
-                d.ctrl[self._obs_ctrl] = ds
-        except KeyboardInterrupt:  # Ctrl-C landed in here: the stepping loop re-raises it after this step
-            self.interrupted = True
-            return
-        except BaseException as e:
-            self.error = e
-            tau = np.full(w.n_arms, np.nan)
-        d.ctrl[w.actuator] = tau
-        applied = np.clip(tau, -plan.saturation, plan.saturation)  # what MuJoCo's ctrlrange lets through
-        peak = float(np.max(np.abs(applied)))
-        if not peak <= self.peak_applied:
-            self.peak_applied = peak
-        r = self.records
-        if first and r is not None and self.step < len(r.torque):
-            r.torque[self.step], r.u[self.step], r.measured[self.step] = applied, self.u_applied, self.y
-            r.recorded = self.step + 1
 
 
 @contextlib.contextmanager

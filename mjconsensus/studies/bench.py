@@ -11,6 +11,10 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
    ``mjconsensus run --rrd`` writes: time series, graph and the 3D arms.
 4. ``reference``: the exact reference simulation of the same scenario at the same ``dt``.
 5. ``scaling``: raw physics and the controlled run for N arms on a random UJQSC schedule.
+6. ``realistic``: the realistic arm of ``examples/robots/realistic_arm.toml`` (every effect of
+   docs/robots.md on: 1 kHz sampling, delays, loss, noise, quantisation, damping, friction,
+   armature, saturation, mismatch), at 5 arms (Example 1) and N arms (random schedule): raw
+   physics of that same model (damping, friction constraints and all) and the controlled run.
 
 Each figure is the median over ``repeat`` repetitions; a ratio is the median over
 repetitions of (row time / raw-physics time of the same repetition), so slow drifts of the
@@ -32,10 +36,24 @@ from mjconsensus.scenarios.fields import MAX_AGENTS  # the cap on a scenario's a
 # MuJoCo, dm_control and the engine are imported where they are used, so that building the
 # command's parser (which adds the bench options) stays cheap.
 
-__all__ = ["run_bench", "format_table", "random_arborescence_graphs", "random_scenario", "TARGETS"]
+__all__ = [
+    "run_bench",
+    "format_table",
+    "random_arborescence_graphs",
+    "random_scenario",
+    "realistic_scenario",
+    "realistic_effects",
+    "TARGETS",
+]
 
-# The issue's targets: ratio to raw physics of the same N (RK4, dt = 1 ms, 2-core machine).
-TARGETS = {"example1_controlled": 1.5, "example1_controlled_recording": 1.7, "n1000_controlled": 1.3}
+# The issues' targets: ratio to raw physics of the same N (RK4, dt = 1 ms, 2-core machine).
+TARGETS = {
+    "example1_controlled": 1.5,
+    "example1_controlled_recording": 1.7,
+    "n1000_controlled": 1.3,
+    "realistic_n5_controlled": 1.5,
+    "realistic_n1000_controlled": 1.2,
+}
 ACCURACY_TOL_RAD = 1e-5
 
 
@@ -93,6 +111,28 @@ def random_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int = 0)
         dt=dt,
         description=f"{n} arms on a random UJQSC schedule (seed {seed})",
     )
+
+
+def realistic_effects() -> dict:
+    """The sections of ``examples/robots/realistic_arm.toml`` as dataclasses (a test keeps the two equal)."""
+    from mjconsensus.scenarios.robot_effects import ControllerTiming, Network, Plant, Sensing
+
+    return {
+        "sensing": Sensing(noise_std=1e-4, encoder_counts=65536),
+        "controller": ControllerTiming(rate_hz=1000.0, delay_s=0.001),
+        "network": Network(delay_s=0.002, loss=0.01),
+        "plant": Plant(damping=0.01, frictionloss=0.01, armature=0.01, torque_saturation=500.0, mismatch=0.05),
+    }
+
+
+def realistic_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int = 0):
+    """The realistic arm: Example 1 for ``n = 5``, else :func:`random_scenario`, with every effect on."""
+    from dataclasses import replace
+
+    from mjconsensus.scenarios.examples import example1
+
+    base = example1(duration=duration, dt=dt) if n == 5 else random_scenario(n, duration=duration, dt=dt, seed=seed)
+    return replace(base, name=f"realistic{n}", **realistic_effects())
 
 
 def _raw_physics(world, q0: np.ndarray, n_steps: int) -> float:
@@ -231,19 +271,49 @@ def _bench_arms(n: int, duration: float, repeat: int, controller: str, log) -> d
     }
 
 
+def _bench_realistic(n: int, duration: float, repeat: int, controller: str, log) -> dict:
+    from mjconsensus.simulation import reference
+    from mjconsensus.simulation.arms_world import ArmsWorld
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+
+    sc = realistic_scenario(n, duration=duration)
+    n_steps = reference.n_steps_for(duration, sc.dt)
+    build_s, world = _timed(lambda: ArmsWorld.for_scenario(sc))
+    raw, ctrl = [], []
+    traj = None
+    for r in range(repeat):
+        raw.append(_raw_physics(world, sc.q0, n_steps))
+        t, (traj, _) = _timed(lambda: simulate_mujoco(sc, controller=controller, world=world))
+        ctrl.append(t)
+        log(f"realistic N = {n} repetition {r + 1}/{repeat}: raw {raw[-1]:.3f} s, controlled {ctrl[-1]:.3f} s")
+    return {
+        "n_arms": n,
+        "steps": n_steps,
+        "duration_s": duration,
+        "build_s": build_s,
+        "controller": traj.extra["controller"],
+        "status": traj.status,
+        "peak_torque": traj.extra["peak_torque"],
+        "final_link_spread_rad": float(np.ptp(traj.joints[-1, :, 0])),
+        "rows": {"raw_physics": _row(raw, raw, n_steps, n), "controlled": _row(ctrl, raw, n_steps, n)},
+    }
+
+
 def run_bench(
     *,
     duration: float = 60.0,
     repeat: int = 5,
     arms: tuple[int, ...] = (5, 50, 500, 1000),
     arms_duration: float = 1.0,
+    realistic: tuple[int, ...] = (5, 1000),
     controller: str = "auto",
     log=None,
 ) -> dict:
     """Run every row once per repetition and return the results (see the module docstring).
 
-    ``duration``: simulated seconds of Example 1; ``arms``: the N of the scaling rows,
-    each run for ``arms_duration`` simulated seconds; ``controller``: as in
+    ``duration``: simulated seconds of Example 1 (and of the 5-arm realistic run); ``arms``: the
+    N of the scaling rows, each run for ``arms_duration`` simulated seconds; ``realistic``: the N
+    of the realistic-arm rows (5: ``duration``, others: ``arms_duration``); ``controller``: as in
     :func:`simulate_mujoco`. ``log(str)`` gets a line per repetition.
     """
     import mujoco
@@ -254,15 +324,17 @@ def run_bench(
         raise ValueError(f"repeat must be >= 1, got {repeat}")
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
-    if any(int(n) != n or n < 1 for n in arms):
-        raise ValueError(f"arms must be positive integers, got {arms}")
-    if max(arms, default=0) > MAX_AGENTS:
-        raise ValueError(
-            f"--arms: at most {MAX_AGENTS} arms per run (as for a scenario's agent.count), got {max(arms)}"
-        )
+    for name, values in (("arms", arms), ("realistic", realistic)):
+        if any(int(n) != n or n < 1 for n in values):
+            raise ValueError(f"{name} must be positive integers, got {values}")
+        if max(values, default=0) > MAX_AGENTS:
+            raise ValueError(
+                f"--{name}: at most {MAX_AGENTS} arms per run (as for a scenario's agent.count), got {max(values)}"
+            )
     log = log or (lambda s: None)
     ex1 = _bench_example1(duration, repeat, controller, log)
     scaling = [_bench_arms(int(n), arms_duration, repeat, controller, log) for n in arms]
+    real = [_bench_realistic(int(n), duration if n == 5 else arms_duration, repeat, controller, log) for n in realistic]
     checks = {
         "example1_controlled": ex1["rows"]["controlled"]["ratio"],
         "example1_controlled_recording": ex1["rows"]["controlled_recording"].get("ratio"),
@@ -270,6 +342,9 @@ def run_bench(
     for s in scaling:
         if s["n_arms"] == 1000:
             checks["n1000_controlled"] = s["rows"]["controlled"]["ratio"]
+    for s in real:
+        if s["n_arms"] in (5, 1000):
+            checks[f"realistic_n{s['n_arms']}_controlled"] = s["rows"]["controlled"]["ratio"]
     return {
         "machine": {
             "cpu_count": os.cpu_count(),
@@ -283,10 +358,12 @@ def run_bench(
             "repeat": repeat,
             "arms": list(arms),
             "arms_duration_s": arms_duration,
+            "realistic": list(realistic),
             "controller": controller,
         },
         "example1": ex1,
         "scaling": scaling,
+        "realistic": real,
         "targets": {
             k: {"ratio": v, "max_ratio": TARGETS[k], "met": None if v is None else bool(v <= TARGETS[k])}
             for k, v in checks.items()
@@ -325,6 +402,15 @@ def format_table(res: dict) -> str:
             f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}"
             f"{r['us_per_arm_step']:>12.3f}{c['us_per_arm_step']:>13.3f}{s['build_s']:>9.2f}"
         )
+    if res.get("realistic"):
+        lines.append("Realistic arm (examples/robots/realistic_arm.toml: every effect on), same model for raw physics")
+        lines.append(f"  {'N':>6}{'raw us/step':>13}{'ctrl us/step':>14}{'ratio':>8}{'peak N m':>10}{'build s':>9}")
+        for s in res["realistic"]:
+            r, c = s["rows"]["raw_physics"], s["rows"]["controlled"]
+            lines.append(
+                f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}"
+                f"{s['peak_torque']:>10.4g}{s['build_s']:>9.2f}"
+            )
     lines.append("Targets (ratio to raw physics):")
     for k, t in res["targets"].items():
         verdict = "n/a" if t["met"] is None else ("met" if t["met"] else "NOT met")

@@ -7,19 +7,27 @@ import os
 import signal
 import threading
 from dataclasses import replace
+from pathlib import Path
 from types import SimpleNamespace
 
 import mujoco
 import numpy as np
 import pytest
 
+import mjconsensus as mc
 from mjconsensus.cli import main as cli_main
 from mjconsensus.scenarios.examples import example1
 from mjconsensus.simulation import native
 from mjconsensus.simulation.arms_world import ArmsWorld
 from mjconsensus.simulation.control_plan import ControlPlan
 from mjconsensus.simulation.mujoco_engine import ConsensusController, simulate_mujoco
-from mjconsensus.studies.bench import random_arborescence_graphs, random_scenario, run_bench
+from mjconsensus.studies.bench import (
+    random_arborescence_graphs,
+    random_scenario,
+    realistic_effects,
+    realistic_scenario,
+    run_bench,
+)
 from mjconsensus.theory.graphs import is_quasi_strongly_connected, union
 from mjconsensus.theory.schedules import check_ujqsc
 
@@ -189,6 +197,8 @@ def test_bench_runs_with_tiny_settings_and_reports_ratios(tmp_path, capsys):
             "5,12",
             "--arms-duration",
             "0.02",
+            "--realistic",
+            "5,12",
             "--quiet",
         ]
     )
@@ -204,8 +214,20 @@ def test_bench_runs_with_tiny_settings_and_reports_ratios(tmp_path, capsys):
     assert [s["n_arms"] for s in res["scaling"]] == [5, 12]
     for s in res["scaling"]:
         assert s["rows"]["controlled"]["ratio"] > 0 and s["rows"]["controlled"]["us_per_arm_step"] > 0
-    assert set(res["targets"]) >= {"example1_controlled", "example1_controlled_recording"}
+    assert set(res["targets"]) >= {"example1_controlled", "example1_controlled_recording", "realistic_n5_controlled"}
+    assert [s["n_arms"] for s in res["realistic"]] == [5, 12]
+    for s in res["realistic"]:
+        assert s["status"] == "completed" and s["rows"]["controlled"]["ratio"] > 0
     assert "raw_physics" in capsys.readouterr().out
+
+
+def test_bench_realistic_arm_is_the_shipped_example():
+    path = Path(__file__).resolve().parents[2] / "examples" / "robots" / "realistic_arm.toml"
+    shipped = mc.load(path)
+    for name, value in realistic_effects().items():
+        assert getattr(shipped, name) == value, name
+    ours = realistic_scenario(5, duration=shipped.duration)
+    assert ours.simulated_arms == shipped.simulated_arms and np.array_equal(ours.q0, shipped.q0)
 
 
 def test_bench_rejects_bad_settings():
