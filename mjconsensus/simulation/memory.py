@@ -17,6 +17,8 @@ by name, from their shapes (float64 and int64: 8 bytes a number):
   torque formula (4N). Besides, per graph, the dense closed-loop matrix ``dim x dim`` that
   ``closed_loop_matrix`` builds and ``expm`` exponentiates: the exponential of each graph is
   kept, and ``expm`` works in about 8 matrices of that size.
+- reference, robot arms with observers (an ODE, no matrices), per sample: the ODE's samples
+  (8N), the states (4N), inputs and torques (N each) and the torque formula's temporaries (12N).
 - reference, discrete time, per sample: states and estimates (N m each) and inputs (N).
 - every run: the step segments of the schedule (Python tuples, about 300 bytes each) and the
   dense N x N Laplacians (two per graph at their peak); a video adds its frames (``H x W x 3``
@@ -96,6 +98,10 @@ def estimate_run_memory(
         other["world"] = n * WORLD_BYTES_PER_ARM
     elif discrete:
         numbers = n * m + n * m + n + 1  # states estimates inputs graph
+    elif scenario.kind == "robot" and scenario.observer:  # the ODE of arms and observers, sampled by DOP853
+        # samples (8N), states (4N), inputs and torques (N each), and the temporaries of the torque
+        # formula over whole trajectories, graph by graph (about 12N, measured with tracemalloc)
+        numbers = 8 * n + 4 * n + n + n + 12 * n + 1
     else:
         observer = scenario.kind == "lti" or bool(getattr(scenario, "observer", False))
         dim = (2 if observer else 1) * n * m

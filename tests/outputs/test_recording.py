@@ -259,3 +259,23 @@ def test_scene3d_validation():
         Scene3D(["b"], np.zeros((2, 1, 3)), np.zeros((2, 1, 4)), [Geom("c", "sphere", [0.1])])
     with pytest.raises(ValueError, match="strictly increasing"):
         VideoFrames([0.0, 0.0], np.zeros((2, 4, 4, 3), np.uint8))
+
+
+def test_robot_recording_has_what_the_controllers_measured_and_estimated(tmp_path):
+    """Beside each true link angle: the measured one (noise, quantisation) and the observer's estimate."""
+    import mjconsensus as mc
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+
+    fields = {"sensing.measure": "link_angle", "observer.roots": [-8, -10, -12, -14], "sensing.noise_std": 1e-3}
+    sc = mc.load("example1", duration=0.3, fields=fields)
+    tr, _ = simulate_mujoco(sc)
+    rec = Recording(write_rrd(tmp_path / "arms.rrd", sc, tr))
+    _, measured = rec.scalars("arms/arm_2/q_link_measured")
+    np.testing.assert_array_equal(measured, tr.measured[:, 1])
+    _, estimate = rec.scalars("arms/arm_2/q_link_estimate")
+    np.testing.assert_array_equal(estimate, tr.estimates[:, 1, 0])
+    _, tau = rec.scalars("arms/arm_2/torque")
+    np.testing.assert_array_equal(tau, tr.torques[:, 1])  # as applied
+    assert np.abs(measured - tr.joints[:, 1, 0]).max() > 0
+    ideal = Recording(write_rrd(tmp_path / "ideal.rrd", example1(duration=0.1), simulate(example1(duration=0.1))))
+    assert not any(e.endswith(("_measured", "_estimate")) for e in ideal.entities)

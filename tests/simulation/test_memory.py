@@ -10,11 +10,13 @@ from test_cli_core import assert_one_line_error
 
 from mjconsensus.cli import main
 from mjconsensus.scenarios.examples import example1, example2, example3
-from mjconsensus.scenarios.loader import loads
+from mjconsensus.scenarios.loader import load, loads
 from mjconsensus.simulation import memory, runner
 from mjconsensus.simulation.memory import MemoryEstimate, check_fits, estimate_run_memory
 from mjconsensus.studies.bench import random_scenario
 
+_OBSERVED_EXACTLY = {"sensing.measure": "link_angle", "observer.roots": [-8, -10, -12, -14]}
+_OBSERVED = {**_OBSERVED_EXACTLY, "sensing.noise_std": 1e-3}
 FACTOR = 1.5  # the estimate is within this factor of the peak numpy/Python allocation (tracemalloc)
 
 
@@ -38,8 +40,19 @@ def _peak_allocation(fn) -> int:
         (lambda: example3(duration=3000), "reference"),  # discrete: a step segment per step
         (lambda: loads(CHAIN, overrides={"duration": 100.0}), "reference"),  # state feedback
         (lambda: random_scenario(120, duration=0.1), "reference"),  # the dense 480 x 480 matrices dominate
+        (lambda: load("example1", duration=5.0, fields=_OBSERVED), "mujoco"),  # act, estimates, measured angles
+        (lambda: load("example1", duration=20.0, fields=_OBSERVED_EXACTLY), "reference"),  # arms and observers: an ODE
     ],
-    ids=["ex1-mujoco", "ex1-reference", "ex2", "ex3", "chain", "120-arms-reference"],
+    ids=[
+        "ex1-mujoco",
+        "ex1-reference",
+        "ex2",
+        "ex3",
+        "chain",
+        "120-arms-reference",
+        "observers-mujoco",
+        "observers-ref",
+    ],
 )
 def test_estimate_is_within_a_factor_of_the_real_allocation(make, engine):
     sc = make()
