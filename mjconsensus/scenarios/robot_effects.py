@@ -15,11 +15,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mjconsensus.theory.robot import RobotParams, below_point_mass
 from mjconsensus.theory.schedules import ExplicitSchedule, PeriodicSchedule, RandomSchedule, Schedule, is_multiple_of
+
+if TYPE_CHECKING:  # types.py imports this module
+    from mjconsensus.scenarios.types import RobotScenario
 
 __all__ = [
     "EffectError",
@@ -330,7 +334,7 @@ def _text(v) -> str:
     return repr(v) if isinstance(v, str) else f"{v:g}"
 
 
-def active_effects(sc) -> list[tuple[str, str]]:
+def active_effects(sc: RobotScenario) -> list[tuple[str, str]]:
     """``(field, "field = value")`` for every setting of a robot scenario that departs from the ideal arms.
 
     The observer (``sensing.measure = "link_angle"``) is not listed: it has its own theory.
@@ -350,7 +354,7 @@ def active_effects(sc) -> list[tuple[str, str]]:
     return out
 
 
-def reference_refusal(sc) -> EffectError | None:
+def reference_refusal(sc: RobotScenario) -> EffectError | None:
     """Why the reference engine cannot run this robot scenario (it models the ideal arms, observers at most)."""
     effects = active_effects(sc)
     if not effects:

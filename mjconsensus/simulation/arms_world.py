@@ -17,6 +17,7 @@ import numpy as np
 from dm_control import mjcf
 
 from mjconsensus.scenarios.robot_effects import Plant
+from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.theory.robot import RobotParams
 
 __all__ = ["model_path", "arm_model", "build_world", "ArmsWorld", "ARM_SPACING_M", "MOUNT_HEIGHT_M"]
@@ -198,7 +199,9 @@ class ArmsWorld:
         )
 
     @classmethod
-    def for_scenario(cls, scenario, *, dt: float | None = None, integrator: str | None = None) -> ArmsWorld:
+    def for_scenario(
+        cls, scenario: RobotScenario, *, dt: float | None = None, integrator: str | None = None
+    ) -> ArmsWorld:
         """The world a robot scenario runs in: its simulated arms, ``[plant]``, and observers if any."""
         return cls.create(
             scenario.simulated_arms,
@@ -219,15 +222,19 @@ class ArmsWorld:
 
     # Named readouts (rad, rad/s).
     def link_angles(self) -> np.ndarray:
+        """``(N,)`` link angles [rad]."""
         return self.data.qpos[self.link_qpos].copy()
 
     def rotor_angles(self) -> np.ndarray:
+        """``(N,)`` rotor angles [rad]."""
         return self.data.qpos[self.rotor_qpos].copy()
 
     def link_velocities(self) -> np.ndarray:
+        """``(N,)`` link velocities [rad/s]."""
         return self.data.qvel[self.link_dof].copy()
 
     def rotor_velocities(self) -> np.ndarray:
+        """``(N,)`` rotor velocities [rad/s]."""
         return self.data.qvel[self.rotor_dof].copy()
 
     def set_joints(self, q: np.ndarray) -> None:
@@ -241,6 +248,7 @@ class ArmsWorld:
         mujoco.mj_forward(self.model, d)
 
     def joints(self) -> np.ndarray:
+        """``(N, 4)`` ``(q_link, dq_link, q_rotor, dq_rotor)``."""
         return np.stack(
             [self.link_angles(), self.link_velocities(), self.rotor_angles(), self.rotor_velocities()], axis=1
         )

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from mjconsensus.scenarios.robot_effects import delay_samples, steps_per_sample
 from mjconsensus.scenarios.types import RobotScenario
@@ -139,9 +140,10 @@ class ControlPlan:
         return A, B.ravel(), np.eye(4)[0]
 
 
-def quantise(angle, step: float):
+def quantise(angle: ArrayLike, step: float) -> np.ndarray:
     """An encoder reading: ``angle`` rounded to the nearest multiple of ``step`` (ties to even); 0: as is."""
-    return angle if step == 0 else step * np.rint(np.asarray(angle) / step)
+    angle = np.asarray(angle, dtype=float)
+    return angle if step == 0 else step * np.rint(angle / step)
 
 
 def first_sample(step: int, period: int) -> int:
@@ -172,6 +174,7 @@ class Draws:
             self._lost = np.empty((0, plan.n_edges), dtype=bool)
 
     def take(self, a: int, b: int) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """``(noise, lost)`` of samples ``a .. b-1`` (see the class docstring)."""
         if a < self._start or b < a:
             raise ValueError(f"samples {a}..{b - 1} were requested, but draws before {self._start} are gone")
         have = self._start + (0 if self._noise is None and self._lost is None else len(self._buffer()))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import sparse
 
 from mjconsensus.simulation.arms_world import ArmsWorld
@@ -87,6 +88,7 @@ class ConsensusController:
         self._draw_base = a
 
     def begin_step(self, k: int) -> None:
+        """Step ``k`` is next: its first forward pass is its first integrator stage."""
         self.step, self.stage = k, 0
 
     def measure_link_angles(self, true_angles: np.ndarray, sample: int) -> np.ndarray:
@@ -97,7 +99,7 @@ class ConsensusController:
         return quantise(y, self.plan.angle_step)
 
     # --- the protocol ------------------------------------------------------------------------
-    def torque(self, q1, dq1, q2, dq2) -> np.ndarray:
+    def torque(self, q1: ArrayLike, dq1: ArrayLike, q2: ArrayLike, dq2: ArrayLike) -> np.ndarray:
         """The ideal torque for exactly measured joints and an ideal network (``(N,)`` arrays)."""
         p = self.plan.nominal
         x = state_from_joints(q1, dq1, q2, dq2, p)

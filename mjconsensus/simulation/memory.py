@@ -35,6 +35,7 @@ import math
 import os
 from dataclasses import dataclass
 
+from mjconsensus.scenarios.types import Scenario
 from mjconsensus.theory.schedules import n_steps as schedule_steps
 
 __all__ = ["MemoryEstimate", "estimate_run_memory", "physical_memory", "check_fits", "format_bytes"]
@@ -63,7 +64,7 @@ class MemoryEstimate:
 
 
 def estimate_run_memory(
-    scenario,
+    scenario: Scenario,
     engine: str,
     *,
     duration: float | None = None,
@@ -126,6 +127,7 @@ def physical_memory() -> int | None:
 
 
 def format_bytes(n: float) -> str:
+    """``1536`` -> ``"1.5 KiB"``."""
     for unit in ("bytes", "KiB", "MiB", "GiB", "TiB"):
         if n < 1024 or unit == "TiB":
             return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"

@@ -33,6 +33,7 @@ from __future__ import annotations
 import contextlib
 import warnings
 from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -47,6 +48,9 @@ from mjconsensus.simulation.trajectory import Trajectory
 from mjconsensus.theory.robot import state_from_joints, torque_limit_reason
 from mjconsensus.theory.schedules import graph_at_step, step_segments
 from mjconsensus.theory.schedules import n_steps as schedule_steps
+
+if TYPE_CHECKING:  # imported where it is built: compiling it is optional
+    from mjconsensus.simulation.native import NativeController
 
 __all__ = [
     "control_callback",
@@ -97,6 +101,7 @@ def captured_mujoco_warnings() -> Iterator[list[str]]:
 
 
 def warning_counts(d: mujoco.MjData) -> dict[str, int]:
+    """MuJoCo's warning counts of this run, by name (``BADQACC``, ...)."""
     return {name: int(d.warning[i].number) for i, name in enumerate(WARNING_NAMES)}
 
 
@@ -134,7 +139,9 @@ CONTROLLERS = ("auto", "native", "python")
 _CHUNK_ARM_STEPS = 20_000
 
 
-def make_controller(kind: str, world: ArmsWorld, plan: ControlPlan, records: ControllerRecords | None = None):
+def make_controller(
+    kind: str, world: ArmsWorld, plan: ControlPlan, records: ControllerRecords | None = None
+) -> tuple[ConsensusController | NativeController, str]:
     """``(controller, name)`` for ``kind`` in :data:`CONTROLLERS`.
 
     ``"auto"`` is the native (compiled) controller if it can be built here, else the Python

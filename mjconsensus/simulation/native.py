@@ -32,6 +32,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import sparse
 
 from mjconsensus.simulation.control_plan import ControlPlan, Draws, first_sample, quantise
@@ -116,6 +117,7 @@ def _mujoco_library(pkg: Path) -> Path:
 
 
 def cache_dir() -> Path:
+    """Where the compiled library is kept: ``$MJCONSENSUS_CACHE``, else the user cache directory."""
     env = os.environ.get("MJCONSENSUS_CACHE")
     if env:
         return Path(env)
@@ -370,6 +372,7 @@ class NativeController:
         self._lib.mjc_set_context(self._ctx_p)
 
     def deactivate(self) -> None:
+        """Detach it (the callback then does nothing)."""
         self._lib.mjc_set_context(None)
 
     def prepare(self, first_step: int, stop_step: int) -> None:
@@ -383,6 +386,7 @@ class NativeController:
         c.noise_base = c.lost_base = a
 
     def begin_step(self, k: int) -> None:
+        """Step ``k`` is next: its first forward pass is its first integrator stage."""
         self._ctx.step, self._ctx.stage = int(k), 0
 
     def measure_link_angles(self, true_angles: np.ndarray, sample: int) -> np.ndarray:
@@ -393,7 +397,7 @@ class NativeController:
             y = y + self.plan.noise_std * noise[sample - self._ctx.noise_base][:, 0]
         return quantise(y, self.plan.angle_step)
 
-    def torque(self, q1, dq1, q2, dq2) -> np.ndarray:
+    def torque(self, q1: ArrayLike, dq1: ArrayLike, q2: ArrayLike, dq2: ArrayLike) -> np.ndarray:
         """``(N,)`` ideal torques for ``(N,)`` joint arrays (the C code, called directly; for tests)."""
         w = self.world
         m = w.model

@@ -29,7 +29,7 @@ from scipy.linalg import expm
 
 from mjconsensus._util.signals import ctrl_c_flag
 from mjconsensus.scenarios.robot_effects import reference_refusal
-from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
+from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
 from mjconsensus.simulation.trajectory import Trajectory
 from mjconsensus.theory.gains import chain_matrices
 from mjconsensus.theory.protocols import (
@@ -68,7 +68,9 @@ def closed_loop_matrix(rhs: Callable[[np.ndarray, np.ndarray], np.ndarray], dim:
     return np.column_stack([rhs(e, L) for e in np.eye(dim)])
 
 
-def simulate_linear(rhs, v0: np.ndarray, schedule: Schedule, n_steps: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def simulate_linear(
+    rhs: Callable[[np.ndarray, np.ndarray], np.ndarray], v0: np.ndarray, schedule: Schedule, n_steps: int, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Samples ``v(k dt)``, ``k = 0..n_steps``, of ``dv/dt = rhs(v, L_sigma(t))``.
 
     Returns ``(values (n_steps + 1, dim), graph_index (n_steps + 1,))``; after Ctrl-C, the
@@ -294,7 +296,7 @@ def _simulate_discrete(sc: DiscreteScenario, n_steps: int) -> Trajectory:
     return Trajectory(np.arange(n, dtype=float), states[:n], u_all[:n], gidx[:n], estimates=est[:n], discrete=True)
 
 
-def simulate(scenario, *, duration: float | None = None, dt: float | None = None) -> Trajectory:
+def simulate(scenario: Scenario, *, duration: float | None = None, dt: float | None = None) -> Trajectory:
     """Reference trajectory of any named scenario, sampled every ``dt``.
 
     Ctrl-C stops it: the samples computed so far come back with ``status="interrupted"``.
@@ -366,7 +368,9 @@ def cut_at_blow_up(tr: Trajectory, bound: float = MAX_VALUE) -> Trajectory:
     return tr.truncated(keep, status="diverged", message=f"diverged at {when}: the {what} {how}")
 
 
-def simulate_robot_ode(sc: RobotScenario, *, duration: float | None = None, rtol: float = 1e-11, atol: float = 1e-11):
+def simulate_robot_ode(
+    sc: RobotScenario, *, duration: float | None = None, rtol: float = 1e-11, atol: float = 1e-11
+) -> tuple[np.ndarray, np.ndarray]:
     """Nonlinear equations of motion under the torque law, DOP853 restarted at every switch.
 
     Returns ``(switch_times (K+1,), joints at those times (K+1, N, 4))``.

@@ -28,10 +28,14 @@ import platform
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mjconsensus.scenarios.fields import MAX_AGENTS  # the cap on a scenario's agents applies to the scaling rows too
+
+if TYPE_CHECKING:
+    from mjconsensus.scenarios.types import RobotScenario
 
 # MuJoCo, dm_control and the engine are imported where they are used, so that building the
 # command's parser (which adds the bench options) stays cheap.
@@ -85,7 +89,7 @@ def random_arborescence_graphs(n: int, *, n_graphs: int = 3, extra_edges: int | 
     return graphs
 
 
-def random_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int = 0):
+def random_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int = 0) -> RobotScenario:
     """Example 1's arms and gains, ``n`` of them, random start, on a random UJQSC schedule.
 
     Dwell times are random multiples of ``dt`` in [50 dt, 150 dt] (a :class:`RandomSchedule`).
@@ -125,7 +129,7 @@ def realistic_effects() -> dict:
     }
 
 
-def realistic_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int = 0):
+def realistic_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int = 0) -> RobotScenario:
     """The realistic arm: Example 1 for ``n = 5``, else :func:`random_scenario`, with every effect on."""
     from dataclasses import replace
 

@@ -9,6 +9,7 @@ scipy.sparse); ``y`` is ``(N,)`` or ``(T, N)``.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "state_feedback",
@@ -47,7 +48,9 @@ def observer_feedback(s, y, L, K1, K2, K3, A, B, C) -> tuple[np.ndarray, np.ndar
     return u, observer_derivative(s, u, y, K3, A, B, C)
 
 
-def observer_derivative(s, u, y, K3, A, B, C) -> np.ndarray:
+def observer_derivative(
+    s: np.ndarray, u: ArrayLike, y: ArrayLike, K3: ArrayLike, A: ArrayLike, B: ArrayLike, C: ArrayLike
+) -> np.ndarray:
     """The observer of eq. (observerprotocol) alone: ``ds_i/dt = (A + K3 C) s_i + B u_i - K3 y_i``.
 
     Written ``A s_i + K3 (C s_i - y_i) + B u_i``: the output error is formed first, so that a

@@ -20,9 +20,11 @@ eq. robotcontrol has the sign of its last term wrong)::
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, fields
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "RobotParams",
@@ -116,7 +118,8 @@ class ArmParams:
     stiffness: np.ndarray
 
     @classmethod
-    def of(cls, arms) -> ArmParams:
+    def of(cls, arms: Iterable[RobotParams]) -> ArmParams:
+        """One :class:`RobotParams` per arm, arm 1 first."""
         arms = tuple(arms)
         if not arms or not all(isinstance(a, RobotParams) for a in arms):
             raise TypeError("ArmParams.of needs one RobotParams per arm")
@@ -129,6 +132,7 @@ class ArmParams:
 
     @classmethod
     def uniform(cls, params: RobotParams, n: int) -> ArmParams:
+        """``n`` arms alike."""
         return cls.of((params,) * int(n))
 
     def __len__(self) -> int:
@@ -143,7 +147,9 @@ class ArmParams:
         return self.mass * self.gravity * self.com_length
 
 
-def state_from_joints(q1, dq1, q2, dq2, p: RobotParams | ArmParams) -> np.ndarray:
+def state_from_joints(
+    q1: ArrayLike, dq1: ArrayLike, q2: ArrayLike, dq2: ArrayLike, p: RobotParams | ArmParams
+) -> np.ndarray:
     """``x = (x1, x2, x3, x4)`` of eq. robotdynamics. Inputs ``(N,)``; returns ``(N, 4)``."""
     I, k, mgl = p.link_inertia, p.stiffness, p.mgl
     x3 = -(mgl * np.sin(q1) + k * (q1 - q2)) / I
@@ -160,7 +166,9 @@ def joints_from_state(x: np.ndarray, p: RobotParams | ArmParams) -> np.ndarray:
     return np.stack([q1, dq1, q2, dq2], axis=-1)
 
 
-def linearising_torque(q1, dq1, q2, dq2, u, p: RobotParams | ArmParams) -> np.ndarray:
+def linearising_torque(
+    q1: ArrayLike, dq1: ArrayLike, q2: ArrayLike, dq2: ArrayLike, u: ArrayLike, p: RobotParams | ArmParams
+) -> np.ndarray:
     """Torque ``tau`` that makes ``dx4/dt = u`` exactly (corrected eq. robotcontrol)."""
     I, J, k, mgl = p.link_inertia, p.rotor_inertia, p.stiffness, p.mgl
     g_i = mgl / I
@@ -170,7 +178,9 @@ def linearising_torque(q1, dq1, q2, dq2, u, p: RobotParams | ArmParams) -> np.nd
     )
 
 
-def joint_accelerations(q1, dq1, q2, dq2, tau, p: RobotParams | ArmParams) -> tuple[np.ndarray, np.ndarray]:
+def joint_accelerations(
+    q1: ArrayLike, dq1: ArrayLike, q2: ArrayLike, dq2: ArrayLike, tau: ArrayLike, p: RobotParams | ArmParams
+) -> tuple[np.ndarray, np.ndarray]:
     """``(q1'', q2'')`` from the equations of motion (eq. robotic)."""
     spring = p.stiffness * (q1 - q2)
     ddq1 = -(p.mgl * np.sin(q1) + spring) / p.link_inertia
@@ -183,6 +193,6 @@ def torque_limit_reason(peak: float, limit: float) -> str:
     return f"a torque of {peak:.4g} N m exceeded the limit of {limit:g} N m"
 
 
-def static_rotor_angle(q1, p: RobotParams | ArmParams):
+def static_rotor_angle(q1: ArrayLike, p: RobotParams | ArmParams) -> np.ndarray:
     """Rotor angle holding the link still at ``q1``: ``q2 = q1 + M g L sin(q1) / k``."""
     return q1 + p.mgl * np.sin(q1) / p.stiffness

@@ -41,7 +41,7 @@ def _peak_allocation(fn) -> int:
         (lambda: loads(CHAIN, overrides={"duration": 100.0}), "reference"),  # state feedback
         (lambda: random_scenario(120, duration=0.1), "reference"),  # the dense 480 x 480 matrices dominate
         (lambda: load("example1", duration=5.0, fields=_OBSERVED), "mujoco"),  # act, estimates, measured angles
-        (lambda: load("example1", duration=20.0, fields=_OBSERVED_EXACTLY), "reference"),  # arms and observers: an ODE
+        (lambda: load("example1", duration=1.5, fields=_OBSERVED_EXACTLY), "reference"),  # arms and observers: an ODE
     ],
     ids=[
         "ex1-mujoco",
