@@ -246,21 +246,28 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
     }
 
 
-def _bench_arms(n: int, duration: float, repeat: int, controller: str, log) -> dict:
-    from mjconsensus.simulation import reference
-    from mjconsensus.simulation.arms_world import ArmsWorld
+def _raw_and_controlled(sc, world, n_steps: int, repeat: int, controller: str, log, label: str):
+    """``(raw seconds, controlled seconds, last trajectory)``, alternating the two, ``repeat`` times."""
     from mjconsensus.simulation.mujoco_engine import simulate_mujoco
 
-    sc = random_scenario(n, duration=duration)
-    n_steps = reference.n_steps_for(duration, sc.dt)
-    build_s, world = _timed(lambda: ArmsWorld.create(sc.params, n, dt=sc.dt, integrator=sc.integrator))
     raw, ctrl = [], []
     traj = None
     for r in range(repeat):
         raw.append(_raw_physics(world, sc.q0, n_steps))
         t, (traj, _) = _timed(lambda: simulate_mujoco(sc, controller=controller, world=world))
         ctrl.append(t)
-        log(f"N = {n} repetition {r + 1}/{repeat}: raw {raw[-1]:.3f} s, controlled {ctrl[-1]:.3f} s")
+        log(f"{label} repetition {r + 1}/{repeat}: raw {raw[-1]:.3f} s, controlled {ctrl[-1]:.3f} s")
+    return raw, ctrl, traj
+
+
+def _bench_arms(n: int, duration: float, repeat: int, controller: str, log) -> dict:
+    from mjconsensus.simulation import reference
+    from mjconsensus.simulation.arms_world import ArmsWorld
+
+    sc = random_scenario(n, duration=duration)
+    n_steps = reference.n_steps_for(duration, sc.dt)
+    build_s, world = _timed(lambda: ArmsWorld.create(sc.params, n, dt=sc.dt, integrator=sc.integrator))
+    raw, ctrl, traj = _raw_and_controlled(sc, world, n_steps, repeat, controller, log, f"N = {n}")
     nnz = [int(np.count_nonzero(g.weights)) for g in sc.schedule.graphs]
     return {
         "n_arms": n,
@@ -278,18 +285,11 @@ def _bench_arms(n: int, duration: float, repeat: int, controller: str, log) -> d
 def _bench_realistic(n: int, duration: float, repeat: int, controller: str, log) -> dict:
     from mjconsensus.simulation import reference
     from mjconsensus.simulation.arms_world import ArmsWorld
-    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
 
     sc = realistic_scenario(n, duration=duration)
     n_steps = reference.n_steps_for(duration, sc.dt)
     build_s, world = _timed(lambda: ArmsWorld.for_scenario(sc))
-    raw, ctrl = [], []
-    traj = None
-    for r in range(repeat):
-        raw.append(_raw_physics(world, sc.q0, n_steps))
-        t, (traj, _) = _timed(lambda: simulate_mujoco(sc, controller=controller, world=world))
-        ctrl.append(t)
-        log(f"realistic N = {n} repetition {r + 1}/{repeat}: raw {raw[-1]:.3f} s, controlled {ctrl[-1]:.3f} s")
+    raw, ctrl, traj = _raw_and_controlled(sc, world, n_steps, repeat, controller, log, f"realistic N = {n}")
     return {
         "n_arms": n,
         "steps": n_steps,
