@@ -1,12 +1,15 @@
 #!/usr/bin/env python
-"""Headless: run Example 1 in MuJoCo and compare it with the exact reference at several dt.
+"""Headless, public API only: Example 1 in MuJoCo against the exact reference at several dt.
 
 Usage: python scripts/compare_reference.py [--duration S] [--dt S ...] [--json PATH]
        python scripts/compare_reference.py --observer [FILE] [--duration S] [--dt S ...] [--json PATH]
 
+RK4 is fourth order: halving dt divides the largest difference by about 16.
+
 ``--observer``: the output-feedback case of docs/robots.md instead (default FILE:
-examples/robots/output_feedback.toml): MuJoCo's arms and observers against the reference ODE
-(DOP853), with the consensus value, the time to agreement and the largest difference.
+examples/robots/output_feedback.toml): the arms and their link-angle observers in MuJoCo against the
+reference engine's ODE of arms and observers (DOP853), with the consensus value, the time to agreement
+and the largest differences.
 """
 
 from __future__ import annotations
@@ -14,75 +17,66 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 import mjconsensus as mc
-from mjconsensus.outputs.summary import AGREEMENT_TOL_RAD
-from mjconsensus.scenarios import examples as scenarios
-from mjconsensus.simulation import reference
-from mjconsensus.simulation.mujoco_engine import simulate_mujoco
-from mjconsensus.simulation.trajectory import time_to_agreement
 
 OUTPUT_FEEDBACK = Path(__file__).resolve().parents[1] / "examples" / "robots" / "output_feedback.toml"
 
 
-def compare(duration: float, dt: float) -> dict:
-    sc = scenarios.example1(duration=duration, dt=dt)
-    t0 = time.perf_counter()
-    traj, warnings = simulate_mujoco(sc)
-    wall = time.perf_counter() - t0
-    ref = reference.simulate(sc)
-    err = np.abs(traj.joints - ref.joints)
+def compare(scenario: mc.RobotScenario) -> dict:
+    """MuJoCo against the exact reference for one robot scenario (the ideal, state-feedback case)."""
+    mujoco_run = mc.run(scenario, engine="mujoco")
+    reference_run = mc.run(scenario, engine="reference")
+    err = np.abs(mujoco_run.trajectory.joints - reference_run.trajectory.joints)
     return {
-        "dt": dt,
-        "duration": duration,
-        "status": traj.status,
-        "wall_time_s": wall,
+        "dt": scenario.dt,
+        "duration": scenario.duration,
+        "status": mujoco_run.trajectory.status,
+        "wall_time_s": mujoco_run.wall_time_s,
         "max_err_q_link_rad": float(err[:, :, 0].max()),
         "max_err_q_rotor_rad": float(err[:, :, 2].max()),
         "final_err_rad": float(err[-1][:, [0, 2]].max()),
-        "final_q_link": traj.joints[-1, :, 0].tolist(),
-        "final_q_rotor": traj.joints[-1, :, 2].tolist(),
-        "mujoco_warnings": {k: v for k, v in warnings.items() if v},
+        "final_q_link": mujoco_run.trajectory.joints[-1, :, 0].tolist(),
+        "final_q_rotor": mujoco_run.trajectory.joints[-1, :, 2].tolist(),
+        "mujoco_warnings": {k: v for k, v in (mujoco_run.mujoco_warnings or {}).items() if v},
     }
 
 
 def compare_observers(path: Path, duration: float | None, dts: list[float]) -> list[dict]:
-    """The arms with link-angle observers: MuJoCo at each dt against one reference run (DOP853)."""
-    sc = mc.load(path, duration=duration)
-    t0 = time.perf_counter()
-    ref = reference.simulate(sc, dt=min(dts))
-    ref_wall = time.perf_counter() - t0
+    """Arms with link-angle observers: MuJoCo at each dt against one reference run at the smallest dt."""
+    finest = min(dts)
+    ref = mc.run(mc.load(path, duration=duration, dt=finest), engine="reference")
+    ref_summary = mc.summary(ref)
     rows = []
     for dt in dts:
-        t0 = time.perf_counter()
-        traj, warnings = simulate_mujoco(sc, dt=dt)
-        wall = time.perf_counter() - t0
-        every = int(round(dt / min(dts)))
-        r = ref.joints[::every]
-        err = np.abs(traj.joints - r)
-        est = np.abs(traj.estimates - ref.estimates[::every])
+        res = mc.run(mc.load(path, duration=duration, dt=dt), engine="mujoco")
+        s = mc.summary(res)
+        every = int(round(dt / finest))
+        r = ref.trajectory.joints[::every]
+        err = np.abs(res.trajectory.joints - r)
+        est = np.abs(res.trajectory.estimates - ref.trajectory.estimates[::every])
         rows.append(
             {
-                "scenario": sc.name,
+                "scenario": res.scenario.name,
                 "dt": dt,
-                "duration": sc.duration,
-                "status": traj.status,
-                "wall_time_s": wall,
-                "reference_wall_time_s": ref_wall,
+                "duration": res.duration,
+                "status": res.trajectory.status,
+                "wall_time_s": res.wall_time_s,
+                "reference_wall_time_s": ref.wall_time_s,
                 "max_err_q_link_rad": float(err[:, :, 0].max()),
                 "max_err_q_rotor_rad": float(err[:, :, 2].max()),
                 "max_err_estimate": float(est.max()),
                 "final_err_rad": float(err[-1][:, [0, 2]].max()),
-                "consensus_q_link_mujoco": float(traj.joints[-1, :, 0].mean()),
-                "consensus_q_link_reference": float(r[-1, :, 0].mean()),
-                "final_link_spread_mujoco": float(np.ptp(traj.joints[-1, :, 0])),
-                "time_to_agreement_mujoco_s": time_to_agreement(traj.times, traj.joints[:, :, 0], AGREEMENT_TOL_RAD),
-                "time_to_agreement_reference_s": time_to_agreement(ref.times[::every], r[:, :, 0], AGREEMENT_TOL_RAD),
-                "mujoco_warnings": {k: v for k, v in warnings.items() if v},
+                "consensus_q_link_mujoco": float(np.mean(s["final_q_link"])),
+                "consensus_q_link_reference": float(np.mean(ref_summary["final_q_link"])),
+                "final_link_spread_mujoco_rad": s["spread_q_link"],
+                "time_to_agreement_mujoco_s": s["time_to_agreement_s"],
+                "time_to_agreement_reference_s": ref_summary["time_to_agreement_s"],
+                "time_to_agreement_tol_rad": s["time_to_agreement_tol_rad"],
+                "mujoco_warnings": {k: v for k, v in (res.mujoco_warnings or {}).items() if v},
             }
         )
     return rows
@@ -91,8 +85,8 @@ def compare_observers(path: Path, duration: float | None, dts: list[float]) -> l
 def _print_observer_rows(rows: list[dict]) -> None:
     r0 = rows[0]
     print(
-        f"{r0['scenario']}: consensus link angle {r0['consensus_q_link_reference']:.9g} rad (reference), "
-        f"time to agreement (spread < {AGREEMENT_TOL_RAD:g} rad) {r0['time_to_agreement_reference_s']} s; "
+        f"{r0['scenario']}: consensus link angle {r0['consensus_q_link_reference']:.9g} rad (reference), time to "
+        f"agreement (spread < {r0['time_to_agreement_tol_rad']:g} rad) {r0['time_to_agreement_reference_s']} s; "
         f"reference {r0['reference_wall_time_s']:.1f} s wall"
     )
     print(
@@ -107,12 +101,10 @@ def _print_observer_rows(rows: list[dict]) -> None:
         )
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, help="simulated seconds (default: 60, or the observer file's)")
-    ap.add_argument(
-        "--dt", type=float, nargs="+", help="time steps (default: 0.004 0.002 0.001, observers: 0.001 0.0005)"
-    )
+    ap.add_argument("--dt", type=float, nargs="+", help="steps (default: 0.004 0.002 0.001; observers 0.001 0.0005)")
     ap.add_argument("--json", help="write the rows as JSON")
     ap.add_argument(
         "--observer",
@@ -129,7 +121,8 @@ def main(argv=None) -> int:
             with open(args.json, "w") as f:
                 json.dump(rows, f, indent=2)
         return 0
-    rows = [compare(args.duration or 60.0, dt) for dt in args.dt or [0.004, 0.002, 0.001]]
+    duration = 60.0 if args.duration is None else args.duration
+    rows = [compare(mc.example1(duration=duration, dt=dt)) for dt in args.dt or [0.004, 0.002, 0.001]]
     print(f"{'dt [s]':>8} {'max q_link err':>18} {'max q_rotor err':>18} {'final err':>11} {'wall [s]':>9}")
     for r in rows:
         print(

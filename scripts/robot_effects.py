@@ -11,7 +11,10 @@ peak torque) and writes the figures:
     docs/robots-observer.png   the same for observers of several speeds
     docs/robots-slow-observer.png   a slow observer on both engines (MuJoCo and the reference ODE)
 
-Usage: python scripts/robot_effects.py [--json PATH] [--no-figures]
+Usage: python scripts/robot_effects.py [--json PATH] [--out DIR] [--duration S] [--no-figures]
+
+``--out``: where the figures go (default docs/); ``--duration``: cut every run to at most S simulated
+seconds (a quick look; the page's figures are the full runs).
 """
 
 from __future__ import annotations
@@ -19,16 +22,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
 import mjconsensus as mc
-from mjconsensus.outputs.summary import AGREEMENT_TOL_RAD
-from mjconsensus.simulation.mujoco_engine import simulate_mujoco
-from mjconsensus.simulation.trajectory import time_to_agreement
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples" / "robots"
@@ -54,26 +53,32 @@ def single_effects() -> list[tuple[str, dict]]:
     return out
 
 
-def run_case(label: str, spec, fields: dict | None = None) -> dict:
+def _load(spec, fields: dict | None, cap: float | None) -> mc.RobotScenario:
     sc = mc.load(spec, fields=fields or {})
-    t0 = time.perf_counter()
-    tr, _ = simulate_mujoco(sc, controller="native")
-    wall = time.perf_counter() - t0
-    q = tr.joints[:, :, 0]
-    spread = np.ptp(q, axis=1)
+    return sc if cap is None or sc.duration <= cap else mc.load(spec, fields=fields or {}, duration=cap)
+
+
+def run_case(label: str, spec, fields: dict | None = None, cap: float | None = None) -> dict:
+    """One MuJoCo run (the compiled controller where it can be built) and its summary figures."""
+    res = mc.run(_load(spec, fields, cap), engine="mujoco")
+    s = mc.summary(res)
+    tr = res.trajectory
+    spread = np.ptp(tr.joints[:, :, 0], axis=1)
     row = {
         "case": label,
-        "duration_s": sc.duration,
-        "dt_s": sc.dt,
-        "status": tr.status,
-        "final_link_spread_rad": float(spread[-1]),
-        "time_to_agreement_s": time_to_agreement(tr.times, q, AGREEMENT_TOL_RAD),
-        "peak_torque_Nm": float(tr.extra["peak_torque"]),
-        "final_mean_link_rad": float(q[-1].mean()),
-        "wall_s": wall,
+        "duration_s": res.duration,
+        "dt_s": res.dt,
+        "status": s["status"],
+        "final_link_spread_rad": s["spread_q_link"],
+        "time_to_agreement_s": s["time_to_agreement_s"],
+        "agreement_tol_rad": s["time_to_agreement_tol_rad"],
+        "peak_torque_Nm": s["peak_torque"],
+        "final_mean_link_rad": float(np.mean(s["final_q_link"])),
+        "controller": s.get("controller"),
+        "wall_s": res.wall_time_s,
     }
-    if tr.estimates is not None:
-        row["final_estimate_error"] = float(np.abs(tr.estimates[-1] - tr.states[-1]).max())
+    if "final_estimate_error" in s:
+        row["final_estimate_error"] = s["final_estimate_error"]
     every = max(1, len(tr.times) // 3000)  # enough for a figure
     return row | {"_t": tr.times[::every], "_spread": spread[::every]}
 
@@ -99,7 +104,7 @@ def figure(groups: list[tuple[str, list[dict]]], path: Path) -> None:
         for k, r in enumerate(rows):  # tab10 has ten colours: dashed lines after them
             style = "-" if k < 10 else "--"
             ax.semilogy(r["_t"], np.maximum(r["_spread"], 1e-13), style, lw=1.2, label=r["case"])
-        ax.axhline(AGREEMENT_TOL_RAD, color="0.5", lw=0.8, ls=":")
+        ax.axhline(rows[0]["agreement_tol_rad"], color="0.5", lw=0.8, ls=":")  # the time-to-agreement threshold
         ax.set_title(title)
         ax.set_xlabel("t [s]")
         ax.set_ylabel("link spread max_i q_i - min_i q_i [rad]")
@@ -113,12 +118,10 @@ def slow_observer_figure(path: Path, duration: float = 15.0) -> dict:
     """Poles x 0.5 on both engines: link angles, and the difference between the engines, at dt = 1 ms."""
     from matplotlib.figure import Figure
 
-    from mjconsensus.simulation import reference
-
     roots = [0.5 * r for r in (-4.0, -5.0, -6.0, -7.0)]
     sc = mc.load(EXAMPLES / "output_feedback.toml", duration=duration, dt=0.001, fields={"observer.roots": roots})
-    mj, _ = simulate_mujoco(sc, controller="native")
-    ref = reference.simulate(sc)
+    mj = mc.run(sc, engine="mujoco").trajectory
+    ref = mc.run(sc, engine="reference").trajectory
     diff = np.abs(mj.joints[:, :, 0] - ref.joints[:, :, 0]).max(axis=1)
     fig = Figure(figsize=(11, 6), layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
@@ -135,7 +138,7 @@ def slow_observer_figure(path: Path, duration: float = 15.0) -> dict:
     for ax in (top, bottom):
         ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=110)
-    first = int(round(5.0 / sc.dt))
+    first = int(round(min(5.0, duration) / sc.dt))
     return {
         "max_link_diff_first_5_s_rad": float(diff[: first + 1].max()),
         "t_diff_exceeds_0.1_rad_s": float(mj.times[np.argmax(diff > 0.1)]) if (diff > 0.1).any() else None,
@@ -147,16 +150,19 @@ def slow_observer_figure(path: Path, duration: float = 15.0) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", type=Path, help="write the rows as JSON")
+    ap.add_argument("--out", type=Path, default=ROOT / "docs", help="folder of the figures (default docs/)")
+    ap.add_argument("--duration", type=float, help="cut every run to at most this many simulated seconds")
     ap.add_argument("--no-figures", action="store_true")
     args = ap.parse_args(argv)
-    effects = [run_case("Example 1 (ideal)", "example1")]
-    effects += [run_case(label, "example1", fields) for label, fields in single_effects()]
-    shipped = [run_case(f"{p.stem}.toml", p) for p in sorted(EXAMPLES.glob("*.toml"))]
+    cap = args.duration
+    effects = [run_case("Example 1 (ideal)", "example1", cap=cap)]
+    effects += [run_case(label, "example1", fields, cap) for label, fields in single_effects()]
+    shipped = [run_case(f"{p.stem}.toml", p, cap=cap) for p in sorted(EXAMPLES.glob("*.toml"))]
     observers = []
     for scale in OBSERVER_SCALES:
         roots = [scale * r for r in (-4.0, -5.0, -6.0, -7.0)]
         label = f"poles x {scale:g}: ({', '.join(f'{r:g}' for r in roots)})"
-        observers.append(run_case(label, EXAMPLES / "output_feedback.toml", {"observer.roots": roots}))
+        observers.append(run_case(label, EXAMPLES / "output_feedback.toml", {"observer.roots": roots}, cap))
     for title, rows in (("Each effect alone", effects), ("Shipped files", shipped), ("Observer speed", observers)):
         print(f"\n{title}\n")
         print(markdown(rows))
@@ -164,15 +170,17 @@ def main(argv=None) -> int:
         clean = [{k: v for k, v in r.items() if not k.startswith("_")} for r in effects + shipped + observers]
         args.json.write_text(json.dumps(clean, indent=2) + "\n")
     if not args.no_figures:
+        args.out.mkdir(parents=True, exist_ok=True)
         figure(
             [("Example 1 with each effect alone", effects), ("The shipped robot examples", shipped)],
-            ROOT / "docs" / "robots-effects.png",
+            args.out / "robots-effects.png",
         )
         figure(
             [("Output feedback: observers of several speeds (examples/robots/output_feedback.toml)", observers)],
-            ROOT / "docs" / "robots-observer.png",
+            args.out / "robots-observer.png",
         )
-        print("\nslow observer on both engines:", slow_observer_figure(ROOT / "docs" / "robots-slow-observer.png"))
+        slow = slow_observer_figure(args.out / "robots-slow-observer.png", 15.0 if cap is None else min(15.0, cap))
+        print("\nslow observer on both engines:", slow)
     return 0
 
 

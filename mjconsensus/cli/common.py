@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -13,15 +15,35 @@ __all__ = ["UsageError", "Parser", "positive_float", "positive", "load_scenario"
 
 
 class UsageError(Exception):
-    """Bad input: reported in one line, exit status 2."""
+    """Bad input: reported in one line, exit status 2.
+
+    ``usage``: for a command line argparse could not parse, the usage line of the (sub)command,
+    printed after the error.
+    """
+
+    def __init__(self, message: str, *, usage: str | None = None):
+        super().__init__(message)
+        self.usage = usage
 
 
 class Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, no usage dump
-        raise UsageError(message)
+    """An argument parser whose errors are a :class:`UsageError` carrying a short usage line."""
+
+    def error(self, message: str) -> NoReturn:  # raises instead of exiting
+        """Raise :class:`UsageError` with ``message`` and this parser's short usage line."""
+        raise UsageError(message, usage=self.short_usage())
+
+    def short_usage(self) -> str:
+        """``usage: PROG ARGS [options]; see 'PROG --help'``: one line, however many options there are."""
+        positionals = [a for a in self._actions if not a.option_strings and a.help is not argparse.SUPPRESS]
+        words = []
+        for a in positionals:
+            words.append(f"{a.metavar} ..." if isinstance(a, argparse._SubParsersAction) else a.dest.upper())
+        return f"usage: {' '.join([self.prog, *words])} [options]; see '{self.prog} --help'"
 
 
 def positive_float(text: str) -> float:
+    """An argparse type: a positive finite float."""
     try:
         v = float(text)
     except ValueError:
@@ -31,7 +53,7 @@ def positive_float(text: str) -> float:
     return v
 
 
-def positive(kind):
+def positive(kind: type) -> Callable[[str], Any]:
     """An argparse type: a positive ``kind`` (int or float)."""
 
     def parse(text: str):
@@ -46,6 +68,12 @@ def positive(kind):
     return parse
 
 
-def load_scenario(spec: str, *, allow_unproven: bool = False, overrides: dict | None = None) -> Scenario:
-    """A shipped name or a .toml path; bad input raises ScenarioError (exit status 2)."""
-    return resolve(spec, allow_unproven=allow_unproven, overrides=overrides)
+def load_scenario(
+    spec: str, *, allow_unproven: bool = False, overrides: dict | None = None, options: dict | None = None
+) -> Scenario:
+    """A shipped name or a .toml path; bad input raises ScenarioError (exit status 2).
+
+    ``options`` maps an overridden field to the option that set it (``{"dt": "--dt"}``), so an
+    error the option causes names the option.
+    """
+    return resolve(spec, allow_unproven=allow_unproven, overrides=overrides, options=options)

@@ -15,15 +15,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from mjconsensus.theory.robot import RobotParams, below_point_mass
 from mjconsensus.theory.schedules import ExplicitSchedule, PeriodicSchedule, RandomSchedule, Schedule, is_multiple_of
-
-if TYPE_CHECKING:  # types.py imports this module
-    from mjconsensus.scenarios.types import RobotScenario
 
 __all__ = [
     "EffectError",
@@ -39,6 +36,7 @@ __all__ = [
     "plant_arms",
     "active_effects",
     "reference_refusal",
+    "WithEffects",
 ]
 
 MEASURES = ("joints", "link_angle")
@@ -334,7 +332,20 @@ def _text(v) -> str:
     return repr(v) if isinstance(v, str) else f"{v:g}"
 
 
-def active_effects(sc: RobotScenario) -> list[tuple[str, str]]:
+class WithEffects(Protocol):
+    """What :func:`active_effects` reads: a :class:`~mjconsensus.scenarios.types.RobotScenario`'s four sections."""
+
+    @property
+    def sensing(self) -> Sensing: ...
+    @property
+    def controller(self) -> ControllerTiming: ...
+    @property
+    def network(self) -> Network: ...
+    @property
+    def plant(self) -> Plant: ...
+
+
+def active_effects(sc: WithEffects) -> list[tuple[str, str]]:
     """``(field, "field = value")`` for every setting of a robot scenario that departs from the ideal arms.
 
     The observer (``sensing.measure = "link_angle"``) is not listed: it has its own theory.
@@ -354,7 +365,7 @@ def active_effects(sc: RobotScenario) -> list[tuple[str, str]]:
     return out
 
 
-def reference_refusal(sc: RobotScenario) -> EffectError | None:
+def reference_refusal(sc: WithEffects) -> EffectError | None:
     """Why the reference engine cannot run this robot scenario (it models the ideal arms, observers at most)."""
     effects = active_effects(sc)
     if not effects:

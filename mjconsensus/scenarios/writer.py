@@ -72,7 +72,7 @@ def dumps(sc: Scenario) -> str:
     """
     discrete = isinstance(sc, DiscreteScenario)
     unit = "steps" if discrete else "s"
-    lines = ["# mjconsensus scenario (resolved; format: the README's section 'Scenario files')"]
+    lines = ["# mjconsensus scenario (resolved; format: docs/scenario-files.md)"]
     failures = check_conditions(sc)
     lines += [f"# UNPROVEN (loads only with --allow-unproven): {f.reason}" for f in failures if not f.advisory]
     if not any(not f.advisory for f in failures):
@@ -104,9 +104,10 @@ def dumps(sc: Scenario) -> str:
 
     coeff = "b" if discrete else "a"
     lines += ["", "[gains]", f"{coeff} = {_vec(getattr(sc.gains, coeff))}"]
-    if isinstance(sc, LTIScenario) or (isinstance(sc, ChainScenario) and sc.observer) or discrete:
-        gain = "K6" if discrete else "K3"
-        lines += ["", "[observer]", f"C = {_vec(sc.C)}", f"{gain} = {_vec(sc.K6 if discrete else sc.K3)}"]
+    if isinstance(sc, DiscreteScenario):
+        lines += ["", "[observer]", f"C = {_vec(sc.C)}", f"K6 = {_vec(sc.K6)}"]
+    elif isinstance(sc, LTIScenario) or (isinstance(sc, ChainScenario) and sc.observer):
+        lines += ["", "[observer]", f"C = {_vec(sc.C)}", f"K3 = {_vec(sc.K3)}"]
     if isinstance(sc, RobotScenario):
         if sc.observer:
             lines += ["", "[observer]  # C = (1, 0, 0, 0): the link angle", f"K3 = {_vec(sc.K3)}"]
@@ -153,7 +154,7 @@ def dumps(sc: Scenario) -> str:
             lines.append(f"estimate = {_mat(sc.s0)}")
     else:
         lines.append(f"x = {_mat(sc.x0)}")
-        est = sc.z0 if discrete else sc.s0
+        est = sc.z0 if isinstance(sc, DiscreteScenario) else sc.s0
         if est is not None:
             lines.append(f"{'z' if discrete else 's'} = {_mat(est)}")
     if sc.outputs:

@@ -17,6 +17,7 @@ message on a directed edge arrives ``network_delay`` samples later unless it is 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -162,33 +163,36 @@ class Draws:
     """
 
     def __init__(self, plan: ControlPlan):
-        self._start = 0
-        self._noise = self._lost = None
-        self._noise_rng = self._loss_rng = None
+        self._start = self._stop = 0  # the samples kept: _start .. _stop - 1
+        self._noise: _Stream | None = None
+        self._lost: _Stream | None = None
         if plan.noise_std > 0:
-            self._noise_rng = np.random.default_rng(plan.noise_seed)
-            self._noise = np.empty((0, plan.n, plan.channels))
+            rng = np.random.default_rng(plan.noise_seed)
+            shape = (plan.n, plan.channels)
+            self._noise = _Stream(lambda k: rng.standard_normal((k, *shape)), np.empty((0, *shape)))
         if plan.loss > 0 and plan.n_edges:
-            self._loss_rng = np.random.default_rng(plan.loss_seed)
-            self._loss_p = plan.loss
-            self._lost = np.empty((0, plan.n_edges), dtype=bool)
+            rng_loss, p, e = np.random.default_rng(plan.loss_seed), plan.loss, plan.n_edges
+            self._lost = _Stream(lambda k: rng_loss.random((k, e)) < p, np.empty((0, e), dtype=bool))
 
     def take(self, a: int, b: int) -> tuple[np.ndarray | None, np.ndarray | None]:
         """``(noise, lost)`` of samples ``a .. b-1`` (see the class docstring)."""
         if a < self._start or b < a:
             raise ValueError(f"samples {a}..{b - 1} were requested, but draws before {self._start} are gone")
-        have = self._start + (0 if self._noise is None and self._lost is None else len(self._buffer()))
-        more = max(0, b - have)
-        drop = a - self._start
-        if self._noise is not None:
-            new = self._noise_rng.standard_normal((more, *self._noise.shape[1:]))
-            self._noise = np.concatenate([self._noise[drop:], new])
-        if self._lost is not None:
-            new = self._loss_rng.random((more, self._lost.shape[1])) < self._loss_p
-            self._lost = np.concatenate([self._lost[drop:], new])
-        self._start = a
-        cut = lambda x: None if x is None else np.ascontiguousarray(x[: b - a])
-        return cut(self._noise), cut(self._lost)
+        more, drop = max(0, b - self._stop), a - self._start
+        out: list[np.ndarray | None] = []
+        for stream in (self._noise, self._lost):
+            if stream is None:
+                out.append(None)
+                continue
+            stream.kept = np.concatenate([stream.kept, stream.draw(more)])[drop:]
+            out.append(np.ascontiguousarray(stream.kept[: b - a]))
+        self._start, self._stop = a, max(self._stop, b)
+        return out[0], out[1]
 
-    def _buffer(self) -> np.ndarray:
-        return self._noise if self._noise is not None else self._lost
+
+@dataclass(eq=False)
+class _Stream:
+    """One seeded sequence of draws: ``draw(k)`` makes the next ``k`` samples; ``kept`` the ones kept."""
+
+    draw: Callable[[int], np.ndarray]
+    kept: np.ndarray

@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from numpy.typing import ArrayLike
 from scipy import sparse
 
 from mjconsensus.simulation.arms_world import ArmsWorld
 from mjconsensus.simulation.control_plan import ControlPlan, Draws, first_sample, quantise
 from mjconsensus.theory.protocols import observer_derivative, state_feedback
-from mjconsensus.theory.robot import joints_from_state, linearising_torque, state_from_joints
+from mjconsensus.theory.robot import Values, joints_from_state, linearising_torque, state_from_joints
 
 __all__ = ["ConsensusController", "ControllerRecords"]
 
@@ -67,7 +66,8 @@ class ConsensusController:
         self.tau_applied = np.zeros(n)
         self.u_applied = np.zeros(n)
         self.y = np.zeros(n)
-        self._noise = self._lost = None
+        self._noise: np.ndarray | None = None
+        self._lost: np.ndarray | None = None
         self._draw_base = 0
         d_net, d_act = plan.network_delay, plan.actuation_delay
         self._sent = np.full((d_net + 1, n), np.nan)  # broadcast K2 x_j, one row per sample, a ring
@@ -75,10 +75,12 @@ class ConsensusController:
         self._fifo = np.zeros((d_act + 1, 2, n))  # (torque, u) computed at each sample, a ring
         self.messages_sent = 0
         self.messages_lost = 0
-        if plan.observer:
+        if plan.K3 is not None:
+            assert world.observer_act is not None and world.observer_ctrl is not None  # checked above
             self._act = world.observer_act[:, None] + np.arange(4)
             self._obs_ctrl = world.observer_ctrl[:, None] + np.arange(4)
             self._A, self._B, self._C = plan.chain
+            self._K3 = plan.K3
 
     # --- driven by the stepping loop --------------------------------------------------------
     def prepare(self, first_step: int, stop_step: int) -> None:
@@ -99,14 +101,16 @@ class ConsensusController:
         return quantise(y, self.plan.angle_step)
 
     # --- the protocol ------------------------------------------------------------------------
-    def torque(self, q1: ArrayLike, dq1: ArrayLike, q2: ArrayLike, dq2: ArrayLike) -> np.ndarray:
+    def torque(self, q1: Values, dq1: Values, q2: Values, dq2: Values) -> np.ndarray:
         """The ideal torque for exactly measured joints and an ideal network (``(N,)`` arrays)."""
         p = self.plan.nominal
         x = state_from_joints(q1, dq1, q2, dq2, p)
         u = state_feedback(x, self.laplacians[self.graph], self.K1, self.K2)
         return linearising_torque(q1, dq1, q2, dq2, u, p)
 
-    def _measure(self, m, d, sample: int, first: bool):
+    def _measure(
+        self, m: mujoco.MjModel, d: mujoco.MjData, sample: int, first: bool
+    ) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
         """``(x, joints, y)``: the agent states the protocol uses, the joints the torque uses, the link angles."""
         w, plan = self.world, self.plan
         if plan.observer:
@@ -114,13 +118,13 @@ class ConsensusController:
                 mujoco.mj_sensorPos(m, d)
             y = self.measure_link_angles(d.sensordata[w.link_sensor], sample)
             s = d.act[self._act]
-            return s, tuple(joints_from_state(s, plan.nominal).T), y
+            return s, list(joints_from_state(s, plan.nominal).T), y
         q = [d.qpos[w.link_qpos], d.qvel[w.link_dof], d.qpos[w.rotor_qpos], d.qvel[w.rotor_dof]]
         if self._noise is not None:
             noise = self._noise[sample - self._draw_base]
             q = [q[c] + plan.noise_std * noise[:, c] for c in range(4)]
         q[0], q[2] = quantise(q[0], plan.angle_step), quantise(q[2], plan.angle_step)
-        return state_from_joints(*q, plan.nominal), tuple(q), q[0]
+        return state_from_joints(q[0], q[1], q[2], q[3], plan.nominal), q, q[0]
 
     def _exchange(self, xbar: np.ndarray, sample: int) -> None:
         """Broadcast ``K2 x_i``; deliver, on each edge, the message sent ``network_delay`` samples ago."""
@@ -155,7 +159,7 @@ class ConsensusController:
             if first:
                 self._exchange(xbar, sample)
             u = x @ self.K1 - self._coupling(xbar)
-        tau = linearising_torque(*joints, u, plan.nominal)
+        tau = linearising_torque(joints[0], joints[1], joints[2], joints[3], u, plan.nominal)
         peak = float(np.max(np.abs(tau)))
         if not peak <= self.max_abs_torque:  # also catches NaN
             self.max_abs_torque = peak
@@ -177,7 +181,7 @@ class ConsensusController:
                 self._evaluate(m, d, self.step // plan.period, first)
             tau = self.tau_applied
             if plan.observer:
-                ds = observer_derivative(d.act[self._act], self.u_applied, self.y, plan.K3, self._A, self._B, self._C)
+                ds = observer_derivative(d.act[self._act], self.u_applied, self.y, self._K3, self._A, self._B, self._C)
                 d.ctrl[self._obs_ctrl] = ds
         except KeyboardInterrupt:  # Ctrl-C landed in here: the stepping loop re-raises it after this step
             self.interrupted = True

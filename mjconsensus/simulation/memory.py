@@ -35,7 +35,7 @@ import math
 import os
 from dataclasses import dataclass
 
-from mjconsensus.scenarios.types import Scenario
+from mjconsensus.scenarios.types import RobotScenario, Scenario
 from mjconsensus.theory.schedules import n_steps as schedule_steps
 
 __all__ = ["MemoryEstimate", "estimate_run_memory", "physical_memory", "check_fits", "format_bytes"]
@@ -82,7 +82,7 @@ def estimate_run_memory(
     steps = schedule_steps(duration, dt)
     samples = steps + 1
     n = scenario.n_agents
-    m = 4 if scenario.kind == "robot" else len(scenario.x0[0])
+    m = 4 if isinstance(scenario, RobotScenario) else len(scenario.x0[0])
     graphs = len(scenario.schedule.graphs)
     other = {"laplacians": 2 * graphs * n * n * NUMBER}
     dwell_steps = max(1.0, scenario.schedule.min_dwell / dt)
@@ -99,7 +99,7 @@ def estimate_run_memory(
         other["world"] = n * WORLD_BYTES_PER_ARM
     elif discrete:
         numbers = n * m + n * m + n + 1  # states estimates inputs graph
-    elif scenario.kind == "robot" and scenario.observer:  # the ODE of arms and observers, sampled by DOP853
+    elif isinstance(scenario, RobotScenario) and scenario.observer:  # the ODE of arms and observers, sampled by DOP853
         # samples (8N), states (4N), inputs and torques (N each), and the temporaries of the torque
         # formula over whole trajectories, graph by graph (about 12N, measured with tracemalloc)
         numbers = 8 * n + 4 * n + n + n + 12 * n + 1

@@ -31,9 +31,9 @@ the torque they apply, ``u`` and the measured link angle.
 from __future__ import annotations
 
 import contextlib
+import re
 import warnings
 from collections.abc import Callable, Iterator
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -44,13 +44,11 @@ from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.simulation.arms_world import ArmsWorld
 from mjconsensus.simulation.control_plan import ControlPlan
 from mjconsensus.simulation.controller import ConsensusController, ControllerRecords
+from mjconsensus.simulation.native import STOP_REASONS, NativeController, NativeUnavailable, active
 from mjconsensus.simulation.trajectory import Trajectory
 from mjconsensus.theory.robot import state_from_joints, torque_limit_reason
 from mjconsensus.theory.schedules import graph_at_step, step_segments
 from mjconsensus.theory.schedules import n_steps as schedule_steps
-
-if TYPE_CHECKING:  # imported where it is built: compiling it is optional
-    from mjconsensus.simulation.native import NativeController
 
 __all__ = [
     "control_callback",
@@ -111,14 +109,32 @@ _FATAL_WARNINGS = [
 ]
 
 
-def _with_texts(reason: str, texts: list[str]) -> str:
-    """A MuJoCo-warning reason with MuJoCo's own words (which say the DOF or actuator)."""
+def in_arm_numbering(text: str, world: ArmsWorld) -> str:
+    """MuJoCo's warning ``text`` with its 0-based ``DOF k`` and ``ACTUATOR k`` named by arm, 1..N.
+
+    ``"... CTRL at ACTUATOR 2 ..."`` becomes ``"... CTRL at the motor of arm 3 (MuJoCo's ACTUATOR 2) ..."``.
+    """
+    names = {("ACTUATOR", int(a)): f"the motor of arm {i + 1}" for i, a in enumerate(world.actuator)}
+    names.update({("DOF", int(v)): f"the link hinge of arm {i + 1}" for i, v in enumerate(world.link_dof)})
+    names.update({("DOF", int(v)): f"the rotor hinge of arm {i + 1}" for i, v in enumerate(world.rotor_dof)})
+
+    def named(m: re.Match) -> str:
+        what = names.get((m.group(1), int(m.group(2))))
+        return m.group(0) if what is None else f"{what} (MuJoCo's {m.group(0)})"
+
+    return re.sub(r"\b(ACTUATOR|DOF) (\d+)\b", named, text)
+
+
+def _with_texts(reason: str, texts: list[str], world: ArmsWorld) -> str:
+    """A MuJoCo-warning reason with MuJoCo's own words (which say the DOF or actuator), arms 1..N."""
     if reason.startswith("MuJoCo warned") and texts:
-        return f"{reason} ({' '.join(texts)})"
+        return f"{reason} ({' '.join(in_arm_numbering(t, world) for t in texts)})"
     return reason
 
 
-def _divergence_reason(ctrl: ConsensusController, d: mujoco.MjData, torque_limit: float | None) -> str | None:
+def _divergence_reason(
+    ctrl: ConsensusController | NativeController, d: mujoco.MjData, torque_limit: float | None
+) -> str | None:
     if ctrl.error is not None:
         return f"the controller raised {type(ctrl.error).__name__}: {ctrl.error}"
     bad = [name for i, name in _FATAL_WARNINGS if d.warning[i].number]
@@ -151,8 +167,6 @@ def make_controller(
     if kind not in CONTROLLERS:
         raise ValueError(f"unknown controller {kind!r}; expected one of {', '.join(CONTROLLERS)}")
     if kind in ("auto", "native"):
-        from mjconsensus.simulation.native import NativeController, NativeUnavailable
-
         try:
             return NativeController(world, plan, records), "native"
         except NativeUnavailable as e:
@@ -179,7 +193,7 @@ def _check_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrato
         )
 
 
-def _initial_estimates(ctrl, world: ArmsWorld, plan: ControlPlan) -> np.ndarray:
+def _initial_estimates(ctrl: ConsensusController | NativeController, world: ArmsWorld, plan: ControlPlan) -> np.ndarray:
     """``s_i(0)``: the plan's, else each arm's first measured link angle (sample 0) and zeros."""
     if plan.s0 is not None:
         return plan.s0
@@ -242,7 +256,13 @@ def simulate_mujoco(
     plan = ControlPlan.from_scenario(scenario, dt)
     records = ControllerRecords(n_steps + 1, scenario.n_agents)
     ctrl, kind = make_controller(controller, world, plan, records)
-    if plan.observer:
+    fast: NativeController | None = None
+    callback: Callable[[mujoco.MjModel, mujoco.MjData], None]
+    if isinstance(ctrl, NativeController):
+        fast, callback = ctrl, ctrl.callback
+    else:
+        callback = ctrl
+    if world.observer_act is not None:
         d.act[world.observer_act[:, None] + np.arange(4)] = _initial_estimates(ctrl, world, plan)
 
     qpos = np.empty((n_steps + 1, m.nq))
@@ -254,16 +274,11 @@ def simulate_mujoco(
     chunk = max(1, _CHUNK_ARM_STEPS // world.n_arms)
     done, status, message = 0, "completed", ""
     with (
-        control_callback(ctrl.callback if kind == "native" else ctrl),
+        control_callback(callback),
         ctrl_c_flag() as pressed,
         captured_mujoco_warnings() as texts,
     ):
-        native_active = contextlib.nullcontext()
-        if kind == "native":
-            from mjconsensus.simulation.native import STOP_REASONS, active
-
-            native_active = active(ctrl)
-        with native_active:
+        with contextlib.nullcontext() if fast is None else active(fast):
             try:
                 for a, b, g in segments:
                     ctrl.graph = g
@@ -272,24 +287,24 @@ def simulate_mujoco(
                     while k < b:
                         n = min(chunk, b - k)
                         ctrl.prepare(k, k + n)
-                        if kind == "native":
+                        if fast is not None:
                             rows = slice(k + 1, k + 1 + n)
-                            got, code = ctrl.run(m, d, k, n, qpos[rows], qvel[rows], act[rows], limit)
+                            got, code = fast.run(m, d, k, n, qpos[rows], qvel[rows], act[rows], limit)
                             k = done = k + got
                             if pressed():
                                 raise KeyboardInterrupt
                             if code:
                                 reason = _divergence_reason(ctrl, d, limit) or STOP_REASONS[code]
-                                raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts)}")
+                                raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts, world)}")
                             continue
                         for kk in range(k, k + n):
                             ctrl.begin_step(kk)
                             mujoco.mj_step(m, d)
                             if ctrl.interrupted or pressed():
                                 raise KeyboardInterrupt
-                            reason = _divergence_reason(ctrl, d, limit)
-                            if reason is not None:
-                                raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts)}")
+                            why = _divergence_reason(ctrl, d, limit)
+                            if why is not None:
+                                raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(why, texts, world)}")
                             qpos[kk + 1], qvel[kk + 1], act[kk + 1] = d.qpos, d.qvel, d.act
                             done = kk + 1
                         k += n
@@ -304,7 +319,7 @@ def simulate_mujoco(
                 _evaluate_last_sample(ctrl, world, done, gidx[done], qpos[done], qvel[done], act[done], dt)
     for text in texts:  # warnings that did not stop the run (e.g. a full contact buffer)
         if text not in message:
-            warnings.warn(f"MuJoCo: {text}", RuntimeWarning, stacklevel=2)
+            warnings.warn(f"MuJoCo: {in_arm_numbering(text, world)}", RuntimeWarning, stacklevel=2)
     n = done + 1
     traj = _trajectory(world, scenario, plan, records, qpos[:n], qvel[:n], act[:n], gidx[:n], dt)
     if status != "completed":

@@ -260,6 +260,7 @@ class NativeController:
     """
 
     error: BaseException | None = None  # the C code cannot raise; kept for the divergence check
+    interrupted = False  # likewise: Ctrl-C is seen between calls into the C loop
 
     def __init__(self, world, plan: ControlPlan, records=None):
         lib = load_library()
@@ -275,7 +276,7 @@ class NativeController:
                 raise ValueError(f"Laplacian {g} must be ({n}, {n}), got {L.shape}")
             L.sort_indices()
         offsets = np.cumsum([0] + [L.nnz for L in csr])
-        keep = []  # every array the context points into lives as long as this controller
+        keep: list[np.ndarray] = []  # every array the context points into lives as long as this controller
         self._keep = keep
 
         def arr(a, dtype=np.float64):
@@ -325,7 +326,7 @@ class NativeController:
             c.tau_out, c.u_out, c.y_out = (_ptr(getattr(records, k), _DBL_P) for k in ("torque", "u", "measured"))
             c.nrow = len(records.torque)
         c.K1[:], c.K2[:] = plan.K1.tolist(), plan.K2.tolist()
-        if plan.observer:
+        if plan.K3 is not None:
             c.K3[:] = plan.K3.tolist()
         c.noise_std, c.angle_step, c.saturation = plan.noise_std, plan.angle_step, plan.saturation
         c.max_abs_torque = c.peak_applied = 0.0

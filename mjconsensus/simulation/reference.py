@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from scipy.linalg import expm
@@ -130,7 +131,8 @@ def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
     x0 = state_from_joints(q0[:, 0], q0[:, 1], q0[:, 2], q0[:, 3], p)
     states, u, gidx = simulate_chain_states(sc.gains, sc.schedule, x0, n_steps, sc.dt)
     joints = joints_from_state(states, p)
-    tau = linearising_torque(*np.moveaxis(joints, -1, 0), u, p)
+    q1, dq1, q2, dq2 = np.moveaxis(joints, -1, 0)
+    tau = linearising_torque(q1, dq1, q2, dq2, u, p)
     tr = Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx, joints=joints, torques=tau)
     return _stop_at_torque_limit(sc, tr)
 
@@ -139,7 +141,7 @@ def _stop_at_torque_limit(sc: RobotScenario, tr: Trajectory) -> Trajectory:
     """Stop at the first sample that asks for more. MuJoCo also sees the torques of its RK4
     stages between samples, so it can stop one step earlier."""
     tau = tr.torques
-    if sc.torque_limit is not None:
+    if sc.torque_limit is not None and tau is not None:
         k = _first_bad_sample(tr, (tau,), sc.torque_limit)
         if k is not None:
             tr = tr.truncated(
@@ -171,6 +173,8 @@ def simulate_robot_observers(
     N, dt = sc.n_agents, sc.dt
     A, B = chain_matrices(4)
     B, C = B.ravel(), np.eye(4)[0]
+    if sc.K3 is None:
+        raise ValueError("simulate_robot_observers: the scenario runs no observer (K3 is None)")
     K1, K2, K3 = sc.gains.K1, sc.gains.K2, np.ravel(sc.K3)
     laps = sc.schedule.laplacians()
     q0 = np.asarray(sc.q0, float)
@@ -182,8 +186,8 @@ def simulate_robot_observers(
 
     def protocol(s, y, L):
         u, ds = observer_feedback(s, y, L, K1, K2, K3, A, B, C)
-        joints = joints_from_state(s, p)
-        return u, ds, linearising_torque(*np.moveaxis(joints, -1, 0), u, p)
+        q1, dq1, q2, dq2 = np.moveaxis(joints_from_state(s, p), -1, 0)
+        return u, ds, linearising_torque(q1, dq1, q2, dq2, u, p)
 
     def rhs(_t, v, L):
         q1, dq1, q2, dq2 = v[: 4 * N].reshape(4, N)
@@ -233,6 +237,7 @@ def _simulate_chain(sc: ChainScenario, n_steps: int) -> Trajectory:
         return Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx)
     A, B = chain_matrices(m)
     B = B.ravel()
+    assert sc.K3 is not None and sc.C is not None  # an observer chain has both
     K1, K2, K3, C = sc.gains.K1, sc.gains.K2, np.ravel(sc.K3), np.ravel(sc.C)
 
     def protocol(x, s, L):
@@ -302,17 +307,22 @@ def simulate(scenario: Scenario, *, duration: float | None = None, dt: float | N
     Ctrl-C stops it: the samples computed so far come back with ``status="interrupted"``.
     """
     duration = scenario.duration if duration is None else duration
+    runners: dict[type, Callable[[Any, int], Trajectory]] = {
+        DiscreteScenario: _simulate_discrete,
+        RobotScenario: _simulate_robot,
+        ChainScenario: _simulate_chain,
+        LTIScenario: _simulate_lti,
+    }
+    if type(scenario) not in runners:
+        raise TypeError(f"unknown scenario type {type(scenario).__name__}")
+    runner = runners[type(scenario)]
     if isinstance(scenario, DiscreteScenario):
-        n, runner = n_steps_for(duration, 1), _simulate_discrete
+        n = n_steps_for(duration, 1)
     else:
         dt = scenario.dt if dt is None else dt
         if dt != scenario.dt:
             scenario = replace(scenario, dt=dt)
         n = n_steps_for(duration, dt)
-        runners = {RobotScenario: _simulate_robot, ChainScenario: _simulate_chain, LTIScenario: _simulate_lti}
-        if type(scenario) not in runners:
-            raise TypeError(f"unknown scenario type {type(scenario).__name__}")
-        runner = runners[type(scenario)]
     with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is found below, not warned about
         tr = runner(scenario, n)
     if tr.status == "completed" and len(tr.times) < n + 1:
@@ -348,7 +358,7 @@ def cut_at_blow_up(tr: Trajectory, bound: float = MAX_VALUE) -> Trajectory:
     """
     k_state = _first_bad_sample(tr, (tr.states, tr.estimates, tr.joints), bound)
     k_input = _first_bad_sample(tr, (tr.inputs, tr.torques), bound)
-    found = []
+    found: list[tuple[int, int, str, tuple]] = []
     if k_state is not None:
         found.append((max(k_state, 1), k_state, "state", (tr.states, tr.estimates, tr.joints)))
     if k_input is not None:

@@ -27,12 +27,14 @@ import os
 import platform
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mjconsensus.scenarios.fields import MAX_AGENTS  # the cap on a scenario's agents applies to the scaling rows too
+from mjconsensus.scenarios.types import RobotScenario
 
 if TYPE_CHECKING:
     from mjconsensus.scenarios.types import RobotScenario
@@ -57,6 +59,16 @@ TARGETS = {
     "n1000_controlled": 1.3,
     "realistic_n5_controlled": 1.5,
     "realistic_n1000_controlled": 1.2,
+}
+# The run length (simulated s) each target is meant for: the defaults of `mjconsensus bench`. A shorter
+# run spends a larger share on fixed costs (building the trajectory, the recording's file), so its
+# ratio is reported but not judged against the target.
+TARGET_MIN_DURATION_S = {
+    "example1_controlled": 60.0,
+    "example1_controlled_recording": 60.0,
+    "n1000_controlled": 1.0,
+    "realistic_n5_controlled": 60.0,
+    "realistic_n1000_controlled": 1.0,
 }
 ACCURACY_TOL_RAD = 1e-5
 
@@ -95,7 +107,6 @@ def random_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int = 0)
     Dwell times are random multiples of ``dt`` in [50 dt, 150 dt] (a :class:`RandomSchedule`).
     """
     from mjconsensus.scenarios.examples import example1
-    from mjconsensus.scenarios.types import RobotScenario
     from mjconsensus.theory.schedules import RandomSchedule
 
     base = example1(duration=duration, dt=dt)
@@ -225,6 +236,7 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
     else:
         rows["controlled_recording"] = _row(rec, raw, n_steps, sc.n_agents)
     rows["reference"] = _row(ref, raw, n_steps, sc.n_agents)
+    assert traj is not None and ref_traj is not None  # repeat >= 1
     diff = np.abs(traj.joints - ref_traj.joints)
     return {
         "n_arms": sc.n_agents,
@@ -269,6 +281,7 @@ def _bench_arms(n: int, duration: float, repeat: int, controller: str, log) -> d
     build_s, world = _timed(lambda: ArmsWorld.create(sc.params, n, dt=sc.dt, integrator=sc.integrator))
     raw, ctrl, traj = _raw_and_controlled(sc, world, n_steps, repeat, controller, log, f"N = {n}")
     nnz = [int(np.count_nonzero(g.weights)) for g in sc.schedule.graphs]
+    assert traj is not None  # repeat >= 1
     return {
         "n_arms": n,
         "steps": n_steps,
@@ -311,7 +324,7 @@ def run_bench(
     arms_duration: float = 1.0,
     realistic: tuple[int, ...] = (5, 1000),
     controller: str = "auto",
-    log=None,
+    log: Callable[[str], None] | None = None,
 ) -> dict:
     """Run every row once per repetition and return the results (see the module docstring).
 
@@ -368,11 +381,22 @@ def run_bench(
         "example1": ex1,
         "scaling": scaling,
         "realistic": real,
-        "targets": {
-            k: {"ratio": v, "max_ratio": TARGETS[k], "met": None if v is None else bool(v <= TARGETS[k])}
-            for k, v in checks.items()
-        },
+        "targets": {k: _judge(k, v, arms_duration if "n1000" in k else duration) for k, v in checks.items()},
     }
+
+
+def _judge(name: str, ratio: float | None, duration: float) -> dict:
+    """A target's verdict: ``met`` is None when the ratio is missing or the run too short to judge."""
+    out: dict = {"ratio": ratio, "max_ratio": TARGETS[name], "met": None, "min_duration_s": TARGET_MIN_DURATION_S[name]}
+    if ratio is None:
+        out["not_judged"] = "no ratio (the row did not run)"
+    elif duration < TARGET_MIN_DURATION_S[name]:
+        out["not_judged"] = (
+            f"the target is for runs of at least {TARGET_MIN_DURATION_S[name]:g} s; this one is {duration:g} s"
+        )
+    else:
+        out["met"] = bool(ratio <= TARGETS[name])
+    return out
 
 
 def format_table(res: dict) -> str:
@@ -417,7 +441,7 @@ def format_table(res: dict) -> str:
             )
     lines.append("Targets (ratio to raw physics):")
     for k, t in res["targets"].items():
-        verdict = "n/a" if t["met"] is None else ("met" if t["met"] else "NOT met")
+        verdict = f"not judged: {t['not_judged']}" if t["met"] is None else ("met" if t["met"] else "NOT met")
         ratio = "n/a" if t["ratio"] is None else f"{t['ratio']:.3f}"
         lines.append(f"  {k:<32}{ratio:>8} <= {t['max_ratio']:g}: {verdict}")
     return "\n".join(lines)

@@ -1,6 +1,6 @@
 """Directed weighted communication graphs: Laplacians, unions and connectivity.
 
-Convention (SPEC.md): ``weights[i, j] = alpha^{ij} > 0`` means agent ``i`` receives
+Convention (docs/paper.md): ``weights[i, j] = alpha^{ij} > 0`` means agent ``i`` receives
 from agent ``j`` (edge ``j -> i``). Agents are 0..N-1 in code and 1..N in the paper;
 :func:`Digraph.from_edges` takes the paper's 1-based numbering.
 """
@@ -99,6 +99,7 @@ class Digraph:
         return [(int(i) + off, int(j) + off, float(self.weights[i, j])) for i, j in np.argwhere(self.weights > 0)]
 
     def laplacian(self) -> np.ndarray:
+        """``L[i, i] = sum_j alpha^{ij}``, ``L[i, j] = -alpha^{ij}`` (see :func:`laplacian`)."""
         return laplacian(self.weights)
 
 
@@ -116,7 +117,7 @@ def union(graphs: Iterable[Digraph]) -> Digraph:
     n = graphs[0].n
     if any(g.n != n for g in graphs):
         raise ValueError("all graphs must have the same number of agents")
-    return Digraph(sum(g.weights for g in graphs), name="+".join(g.name for g in graphs if g.name))
+    return Digraph(np.sum([g.weights for g in graphs], axis=0), name="+".join(g.name for g in graphs if g.name))
 
 
 def reachable_from(weights: np.ndarray, source: int) -> np.ndarray:

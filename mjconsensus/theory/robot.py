@@ -1,6 +1,6 @@
 """Single-link flexible-joint robot (Example 1): parameters, feedback linearisation.
 
-Equations of motion (paper eq. robotic; SPEC.md: ``I`` is the link's inertia about the
+Equations of motion (paper eq. robotic; docs/paper.md: ``I`` is the link's inertia about the
 joint axis, ``J`` the rotor's)::
 
     I q1'' + M g L sin q1 + k (q1 - q2) = 0
@@ -11,7 +11,7 @@ State map (eq. robotdynamics): ``x = (q1, q1', q1'', q1''')`` written in joint v
     x3 = -(M g L sin q1 + k (q1 - q2)) / I
     x4 = -(M g L q1' cos q1 + k (q1' - q2')) / I
 
-Differentiating ``x4`` and solving ``dx4/dt = u`` for ``tau`` gives (SPEC.md: the printed
+Differentiating ``x4`` and solving ``dx4/dt = u`` for ``tau`` gives (docs/paper.md: the printed
 eq. robotcontrol has the sign of its last term wrong)::
 
     tau = (I J / k) (u - (MgL/I) sin q1 (q1'^2 + (MgL/I) cos q1 + k/I)
@@ -24,11 +24,13 @@ from collections.abc import Iterable
 from dataclasses import dataclass, fields
 
 import numpy as np
-from numpy.typing import ArrayLike
+
+Values = np.ndarray | float  # a joint quantity: one per arm ``(N,)``, a batch ``(T, N)``, or a number
 
 __all__ = [
     "RobotParams",
     "ArmParams",
+    "Values",
     "state_from_joints",
     "joints_from_state",
     "linearising_torque",
@@ -147,9 +149,7 @@ class ArmParams:
         return self.mass * self.gravity * self.com_length
 
 
-def state_from_joints(
-    q1: ArrayLike, dq1: ArrayLike, q2: ArrayLike, dq2: ArrayLike, p: RobotParams | ArmParams
-) -> np.ndarray:
+def state_from_joints(q1: Values, dq1: Values, q2: Values, dq2: Values, p: RobotParams | ArmParams) -> np.ndarray:
     """``x = (x1, x2, x3, x4)`` of eq. robotdynamics. Inputs ``(N,)``; returns ``(N, 4)``."""
     I, k, mgl = p.link_inertia, p.stiffness, p.mgl
     x3 = -(mgl * np.sin(q1) + k * (q1 - q2)) / I
@@ -167,7 +167,7 @@ def joints_from_state(x: np.ndarray, p: RobotParams | ArmParams) -> np.ndarray:
 
 
 def linearising_torque(
-    q1: ArrayLike, dq1: ArrayLike, q2: ArrayLike, dq2: ArrayLike, u: ArrayLike, p: RobotParams | ArmParams
+    q1: Values, dq1: Values, q2: Values, dq2: Values, u: Values, p: RobotParams | ArmParams
 ) -> np.ndarray:
     """Torque ``tau`` that makes ``dx4/dt = u`` exactly (corrected eq. robotcontrol)."""
     I, J, k, mgl = p.link_inertia, p.rotor_inertia, p.stiffness, p.mgl
@@ -179,13 +179,13 @@ def linearising_torque(
 
 
 def joint_accelerations(
-    q1: ArrayLike, dq1: ArrayLike, q2: ArrayLike, dq2: ArrayLike, tau: ArrayLike, p: RobotParams | ArmParams
+    q1: Values, dq1: Values, q2: Values, dq2: Values, tau: Values, p: RobotParams | ArmParams
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(q1'', q2'')`` from the equations of motion (eq. robotic)."""
     spring = p.stiffness * (q1 - q2)
     ddq1 = -(p.mgl * np.sin(q1) + spring) / p.link_inertia
     ddq2 = (tau + spring) / p.rotor_inertia
-    return ddq1, ddq2
+    return np.asarray(ddq1), np.asarray(ddq2)
 
 
 def torque_limit_reason(peak: float, limit: float) -> str:
@@ -193,6 +193,6 @@ def torque_limit_reason(peak: float, limit: float) -> str:
     return f"a torque of {peak:.4g} N m exceeded the limit of {limit:g} N m"
 
 
-def static_rotor_angle(q1: ArrayLike, p: RobotParams | ArmParams) -> np.ndarray:
+def static_rotor_angle(q1: Values, p: RobotParams | ArmParams) -> np.ndarray:
     """Rotor angle holding the link still at ``q1``: ``q2 = q1 + M g L sin(q1) / k``."""
     return q1 + p.mgl * np.sin(q1) / p.stiffness

@@ -84,11 +84,11 @@ REJECTIONS = {
     ),
     "observer unneeded": (
         {"observer.K3": [-22.0, -179.0, -638.0, -840.0]},
-        r"observer: expected no observer: the arms measure their joints",
+        r"observer \(overridden\): expected no observer: the arms measure their joints",
     ),
     "observer both": (
         {**OBSERVE, "observer.K3": [1.0, 2.0, 3.0, 4.0]},
-        r"observer: expected exactly one of 'K3' \(the gain\) or 'roots'.*found both",
+        r"observer \(overridden\): expected exactly one of 'K3' \(the gain\) or 'roots'.*found both",
     ),
     "observer C": (
         {**OBSERVE, "observer.C": [1.0, 0.0, 0.0, 0.0]},
@@ -132,7 +132,7 @@ REJECTIONS = {
     ),
     "section on chain": (
         None,
-        r"sensing: unknown field here: 'sensing' applies to kind 'robot' only, this is kind 'lti'",
+        r"sensing \(overridden\): unknown field here: 'sensing' applies to kind 'robot' only, this is kind 'lti'",
     ),
 }
 
@@ -145,7 +145,7 @@ def test_one_line_errors_name_the_field(case):
         spec, fields = "example2", {"sensing.noise_std": 0.1}
     with pytest.raises(ScenarioError, match=pattern) as info:
         mc.load(spec, fields=fields)
-    assert "\n" not in str(info.value) and str(info.value).startswith(str(mc.shipped()[spec]) + ": ")
+    assert "\n" not in str(info.value) and str(info.value).startswith(f"{spec}: ")  # shipped files go by name
 
 
 EVERYTHING = {
