@@ -296,3 +296,21 @@ def test_reference_engine_refuses_effects_with_the_field_named():
         mc.ScenarioError, match=r"plant\.damping \(overridden\): the reference engine simulates the ideal arms only"
     ):
         mc.load("example1", fields={"engine": "reference", "plant.damping": 0.1})
+
+
+def test_draws_are_the_same_however_a_run_is_chunked():
+    """Both controllers and every chunking read the same draw for each sample (the first one twice)."""
+    from mjconsensus.simulation.control_plan import ControlPlan, Draws
+
+    sc = arms(0.1, sensing__noise_std=0.1, network__loss=0.3)
+    plan = ControlPlan.from_scenario(sc, sc.dt)
+    whole = Draws(plan).take(0, 100)
+    parts = Draws(plan)
+    first = parts.take(0, 1)  # the initial estimate's sample, then the run from sample 0
+    pieces = [parts.take(a, b) for a, b in ((0, 30), (30, 31), (31, 97), (97, 97), (98, 100))]
+    for k in (0, 1):
+        np.testing.assert_array_equal(first[k], whole[k][:1])
+        np.testing.assert_array_equal(np.concatenate([p[k] for p in pieces]), np.delete(whole[k], 97, axis=0))
+    assert whole[1].mean() == pytest.approx(0.3, abs=0.1)
+    with pytest.raises(ValueError, match="draws before 98 are gone"):
+        parts.take(50, 60)
