@@ -35,7 +35,13 @@ def test_a_run_long_enough_is_judged():
 
 def test_the_command_prints_the_verdicts(capsys):
     assert (
-        main(["bench", "--duration", "0.1", "--repeat", "1", "--arms", "5", "--arms-duration", "0.1", "--quiet"]) == 0
+        main(
+            [
+                *("bench", "--duration", "0.1", "--repeat", "1", "--arms", "5", "--arms-duration", "0.1"),
+                *("--realistic", "5", "--quiet"),
+            ]
+        )
+        == 0
     )
     out = capsys.readouterr().out
     assert "example1_controlled" in out and "not judged" in out and "NOT met" not in out
