@@ -288,8 +288,8 @@ def simulate_mujoco(
                         n = min(chunk, b - k)
                         ctrl.prepare(k, k + n)
                         if fast is not None:
-                            rows = slice(k + 1, k + 1 + n)
-                            got, code = fast.run(m, d, k, n, qpos[rows], qvel[rows], act[rows], limit)
+                            out = slice(k + 1, k + 1 + n)
+                            got, code = fast.run(m, d, k, n, qpos[out], qvel[out], act[out], limit)
                             k = done = k + got
                             if pressed():
                                 raise KeyboardInterrupt
@@ -321,12 +321,22 @@ def simulate_mujoco(
         if text not in message:
             warnings.warn(f"MuJoCo: {in_arm_numbering(text, world)}", RuntimeWarning, stacklevel=2)
     n = done + 1
-    traj = _trajectory(world, scenario, plan, records, qpos[:n], qvel[:n], act[:n], gidx[:n], dt)
+    rows: slice | np.ndarray = slice(0, n)
+    try:
+        traj = _trajectory(world, scenario, plan, records, rows, qpos, qvel, act, gidx, dt)
+    except MemoryError as e:  # the stepping is done: keep what the summary needs, the first and last samples
+        rows = ends = np.unique([0, n - 1])
+        traj = _trajectory(world, scenario, plan, records, ends, qpos, qvel, act, gidx, dt)
+        traj.extra["steps"] = n - 1
+        traj.extra["out_of_memory"] = (
+            f"out of memory assembling the results of {n - 1:,} steps ({' '.join(str(e).split()) or 'MemoryError'}); "
+            "the summary has the final state only (no time to agreement), the other outputs need every sample"
+        )
     if status != "completed":
-        traj = traj.truncated(n, status=status, message=message)
+        traj = traj.truncated(len(traj.times), status=status, message=message)
     traj.extra.update(
         world=world,
-        qpos=qpos[:n],
+        qpos=qpos[rows],
         controller=kind,
         peak_torque=ctrl.peak_applied,
         messages_sent=ctrl.messages_sent,
@@ -347,20 +357,21 @@ def _evaluate_last_sample(ctrl, world: ArmsWorld, k: int, graph: int, qpos, qvel
         mujoco.mj_forward(m, d)
 
 
-def _trajectory(world, scenario, plan, records, qpos, qvel, act, gidx, dt) -> Trajectory:
-    """The samples: true joints and states, the estimates, and what the controller recorded."""
-    n = len(qpos)
+def _trajectory(world, scenario, plan, records, rows, qpos, qvel, act, gidx, dt) -> Trajectory:
+    """The samples ``rows`` (a slice, or sample indices): true joints and states, the estimates, and
+    what the controller recorded."""
+    qpos, qvel, act, gidx = qpos[rows], qvel[rows], act[rows], gidx[rows]
     cols = (qpos[:, world.link_qpos], qvel[:, world.link_dof], qpos[:, world.rotor_qpos], qvel[:, world.rotor_dof])
     x = state_from_joints(*cols, plan.nominal)
     est = act[:, world.observer_act[:, None] + np.arange(4)] if plan.observer else None
-    measured = None if scenario.sensing.ideal else records.measured[:n].copy()
+    measured = None if scenario.sensing.ideal else records.measured[rows].copy()
     return Trajectory(
-        np.arange(n) * dt,
+        np.arange(len(records.u))[rows] * dt,
         x,
-        records.u[:n].copy(),
+        records.u[rows].copy(),
         gidx,
         estimates=est,
         joints=np.stack(cols, axis=-1),
-        torques=records.torque[:n].copy(),
+        torques=records.torque[rows].copy(),
         measured=measured,
     )
