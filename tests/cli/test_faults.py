@@ -307,10 +307,10 @@ def test_out_of_memory_after_stepping_keeps_the_summary(tmp_path, capsys, monkey
     capsys.readouterr()
     real = mujoco_engine._trajectory
 
-    def out_of_memory_for_all_samples(world, ctrl, scenario, laplacians, qpos, *args, **kwargs):
-        if len(qpos) > 2:
+    def out_of_memory_for_all_samples(world, scenario, plan, records, rows, *args, **kwargs):
+        if len(np.arange(len(records.u))[rows]) > 2:  # every sample, not the first and last only
             raise MemoryError("Unable to allocate 74.5 GiB for an array")
-        return real(world, ctrl, scenario, laplacians, qpos, *args, **kwargs)
+        return real(world, scenario, plan, records, rows, *args, **kwargs)
 
     monkeypatch.setattr(mujoco_engine, "_trajectory", out_of_memory_for_all_samples)
     (tmp_path / "systmp").mkdir()
