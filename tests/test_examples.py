@@ -81,7 +81,11 @@ SCRIPT_ARGS = {
     "run_demo.py": ["example2", "--duration", "2", "--out", "out", "--rrd"],
     "compare_reference.py": ["--duration", "0.5", "--dt", "0.002", "0.001", "--json", "cmp.json"],
     "make_docs_figures.py": ["--out", "figs", "--duration", "0.5"],
-    "bench.py": ["--duration", "0.1", "--repeat", "1", "--arms", "5", "--arms-duration", "0.1", "--quiet"],
+    "bench.py": [
+        *("--duration", "0.1", "--repeat", "1", "--arms", "5", "--arms-duration", "0.1", "--realistic", "5"),
+        "--quiet",
+    ],
+    "robot_effects.py": ["--duration", "0.05", "--out", "figs", "--json", "effects.json"],
 }
 
 
@@ -102,6 +106,12 @@ def test_every_script_runs(name, tmp_path):
         assert 8 < rows[0]["max_err_q_rotor_rad"] / rows[1]["max_err_q_rotor_rad"] < 32
     if name == "make_docs_figures.py":
         assert (tmp_path / "figs" / "example1.png").stat().st_size > 10_000
+    if name == "robot_effects.py":
+        rows = json.loads((tmp_path / "effects.json").read_text())
+        assert len(rows) == 1 + 11 + 3 + 5  # ideal, each effect alone, the shipped files, five observer speeds
+        assert all(r["status"] == "completed" for r in rows)
+        for figure in ("robots-effects.png", "robots-observer.png", "robots-slow-observer.png"):
+            assert (tmp_path / "figs" / figure).stat().st_size > 10_000
 
 
 def test_the_scripts_use_the_public_api_only():

@@ -20,6 +20,7 @@ Laplacian = Any  # an (N, N) Laplacian: a dense numpy array or a scipy.sparse ma
 __all__ = [
     "state_feedback",
     "observer_feedback",
+    "observer_derivative",
     "general_lti_feedback",
     "discrete_observer_feedback",
     "normalized_laplacian",
@@ -32,10 +33,26 @@ def _coupling(L: Laplacian, v: np.ndarray) -> np.ndarray:
     return (L @ v.T).T
 
 
-def _observer_step(s: np.ndarray, u: np.ndarray, y: ArrayLike, A, B: ArrayLike, C, K) -> np.ndarray:
+def _observer_step(s: np.ndarray, u: ArrayLike, y: ArrayLike, A, B: ArrayLike, C, K) -> np.ndarray:
     """``(A + K C) s_i + B u_i - K y_i`` for every agent (and sample): the observers' right-hand
-    side in continuous time, their next estimate in discrete time."""
-    return s @ (A + np.outer(K, C)).T + u[..., None] * np.ravel(B) - np.asarray(y)[..., None] * K
+    side in continuous time, their next estimate in discrete time.
+
+    Written ``A s_i + K (C s_i - y_i) + B u_i``: the output error is formed first, so that a
+    converged estimate does not lose digits to ``K C s_i - K y_i``."""
+    innovation = s @ np.ravel(C) - np.asarray(y)
+    return s @ np.asarray(A).T + innovation[..., None] * np.ravel(K) + np.asarray(u)[..., None] * np.ravel(B)
+
+
+def observer_derivative(
+    s: np.ndarray, u: ArrayLike, y: ArrayLike, K3: ArrayLike, A: ArrayLike, B: ArrayLike, C: ArrayLike
+) -> np.ndarray:
+    """The observer of eq. (observerprotocol) alone: ``ds_i/dt = (A + K3 C) s_i + B u_i - K3 y_i``.
+
+    ``s`` is ``(..., m)``, ``u`` and ``y`` are ``(...)``; returns ``(..., m)``. The arms' controllers
+    use it with their own ``u`` (which a real network or a delay makes differ from
+    :func:`observer_feedback`'s).
+    """
+    return _observer_step(s, u, y, A, B, C, K3)
 
 
 def state_feedback(x: np.ndarray, L: Laplacian, K1: np.ndarray, K2: np.ndarray) -> np.ndarray:

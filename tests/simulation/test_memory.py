@@ -10,11 +10,13 @@ from test_cli_core import assert_one_line_error
 
 from mjconsensus.cli import main
 from mjconsensus.scenarios.examples import example1, example2, example3
-from mjconsensus.scenarios.loader import loads
+from mjconsensus.scenarios.loader import load, loads
 from mjconsensus.simulation import memory, runner
 from mjconsensus.simulation.memory import MemoryEstimate, check_fits, estimate_run_memory
 from mjconsensus.studies.bench import random_scenario
 
+_OBSERVED_EXACTLY = {"sensing.measure": "link_angle", "observer.roots": [-8, -10, -12, -14]}
+_OBSERVED = {**_OBSERVED_EXACTLY, "sensing.noise_std": 1e-3}
 FACTOR = 1.5  # the estimate is within this factor of the peak numpy/Python allocation (tracemalloc)
 
 
@@ -38,8 +40,19 @@ def _peak_allocation(fn) -> int:
         (lambda: example3(duration=3000), "reference"),  # discrete: a step segment per step
         (lambda: loads(CHAIN, overrides={"duration": 100.0}), "reference"),  # state feedback
         (lambda: random_scenario(120, duration=0.1), "reference"),  # the dense 480 x 480 matrices dominate
+        (lambda: load("example1", duration=5.0, fields=_OBSERVED), "mujoco"),  # act, estimates, measured angles
+        (lambda: load("example1", duration=1.5, fields=_OBSERVED_EXACTLY), "reference"),  # arms and observers: an ODE
     ],
-    ids=["ex1-mujoco", "ex1-reference", "ex2", "ex3", "chain", "120-arms-reference"],
+    ids=[
+        "ex1-mujoco",
+        "ex1-reference",
+        "ex2",
+        "ex3",
+        "chain",
+        "120-arms-reference",
+        "observers-mujoco",
+        "observers-ref",
+    ],
 )
 def test_estimate_is_within_a_factor_of_the_real_allocation(make, engine):
     sc = make()
@@ -51,7 +64,7 @@ def test_estimate_is_within_a_factor_of_the_real_allocation(make, engine):
 
 def test_estimate_grows_with_samples_and_counts_the_video():
     short, long = (estimate_run_memory(example1(duration=d), "mujoco") for d in (1.0, 2.0))
-    assert long.samples == 2001 and long.bytes_per_sample == short.bytes_per_sample == 8 * (18 * 5 + 1)
+    assert long.samples == 2001 and long.bytes_per_sample == short.bytes_per_sample == 8 * (21 * 5 + 1)
     video = estimate_run_memory(example1(duration=2.0), "mujoco", video_fps=10, video_size=(640, 360))
     assert video.other["video frames"] == 22 * 640 * 360 * 3  # at most 21 ticks and the last sample
     assert video.total - long.total == video.other["video frames"]

@@ -7,9 +7,13 @@ from mjconsensus.studies.bench import TARGET_MIN_DURATION_S, TARGETS, _judge, fo
 
 
 def test_a_short_bench_reports_ratios_without_judging_them(capsys):
-    res = run_bench(duration=0.2, repeat=1, arms=(5,), arms_duration=0.2)
+    res = run_bench(duration=0.2, repeat=1, arms=(5,), arms_duration=0.2, realistic=(5,))
     targets = res["targets"]
-    assert set(targets) == {"example1_controlled", "example1_controlled_recording"}  # no 1000-arm row ran
+    assert set(targets) == {  # no 1000-arm row ran
+        "example1_controlled",
+        "example1_controlled_recording",
+        "realistic_n5_controlled",
+    }
     for name, t in targets.items():
         assert t["met"] is None and t["ratio"] > 0
         assert (
@@ -17,7 +21,7 @@ def test_a_short_bench_reports_ratios_without_judging_them(capsys):
             == f"the target is for runs of at least {TARGET_MIN_DURATION_S[name]:g} s; this one is 0.2 s"
         )
     table = format_table(res)
-    assert "NOT met" not in table and table.count("not judged: the target is for runs of at least 60 s") == 2
+    assert "NOT met" not in table and table.count("not judged: the target is for runs of at least 60 s") == 3
     assert res["example1"]["accuracy"]["ok"]
 
 
@@ -31,7 +35,13 @@ def test_a_run_long_enough_is_judged():
 
 def test_the_command_prints_the_verdicts(capsys):
     assert (
-        main(["bench", "--duration", "0.1", "--repeat", "1", "--arms", "5", "--arms-duration", "0.1", "--quiet"]) == 0
+        main(
+            [
+                *("bench", "--duration", "0.1", "--repeat", "1", "--arms", "5", "--arms-duration", "0.1"),
+                *("--realistic", "5", "--quiet"),
+            ]
+        )
+        == 0
     )
     out = capsys.readouterr().out
     assert "example1_controlled" in out and "not judged" in out and "NOT met" not in out
