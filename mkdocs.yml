@@ -13,6 +13,7 @@ nav:
   - Scenario files: scenario-files.md
   - Python API: python-api.md
   - MuJoCo model and controllers: mujoco.md
+  - "Robots: sensors, observers, networks, physics": robots.md
   - How we read the paper: paper.md
   - Performance: performance.md
   - Sweeps: sweeps.md

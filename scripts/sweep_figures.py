@@ -26,6 +26,9 @@ FIGURES = {  # sweep: (x, y, kind, metric)
     "random_schedules": ("schedule.max_dwell", None, "lines", "time_to_agreement_s"),
     "agreement_vs_n": ("agent.count", None, "lines", "time_to_agreement_s"),
     "gains_dwell": ("schedule.dwell", "gains", "heatmap", "time_to_agreement_s"),
+    "delay_vs_rate": ("network.delay_s", "controller.rate_hz", "heatmap", "time_to_agreement_s"),
+    "observer_speed": ("observer.roots", "gains", "lines", "time_to_agreement_s"),
+    "mismatch": ("plant.mismatch", None, "lines", "time_to_agreement_s"),
 }
 
 

@@ -138,11 +138,6 @@ def test_summary_is_the_json_the_command_writes(tmp_path, capsys):
 NOT_YET_TYPED = {
     "mjconsensus.outputs.figures",
     "mjconsensus.outputs.video",
-    "mjconsensus.simulation.memory",
-    "mjconsensus.simulation.mujoco_engine",
-    "mjconsensus.simulation.native",
-    "mjconsensus.simulation.reference",
-    "mjconsensus.theory.robot",
 }
 
 

@@ -1,7 +1,8 @@
 """The MuJoCo world of Example 1: N flexible-joint arms in a row.
 
 One arm is one MJCF file (``models/flexible_joint_arm.xml``); :func:`arm_model` writes a
-scenario's parameters into it (the one function that does). The world is ``models/scene.xml``
+scenario's parameters into it (the one function that does: its physical parameters, its
+``[plant]``, and whether it keeps the observer actuators). The world is ``models/scene.xml``
 with, per arm ``i = 1..N`` (the paper's numbering), a mount site ``mount_<i>`` and the arm
 attached there, its names prefixed ``arm_<i>/`` (``arm_3/link``, ``arm_3/motor``, ...).
 
@@ -12,17 +13,18 @@ Two builders compose that same world (a test checks that they compile to the sam
 - :func:`build_spec`: ``mujoco.MjSpec`` from the arm's XML as :func:`arm_model` writes it. An
   attach into a spec costs time in proportion to what the spec holds already, so N attaches
   into the world take O(N^2); the arms are attached in groups of :data:`GROUP` into small specs
-  and the groups into the world, 0.5 s for 1000 arms. :meth:`ArmsWorld.create` uses it.
+  and the groups into the world, under a second for 1000 arms. :meth:`ArmsWorld.create` uses it.
 
 A compiled world is reused for another scenario of the same structure (same number of arms,
-same arm file): :meth:`ArmsWorld.configure` writes the new parameters, time step and
-integrator into the compiled model instead of compiling again (see :func:`arm_template`).
+same arm file, observers or not): :meth:`ArmsWorld.configure` writes the new arms, plant, time
+step and integrator into the compiled model instead of compiling again (see :func:`arm_template`).
 """
 
 from __future__ import annotations
 
 import functools
 import hashlib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -31,6 +33,8 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
+from mjconsensus.scenarios.robot_effects import Plant
+from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.theory.robot import RobotParams
 
 __all__ = [
@@ -45,6 +49,7 @@ __all__ = [
     "ARM_SPACING_M",
     "MOUNT_HEIGHT_M",
     "GROUP",
+    "OBSERVER_STATES",
 ]
 
 ARM_SPACING_M = 2.4  # arms in a row along x; each link sweeps a circle of radius 1 m
@@ -66,12 +71,20 @@ def model_path(name: str) -> Path:
     return p
 
 
-def arm_model(params: RobotParams, *, name: str = "arm") -> mjcf.RootElement:
+OBSERVER_STATES = 4  # observer_1..observer_4 in the arm's MJCF: one activation per component of s
+
+
+def arm_model(
+    params: RobotParams, *, plant: Plant | None = None, observer: bool = False, name: str = "arm"
+) -> mjcf.RootElement:
     """One arm with the scenario's physical parameters written into it.
 
     Link: mass M with its centre at distance L below the axis, inertia I about the axis
     (so ``I - M L^2`` about the centre of mass). Rotor: inertia J about the axis, centre
     of mass on the axis (gravity exerts no torque on it). Spring: tendon stiffness k.
+    ``plant`` (the ``[plant]`` section): joint damping and dry friction on link and rotor,
+    rotor armature, and the motor's control range (``ctrllimited``) for a saturating motor.
+    ``observer``: keep the four zero-force observer actuators (removed otherwise).
     """
     arm = mjcf.from_path(str(model_path("flexible_joint_arm.xml")))
     arm.model = name
@@ -86,12 +99,36 @@ def arm_model(params: RobotParams, *, name: str = "arm") -> mjcf.RootElement:
     rotor = arm.find("body", "rotor")
     rotor.inertial.diaginertia = (params.rotor_inertia,) * 3
     arm.find("tendon", "spring").stiffness = params.stiffness
+    plant = Plant() if plant is None else plant
+    for joint in ("link", "rotor"):
+        j = arm.find("joint", joint)
+        j.damping = plant.damping
+        j.frictionloss = plant.frictionloss
+    arm.find("joint", "rotor").armature = plant.armature
+    if plant.saturates:
+        motor = arm.find("actuator", "motor")
+        motor.ctrllimited = True
+        motor.ctrlrange = (-plant.torque_saturation, plant.torque_saturation)
+    if not observer:
+        for k in range(1, OBSERVER_STATES + 1):
+            arm.find("actuator", f"observer_{k}").remove()
     return arm
 
 
-def scene_options(params: RobotParams, *, dt: float, integrator: str) -> dict:
-    """The world's ``<option>`` values for a scenario: time step [s], integrator name, gravity [m/s^2]."""
-    return {"timestep": float(dt), "integrator": integrator, "gravity": (0.0, 0.0, -float(params.gravity))}
+def _per_arm(params: RobotParams | Sequence[RobotParams], n_arms: int) -> tuple[RobotParams, ...]:
+    if isinstance(params, RobotParams):
+        return (params,) * int(n_arms)
+    arms = tuple(params)
+    if len(arms) != n_arms:
+        raise ValueError(f"expected one RobotParams per arm ({n_arms}), got {len(arms)}")
+    if len({a.gravity for a in arms}) > 1:
+        raise ValueError("the arms share one world, so they must have one gravity")
+    return arms
+
+
+def scene_options(gravity: float, *, dt: float, integrator: str) -> dict:
+    """The world's ``<option>`` values: time step [s], integrator name, gravity (magnitude ``gravity`` [m/s^2])."""
+    return {"timestep": float(dt), "integrator": integrator, "gravity": (0.0, 0.0, -float(gravity))}
 
 
 def _check_count(n_arms) -> int:
@@ -110,28 +147,52 @@ def _camera_pos(n_arms: int) -> tuple[float, float, float] | None:
     return (0.0, -8.6 * n_arms / 5, 1.5) if n_arms > 5 else None
 
 
-def build_world(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator: str = "RK4") -> mjcf.RootElement:
-    """The scene with ``n_arms`` arms attached to mount sites in a row along x (PyMJCF)."""
+def build_world(
+    params: RobotParams | Sequence[RobotParams],
+    n_arms: int,
+    *,
+    dt: float = 1e-3,
+    integrator: str = "RK4",
+    plant: Plant | None = None,
+    observer: bool = False,
+) -> mjcf.RootElement:
+    """The scene with ``n_arms`` arms attached to mount sites in a row along x (PyMJCF).
+
+    ``params``: one :class:`RobotParams` for all arms or one per arm (arm 1 first); ``plant``
+    and ``observer`` as in :func:`arm_model`.
+    """
     n_arms = _check_count(n_arms)
+    arms = _per_arm(params, n_arms)
     scene = mjcf.from_path(str(model_path("scene.xml")))
-    for key, value in scene_options(params, dt=dt, integrator=integrator).items():
+    for key, value in scene_options(arms[0].gravity, dt=dt, integrator=integrator).items():
         setattr(scene.option, key, value)
     for i in range(1, n_arms + 1):
         site = scene.worldbody.add("site", name=f"mount_{i}", pos=_mount(i, n_arms), size=(0.01,))
-        site.attach(arm_model(params, name=f"arm_{i}"))
+        site.attach(arm_model(arms[i - 1], plant=plant, observer=observer, name=f"arm_{i}"))
     camera = _camera_pos(n_arms)
     if camera is not None:
         scene.find("camera", "front").pos = camera
     return scene
 
 
-def pymjcf_model(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator: str = "RK4") -> mujoco.MjModel:
+def pymjcf_model(
+    params: RobotParams | Sequence[RobotParams],
+    n_arms: int,
+    *,
+    dt: float = 1e-3,
+    integrator: str = "RK4",
+    plant: Plant | None = None,
+    observer: bool = False,
+) -> mujoco.MjModel:
     """:func:`build_world` compiled (by dm_control's ``mjcf.Physics``): the reference for :func:`build_spec`."""
-    return mjcf.Physics.from_mjcf_model(build_world(params, n_arms, dt=dt, integrator=integrator)).model.ptr
+    scene = build_world(params, n_arms, dt=dt, integrator=integrator, plant=plant, observer=observer)
+    return mjcf.Physics.from_mjcf_model(scene).model.ptr
 
 
-def _arm_spec(params: RobotParams) -> mujoco.MjSpec:
-    return mujoco.MjSpec.from_string(arm_model(params).to_xml_string())
+@functools.lru_cache(maxsize=64)
+def _arm_spec(params: RobotParams, plant: Plant | None, observer: bool) -> mujoco.MjSpec:
+    """One arm as :func:`arm_model` writes it, as a spec to attach copies of (never changed itself)."""
+    return mujoco.MjSpec.from_string(arm_model(params, plant=plant, observer=observer).to_xml_string())
 
 
 def _attach_arm(parent: mujoco.MjSpec, arm: mujoco.MjSpec, name: str, pos) -> None:
@@ -146,13 +207,21 @@ def _set_options(spec: mujoco.MjSpec, options: dict) -> None:
     spec.option.gravity = list(options["gravity"])
 
 
-def build_spec(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator: str = "RK4") -> mujoco.MjSpec:
+def build_spec(
+    params: RobotParams | Sequence[RobotParams],
+    n_arms: int,
+    *,
+    dt: float = 1e-3,
+    integrator: str = "RK4",
+    plant: Plant | None = None,
+    observer: bool = False,
+) -> mujoco.MjSpec:
     """The same world as :func:`build_world`, as a ``mujoco.MjSpec`` (fast; see the module docstring)."""
     n_arms = _check_count(n_arms)
-    arm = _arm_spec(params)
+    arms = _per_arm(params, n_arms)
     spec = mujoco.MjSpec.from_file(str(model_path("scene.xml")))
     spec.copy_during_attach = True  # every attach copies the arm
-    _set_options(spec, scene_options(params, dt=dt, integrator=integrator))
+    _set_options(spec, scene_options(arms[0].gravity, dt=dt, integrator=integrator))
     for i in range(1, n_arms + 1):
         site = spec.worldbody.add_site(name=f"mount_{i}", pos=list(_mount(i, n_arms)))
         site.size[0] = 0.01  # the other two entries keep MuJoCo's defaults, as in PyMJCF
@@ -160,7 +229,7 @@ def build_spec(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator
         group = mujoco.MjSpec()
         group.copy_during_attach = True
         for i in range(first, min(n_arms, first + GROUP - 1) + 1):
-            _attach_arm(group, arm, f"{i}/", _mount(i, n_arms))
+            _attach_arm(group, _arm_spec(arms[i - 1], plant, observer), f"{i}/", _mount(i, n_arms))
         spec.attach(group, prefix="arm_", frame=spec.worldbody.add_frame())  # "3/link" becomes "arm_3/link"
     camera = _camera_pos(n_arms)
     if camera is not None:
@@ -169,15 +238,15 @@ def build_spec(params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator
 
 
 @functools.lru_cache(maxsize=64)
-def arm_template(params: RobotParams) -> mujoco.MjModel:
+def arm_template(params: RobotParams, plant: Plant | None = None, observer: bool = False) -> mujoco.MjModel:
     """One arm alone, compiled from :func:`arm_model`, attached as ``arm_1/`` at the origin.
 
-    :meth:`ArmsWorld.configure` copies its per-element values into every arm of a compiled
-    world. Cached by parameters (a sweep that changes other fields compiles it once).
+    :meth:`ArmsWorld.configure` copies its per-element values into the arms of a compiled
+    world. Cached by its arguments (a sweep that changes other fields compiles it once).
     """
     spec = mujoco.MjSpec()
     spec.copy_during_attach = True
-    _attach_arm(spec, _arm_spec(params), "arm_1/", (0.0, 0.0, 0.0))
+    _attach_arm(spec, _arm_spec(params, plant, observer), "arm_1/", (0.0, 0.0, 0.0))
     return spec.compile()
 
 
@@ -272,7 +341,11 @@ class ArmsWorld:
     Attributes:
       model, data: the compiled ``mujoco.MjModel`` / ``mujoco.MjData``.
       link_qpos, rotor_qpos, link_dof, rotor_dof, actuator: ``(N,)`` int index arrays.
-      params, dt, integrator: what is written in the model now (None if it was made elsewhere).
+      link_sensor: ``(N,)`` address in ``sensordata`` of each arm's link-angle sensor.
+      observer_act, observer_ctrl: ``(N,)`` the address in ``act`` and the actuator (``ctrl``)
+        index of each arm's ``observer_1``, its four states being consecutive; None without observers.
+      params, plant, dt, integrator: what is written in the model now, ``params`` one per arm
+        (None if the world was compiled elsewhere and bound with :meth:`from_model`).
     """
 
     model: mujoco.MjModel
@@ -282,27 +355,34 @@ class ArmsWorld:
     link_dof: np.ndarray
     rotor_dof: np.ndarray
     actuator: np.ndarray
-    params: RobotParams | None = None
+    link_sensor: np.ndarray
+    observer_act: np.ndarray | None = None
+    observer_ctrl: np.ndarray | None = None
+    params: tuple[RobotParams, ...] | None = None
+    plant: Plant | None = None
     dt: float | None = None
     integrator: str | None = None
     _pairs: tuple | None = field(default=None, repr=False)
 
     @classmethod
-    def create(cls, params: RobotParams, n_arms: int, *, dt: float = 1e-3, integrator: str = "RK4") -> ArmsWorld:
-        """Build and compile the world of ``n_arms`` arms (:func:`build_spec`)."""
-        model = build_spec(params, n_arms, dt=dt, integrator=integrator).compile()
-        return cls.from_model(model, n_arms, params=params, dt=dt, integrator=integrator)
-
-    @classmethod
-    def from_model(
+    def create(
         cls,
-        model: mujoco.MjModel,
+        params: RobotParams | Sequence[RobotParams],
         n_arms: int,
         *,
-        params: RobotParams | None = None,
-        dt: float | None = None,
-        integrator: str | None = None,
+        dt: float = 1e-3,
+        integrator: str = "RK4",
+        plant: Plant | None = None,
+        observer: bool = False,
     ) -> ArmsWorld:
+        """Build and compile the world (:func:`build_spec`; arguments as in :func:`build_world`)."""
+        model = build_spec(params, n_arms, dt=dt, integrator=integrator, plant=plant, observer=observer).compile()
+        world = cls.from_model(model, n_arms, observer=observer)
+        world.params, world.plant, world.dt, world.integrator = _per_arm(params, n_arms), plant, dt, integrator
+        return world
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, n_arms: int, *, observer: bool = False) -> ArmsWorld:
         """Bind a compiled arms world (from either builder) by its element names."""
         m = model
         # A diverging run must stop with a message, not be reset silently.
@@ -315,6 +395,13 @@ class ArmsWorld:
             return out
 
         jl, jr = ids(mujoco.mjtObj.mjOBJ_JOINT, "link"), ids(mujoco.mjtObj.mjOBJ_JOINT, "rotor")
+        obs_act = obs_ctrl = None
+        if observer:
+            first = [ids(mujoco.mjtObj.mjOBJ_ACTUATOR, f"observer_{k}") for k in range(1, OBSERVER_STATES + 1)]
+            act = np.stack([m.actuator_actadr[a] for a in first], axis=1)
+            if not (np.all(np.diff(act, axis=1) == 1) and np.all(np.diff(np.stack(first, axis=1), axis=1) == 1)):
+                raise RuntimeError("the observer actuators of an arm did not compile to consecutive states")
+            obs_act, obs_ctrl = act[:, 0].copy(), first[0].copy()
         return cls(
             m,
             mujoco.MjData(m),
@@ -323,52 +410,85 @@ class ArmsWorld:
             link_dof=m.jnt_dofadr[jl].copy(),
             rotor_dof=m.jnt_dofadr[jr].copy(),
             actuator=ids(mujoco.mjtObj.mjOBJ_ACTUATOR, "motor"),
-            params=params,
-            dt=dt,
-            integrator=integrator,
+            link_sensor=m.sensor_adr[ids(mujoco.mjtObj.mjOBJ_SENSOR, "link_angle")].copy(),
+            observer_act=obs_act,
+            observer_ctrl=obs_ctrl,
         )
 
-    def configure(self, params: RobotParams, *, dt: float, integrator: str) -> None:
-        """Write a scenario's parameters, time step and integrator into the compiled model.
+    @classmethod
+    def for_scenario(
+        cls, scenario: RobotScenario, *, dt: float | None = None, integrator: str | None = None
+    ) -> ArmsWorld:
+        """The world a robot scenario runs in: its simulated arms, ``[plant]``, and observers if any."""
+        return cls.create(
+            scenario.simulated_arms,
+            scenario.n_agents,
+            dt=scenario.dt if dt is None else dt,
+            integrator=scenario.integrator if integrator is None else integrator,
+            plant=scenario.plant,
+            observer=scenario.observer,
+        )
 
-        Every arm's per-element arrays (floats and flags: masses, inertias, positions,
-        stiffness, ...) are copied from :func:`arm_template` of ``params``, the options from
-        :func:`scene_options`; ``mj_setConst`` then recomputes what depends on them (subtree
-        masses, ``dof_M0``, inverse weights, ...) and :func:`_mean_statistics` the solver's
-        mean inertia. The result is the model a fresh build compiles, but for three statistics
-        used only for drawing (``stat.meansize``, ``extent``, ``center``, kept from the first
-        build). ``ValueError`` if the world was not built from parameters or the arm compiled
-        with ``params`` has another structure (integer arrays) than the world's: build anew.
+    @property
+    def has_observers(self) -> bool:
+        """The world has each arm's observer actuators (their activations are the estimates)."""
+        return self.observer_act is not None
+
+    def configure(
+        self,
+        params: RobotParams | Sequence[RobotParams],
+        *,
+        dt: float,
+        integrator: str,
+        plant: Plant | None = None,
+    ) -> None:
+        """Write arms (one :class:`RobotParams` for all, or one per arm), a plant, a time step and an
+        integrator into the compiled model.
+
+        Each arm's per-element arrays (floats and flags: masses, inertias, positions,
+        stiffness, damping, friction, the motor's range, ...) are copied from
+        :func:`arm_template` of its parameters, the options from :func:`scene_options`;
+        ``mj_setConst`` then recomputes what depends on them (subtree masses, ``dof_M0``,
+        inverse weights, ...) and :func:`_mean_statistics` the solver's mean inertia. The result
+        is the model a fresh build compiles, but for three statistics used only for drawing
+        (``stat.meansize``, ``extent``, ``center``, kept from the first build). ``ValueError`` if
+        the world was not built from parameters, or an arm compiled with the new ones has another
+        structure (integer arrays) than the world's: then build a new world.
         """
-        if (params, dt, integrator) == (self.params, self.dt, self.integrator):
+        arms = _per_arm(params, self.n_arms)
+        if (arms, plant, dt, integrator) == (self.params, self.plant, self.dt, self.integrator):
             return
         m = self.model
-        if params != self.params:
-            template = arm_template(params)
+        observer = self.has_observers
+        if (arms, plant) != (self.params, self.plant):
             signature, pairs = self._layout()
-            if _int_signature(template) != signature:
-                raise ValueError("the arm compiled with these parameters has another structure than the world's")
-            for prefix, (rows, src) in pairs.items():
-                if rows.size:
-                    for name, a in _arrays(m, prefix).items():
-                        if a.dtype.kind in "fbu":  # floats and flags; integers are the structure
-                            a[rows.ravel()] = getattr(template, name)[np.tile(src, rows.shape[0])]
-        options = scene_options(params, dt=dt, integrator=integrator)
+            for p in set(arms):
+                template = arm_template(p, plant, observer)
+                if _int_signature(template) != signature:
+                    raise ValueError("an arm compiled with these parameters has another structure than the world's")
+                which = np.array([a == p for a in arms])
+                for prefix, (rows, src) in pairs.items():
+                    mine = rows[which]
+                    if mine.size:
+                        for name, a in _arrays(m, prefix).items():
+                            if a.dtype.kind in "fbu":  # floats and flags; integers are the structure
+                                a[mine.ravel()] = getattr(template, name)[np.tile(src, mine.shape[0])]
+        options = scene_options(arms[0].gravity, dt=dt, integrator=integrator)
         m.opt.timestep = options["timestep"]
         m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
         m.opt.gravity[:] = options["gravity"]
-        if params != self.params:
+        if (arms, plant) != (self.params, self.plant):
             mujoco.mj_setConst(m, self.data)
             _mean_statistics(m, self.data)
         mujoco.mj_resetData(m, self.data)
-        self.params, self.dt, self.integrator = params, dt, integrator
+        self.params, self.plant, self.dt, self.integrator = arms, plant, dt, integrator
 
     def _layout(self) -> tuple[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
         """The world's structure signature and, per element kind, ``(world rows (N, k), one arm's rows (k,))``."""
         if self._pairs is None:
             if self.params is None:
                 raise ValueError("this world was not built from parameters (ArmsWorld.create): cannot rewrite them")
-            template = arm_template(self.params)
+            template = arm_template(self.params[0], self.plant, self.has_observers)
             one, pairs = _arm_rows(template, 1, template), {}
             for prefix, rows in _arm_rows(self.model, self.n_arms, template).items():
                 if rows.shape[1] != one[prefix].shape[1]:
@@ -382,7 +502,7 @@ class ArmsWorld:
     def n_arms(self) -> int:
         return len(self.link_qpos)
 
-    # Named readouts, arm 1 first.
+    # Named readouts (rad, rad/s).
     def link_angles(self) -> np.ndarray:
         """``(N,)`` link angles [rad]."""
         return self.data.qpos[self.link_qpos].copy()
@@ -392,11 +512,11 @@ class ArmsWorld:
         return self.data.qpos[self.rotor_qpos].copy()
 
     def link_velocities(self) -> np.ndarray:
-        """``(N,)`` link angular velocities [rad/s]."""
+        """``(N,)`` link velocities [rad/s]."""
         return self.data.qvel[self.link_dof].copy()
 
     def rotor_velocities(self) -> np.ndarray:
-        """``(N,)`` rotor angular velocities [rad/s]."""
+        """``(N,)`` rotor velocities [rad/s]."""
         return self.data.qvel[self.rotor_dof].copy()
 
     def set_joints(self, q: np.ndarray) -> None:
@@ -410,7 +530,7 @@ class ArmsWorld:
         mujoco.mj_forward(self.model, d)
 
     def joints(self) -> np.ndarray:
-        """``(N, 4)`` ``(q_link, dq_link, q_rotor, dq_rotor)`` [rad, rad/s]."""
+        """``(N, 4)`` ``(q_link, dq_link, q_rotor, dq_rotor)``."""
         return np.stack(
             [self.link_angles(), self.link_velocities(), self.rotor_angles(), self.rotor_velocities()], axis=1
         )

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from mjconsensus.scenarios.conditions import check_conditions
+from mjconsensus.scenarios.robot_effects import reference_refusal
 from mjconsensus.scenarios.types import ENGINES, DiscreteScenario, RobotScenario, Scenario
 from mjconsensus.simulation import reference
 from mjconsensus.simulation.trajectory import Trajectory
@@ -59,7 +60,7 @@ def judged(scenario: Scenario, *, allow_unproven: bool = False) -> Scenario:
     accepted = set(scenario.unproven or ())
     failures = check_conditions(scenario)
     for f in failures:
-        if f.required or not (allow_unproven or f.reason in accepted):
+        if f.required or not (allow_unproven or f.advisory or f.reason in accepted):
             hint = "" if f.required else "; pass allow_unproven=True to run it anyway"
             raise ConditionsNotMet(f"scenario {scenario.name!r}: {f.field}: {f.reason}{hint}")
     return replace(scenario, unproven=tuple(f.reason for f in failures))
@@ -129,6 +130,10 @@ def run(
 
         traj, warnings = simulate_mujoco(scenario, duration=duration, dt=dt, progress=progress, **engine_options)
     else:
+        if isinstance(scenario, RobotScenario):
+            refusal = reference_refusal(scenario)  # the reference models the ideal arms (and observers) only
+            if refusal is not None:
+                raise ValueError(str(refusal))
         traj = reference.simulate(scenario, duration=duration, dt=dt)
     wall = time.perf_counter() - t0
     steps = traj.extra.get("steps", len(traj.times) - 1)  # "steps": kept when only the endpoints are (out of memory)

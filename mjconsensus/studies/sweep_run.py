@@ -62,8 +62,16 @@ __all__ = [
 
 ALLOWED_FAILURES = 3  # worker deaths a case may cause before it is an error row (Dask's default)
 METADATA_KEY = b"mjconsensus.sweep"
-# From the run summary, null where a run has none (peak_torque: not in the summary yet).
-METRICS = ("time_reached", "spread", "spread_q_link", "time_to_agreement_s", "peak_torque", "final_estimate_error")
+# From the run summary, null where a run has none.
+METRICS = (
+    "time_reached",
+    "spread",
+    "spread_q_link",
+    "time_to_agreement_s",
+    "peak_torque",
+    "final_estimate_error",
+    "messages_lost_fraction",
+)
 TIMING_COLUMNS = ("wall_time_s", "sim_time_s", "step_time_s", "worker")  # differ from run to run
 _RESULT_FIELDS = [
     ("status", pa.string()),
@@ -86,7 +94,7 @@ _RESULT_FIELDS = [
 
 _LOCK = threading.Lock()  # MuJoCo's control callback is process-global: one case at a time per process
 _DOCS: dict[str, dict] = {}  # parsed base scenarios by text
-_WORLDS: OrderedDict[int, Any] = OrderedDict()  # compiled worlds by number of arms, most recent last
+_WORLDS: OrderedDict[tuple[int, bool], Any] = OrderedDict()  # by (arms, observers), most recent last
 MAX_WORLD_ARMS = 4000  # arms kept compiled per worker process
 
 
@@ -142,16 +150,17 @@ def _simulate(task: dict) -> dict:
 
 
 def _world(sc):
-    """A compiled world of the scenario's arms, reused (its parameters rewritten by the engine)."""
+    """A compiled world for the scenario's arms, reused: one per number of arms (and observers or
+    not); the engine writes the case's arms, plant, dt and integrator into it."""
     from mjconsensus.simulation.arms_world import ArmsWorld
 
-    n = sc.n_agents
-    world = _WORLDS.pop(n, None)
+    key = (sc.n_agents, sc.observer)
+    world = _WORLDS.pop(key, None)
     if world is None:
-        while _WORLDS and sum(_WORLDS) + n > MAX_WORLD_ARMS:
+        while _WORLDS and sum(n for n, _ in _WORLDS) + sc.n_agents > MAX_WORLD_ARMS:
             _WORLDS.popitem(last=False)
-        world = ArmsWorld.create(sc.params, n, dt=sc.dt, integrator=sc.integrator)
-    _WORLDS[n] = world
+        world = ArmsWorld.for_scenario(sc)
+    _WORLDS[key] = world
     return world
 
 

@@ -86,7 +86,7 @@ REFUSED = {
     ),
     "split on listed edges": (
         {"graphs[0]": {"edges": [[2, 1]], "split": 2}},
-        r"graphs\[0\]\.split: unknown field here: 'split' belongs to a generated family",
+        r"graphs\[0\]\.split \(overridden\): unknown field here: 'split' belongs to a generated family",
     ),
     "state does not fit n": (
         {"agent.count": 4, "initial.q_link": [0.0] * 6},

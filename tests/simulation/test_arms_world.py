@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from mjconsensus.scenarios.examples import example1
+from mjconsensus.scenarios.robot_effects import Plant
 from mjconsensus.simulation.arms_world import ArmsWorld, build_spec, pymjcf_model
 from mjconsensus.simulation.mujoco_engine import simulate_mujoco
 from mjconsensus.theory.robot import RobotParams
@@ -76,6 +77,15 @@ def test_fast_world_is_the_pymjcf_world(n):
     assert _differences(fast, slow) == []
 
 
+def test_fast_world_is_the_pymjcf_world_with_observers_a_plant_and_unequal_arms():
+    rng = np.random.default_rng(3)
+    arms = [_random_params(rng) for _ in range(4)]
+    arms = [replace(a, gravity=9.8) for a in arms]  # one world, one gravity
+    plant = Plant(damping=0.2, frictionloss=0.05, armature=0.1, torque_saturation=40.0)
+    kw = dict(dt=1e-3, integrator="RK4", plant=plant, observer=True)
+    assert _differences(build_spec(arms, 4, **kw).compile(), pymjcf_model(arms, 4, **kw)) == []
+
+
 def test_fast_world_runs_the_pymjcf_trajectory():
     sc = example1(duration=1.0)
     slow_world = ArmsWorld.from_model(pymjcf_model(sc.params, 5), 5)
@@ -93,6 +103,16 @@ def test_a_rewritten_world_is_the_freshly_built_one():
         dt, integrator = float(rng.choice([1e-3, 2e-3])), str(rng.choice(["RK4", "Euler", "implicitfast"]))
         world.configure(p, dt=dt, integrator=integrator)
         fresh = ArmsWorld.create(p, 7, dt=dt, integrator=integrator)
+        assert _differences(world.model, fresh.model, skip_stats=DRAWING_STATS) == []
+
+
+def test_a_rewritten_world_is_the_fresh_one_with_unequal_arms_and_a_plant():
+    rng = np.random.default_rng(5)
+    world = ArmsWorld.create(RobotParams(), 4, observer=True)
+    for plant in (Plant(damping=0.3, torque_saturation=25.0), Plant(frictionloss=0.1, armature=0.2), None):
+        arms = tuple(replace(_random_params(rng), gravity=9.8) for _ in range(4))
+        world.configure(arms, dt=1e-3, integrator="RK4", plant=plant)
+        fresh = ArmsWorld.create(arms, 4, plant=plant, observer=True)
         assert _differences(world.model, fresh.model, skip_stats=DRAWING_STATS) == []
 
 
