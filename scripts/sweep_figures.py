@@ -22,14 +22,15 @@ import numpy as np
 import mjconsensus as mc
 
 ROOT = Path(__file__).resolve().parents[1]
-FIGURES = {  # sweep: (x, y, kind, metric)
+FIGURES = {  # sweep: (x, y, kind, metric); the metric on a log scale for LOG
     "random_schedules": ("schedule.max_dwell", None, "lines", "time_to_agreement_s"),
     "agreement_vs_n": ("agent.count", None, "lines", "time_to_agreement_s"),
     "gains_dwell": ("schedule.dwell", "gains", "heatmap", "time_to_agreement_s"),
     "delay_vs_rate": ("network.delay_s", "controller.rate_hz", "heatmap", "time_to_agreement_s"),
     "observer_speed": ("observer.roots", "gains", "lines", "time_to_agreement_s"),
-    "mismatch": ("plant.mismatch", None, "lines", "time_to_agreement_s"),
+    "mismatch": ("plant.mismatch", None, "lines", "spread_q_link"),
 }
+LOG = {"mismatch"}
 
 
 def main() -> int:
@@ -48,7 +49,7 @@ def main() -> int:
         outcome = mc.run_sweep(sweep, out, workers=args.workers, resume=True, progress=False)
         print(f"{out}: {outcome.counts}, {outcome.ran} run now in {outcome.elapsed_s:.1f} s", file=sys.stderr)
         t = mc.load_sweep_table(out)
-        fig = mc.sweep_figure(t, x=x, y=y, metric=metric, kind=kind)
+        fig = mc.sweep_figure(t, x=x, y=y, metric=metric, kind=kind, log=name in LOG)
         if name == "random_schedules":
             periodic = mc.summary(mc.run("example1", duration=args.duration))["time_to_agreement_s"]
             if periodic is not None:

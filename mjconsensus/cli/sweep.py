@@ -57,6 +57,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--y", metavar="FIELD", help="a second axis: one line per value, or the heat map's y")
     r.add_argument("--metric", metavar="NAME", help="the column to plot (default: time_to_agreement_s, else spread)")
     r.add_argument("--kind", choices=("lines", "heatmap"), help="default: heatmap with --y, lines without")
+    r.add_argument("--log", action="store_true", help="the metric on a logarithmic scale")
     r.add_argument("--out", type=Path, metavar="FIG", help="write the figure here (.png, .pdf or .svg)")
     r.add_argument("--table", type=Path, metavar="PATH", help="also write the Markdown table here")
     r.set_defaults(handler=cmd_sweep_report)
@@ -143,7 +144,7 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
         x = args.x or t.axes[0]
         metric = args.metric or default_metric(t)
         kind = args.kind or ("heatmap" if args.y else "lines")
-        fig = sweep_figure(t, x=x, y=args.y, metric=metric, kind=kind)
+        fig = sweep_figure(t, x=x, y=args.y, metric=metric, kind=kind, log=args.log)
         text = agreement_markdown(t, [x] + ([args.y] if args.y else []), metric=metric)
     except ValueError as e:
         raise UsageError(str(e)) from None

@@ -143,8 +143,11 @@ def _text(v) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
 
 
-def sweep_figure(t: SweepTable, *, x: str, y: str | None = None, metric: str, kind: str = "lines") -> Figure:
-    """The figure of the module docstring (``kind`` in :data:`KINDS`; a heat map needs ``y``)."""
+def sweep_figure(
+    t: SweepTable, *, x: str, y: str | None = None, metric: str, kind: str = "lines", log: bool = False
+) -> Figure:
+    """The figure of the module docstring (``kind`` in :data:`KINDS`; a heat map needs ``y``);
+    ``log``: the metric on a logarithmic scale (its positive values)."""
     t.check(x, what="--x", choices=t.axes)
     if y is not None:
         t.check(y, what="--y", choices=t.axes)
@@ -161,7 +164,7 @@ def sweep_figure(t: SweepTable, *, x: str, y: str | None = None, metric: str, ki
     label = _LABELS.get(metric, metric)
     agreed = t.columns["agreed"]
     if kind == "heatmap":
-        _heatmap(fig, ax, t, x, y, metric, xpos, xticks, label)
+        _heatmap(fig, ax, t, x, y, metric, xpos, xticks, label, log)
     else:
         groups = t.values(y) if y is not None else [None]
         top = _metric_values(t, metric, list(range(t.n)))
@@ -201,6 +204,8 @@ def sweep_figure(t: SweepTable, *, x: str, y: str | None = None, metric: str, ki
                 label=f"did not agree ({len(bad)} of {t.n})",
             )
         ax.set_ylabel(label)
+        if log:
+            ax.set_yscale("log")
         if y is not None or bad:
             ax.legend(fontsize=8, frameon=False)
     ax.set_xlabel(x)
@@ -210,7 +215,7 @@ def sweep_figure(t: SweepTable, *, x: str, y: str | None = None, metric: str, ki
     return fig
 
 
-def _heatmap(fig, ax, t, x, y, metric, xpos, xticks, label) -> None:
+def _heatmap(fig, ax, t, x, y, metric, xpos, xticks, label, log: bool) -> None:
     xs, ys = t.values(x), t.values(y)
     med = np.full((len(ys), len(xs)), np.nan)
     frac = np.zeros((len(ys), len(xs)))
@@ -223,7 +228,11 @@ def _heatmap(fig, ax, t, x, y, metric, xpos, xticks, label) -> None:
             if vals:
                 med[a, b] = np.median(vals)
     ax.set_facecolor("0.85")  # no case agreed: grey
-    image = ax.imshow(med, origin="lower", aspect="auto", cmap="viridis")
+    from matplotlib.colors import LogNorm
+
+    norm = LogNorm() if log and np.any(med > 0) else None
+    shown = np.where(med > 0, med, np.nan) if norm else med
+    image = ax.imshow(shown, origin="lower", aspect="auto", cmap="viridis", norm=norm)
     fig.colorbar(image, ax=ax, label=label)
     for a in range(len(ys)):
         for b in range(len(xs)):
