@@ -39,7 +39,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="measure instead: cases/s on 1 and 2 workers, per-case overhead, the 1000-arm world's build time",
     )
-    s.add_argument("--bench-cases", type=positive(int), default=24, metavar="K", help="--bench: cases per run (24)")
+    s.add_argument("--bench-cases", type=positive(int), default=48, metavar="K", help="--bench: cases per run (48)")
     s.add_argument(
         "--bench-duration", type=positive_float, default=10.0, metavar="S", help="--bench: simulated s per case (10)"
     )

@@ -89,7 +89,7 @@ def _throughput(workers: int, cases: int, duration: float, folder: Path, log: Ca
     return res
 
 
-def run_sweep_bench(*, cases: int = 24, duration: float = 10.0, log: Callable[[str], None] | None = None) -> dict:
+def run_sweep_bench(*, cases: int = 48, duration: float = 10.0, log: Callable[[str], None] | None = None) -> dict:
     """Run the three measurements (module docstring) and return them with the machine's description."""
     from mjconsensus.studies.bench import machine_info
 

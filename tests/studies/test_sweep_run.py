@@ -219,7 +219,10 @@ def test_the_command_and_its_report(cluster, tmp_path, capsys):
     assert f"| 0.1 | 4 | 2 | 0.50 | {median:.4g} |" in text
     assert table.read_text() in text and fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     lines = tmp_path / "lines.svg"
-    assert main(["sweep-report", str(out), "--kind", "lines", "--metric", "spread_q_link", "--out", str(lines)]) == 0
+    assert (
+        main(["sweep-report", str(out), "--kind", "lines", "--metric", "spread_q_link", "--log", "--out", str(lines)])
+        == 0
+    )
     assert lines.read_text().lstrip().startswith("<?xml")
     capsys.readouterr()
     for bad, needle in (
