@@ -25,11 +25,14 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from mjconsensus._util.gl import ensure_headless_gl as _ensure_headless_gl
+from mjconsensus._util.quiet import quiet_rerun_log as _quiet_rerun_log
 
 # Headless by default (EGL, or OSMesa where EGL is missing). mujoco and dm_control choose
 # their OpenGL backend when first imported, so this runs before any submodule imports them;
 # set MUJOCO_GL yourself (e.g. glfw) to override.
 _ensure_headless_gl()
+# rerun's log lines off stderr (the package says in one line what went wrong); RUST_LOG=warn shows them.
+_quiet_rerun_log()
 
 __version__ = "0.2.0"
 

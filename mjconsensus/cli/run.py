@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -38,10 +39,32 @@ def add_parser(sub) -> None:
         metavar="HZ",
         help="record at most HZ samples per simulated second (default: every sample)",
     )
+    live = r.add_argument_group("watching the run as it goes (rerun viewer; each combines with --rrd)")
+    live.add_argument("--spawn", action="store_true", help="start rerun's desktop viewer and stream the run into it")
+    live.add_argument(
+        "--connect",
+        metavar="URL",
+        help="stream the run to a rerun viewer or gRPC server already running, e.g. one started with "
+        "'rerun --serve-web' on another machine: rerun+http://HOST:9876/proxy",
+    )
+    live.add_argument(
+        "--serve-web",
+        nargs="?",
+        const=0,
+        type=_port,
+        metavar="PORT",
+        help="host rerun's web viewer on PORT (default 9090, or a free port) and a gRPC server, print the "
+        "URL, stream the run, and keep serving after it until Ctrl-C",
+    )
     r.add_argument("--plot", type=Path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
     r.add_argument("--video", type=Path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
     r.add_argument(
         "--video-fps", type=positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)"
+    )
+    r.add_argument(
+        "--no-overlay",
+        action="store_true",
+        help="video without its text overlay (time, sigma(t), link-angle spread); the graph's arrows stay",
     )
     r.add_argument(
         "--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)"
@@ -53,6 +76,16 @@ def add_parser(sub) -> None:
         "falling back to Python if it cannot be built (auto, the default)",
     )
     r.set_defaults(handler=cmd_run)
+
+
+def _port(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number 1..65535, got {text!r}") from None
+    if not 1 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port number 1..65535, got {text!r}")
+    return v
 
 
 def _fmt_row(v) -> str:
@@ -75,16 +108,14 @@ def _output_paths(args, sc):
         video=pick("video", "video"),
         rrd_max_rate_hz=args.rrd_max_rate,
         video_fps=args.video_fps,
+        video_overlay=not args.no_overlay,
         progress=False if args.no_progress else None,
     )
 
 
 def cmd_run(args) -> int:
-    from mjconsensus._util.progress import progress_hook
-    from mjconsensus.outputs.summary import summary
-    from mjconsensus.outputs.writers import write_outputs
     from mjconsensus.scenarios.loader import scenario_file
-    from mjconsensus.simulation.runner import default_engine, run
+    from mjconsensus.simulation.runner import default_engine
     from mjconsensus.theory.schedules import n_steps
 
     # --duration/--dt go through the loader, so they are validated like the file's values.
@@ -102,6 +133,22 @@ def cmd_run(args) -> int:
     except ValueError as e:
         raise UsageError(str(e)) from None
     total = n_steps(sc.duration, sc.dt)
+    live = _open_live(args, sc, paths, total)  # before the run: a viewer shows it from the start
+    try:
+        return _run_and_write(args, sc, engine, paths, total, live)
+    finally:
+        if live is not None:
+            problem = live.close()
+            if problem is not None:
+                print(f"mjconsensus: warning: a viewer did not take the whole run: {problem}", file=sys.stderr)
+
+
+def _run_and_write(args, sc, engine: str, paths, total: int, live) -> int:
+    from mjconsensus._util.progress import progress_hook
+    from mjconsensus.outputs.summary import summary
+    from mjconsensus.outputs.writers import write_outputs
+    from mjconsensus.simulation.runner import run
+
     unavailable: tuple[type[BaseException], ...] = ()
     if engine == "mujoco":
         from mjconsensus.simulation.native import NativeUnavailable
@@ -110,6 +157,8 @@ def cmd_run(args) -> int:
     with progress_hook(total, enabled=False if args.no_progress else None) as hook:
         try:
             options = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
+            if live is not None and engine == "mujoco":
+                options["on_chunk"] = live.on_chunk
             res = run(sc, engine=engine, progress=hook, **options)
         except ValueError as e:
             raise UsageError(str(e)) from None
@@ -122,7 +171,7 @@ def cmd_run(args) -> int:
             f"mjconsensus: {res.trajectory.message}; writing what was computed up to t = {s['time_reached']:g}",
             file=sys.stderr,
         )
-    out = write_outputs(res, paths, summary_data=s)
+    out = write_outputs(res, paths, summary_data=s, live=live)
     for kind, path in out.written.items():
         print(f"{kind} written to {path}")
     for message in out.failed.values():
@@ -131,7 +180,57 @@ def cmd_run(args) -> int:
         print(f"mjconsensus: {out.interrupted}", file=sys.stderr)
         return 130
     code = {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
+    if live is not None and "web" in live.urls and code != 130:
+        _serve_until_ctrl_c(live.urls["web"])
     return 1 if out.failed and code == 0 else code
+
+
+def _open_live(args, sc, paths, total: int):
+    """The run's live stream (which also writes the .rrd), or None when no viewer was asked for."""
+    from mjconsensus.outputs.live import LiveRecording, LiveTargets
+
+    serve = args.serve_web is not None
+    targets = LiveTargets(spawn=args.spawn, connect=args.connect, serve_web=serve, web_port=args.serve_web or None)
+    if not targets.any:
+        return None
+    try:
+        targets = targets.check()
+        live = LiveRecording(
+            sc,
+            targets,
+            rrd=paths.rrd,
+            planned_steps=total,
+            dt=sc.dt,
+            max_rate_hz=paths.rrd_max_rate_hz,
+            camera="front" if paths.video is not None else None,
+        )
+    except (ValueError, RuntimeError) as e:  # RuntimeError: rerun could not listen on a port
+        raise UsageError(" ".join(str(e).split())) from None
+    for kind, label in (("spawn", "streaming to the rerun viewer at"), ("connect", "streaming to")):
+        if kind in live.urls:
+            print(f"{label} {live.urls[kind]}", flush=True)
+    if "web" in live.urls:
+        print(f"web viewer: {live.urls['web']}", flush=True)
+        print(
+            "  (from another machine: put this machine's name for localhost, or forward "
+            f"ports {targets.web_port} and {targets.grpc_port} with ssh -L)",
+            flush=True,
+        )
+    return live
+
+
+def _serve_until_ctrl_c(url: str) -> None:
+    import time
+
+    from mjconsensus._util.signals import ctrl_c_flag
+
+    print(f"serving the recording at {url} until Ctrl-C", flush=True)
+    try:
+        with ctrl_c_flag() as pressed:
+            while not pressed():
+                time.sleep(0.1)
+    except KeyboardInterrupt:
+        pass
 
 
 def _check_memory(sc, engine: str, paths) -> None:

@@ -23,6 +23,7 @@ class OutputPaths:
     rrd_max_rate_hz: float | None = None
     video_fps: float = 20.0
     video_size: tuple[int, int] = (640, 360)
+    video_overlay: bool = True  # time, sigma(t) and the link-angle spread drawn on the video
     progress: bool | None = None  # rendering progress bar: None = only on a terminal
 
     def check(self, *, engine: str, discrete: bool, dt: float | None = None, inputs: tuple[Path, ...] = ()) -> None:

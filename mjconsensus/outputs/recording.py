@@ -1,61 +1,58 @@
 """The rerun recording of a run (the only module that imports rerun).
 
-Everything is read from the :class:`~mjconsensus.trajectory.Trajectory` (and an optional
-:class:`~mjconsensus.scene3d.Scene3D` and camera frames); nothing is simulated again. Whole
-arrays go out as columns (``send_columns``), static data once. Entity tree, agents numbered
-1..N as in the paper:
+Everything is read from the :class:`~mjconsensus.simulation.trajectory.Trajectory` (or pieces
+of it, as a run goes), an optional :class:`~mjconsensus.outputs.scene3d.Scene3D` and camera
+frames; nothing is simulated again. Whole arrays go out as columns (``send_columns``), static
+data once. Entity tree, agents numbered 1..N as in the paper:
 
 - ``arms/arm_<i>/{q_link, dq_link, q_rotor, dq_rotor, torque, xbar, u}`` (robot arms) or
   ``agents/agent_<i>/{state/x<k>, estimate/x<k>, u, y}`` (other scenarios);
-- ``consensus/spread_<quantity>``: ``max_i - min_i`` over the agents at each sample;
+- ``consensus/spread_<quantity>``: ``max_i - min_i`` over the agents at each sample, and
+  ``consensus/log10_spread_<quantity>``: its base-10 logarithm (rerun's plots have no log
+  axis; a spread of exactly 0 is left out);
 - ``topology/graph``: the active graph (``GraphNodes`` "1".."N", directed ``GraphEdges``
   ``j -> i`` when agent i receives from agent j), logged at ``t = 0`` and at each switch;
   ``topology/sigma``: the active graph's number ``sigma`` (1-based), at the same instants;
-- ``world/<body>/<geom>``: the 3D scene, ``camera/<name>``: rendered video.
+- ``world/<body>/<geom>``: the 3D scene; ``world/graph/{tails,arrows}``: the active graph
+  drawn between the arms (:func:`~mjconsensus.outputs.scene3d.graph_arrows`), at each switch;
+- ``camera/<name>``: rendered video.
 
 Continuous time is the ``time`` timeline (seconds), discrete time the ``step`` timeline.
+
+A :class:`Recorder` sends one recording to any of: an ``.rrd`` file, a viewer it spawns, a
+viewer or gRPC server at a URL, and a gRPC server with rerun's web viewer that it hosts.
+:func:`write_rrd` writes a finished run to a file in one go, with the same calls.
 """
 
 from __future__ import annotations
 
 import functools
 import subprocess
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from mjconsensus.outputs.scene3d import WORLD, Scene3D, VideoFrames
+from mjconsensus.outputs.scene3d import AGENT_COLORS, WORLD, GraphArrows, Scene3D, VideoFrames, graph_arrows
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
-__all__ = ["write_rrd"]
+__all__ = ["write_rrd", "Recorder", "switch_rows", "AGENT_COLORS"]
 
-# matplotlib's tab10, so the recording and the PNG plots colour agent i the same way.
-AGENT_COLORS = np.array(
-    [
-        (31, 119, 180),
-        (255, 127, 14),
-        (44, 160, 44),
-        (214, 39, 40),
-        (148, 103, 189),
-        (140, 86, 75),
-        (227, 119, 194),
-        (127, 127, 127),
-        (188, 189, 34),
-        (23, 190, 207),
-    ],
-    dtype=np.uint8,
+_ROBOT_SERIES = (  # entity leaf, view title
+    ("q_link", "Link angles q_i,1 [rad]"),
+    ("q_rotor", "Rotor angles q_i,2 [rad]"),
+    ("dq_link", "Link velocities [rad/s]"),
+    ("dq_rotor", "Rotor velocities [rad/s]"),
+    ("torque", "Motor torques [N m]"),
+    ("xbar", "xbar_i = K2 x_i"),
+    ("u", "Protocol input u_i = dx_i,4/dt"),
 )
-_ROBOT_SERIES = (  # entity leaf, trajectory.joints column (or a derived name), view title
-    ("q_link", 0, "Link angles q_i,1 [rad]"),
-    ("q_rotor", 2, "Rotor angles q_i,2 [rad]"),
-    ("dq_link", 1, "Link velocities [rad/s]"),
-    ("dq_rotor", 3, "Rotor velocities [rad/s]"),
-    ("torque", "torque", "Motor torques [N m]"),
-    ("xbar", "xbar", "xbar_i = K2 x_i"),
-    ("u", "u", "Protocol input u_i = dx_i,4/dt"),
-)
+_ROBOT_SPREADS = (("q_link", "link angle [rad]"), ("q_rotor", "rotor angle [rad]"), ("xbar", "xbar"))
+SPREAD_VIEW = "Spread max_i - min_i"
+LOG_SPREAD_VIEW = "log10 of spread max_i - min_i"
+FLUSH_TIMEOUT_S = 10.0  # at the end: how long a viewer that stopped reading may hold the run up
 
 
 def _color(i: int) -> np.ndarray:
@@ -70,112 +67,10 @@ def _spread(values: np.ndarray) -> np.ndarray:
     return values.max(axis=1) - values.min(axis=1)
 
 
-class _Writer:
-    """Sends columns on one timeline of one recording stream."""
-
-    def __init__(self, rec: rr.RecordingStream, discrete: bool) -> None:
-        self.rec = rec
-        self.timeline = "step" if discrete else "time"
-        self.discrete = discrete
-
-    def index(self, times: np.ndarray) -> rr.TimeColumn:
-        if self.discrete:
-            return rr.TimeColumn(self.timeline, sequence=np.round(times).astype(np.int64))
-        return rr.TimeColumn(self.timeline, duration=np.asarray(times, dtype=float))
-
-    def series(
-        self,
-        path: str,
-        times: np.ndarray,
-        values: np.ndarray,
-        *,
-        name: str,
-        color,
-        width: float = 1.5,
-        interpolation: str | None = None,
-    ) -> None:
-        self.rec.log(
-            path, rr.SeriesLines(names=name, colors=color, widths=width, interpolation_mode=interpolation), static=True
-        )
-        self.rec.send_columns(path, indexes=[self.index(times)], columns=rr.Scalars.columns(scalars=values))
-
-
-# --- time series -------------------------------------------------------------------------------
-
-
-def _log_robot(w: _Writer, scenario, tr: Trajectory, rows: np.ndarray) -> dict[str, list[str]]:
-    """Per-arm series; returns the entity paths of each view."""
-    t = tr.times[rows]
-    derived = {"torque": tr.torques, "xbar": tr.states @ np.asarray(scenario.gains.K2, float), "u": tr.inputs}
-    views: dict[str, list[str]] = {}
-    for leaf, col, title in _ROBOT_SERIES:
-        data = tr.joints[:, :, col] if isinstance(col, int) else derived[col]
-        if data is None:
-            continue
-        paths = views.setdefault(title, [])
-        for i in range(tr.n_agents):
-            path = f"arms/arm_{i + 1}/{leaf}"
-            w.series(path, t, data[rows, i], name=f"arm {i + 1}", color=_color(i))
-            paths.append(path)
-    spreads = (
-        ("q_link", tr.joints[:, :, 0], "link angle"),
-        ("q_rotor", tr.joints[:, :, 2], "rotor angle"),
-        ("xbar", derived["xbar"], "xbar"),
-    )
-    views["Spread max_i - min_i"] = []
-    for k, (leaf, data, label) in enumerate(spreads):
-        path = f"consensus/spread_{leaf}"
-        w.series(path, t, _spread(data[rows]), name=f"spread of {label}", color=_color(k + 7), width=2.0)
-        views["Spread max_i - min_i"].append(path)
-    return views
-
-
-def _log_agents(w: _Writer, scenario, tr: Trajectory, rows: np.ndarray) -> dict[str, list[str]]:
-    t = tr.times[rows]
-    N, m = tr.states.shape[1:]
-    sub = "[k]" if tr.discrete else "(t)"
-    views: dict[str, list[str]] = {}
-    C = getattr(scenario, "C", None)
-    if C is not None:
-        y = tr.states @ np.ravel(np.asarray(C, float))
-        title = f"Outputs y_i{sub} = C x_i"
-        views[title] = []
-        for i in range(N):
-            path = f"agents/agent_{i + 1}/y"
-            w.series(path, t, y[rows, i], name=f"agent {i + 1}", color=_color(i))
-            views[title].append(path)
-    for k in range(m):
-        title = f"x_i,{k + 1}{sub}" + (" (state, estimate lighter)" if tr.estimates is not None else "")
-        views[title] = []
-        for i in range(N):
-            path = f"agents/agent_{i + 1}/state/x{k + 1}"
-            w.series(path, t, tr.states[rows, i, k], name=f"agent {i + 1}", color=_color(i))
-            views[title].append(path)
-            if tr.estimates is not None:
-                path = f"agents/agent_{i + 1}/estimate/x{k + 1}"
-                w.series(
-                    path,
-                    t,
-                    tr.estimates[rows, i, k],
-                    name=f"agent {i + 1} estimate",
-                    color=_lighter(_color(i)),
-                    width=1.0,
-                )
-                views[title].append(path)
-    views[f"Inputs u_i{sub}"] = []
-    for i in range(N):
-        path = f"agents/agent_{i + 1}/u"
-        w.series(path, t, tr.inputs[rows, i], name=f"agent {i + 1}", color=_color(i))
-        views[f"Inputs u_i{sub}"].append(path)
-    views["Spread max_i - min_i"] = []
-    for k in range(m):
-        path = f"consensus/spread_x{k + 1}"
-        w.series(path, t, _spread(tr.states[rows, :, k]), name=f"spread of x_{k + 1}", color=_color(k + 6), width=2.0)
-        views["Spread max_i - min_i"].append(path)
-    return views
-
-
-# --- switching graph ---------------------------------------------------------------------------
+def _log10_spread(values: np.ndarray) -> np.ndarray:
+    s = _spread(values)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(s > 0, np.log10(np.where(s > 0, s, 1.0)), np.nan)
 
 
 def switch_rows(graph_index: np.ndarray) -> np.ndarray:
@@ -184,40 +79,115 @@ def switch_rows(graph_index: np.ndarray) -> np.ndarray:
     return np.concatenate([[0], np.flatnonzero(g[1:] != g[:-1]) + 1]) if len(g) else np.zeros(0, int)
 
 
-def _log_topology(w: _Writer, scenario, tr: Trajectory) -> None:
-    graphs = scenario.schedule.graphs
+# --- what is recorded: series per agent and per view --------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Series:
+    path: str
+    quantity: str  # key of _quantities()
+    agent: int | None  # None: a function of all agents (kind "spread" or "log10")
+    kind: str  # "value", "spread" or "log10"
+    name: str
+    color: np.ndarray
+    width: float
+
+
+def _quantities(scenario, tr: Trajectory) -> dict[str, np.ndarray]:
+    """``(T, N)`` arrays by name, for a whole trajectory or a piece of one."""
+    if tr.joints is not None:
+        q = {leaf: tr.joints[:, :, k] for k, leaf in enumerate(("q_link", "dq_link", "q_rotor", "dq_rotor"))}
+        q["xbar"] = tr.states @ np.asarray(scenario.gains.K2, float)
+        q["u"] = tr.inputs
+        if tr.torques is not None:
+            q["torque"] = tr.torques
+        return q
+    q = {f"x{k + 1}": tr.states[:, :, k] for k in range(tr.states.shape[2])}
+    if tr.estimates is not None:
+        q.update({f"s{k + 1}": tr.estimates[:, :, k] for k in range(tr.estimates.shape[2])})
+    C = getattr(scenario, "C", None)
+    if C is not None:
+        q["y"] = tr.states @ np.ravel(np.asarray(C, float))
+    q["u"] = tr.inputs
+    return q
+
+
+def _layout(scenario, tr: Trajectory) -> tuple[list[_Series], dict[str, list[str]]]:
+    """Every series and the time-series views (title -> entity paths) of a run like ``tr``."""
+    series: list[_Series] = []
+    views: dict[str, list[str]] = {}
     N = tr.n_agents
-    angle = np.pi / 2 - 2 * np.pi * np.arange(N) / N  # agent 1 on top, then clockwise
-    ids = [str(i + 1) for i in range(N)]
-    w.rec.log(
-        "topology/graph",
-        rr.GraphNodes(
-            ids,
-            labels=ids,
-            positions=120 * np.c_[np.cos(angle), -np.sin(angle)],
-            colors=[_color(i) for i in range(N)],
-            radii=14,
-        ),
-        static=True,
-    )
-    w.rec.log("topology/graph", rr.GraphEdges.from_fields(graph_type="directed"), static=True)
-    rows = switch_rows(tr.graph_index)
-    active = tr.graph_index[rows]
-    edges = [[(str(j), str(i)) for i, j, _ in graphs[g].edges()] for g in active]  # sender -> receiver
-    w.rec.send_columns(
-        "topology/graph",
-        indexes=[w.index(tr.times[rows])],
-        columns=rr.GraphEdges.columns(edges=[e for es in edges for e in es]).partition([len(e) for e in edges]),
-    )
-    # sigma as a step function; one more point at the end so the last dwell is drawn.
-    t = np.append(tr.times[rows], tr.times[-1]) if rows[-1] != len(tr.times) - 1 else tr.times[rows]
-    sigma = np.append(active, active[-1])[: len(t)] + 1.0
-    w.series(
-        "topology/sigma", t, sigma, name="sigma (active graph number)", color=(90, 90, 90), interpolation="StepAfter"
-    )
+    have = _quantities(scenario, tr)
+
+    def add(view: str, s: _Series) -> None:
+        series.append(s)
+        views.setdefault(view, []).append(s.path)
+
+    def spreads(pairs) -> None:
+        for k, (key, leaf, label) in enumerate(pairs):
+            add(
+                SPREAD_VIEW,
+                _Series(f"consensus/spread_{leaf}", key, None, "spread", f"spread of {label}", _color(k + 7), 2.0),
+            )
+        for k, (key, leaf, label) in enumerate(pairs):
+            add(
+                LOG_SPREAD_VIEW,
+                _Series(
+                    f"consensus/log10_spread_{leaf}", key, None, "log10", f"log10 spread of {label}", _color(k + 7), 2.0
+                ),
+            )
+
+    if tr.joints is not None:
+        for leaf, title in _ROBOT_SERIES:
+            if leaf in have:
+                for i in range(N):
+                    add(title, _Series(f"arms/arm_{i + 1}/{leaf}", leaf, i, "value", f"arm {i + 1}", _color(i), 1.5))
+        spreads([(leaf, leaf, label) for leaf, label in _ROBOT_SPREADS])
+        return series, views
+    sub = "[k]" if tr.discrete else "(t)"
+    m = tr.states.shape[2]
+    if "y" in have:
+        for i in range(N):
+            add(
+                f"Outputs y_i{sub} = C x_i",
+                _Series(f"agents/agent_{i + 1}/y", "y", i, "value", f"agent {i + 1}", _color(i), 1.5),
+            )
+    for k in range(m):
+        title = f"x_i,{k + 1}{sub}" + (" (state, estimate lighter)" if tr.estimates is not None else "")
+        for i in range(N):
+            add(
+                title,
+                _Series(
+                    f"agents/agent_{i + 1}/state/x{k + 1}", f"x{k + 1}", i, "value", f"agent {i + 1}", _color(i), 1.5
+                ),
+            )
+            if tr.estimates is not None:
+                add(
+                    title,
+                    _Series(
+                        f"agents/agent_{i + 1}/estimate/x{k + 1}",
+                        f"s{k + 1}",
+                        i,
+                        "value",
+                        f"agent {i + 1} estimate",
+                        _lighter(_color(i)),
+                        1.0,
+                    ),
+                )
+    for i in range(N):
+        add(f"Inputs u_i{sub}", _Series(f"agents/agent_{i + 1}/u", "u", i, "value", f"agent {i + 1}", _color(i), 1.5))
+    spreads([(f"x{k + 1}", f"x{k + 1}", f"x_{k + 1}") for k in range(m)])
+    return series, views
 
 
-# --- 3D scene and camera -----------------------------------------------------------------------
+def _values(s: _Series, q: dict[str, np.ndarray], rows: np.ndarray) -> np.ndarray:
+    data = q[s.quantity][rows]
+    if s.kind == "value":
+        return data[:, s.agent]
+    return _spread(data) if s.kind == "spread" else _log10_spread(data)
+
+
+# --- 3D scene ---------------------------------------------------------------------------------
 
 
 def _rgba8(rgba) -> np.ndarray:
@@ -258,37 +228,18 @@ def _geom_archetype(g, plane_half: float):
     return rr.Boxes3D(half_sizes=[[sx, sy, 1e-3]], centers=[[0, 0, -1e-3]], colors=color, fill_mode=solid)
 
 
-def _log_scene(w: _Writer, scene: Scene3D, times: np.ndarray, rows: np.ndarray) -> dict:
-    """Static geometry once, moving body poses as columns; returns the 3D view's eye placement."""
-    w.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    used = [n for n in scene.body_names if any(g.body == n for g in scene.geoms)]
-    entity = _body_entities(used)
-    entity[WORLD] = "world/fixed"
-    lo, hi = scene.xpos.reshape(-1, 3).min(axis=0), scene.xpos.reshape(-1, 3).max(axis=0)
+def _moves(scene: Scene3D, b: int) -> bool:
+    if scene.fixed is not None:
+        return scene.body_names[b] not in scene.fixed
+    pos, quat = scene.xpos[:, b], scene.xquat[:, b]
+    return bool(np.ptp(pos, axis=0).max() >= 1e-12 or np.ptp(quat, axis=0).max() >= 1e-12)
+
+
+def _eye(points: np.ndarray) -> dict:
+    """The 3D view's eye: from the front (-y, where the MuJoCo camera is), close enough that the row fills it."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
     extent = float(max(np.max(hi - lo), 1.0))
-    leaves: dict[str, set] = {}
-    for k, g in enumerate(scene.geoms):
-        leaf = rr.escape_entity_path_part(g.name.rsplit("/", 1)[-1]) if g.name else f"geom_{k}"
-        if leaf in leaves.setdefault(g.body, set()):
-            leaf = f"{leaf}_{k}"
-        leaves[g.body].add(leaf)
-        path = f"{entity[g.body]}/{leaf}"
-        w.rec.log(path, rr.Transform3D(translation=g.pos, quaternion=_xyzw(g.quat)), static=True)
-        w.rec.log(path, _geom_archetype(g, 0.75 * extent + 1.0), static=True)
-    index = w.index(times[rows])
-    for name in used:
-        b = scene.body_names.index(name)
-        pos, quat = scene.xpos[:, b], _xyzw(scene.xquat[:, b])
-        if np.ptp(pos, axis=0).max() < 1e-12 and np.ptp(quat, axis=0).max() < 1e-12:
-            w.rec.log(entity[name], rr.Transform3D(translation=pos[0], quaternion=quat[0]), static=True)
-        else:
-            w.rec.send_columns(
-                entity[name],
-                indexes=[index],
-                columns=rr.Transform3D.columns(translation=pos[rows], quaternion=quat[rows]),
-            )
     centre = (lo + hi) / 2
-    # From the front (-y, where the MuJoCo camera is), close enough that the row fills the view.
     return {
         "look_target": centre,
         "position": centre + np.array([0.0, -0.7 * extent, 0.12 * extent]),
@@ -310,19 +261,319 @@ def _video_codec() -> str:
     return "libsvtav1" if " libsvtav1 " in out else "libx264"
 
 
-def _log_frames(w: _Writer, frames: VideoFrames) -> str:
-    from mjconsensus.outputs.video import encode_mp4
+def _local(url: str) -> str:
+    """A server's URL as this machine's own viewers reach it (it listens on every interface)."""
+    return url.replace("//0.0.0.0:", "//localhost:").replace("//127.0.0.1:", "//localhost:")
 
-    dt = np.median(np.diff(frames.times)) if len(frames.times) > 1 else 1.0
-    mp4 = encode_mp4(frames.images, fps=float(1.0 / dt), codec=_video_codec())
-    path = f"camera/{frames.name}"
-    asset = rr.AssetVideo(contents=mp4, media_type="video/mp4")
-    w.rec.log(path, asset, static=True)
-    stamps = asset.read_frame_timestamps_nanos()
-    if len(stamps) != len(frames.times):
-        raise RuntimeError(f"encoded video has {len(stamps)} frames, expected {len(frames.times)}")
-    w.rec.send_columns(path, indexes=[w.index(frames.times)], columns=rr.VideoFrameReference.columns_nanos(stamps))
-    return path
+
+# --- the recorder -------------------------------------------------------------------------------
+
+
+class Recorder:
+    """One rerun recording, sent as it is made: the static parts first, then samples in pieces.
+
+    Open it with :meth:`open`, call :meth:`begin` once (with the first samples, or all of them),
+    :meth:`send` for each further piece of samples, :meth:`send_frames` for camera images,
+    and :meth:`close`. Sample times must increase from one piece to the next.
+    """
+
+    def __init__(self, rec: rr.RecordingStream, *, rrd: Path | None, urls: dict[str, str]) -> None:
+        self.rec = rec
+        self.rrd = rrd
+        self.urls = urls  # what a viewer connects to: {"grpc": ..., "web": ...} for a served recording
+        self._scenario = None
+        self._series: list[_Series] = []
+        self._views: dict[str, list[str]] = {}
+        self._eye: dict | None = None
+        self._camera: str | None = None
+        self._last_graph: int | None = None
+        self._last_time: float | None = None
+        self._last_switch: float | None = None
+        self._bodies: dict[str, str] = {}
+        self._moving: list[int] = []
+        self._anchors: np.ndarray | None = None
+        self._labels = False
+
+    # sinks
+
+    @classmethod
+    def open(
+        cls,
+        *,
+        application_id: str = "mjconsensus",
+        rrd: str | Path | None = None,
+        connect: str | None = None,
+        spawn_port: int | None = None,
+        serve_grpc_port: int | None = None,
+        web_port: int | None = None,
+        server_memory_limit: str = "25%",
+    ) -> Recorder:
+        """A recording sent to every sink asked for (any combination, at least one).
+
+        ``rrd``: a file; ``connect``: the URL of a running viewer or gRPC server
+        (``rerun+http://host:port/proxy``); ``spawn_port``: start a desktop viewer listening on
+        this port and stream to it; ``serve_grpc_port``: host a gRPC server on this port (it
+        keeps everything for viewers that connect late, up to ``server_memory_limit``), and with
+        ``web_port`` also rerun's web viewer over HTTP, pointed at that server.
+        """
+        rec = rr.RecordingStream(application_id)
+        sinks: list = []
+        urls: dict[str, str] = {}
+        path = None
+        if rrd is not None:
+            path = Path(rrd)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            sinks.append(rr.FileSink(path))
+        if spawn_port is not None:
+            rr.spawn(port=spawn_port, connect=False, recording=rec)
+            urls["spawn"] = f"rerun+http://127.0.0.1:{spawn_port}/proxy"
+            sinks.append(rr.GrpcSink(urls["spawn"]))
+        if connect is not None:
+            sinks.append(rr.GrpcSink(connect))
+            urls["connect"] = connect
+        if serve_grpc_port is not None:
+            server = rr.GrpcServerSink(port=serve_grpc_port, server_memory_limit=server_memory_limit)
+            sinks.append(server)
+            urls["grpc"] = _local(server.uri)
+        if not sinks:
+            raise ValueError("a recording needs a file, a viewer or a server to go to")
+        rec.set_sinks(*sinks)
+        if web_port is not None:
+            if serve_grpc_port is None:
+                raise ValueError("web_port needs serve_grpc_port: the web viewer shows what that server holds")
+            rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=urls["grpc"])
+            urls["web"] = f"http://localhost:{web_port}/?url={_local(urls['grpc'])}"
+        return cls(rec, rrd=path, urls=urls)
+
+    def flush(self, timeout_s: float = FLUSH_TIMEOUT_S) -> str | None:
+        """Push what was sent to every sink; ``None``, or why a sink did not take it all."""
+        try:
+            self.rec.flush(timeout_sec=timeout_s)
+        except RuntimeError as e:
+            return str(e)
+        return None
+
+    def close(self, *, keep_file: bool = True) -> str | None:
+        """Flush and close every sink (a hosted server stops); ``None`` or why a sink did not take it all.
+
+        ``keep_file=False`` removes the ``.rrd`` file (a recording that failed half-way).
+        """
+        problem = self.flush()
+        self.rec.disconnect()
+        if not keep_file and self.rrd is not None:
+            self.rrd.unlink(missing_ok=True)
+        return problem
+
+    # helpers
+
+    def _index(self, times: np.ndarray):
+        if self._discrete:
+            return rr.TimeColumn("step", sequence=np.round(times).astype(np.int64))
+        return rr.TimeColumn("time", duration=np.asarray(times, dtype=float))
+
+    # the recording
+
+    def begin(
+        self,
+        scenario,
+        first: Trajectory,
+        *,
+        scene: Scene3D | None = None,
+        anchors: np.ndarray | None = None,
+        camera: str | None = None,
+    ) -> None:
+        """The static parts, the layout and the blueprint, from ``first``: the run's first samples.
+
+        ``scene``: the 3D geometry and its first poses (``scene.times`` set); ``anchors``:
+        ``(N, 3)`` points above the arms between which the active graph is drawn (with a scene);
+        ``camera``: the name of the frames :meth:`send_frames` will send, if any (the blueprint,
+        sent once, has a view for them).
+        """
+        self._scenario = scenario
+        self._discrete = first.discrete
+        rec = self.rec
+        rec.send_recording_name(scenario.name)
+        info = {
+            "scenario": scenario.name,
+            "description": getattr(scenario, "description", ""),
+            "numbering": "agents and arms are numbered 1..N as in the paper",
+        }
+        if getattr(scenario, "seed", None) is not None:
+            info["seed"] = int(scenario.seed)
+        rec.send_property("mjconsensus", rr.AnyValues(**info))
+        self._series, self._views = _layout(scenario, first)
+        for s in self._series:
+            rec.log(s.path, rr.SeriesLines(names=s.name, colors=s.color, widths=s.width), static=True)
+        self._begin_topology(scenario, first.n_agents)
+        if scene is not None:
+            self._begin_scene(scene, anchors)
+        self._camera = None if camera is None else f"camera/{camera}"
+        self.rec.send_blueprint(_blueprint(self._views, eye=self._eye, camera=self._camera, discrete=self._discrete))
+
+    def _begin_topology(self, scenario, N: int) -> None:
+        angle = np.pi / 2 - 2 * np.pi * np.arange(N) / N  # agent 1 on top, then clockwise
+        ids = [str(i + 1) for i in range(N)]
+        self.rec.log(
+            "topology/graph",
+            rr.GraphNodes(
+                ids,
+                labels=ids,
+                positions=120 * np.c_[np.cos(angle), -np.sin(angle)],
+                colors=[_color(i) for i in range(N)],
+                radii=14,
+            ),
+            static=True,
+        )
+        self.rec.log("topology/graph", rr.GraphEdges.from_fields(graph_type="directed"), static=True)
+        self.rec.log(
+            "topology/sigma",
+            rr.SeriesLines(names="sigma (active graph number)", colors=(90, 90, 90), interpolation_mode="StepAfter"),
+            static=True,
+        )
+        graphs = scenario.schedule.graphs
+        self._labels = any(w != 1.0 for g in graphs for _, _, w in g.edges())
+
+    def _begin_scene(self, scene: Scene3D, anchors: np.ndarray | None) -> None:
+        rec = self.rec
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        used = [n for n in scene.body_names if any(g.body == n for g in scene.geoms)]
+        entity = _body_entities(used)
+        entity[WORLD] = "world/fixed"
+        points = [scene.xpos.reshape(-1, 3)]
+        if anchors is not None:
+            self._anchors = np.asarray(anchors, float)
+            everything = graph_arrows(
+                self._anchors, [(i, j, 1.0) for i in range(len(anchors)) for j in range(len(anchors)) if i != j]
+            )
+            points.append(everything.tails.reshape(-1, 3))
+        points = np.concatenate(points)
+        extent = float(max(np.ptp(points, axis=0).max(), 1.0))
+        leaves: dict[str, set] = {}
+        for k, g in enumerate(scene.geoms):
+            leaf = rr.escape_entity_path_part(g.name.rsplit("/", 1)[-1]) if g.name else f"geom_{k}"
+            if leaf in leaves.setdefault(g.body, set()):
+                leaf = f"{leaf}_{k}"
+            leaves[g.body].add(leaf)
+            path = f"{entity[g.body]}/{leaf}"
+            rec.log(path, rr.Transform3D(translation=g.pos, quaternion=_xyzw(g.quat)), static=True)
+            rec.log(path, _geom_archetype(g, 0.75 * extent + 1.0), static=True)
+        self._bodies = {}
+        self._moving = []
+        for name in used:
+            b = scene.body_names.index(name)
+            self._bodies[name] = entity[name]
+            if _moves(scene, b):
+                self._moving.append(b)
+            else:
+                rec.log(
+                    entity[name],
+                    rr.Transform3D(translation=scene.xpos[0, b], quaternion=_xyzw(scene.xquat[0, b])),
+                    static=True,
+                )
+        self._scene_names = scene.body_names
+        self._eye = _eye(points)
+
+    def send(self, piece: Trajectory, rows: np.ndarray | None = None, *, scene: Scene3D | None = None) -> None:
+        """Samples ``rows`` of ``piece`` (default: all) as columns, the switches within it, and
+        the poses of ``scene`` (at ``scene.times``)."""
+        if self._scenario is None:
+            raise RuntimeError("Recorder.send before Recorder.begin")
+        rows = np.arange(len(piece.times)) if rows is None else np.asarray(rows)
+        if len(rows):
+            q = _quantities(self._scenario, piece)
+            index = self._index(piece.times[rows])
+            for s in self._series:
+                self.rec.send_columns(s.path, indexes=[index], columns=rr.Scalars.columns(scalars=_values(s, q, rows)))
+        self._send_switches(piece)
+        if scene is not None:
+            self._send_scene(scene)
+
+    def _send_switches(self, piece: Trajectory) -> None:
+        g = np.asarray(piece.graph_index)
+        if not len(g):
+            return
+        rows = switch_rows(g)
+        if self._last_graph is not None and g[0] == self._last_graph:
+            rows = rows[1:]
+        self._last_graph = int(g[-1])
+        self._last_time = float(piece.times[-1])
+        if not len(rows):
+            return
+        self._last_switch = float(piece.times[rows[-1]])
+        graphs = self._scenario.schedule.graphs
+        active = g[rows]
+        times = piece.times[rows]
+        index = self._index(times)
+        edges = [graphs[k].edges(one_based=False) for k in active]  # (i, j, w): i receives from j
+        counts = [len(e) for e in edges]
+        flat = [e for es in edges for e in es]
+        self.rec.send_columns(
+            "topology/graph",
+            indexes=[index],
+            columns=rr.GraphEdges.columns(edges=[(str(j + 1), str(i + 1)) for i, j, _ in flat]).partition(counts),
+        )
+        self.rec.send_columns("topology/sigma", indexes=[index], columns=rr.Scalars.columns(scalars=active + 1.0))
+        if self._anchors is not None:
+            self._send_arrows(index, flat, counts)
+
+    def _send_arrows(self, index, flat: list, counts: list[int]) -> None:
+        ga: GraphArrows = graph_arrows(self._anchors, flat)
+        colors = [_color(j) for j in ga.senders]
+        labels = [f"{w:g}" for w in ga.weights] if self._labels else None
+        self.rec.send_columns(
+            "world/graph/tails",
+            indexes=[index],
+            columns=rr.LineStrips3D.columns(strips=list(ga.tails), colors=colors, radii=[0.025] * len(flat)).partition(
+                counts
+            ),
+        )
+        self.rec.send_columns(
+            "world/graph/arrows",
+            indexes=[index],
+            columns=rr.Arrows3D.columns(
+                origins=ga.origins, vectors=ga.vectors, colors=colors, radii=[0.04] * len(flat), labels=labels
+            ).partition(counts),
+        )
+
+    def _send_scene(self, scene: Scene3D) -> None:
+        if not self._moving or scene.n_samples == 0:
+            return
+        if scene.body_names != self._scene_names:
+            raise ValueError("a piece of the scene has other bodies than the scene given to begin()")
+        index = self._index(scene.times)
+        for b in self._moving:
+            self.rec.send_columns(
+                self._bodies[scene.body_names[b]],
+                indexes=[index],
+                columns=rr.Transform3D.columns(translation=scene.xpos[:, b], quaternion=_xyzw(scene.xquat[:, b])),
+            )
+
+    def end(self) -> None:
+        """One more sigma point at the last sample, so the last dwell is drawn."""
+        if self._last_time is not None and self._last_graph is not None and self._last_switch != self._last_time:
+            self.rec.send_columns(
+                "topology/sigma",
+                indexes=[self._index(np.array([self._last_time]))],
+                columns=rr.Scalars.columns(scalars=[self._last_graph + 1.0]),
+            )
+
+    def send_frames(self, frames: VideoFrames) -> None:
+        """Camera images as one encoded MP4 (AV1 if available) with a frame reference per time."""
+        from mjconsensus.outputs.video import encode_mp4
+
+        dt = np.median(np.diff(frames.times)) if len(frames.times) > 1 else 1.0
+        mp4 = encode_mp4(frames.images, fps=float(1.0 / dt), codec=_video_codec())
+        path = f"camera/{frames.name}"
+        if path != self._camera:
+            raise ValueError(f"frames named {frames.name!r}, but begin() was told camera={self._camera!r}")
+        asset = rr.AssetVideo(contents=mp4, media_type="video/mp4")
+        stamps = asset.read_frame_timestamps_nanos()
+        if len(stamps) != len(frames.times):
+            raise RuntimeError(f"encoded video has {len(stamps)} frames, expected {len(frames.times)}")
+        self.rec.log(path, asset, static=True)
+        self.rec.send_columns(
+            path, indexes=[self._index(frames.times)], columns=rr.VideoFrameReference.columns_nanos(stamps)
+        )
 
 
 # --- layout ------------------------------------------------------------------------------------
@@ -331,12 +582,21 @@ def _log_frames(w: _Writer, frames: VideoFrames) -> str:
 def _blueprint(views: dict[str, list[str]], *, eye: dict | None, camera: str | None, discrete: bool) -> rrb.Blueprint:
     link = rrb.TimeAxis(link="LinkToGlobal")
     panels = [
-        rrb.TimeSeriesView(name=title, contents=paths, axis_x=link, plot_legend=rrb.PlotLegend(visible=True))
+        rrb.TimeSeriesView(
+            name=title,
+            contents=paths,
+            axis_x=link,
+            plot_legend=rrb.PlotLegend(visible=True, corner="RightTop" if title == LOG_SPREAD_VIEW else None),
+        )
         for title, paths in views.items()
     ]
     left = []
     if eye is not None:
-        left.append(rrb.Spatial3DView(name="Arms (MuJoCo)", origin="world", eye_controls=rrb.EyeControls3D(**eye)))
+        left.append(
+            rrb.Spatial3DView(
+                name="Arms (MuJoCo) and the active graph", origin="world", eye_controls=rrb.EyeControls3D(**eye)
+            )
+        )
     if camera is not None:
         left.append(rrb.Spatial2DView(name="Camera", origin=camera))
     left.append(rrb.GraphView(name="Active communication graph (j -> i: i receives from j)", origin="topology/graph"))
@@ -350,18 +610,18 @@ def _blueprint(views: dict[str, list[str]], *, eye: dict | None, camera: str | N
     )
     shares = [3.0] * (eye is not None) + [2.5] * (camera is not None) + [2.0, 1.0]
     layout = rrb.Horizontal(
-        rrb.Vertical(*left, row_shares=shares), rrb.Grid(*panels, grid_columns=2), column_shares=[2, 3]
+        rrb.Vertical(*left, row_shares=shares), rrb.Grid(*panels, grid_columns=3), column_shares=[2, 3]
     )
     return rrb.Blueprint(
         layout,
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(timeline="step" if discrete else "time"),
+        rrb.TimePanel(timeline="step" if discrete else "time", state="collapsed"),
         collapse_panels=False,
     )
 
 
-# --- entry point -------------------------------------------------------------------------------
+# --- a finished run to a file --------------------------------------------------------------------
 
 
 def _check(scenario, tr: Trajectory) -> None:
@@ -387,54 +647,8 @@ def _check(scenario, tr: Trajectory) -> None:
         raise ValueError(f"trajectory has joints but scenario {scenario.name!r} has no gains for xbar = K2 x")
 
 
-def _log_all(rec, scenario, tr, scene, scene_times, frames, max_rate_hz) -> None:
-    rec.send_recording_name(scenario.name)
-    info = {
-        "scenario": scenario.name,
-        "description": getattr(scenario, "description", ""),
-        "status": tr.status,
-        "numbering": "agents and arms are numbered 1..N as in the paper",
-    }
-    if getattr(scenario, "seed", None) is not None:
-        info["seed"] = int(scenario.seed)
-    rec.send_property("mjconsensus", rr.AnyValues(**info))
-    w = _Writer(rec, tr.discrete)
-    rows = sample_rows(tr.times, max_rate_hz)
-    views = _log_robot(w, scenario, tr, rows) if tr.joints is not None else _log_agents(w, scenario, tr, rows)
-    eye = _log_scene(w, scene, scene_times, sample_rows(scene_times, max_rate_hz)) if scene is not None else None
-    camera = _log_frames(w, frames) if frames is not None else None
-    _log_topology(w, scenario, tr)
-    rec.send_blueprint(_blueprint(views, eye=eye, camera=camera, discrete=tr.discrete))
-
-
-def write_rrd(
-    path,
-    scenario,
-    trajectory: Trajectory,
-    *,
-    scene: Scene3D | None = None,
-    frames: VideoFrames | tuple | None = None,
-    application_id: str = "mjconsensus",
-    max_rate_hz: float | None = None,
-) -> Path:
-    """Write a ``.rrd`` file with the run's time series, switching graph, 3D scene and video.
-
-    Args:
-      path: output file (parent folders are created).
-      scenario: the scenario that was run (graphs, gains, name).
-      trajectory: its result; robot arms are recognised by ``trajectory.joints``.
-      scene: body poses and geometry; default ``trajectory.extra.get("scene")``. Its samples are
-        at ``scene.times`` or, if None, at the trajectory's samples.
-      frames: rendered camera images, a :class:`~mjconsensus.scene3d.VideoFrames` or a tuple
-        ``(times (F,), images (F, H, W, 3) uint8)``; stored as one encoded MP4 (AV1 if available).
-      application_id: rerun application id (the viewer groups recordings by it).
-      max_rate_hz: record at most this many samples per second of simulated time (the first
-        sample at or after each tick, plus the last). Default: every sample. Graph switches are
-        always recorded at their exact instants. Continuous time only.
-
-    Returns the path. The blueprint shows the 3D arms (if any), the active graph and the time
-    series at once.
-    """
+def check_inputs(scenario, trajectory: Trajectory, *, scene=None, frames=None, max_rate_hz=None):
+    """The checks :func:`write_rrd` makes; returns ``(scene, scene_times, frames)`` normalised."""
     tr = trajectory
     _check(scenario, tr)
     if max_rate_hz is not None:
@@ -449,24 +663,61 @@ def write_rrd(
         frames = VideoFrames(*frames)
     if frames is not None and not isinstance(frames, VideoFrames):
         raise TypeError(f"frames must be VideoFrames or (times, images), got {type(frames).__name__}")
-    scene_times = None
     if scene is not None:
         scene_times = tr.times if scene.times is None else scene.times
         if len(scene_times) != scene.n_samples:
             raise ValueError(
                 f"scene has {scene.n_samples} samples but the trajectory has {len(tr.times)}; set Scene3D.times"
             )
+        scene = replace(scene, times=scene_times)
+    return scene, frames
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    rec = rr.RecordingStream(application_id)
-    rec.save(path)
+
+def write_rrd(
+    path,
+    scenario,
+    trajectory: Trajectory,
+    *,
+    scene: Scene3D | None = None,
+    frames: VideoFrames | tuple | None = None,
+    anchors: np.ndarray | None = None,
+    application_id: str = "mjconsensus",
+    max_rate_hz: float | None = None,
+) -> Path:
+    """Write a ``.rrd`` file with the run's time series, switching graph, 3D scene and video.
+
+    Args:
+      path: output file (parent folders are created).
+      scenario: the scenario that was run (graphs, gains, name).
+      trajectory: its result; robot arms are recognised by ``trajectory.joints``.
+      scene: body poses and geometry; default ``trajectory.extra.get("scene")``. Its samples are
+        at ``scene.times`` or, if None, at the trajectory's samples.
+      frames: rendered camera images, a :class:`~mjconsensus.outputs.scene3d.VideoFrames` or a
+        tuple ``(times (F,), images (F, H, W, 3) uint8)``; stored as one encoded MP4 (AV1 if available).
+      anchors: ``(N, 3)`` points above the arms between which the active graph is drawn in the
+        3D view (with a scene only).
+      application_id: rerun application id (the viewer groups recordings by it).
+      max_rate_hz: record at most this many samples per second of simulated time (the first
+        sample at or after each tick, plus the last). Default: every sample. Graph switches are
+        always recorded at their exact instants. Continuous time only.
+
+    Returns the path. The blueprint shows the 3D arms (if any), the active graph and the time
+    series at once. A write that fails leaves no file behind.
+    """
+    tr = trajectory
+    scene, frames = check_inputs(scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
+    r = Recorder.open(application_id=application_id, rrd=path)
     try:
-        _log_all(rec, scenario, tr, scene, scene_times, frames, max_rate_hz)
+        r.begin(scenario, tr, scene=scene, anchors=anchors, camera=None if frames is None else frames.name)
+        r.send(tr, sample_rows(tr.times, max_rate_hz), scene=scene)
+        r.end()
+        if frames is not None:
+            r.send_frames(frames)
     except BaseException:
-        rec.disconnect()
-        path.unlink(missing_ok=True)  # no half-written recordings
+        r.close(keep_file=False)  # no half-written recordings
         raise
-    rec.flush()
-    rec.disconnect()
-    return path
+    problem = r.close()
+    if problem is not None:
+        Path(path).unlink(missing_ok=True)
+        raise OSError(f"the recording could not be written: {problem}")
+    return Path(path)

@@ -12,10 +12,26 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Geom", "Scene3D", "VideoFrames", "GEOM_KINDS", "WORLD"]
+__all__ = ["Geom", "Scene3D", "VideoFrames", "GraphArrows", "graph_arrows", "AGENT_COLORS", "GEOM_KINDS", "WORLD"]
 
 WORLD = "world"
 GEOM_KINDS = ("capsule", "cylinder", "box", "sphere", "ellipsoid", "plane")
+# matplotlib's tab10: the recording, the video and the PNG plots colour agent i the same way.
+AGENT_COLORS = np.array(
+    [
+        (31, 119, 180),
+        (255, 127, 14),
+        (44, 160, 44),
+        (214, 39, 40),
+        (148, 103, 189),
+        (140, 86, 75),
+        (227, 119, 194),
+        (127, 127, 127),
+        (188, 189, 34),
+        (23, 190, 207),
+    ],
+    dtype=np.uint8,
+)
 _N_SIZE = {"capsule": 2, "cylinder": 2, "box": 3, "sphere": 1, "ellipsoid": 3, "plane": 2}
 
 
@@ -84,6 +100,9 @@ class Scene3D:
       xquat: ``(T, B, 4)`` body orientations, ``(w, x, y, z)`` (MuJoCo ``d.xquat``).
       geoms: the primitives, each attached to one of ``body_names`` or to ``"world"``.
       times: ``(T,)`` sample times [s], or None if they are the trajectory's own samples.
+      fixed: names of the bodies that never move (welded to the world), or None: then a body
+        counts as fixed if it does not move over the samples given. A recording sent in
+        pieces needs to know this from the start.
     """
 
     body_names: list[str]
@@ -91,6 +110,7 @@ class Scene3D:
     xquat: np.ndarray
     geoms: list[Geom]
     times: np.ndarray | None = None
+    fixed: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         names = list(self.body_names)
@@ -118,6 +138,12 @@ class Scene3D:
             if times.shape != (xpos.shape[0],):
                 raise ValueError(f"Scene3D.times must be ({xpos.shape[0]},), got {times.shape}")
             object.__setattr__(self, "times", times)
+        if self.fixed is not None:
+            fixed = tuple(self.fixed)
+            unknown = set(fixed) - set(names)
+            if unknown:
+                raise ValueError(f"Scene3D.fixed names bodies not in body_names: {sorted(unknown)}")
+            object.__setattr__(self, "fixed", fixed)
         object.__setattr__(self, "body_names", names)
         object.__setattr__(self, "geoms", list(self.geoms))
         object.__setattr__(self, "xpos", xpos)
@@ -126,6 +152,11 @@ class Scene3D:
     @property
     def n_samples(self) -> int:
         return self.xpos.shape[0]
+
+    def rows(self, rows) -> Scene3D:
+        """The samples ``rows`` (times too, if set)."""
+        times = None if self.times is None else self.times[rows]
+        return Scene3D(self.body_names, self.xpos[rows], self.xquat[rows], self.geoms, times=times, fixed=self.fixed)
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,3 +186,56 @@ class VideoFrames:
             raise ValueError(f"VideoFrames.name must be a non-empty name without '/', got {self.name!r}")
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "images", images)
+
+
+@dataclass(frozen=True, eq=False)
+class GraphArrows:
+    """The active graph drawn between the arms: one bracket-shaped arrow per edge ``j -> i``.
+
+    An edge from sender ``j`` to receiver ``i`` rises from ``anchors[j]``, runs across at its own
+    height, and comes down as an arrow onto ``anchors[i]`` (so edges of a row of agents do not
+    lie on top of each other). Positions in metres, world frame.
+
+    Attributes:
+      senders, receivers: ``(E,)`` 0-based agent indices.
+      weights: ``(E,)`` the edge weights ``alpha^{ij}``.
+      tails: ``(E, 3, 3)`` the polyline ``anchors[j] -> up -> across``, for each edge.
+      origins, vectors: ``(E, 3)`` the arrow that ends at ``anchors[i]``.
+    """
+
+    senders: np.ndarray
+    receivers: np.ndarray
+    weights: np.ndarray
+    tails: np.ndarray
+    origins: np.ndarray
+    vectors: np.ndarray
+
+
+def graph_arrows(anchors, edges, *, rise: float = 0.25, level_step: float = 0.15, offset: float = 0.2) -> GraphArrows:
+    """The :class:`GraphArrows` of ``edges`` (``(i, j, weight)``: i receives from j) between ``anchors``.
+
+    ``anchors``: ``(N, 3)`` one point per agent [m] (above each arm). An edge spanning ``s =
+    |i - j|`` agents runs across at ``rise + level_step * level`` above the anchors, with
+    ``level = 2 s - 1`` for ``j < i`` and ``2 s`` for ``j > i``, and at ``-offset`` (``j < i``) or
+    ``+offset`` (``j > i``) along y, so an edge and its reverse are apart. ``level_step``
+    shrinks for many agents so the highest edge stays within ``rise + 2`` m.
+    """
+    a = np.asarray(anchors, dtype=float)
+    if a.ndim != 2 or a.shape[1] != 3 or not np.all(np.isfinite(a)):
+        raise ValueError(f"anchors must be (N, 3) finite positions, got {a.shape}")
+    e = [(int(i), int(j), float(w)) for i, j, w in edges]
+    recv = np.array([i for i, _, _ in e], dtype=int)
+    send = np.array([j for _, j, _ in e], dtype=int)
+    weights = np.array([w for _, _, w in e], dtype=float)
+    if len(e) and (min(recv.min(), send.min()) < 0 or max(recv.max(), send.max()) >= len(a)):
+        raise ValueError(f"edges name agents outside 0..{len(a) - 1}")
+    span = np.abs(recv - send)
+    forward = send < recv
+    level = 2 * span - forward
+    step = min(level_step, 2.0 / max(1, 2 * (len(a) - 1)))
+    lift = np.zeros((len(e), 3))
+    lift[:, 2] = rise + step * level
+    lift[:, 1] = np.where(forward, -offset, offset)
+    top_j, top_i = a[send] + lift, a[recv] + lift
+    tails = np.stack([a[send], top_j, top_i], axis=1) if len(e) else np.zeros((0, 3, 3))
+    return GraphArrows(send, recv, weights, tails, top_i, a[recv] - top_i)

@@ -13,18 +13,29 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from mjconsensus._util.gl import ensure_headless_gl  # re-exported; the package __init__ has run it already
-from mjconsensus.outputs.scene3d import WORLD, Geom, Scene3D
+from mjconsensus.outputs.scene3d import AGENT_COLORS, WORLD, Geom, GraphArrows, Scene3D
 
-__all__ = ["ensure_headless_gl", "render_frames", "write_mp4", "encode_mp4", "scene_from_qpos"]
+__all__ = ["ensure_headless_gl", "render_frames", "write_mp4", "encode_mp4", "scene_from_qpos", "graph_anchors"]
 
 
 def render_frames(
-    model, qpos_seq, *, width: int = 640, height: int = 480, camera=None, fps: float = 30, progress=None, stop=None
+    model,
+    qpos_seq,
+    *,
+    width: int = 640,
+    height: int = 480,
+    camera=None,
+    fps: float = 30,
+    progress=None,
+    stop=None,
+    arrows: Sequence[GraphArrows | None] | None = None,
+    overlay: Sequence[Sequence[str]] | None = None,
 ) -> np.ndarray:
     """Render one RGB image per row of ``qpos_seq``.
 
@@ -38,6 +49,9 @@ def render_frames(
       progress: optional ``progress(done_frames, total_frames)``, called after each frame.
       stop: optional ``stop() -> bool``, asked after each frame; when it says True, rendering
         ends there and only the frames so far come back.
+      arrows: optional, per frame: the active graph's :class:`~mjconsensus.outputs.scene3d.GraphArrows`,
+        drawn into the scene as connector geoms (capsules and an arrow per edge, in the sender's colour).
+      overlay: optional, per frame: lines of text drawn in the bottom-left corner.
 
     Returns ``(F, height, width, 3)`` uint8 (fewer rows if ``stop`` ended it).
     """
@@ -50,6 +64,10 @@ def render_frames(
         raise ValueError(f"fps must be positive, got {fps}")
     if isinstance(camera, str) and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
         raise ValueError(f"camera {camera!r} is not in the model")
+    for name, per_frame in (("arrows", arrows), ("overlay", overlay)):
+        if per_frame is not None and len(per_frame) != len(qpos_seq):
+            raise ValueError(f"{name} must have one entry per frame ({len(qpos_seq)}), got {len(per_frame)}")
+    text = _Overlay(height) if overlay is not None else None
     try:
         renderer = mujoco.Renderer(model, height=height, width=width)
     except ValueError:  # larger than the offscreen buffer: MuJoCo's message says what to change
@@ -70,12 +88,64 @@ def render_frames(
                 renderer.update_scene(data)
             else:
                 renderer.update_scene(data, camera=camera)
+            if arrows is not None and arrows[k] is not None:
+                _add_arrows(renderer.scene, arrows[k])
             frames[k] = renderer.render()
+            if text is not None:
+                text.draw(frames[k], overlay[k])
             if progress is not None:
                 progress(k + 1, len(qpos_seq))
             if stop is not None and stop():
                 return frames[: k + 1]
     return frames
+
+
+def _add_arrows(scene, ga: GraphArrows, *, width: float = 0.035) -> None:
+    """The graph's arrows as connector geoms appended to a ``mujoco.MjvScene``: each tail as
+    two capsules, then an arrow onto the receiver (MuJoCo's user-geom way to draw into a scene)."""
+    import mujoco
+
+    need = 3 * len(ga.senders)
+    if scene.ngeom + need > scene.maxgeom:
+        raise ValueError(f"the scene has room for {scene.maxgeom - scene.ngeom} more geoms, the graph needs {need}")
+    eye3, zero3 = np.eye(3).ravel(), np.zeros(3)
+    for e, j in enumerate(ga.senders):
+        rgba = np.append(AGENT_COLORS[j % len(AGENT_COLORS)] / 255.0, 1.0).astype(np.float32)
+        pieces = [(mujoco.mjtGeom.mjGEOM_CAPSULE, ga.tails[e, k], ga.tails[e, k + 1], width) for k in range(2)]
+        pieces.append((mujoco.mjtGeom.mjGEOM_ARROW, ga.origins[e], ga.origins[e] + ga.vectors[e], 2.5 * width))
+        for kind, a, b, w in pieces:
+            g = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(g, kind, zero3, zero3, eye3, rgba)
+            mujoco.mjv_connector(g, kind, w, np.asarray(a, float), np.asarray(b, float))
+            scene.ngeom += 1
+
+
+class _Overlay:
+    """Lines of text on a dark box in a frame's bottom-left corner, over the floor (Pillow's own font)."""
+
+    def __init__(self, height: int) -> None:
+        from PIL import ImageFont
+
+        self.size = max(10, round(height / 24))
+        self.font = ImageFont.load_default(size=self.size)
+
+    def draw(self, frame: np.ndarray, lines: Sequence[str]) -> None:
+        from PIL import Image, ImageDraw
+
+        if not lines:
+            return
+        img = Image.fromarray(frame)
+        draw = ImageDraw.Draw(img, "RGBA")
+        pad, gap = self.size // 2, self.size // 4
+        text = "\n".join(lines)
+        _, top, _, bottom = draw.multiline_textbbox((0, 0), text, font=self.font, spacing=gap)
+        at = (pad, frame.shape[0] - pad - bottom)
+        box = draw.multiline_textbbox(at, text, font=self.font, spacing=gap)
+        draw.rectangle(
+            (box[0] - pad // 2, box[1] - pad // 2, box[2] + pad // 2, box[3] + pad // 2), fill=(0, 0, 0, 150)
+        )
+        draw.multiline_text(at, text, font=self.font, fill=(255, 255, 255, 255), spacing=gap)
+        frame[:] = np.asarray(img)
 
 
 def _check_frames(frames) -> np.ndarray:
@@ -199,7 +269,17 @@ def scene_from_qpos(model, qpos_seq, *, times=None, max_group: int = 2) -> Scene
         mujoco.mj_kinematics(model, data)
         xpos[k] = data.xpos[body_ids]
         xquat[k] = data.xquat[body_ids]
-    return Scene3D([_body_name(model, b) for b in body_ids], xpos, xquat, geoms, times=times)
+    names = [_body_name(model, b) for b in body_ids]
+    fixed = tuple(n for n, b in zip(names, body_ids) if model.body_weldid[b] == 0)  # no joint up to the world
+    return Scene3D(names, xpos, xquat, geoms, times=times, fixed=fixed)
+
+
+def graph_anchors(world) -> np.ndarray:
+    """``(N, 3)`` points just above the reach of each arm's link, where the active graph is drawn [m].
+
+    ``world``: an :class:`~mjconsensus.simulation.arms_world.ArmsWorld`.
+    """
+    return world.base_positions() + np.array([0.0, 0.0, world.link_reach() + 0.15])
 
 
 def _geom_rgba(model, g: int) -> np.ndarray:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mjconsensus._util.signals import ctrl_c_flag
+from mjconsensus.outputs.live import LiveRecording
 from mjconsensus.outputs.paths import OutputPaths
 from mjconsensus.outputs.scene3d import VideoFrames
 from mjconsensus.outputs.summary import json_safe, summary
@@ -56,13 +57,14 @@ def write_recording(
 
     tr = result.trajectory
     world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
-    scene = None
+    scene = anchors = None
     if world is not None:
-        from mjconsensus.outputs.video import scene_from_qpos
+        from mjconsensus.outputs.video import graph_anchors, scene_from_qpos
 
         rows = sample_rows(tr.times, SCENE_RATE_HZ)
         scene = scene_from_qpos(world.model, qpos[rows], times=tr.times[rows])
-    return write_rrd(path, result.scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
+        anchors = graph_anchors(world)
+    return write_rrd(path, result.scenario, tr, scene=scene, frames=frames, anchors=anchors, max_rate_hz=max_rate_hz)
 
 
 def write_figure(result: RunResult, path: str | Path) -> Path:
@@ -80,16 +82,20 @@ def render_video(
     *,
     fps: float = 20.0,
     size: tuple[int, int] = (640, 360),
+    overlay: bool = True,
     progress: bool | None = None,
     stop: Callable[[], bool] | None = None,
 ) -> VideoFrames:
     """Render the MuJoCo arms offscreen at ``fps`` frames per simulated second, ``size = (width, height)``.
 
+    The active graph is drawn between the arms (arrows from sender to receiver, in the sender's
+    colour) and, with ``overlay``, the time, ``sigma(t)`` and the link-angle spread in a corner.
     ``progress``: a progress bar (None: only on a terminal); ``stop() -> True`` ends rendering
     early (the frames so far come back).
     """
     from mjconsensus._util.progress import progress_hook
-    from mjconsensus.outputs.video import render_frames
+    from mjconsensus.outputs.scene3d import graph_arrows
+    from mjconsensus.outputs.video import graph_anchors, render_frames
 
     tr = result.trajectory
     world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
@@ -97,9 +103,30 @@ def render_video(
         raise ValueError("a video needs a run of the mujoco engine (robot arms)")
     rows = sample_rows(tr.times, fps)
     w, h = size
+    graphs = result.scenario.schedule.graphs
+    anchors = graph_anchors(world)
+    drawn = {g: graph_arrows(anchors, graphs[g].edges(one_based=False)) for g in set(tr.graph_index[rows].tolist())}
+    arrows = [drawn[g] for g in tr.graph_index[rows]]
+    text = None
+    if overlay:
+        q = tr.joints[rows, :, 0]
+        spread = q.max(axis=1) - q.min(axis=1)
+        text = [
+            [f"t = {tr.times[r]:.2f} s", f"sigma(t) = {tr.graph_index[r] + 1}", f"link-angle spread = {s:.2e} rad"]
+            for r, s in zip(rows, spread)
+        ]
     with progress_hook(len(rows), enabled=progress, desc="rendering", min_steps=50, unit="frame") as hook:
         images = render_frames(
-            world.model, qpos[rows], width=w, height=h, camera="front", fps=fps, progress=hook, stop=stop
+            world.model,
+            qpos[rows],
+            width=w,
+            height=h,
+            camera="front",
+            fps=fps,
+            progress=hook,
+            stop=stop,
+            arrows=arrows,
+            overlay=text,
         )
     return VideoFrames(tr.times[rows[: len(images)]], images, name="front")  # named after the MuJoCo camera
 
@@ -110,12 +137,14 @@ def write_video(
     *,
     fps: float = 20.0,
     size: tuple[int, int] = (640, 360),
+    overlay: bool = True,
     frames: VideoFrames | None = None,
 ) -> Path:
-    """Write an MP4 of the MuJoCo arms (H.264); ``frames`` from :func:`render_video`, else rendered here."""
+    """Write an MP4 of the MuJoCo arms (H.264); ``frames`` from :func:`render_video`, else rendered here
+    (with the text ``overlay`` or without)."""
     from mjconsensus.outputs.video import write_mp4
 
-    frames = render_video(result, fps=fps, size=size) if frames is None else frames
+    frames = render_video(result, fps=fps, size=size, overlay=overlay) if frames is None else frames
     return write_mp4(path, frames.images, fps)
 
 
@@ -129,12 +158,16 @@ class WrittenOutputs:
     interrupted: str | None = None
 
 
-def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | None = None) -> WrittenOutputs:
+def write_outputs(
+    res: RunResult, paths: OutputPaths, *, summary_data: dict | None = None, live: LiveRecording | None = None
+) -> WrittenOutputs:
     """Write the requested outputs, each on its own: one that fails does not stop the others.
 
     ``summary_data`` is ``summary(res)`` if the caller has it already. Rendering the
     video is the one slow part: Ctrl-C during it ends the video at the frames rendered so far
     (they are written, to the MP4 and the recording) and the other outputs are still written.
+    ``live``: the run's live stream (which also writes ``paths.rrd``, if given): it gets the
+    rest of the run and the video frames here; it stays open (see :meth:`LiveRecording.close`).
     """
     written: dict[str, Path] = {}
     failed: dict[str, str] = {}
@@ -155,7 +188,14 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
     def video() -> None:
         total = len(sample_rows(tr.times, paths.video_fps))
         with ctrl_c_flag() as pressed:
-            got = render_video(res, fps=paths.video_fps, size=paths.video_size, progress=paths.progress, stop=pressed)
+            got = render_video(
+                res,
+                fps=paths.video_fps,
+                size=paths.video_size,
+                overlay=paths.video_overlay,
+                progress=paths.progress,
+                stop=pressed,
+            )
         if len(got.times) < total:
             interrupted.append(
                 f"video rendering interrupted: the video has the first {len(got.times)} of {total} "
@@ -166,7 +206,18 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
 
     if paths.video is not None:
         attempt("video", video)
-    if paths.rrd is not None:
+    if live is not None:
+        live.finish(tr, frames=frames[0] if frames else None)
+        if live.error is not None:
+            failed["live"] = f"the live stream did not get the whole run: {live.error}"
+        elif live.flush_problem is not None:
+            failed["live"] = f"a viewer did not take the whole run: {live.flush_problem}"
+        if paths.rrd is not None:
+            if live.error is None:
+                written["rrd"] = paths.rrd
+            else:
+                failed["rrd"] = f"the recording {paths.rrd} is incomplete: {live.error}"
+    elif paths.rrd is not None:
         attempt(
             "rrd",
             lambda: write_recording(

@@ -141,6 +141,20 @@ class ArmsWorld:
     def rotor_velocities(self) -> np.ndarray:
         return self.data.qvel[self.rotor_dof].copy()
 
+    def base_positions(self) -> np.ndarray:
+        """``(N, 3)`` world positions of the arms' bases (their joint axes) [m]; the bases never move."""
+        ids = [
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"arm_{i}/base") for i in range(1, self.n_arms + 1)
+        ]
+        mujoco.mj_kinematics(self.model, self.data)
+        return self.data.xpos[ids].copy()
+
+    def link_reach(self) -> float:
+        """How far the link's geometry reaches from the joint axis [m] (the radius it sweeps)."""
+        b = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "arm_1/link")
+        geoms = np.flatnonzero(self.model.geom_bodyid == b)
+        return float(max(np.linalg.norm(self.model.geom_pos[g]) + self.model.geom_rbound[g] for g in geoms))
+
     def set_joints(self, q: np.ndarray) -> None:
         """Set ``(N, 4)`` ``(q_link, dq_link, q_rotor, dq_rotor)`` and recompute derived quantities."""
         q = np.asarray(q, float)

@@ -204,6 +204,7 @@ def simulate_mujoco(
     progress: Callable[[int, int], None] | None = None,
     controller: str = "auto",
     world: ArmsWorld | None = None,
+    on_chunk: Callable[[int, Callable[[int, int], Trajectory]], None] | None = None,
 ) -> tuple[Trajectory, dict[str, int]]:
     """Run Example 1 (or any :class:`RobotScenario`) in MuJoCo.
 
@@ -220,6 +221,11 @@ def simulate_mujoco(
     trajectory to rounding. ``world``: an :class:`ArmsWorld` to reuse (reset to ``q0``);
     it must have the scenario's arms, ``dt`` and integrator. ``trajectory.extra`` names the
     controller used (``"controller"``).
+
+    ``on_chunk(done, samples)`` is called between chunks of steps (as ``progress`` is), with the
+    steps done so far and ``samples(a, b)``, which returns samples ``a..b-1`` (``b <= done``)
+    as the final trajectory will have them (``extra`` holds ``world`` and their ``qpos``):
+    a live view can take the new samples when it wants them, at no cost when it does not.
     """
     duration = scenario.duration if duration is None else duration
     dt = scenario.dt if dt is None else dt
@@ -247,6 +253,12 @@ def simulate_mujoco(
     qpos[0], qvel[0] = d.qpos, d.qvel
     limit = scenario.torque_limit
     done, status, message = 0, "completed", ""
+
+    def samples(a: int, b: int) -> Trajectory:
+        piece = _trajectory(world, ctrl, scenario, laplacians, qpos[a:b], qvel[a:b], gidx[a:b], dt, first=a)
+        piece.extra.update(world=world, qpos=qpos[a:b])
+        return piece
+
     with (
         control_callback(ctrl.callback if kind == "native" else ctrl),
         ctrl_c_flag() as pressed,
@@ -271,6 +283,8 @@ def simulate_mujoco(
                             if code:
                                 reason = _divergence_reason(ctrl, d, limit) or STOP_REASONS[code]
                                 raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts)}")
+                            if on_chunk is not None:
+                                on_chunk(done, samples)
                         if progress is not None:
                             progress(done, n_steps)
             else:
@@ -286,6 +300,8 @@ def simulate_mujoco(
                             raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts)}")
                         qpos[k + 1], qvel[k + 1] = d.qpos, d.qvel
                         done = k + 1
+                    if on_chunk is not None:
+                        on_chunk(done, samples)
                     if progress is not None:
                         progress(done, n_steps)
         except Divergence as e:
@@ -306,8 +322,9 @@ def simulate_mujoco(
     return traj, warning_counts(d)
 
 
-def _trajectory(world, ctrl, scenario, laplacians, qpos, qvel, gidx, dt) -> Trajectory:
-    """States, inputs and torques at the samples, computed with the controller's own functions."""
+def _trajectory(world, ctrl, scenario, laplacians, qpos, qvel, gidx, dt, first: int = 0) -> Trajectory:
+    """States, inputs and torques at the samples (``first`` is the step of the first), computed
+    with the controller's own functions."""
     cols = (qpos[:, world.link_qpos], qvel[:, world.link_dof], qpos[:, world.rotor_qpos], qvel[:, world.rotor_dof])
     p = scenario.params
     x = state_from_joints(*cols, p)
@@ -315,4 +332,5 @@ def _trajectory(world, ctrl, scenario, laplacians, qpos, qvel, gidx, dt) -> Traj
     sparse_laps = [sparse.csr_matrix(L) for L in laplacians]
     u = apply_by_graph(lambda xs, L: state_feedback(xs, L, ctrl.K1, ctrl.K2), gidx, sparse_laps, x)
     tau = linearising_torque(*cols, u, p)
-    return Trajectory(np.arange(len(qpos)) * dt, x, u, gidx, joints=np.stack(cols, axis=-1), torques=tau)
+    times = np.arange(first, first + len(qpos)) * dt
+    return Trajectory(times, x, u, gidx, joints=np.stack(cols, axis=-1), torques=tau)

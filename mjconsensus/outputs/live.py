@@ -1,0 +1,282 @@
+"""Watching a run as it happens: the recording streamed to rerun viewers while the run goes.
+
+:class:`LiveTargets` says where the stream goes (a desktop viewer it spawns, a viewer or gRPC
+server at a URL, a gRPC server with rerun's web viewer that the command hosts) and checks,
+before the run, that it can go there. :class:`LiveRecording` takes the MuJoCo engine's
+``on_chunk`` calls and sends the new samples about every ``interval_s`` of wall time, as
+columns; after the run, :meth:`LiveRecording.finish` sends what is left (the whole run, for
+the reference engine, which takes well under a second) and the video frames. The ``.rrd``
+file, if asked for, is a sink of the same stream, so it holds exactly what the viewers got.
+
+A viewer that connects late gets everything from the server that buffers it (the hosted one,
+or a ``rerun --serve-web`` at the URL); a viewer that goes away costs the run nothing: rerun
+sends from its own threads and drops what no one takes. A failure in here never stops the
+run: the stream stops, and :meth:`LiveRecording.finish` says why.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import numpy as np
+
+from mjconsensus.simulation.trajectory import Trajectory, sample_rows
+
+__all__ = ["LiveTargets", "LiveRecording", "DEFAULT_WEB_PORT", "DEFAULT_GRPC_PORT", "DEFAULT_SPAWN_PORT"]
+
+DEFAULT_WEB_PORT = 9090  # rerun's own defaults
+DEFAULT_GRPC_PORT = 9876
+DEFAULT_SPAWN_PORT = 9876
+SCHEMES = ("rerun", "rerun+http", "rerun+https")
+
+
+def _port_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind(("0.0.0.0", port))  # where rerun's servers listen
+        except OSError:
+            return False
+    return True
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("0.0.0.0", 0))
+        return int(s.getsockname()[1])
+
+
+def _listening(host: str, port: int, timeout_s: float) -> bool:
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except OSError:
+        return False
+    return True
+
+
+def check_url(url: str) -> tuple[str, int]:
+    """``(host, port)`` of a rerun gRPC URL ``rerun+http://host:port/proxy``; ``ValueError`` otherwise."""
+    parts = urlsplit(url)
+    expected = "expected rerun+http://HOST:PORT/proxy (or rerun:// or rerun+https://)"
+    if parts.scheme not in SCHEMES or not parts.hostname or parts.path.rstrip("/") != "/proxy":
+        raise ValueError(f"--connect {url!r}: {expected}")
+    try:
+        port = parts.port
+    except ValueError:
+        raise ValueError(f"--connect {url!r}: the port is not a number; {expected}") from None
+    if port is None:
+        port = 443 if parts.scheme == "rerun+https" else DEFAULT_GRPC_PORT
+    return parts.hostname, port
+
+
+@dataclass(frozen=True)
+class LiveTargets:
+    """Where a run is streamed while it runs.
+
+    Attributes:
+      spawn: start rerun's desktop viewer (on ``spawn_port``) and stream to it.
+      connect: the URL of a running viewer or gRPC server, ``rerun+http://host:port/proxy``.
+      serve_web: host a gRPC server and rerun's web viewer on ``web_port`` (HTTP) in this
+        process, and keep serving after the run until Ctrl-C.
+      web_port: None: 9090 if free, else a free port; given: that port or an error.
+      grpc_port: the hosted gRPC server's port; None: 9876 if free, else a free port.
+    """
+
+    spawn: bool = False
+    connect: str | None = None
+    serve_web: bool = False
+    web_port: int | None = None
+    grpc_port: int | None = None
+    spawn_port: int = DEFAULT_SPAWN_PORT
+    connect_timeout_s: float = 3.0
+
+    @property
+    def any(self) -> bool:
+        return self.spawn or self.connect is not None or self.serve_web
+
+    def check(self) -> LiveTargets:
+        """Refuse, before the run (``ValueError``, one line), a stream that cannot go where asked;
+        returns the targets with the ports chosen."""
+        if self.connect is not None:
+            host, port = check_url(self.connect)
+            try:
+                socket.create_connection((host, port), timeout=self.connect_timeout_s).close()
+            except OSError as e:
+                reason = e.strerror or type(e).__name__
+                raise ValueError(
+                    f"--connect {self.connect}: cannot reach {host}:{port} ({reason}); start a viewer there "
+                    f"first (e.g. 'rerun --serve-web' on that machine)"
+                ) from None
+        if self.spawn and sys.platform.startswith("linux"):
+            if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+                raise ValueError(
+                    "--spawn opens rerun's desktop viewer, but there is no display (neither DISPLAY nor "
+                    "WAYLAND_DISPLAY is set); use --serve-web and open the printed URL in a browser"
+                )
+        web, grpc = self.web_port, self.grpc_port
+        if self.serve_web:
+            for flag, port in (("--serve-web", web), ("the gRPC port", grpc)):
+                if port is not None and not (1 <= port <= 65535):
+                    raise ValueError(f"{flag} {port}: expected a port number 1..65535")
+                if port is not None and not _port_free(port):
+                    raise ValueError(f"{flag} {port}: the port is in use (choose another, or leave it out)")
+            if web is None:
+                web = DEFAULT_WEB_PORT if _port_free(DEFAULT_WEB_PORT) else _free_port()
+            if grpc is None:
+                grpc = DEFAULT_GRPC_PORT if _port_free(DEFAULT_GRPC_PORT) and web != DEFAULT_GRPC_PORT else _free_port()
+            if grpc == web:
+                raise ValueError(f"--serve-web {web}: the web viewer and the gRPC server need two ports")
+        return LiveTargets(self.spawn, self.connect, self.serve_web, web, grpc, self.spawn_port, self.connect_timeout_s)
+
+
+class LiveRecording:
+    """The recording of a run, sent while the run goes (see the module docstring).
+
+    Args:
+      scenario: the scenario being run.
+      targets: where the stream goes (:meth:`LiveTargets.check` ed).
+      rrd: the ``.rrd`` file to write from the same stream, or None.
+      planned_steps, dt: the run's steps and step time, for the sample rows of a full run.
+      max_rate_hz: at most this many time-series samples per simulated second (None: all).
+      scene_rate_hz: 3D poses per simulated second.
+      camera: the name of the video frames that will be sent after the run, if any.
+      interval_s: wall time between two sends while the run goes.
+    """
+
+    def __init__(
+        self,
+        scenario,
+        targets: LiveTargets,
+        *,
+        rrd: str | Path | None = None,
+        planned_steps: int,
+        dt: float,
+        max_rate_hz: float | None = None,
+        scene_rate_hz: float = 100.0,
+        camera: str | None = None,
+        interval_s: float = 0.1,
+    ) -> None:
+        from mjconsensus.outputs.recording import Recorder
+
+        self.scenario = scenario
+        self.targets = targets
+        self.interval_s = interval_s
+        self.camera = camera
+        self.max_rate_hz = max_rate_hz
+        self.scene_rate_hz = scene_rate_hz
+        planned = np.arange(planned_steps + 1) * dt
+        self._rows = sample_rows(planned, max_rate_hz)
+        self._scene_rows = sample_rows(planned, scene_rate_hz)
+        self.recorder = Recorder.open(
+            rrd=rrd,
+            connect=targets.connect,
+            spawn_port=targets.spawn_port if targets.spawn else None,
+            serve_grpc_port=targets.grpc_port if targets.serve_web else None,
+            web_port=targets.web_port if targets.serve_web else None,
+        )
+        if targets.spawn and not _listening("127.0.0.1", targets.spawn_port, targets.connect_timeout_s):
+            self.recorder.close()
+            raise ValueError(
+                f"--spawn: the rerun viewer did not start (nothing listens on port {targets.spawn_port}); "
+                "use --serve-web and open the printed URL in a browser"
+            )
+        self.sent = 0  # samples 0..sent-1 are out
+        self.sends = 0  # how many times samples went out while the run went
+        self.error: str | None = None
+        self.flush_problem: str | None = None
+        self._begun = False
+        self._last = -np.inf
+
+    @property
+    def urls(self) -> dict[str, str]:
+        return self.recorder.urls
+
+    def on_chunk(self, done: int, samples: Callable[[int, int], Trajectory]) -> None:
+        """The engine's hook: send samples ``sent..done-1`` if ``interval_s`` has passed. Never raises."""
+        now = time.perf_counter()
+        if self.error is not None or now - self._last < self.interval_s or done <= self.sent:
+            return
+        try:
+            self._send(samples(self.sent, done))
+            self.sends += 1
+        except Exception as e:
+            self.error = f"live stream stopped at sample {self.sent}: {type(e).__name__}: {e}"
+        self._last = time.perf_counter()
+
+    def _send(self, piece: Trajectory, rows: np.ndarray | None = None, scene_rows: np.ndarray | None = None) -> None:
+        """Samples ``sent..sent+len(piece)-1``; ``rows``/``scene_rows``: absolute sample rows to send."""
+        a, b = self.sent, self.sent + len(piece.times)
+        if rows is None:
+            rows = self._rows[(self._rows >= a) & (self._rows < b)]
+        if scene_rows is None:
+            scene_rows = self._scene_rows[(self._scene_rows >= a) & (self._scene_rows < b)]
+        scene = self._scene(piece, scene_rows - a)
+        if not self._begun:
+            from mjconsensus.outputs.video import graph_anchors
+
+            world = piece.extra.get("world")
+            anchors = graph_anchors(world) if world is not None else None
+            self.recorder.begin(self.scenario, piece, scene=scene, anchors=anchors, camera=self.camera)
+            self._begun = True
+        self.recorder.send(piece, rows - a, scene=scene)
+        self.sent = b
+
+    def _scene(self, piece: Trajectory, rows: np.ndarray):
+        world, qpos = piece.extra.get("world"), piece.extra.get("qpos")
+        if world is None or qpos is None:
+            return None
+        from mjconsensus.outputs.video import scene_from_qpos
+
+        return scene_from_qpos(world.model, qpos[rows], times=piece.times[rows])
+
+    def finish(self, trajectory: Trajectory, *, frames=None) -> None:
+        """Send the rest of ``trajectory`` (the run's final one), the ``frames`` and flush.
+
+        Afterwards ``error`` says why not all of the run was sent (to any sink, the file too),
+        ``flush_problem`` why a viewer or server did not take all of it in time (the file is
+        not affected). Hosted servers keep serving until :meth:`close`.
+        """
+        if self.error is None:
+            try:
+                tr = trajectory
+                n = len(tr.times)
+                rows = sample_rows(tr.times, self.max_rate_hz)
+                scene_rows = sample_rows(tr.times, self.scene_rate_hz)
+                rest = _tail(tr, self.sent)
+                self._send(rest, rows[rows >= self.sent], scene_rows[scene_rows >= self.sent])
+                assert self.sent == n
+                self.recorder.end()
+                if frames is not None:
+                    self.recorder.send_frames(frames)
+            except Exception as e:
+                self.error = f"live stream stopped at sample {self.sent}: {type(e).__name__}: {e}"
+        self.flush_problem = self.recorder.flush()
+
+    def close(self) -> str | None:
+        """Close every sink (a hosted server stops); None, or why a sink did not take everything."""
+        return self.recorder.close()
+
+
+def _tail(tr: Trajectory, start: int) -> Trajectory:
+    """Samples ``start..`` of ``tr`` (with ``qpos`` of those samples in ``extra``)."""
+    cut = lambda a: None if a is None else a[start:]
+    extra = {"world": tr.extra.get("world"), "qpos": cut(tr.extra.get("qpos"))}
+    return Trajectory(
+        tr.times[start:],
+        tr.states[start:],
+        tr.inputs[start:],
+        tr.graph_index[start:],
+        cut(tr.estimates),
+        cut(tr.joints),
+        cut(tr.torques),
+        tr.discrete,
+        tr.status,
+        tr.message,
+        extra,
+    )
