@@ -68,6 +68,23 @@ def _panel(ax, t, values, labels, *, ylabel: str, tag: str, unit: str, discrete:
     ax.set_title(tag, loc="left", fontsize=10, fontweight="bold")
 
 
+def _spread_panel(ax, t, components, *, discrete: bool, xlabel: str) -> None:
+    """(last panel) the consensus error: ``max_i - min_i`` of each component against time, log scale.
+
+    ``components``: ``(values (T, N), label with unit)`` pairs. A spread of exactly 0 is left out
+    (it has no logarithm); the straight stretches show the rate of convergence.
+    """
+    for k, (values, label) in enumerate(components):
+        s = values.max(axis=1) - values.min(axis=1)
+        style = {"marker": "o", "markersize": 2.0} if discrete else {}
+        ax.plot(t, np.where(s > 0, s, np.nan), color=f"C{k}", linewidth=1.3, label=label, **style)
+    ax.set_yscale("log")
+    ax.set_ylabel("spread max$_i$ − min$_i$ (unit of each)", fontsize=10)
+    ax.set_xlim(t[0], t[-1])
+    ax.legend(fontsize=8, ncol=2, loc="best", frameon=True, framealpha=0.9)
+    ax.set_title("consensus error (log scale)", loc="left", fontsize=10, fontweight="bold")
+
+
 def _title(scenario, tr: Trajectory, title: str | None) -> str:
     text = title if title is not None else (getattr(scenario, "description", "") or scenario.name)
     if tr.n_agents > MAX_LEGEND_AGENTS:
@@ -100,9 +117,12 @@ def trajectory_figure(scenario, trajectory: Trajectory, *, title: str | None = N
       outputs ``C s_i``; for the paper's Example 2 (the scenario named ``example2``) in its
       words, the altitudes ``h_i`` of aircraft 1..4 (its attitude figure);
     - discrete time (Example 3): ``x_{i,1}[k]`` vs step ``k``;
-    - otherwise ``x_{i,1}(t)``.
+    - otherwise ``x_{i,1}(t)``;
 
-    Each panel has a dashed line at the agents' mean value at the last sample. With more than
+    and, last, the consensus error: the spread ``max_i - min_i`` of each state component (of each
+    joint coordinate for arms) against time on a log scale. Every axis says its unit.
+
+    Each panel but the last has a dashed line at the agents' mean value at the last sample. With more than
     ``MAX_LEGEND_AGENTS`` agents the legend has that line only, and the title says so.
     """
     tr = trajectory
@@ -110,34 +130,59 @@ def trajectory_figure(scenario, trajectory: Trajectory, *, title: str | None = N
         raise ValueError(f"trajectory needs at least 2 samples to plot, got {len(tr.times)}")
     t, N = tr.times, tr.n_agents
     C = getattr(scenario, "C", None)
+    m = tr.states.shape[2]
+    units = _units(scenario, tr, m)
+    xlabel = "step $k$" if tr.discrete else "time $t$ [s]"
     if tr.joints is not None:
         labels = [f"arm {i + 1}" for i in range(N)]
         rows = [
             (tr.joints[:, :, 0], "link angle $q_{i,1}(t)$ [rad]", "(a) link angles", " rad"),
             (tr.joints[:, :, 2], "rotor angle $q_{i,2}(t)$ [rad]", "(b) rotor angles", " rad"),
         ]
-        xlabel = "time $t$ [s]"
+        names = ("link angle", "link velocity", "rotor angle", "rotor velocity")
+        spreads = [(tr.joints[:, :, k], f"{names[k]} [{u}]") for k, u in enumerate(("rad", "rad/s", "rad", "rad/s"))]
     elif tr.discrete:
         labels = [f"$x_{{{i + 1},1}}[k]$" for i in range(N)]
-        rows = [(tr.states[:, :, 0], "$x_{i,1}[k]$", "first state component", "")]
-        xlabel = "step $k$"
+        rows = [(tr.states[:, :, 0], f"$x_{{i,1}}[k]$ {units[0]}", "first state component", "")]
     elif C is not None and tr.estimates is not None:
         c = np.ravel(np.asarray(C, float))
         aircraft = scenario.name == "example2"  # the paper's Example 2: y_i is the altitude h_i
         who, noun, sym = ("aircraft", "altitude", "$h_i$") if aircraft else ("agent", "output", "$y_i$")
+        unit = "[m]" if aircraft else _output_unit(c, units)
+        mean_unit = " m" if aircraft else ""
         labels = [f"{who} {i + 1}" for i in range(N)]
         rows = [
-            (tr.states @ c, f"real {noun} {sym}", f"(a) real {noun}s", ""),
-            (tr.estimates @ c, f"estimated {noun} {sym}", f"(b) estimated {noun}s", ""),
+            (tr.states @ c, f"real {noun} {sym} {unit}", f"(a) real {noun}s", mean_unit),
+            (tr.estimates @ c, f"estimated {noun} {sym} {unit}", f"(b) estimated {noun}s", mean_unit),
         ]
-        xlabel = "time $t$ [s]"
     else:
         labels = [f"agent {i + 1}" for i in range(N)]
-        rows = [(tr.states[:, :, 0], "$x_{i,1}(t)$", "first state component", "")]
-        xlabel = "time $t$ [s]"
-    fig, axes = _axes_grid(len(rows))
+        rows = [(tr.states[:, :, 0], f"$x_{{i,1}}(t)$ {units[0]}", "first state component", "")]
+    if tr.joints is None:
+        sub = "[k]" if tr.discrete else "(t)"
+        spreads = [(tr.states[:, :, k], f"$x_{{i,{k + 1}}}{sub}$ {units[k]}") for k in range(m)]
+    fig, axes = _axes_grid(len(rows) + 1)
     for ax, (values, ylabel, tag, unit) in zip(axes, rows):
         _panel(ax, t, values, labels, ylabel=ylabel, tag=tag, unit=unit, discrete=tr.discrete)
+    _spread_panel(axes[-1], t, spreads, discrete=tr.discrete, xlabel=xlabel)
     axes[-1].set_xlabel(xlabel, fontsize=10)
     fig.suptitle(_title(scenario, tr, title), fontsize=10.5)
     return fig
+
+
+# Example 2 in SI units (Slotine's aircraft model): x = (alpha, dalpha/dt, h, dh/dt).
+_EXAMPLE2_UNITS = ("[rad]", "[rad/s]", "[m]", "[m/s]")
+
+
+def _units(scenario, tr: Trajectory, m: int) -> list[str]:
+    """The unit of each state component, as an axis label suffix."""
+    if scenario.name == "example2" and m == len(_EXAMPLE2_UNITS):
+        return list(_EXAMPLE2_UNITS)
+    abstract = tr.discrete or scenario.kind == "chain"  # integrator chains: the paper gives no unit
+    return ["(no unit)" if abstract else "(state units)"] * m
+
+
+def _output_unit(c: np.ndarray, units: list[str]) -> str:
+    """The unit of ``y = C x`` when ``C`` picks one component, else the state's."""
+    picked = np.flatnonzero(c)
+    return units[picked[0]] if len(picked) == 1 else "(output units)"

@@ -83,12 +83,43 @@ def test_only_example2_is_labelled_aircraft_and_altitude():
 
     ex2 = example2(duration=1.0)
     fig = trajectory_figure(ex2, simulate(ex2))
-    assert "aircraft 1" in _legend_texts(fig) and "real altitude $h_i$" in [ax.get_ylabel() for ax in fig.axes]
+    assert "aircraft 1" in _legend_texts(fig) and "real altitude $h_i$ [m]" in [ax.get_ylabel() for ax in fig.axes]
     other = replace(ex2, name="my-lti", description="four LTI agents")
     fig = trajectory_figure(other, simulate(other))
     texts = _legend_texts(fig) + [ax.get_ylabel() for ax in fig.axes] + [ax.get_title(loc="left") for ax in fig.axes]
-    assert "agent 1" in texts and "real output $y_i$" in texts
+    assert "agent 1" in texts and "real output $y_i$ (state units)" in texts
     assert not any("aircraft" in s or "altitude" in s for s in texts)
+
+
+@pytest.mark.parametrize(
+    "make, units",
+    [
+        (lambda: example1(duration=5.0), ["[rad]", "[rad/s]", "[rad]", "[rad/s]"]),
+        (lambda: example2(duration=5.0), ["[rad]", "[rad/s]", "[m]", "[m/s]"]),
+        (lambda: example3(duration=20), ["(no unit)"] * 4),
+    ],
+)
+def test_last_panel_is_the_spread_on_a_log_scale_with_units(make, units):
+    """The consensus error: one line per state component (joint coordinate for arms), its
+    spread max_i - min_i at each sample, on a log axis; every axis says its unit."""
+    from mjconsensus.outputs.figures import trajectory_figure
+
+    sc = make()
+    tr = simulate(sc)
+    fig = trajectory_figure(sc, tr)
+    ax = fig.axes[-1]
+    assert ax.get_yscale() == "log" and ax.get_title(loc="left") == "consensus error (log scale)"
+    lines = ax.get_lines()
+    assert [line.get_label().rsplit(" ", 1)[-1] for line in lines] == [u.rsplit(" ", 1)[-1] for u in units]
+    values = tr.joints[:, :, [0, 1, 2, 3]] if tr.joints is not None else tr.states
+    for k, line in enumerate(lines):
+        want = values[:, :, k].max(axis=1) - values[:, :, k].min(axis=1)
+        got = np.asarray(line.get_ydata(), float)
+        np.testing.assert_array_equal(np.isnan(got), want == 0)  # an exact agreement has no logarithm
+        np.testing.assert_allclose(got[want > 0], want[want > 0], rtol=1e-12)
+    for a in fig.axes:
+        assert a.get_ylabel().endswith(("]", ")")), a.get_ylabel()
+    assert fig.axes[-1].get_xlabel() in ("time $t$ [s]", "step $k$")
 
 
 def test_many_agents_draw_without_a_per_agent_legend_and_without_layout_warnings(tmp_path):
@@ -112,5 +143,6 @@ def test_many_agents_draw_without_a_per_agent_legend_and_without_layout_warnings
     assert not any(t.startswith("agent") for t in _legend_texts(fig))
     assert f"{n} agents, no per-agent legend" in fig.get_suptitle()
     few = example2(duration=1.0)
-    assert len(_legend_texts(trajectory_figure(few, simulate(few)))) == 2 * (few.n_agents + 1)
+    # two panels with a line per aircraft and the mean, then the spread of each of the 4 components
+    assert len(_legend_texts(trajectory_figure(few, simulate(few)))) == 2 * (few.n_agents + 1) + 4
     assert MAX_LEGEND_AGENTS == 10
