@@ -1,4 +1,4 @@
-"""The command line, the top layer: ``mjconsensus run | scenarios | show | topology | bench``."""
+"""The command line, the top layer: ``mjconsensus run | scenarios | show | topology | bench | compare``."""
 
 from mjconsensus.cli.app import main
 

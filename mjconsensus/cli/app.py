@@ -10,13 +10,13 @@ import argparse
 import os
 import sys
 
-from mjconsensus.cli import bench, catalog, run, topology
+from mjconsensus.cli import bench, catalog, compare, run, topology
 from mjconsensus.cli.common import Parser, UsageError
 from mjconsensus.scenarios.fields import ScenarioError
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
-COMMANDS = ("run", "scenarios", "show", "topology", "bench")
+COMMANDS = ("run", "scenarios", "show", "topology", "bench", "compare")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_parser(sub)
     topology.add_parser(sub)
     bench.add_parser(sub)
+    compare.add_parser(sub)
     catalog.add_parsers(sub)
     return p
 

@@ -15,7 +15,15 @@ from matplotlib.figure import Figure
 from mjconsensus._util.files import is_special
 from mjconsensus.simulation.trajectory import Trajectory
 
-__all__ = ["plot_trajectory", "trajectory_figure", "plot_format", "PLOT_FORMATS", "MAX_LEGEND_AGENTS"]
+__all__ = [
+    "plot_trajectory",
+    "trajectory_figure",
+    "comparison_figure",
+    "save_figure",
+    "plot_format",
+    "PLOT_FORMATS",
+    "MAX_LEGEND_AGENTS",
+]
 
 PLOT_FORMATS = ("png", "pdf", "svg")  # what plot_trajectory writes; the file's extension chooses
 
@@ -101,11 +109,82 @@ def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None
     returns the path. The extension of ``path`` chooses the format: ``.png``, ``.pdf`` or
     ``.svg`` (:func:`plot_format`)."""
     fmt = plot_format(path)
-    fig = trajectory_figure(scenario, trajectory, title=title)
+    return save_figure(trajectory_figure(scenario, trajectory, title=title), path, dpi=dpi, fmt=fmt)
+
+
+def save_figure(fig: Figure, path, *, dpi: int = 150, fmt: str | None = None) -> Path:
+    """Save ``fig`` (parent folders are created); the extension of ``path`` chooses the format."""
+    fmt = plot_format(path) if fmt is None else fmt
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi, format=fmt)
     return path
+
+
+def comparison_figure(cases, *, orders: dict[str, float] | None = None, title: str = "") -> Figure:
+    """MuJoCo against the exact reference: one panel per integrator, then the order.
+
+    ``cases``: objects with ``integrator``, ``dt`` [s], ``times`` ``(T,)`` [s] and ``diff``
+    ``(T, N)`` (the link-angle difference of each arm [rad]), as
+    :class:`~mjconsensus.studies.compare.EngineDifference`. Each integrator's panel has one line
+    per arm and dt (one colour per dt) on a log scale; the last panel has the largest difference
+    against dt on log-log axes, with slopes 1 and 4 drawn for comparison. ``orders``: the
+    observed slope per integrator, for the legend.
+    """
+    cases = list(cases)
+    integrators = list(dict.fromkeys(c.integrator for c in cases))
+    dts = sorted({c.dt for c in cases}, reverse=True)
+    cols = 2 if len(integrators) > 1 else 1
+    rows = -(-len(integrators) // cols)
+    mosaic = [
+        [integrators[r * cols + k] if r * cols + k < len(integrators) else "." for k in range(cols)]
+        for r in range(rows)
+    ]
+    mosaic.append(["order"] * cols)
+    fig = Figure(figsize=(4.6 * cols, 2.9 * (rows + 1) + 0.6), layout="constrained")
+    axes = fig.subplot_mosaic(mosaic, sharex=False)
+    shade = {dt: f"C{k}" for k, dt in enumerate(dts)}
+    for integrator in integrators:
+        ax = axes[integrator]
+        for c in (c for c in cases if c.integrator == integrator):
+            d = np.where(c.diff > 0, c.diff, np.nan)
+            for i in range(d.shape[1]):
+                label = f"dt = {c.dt * 1e3:g} ms" if i == 0 else None
+                ax.plot(c.times, d[:, i], color=shade[c.dt], linewidth=0.8, alpha=0.85, label=label)
+        ax.set_yscale("log")
+        ax.set_title(f"{integrator}: one line per arm", loc="left", fontsize=10, fontweight="bold")
+        ax.set_xlabel("time $t$ [s]", fontsize=9)
+        ax.set_ylabel("$|q_{i,1}^{MuJoCo} - q_{i,1}^{ref}|$ [rad]", fontsize=9)
+        ax.legend(fontsize=7.5, loc="lower right", frameon=True, framealpha=0.9)
+    ax = axes["order"]
+    markers = "osD^v"
+    for k, integrator in enumerate(integrators):
+        cs = sorted((c for c in cases if c.integrator == integrator), key=lambda c: c.dt)
+        slope = (orders or {}).get(integrator)
+        label = integrator + (f" (slope {slope:.2f})" if slope is not None else "")
+        ax.plot([c.dt for c in cs], [c.max_diff for c in cs], marker=markers[k % 5], color=f"C{k + 4}", label=label)
+    good = [c for c in cases if c.max_diff > 0]
+    if good and len(dts) > 1:  # guides a third below the most and the least accurate case at the smallest dt
+        dt0, x = min(dts), np.array([min(dts), max(dts)])
+        at_dt0 = [c.max_diff for c in good if c.dt == dt0]
+        for order, base, style in ((1, max(at_dt0, default=0), ":"), (4, min(at_dt0, default=0), "--")):
+            if base > 0:
+                y = base / 3 * (x / dt0) ** order
+                ax.plot(x, y, color="0.4", linestyle=style, linewidth=0.9, label=f"slope {order}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("time step dt [s]", fontsize=9)
+    ax.set_ylabel("largest difference [rad]", fontsize=9)
+    ax.set_title("order: the largest difference against dt", loc="left", fontsize=10, fontweight="bold")
+    ax.legend(fontsize=8, ncol=2, loc="best", frameon=True, framealpha=0.9)
+    for a in axes.values():
+        a.grid(True, color="0.9", linewidth=0.7)
+        a.set_axisbelow(True)
+        a.spines[["top", "right"]].set_visible(False)
+        a.tick_params(labelsize=8)
+    if title:
+        fig.suptitle(textwrap.fill(title, width=100), fontsize=10.5)
+    return fig
 
 
 def trajectory_figure(scenario, trajectory: Trajectory, *, title: str | None = None) -> Figure:

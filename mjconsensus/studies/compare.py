@@ -1,0 +1,128 @@
+"""MuJoCo against the exact reference: how far each integrator and time step is from the true motion.
+
+For a robot scenario (a function of the scenario, so any :class:`~mjconsensus.scenarios.types.RobotScenario`
+works), every integrator MuJoCo offers is run at every time step asked for, with the same
+controller as ``mjconsensus run``, and compared with the exact reference at the same sample
+times: the difference of each arm's link angle ``|q_i,1^MuJoCo(t) - q_i,1^ref(t)|`` [rad].
+The reference is exact up to rounding (the feedback-linearised arms are a linear system
+solved with the matrix exponential), so the difference is MuJoCo's integration error.
+
+The observed order of an integrator is the least-squares slope of ``log(max difference)``
+against ``log(dt)``: about 4 for RK4, 1 for Euler and the implicit integrators.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from mjconsensus.scenarios.types import INTEGRATORS, RobotScenario
+
+__all__ = ["EngineDifference", "Comparison", "compare_engines", "format_comparison", "DEFAULT_DTS"]
+
+DEFAULT_DTS = (0.004, 0.002, 0.001)
+
+
+@dataclass(frozen=True, eq=False)
+class EngineDifference:
+    """One MuJoCo run against the reference.
+
+    Attributes:
+      integrator, dt: MuJoCo's integrator and time step [s].
+      times: ``(T,)`` sample times [s].
+      diff: ``(T, N)`` ``|q_i,1^MuJoCo - q_i,1^ref|`` at each sample, per arm [rad].
+      status: the MuJoCo run's status (``"completed"`` unless it diverged or was interrupted).
+      wall_s: wall-clock seconds of the MuJoCo run.
+    """
+
+    integrator: str
+    dt: float
+    times: np.ndarray
+    diff: np.ndarray
+    status: str
+    wall_s: float
+
+    @property
+    def max_diff(self) -> float:
+        return float(np.max(self.diff)) if self.diff.size else float("nan")
+
+
+@dataclass(frozen=True, eq=False)
+class Comparison:
+    """Every case of :func:`compare_engines`, and the observed order of each integrator."""
+
+    scenario: str
+    duration: float
+    cases: tuple[EngineDifference, ...]
+
+    def orders(self) -> dict[str, float]:
+        """The least-squares slope of log(max difference) against log(dt), per integrator with 2 or more dt."""
+        out = {}
+        for integrator in dict.fromkeys(c.integrator for c in self.cases):
+            cs = [c for c in self.cases if c.integrator == integrator and c.status == "completed" and c.max_diff > 0]
+            if len({c.dt for c in cs}) >= 2:
+                slope = np.polyfit(np.log([c.dt for c in cs]), np.log([c.max_diff for c in cs]), 1)[0]
+                out[integrator] = float(slope)
+        return out
+
+
+def compare_engines(
+    scenario: RobotScenario,
+    *,
+    integrators: tuple[str, ...] = INTEGRATORS,
+    dts: tuple[float, ...] = DEFAULT_DTS,
+    duration: float | None = None,
+    controller: str = "auto",
+    log=None,
+) -> Comparison:
+    """Run ``scenario`` in MuJoCo with each integrator and dt and compare it with the exact reference.
+
+    ``duration`` [s] overrides the scenario's; ``controller`` as in ``simulate_mujoco``;
+    ``log(str)`` gets a line per case.
+    """
+    from mjconsensus.simulation import reference
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+
+    if not isinstance(scenario, RobotScenario):
+        raise ValueError(f"MuJoCo simulates robot arms only; scenario {scenario.name!r} is {scenario.kind}")
+    unknown = [i for i in integrators if i not in INTEGRATORS]
+    if unknown or not integrators:
+        raise ValueError(
+            f"integrators must be some of {', '.join(INTEGRATORS)}, got {', '.join(integrators) or 'none'}"
+        )
+    if not dts or not all(np.isfinite(dt) and dt > 0 for dt in dts):
+        raise ValueError(f"time steps must be positive, got {dts}")
+    duration = float(scenario.duration if duration is None else duration)
+    log = log or (lambda s: None)
+    cases = []
+    for integrator in integrators:
+        for dt in dts:
+            sc = replace(scenario, integrator=integrator, dt=dt, duration=duration)
+            t0 = time.perf_counter()
+            tr, _ = simulate_mujoco(sc, controller=controller)
+            wall = time.perf_counter() - t0
+            ref = reference.simulate(sc)
+            n = min(len(tr.times), len(ref.times))
+            diff = np.abs(tr.joints[:n, :, 0] - ref.joints[:n, :, 0])
+            case = EngineDifference(integrator, float(dt), tr.times[:n], diff, tr.status, wall)
+            cases.append(case)
+            log(f"{integrator} dt = {dt:g} s: max |q_link diff| {case.max_diff:.3e} rad ({tr.status}, {wall:.2f} s)")
+    return Comparison(scenario.name, duration, tuple(cases))
+
+
+def format_comparison(c: Comparison) -> str:
+    """A plain-text table: the largest difference per case, then the observed orders."""
+    lines = [
+        f"{c.scenario}: MuJoCo against the exact reference over {c.duration:g} s "
+        "(largest |q_i,1 MuJoCo - q_i,1 reference| over the arms and the samples)",
+        f"  {'integrator':<14}{'dt [s]':>10}{'max diff [rad]':>17}{'wall [s]':>10}  status",
+    ]
+    for case in c.cases:
+        lines.append(f"  {case.integrator:<14}{case.dt:>10g}{case.max_diff:>17.3e}{case.wall_s:>10.2f}  {case.status}")
+    orders = c.orders()
+    if orders:
+        lines.append("Observed order (slope of log max diff against log dt):")
+        lines.extend(f"  {k:<14}{v:>6.2f}" for k, v in orders.items())
+    return "\n".join(lines)
