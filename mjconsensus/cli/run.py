@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from mjconsensus.cli.common import UsageError, load_scenario, positive_float
+from mjconsensus.outputs.live import DEFAULT_SPAWN_PORT, DEFAULT_WEB_PORT
 
 __all__ = ["add_parser", "cmd_run"]
 
@@ -40,7 +41,15 @@ def add_parser(sub) -> None:
         help="record at most HZ samples per simulated second (default: every sample)",
     )
     live = r.add_argument_group("watching the run as it goes (rerun viewer; each combines with --rrd)")
-    live.add_argument("--spawn", action="store_true", help="start rerun's desktop viewer and stream the run into it")
+    live.add_argument(
+        "--spawn",
+        nargs="?",
+        const=DEFAULT_SPAWN_PORT,
+        type=_port,
+        metavar="PORT",
+        help=f"start rerun's desktop viewer listening on PORT (default {DEFAULT_SPAWN_PORT}; a viewer already "
+        "there is used) and stream the run into it",
+    )
     live.add_argument(
         "--connect",
         metavar="URL",
@@ -53,7 +62,8 @@ def add_parser(sub) -> None:
         const=0,
         type=_port,
         metavar="PORT",
-        help="host rerun's web viewer on PORT (default 9090, or a free port) and a gRPC server, print the "
+        help=f"host rerun's web viewer on PORT (default {DEFAULT_WEB_PORT}, or a free port) and a gRPC server, "
+        "print the "
         "URL, stream the run, and keep serving after it until Ctrl-C",
     )
     r.add_argument("--plot", type=Path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
@@ -126,14 +136,16 @@ def cmd_run(args) -> int:
     engine = args.engine or default_engine(sc)
     if args.controller is not None and engine != "mujoco":
         raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
+    targets = _live_targets(args)
     try:
         paths.check_options(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt)
         _check_memory(sc, engine, paths)
+        targets = targets.check()  # the viewer or server is there, the ports are free
         paths.check_files(inputs=(scenario_file(args.scenario),))  # last: it creates missing folders
     except ValueError as e:
         raise UsageError(str(e)) from None
     total = n_steps(sc.duration, sc.dt)
-    live = _open_live(args, sc, paths, total)  # before the run: a viewer shows it from the start
+    live = _open_live(targets, sc, paths, total)  # before the run: a viewer shows it from the start
     try:
         return _run_and_write(args, sc, engine, paths, total, live)
     finally:
@@ -185,16 +197,25 @@ def _run_and_write(args, sc, engine: str, paths, total: int, live) -> int:
     return 1 if out.failed and code == 0 else code
 
 
-def _open_live(args, sc, paths, total: int):
-    """The run's live stream (which also writes the .rrd), or None when no viewer was asked for."""
-    from mjconsensus.outputs.live import LiveRecording, LiveTargets
+def _live_targets(args):
+    from mjconsensus.outputs.live import LiveTargets
 
-    serve = args.serve_web is not None
-    targets = LiveTargets(spawn=args.spawn, connect=args.connect, serve_web=serve, web_port=args.serve_web or None)
+    return LiveTargets(
+        spawn=args.spawn is not None,
+        spawn_port=args.spawn or DEFAULT_SPAWN_PORT,
+        connect=args.connect,
+        serve_web=args.serve_web is not None,
+        web_port=args.serve_web or None,
+    )
+
+
+def _open_live(targets, sc, paths, total: int):
+    """The run's live stream (which also writes the .rrd), or None when no viewer was asked for."""
+    from mjconsensus.outputs.live import LiveRecording
+
     if not targets.any:
         return None
     try:
-        targets = targets.check()
         live = LiveRecording(
             sc,
             targets,

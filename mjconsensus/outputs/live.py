@@ -3,10 +3,11 @@
 :class:`LiveTargets` says where the stream goes (a desktop viewer it spawns, a viewer or gRPC
 server at a URL, a gRPC server with rerun's web viewer that the command hosts) and checks,
 before the run, that it can go there. :class:`LiveRecording` takes the MuJoCo engine's
-``on_chunk`` calls and sends the new samples about every ``interval_s`` of wall time, as
-columns; after the run, :meth:`LiveRecording.finish` sends what is left (the whole run, for
-the reference engine, which takes well under a second) and the video frames. The ``.rrd``
-file, if asked for, is a sink of the same stream, so it holds exactly what the viewers got.
+``on_chunk`` calls; a thread of its own sends the new samples about every ``interval_s`` of
+wall time, as columns, while the engine steps on. After the run, :meth:`LiveRecording.finish`
+sends what is left (the whole run, for the reference engine, which takes well under a
+second) and the video frames. The ``.rrd`` file, if asked for, is a sink of the same stream,
+so it holds exactly what the viewers got.
 
 A viewer that connects late gets everything from the server that buffers it (the hosted one,
 or a ``rerun --serve-web`` at the URL); a viewer that goes away costs the run nothing: rerun
@@ -16,20 +17,34 @@ run: the stream stops, and :meth:`LiveRecording.finish` says why.
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import shutil
+import signal
 import socket
+import subprocess
 import sys
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
 
 import numpy as np
 
+from mjconsensus.outputs.scene3d import SCENE_RATE_HZ
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
-__all__ = ["LiveTargets", "LiveRecording", "DEFAULT_WEB_PORT", "DEFAULT_GRPC_PORT", "DEFAULT_SPAWN_PORT"]
+__all__ = [
+    "LiveTargets",
+    "LiveRecording",
+    "local_grpc_server",
+    "DEFAULT_WEB_PORT",
+    "DEFAULT_GRPC_PORT",
+    "DEFAULT_SPAWN_PORT",
+]
 
 DEFAULT_WEB_PORT = 9090  # rerun's own defaults
 DEFAULT_GRPC_PORT = 9876
@@ -102,7 +117,9 @@ class LiveTargets:
 
     def check(self) -> LiveTargets:
         """Refuse, before the run (``ValueError``, one line), a stream that cannot go where asked;
-        returns the targets with the ports chosen."""
+        returns the targets with the ports chosen (the same targets if none is asked for)."""
+        if not self.any:
+            return self
         if self.connect is not None:
             host, port = check_url(self.connect)
             try:
@@ -158,7 +175,7 @@ class LiveRecording:
         planned_steps: int,
         dt: float,
         max_rate_hz: float | None = None,
-        scene_rate_hz: float = 100.0,
+        scene_rate_hz: float = SCENE_RATE_HZ,
         camera: str | None = None,
         interval_s: float = 0.1,
     ) -> None:
@@ -191,23 +208,46 @@ class LiveRecording:
         self.error: str | None = None
         self.flush_problem: str | None = None
         self._begun = False
-        self._last = -np.inf
+        self._scene0 = None
+        self._ready: tuple[int, Callable[[int, int], Trajectory] | None] = (0, None)
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
 
     @property
     def urls(self) -> dict[str, str]:
         return self.recorder.urls
 
     def on_chunk(self, done: int, samples: Callable[[int, int], Trajectory]) -> None:
-        """The engine's hook: send samples ``sent..done-1`` if ``interval_s`` has passed. Never raises."""
-        now = time.perf_counter()
-        if self.error is not None or now - self._last < self.interval_s or done <= self.sent:
-            return
-        try:
-            self._send(samples(self.sent, done))
-            self.sends += 1
-        except Exception as e:
-            self.error = f"live stream stopped at sample {self.sent}: {type(e).__name__}: {e}"
-        self._last = time.perf_counter()
+        """The engine's hook: note that samples up to ``done - 1`` are ready. Cheap; never raises.
+
+        A sender thread takes them about every ``interval_s`` and sends them, while the engine
+        steps on (the native controller's C loop releases the GIL, so the two overlap).
+        """
+        self._ready = (done, samples)
+        if self._thread is None and self.error is None:
+            self._thread = threading.Thread(target=self._sender, name="mjconsensus-live", daemon=True)
+            self._thread.start()
+
+    def _sender(self) -> None:
+        while True:
+            stopping = self._stop.wait(self.interval_s)  # the first samples go out after one interval
+            done, samples = self._ready
+            if done > self.sent:
+                try:
+                    self._send(samples(self.sent, done))
+                    self.sends += 1
+                except Exception as e:
+                    self.error = f"live stream stopped at sample {self.sent}: {type(e).__name__}: {e}"
+                    return
+            if stopping:
+                return
+
+    def _join(self) -> None:
+        """Stop the sender thread after what it is sending (called once the run is over)."""
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join()
+            self._thread = None
 
     def _send(self, piece: Trajectory, rows: np.ndarray | None = None, scene_rows: np.ndarray | None = None) -> None:
         """Samples ``sent..sent+len(piece)-1``; ``rows``/``scene_rows``: absolute sample rows to send."""
@@ -231,9 +271,12 @@ class LiveRecording:
         world, qpos = piece.extra.get("world"), piece.extra.get("qpos")
         if world is None or qpos is None:
             return None
-        from mjconsensus.outputs.video import scene_from_qpos
+        from mjconsensus.outputs.video import scene_from_qpos, scene_poses
 
-        return scene_from_qpos(world.model, qpos[rows], times=piece.times[rows])
+        if self._scene0 is None:  # geometry once, then only poses
+            self._scene0 = scene_from_qpos(world.model, qpos[rows], times=piece.times[rows])
+            return self._scene0
+        return scene_poses(world.model, self._scene0, qpos[rows], times=piece.times[rows])
 
     def finish(self, trajectory: Trajectory, *, frames=None) -> None:
         """Send the rest of ``trajectory`` (the run's final one), the ``frames`` and flush.
@@ -242,6 +285,7 @@ class LiveRecording:
         ``flush_problem`` why a viewer or server did not take all of it in time (the file is
         not affected). Hosted servers keep serving until :meth:`close`.
         """
+        self._join()
         if self.error is None:
             try:
                 tr = trajectory
@@ -260,7 +304,85 @@ class LiveRecording:
 
     def close(self) -> str | None:
         """Close every sink (a hosted server stops); None, or why a sink did not take everything."""
+        self._join()
         return self.recorder.close()
+
+
+def rerun_binary() -> str:
+    """The ``rerun`` executable that rerun-sdk ships (not its Python launcher, which kills the
+    server outright on Ctrl-C, before it has saved what it holds); else ``rerun`` on PATH."""
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is not None and spec.origin is not None:
+        exe = Path(spec.origin).parent / ("rerun.exe" if sys.platform.startswith("win") else "rerun")
+        if exe.is_file():
+            return str(exe)
+    exe = shutil.which("rerun")
+    if exe is None:
+        raise FileNotFoundError("the rerun command (from rerun-sdk) is not installed")
+    return exe
+
+
+@contextmanager
+def local_grpc_server(
+    *, port: int | None = None, save: str | Path | None = None, timeout_s: float = 20.0
+) -> Iterator[str]:
+    """A ``rerun --serve-grpc`` server in another process on this machine; yields its URL.
+
+    ``port``: None picks a free one; ``save``: the server writes all it receives to this
+    ``.rrd`` file (complete once the block ends: the file has stopped growing before the
+    server is stopped with SIGINT, as by Ctrl-C; it has no footer, rerun's reader reads it
+    through). Its own log lines are discarded.
+    """
+    exe = rerun_binary()
+    port = _free_port() if port is None else port
+    cmd = [exe, "--serve-grpc", "--port", str(port)] + ([] if save is None else ["--save", str(save)])
+    env = dict(os.environ, RUST_LOG="off", RERUN_APP_ONLY="true")  # no analytics notice either
+    proc = subprocess.Popen(
+        cmd,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + timeout_s
+        while not _listening("127.0.0.1", port, 0.5):
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"rerun --serve-grpc did not start on port {port}")
+            time.sleep(0.05)
+        yield f"rerun+http://127.0.0.1:{port}/proxy"
+        if save is not None:
+            _settle(Path(save), timeout_s)
+    finally:
+        _stop(proc)
+
+
+def _settle(path: Path, timeout_s: float, quiet_s: float = 0.3) -> None:
+    """Wait until ``path`` has stopped growing for ``quiet_s`` (the server has written what it got)."""
+    deadline = time.monotonic() + timeout_s
+    size, since = -1, time.monotonic()
+    while time.monotonic() < deadline:
+        now = path.stat().st_size if path.exists() else 0
+        if now != size:
+            size, since = now, time.monotonic()
+        elif time.monotonic() - since >= quiet_s:
+            return
+        time.sleep(0.05)
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """SIGINT to the server's process group (as Ctrl-C: it saves what it holds), then SIGKILL."""
+    for sig in (signal.SIGINT, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(10)
+            return
+        except subprocess.TimeoutExpired:
+            continue
 
 
 def _tail(tr: Trajectory, start: int) -> Trajectory:

@@ -12,9 +12,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Geom", "Scene3D", "VideoFrames", "GraphArrows", "graph_arrows", "AGENT_COLORS", "GEOM_KINDS", "WORLD"]
+__all__ = [
+    "Geom",
+    "Scene3D",
+    "VideoFrames",
+    "GraphArrows",
+    "graph_arrows",
+    "AGENT_COLORS",
+    "GEOM_KINDS",
+    "WORLD",
+    "SCENE_RATE_HZ",
+]
 
 WORLD = "world"
+SCENE_RATE_HZ = 50.0  # 3D poses in recordings: smooth to scrub (the video has 20 fps), 1/20 of the samples at 1 ms
 GEOM_KINDS = ("capsule", "cylinder", "box", "sphere", "ellipsoid", "plane")
 # matplotlib's tab10: the recording, the video and the PNG plots colour agent i the same way.
 AGENT_COLORS = np.array(

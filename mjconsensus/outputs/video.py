@@ -21,7 +21,15 @@ import numpy as np
 from mjconsensus._util.gl import ensure_headless_gl  # re-exported; the package __init__ has run it already
 from mjconsensus.outputs.scene3d import AGENT_COLORS, WORLD, Geom, GraphArrows, Scene3D
 
-__all__ = ["ensure_headless_gl", "render_frames", "write_mp4", "encode_mp4", "scene_from_qpos", "graph_anchors"]
+__all__ = [
+    "ensure_headless_gl",
+    "render_frames",
+    "write_mp4",
+    "encode_mp4",
+    "scene_from_qpos",
+    "scene_poses",
+    "graph_anchors",
+]
 
 
 def render_frames(
@@ -261,6 +269,29 @@ def scene_from_qpos(model, qpos_seq, *, times=None, max_group: int = 2) -> Scene
                 model.geom(g).name,
             )
         )
+    names = [_body_name(model, b) for b in body_ids]
+    xpos, xquat = _body_poses(model, body_ids, qpos_seq)
+    fixed = tuple(n for n, b in zip(names, body_ids) if model.body_weldid[b] == 0)  # no joint up to the world
+    return Scene3D(names, xpos, xquat, geoms, times=times, fixed=fixed)
+
+
+def scene_poses(model, scene: Scene3D, qpos_seq, *, times=None) -> Scene3D:
+    """``scene`` (from :func:`scene_from_qpos` of the same model) at other joint positions: the
+    same bodies and geoms, new poses. Cheaper than :func:`scene_from_qpos` for a run sent in pieces."""
+    import mujoco
+
+    qpos_seq = np.asarray(qpos_seq, dtype=float)
+    if qpos_seq.ndim != 2 or qpos_seq.shape[1] != model.nq:
+        raise ValueError(f"qpos_seq must be (T, nq) = (T, {model.nq}), got {qpos_seq.shape}")
+    body_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in scene.body_names]
+    xpos, xquat = _body_poses(model, body_ids, qpos_seq)
+    return Scene3D(scene.body_names, xpos, xquat, scene.geoms, times=times, fixed=scene.fixed)
+
+
+def _body_poses(model, body_ids: list[int], qpos_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(T, B, 3)`` positions and ``(T, B, 4)`` orientations of the bodies, by forward kinematics."""
+    import mujoco
+
     data = mujoco.MjData(model)
     xpos = np.empty((len(qpos_seq), len(body_ids), 3))
     xquat = np.empty((len(qpos_seq), len(body_ids), 4))
@@ -269,9 +300,7 @@ def scene_from_qpos(model, qpos_seq, *, times=None, max_group: int = 2) -> Scene
         mujoco.mj_kinematics(model, data)
         xpos[k] = data.xpos[body_ids]
         xquat[k] = data.xquat[body_ids]
-    names = [_body_name(model, b) for b in body_ids]
-    fixed = tuple(n for n, b in zip(names, body_ids) if model.body_weldid[b] == 0)  # no joint up to the world
-    return Scene3D(names, xpos, xquat, geoms, times=times, fixed=fixed)
+    return xpos, xquat
 
 
 def graph_anchors(world) -> np.ndarray:

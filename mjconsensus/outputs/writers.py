@@ -15,7 +15,7 @@ from pathlib import Path
 from mjconsensus._util.signals import ctrl_c_flag
 from mjconsensus.outputs.live import LiveRecording
 from mjconsensus.outputs.paths import OutputPaths
-from mjconsensus.outputs.scene3d import VideoFrames
+from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, VideoFrames
 from mjconsensus.outputs.summary import json_safe, summary
 from mjconsensus.simulation.runner import RunResult
 from mjconsensus.simulation.trajectory import sample_rows
@@ -30,8 +30,6 @@ __all__ = [
     "render_video",
     "SCENE_RATE_HZ",
 ]
-
-SCENE_RATE_HZ = 100.0  # 3D poses in recordings: plenty for scrubbing, a fraction of the samples
 
 
 def write_summary(result: RunResult, path: str | Path, *, data: dict | None = None) -> Path:

@@ -146,8 +146,9 @@ class ArmsWorld:
         ids = [
             mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"arm_{i}/base") for i in range(1, self.n_arms + 1)
         ]
-        mujoco.mj_kinematics(self.model, self.data)
-        return self.data.xpos[ids].copy()
+        d = mujoco.MjData(self.model)  # not self.data: a run may be stepping it (the bases do not depend on qpos)
+        mujoco.mj_kinematics(self.model, d)
+        return d.xpos[ids].copy()
 
     def link_reach(self) -> float:
         """How far the link's geometry reaches from the joint axis [m] (the radius it sweeps)."""

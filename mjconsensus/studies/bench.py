@@ -9,8 +9,11 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
 3. ``controlled_recording``: the same plus writing a rerun recording (if
    ``mjconsensus.recording`` is installed, else reported as unavailable), the same file
    ``mjconsensus run --rrd`` writes: time series, graph and the 3D arms.
-4. ``reference``: the exact reference simulation of the same scenario at the same ``dt``.
-5. ``scaling``: raw physics and the controlled run for N arms on a random UJQSC schedule.
+4. ``controlled_live``: the same run streamed live (as ``mjconsensus run --connect URL``) to
+   a ``rerun --serve-grpc`` server in another process on this machine: samples go out as
+   columns about every 0.1 s of wall time while the run goes, the rest at the end, flushed.
+5. ``reference``: the exact reference simulation of the same scenario at the same ``dt``.
+6. ``scaling``: raw physics and the controlled run for N arms on a random UJQSC schedule.
 
 Each figure is the median over ``repeat`` repetitions; a ratio is the median over
 repetitions of (row time / raw-physics time of the same repetition), so slow drifts of the
@@ -19,6 +22,7 @@ machine cancel. Model compilation is timed separately and not counted.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 import tempfile
@@ -35,7 +39,12 @@ from mjconsensus.scenarios.fields import MAX_AGENTS  # the cap on a scenario's a
 __all__ = ["run_bench", "format_table", "random_arborescence_graphs", "random_scenario", "TARGETS"]
 
 # The issue's targets: ratio to raw physics of the same N (RK4, dt = 1 ms, 2-core machine).
-TARGETS = {"example1_controlled": 1.5, "example1_controlled_recording": 1.7, "n1000_controlled": 1.3}
+TARGETS = {
+    "example1_controlled": 1.5,
+    "example1_controlled_recording": 1.7,
+    "example1_controlled_live": 1.7,
+    "n1000_controlled": 1.3,
+}
 ACCURACY_TOL_RAD = 1e-5
 
 
@@ -133,6 +142,34 @@ def _load_recording():
     return write_recording, ""
 
 
+def _live_runner(sc, n_steps: int, controller: str, world, url: str):
+    """A function that runs ``sc`` streamed live to ``url`` (what ``run --connect URL`` does)."""
+    from mjconsensus.outputs.live import LiveRecording, LiveTargets
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+
+    def sim_and_stream() -> None:
+        live = LiveRecording(sc, LiveTargets(connect=url).check(), planned_steps=n_steps, dt=sc.dt)
+        try:
+            tr, _ = simulate_mujoco(sc, controller=controller, world=world, on_chunk=live.on_chunk)
+            live.finish(tr)
+        finally:
+            live.close()
+        if live.error or live.flush_problem:
+            raise RuntimeError(live.error or live.flush_problem)
+
+    return sim_and_stream
+
+
+def _live_server():
+    """A local gRPC server for the live row, or ``(None, reason)``."""
+    try:
+        from mjconsensus.outputs.live import local_grpc_server
+
+        return local_grpc_server(), ""
+    except ImportError as e:
+        return None, f"live streaming is not available ({e})"
+
+
 def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
     from mjconsensus.scenarios.examples import example1
     from mjconsensus.simulation import reference
@@ -144,11 +181,18 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
     n_steps = reference.n_steps_for(duration, sc.dt)
     build_s, world = _timed(lambda: ArmsWorld.create(sc.params, sc.n_agents, dt=sc.dt, integrator=sc.integrator))
     write_recording, rec_reason = _load_recording()
-    raw, ctrl, rec, ref = [], [], [], []
-    rec_error = ""
+    raw, ctrl, rec, live, ref = [], [], [], [], []
+    rec_error = live_error = ""
     used = None
     traj = ref_traj = None
-    with tempfile.TemporaryDirectory(prefix="mjconsensus-bench-") as tmp:
+    server, live_reason = _live_server()
+    with tempfile.TemporaryDirectory(prefix="mjconsensus-bench-") as tmp, contextlib.ExitStack() as stack:
+        url = None
+        if server is not None:
+            try:
+                url = stack.enter_context(server)
+            except (OSError, RuntimeError) as e:
+                live_error = f"no local gRPC server: {e}"
         for r in range(repeat):
             raw.append(_raw_physics(world, sc.q0, n_steps))
             t, (traj, _) = _timed(lambda: simulate_mujoco(sc, controller=controller, world=world))
@@ -165,11 +209,17 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
                     rec.append(_timed(sim_and_record)[0])
                 except Exception as e:
                     rec_error = f"{type(e).__name__}: {e}"
+            if url is not None and not live_error:
+                try:
+                    live.append(_timed(_live_runner(sc, n_steps, controller, world, url))[0])
+                except Exception as e:
+                    live_error = f"{type(e).__name__}: {e}"
             t, ref_traj = _timed(lambda: reference.simulate(sc))
             ref.append(t)
             log(
                 f"example1 repetition {r + 1}/{repeat}: raw {raw[-1]:.3f} s, controlled {ctrl[-1]:.3f} s"
                 + (f", with recording {rec[-1]:.3f} s" if len(rec) == r + 1 else "")
+                + (f", streamed live {live[-1]:.3f} s" if len(live) == r + 1 else "")
                 + f", reference {ref[-1]:.3f} s"
             )
     rows = {"raw_physics": _row(raw, raw, n_steps, sc.n_agents), "controlled": _row(ctrl, raw, n_steps, sc.n_agents)}
@@ -180,6 +230,13 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
         }
     else:
         rows["controlled_recording"] = _row(rec, raw, n_steps, sc.n_agents)
+    if server is None or live_error:
+        rows["controlled_live"] = {
+            "status": "unavailable" if server is None else "failed",
+            "reason": live_reason or live_error,
+        }
+    else:
+        rows["controlled_live"] = _row(live, raw, n_steps, sc.n_agents)
     rows["reference"] = _row(ref, raw, n_steps, sc.n_agents)
     diff = np.abs(traj.joints - ref_traj.joints)
     return {
@@ -266,6 +323,7 @@ def run_bench(
     checks = {
         "example1_controlled": ex1["rows"]["controlled"]["ratio"],
         "example1_controlled_recording": ex1["rows"]["controlled_recording"].get("ratio"),
+        "example1_controlled_live": ex1["rows"]["controlled_live"].get("ratio"),
     }
     for s in scaling:
         if s["n_arms"] == 1000:

@@ -6,22 +6,13 @@ import json
 
 import numpy as np
 import pytest
+from cli_checks import assert_one_line_error
 from linear_bounds import min_window_bruteforce
 
 from mjconsensus.cli import main
 from mjconsensus.scenarios.examples import example1, example2, example3
 from mjconsensus.simulation import reference
 from mjconsensus.simulation.trajectory import spread
-
-
-def assert_one_line_error(capsys, code, *needles):
-    out, err = capsys.readouterr()
-    assert code == 2
-    assert err.startswith("mjconsensus: error: ") and err.count("\n") == 1, err
-    assert "Traceback" not in err + out
-    for n in needles:
-        assert n in err
-    return err
 
 
 def test_topology_json_example1(capsys):

@@ -84,7 +84,13 @@ def chromium(*, width: int = 1600, height: int = 1000, timeout_s: float = 30.0) 
     port = _free_port()
     profile = tempfile.mkdtemp(prefix="mjconsensus-chromium-")
     proc = subprocess.Popen(
-        [exe, *FLAGS, f"--user-data-dir={profile}", f"--remote-debugging-port={port}", f"--window-size={width},{height}"]
+        [
+            exe,
+            *FLAGS,
+            f"--user-data-dir={profile}",
+            f"--remote-debugging-port={port}",
+            f"--window-size={width},{height}",
+        ]
         + ["about:blank"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,

@@ -1,7 +1,12 @@
-"""Read a rerun .rrd file back with rerun's own reader (shared by the recording tests)."""
+"""Read a rerun .rrd file back with rerun's own reader (shared by the recording tests).
+
+A file saved by a ``rerun`` server that was killed has no footer; it is read up to its last
+complete message (rerun warns about it).
+"""
 
 from __future__ import annotations
 
+import warnings
 from collections import defaultdict
 from pathlib import Path
 
@@ -13,11 +18,11 @@ class Recording:
     """Every chunk of an .rrd file, by entity path (leading '/' dropped)."""
 
     def __init__(self, path: Path) -> None:
-        reader = rr_chunk.RrdReader(path)
+        reader = _reader(path)
         self.blueprints = reader.blueprints()
         self.static: dict[str, dict] = defaultdict(dict)
         self.temporal: dict[str, list] = defaultdict(list)
-        for ch in reader.store().stream():
+        for ch in _chunks(reader):
             rb = ch.to_record_batch()
             entity = ch.entity_path.lstrip("/")
             if ch.is_static:
@@ -50,3 +55,24 @@ class Recording:
     def scalars(self, entity: str, timeline: str = "time"):
         idx, vals = self.column(entity, "Scalars:scalars", timeline)
         return idx, np.array([v[0] for v in vals])
+
+
+def _reader(path: Path):
+    with warnings.catch_warnings():  # a server's file has no footer: expected, and read through
+        warnings.filterwarnings("ignore", message="RRD file has no footer")
+        return rr_chunk.RrdReader(path)
+
+
+def _chunks(reader):
+    try:
+        return reader.store().stream()
+    except RuntimeError:  # no footer: read the file through
+        return reader.stream()
+
+
+def row_counts(path: Path) -> dict[str, int]:
+    """Rows per entity (static and temporal, every chunk as written): what a stream carried."""
+    counts: dict[str, int] = defaultdict(int)
+    for ch in _reader(path).stream():
+        counts[ch.entity_path.lstrip("/")] += ch.num_rows
+    return dict(counts)
