@@ -259,3 +259,87 @@ def test_scene3d_validation():
         Scene3D(["b"], np.zeros((2, 1, 3)), np.zeros((2, 1, 4)), [Geom("c", "sphere", [0.1])])
     with pytest.raises(ValueError, match="strictly increasing"):
         VideoFrames([0.0, 0.0], np.zeros((2, 4, 4, 3), np.uint8))
+
+
+# --- the active graph between the arms, the log-scale spread ------------------------------------
+
+
+@pytest.fixture(scope="module")
+def mujoco_run(tmp_path_factory):
+    """Example 1 in MuJoCo for 0.35 s, with one edge of G1 weighted 2, recorded with its 3D arms."""
+    from dataclasses import replace
+
+    from mjconsensus.outputs.writers import write_recording
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+    from mjconsensus.simulation.runner import RunResult
+    from mjconsensus.theory.graphs import Digraph
+
+    sc = example1(duration=0.35)
+    g1 = sc.schedule.graphs[0]
+    w = g1.weights.copy()
+    w[1, 0] = 2.0  # arm 2 receives from arm 1 with weight 2
+    sc = replace(sc, schedule=replace(sc.schedule, graphs=(Digraph(w, name="G1"), *sc.schedule.graphs[1:])))
+    tr, _ = simulate_mujoco(sc)
+    path = write_recording(
+        RunResult(sc, tr, "mujoco", 0.35, sc.dt, len(tr.times) - 1, 0.0), tmp_path_factory.mktemp("mj") / "a.rrd"
+    )
+    return sc, tr, Recording(path)
+
+
+def test_graph_arrows_between_the_arms_change_exactly_at_each_switch(mujoco_run):
+    from mjconsensus.outputs.scene3d import AGENT_COLORS
+    from mjconsensus.outputs.video import graph_anchors
+
+    sc, tr, rec = mujoco_run
+    switches = switch_rows(tr.graph_index)
+    idx, origins = rec.column("world/graph/arrows", "Arrows3D:origins")
+    _, vectors = rec.column("world/graph/arrows", "Arrows3D:vectors")
+    _, colors = rec.column("world/graph/arrows", "Arrows3D:colors")
+    _, labels = rec.column("world/graph/arrows", "Arrows3D:labels")
+    np.testing.assert_array_equal(idx, seconds_ns(tr.times[switches]))  # 0, 0.1, 0.2, 0.3 s: nothing between
+    anchors = graph_anchors(tr.extra["world"])
+    for k, row in enumerate(switches):
+        edges = sc.schedule.graphs[tr.graph_index[row]].edges(one_based=False)
+        tips = np.array(origins[k]) + np.array(vectors[k])
+        # every arrow ends on its receiver's anchor, in its sender's colour (rerun packs RGBA in a uint32)
+        np.testing.assert_allclose(tips, anchors[[i for i, _, _ in edges]], atol=1e-6)
+        rgba = [int(c) for c in colors[k]]
+        assert rgba == [int.from_bytes(bytes([*AGENT_COLORS[j], 255]), "big") for _, j, _ in edges]
+        assert labels[k] == [f"{w:g}" for _, _, w in edges]  # one weight is not 1: all are labelled
+    assert labels[0] == ["2", "1", "1"]  # G1: 2<-1 (weight 2), 4<-1, 5<-3
+    _, tails = rec.column("world/graph/tails", "LineStrips3D:strips")
+    assert [len(t) for t in tails] == [len(o) for o in origins]
+    assert "Arms (MuJoCo) and the active graph" in rec.blueprint_text
+
+
+def test_unit_weights_get_no_labels(tmp_path):
+    from mjconsensus.outputs.writers import write_recording
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+    from mjconsensus.simulation.runner import RunResult
+
+    sc = example1(duration=0.15)
+    tr, _ = simulate_mujoco(sc)
+    rec = Recording(write_recording(RunResult(sc, tr, "mujoco", 0.15, sc.dt, 150, 0.0), tmp_path / "u.rrd"))
+    batches = rec.temporal["world/graph/arrows"]
+    assert batches and not any("Arrows3D:labels" in rb.schema.names for rb in batches)
+
+
+def test_log10_spread_is_logged_beside_the_spread(robot_run):
+    _, tr, rec, _ = robot_run
+    _, spread = rec.scalars("consensus/spread_q_rotor")
+    _, log_spread = rec.scalars("consensus/log10_spread_q_rotor")
+    np.testing.assert_allclose(log_spread, np.log10(spread), rtol=1e-12)
+    assert "log10 of spread max_i - min_i" in rec.blueprint_text
+    assert rec.static["consensus/log10_spread_q_link"]["SeriesLines:names"] == ["log10 spread of link angle [rad]"]
+
+
+def test_an_exact_agreement_has_no_logarithm(tmp_path):
+    """Example 3's shift dynamics copy equal inputs along the chain: spreads of exactly 0 occur."""
+    sc = example3(duration=8)
+    tr = simulate(sc)
+    rec = Recording(write_rrd(tmp_path / "ex3.rrd", sc, tr))
+    _, spread = rec.scalars("consensus/spread_x4", timeline="step")
+    _, log_spread = rec.scalars("consensus/log10_spread_x4", timeline="step")
+    assert np.any(spread == 0)
+    np.testing.assert_array_equal(np.isnan(log_spread), spread == 0)
+    np.testing.assert_allclose(log_spread[spread > 0], np.log10(spread[spread > 0]), rtol=1e-12)

@@ -139,3 +139,61 @@ def test_scene_from_qpos_is_hinge_rotation(model):
     want = np.stack([np.cos(theta / 2), 0 * theta, np.sin(theta / 2), 0 * theta], axis=1)
     np.testing.assert_allclose(scene.xquat[:, 0], want, atol=1e-12)
     np.testing.assert_allclose(scene.geoms[1].size, [0.04, 0.3])
+
+
+def test_scene_poses_match_scene_from_qpos(model):
+    theta = np.linspace(-1, 1, 5)[:, None]
+    full = video.scene_from_qpos(model, theta)
+    again = video.scene_poses(model, video.scene_from_qpos(model, theta[:1]), theta)
+    np.testing.assert_array_equal(again.xpos, full.xpos)
+    np.testing.assert_array_equal(again.xquat, full.xquat)
+    assert [(g.body, g.kind) for g in again.geoms] == [(g.body, g.kind) for g in full.geoms]
+    assert again.body_names == full.body_names and again.fixed == full.fixed == ()
+
+
+@pytest.fixture(scope="module")
+def arms_run():
+    from mjconsensus.scenarios.examples import example1
+    from mjconsensus.simulation.runner import run
+
+    return run(example1(duration=0.3))
+
+
+def _near(img: np.ndarray, rgb, tol: float = 40.0) -> int:
+    return int((np.linalg.norm(img.astype(float) - np.array(rgb, float), axis=-1) < tol).sum())
+
+
+def test_video_draws_the_active_graph_and_the_overlay(arms_run):
+    """The arrows of G1 (senders arm 1 and arm 3) are drawn into the scene in their senders'
+    colours; the overlay is text on a dark box in the bottom-left corner, and only there."""
+    from mjconsensus.outputs.scene3d import AGENT_COLORS
+    from mjconsensus.outputs.writers import render_video
+
+    try:
+        with_all = render_video(arms_run, fps=10, size=(320, 180), progress=False)
+    except RuntimeError as e:
+        if "OpenGL context" in str(e):
+            pytest.skip(str(e))
+        raise
+    bare = render_video(arms_run, fps=10, size=(320, 180), overlay=False, progress=False)
+    tr = arms_run.trajectory
+    world = tr.extra["world"]
+    plain = video.render_frames(world.model, tr.extra["qpos"][[0]], width=320, height=180, camera="front")
+    first, no_text = with_all.images[0], bare.images[0]
+    top = slice(0, 70)  # above the arms, where the graph is drawn
+    for sender in (0, 2):  # G1: 2<-1, 4<-1, 5<-3
+        colour = AGENT_COLORS[sender]
+        assert _near(no_text[top], colour) > 20 * max(1, _near(plain[0][top], colour)), sender
+    assert (
+        _near(no_text[top], AGENT_COLORS[3]) <= _near(plain[0][top], AGENT_COLORS[3]) + 5
+    )  # arm 4 sends nothing in G1
+    differ = np.abs(first.astype(int) - no_text.astype(int)).max(axis=-1) > 0
+    rows, cols = np.nonzero(differ)
+    assert differ.sum() > 500 and rows.min() > 180 // 2 and cols.max() < 0.6 * 320  # bottom-left only
+    assert _near(first[rows.min() :, : cols.max()], (255, 255, 255), tol=30) > 50  # white text
+    np.testing.assert_array_equal(with_all.times, bare.times)
+
+
+def test_render_checks_per_frame_lengths(model):
+    with pytest.raises(ValueError, match=r"overlay must have one entry per frame \(3\), got 1"):
+        video.render_frames(model, np.zeros((3, 1)), overlay=[["x"]])
