@@ -197,6 +197,7 @@ class LiveRecording:
             serve_grpc_port=targets.grpc_port if targets.serve_web else None,
             web_port=targets.web_port if targets.serve_web else None,
         )
+        self.recorder.between_sends = lambda: time.sleep(0)  # releases the GIL for the engine's thread
         if targets.spawn and not _listening("127.0.0.1", targets.spawn_port, targets.connect_timeout_s):
             self.recorder.close()
             raise ValueError(
@@ -256,7 +257,9 @@ class LiveRecording:
             rows = self._rows[(self._rows >= a) & (self._rows < b)]
         if scene_rows is None:
             scene_rows = self._scene_rows[(self._scene_rows >= a) & (self._scene_rows < b)]
+        time.sleep(0)  # the GIL to the engine's thread, between the pieces of work below
         scene = self._scene(piece, scene_rows - a)
+        time.sleep(0)
         if not self._begun:
             from mjconsensus.outputs.video import graph_anchors
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import functools
 import subprocess
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -65,12 +66,6 @@ def _lighter(c: np.ndarray, amount: float = 0.5) -> np.ndarray:
 
 def _spread(values: np.ndarray) -> np.ndarray:
     return values.max(axis=1) - values.min(axis=1)
-
-
-def _log10_spread(values: np.ndarray) -> np.ndarray:
-    s = _spread(values)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(s > 0, np.log10(np.where(s > 0, s, 1.0)), np.nan)
 
 
 def switch_rows(graph_index: np.ndarray) -> np.ndarray:
@@ -180,11 +175,26 @@ def _layout(scenario, tr: Trajectory) -> tuple[list[_Series], dict[str, list[str
     return series, views
 
 
-def _values(s: _Series, q: dict[str, np.ndarray], rows: np.ndarray) -> np.ndarray:
-    data = q[s.quantity][rows]
-    if s.kind == "value":
-        return data[:, s.agent]
-    return _spread(data) if s.kind == "spread" else _log10_spread(data)
+class _Columns:
+    """The values of every series at some rows, each quantity sliced and each spread taken once."""
+
+    def __init__(self, q: dict[str, np.ndarray], rows: np.ndarray) -> None:
+        self._q, self._rows = q, rows
+        self._by_agent: dict[str, np.ndarray] = {}
+        self._spread: dict[str, np.ndarray] = {}
+
+    def __call__(self, s: _Series) -> np.ndarray:
+        if s.kind == "value":
+            if s.quantity not in self._by_agent:  # (N, rows): one contiguous row per agent
+                self._by_agent[s.quantity] = np.ascontiguousarray(self._q[s.quantity][self._rows].T)
+            return self._by_agent[s.quantity][s.agent]
+        if s.quantity not in self._spread:
+            self._spread[s.quantity] = _spread(self._q[s.quantity][self._rows])
+        spread = self._spread[s.quantity]
+        if s.kind == "spread":
+            return spread
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(spread > 0, np.log10(np.where(spread > 0, spread, 1.0)), np.nan)
 
 
 # --- 3D scene ---------------------------------------------------------------------------------
@@ -266,6 +276,17 @@ def _local(url: str) -> str:
     return url.replace("//0.0.0.0:", "//localhost:").replace("//127.0.0.1:", "//localhost:")
 
 
+@dataclass(frozen=True, eq=False)
+class _DrawnGraph:
+    senders: np.ndarray
+    edge_ids: list[tuple[str, str]]
+    labels: list[str]
+    colors: np.ndarray
+    tails: np.ndarray
+    origins: np.ndarray
+    vectors: np.ndarray
+
+
 # --- the recorder -------------------------------------------------------------------------------
 
 
@@ -281,6 +302,9 @@ class Recorder:
         self.rec = rec
         self.rrd = rrd
         self.urls = urls  # what a viewer connects to: {"grpc": ..., "web": ...} for a served recording
+        # called after each series is sent: a live stream sent from a thread of its own lets
+        # the simulation's thread have the GIL there (else it waits a switch interval, 5 ms)
+        self.between_sends: Callable[[], None] | None = None
         self._scenario = None
         self._series: list[_Series] = []
         self._views: dict[str, list[str]] = {}
@@ -293,6 +317,8 @@ class Recorder:
         self._moving: list[int] = []
         self._anchors: np.ndarray | None = None
         self._labels = False
+        self._drawn: dict[int, _DrawnGraph] = {}
+        self._n = 0
 
     # sinks
 
@@ -402,6 +428,7 @@ class Recorder:
             info["seed"] = int(scenario.seed)
         rec.send_property("mjconsensus", rr.AnyValues(**info))
         self._series, self._views = _layout(scenario, first)
+        self._n = first.n_agents
         for s in self._series:
             rec.log(s.path, rr.SeriesLines(names=s.name, colors=s.color, widths=s.width), static=True)
         self._begin_topology(scenario, first.n_agents)
@@ -480,10 +507,12 @@ class Recorder:
             raise RuntimeError("Recorder.send before Recorder.begin")
         rows = np.arange(len(piece.times)) if rows is None else np.asarray(rows)
         if len(rows):
-            q = _quantities(self._scenario, piece)
+            values = _Columns(_quantities(self._scenario, piece), rows)
             index = self._index(piece.times[rows])
             for s in self._series:
-                self.rec.send_columns(s.path, indexes=[index], columns=rr.Scalars.columns(scalars=_values(s, q, rows)))
+                self.rec.send_columns(s.path, indexes=[index], columns=rr.Scalars.columns(scalars=values(s)))
+                if self.between_sends is not None:
+                    self.between_sends()
         self._send_switches(piece)
         if scene is not None:
             self._send_scene(scene)
@@ -500,40 +529,55 @@ class Recorder:
         if not len(rows):
             return
         self._last_switch = float(piece.times[rows[-1]])
-        graphs = self._scenario.schedule.graphs
         active = g[rows]
-        times = piece.times[rows]
-        index = self._index(times)
-        edges = [graphs[k].edges(one_based=False) for k in active]  # (i, j, w): i receives from j
-        counts = [len(e) for e in edges]
-        flat = [e for es in edges for e in es]
+        index = self._index(piece.times[rows])
+        drawn = [self._graph(int(k)) for k in active]
+        counts = [len(d.senders) for d in drawn]
+        edges = [e for d in drawn for e in d.edge_ids]
         self.rec.send_columns(
-            "topology/graph",
-            indexes=[index],
-            columns=rr.GraphEdges.columns(edges=[(str(j + 1), str(i + 1)) for i, j, _ in flat]).partition(counts),
+            "topology/graph", indexes=[index], columns=rr.GraphEdges.columns(edges=edges).partition(counts)
         )
         self.rec.send_columns("topology/sigma", indexes=[index], columns=rr.Scalars.columns(scalars=active + 1.0))
-        if self._anchors is not None:
-            self._send_arrows(index, flat, counts)
-
-    def _send_arrows(self, index, flat: list, counts: list[int]) -> None:
-        ga: GraphArrows = graph_arrows(self._anchors, flat)
-        colors = [_color(j) for j in ga.senders]
-        labels = [f"{w:g}" for w in ga.weights] if self._labels else None
+        if self._anchors is None:
+            return
+        cat = lambda name: np.concatenate([getattr(d, name) for d in drawn])
+        n = sum(counts)
         self.rec.send_columns(
             "world/graph/tails",
             indexes=[index],
-            columns=rr.LineStrips3D.columns(strips=list(ga.tails), colors=colors, radii=[0.025] * len(flat)).partition(
-                counts
-            ),
+            columns=rr.LineStrips3D.columns(
+                strips=cat("tails"), colors=cat("colors"), radii=np.full(n, 0.025)
+            ).partition(counts),
         )
+        labels = [label for d in drawn for label in d.labels] if self._labels else None
         self.rec.send_columns(
             "world/graph/arrows",
             indexes=[index],
             columns=rr.Arrows3D.columns(
-                origins=ga.origins, vectors=ga.vectors, colors=colors, radii=[0.04] * len(flat), labels=labels
+                origins=cat("origins"),
+                vectors=cat("vectors"),
+                colors=cat("colors"),
+                radii=np.full(n, 0.04),
+                labels=labels,
             ).partition(counts),
         )
+
+    def _graph(self, k: int) -> _DrawnGraph:
+        """Graph ``k`` as sent at each switch (made once per graph)."""
+        if k not in self._drawn:
+            edges = self._scenario.schedule.graphs[k].edges(one_based=False)  # (i, j, w): i receives from j
+            anchors = self._anchors if self._anchors is not None else np.zeros((self._n, 3))
+            ga: GraphArrows = graph_arrows(anchors, edges)
+            self._drawn[k] = _DrawnGraph(
+                senders=ga.senders,
+                edge_ids=[(str(j + 1), str(i + 1)) for i, j, _ in edges],  # sender -> receiver, 1-based
+                labels=[f"{w:g}" for w in ga.weights],
+                colors=AGENT_COLORS[ga.senders % len(AGENT_COLORS)],
+                tails=ga.tails,
+                origins=ga.origins,
+                vectors=ga.vectors,
+            )
+        return self._drawn[k]
 
     def _send_scene(self, scene: Scene3D) -> None:
         if not self._moving or scene.n_samples == 0:
@@ -547,6 +591,8 @@ class Recorder:
                 indexes=[index],
                 columns=rr.Transform3D.columns(translation=scene.xpos[:, b], quaternion=_xyzw(scene.xquat[:, b])),
             )
+            if self.between_sends is not None:
+                self.between_sends()
 
     def end(self) -> None:
         """One more sigma point at the last sample, so the last dwell is drawn."""
