@@ -252,7 +252,7 @@ def _eye(points: np.ndarray) -> dict:
     centre = (lo + hi) / 2
     return {
         "look_target": centre,
-        "position": centre + np.array([0.0, -0.7 * extent, 0.12 * extent]),
+        "position": centre + np.array([0.0, -0.68 * extent, 0.1 * extent]),
         "eye_up": [0, 0, 1],
     }
 

@@ -7,6 +7,8 @@ engine, the stream is rerun's gRPC sink, the server is the ``rerun`` binary.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from rrd_reader import Recording, row_counts
@@ -98,7 +100,10 @@ def test_a_server_that_goes_away_mid_run_leaves_the_run_and_the_file_unharmed(pl
     stopped, lives = [], []
 
     def kill_after_the_first_send(done):
-        if lives and lives[0].sends >= 1 and not stopped:
+        if done > total // 4 and not stopped:
+            deadline = time.monotonic() + 30
+            while lives[0].sends < 1 and time.monotonic() < deadline:  # hold the run until data went out
+                time.sleep(0.01)
             server.__exit__(None, None, None)  # the server process is gone (SIGINT, then SIGKILL)
             stopped.append(done)
 
