@@ -37,6 +37,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from mjconsensus.outputs.scene3d import AGENT_COLORS, WORLD, GraphArrows, Scene3D, VideoFrames, graph_arrows
+from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
 __all__ = ["write_rrd", "Recorder", "switch_rows", "AGENT_COLORS"]
@@ -482,7 +483,7 @@ class Recorder:
                 leaf = f"{leaf}_{k}"
             leaves[g.body].add(leaf)
             path = f"{entity[g.body]}/{leaf}"
-            rec.log(path, rr.Transform3D(translation=g.pos, quaternion=_xyzw(g.quat)), static=True)
+            rec.log(path, rr.Transform3D(translation=g.pos, quaternion=rr.Quaternion(xyzw=_xyzw(g.quat))), static=True)
             rec.log(path, _geom_archetype(g, 0.75 * extent + 1.0), static=True)
         self._bodies = {}
         self._moving = []
@@ -494,7 +495,9 @@ class Recorder:
             else:
                 rec.log(
                     entity[name],
-                    rr.Transform3D(translation=scene.xpos[0, b], quaternion=_xyzw(scene.xquat[0, b])),
+                    rr.Transform3D(
+                        translation=scene.xpos[0, b], quaternion=rr.Quaternion(xyzw=_xyzw(scene.xquat[0, b]))
+                    ),
                     static=True,
                 )
         self._scene_names = scene.body_names
@@ -636,7 +639,7 @@ def _blueprint(views: dict[str, list[str]], *, eye: dict | None, camera: str | N
         )
         for title, paths in views.items()
     ]
-    left = []
+    left: list[rrb.View] = []
     if eye is not None:
         left.append(
             rrb.Spatial3DView(
@@ -720,8 +723,8 @@ def check_inputs(scenario, trajectory: Trajectory, *, scene=None, frames=None, m
 
 
 def write_rrd(
-    path,
-    scenario,
+    path: str | Path,
+    scenario: Scenario,
     trajectory: Trajectory,
     *,
     scene: Scene3D | None = None,

@@ -9,7 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -120,21 +120,48 @@ def describe_value(v: Any) -> str:
 
 
 class Ctx:
-    """Where we are: the file label and which fields an override set."""
+    """Where we are: the file label, which fields an override set, and the command-line option
+    that set each (``options``: field -> option, e.g. ``{"dt": "--dt"}``).
 
-    def __init__(self, file: str, overridden: set[str] = frozenset()):
-        self.file, self.overridden = file, set(overridden)
+    An error at an overridden field, or at a table an override reaches into (``gains`` for
+    ``gains.a``), is marked ``(overridden)``; an error at a field an option set names the option
+    and its value instead (``--dt 0.0015``), since that is what the user typed.
+    """
 
-    def error(self, path: str | None, reason: str):
-        if path in self.overridden:
-            path = f"{path} (overridden)"
+    def __init__(
+        self,
+        file: str,
+        overridden: Mapping[str, Any] | set[str] | frozenset[str] = frozenset(),
+        options: Mapping[str, str] | None = None,
+    ):
+        self.file = file
+        self.overridden: dict[str, Any] = (
+            dict(overridden) if isinstance(overridden, Mapping) else dict.fromkeys(overridden)
+        )
+        self.options = dict(options or {})
+
+    def option_for(self, path: str) -> str | None:
+        """The option (with its value) that set ``path``, if one did."""
+        if path in self.options and path in self.overridden:
+            return f"{self.options[path]} {self.overridden[path]}"
+        return None
+
+    def _touched(self, path: str) -> bool:
+        return any(k == path or k.startswith((f"{path}.", f"{path}[")) for k in self.overridden)
+
+    def error(self, path: str | None, reason: str) -> NoReturn:
+        """Raise :class:`ScenarioError` for ``path`` (named by its option, or marked overridden)."""
+        if path is not None:
+            path = self.option_for(path) or (f"{path} (overridden)" if self._touched(path) else path)
         raise ScenarioError(reason, file=self.file, field=path)
 
-    def expect(self, path: str, expected: str, found: Any = MISSING):
+    def expect(self, path: str, expected: str, found: Any = MISSING) -> NoReturn:
+        """Raise ``expected ..., found ...`` for ``path``."""
         self.error(path, f"expected {expected}" + ("" if found is MISSING else f", found {describe_value(found)}"))
 
     # scalars
     def number(self, path: str, v: Any, what: str = "a number") -> float:
+        """``v`` as a finite float (not a boolean), or an error saying ``what`` was expected."""
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             self.expect(path, what, v)
         x = float(v) if not isinstance(v, int) or abs(v) < 2**1000 else math.inf
@@ -143,12 +170,14 @@ class Ctx:
         return x
 
     def positive(self, path: str, v: Any, what: str = "a positive number") -> float:
+        """``v`` as a finite float > 0."""
         x = self.number(path, v, what)
         if x <= 0:
             self.expect(path, what, v)
         return x
 
     def integer(self, path: str, v: Any, what: str = "an integer", lo: int | None = None, hi: int | None = None) -> int:
+        """``v`` as an int (not a boolean or a float) in ``[lo, hi]``."""
         if isinstance(v, bool) or not isinstance(v, int):
             self.expect(path, what, v)
         if (lo is not None and v < lo) or (hi is not None and v > hi):
@@ -156,6 +185,7 @@ class Ctx:
         return int(v)
 
     def string(self, path: str, v: Any, choices: tuple[str, ...] | None = None, *, fold: bool = False) -> str:
+        """``v`` as a string, one of ``choices`` if given (``fold``: case ignored, the choice returned)."""
         if not isinstance(v, str):
             self.expect(path, "a string" if choices is None else "one of " + ", ".join(map(repr, choices)), v)
         if choices is not None:
@@ -167,11 +197,13 @@ class Ctx:
 
     # arrays
     def vector(self, path: str, v: Any, n: int, what: str) -> np.ndarray:
+        """``v`` as ``n`` finite numbers (a flat list)."""
         if not isinstance(v, list) or len(v) != n or any(isinstance(x, list) for x in v):
             self.expect(path, f"a list of {n} numbers ({what})", v)
         return np.array([self.number(f"{path}[{i}]", x) for i, x in enumerate(v)])
 
     def matrix(self, path: str, v: Any, rows: int, cols: int, what: str) -> np.ndarray:
+        """``v`` as a ``rows`` x ``cols`` array of finite numbers (a list of lists)."""
         ok = isinstance(v, list) and len(v) == rows and all(isinstance(r, list) and len(r) == cols for r in v)
         if not ok:
             self.expect(path, f"a {rows}x{cols} array ({what})", v)
@@ -211,12 +243,14 @@ class Table:
                 ctx.error(self.sub(key), "missing: a required field" + (f", expected {what}" if what else ""))
 
     def sub(self, key: str) -> str:
+        """The dotted path of field ``key`` of this table."""
         return f"{self.path}.{key}" if self.path else key
 
     def __contains__(self, key: str) -> bool:
         return key in self.data
 
     def get(self, key: str, default: Any = None) -> Any:
+        """The raw value of field ``key``, or ``default``."""
         return self.data.get(key, default)
 
 
