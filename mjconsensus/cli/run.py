@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from mjconsensus.cli.common import UsageError, load_scenario, positive_float
+from mjconsensus.cli.common import UsageError, load_scenario, output_path, positive_float
 from mjconsensus.outputs.live import DEFAULT_SPAWN_PORT, DEFAULT_WEB_PORT
 from mjconsensus.scenarios.fields import OUTPUT_KEYS  # the output options, and the keys of a file's [outputs]
 
@@ -27,7 +27,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     r.add_argument(
         "--summary",
-        type=Path,
+        type=output_path,
         metavar="PATH",
         help="write the JSON summary here (default: the file's [outputs] summary)",
     )
@@ -36,7 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="run even if the theorems' conditions (Hurwitz/Schur gains, UJQSC) fail; the summary lists them",
     )
-    r.add_argument("--rrd", type=Path, metavar="PATH", help="write a rerun recording (open with: rerun PATH)")
+    r.add_argument("--rrd", type=output_path, metavar="PATH", help="write a rerun recording (open with: rerun PATH)")
     r.add_argument(
         "--rrd-max-rate",
         type=positive_float,
@@ -66,13 +66,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=_port,
         metavar="PORT",
         help=f"host rerun's web viewer on PORT (default {DEFAULT_WEB_PORT}, or a free port) and a gRPC server, "
-        "print the "
-        "URL, stream the run, and keep serving after it until Ctrl-C",
+        "print the URL, stream the run, and keep serving after it until Ctrl-C",
     )
-    r.add_argument("--plot", type=Path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
-    r.add_argument("--video", type=Path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
+    r.add_argument("--plot", type=output_path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
+    r.add_argument("--video", type=output_path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
     r.add_argument(
         "--video-fps", type=positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)"
+    )
+    r.add_argument(
+        "--no-overlay",
+        action="store_true",
+        help="video without its text overlay (time, sigma(t), link-angle spread); the graph's arrows stay",
     )
     # --- the scenario file's [outputs], switched off from the command line ---
     r.add_argument(
@@ -83,11 +87,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     for key in OUTPUT_KEYS:
         r.add_argument(f"--no-{key}", action="store_true", help=f"do not write the scenario file's [outputs] {key}")
     # ---
-    r.add_argument(
-        "--no-overlay",
-        action="store_true",
-        help="video without its text overlay (time, sigma(t), link-angle spread); the graph's arrows stay",
-    )
     r.add_argument(
         "--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)"
     )
@@ -143,7 +142,19 @@ def _output_paths(args, sc):
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """Run ``mjconsensus run``; the exit status."""
+    """Run ``mjconsensus run``; the exit status.
+
+    SIGINT, SIGTERM and SIGHUP from here on: the first stops the simulation (or the video
+    rendering) where it is and what was computed is written; a second stops at once
+    (docs/promises.md).
+    """
+    from mjconsensus._util.signals import stop_requests
+
+    with stop_requests() as stop:
+        return _run(args, stop)
+
+
+def _run(args: argparse.Namespace, stop) -> int:
     from mjconsensus.scenarios.loader import scenario_file
     from mjconsensus.simulation.runner import default_engine
     from mjconsensus.theory.schedules import n_steps
@@ -166,16 +177,23 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     targets = _live_targets(args)
     try:
+        if engine == "mujoco":
+            from mjconsensus._util.gl import check_gl_choice
+
+            check_gl_choice()
         paths.check_options(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt)
         _check_memory(sc, engine, paths)
         targets = targets.check()  # the viewer or server is there, the ports are free
-        paths.check_files(inputs=(scenario_file(args.scenario),))  # last: it creates missing folders
+        paths.check_files(inputs=(scenario_file(args.scenario),))
     except ValueError as e:
         raise UsageError(str(e)) from None
+    if stop():
+        print(f"mjconsensus: stopped by {stop.name} before the run started; nothing was written", file=sys.stderr)
+        return stop.exit_status
     total = n_steps(sc.duration, sc.dt)
     live = _open_live(targets, sc, paths, total)  # before the run: a viewer shows it from the start
     try:
-        return _run_and_write(args, sc, engine, paths, total, live)
+        return _run_live(args, stop, sc, engine, paths, total, live)
     finally:
         if live is not None:
             problem = live.close()
@@ -183,7 +201,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                 print(f"mjconsensus: warning: a viewer did not take the whole run: {problem}", file=sys.stderr)
 
 
-def _run_and_write(args, sc, engine: str, paths, total: int, live) -> int:
+def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int, live) -> int:
+    """The run and its outputs (and its live stream, if ``live``); the exit status."""
     from mjconsensus._util.progress import progress_hook
     from mjconsensus.outputs.summary import summary
     from mjconsensus.outputs.writers import write_outputs
@@ -194,35 +213,44 @@ def _run_and_write(args, sc, engine: str, paths, total: int, live) -> int:
         from mjconsensus.simulation.native import NativeUnavailable
 
         unavailable = (NativeUnavailable,)
-    with progress_hook(total, enabled=False if args.no_progress else None) as hook:
-        try:
-            options: dict[str, Any] = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
-            if live is not None and engine == "mujoco":
-                options["on_chunk"] = live.on_chunk
-            res = run(sc, engine=engine, progress=hook, **options)
-        except ValueError as e:
-            raise UsageError(str(e)) from None
-        except unavailable as e:
-            raise UsageError(f"the native controller is unavailable ({e}); use --controller auto or python") from None
-    s = summary(res)
+    try:
+        with progress_hook(total, enabled=False if args.no_progress else None) as hook:
+            try:
+                options: dict[str, Any] = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
+                if live is not None and engine == "mujoco":
+                    options["on_chunk"] = live.on_chunk
+                res = run(sc, engine=engine, progress=hook, **options)
+            except ValueError as e:
+                raise UsageError(str(e)) from None
+            except unavailable as e:
+                raise UsageError(
+                    f"the native controller is unavailable ({e}); use --controller auto or python"
+                ) from None
+        if stop.count >= 2:  # a second signal during the run: stop at once
+            raise KeyboardInterrupt
+        s = summary(res)
+    except KeyboardInterrupt:
+        print(f"mjconsensus: stopped by {stop.name or 'SIGINT'} during the run; nothing was written", file=sys.stderr)
+        return stop.exit_status or 130
     _print_summary(s, "steps" if res.trajectory.discrete else "s")
-    if res.trajectory.status != "completed":
-        print(
-            f"mjconsensus: {res.trajectory.message}; writing what was computed up to t = {s['time_reached']:g}",
-            file=sys.stderr,
-        )
+    reached = f"t = {s['time_reached']:g} s" if not res.trajectory.discrete else f"step {s['steps']}"
+    if res.trajectory.status == "diverged" or (res.trajectory.status == "interrupted" and not stop()):
+        print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to {reached}", file=sys.stderr)
+    if "out_of_memory" in res.trajectory.extra:
+        print(f"mjconsensus: error: {res.trajectory.extra['out_of_memory']}", file=sys.stderr)
     out = write_outputs(res, paths, summary_data=s, live=live)
     for kind, path in out.written.items():
         print(f"{kind} written to {path}")
     for message in out.failed.values():
         print(f"mjconsensus: error: {message}", file=sys.stderr)
-    if out.interrupted:
-        print(f"mjconsensus: {out.interrupted}", file=sys.stderr)
-        return 130
+    if stop():
+        print(f"mjconsensus: {_stopped_message(stop, res, out, reached)}", file=sys.stderr)
+        return stop.exit_status
     code = {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
-    if live is not None and "web" in live.urls and code != 130:
-        _serve_until_ctrl_c(live.urls["web"])
-    return 1 if out.failed and code == 0 else code
+    code = 1 if (out.failed or "out_of_memory" in res.trajectory.extra) and code == 0 else code
+    if live is not None and "web" in live.urls:
+        _serve_until_stopped(live.urls["web"], stop)  # Ctrl-C ends the serving: the run's own status
+    return code
 
 
 def _live_targets(args):
@@ -268,18 +296,29 @@ def _open_live(targets, sc, paths, total: int):
     return live
 
 
-def _serve_until_ctrl_c(url: str) -> None:
+def _serve_until_stopped(url: str, stop) -> None:
     import time
 
-    from mjconsensus._util.signals import ctrl_c_flag
-
     print(f"serving the recording at {url} until Ctrl-C", flush=True)
-    try:
-        with ctrl_c_flag() as pressed:
-            while not pressed():
-                time.sleep(0.1)
-    except KeyboardInterrupt:
-        pass
+    while not stop():
+        time.sleep(0.1)
+
+
+def _stopped_message(stop, res, out, reached: str) -> str:
+    """One line: which signal stopped the run, where, what was kept and what was not written."""
+    when = f"at {reached}" if res.trajectory.status == "interrupted" else "after the run"
+    kept = [f"the {OUTPUT_NAMES[kind]} ({path})" for kind, path in out.written.items()]
+    if out.interrupted and "video" in out.written:
+        kept[list(out.written).index("video")] = f"the video ({out.written['video']}; {out.interrupted})"
+    text = f"stopped by {stop.name} {when}; kept " + (", ".join(kept) if kept else "nothing")
+    if out.not_written:
+        text += f"; not written (a second signal): {', '.join(OUTPUT_NAMES[k] for k in out.not_written)}"
+    if out.failed:
+        text += f"; failed: {', '.join(OUTPUT_NAMES[k] for k in out.failed)}"
+    return text
+
+
+OUTPUT_NAMES = {"summary": "summary", "rrd": "recording", "plot": "plot", "video": "video"}
 
 
 def _check_memory(sc, engine: str, paths) -> None:

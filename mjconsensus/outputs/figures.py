@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from mjconsensus._util.files import is_special
+from mjconsensus._util.files import atomic_output, is_stream
 from mjconsensus.simulation.trajectory import Trajectory
 
 __all__ = [
@@ -34,7 +34,7 @@ def plot_format(path) -> str:
     A device or pipe without an extension (``/dev/null``, ``/dev/stdout``) gets PNG.
     """
     fmt = Path(path).suffix.lower().removeprefix(".")
-    if not fmt and is_special(path):
+    if not fmt and is_stream(path):
         return "png"
     if fmt not in PLOT_FORMATS:
         raise ValueError(f"expected a file name ending in .png, .pdf or .svg, got {Path(path).name!r}")
@@ -107,18 +107,18 @@ def _title(scenario, tr: Trajectory, title: str | None) -> str:
 def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None = None, dpi: int = 150) -> Path:
     """Save the scenario's paper-style figure of ``trajectory`` (:func:`trajectory_figure`);
     returns the path. The extension of ``path`` chooses the format: ``.png``, ``.pdf`` or
-    ``.svg`` (:func:`plot_format`)."""
+    ``.svg`` (:func:`plot_format`). Written whole or not at all (:func:`~mjconsensus._util.files.atomic_output`)."""
     fmt = plot_format(path)
     return save_figure(trajectory_figure(scenario, trajectory, title=title), path, dpi=dpi, fmt=fmt)
 
 
-def save_figure(fig: Figure, path, *, dpi: int = 150, fmt: str | None = None) -> Path:
-    """Save ``fig`` (parent folders are created); the extension of ``path`` chooses the format."""
+def save_figure(fig: Figure, path: str | Path, *, dpi: int = 150, fmt: str | None = None) -> Path:
+    """Save ``fig`` whole or not at all (:func:`~mjconsensus._util.files.atomic_output`); the
+    extension of ``path`` chooses the format unless ``fmt`` is given."""
     fmt = plot_format(path) if fmt is None else fmt
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, format=fmt)
-    return path
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=fmt)
+    return Path(path)
 
 
 def comparison_figure(cases, *, orders: dict[str, float] | None = None, title: str = "") -> Figure:

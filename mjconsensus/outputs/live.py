@@ -305,6 +305,10 @@ class LiveRecording:
                 self.error = f"live stream stopped at sample {self.sent}: {type(e).__name__}: {e}"
         self.flush_problem = self.recorder.flush()
 
+    def save(self) -> Path | None:
+        """Write the ``.rrd`` file (if one was asked for) with all that was sent: after :meth:`finish`."""
+        return self.recorder.save()
+
     def close(self) -> str | None:
         """Close every sink (a hosted server stops); None, or why a sink did not take everything."""
         self._join()

@@ -36,6 +36,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from mjconsensus._util.files import write_atomic
 from mjconsensus.outputs.scene3d import AGENT_COLORS, WORLD, GraphArrows, Scene3D, VideoFrames, graph_arrows
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
@@ -299,9 +300,13 @@ class Recorder:
     and :meth:`close`. Sample times must increase from one piece to the next.
     """
 
-    def __init__(self, rec: rr.RecordingStream, *, rrd: Path | None, urls: dict[str, str]) -> None:
+    def __init__(
+        self, rec: rr.RecordingStream, *, rrd: Path | None, urls: dict[str, str], memory: rr.BinaryStream | None = None
+    ) -> None:
         self.rec = rec
         self.rrd = rrd
+        self._memory = memory  # the .rrd's bytes, written whole by save() or close()
+        self._saved = False
         self.urls = urls  # what a viewer connects to: {"grpc": ..., "web": ...} for a served recording
         # called after each series is sent: a live stream sent from a thread of its own lets
         # the simulation's thread have the GIL there (else it waits a switch interval, 5 ms)
@@ -346,11 +351,15 @@ class Recorder:
         rec = rr.RecordingStream(application_id)
         sinks: list = []
         urls: dict[str, str] = {}
-        path = None
+        path = memory = None
         if rrd is not None:
+            # Encoded in memory and written by write_atomic at close(), not by rerun's file sink:
+            # that sink logs multi-line errors and then hangs in flush/disconnect when a write
+            # fails (full disk, file size limit; rerun 0.46), and a recording must be put in place
+            # whole or not at all.
             path = Path(rrd)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            sinks.append(rr.FileSink(path))
+            memory = rr.binary_stream(recording=rec)
+            sinks.append(memory)
         if spawn_port is not None:
             rr.spawn(port=spawn_port, connect=False, recording=rec)
             urls["spawn"] = f"rerun+http://127.0.0.1:{spawn_port}/proxy"
@@ -370,7 +379,7 @@ class Recorder:
                 raise ValueError("web_port needs serve_grpc_port: the web viewer shows what that server holds")
             rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=urls["grpc"])
             urls["web"] = f"http://localhost:{web_port}/?url={_local(urls['grpc'])}"
-        return cls(rec, rrd=path, urls=urls)
+        return cls(rec, rrd=path, urls=urls, memory=memory)
 
     def flush(self, timeout_s: float = FLUSH_TIMEOUT_S) -> str | None:
         """Push what was sent to every sink; ``None``, or why a sink did not take it all."""
@@ -381,15 +390,31 @@ class Recorder:
         return None
 
     def close(self, *, keep_file: bool = True) -> str | None:
-        """Flush and close every sink (a hosted server stops); ``None`` or why a sink did not take it all.
+        """Flush and close every sink (a hosted server stops) and write the ``.rrd`` file, whole
+        (``OSError`` if it cannot be written: what was there stays); ``None``, or why a viewer or
+        server did not take everything.
 
-        ``keep_file=False`` removes the ``.rrd`` file (a recording that failed half-way).
+        ``keep_file=False``: a recording that failed half-way; no file is written.
         """
         problem = self.flush()
-        self.rec.disconnect()
-        if not keep_file and self.rrd is not None:
-            self.rrd.unlink(missing_ok=True)
+        try:
+            if keep_file and not self._saved:
+                self.save()
+        finally:
+            self._memory = None
+            self.rec.disconnect()
         return problem
+
+    def save(self) -> Path | None:
+        """Write the ``.rrd`` file now, whole, with everything sent so far (send nothing after).
+
+        ``OSError`` if it cannot be written (what was at the path stays); None without a file.
+        """
+        if self._memory is None or self.rrd is None:
+            return None
+        data = self._memory.read(flush=True, flush_timeout_sec=FLUSH_TIMEOUT_S)
+        self._saved = True
+        return write_atomic(self.rrd, data or b"")
 
     # helpers
 
@@ -736,7 +761,8 @@ def write_rrd(
     """Write a ``.rrd`` file with the run's time series, switching graph, 3D scene and video.
 
     Args:
-      path: output file (parent folders are created).
+      path: output file (parent folders are created); written whole or not at all
+        (:func:`~mjconsensus._util.files.write_atomic`): a failure leaves what was there.
       scenario: the scenario that was run (graphs, gains, name).
       trajectory: its result; robot arms are recognised by ``trajectory.joints``.
       scene: body poses and geometry; default ``trajectory.extra.get("scene")``. Its samples are
@@ -751,7 +777,7 @@ def write_rrd(
         always recorded at their exact instants. Continuous time only.
 
     Returns the path. The blueprint shows the 3D arms (if any), the active graph and the time
-    series at once. A write that fails leaves no file behind.
+    series at once.
     """
     tr = trajectory
     scene, frames = check_inputs(scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
@@ -765,8 +791,5 @@ def write_rrd(
     except BaseException:
         r.close(keep_file=False)  # no half-written recordings
         raise
-    problem = r.close()
-    if problem is not None:
-        Path(path).unlink(missing_ok=True)
-        raise OSError(f"the recording could not be written: {problem}")
+    r.close()
     return Path(path)
