@@ -101,7 +101,8 @@ def test_every_script_runs(name, tmp_path):
         # RK4 is fourth order: halving dt divides the difference by 2^4 = 16 (between 8 and 32 here)
         assert 8 < rows[0]["max_err_q_rotor_rad"] / rows[1]["max_err_q_rotor_rad"] < 32
     if name == "make_docs_figures.py":
-        assert (tmp_path / "figs" / "example1.png").stat().st_size > 10_000
+        for fig in ("example1.png", "mujoco-vs-reference.png", "video-frame.png"):
+            assert (tmp_path / "figs" / fig).stat().st_size > 10_000, fig
 
 
 def test_the_scripts_use_the_public_api_only():

@@ -136,8 +136,6 @@ def test_summary_is_the_json_the_command_writes(tmp_path, capsys):
 # the robots (10), sweeps (11), outputs (12) and live viewing (13). Remove a module from this set
 # once its functions are typed: the test below then keeps it so.
 NOT_YET_TYPED = {
-    "mjconsensus.outputs.figures",
-    "mjconsensus.outputs.video",
     "mjconsensus.simulation.arms_world",
     "mjconsensus.simulation.memory",
     "mjconsensus.simulation.mujoco_engine",

@@ -22,7 +22,8 @@ def _integrators(text: str) -> tuple[str, ...]:
     return names
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add the subcommand of this module to ``sub``."""
     p = sub.add_parser(
         "compare", help="MuJoCo against the exact reference for each integrator and time step (--plot FIG)"
     )
@@ -50,12 +51,16 @@ def add_parser(sub) -> None:
     p.set_defaults(handler=cmd_compare)
 
 
-def cmd_compare(args) -> int:
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Run ``mjconsensus compare``; the exit status (1 if a MuJoCo run did not complete)."""
     from mjconsensus.outputs.figures import comparison_figure, plot_format, save_figure
     from mjconsensus.outputs.paths import check_output_file
+    from mjconsensus.scenarios.types import RobotScenario
     from mjconsensus.studies.compare import compare_engines, format_comparison
 
     sc = load_scenario(args.scenario)
+    if not isinstance(sc, RobotScenario):
+        raise UsageError(f"MuJoCo simulates robot arms only; scenario {sc.name!r} is {sc.kind}")
     try:
         if args.plot is not None:
             plot_format(args.plot)

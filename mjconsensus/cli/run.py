@@ -196,9 +196,7 @@ def _run(args: argparse.Namespace, stop) -> int:
         return _run_live(args, stop, sc, engine, paths, total, live)
     finally:
         if live is not None:
-            problem = live.close()
-            if problem is not None:
-                print(f"mjconsensus: warning: a viewer did not take the whole run: {problem}", file=sys.stderr)
+            live.close()  # a problem a viewer had was said above
 
 
 def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int, live) -> int:
@@ -239,6 +237,8 @@ def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int
     if "out_of_memory" in res.trajectory.extra:
         print(f"mjconsensus: error: {res.trajectory.extra['out_of_memory']}", file=sys.stderr)
     out = write_outputs(res, paths, summary_data=s, live=live)
+    if live is not None and live.flush_problem is not None:  # a viewer closed: the run and the files are whole
+        print(f"mjconsensus: warning: a viewer did not take the whole run: {live.flush_problem}", file=sys.stderr)
     for kind, path in out.written.items():
         print(f"{kind} written to {path}")
     for message in out.failed.values():

@@ -7,12 +7,15 @@ canvas, no pyplot state), so it works headless and never touches a global backen
 from __future__ import annotations
 
 import textwrap
+from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from mjconsensus._util.files import atomic_output, is_stream
+from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory
 
 __all__ = [
@@ -28,7 +31,7 @@ __all__ = [
 PLOT_FORMATS = ("png", "pdf", "svg")  # what plot_trajectory writes; the file's extension chooses
 
 
-def plot_format(path) -> str:
+def plot_format(path: str | Path) -> str:
     """The format the extension of ``path`` names, one of :data:`PLOT_FORMATS`; else ``ValueError``.
 
     A device or pipe without an extension (``/dev/null``, ``/dev/stdout``) gets PNG.
@@ -104,7 +107,9 @@ def _title(scenario, tr: Trajectory, title: str | None) -> str:
     return textwrap.fill(text, width=92)
 
 
-def plot_trajectory(scenario, trajectory: Trajectory, path, *, title: str | None = None, dpi: int = 150) -> Path:
+def plot_trajectory(
+    scenario: Scenario, trajectory: Trajectory, path: str | Path, *, title: str | None = None, dpi: int = 150
+) -> Path:
     """Save the scenario's paper-style figure of ``trajectory`` (:func:`trajectory_figure`);
     returns the path. The extension of ``path`` chooses the format: ``.png``, ``.pdf`` or
     ``.svg`` (:func:`plot_format`). Written whole or not at all (:func:`~mjconsensus._util.files.atomic_output`)."""
@@ -121,7 +126,7 @@ def save_figure(fig: Figure, path: str | Path, *, dpi: int = 150, fmt: str | Non
     return Path(path)
 
 
-def comparison_figure(cases, *, orders: dict[str, float] | None = None, title: str = "") -> Figure:
+def comparison_figure(cases: Iterable[Any], *, orders: dict[str, float] | None = None, title: str = "") -> Figure:
     """MuJoCo against the exact reference: one panel per integrator, then the order.
 
     ``cases``: objects with ``integrator``, ``dt`` [s], ``times`` ``(T,)`` [s] and ``diff``
@@ -187,7 +192,7 @@ def comparison_figure(cases, *, orders: dict[str, float] | None = None, title: s
     return fig
 
 
-def trajectory_figure(scenario, trajectory: Trajectory, *, title: str | None = None) -> Figure:
+def trajectory_figure(scenario: Scenario, trajectory: Trajectory, *, title: str | None = None) -> Figure:
     """The scenario's paper-style figure of ``trajectory``:
 
     - robot arms (``trajectory.joints``): (a) link angles ``q_{i,1}(t)``, (b) rotor angles

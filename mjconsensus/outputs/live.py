@@ -34,7 +34,8 @@ from urllib.parse import urlsplit
 
 import numpy as np
 
-from mjconsensus.outputs.scene3d import SCENE_RATE_HZ
+from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, Scene3D, VideoFrames
+from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
 __all__ = [
@@ -136,13 +137,14 @@ class LiveTargets:
                     "--spawn opens rerun's desktop viewer, but there is no display (neither DISPLAY nor "
                     "WAYLAND_DISPLAY is set); use --serve-web and open the printed URL in a browser"
                 )
-        web, grpc = self.web_port, self.grpc_port
+        web: int | None = self.web_port
+        grpc: int | None = self.grpc_port
         if self.serve_web:
-            for flag, port in (("--serve-web", web), ("the gRPC port", grpc)):
-                if port is not None and not (1 <= port <= 65535):
-                    raise ValueError(f"{flag} {port}: expected a port number 1..65535")
-                if port is not None and not _port_free(port):
-                    raise ValueError(f"{flag} {port}: the port is in use (choose another, or leave it out)")
+            for flag, given in (("--serve-web", web), ("the gRPC port", grpc)):
+                if given is not None and not (1 <= given <= 65535):
+                    raise ValueError(f"{flag} {given}: expected a port number 1..65535")
+                if given is not None and not _port_free(given):
+                    raise ValueError(f"{flag} {given}: the port is in use (choose another, or leave it out)")
             if web is None:
                 web = DEFAULT_WEB_PORT if _port_free(DEFAULT_WEB_PORT) else _free_port()
             if grpc is None:
@@ -168,7 +170,7 @@ class LiveRecording:
 
     def __init__(
         self,
-        scenario,
+        scenario: Scenario,
         targets: LiveTargets,
         *,
         rrd: str | Path | None = None,
@@ -209,7 +211,7 @@ class LiveRecording:
         self.error: str | None = None
         self.flush_problem: str | None = None
         self._begun = False
-        self._scene0 = None
+        self._scene0: Scene3D | None = None
         self._ready: tuple[int, Callable[[int, int], Trajectory] | None] = (0, None)
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -233,7 +235,7 @@ class LiveRecording:
         while True:
             stopping = self._stop.wait(self.interval_s)  # the first samples go out after one interval
             done, samples = self._ready
-            if done > self.sent:
+            if samples is not None and done > self.sent:
                 try:
                     self._send(samples(self.sent, done))
                     self.sends += 1
@@ -281,7 +283,7 @@ class LiveRecording:
             return self._scene0
         return scene_poses(world.model, self._scene0, qpos[rows], times=piece.times[rows])
 
-    def finish(self, trajectory: Trajectory, *, frames=None) -> None:
+    def finish(self, trajectory: Trajectory, *, frames: VideoFrames | None = None) -> None:
         """Send the rest of ``trajectory`` (the run's final one), the ``frames`` and flush.
 
         Afterwards ``error`` says why not all of the run was sent (to any sink, the file too),
@@ -320,9 +322,9 @@ def rerun_binary() -> str:
     server outright on Ctrl-C, before it has saved what it holds); else ``rerun`` on PATH."""
     spec = importlib.util.find_spec("rerun_cli")
     if spec is not None and spec.origin is not None:
-        exe = Path(spec.origin).parent / ("rerun.exe" if sys.platform.startswith("win") else "rerun")
-        if exe.is_file():
-            return str(exe)
+        bundled = Path(spec.origin).parent / ("rerun.exe" if sys.platform.startswith("win") else "rerun")
+        if bundled.is_file():
+            return str(bundled)
     exe = shutil.which("rerun")
     if exe is None:
         raise FileNotFoundError("the rerun command (from rerun-sdk) is not installed")

@@ -311,7 +311,7 @@ class Recorder:
         # called after each series is sent: a live stream sent from a thread of its own lets
         # the simulation's thread have the GIL there (else it waits a switch interval, 5 ms)
         self.between_sends: Callable[[], None] | None = None
-        self._scenario = None
+        self._scenario: Scenario | None = None
         self._series: list[_Series] = []
         self._views: dict[str, list[str]] = {}
         self._eye: dict | None = None
@@ -412,7 +412,10 @@ class Recorder:
         """
         if self._memory is None or self.rrd is None:
             return None
-        data = self._memory.read(flush=True, flush_timeout_sec=FLUSH_TIMEOUT_S)
+        try:
+            data = self._memory.read(flush=True, flush_timeout_sec=FLUSH_TIMEOUT_S)
+        except RuntimeError:  # a viewer or server that went away fails the flush of every sink: the memory has it all
+            data = self._memory.read(flush=False)
         self._saved = True
         return write_atomic(self.rrd, data or b"")
 
@@ -427,7 +430,7 @@ class Recorder:
 
     def begin(
         self,
-        scenario,
+        scenario: Scenario,
         first: Trajectory,
         *,
         scene: Scene3D | None = None,
@@ -445,14 +448,15 @@ class Recorder:
         self._discrete = first.discrete
         rec = self.rec
         rec.send_recording_name(scenario.name)
-        info = {
+        info: dict[str, str | int] = {
             "scenario": scenario.name,
             "description": getattr(scenario, "description", ""),
             "numbering": "agents and arms are numbered 1..N as in the paper",
         }
-        if getattr(scenario, "seed", None) is not None:
-            info["seed"] = int(scenario.seed)
-        rec.send_property("mjconsensus", rr.AnyValues(**info))
+        seed = getattr(scenario, "seed", None)
+        if seed is not None:
+            info["seed"] = int(seed)
+        rec.send_property("mjconsensus", rr.AnyValues(**info))  # type: ignore[arg-type]  # any values, typed as bool
         self._series, self._views = _layout(scenario, first)
         self._n = first.n_agents
         for s in self._series:
@@ -492,14 +496,14 @@ class Recorder:
         used = [n for n in scene.body_names if any(g.body == n for g in scene.geoms)]
         entity = _body_entities(used)
         entity[WORLD] = "world/fixed"
-        points = [scene.xpos.reshape(-1, 3)]
+        parts = [scene.xpos.reshape(-1, 3)]
         if anchors is not None:
             self._anchors = np.asarray(anchors, float)
             everything = graph_arrows(
                 self._anchors, [(i, j, 1.0) for i in range(len(anchors)) for j in range(len(anchors)) if i != j]
             )
-            points.append(everything.tails.reshape(-1, 3))
-        points = np.concatenate(points)
+            parts.append(everything.tails.reshape(-1, 3))
+        points = np.concatenate(parts)
         extent = float(max(np.ptp(points, axis=0).max(), 1.0))
         leaves: dict[str, set] = {}
         for k, g in enumerate(scene.geoms):
@@ -593,6 +597,7 @@ class Recorder:
     def _graph(self, k: int) -> _DrawnGraph:
         """Graph ``k`` as sent at each switch (made once per graph)."""
         if k not in self._drawn:
+            assert self._scenario is not None  # begin() came first
             edges = self._scenario.schedule.graphs[k].edges(one_based=False)  # (i, j, w): i receives from j
             anchors = self._anchors if self._anchors is not None else np.zeros((self._n, 3))
             ga: GraphArrows = graph_arrows(anchors, edges)
@@ -610,8 +615,8 @@ class Recorder:
     def _send_scene(self, scene: Scene3D) -> None:
         if not self._moving or scene.n_samples == 0:
             return
-        if scene.body_names != self._scene_names:
-            raise ValueError("a piece of the scene has other bodies than the scene given to begin()")
+        if scene.body_names != self._scene_names or scene.times is None:
+            raise ValueError("a piece of the scene needs the bodies of the scene given to begin() and its times")
         index = self._index(scene.times)
         for b in self._moving:
             self.rec.send_columns(
@@ -721,7 +726,14 @@ def _check(scenario, tr: Trajectory) -> None:
         raise ValueError(f"trajectory has joints but scenario {scenario.name!r} has no gains for xbar = K2 x")
 
 
-def check_inputs(scenario, trajectory: Trajectory, *, scene=None, frames=None, max_rate_hz=None):
+def check_inputs(
+    scenario: Scenario,
+    trajectory: Trajectory,
+    *,
+    scene: Scene3D | None = None,
+    frames: VideoFrames | tuple | None = None,
+    max_rate_hz: float | None = None,
+) -> tuple[Scene3D | None, VideoFrames | None]:
     """The checks :func:`write_rrd` makes; returns ``(scene, scene_times, frames)`` normalised."""
     tr = trajectory
     _check(scenario, tr)
@@ -780,14 +792,14 @@ def write_rrd(
     series at once.
     """
     tr = trajectory
-    scene, frames = check_inputs(scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
+    scene, video = check_inputs(scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
     r = Recorder.open(application_id=application_id, rrd=path)
     try:
-        r.begin(scenario, tr, scene=scene, anchors=anchors, camera=None if frames is None else frames.name)
+        r.begin(scenario, tr, scene=scene, anchors=anchors, camera=None if video is None else video.name)
         r.send(tr, sample_rows(tr.times, max_rate_hz), scene=scene)
         r.end()
-        if frames is not None:
-            r.send_frames(frames)
+        if video is not None:
+            r.send_frames(video)
     except BaseException:
         r.close(keep_file=False)  # no half-written recordings
         raise

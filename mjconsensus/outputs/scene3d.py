@@ -8,6 +8,7 @@ geom sizes with MuJoCo's meaning.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -164,11 +165,6 @@ class Scene3D:
     def n_samples(self) -> int:
         return self.xpos.shape[0]
 
-    def rows(self, rows) -> Scene3D:
-        """The samples ``rows`` (times too, if set)."""
-        times = None if self.times is None else self.times[rows]
-        return Scene3D(self.body_names, self.xpos[rows], self.xquat[rows], self.geoms, times=times, fixed=self.fixed)
-
 
 @dataclass(frozen=True, eq=False)
 class VideoFrames:
@@ -222,7 +218,14 @@ class GraphArrows:
     vectors: np.ndarray
 
 
-def graph_arrows(anchors, edges, *, rise: float = 0.25, level_step: float = 0.15, offset: float = 0.2) -> GraphArrows:
+def graph_arrows(
+    anchors: np.ndarray,
+    edges: Iterable[tuple[int, int, float]],
+    *,
+    rise: float = 0.25,
+    level_step: float = 0.15,
+    offset: float = 0.2,
+) -> GraphArrows:
     """The :class:`GraphArrows` of ``edges`` (``(i, j, weight)``: i receives from j) between ``anchors``.
 
     ``anchors``: ``(N, 3)`` one point per agent [m] (above each arm). An edge spanning ``s =

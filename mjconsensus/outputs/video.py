@@ -27,6 +27,8 @@ from mjconsensus.outputs.scene3d import AGENT_COLORS, WORLD, Geom, GraphArrows, 
 if TYPE_CHECKING:  # mujoco is imported inside the functions, after the GL backend is chosen
     import mujoco
 
+    from mjconsensus.simulation.arms_world import ArmsWorld
+
 __all__ = [
     "ensure_headless_gl",
     "render_frames",
@@ -103,10 +105,11 @@ def render_frames(
                 renderer.update_scene(data)
             else:
                 renderer.update_scene(data, camera=camera)
-            if arrows is not None and arrows[k] is not None:
-                _add_arrows(renderer.scene, arrows[k])
+            drawn = None if arrows is None else arrows[k]
+            if drawn is not None:
+                _add_arrows(renderer.scene, drawn)
             frames[k] = renderer.render()
-            if text is not None:
+            if text is not None and overlay is not None:
                 text.draw(frames[k], overlay[k])
             if progress is not None:
                 progress(k + 1, len(qpos_seq))
@@ -180,7 +183,7 @@ _CODEC_PARAMS = {
 }
 
 
-def write_mp4(path, frames, fps: float, *, codec: str = "libx264") -> Path:
+def write_mp4(path: str | Path, frames: np.ndarray, fps: float, *, codec: str = "libx264") -> Path:
     """Write ``(F, H, W, 3)`` uint8 frames as an MP4 file; returns the path.
 
     ``codec`` is an ffmpeg encoder of imageio-ffmpeg's bundled ffmpeg: ``"libx264"`` (H.264,
@@ -263,7 +266,7 @@ def _ffmpeg_encode(frames: np.ndarray, fps: float, codec: str, out: Path) -> Non
             raise OSError(f"ffmpeg {how}: {lines[-1] if lines else 'no message'}")
 
 
-def encode_mp4(frames, fps: float, *, codec: str = "libx264") -> bytes:
+def encode_mp4(frames: np.ndarray, fps: float, *, codec: str = "libx264") -> bytes:
     """The MP4 bytes :func:`write_mp4` would write."""
     with tempfile.TemporaryDirectory() as d:
         return write_mp4(Path(d) / "video.mp4", frames, fps, codec=codec).read_bytes()
@@ -279,7 +282,9 @@ _KINDS = {
 }
 
 
-def scene_from_qpos(model, qpos_seq, *, times=None, max_group: int = 2) -> Scene3D:
+def scene_from_qpos(
+    model: mujoco.MjModel, qpos_seq: np.ndarray, *, times: np.ndarray | None = None, max_group: int = 2
+) -> Scene3D:
     """The :class:`~mjconsensus.scene3d.Scene3D` of a qpos sequence, by forward kinematics.
 
     Takes the model's primitive geoms in groups ``0..max_group`` (MuJoCo's visible groups;
@@ -320,7 +325,9 @@ def scene_from_qpos(model, qpos_seq, *, times=None, max_group: int = 2) -> Scene
     return Scene3D(names, xpos, xquat, geoms, times=times, fixed=fixed)
 
 
-def scene_poses(model, scene: Scene3D, qpos_seq, *, times=None) -> Scene3D:
+def scene_poses(
+    model: mujoco.MjModel, scene: Scene3D, qpos_seq: np.ndarray, *, times: np.ndarray | None = None
+) -> Scene3D:
     """``scene`` (from :func:`scene_from_qpos` of the same model) at other joint positions: the
     same bodies and geoms, new poses. Cheaper than :func:`scene_from_qpos` for a run sent in pieces."""
     import mujoco
@@ -348,7 +355,7 @@ def _body_poses(model, body_ids: list[int], qpos_seq: np.ndarray) -> tuple[np.nd
     return xpos, xquat
 
 
-def graph_anchors(world) -> np.ndarray:
+def graph_anchors(world: ArmsWorld) -> np.ndarray:
     """``(N, 3)`` points just above the reach of each arm's link, where the active graph is drawn [m].
 
     ``world``: an :class:`~mjconsensus.simulation.arms_world.ArmsWorld`.

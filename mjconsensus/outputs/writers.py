@@ -201,7 +201,8 @@ def write_outputs(
 
     ``live``: the run's live stream, which also writes ``paths.rrd`` if given: it gets the rest
     of the run and the video frames here, in the recording's turn; it stays open (viewers of a
-    hosted server keep it) until :meth:`~mjconsensus.outputs.live.LiveRecording.close`.
+    hosted server keep it) until :meth:`~mjconsensus.outputs.live.LiveRecording.close`. A
+    viewer that went away is no failure (``live.flush_problem`` says so).
     """
     written: dict[str, Path] = {}
     failed: dict[str, str] = {}
@@ -242,8 +243,6 @@ def write_outputs(
             live.finish(tr, frames=frames[0] if frames else None)
             if live.error is not None:
                 raise RuntimeError(f"the live stream did not get the whole run: {live.error}")
-            if live.flush_problem is not None:
-                failed["live"] = f"a viewer did not take the whole run: {live.flush_problem}"
             if path is not None:
                 live.save()
 

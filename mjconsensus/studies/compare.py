@@ -14,6 +14,7 @@ against ``log(dt)``: about 4 for RK4, 1 for Euler and the implicit integrators.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -75,7 +76,7 @@ def compare_engines(
     dts: tuple[float, ...] = DEFAULT_DTS,
     duration: float | None = None,
     controller: str = "auto",
-    log=None,
+    log: Callable[[str], None] | None = None,
 ) -> Comparison:
     """Run ``scenario`` in MuJoCo with each integrator and dt and compare it with the exact reference.
 
@@ -104,6 +105,7 @@ def compare_engines(
             tr, _ = simulate_mujoco(sc, controller=controller)
             wall = time.perf_counter() - t0
             ref = reference.simulate(sc)
+            assert tr.joints is not None and ref.joints is not None  # robot arms have joints
             n = min(len(tr.times), len(ref.times))
             diff = np.abs(tr.joints[:n, :, 0] - ref.joints[:n, :, 0])
             case = EngineDifference(integrator, float(dt), tr.times[:n], diff, tr.status, wall)

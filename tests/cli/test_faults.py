@@ -119,7 +119,10 @@ EXAMPLE3_MOMENTS = {
     "INT while stepping (step 40)": (["mjconsensus.simulation.reference:discrete_observer_feedback#41=INT"], 130),
     "TERM after stepping, as the results are summarised": (["mjconsensus.outputs.summary:summary=TERM"], 143),
     "HUP while the summary is written": (["mjconsensus._util.files:_write_all=HUP"], 129),
-    "INT twice while the recording is encoded": (["mjconsensus.outputs.recording:_log_topology=INT"] * 2, 130),
+    "INT twice while the recording is encoded": (
+        ["mjconsensus.outputs.recording:Recorder._send_switches=INT"] * 2,
+        130,
+    ),
     "TERM twice as the summary is renamed into place": (["os:replace=TERM"] * 2, 143),
     "HUP twice while the figure is drawn": (["matplotlib.figure:Figure.savefig=HUP"] * 2, 129),
 }

@@ -9,7 +9,11 @@ from mjconsensus.studies.bench import TARGET_MIN_DURATION_S, TARGETS, _judge, fo
 def test_a_short_bench_reports_ratios_without_judging_them(capsys):
     res = run_bench(duration=0.2, repeat=1, arms=(5,), arms_duration=0.2)
     targets = res["targets"]
-    assert set(targets) == {"example1_controlled", "example1_controlled_recording"}  # no 1000-arm row ran
+    # no 1000-arm row ran; the live row streamed to a real local gRPC server
+    assert set(targets) == {"example1_controlled", "example1_controlled_recording", "example1_controlled_live"}
+    live = res["example1"]["rows"]["controlled_live"]
+    assert live.get("status") is None and live["us_per_step"] > 0, live  # measured, not unavailable or failed
+    assert "controlled_live" in format_table(res)
     for name, t in targets.items():
         assert t["met"] is None and t["ratio"] > 0
         assert (
@@ -17,7 +21,7 @@ def test_a_short_bench_reports_ratios_without_judging_them(capsys):
             == f"the target is for runs of at least {TARGET_MIN_DURATION_S[name]:g} s; this one is 0.2 s"
         )
     table = format_table(res)
-    assert "NOT met" not in table and table.count("not judged: the target is for runs of at least 60 s") == 2
+    assert "NOT met" not in table and table.count("not judged: the target is for runs of at least 60 s") == 3
     assert res["example1"]["accuracy"]["ok"]
 
 
@@ -27,6 +31,7 @@ def test_a_run_long_enough_is_judged():
     assert _judge("example1_controlled", limit * 1.1, 120.0)["met"] is False
     assert _judge("n1000_controlled", 1.0, 0.5)["met"] is None
     assert _judge("example1_controlled", None, 60.0)["not_judged"].startswith("no ratio")
+    assert TARGETS["example1_controlled_live"] == 1.7 and _judge("example1_controlled_live", 1.6, 60.0)["met"] is True
 
 
 def test_the_command_prints_the_verdicts(capsys):

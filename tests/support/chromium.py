@@ -1,6 +1,6 @@
 """Headless Chromium (Debian's package) driven over the DevTools protocol: load a page, take screenshots.
 
-Used by the web-viewer test and by ``scripts/viewer_screenshot.py``. Chromium starts with the
+Used by the web-viewer test and by ``scripts/make_docs_figures.py --viewer``. Chromium starts with the
 flags this machine needs (no sandbox as root, no GPU, no background networking, which a
 closed network refuses) and a fresh profile, and is always stopped again.
 """

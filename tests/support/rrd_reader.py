@@ -71,8 +71,15 @@ def _chunks(reader):
 
 
 def row_counts(path: Path) -> dict[str, int]:
-    """Rows per entity (static and temporal, every chunk as written): what a stream carried."""
+    """Rows per entity (static and temporal, every chunk as written): what a stream carried.
+
+    Leaves out ``__properties`` itself, rerun's own recording info (start time, name), which each
+    kind of sink (a file, memory, a gRPC server) gets on its own; the package's properties
+    (``__properties/mjconsensus``) are counted.
+    """
     counts: dict[str, int] = defaultdict(int)
     for ch in _reader(path).stream():
-        counts[ch.entity_path.lstrip("/")] += ch.num_rows
+        entity = ch.entity_path.lstrip("/")
+        if entity != "__properties":
+            counts[entity] += ch.num_rows
     return dict(counts)
