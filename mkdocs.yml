@@ -10,9 +10,11 @@ theme:
 nav:
   - Home: index.md
   - Command line: command-line.md
+  - Watching a run as it happens: live-viewing.md
   - Scenario files: scenario-files.md
   - Python API: python-api.md
   - MuJoCo model and controllers: mujoco.md
+  - MuJoCo against the reference: mujoco-vs-reference.md
   - How we read the paper: paper.md
   - Performance: performance.md
   - Errors, signals and outputs: promises.md

@@ -254,7 +254,7 @@ def _eye(points: np.ndarray) -> dict:
     centre = (lo + hi) / 2
     return {
         "look_target": centre,
-        "position": centre + np.array([0.0, -0.68 * extent, 0.1 * extent]),
+        "position": centre + np.array([0.0, -0.8 * extent, 0.1 * extent]),
         "eye_up": [0, 0, 1],
     }
 

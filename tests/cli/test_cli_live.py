@@ -163,6 +163,7 @@ def test_the_web_viewer_shows_the_recording_in_a_real_browser(served, tmp_path):
     from chromium import chromium, chromium_path
 
     if chromium_path() is None:
+        assert not os.environ.get("MJCONSENSUS_REQUIRE_CHROMIUM"), "chromium was to be installed (.ci/run)"
         pytest.skip("chromium is not installed (Debian: apt-get install chromium); see docs/live-viewing.md")
     proc, url, _ = served
     imageio = pytest.importorskip("imageio.v2")
