@@ -7,4 +7,5 @@
 - :mod:`~mjconsensus._util.gl`: the headless OpenGL backend, chosen before mujoco is imported.
 - :mod:`~mjconsensus._util.progress`: a progress bar on a terminal.
 - :mod:`~mjconsensus._util.quiet`: rerun's log lines kept off stderr.
+- :mod:`~mjconsensus._util.processes`: stopping a child process and what it started.
 """

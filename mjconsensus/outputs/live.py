@@ -34,6 +34,7 @@ from urllib.parse import urlsplit
 
 import numpy as np
 
+from mjconsensus._util.processes import stop_group
 from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, Scene3D, VideoFrames
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
@@ -364,7 +365,7 @@ def local_grpc_server(
         if save is not None:
             _settle(Path(save), timeout_s)
     finally:
-        _stop(proc)
+        stop_group(proc, signal.SIGINT)  # as Ctrl-C: it saves what it holds; SIGKILL if it does not stop
 
 
 def _settle(path: Path, timeout_s: float, quiet_s: float = 0.3) -> None:
@@ -378,20 +379,6 @@ def _settle(path: Path, timeout_s: float, quiet_s: float = 0.3) -> None:
         elif time.monotonic() - since >= quiet_s:
             return
         time.sleep(0.05)
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    """SIGINT to the server's process group (as Ctrl-C: it saves what it holds), then SIGKILL."""
-    for sig in (signal.SIGINT, signal.SIGKILL):
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            return
-        try:
-            proc.wait(10)
-            return
-        except subprocess.TimeoutExpired:
-            continue
 
 
 def _tail(tr: Trajectory, start: int) -> Trajectory:

@@ -144,6 +144,13 @@ def _row(times: list[float], raw: list[float], n_steps: int, n_arms: int) -> dic
     }
 
 
+def _optional_row(times: list[float], raw: list[float], n_steps: int, n_arms: int, missing: str, error: str) -> dict:
+    """A row that may not have run: ``missing`` says why it could not (unavailable), ``error`` why it failed."""
+    if missing or error:
+        return {"status": "unavailable" if missing else "failed", "reason": missing or error}
+    return _row(times, raw, n_steps, n_arms)
+
+
 def _load_recording():
     try:
         from mjconsensus.outputs.writers import write_recording  # what `run --rrd` writes, 3D arms included
@@ -233,20 +240,8 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
                 + f", reference {ref[-1]:.3f} s"
             )
     rows = {"raw_physics": _row(raw, raw, n_steps, sc.n_agents), "controlled": _row(ctrl, raw, n_steps, sc.n_agents)}
-    if write_recording is None or rec_error:
-        rows["controlled_recording"] = {
-            "status": "unavailable" if write_recording is None else "failed",
-            "reason": rec_reason or rec_error,
-        }
-    else:
-        rows["controlled_recording"] = _row(rec, raw, n_steps, sc.n_agents)
-    if server is None or live_error:
-        rows["controlled_live"] = {
-            "status": "unavailable" if server is None else "failed",
-            "reason": live_reason or live_error,
-        }
-    else:
-        rows["controlled_live"] = _row(live, raw, n_steps, sc.n_agents)
+    rows["controlled_recording"] = _optional_row(rec, raw, n_steps, sc.n_agents, rec_reason, rec_error)
+    rows["controlled_live"] = _optional_row(live, raw, n_steps, sc.n_agents, live_reason, live_error)
     rows["reference"] = _row(ref, raw, n_steps, sc.n_agents)
     assert traj is not None and ref_traj is not None  # repeat >= 1
     diff = np.abs(traj.joints - ref_traj.joints)

@@ -9,9 +9,7 @@ from __future__ import annotations
 
 import base64
 import json
-import os
 import shutil
-import signal
 import socket
 import subprocess
 import tempfile
@@ -19,6 +17,8 @@ import time
 import urllib.request
 from collections.abc import Iterator
 from contextlib import contextmanager
+
+from mjconsensus._util.processes import stop_group
 
 FLAGS = (
     "--headless",
@@ -110,18 +110,5 @@ def chromium(*, width: int = 1600, height: int = 1000, timeout_s: float = 30.0) 
         with connect(page["webSocketDebuggerUrl"], max_size=None, open_timeout=timeout_s) as ws:
             yield Page(ws)
     finally:
-        _stop_group(proc)
+        stop_group(proc)
         shutil.rmtree(profile, ignore_errors=True)
-
-
-def _stop_group(proc: subprocess.Popen) -> None:
-    for sig in (signal.SIGTERM, signal.SIGKILL):
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            return
-        try:
-            proc.wait(10)
-            return
-        except subprocess.TimeoutExpired:
-            continue
