@@ -15,6 +15,7 @@ nav:
   - Python API: python-api.md
   - MuJoCo model and controllers: mujoco.md
   - MuJoCo against the reference: mujoco-vs-reference.md
+  - "Robots: sensors, observers, networks, physics": robots.md
   - How we read the paper: paper.md
   - Performance: performance.md
   - Errors, signals and outputs: promises.md

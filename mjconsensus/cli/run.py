@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Set as AbstractSet
 from pathlib import Path
 from typing import Any
 
@@ -230,7 +231,7 @@ def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int
     except KeyboardInterrupt:
         print(f"mjconsensus: stopped by {stop.name or 'SIGINT'} during the run; nothing was written", file=sys.stderr)
         return stop.exit_status or 130
-    _print_summary(s, "steps" if res.trajectory.discrete else "s")
+    _print_summary(s, "steps" if res.trajectory.discrete else "s", beyond_paper=_beyond_paper(res.scenario))
     reached = f"t = {s['time_reached']:g} s" if not res.trajectory.discrete else f"step {s['steps']}"
     if res.trajectory.status == "diverged" or (res.trajectory.status == "interrupted" and not stop()):
         print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to {reached}", file=sys.stderr)
@@ -321,6 +322,13 @@ def _stopped_message(stop, res, out, reached: str) -> str:
 OUTPUT_NAMES = {"summary": "summary", "rrd": "recording", "plot": "plot", "video": "video"}
 
 
+def _beyond_paper(sc) -> set[str]:
+    """The ``unproven`` entries that are settings beyond the paper, not failed conditions."""
+    from mjconsensus.scenarios.conditions import check_conditions
+
+    return {f.reason for f in check_conditions(sc) if f.advisory}
+
+
 def _check_memory(sc, engine: str, paths) -> None:
     """``ValueError`` for a run whose arrays would not fit in this machine's physical memory."""
     from mjconsensus.simulation.memory import check_fits, estimate_run_memory
@@ -345,7 +353,7 @@ def _table(label: str, columns: list[str], rows: list[list[float]]) -> list[str]
     return lines
 
 
-def _print_summary(s: dict, unit: str) -> None:
+def _print_summary(s: dict, unit: str, *, beyond_paper: AbstractSet[str] = frozenset()) -> None:
     reached = f"{s['steps']} steps" if unit == "steps" else f"{s['time_reached']:g} s in {s['steps']} steps"
     print(f"{s['scenario']} on {s['engine']}: {s['status']}, {reached}, {s['wall_time_s']:.2f} s wall")
     print(f"spread of the final states (max over components of max_i - min_i): {s['spread']:.3e}")
@@ -372,8 +380,15 @@ def _print_summary(s: dict, unit: str) -> None:
             f"largest observer error at the end (max over agents and components of |estimate - x|): "
             f"{s['final_estimate_error']:.3e}"
         )
+    if "peak_torque" in s:
+        print(f"largest torque applied: {s['peak_torque']:.4g} N m")
+    if "messages_lost_fraction" in s:
+        print(f"messages lost: {s['messages_lost_fraction']:.2%} of {s['messages_sent']}")
     if "mujoco_warnings" in s:
         raised = {k: v for k, v in s["mujoco_warnings"].items() if v}
         print("MuJoCo warnings:", ", ".join(f"{k}={v}" for k, v in raised.items()) if raised else "none")
     for reason in s.get("unproven", []):
-        print(f"theorem condition that does not hold (run allowed by --allow-unproven): {reason}")
+        if reason in beyond_paper:
+            print(f"beyond what the paper proves: {reason}")
+        else:
+            print(f"theorem condition that does not hold (run allowed by --allow-unproven): {reason}")

@@ -28,7 +28,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -382,19 +382,12 @@ def _settle(path: Path, timeout_s: float, quiet_s: float = 0.3) -> None:
 
 
 def _tail(tr: Trajectory, start: int) -> Trajectory:
-    """Samples ``start..`` of ``tr`` (with ``qpos`` of those samples in ``extra``)."""
-    cut = lambda a: None if a is None else a[start:]
-    extra = {"world": tr.extra.get("world"), "qpos": cut(tr.extra.get("qpos"))}
-    return Trajectory(
-        tr.times[start:],
-        tr.states[start:],
-        tr.inputs[start:],
-        tr.graph_index[start:],
-        cut(tr.estimates),
-        cut(tr.joints),
-        cut(tr.torques),
-        tr.discrete,
-        tr.status,
-        tr.message,
-        extra,
-    )
+    """Samples ``start..`` of ``tr``: every per-sample array cut, ``extra`` with their ``qpos`` and the world."""
+    n = len(tr.times)
+    cut = {
+        f.name: getattr(tr, f.name)[start:]
+        for f in fields(tr)
+        if isinstance(getattr(tr, f.name), np.ndarray) and len(getattr(tr, f.name)) == n
+    }
+    qpos = tr.extra.get("qpos")
+    return replace(tr, **cut, extra={"world": tr.extra.get("world"), "qpos": None if qpos is None else qpos[start:]})

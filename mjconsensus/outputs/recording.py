@@ -5,7 +5,9 @@ of it, as a run goes), an optional :class:`~mjconsensus.outputs.scene3d.Scene3D`
 frames; nothing is simulated again. Whole arrays go out as columns (``send_columns``), static
 data once. Entity tree, agents numbered 1..N as in the paper:
 
-- ``arms/arm_<i>/{q_link, dq_link, q_rotor, dq_rotor, torque, xbar, u}`` (robot arms) or
+- ``arms/arm_<i>/{q_link, dq_link, q_rotor, dq_rotor, torque, xbar, u}`` (robot arms; ``torque``
+  as applied, and beside ``q_link`` what the controller had: ``q_link_measured`` where the arms
+  measure with noise or quantisation, ``q_link_estimate`` where an observer runs) or
   ``agents/agent_<i>/{state/x<k>, estimate/x<k>, u, y}`` (other scenarios);
 - ``consensus/spread_<quantity>``: ``max_i - min_i`` over the agents at each sample, and
   ``consensus/log10_spread_<quantity>``: its base-10 logarithm (rerun's plots have no log
@@ -98,6 +100,10 @@ def _quantities(scenario, tr: Trajectory) -> dict[str, np.ndarray]:
         q["u"] = tr.inputs
         if tr.torques is not None:
             q["torque"] = tr.torques
+        if tr.measured is not None:  # what the controllers saw beside the truth: measured and estimated angles
+            q["q_link_measured"] = tr.measured if tr.measured.ndim == 2 else tr.measured[:, :, 0]
+        if tr.estimates is not None:
+            q["q_link_estimate"] = tr.estimates if tr.estimates.ndim == 2 else tr.estimates[:, :, 0]
         return q
     q = {f"x{k + 1}": tr.states[:, :, k] for k in range(tr.states.shape[2])}
     if tr.estimates is not None:
@@ -139,6 +145,15 @@ def _layout(scenario, tr: Trajectory) -> tuple[list[_Series], dict[str, list[str
             if leaf in have:
                 for i in range(N):
                     add(title, _Series(f"arms/arm_{i + 1}/{leaf}", leaf, i, "value", f"arm {i + 1}", _color(i), 1.5))
+            if leaf == "q_link":
+                for sub, label, lighter in (
+                    ("q_link_measured", "measured", 0.35),
+                    ("q_link_estimate", "estimate", 0.6),
+                ):
+                    if sub in have:
+                        for i in range(N):
+                            path, name = f"arms/arm_{i + 1}/{sub}", f"arm {i + 1} {label}"
+                            add(title, _Series(path, sub, i, "value", name, _lighter(_color(i), lighter), 1.0))
         spreads([(leaf, leaf, label) for leaf, label in _ROBOT_SPREADS])
         return series, views
     sub = "[k]" if tr.discrete else "(t)"

@@ -147,7 +147,11 @@ class Ctx:
         return None
 
     def _touched(self, path: str) -> bool:
-        return any(k == path or k.startswith((f"{path}.", f"{path}[")) for k in self.overridden)
+        """An override set ``path``, a part of it, or a table it lies in (``agent.mass[2]`` for ``agent.mass``)."""
+        return any(
+            k == path or k.startswith((f"{path}.", f"{path}[")) or path.startswith((f"{k}.", f"{k}["))
+            for k in self.overridden
+        )
 
     def error(self, path: str | None, reason: str) -> NoReturn:
         """Raise :class:`ScenarioError` for ``path`` (named by its option, or marked overridden)."""

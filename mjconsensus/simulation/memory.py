@@ -5,9 +5,11 @@ A run keeps its whole trajectory in memory, so what it needs grows with the numb
 by name, from their shapes (float64 and int64: 8 bytes a number):
 
 - MuJoCo (:func:`~mjconsensus.mujoco_engine.simulate_mujoco`), per sample: ``qpos`` and
-  ``qvel`` (2N each), the graph index, then in ``_trajectory`` the four joint columns (4N),
-  the states ``x`` (4N), the inputs and torques (N each) and the stacked joints (4N); plus the
-  world itself (PyMJCF model, compiled model and data), about 1 MB an arm.
+  ``qvel`` (2N each), the graph index, the controller's records (torque, u, measured angle:
+  3N), then in ``_trajectory`` the four joint columns (4N), the states ``x`` (4N), the inputs
+  and torques (N each) and the stacked joints (4N); with observers also ``act`` and the
+  estimates (4N each), with inexact sensing the measured angles (N); plus the world itself
+  (PyMJCF model, compiled model and data), about 1 MB an arm.
 - reference, continuous time (:func:`~mjconsensus.reference.simulate`), per sample: the
   closed-loop state (``dim = N m``, or ``2 N m`` with observers), a copy of it made while the
   inputs are computed graph by graph and the inputs (N); for robot arms, whose peak comes
@@ -15,6 +17,8 @@ by name, from their shapes (float64 and int64: 8 bytes a number):
   torque formula (4N). Besides, per graph, the dense closed-loop matrix ``dim x dim`` that
   ``closed_loop_matrix`` builds and ``expm`` exponentiates: the exponential of each graph is
   kept, and ``expm`` works in about 8 matrices of that size.
+- reference, robot arms with observers (an ODE, no matrices), per sample: the ODE's samples
+  (8N), the states (4N), inputs and torques (N each) and the torque formula's temporaries (12N).
 - reference, discrete time, per sample: states and estimates (N m each) and inputs (N).
 - every run: the step segments of the schedule (Python tuples, about 300 bytes each) and the
   dense N x N Laplacians (two per graph at their peak); a video adds its frames (``H x W x 3``
@@ -31,6 +35,7 @@ import math
 from dataclasses import dataclass
 
 from mjconsensus._util import sysmem
+from mjconsensus.scenarios.types import RobotScenario, Scenario
 from mjconsensus.theory.schedules import n_steps as schedule_steps
 
 __all__ = ["MemoryEstimate", "estimate_run_memory", "physical_memory", "check_fits", "format_bytes"]
@@ -59,7 +64,7 @@ class MemoryEstimate:
 
 
 def estimate_run_memory(
-    scenario,
+    scenario: Scenario,
     engine: str,
     *,
     duration: float | None = None,
@@ -77,17 +82,27 @@ def estimate_run_memory(
     steps = schedule_steps(duration, dt)
     samples = steps + 1
     n = scenario.n_agents
-    m = 4 if scenario.kind == "robot" else len(scenario.x0[0])
+    m = 4 if isinstance(scenario, RobotScenario) else len(scenario.x0[0])
     graphs = len(scenario.schedule.graphs)
     other = {"laplacians": 2 * graphs * n * n * NUMBER}
     dwell_steps = max(1.0, scenario.schedule.min_dwell / dt)
     other["segments"] = (math.floor(samples / dwell_steps) + 1) * SEGMENT_BYTES
 
     if engine == "mujoco":
-        numbers = 2 * n + 2 * n + 1 + 4 * n + 4 * n + n + n + 4 * n  # qpos qvel graph | columns x u tau joints
+        # qpos qvel graph, the controller's records (torque, u, measured) | columns x u tau joints
+        numbers = 2 * n + 2 * n + 1 + 3 * n + 4 * n + 4 * n + n + n + 4 * n
+        if getattr(scenario, "observer", False):
+            numbers += 4 * n + 4 * n  # act, and the estimates taken from it
+        sensing = getattr(scenario, "sensing", None)
+        if sensing is not None and not sensing.ideal:
+            numbers += n  # the measured angles kept in the trajectory
         other["world"] = n * WORLD_BYTES_PER_ARM
     elif discrete:
         numbers = n * m + n * m + n + 1  # states estimates inputs graph
+    elif isinstance(scenario, RobotScenario) and scenario.observer:  # the ODE of arms and observers, sampled by DOP853
+        # samples (8N), states (4N), inputs and torques (N each), and the temporaries of the torque
+        # formula over whole trajectories, graph by graph (about 12N, measured with tracemalloc)
+        numbers = 8 * n + 4 * n + n + n + 12 * n + 1
     else:
         observer = scenario.kind == "lti" or bool(getattr(scenario, "observer", False))
         dim = (2 if observer else 1) * n * m

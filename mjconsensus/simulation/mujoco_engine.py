@@ -1,18 +1,31 @@
-"""Example 1 in MuJoCo: the consensus torque applied by a control callback.
+"""Robot arms in MuJoCo: the consensus torque applied by a control callback.
 
-The callback runs at every RK4 stage (MuJoCo calls ``mjcb_control`` from each forward
-pass), reads the joints by name-bound indices, and applies, for every arm, the
-feedback-linearising torque for the high-order protocol ``u_i`` of the active graph, using
-the same functions as the reference (:func:`~mjconsensus.protocols.state_feedback`,
-:func:`~mjconsensus.robot.linearising_torque`). The active graph is set between steps from
-an integer step count, so it is constant within each step and switches exactly at each
+MuJoCo calls ``mjcb_control`` in every forward pass, so at every RK4 stage, after the position
+and velocity stages and before the actuators' dynamics (MuJoCo's ``mj_forwardSkip``). The
+callback reads each arm by name-bound indices and applies, for every arm, the
+feedback-linearising torque for the high-order protocol ``u_i`` of the active graph, using the
+same functions as the reference (:func:`~mjconsensus.theory.protocols.state_feedback`,
+:func:`~mjconsensus.theory.robot.linearising_torque`). The active graph is set between steps
+from an integer step count, so it is constant within each step and switches exactly at each
 switching instant.
 
-Two interchangeable controllers compute that torque: :class:`ConsensusController`, the
-readable numpy version in a Python callback, and :class:`~mjconsensus.native.NativeController`,
+What a physical arm adds (:mod:`mjconsensus.scenarios.robot_effects`, docs/robots.md) is in the
+same callback: with ``measure = "link_angle"`` the arm's ``jointpos`` sensor gives ``y_i`` and
+each arm's observer state ``s_i`` lives in the activations of four zero-force actuators with
+integrator dynamics (``act_dot = ctrl``): the callback sets their ``ctrl`` to ``ds_i/dt``, which
+MuJoCo's ``mj_fwdActuation`` then turns into ``act_dot`` in the same forward pass, so RK4
+integrates the observers with the arms, stage by stage. RK4's later stages skip the sensors,
+so a controller that evaluates at every stage refreshes them (``mj_sensorPos``). Sampling,
+actuation and network delays, message loss, noise and quantisation follow
+:mod:`mjconsensus.simulation.control_plan`.
+
+Two interchangeable controllers compute all this:
+:class:`~mjconsensus.simulation.controller.ConsensusController`, the readable numpy version in
+a Python callback, and :class:`~mjconsensus.simulation.native.NativeController`,
 the same formulas compiled to C and installed as a native callback, with a C loop that steps
-a whole dwell interval, checks for divergence and records ``qpos``/``qvel`` after every step
-(see ``simulate_mujoco(controller=...)``).
+many steps, checks for divergence and records ``qpos``/``qvel``/``act`` after every step
+(see ``simulate_mujoco(controller=...)``). Both record, at the first stage of every step,
+the torque they apply, ``u`` and the measured link angle.
 """
 
 from __future__ import annotations
@@ -24,21 +37,23 @@ from collections.abc import Callable, Iterator
 
 import mujoco
 import numpy as np
-from scipy import sparse
 
 from mjconsensus._util.signals import ctrl_c_flag
 from mjconsensus.scenarios.types import INTEGRATORS as INTEGRATOR_NAMES
 from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.simulation.arms_world import ArmsWorld
+from mjconsensus.simulation.control_plan import ControlPlan
+from mjconsensus.simulation.controller import ConsensusController, ControllerRecords
+from mjconsensus.simulation.native import STOP_REASONS, NativeController, NativeUnavailable, active
 from mjconsensus.simulation.trajectory import Trajectory
-from mjconsensus.theory.protocols import apply_by_graph, state_feedback
-from mjconsensus.theory.robot import RobotParams, linearising_torque, state_from_joints, torque_limit_reason
+from mjconsensus.theory.robot import state_from_joints, torque_limit_reason
 from mjconsensus.theory.schedules import graph_at_step, step_segments
 from mjconsensus.theory.schedules import n_steps as schedule_steps
 
 __all__ = [
     "control_callback",
     "ConsensusController",
+    "ControllerRecords",
     "simulate_mujoco",
     "make_controller",
     "CONTROLLERS",
@@ -67,48 +82,6 @@ def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None]) -> Ite
         mujoco.set_mjcb_control(None)
 
 
-class ConsensusController:
-    """The callback body: protocol ``u`` of the active graph, then the linearising torque.
-
-    ``graph`` (an index into ``laplacians``) is set by the stepping loop between steps.
-    ``max_abs_torque`` keeps the largest torque applied since the last reset.
-    """
-
-    def __init__(self, world: ArmsWorld, params: RobotParams, K1, K2, laplacians):
-        self.world = world
-        self.params = params
-        self.K1 = np.asarray(K1, float)
-        self.K2 = np.asarray(K2, float)
-        # Sparse for many arms, so a step costs O(edges), not O(N^2); dense is quicker for a few.
-        self.laplacians = [
-            sparse.csr_matrix(L, dtype=float) if np.shape(L)[0] > 64 else np.asarray(L, float) for L in laplacians
-        ]
-        self.graph = 0
-        self.max_abs_torque = 0.0
-        self.error: BaseException | None = None
-        self.interrupted = False
-
-    def torque(self, q1, dq1, q2, dq2) -> np.ndarray:
-        x = state_from_joints(q1, dq1, q2, dq2, self.params)
-        u = state_feedback(x, self.laplacians[self.graph], self.K1, self.K2)
-        return linearising_torque(q1, dq1, q2, dq2, u, self.params)
-
-    def __call__(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        w = self.world
-        try:
-            tau = self.torque(d.qpos[w.link_qpos], d.qvel[w.link_dof], d.qpos[w.rotor_qpos], d.qvel[w.rotor_dof])
-        except KeyboardInterrupt:  # Ctrl-C landed in here: the stepping loop re-raises it after this step
-            self.interrupted = True
-            return
-        except BaseException as e:
-            self.error = e
-            tau = np.full(w.n_arms, np.nan)
-        d.ctrl[w.actuator] = tau
-        peak = float(np.max(np.abs(tau)))
-        if not peak <= self.max_abs_torque:  # also catches NaN
-            self.max_abs_torque = peak
-
-
 @contextlib.contextmanager
 def captured_mujoco_warnings() -> Iterator[list[str]]:
     """Collect MuJoCo's warning texts during the block (instead of dm_control's absl log lines).
@@ -126,6 +99,7 @@ def captured_mujoco_warnings() -> Iterator[list[str]]:
 
 
 def warning_counts(d: mujoco.MjData) -> dict[str, int]:
+    """MuJoCo's warning counts of this run, by name (``BADQACC``, ...)."""
     return {name: int(d.warning[i].number) for i, name in enumerate(WARNING_NAMES)}
 
 
@@ -158,13 +132,15 @@ def _with_texts(reason: str, texts: list[str], world: ArmsWorld) -> str:
     return reason
 
 
-def _divergence_reason(ctrl: ConsensusController, d: mujoco.MjData, torque_limit: float | None) -> str | None:
+def _divergence_reason(
+    ctrl: ConsensusController | NativeController, d: mujoco.MjData, torque_limit: float | None
+) -> str | None:
     if ctrl.error is not None:
         return f"the controller raised {type(ctrl.error).__name__}: {ctrl.error}"
     bad = [name for i, name in _FATAL_WARNINGS if d.warning[i].number]
     if bad:
         return "MuJoCo warned " + ", ".join(bad)
-    if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+    if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.act))):
         return "the state became non-finite"
     if not np.isfinite(ctrl.max_abs_torque):
         return "the torque became non-finite"
@@ -179,37 +155,52 @@ CONTROLLERS = ("auto", "native", "python")
 _CHUNK_ARM_STEPS = 20_000
 
 
-def make_controller(kind: str, world: ArmsWorld, params: RobotParams, K1, K2, laplacians):
+def make_controller(
+    kind: str, world: ArmsWorld, plan: ControlPlan, records: ControllerRecords | None = None
+) -> tuple[ConsensusController | NativeController, str]:
     """``(controller, name)`` for ``kind`` in :data:`CONTROLLERS`.
 
     ``"auto"`` is the native (compiled) controller if it can be built here, else the Python
     one with a ``RuntimeWarning`` saying why; ``"native"`` raises
-    :class:`~mjconsensus.native.NativeUnavailable` instead of falling back.
+    :class:`~mjconsensus.simulation.native.NativeUnavailable` instead of falling back.
     """
     if kind not in CONTROLLERS:
         raise ValueError(f"unknown controller {kind!r}; expected one of {', '.join(CONTROLLERS)}")
     if kind in ("auto", "native"):
-        from mjconsensus.simulation.native import NativeController, NativeUnavailable
-
         try:
-            return NativeController(world, params, K1, K2, laplacians), "native"
+            return NativeController(world, plan, records), "native"
         except NativeUnavailable as e:
             if kind == "native":
                 raise
             warnings.warn(
                 f"native controller unavailable, using the (much slower) Python one: {e}", RuntimeWarning, stacklevel=3
             )
-    return ConsensusController(world, params, K1, K2, laplacians), "python"
+    return ConsensusController(world, plan, records), "python"
 
 
-def _check_world(world: ArmsWorld, n_arms: int, dt: float, integrator: str) -> None:
+def _check_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrator: str) -> None:
     opt = world.model.opt
-    if world.n_arms != n_arms:
-        raise ValueError(f"world has {world.n_arms} arms, the scenario {n_arms}")
+    if world.n_arms != scenario.n_agents:
+        raise ValueError(f"world has {world.n_arms} arms, the scenario {scenario.n_agents}")
     if opt.timestep != dt:
         raise ValueError(f"world has timestep {opt.timestep:g} s, expected dt = {dt:g} s")
     if opt.integrator != INTEGRATORS[integrator]:
         raise ValueError(f"world integrates with {mujoco.mjtIntegrator(opt.integrator).name}, expected {integrator}")
+    if world.has_observers != scenario.observer:
+        have = "has" if world.has_observers else "has no"
+        raise ValueError(
+            f"world {have} observer actuators, the scenario {'runs' if scenario.observer else 'runs no'} observers"
+        )
+
+
+def _initial_estimates(ctrl: ConsensusController | NativeController, world: ArmsWorld, plan: ControlPlan) -> np.ndarray:
+    """``s_i(0)``: the plan's, else each arm's first measured link angle (sample 0) and zeros."""
+    if plan.s0 is not None:
+        return plan.s0
+    s0 = np.zeros((plan.n, 4))
+    ctrl.prepare(0, 1)
+    s0[:, 0] = ctrl.measure_link_angles(world.data.sensordata[world.link_sensor], 0)
+    return s0
 
 
 def simulate_mujoco(
@@ -223,26 +214,31 @@ def simulate_mujoco(
     world: ArmsWorld | None = None,
     on_chunk: Callable[[int, Callable[[int, int], Trajectory]], None] | None = None,
 ) -> tuple[Trajectory, dict[str, int]]:
-    """Run Example 1 (or any :class:`RobotScenario`) in MuJoCo.
+    """Run a :class:`RobotScenario` in MuJoCo (Example 1, or arms with the effects of docs/robots.md).
 
     Returns the trajectory sampled at every step (``joints``, ``states`` = the paper's ``x``
-    computed from the joints, ``inputs`` = protocol ``u``, ``torques``) and MuJoCo's warning
-    counts. A diverging run (non-finite state, a MuJoCo BADQ*/BADCTRL/INERTIA warning, a torque
-    above ``scenario.torque_limit``) stops at once and the trajectory up to the last good
-    sample is returned with ``status="diverged"``; Ctrl-C gives ``status="interrupted"``.
+    computed from the true joints with the nominal model, ``estimates`` = the observers' ``s``
+    if they run, and what the controller recorded at the first stage of each step: ``inputs``
+    = ``u``, ``torques`` = the torque applied, ``measured`` = the measured link angle) and
+    MuJoCo's warning counts. A diverging run (non-finite state, a MuJoCo
+    BADQ*/BADCTRL/INERTIA warning, a torque asked for above ``scenario.torque_limit``) stops at
+    once and the trajectory up to the last good sample is returned with ``status="diverged"``;
+    Ctrl-C gives ``status="interrupted"``.
 
     ``controller``: ``"native"`` computes the torque in compiled C installed as MuJoCo's
-    native callback and steps whole dwell intervals in C; ``"python"`` runs
-    :class:`ConsensusController` in a Python callback, one ``mj_step`` per Python call;
-    ``"auto"`` (default) is native where it can be built, else Python. Both give the same
-    trajectory to rounding. ``world``: an :class:`ArmsWorld` to reuse (reset to ``q0``);
-    it must have the scenario's arms, ``dt`` and integrator. ``trajectory.extra`` names the
-    controller used (``"controller"``).
+    native callback and steps in C; ``"python"`` runs :class:`ConsensusController` in a Python
+    callback, one ``mj_step`` per Python call; ``"auto"`` (default) is native where it can be
+    built, else Python. Both give the same trajectory to rounding. ``world``: an
+    :class:`ArmsWorld` to reuse (reset to ``q0``); it must have the scenario's arms, ``dt``,
+    integrator and observers. ``trajectory.extra`` names the controller used
+    (``"controller"``) and holds ``peak_torque`` (largest |torque| applied, every stage) and
+    the network's ``messages_sent`` / ``messages_lost``.
 
-    ``on_chunk(done, samples)`` is called between chunks of steps (as ``progress`` is), with the
-    steps done so far and ``samples(a, b)``, which returns samples ``a..b-1`` (``b <= done``)
-    as the final trajectory will have them (``extra`` holds ``world`` and their ``qpos``):
-    a live view can take the new samples when it wants them, at no cost when it does not.
+    ``on_chunk(done, samples)`` is called between chunks of steps (as ``progress`` is, and at
+    least once per dwell interval), with the steps done so far and ``samples(a, b)``, which
+    returns samples ``a..b-1`` (``b <= done``) as the final trajectory will have them (``extra``
+    holds ``world`` and their ``qpos``): a live view takes the new samples when it wants them,
+    at no cost when it does not.
     """
     duration = scenario.duration if duration is None else duration
     dt = scenario.dt if dt is None else dt
@@ -251,51 +247,62 @@ def simulate_mujoco(
         raise ValueError(f"unknown integrator {integrator!r}; expected one of {', '.join(INTEGRATORS)}")
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
+    if dt != scenario.dt:
+        from dataclasses import replace
+
+        scenario = replace(scenario, dt=dt)  # re-checks the sample period and delays on the new grid
     n_steps = schedule_steps(duration, dt)
     segments = step_segments(scenario.schedule, n_steps, dt)
-    p = scenario.params
     if world is None:
-        world = ArmsWorld.create(p, scenario.n_agents, dt=dt, integrator=integrator)
+        world = ArmsWorld.for_scenario(scenario, dt=dt, integrator=integrator)
     else:
-        _check_world(world, scenario.n_agents, dt, integrator)
+        _check_world(world, scenario, dt, integrator)
         mujoco.mj_resetData(world.model, world.data)
     m, d = world.model, world.data
     world.set_joints(scenario.q0)
-    laplacians = scenario.schedule.laplacians()
-    ctrl, kind = make_controller(controller, world, p, scenario.gains.K1, scenario.gains.K2, laplacians)
+    plan = ControlPlan.from_scenario(scenario, dt)
+    records = ControllerRecords(n_steps + 1, scenario.n_agents)
+    ctrl, kind = make_controller(controller, world, plan, records)
+    fast: NativeController | None = None
+    callback: Callable[[mujoco.MjModel, mujoco.MjData], None]
+    if isinstance(ctrl, NativeController):
+        fast, callback = ctrl, ctrl.callback
+    else:
+        callback = ctrl
+    if world.observer_act is not None:
+        d.act[world.observer_act[:, None] + np.arange(4)] = _initial_estimates(ctrl, world, plan)
 
     qpos = np.empty((n_steps + 1, m.nq))
     qvel = np.empty((n_steps + 1, m.nv))
+    act = np.empty((n_steps + 1, m.na))
     gidx = np.empty(n_steps + 1, dtype=int)
-    qpos[0], qvel[0] = d.qpos, d.qvel
+    qpos[0], qvel[0], act[0] = d.qpos, d.qvel, d.act
     limit = scenario.torque_limit
+    chunk = max(1, _CHUNK_ARM_STEPS // world.n_arms)
     done, status, message = 0, "completed", ""
 
     def samples(a: int, b: int) -> Trajectory:
-        piece = _trajectory(
-            world, ctrl, scenario, laplacians, qpos[a:b], qvel[a:b], gidx[a:b], dt, times=np.arange(a, b) * dt
-        )
+        piece = _trajectory(world, scenario, plan, records, slice(a, b), qpos, qvel, act, gidx, dt)
         piece.extra.update(world=world, qpos=qpos[a:b])
         return piece
 
     with (
-        control_callback(ctrl.callback if kind == "native" else ctrl),
+        control_callback(callback),
         ctrl_c_flag() as pressed,
         captured_mujoco_warnings() as texts,
     ):
-        try:
-            if kind == "native":
-                from mjconsensus.simulation.native import STOP_REASONS, active
-
-                chunk = max(1, _CHUNK_ARM_STEPS // world.n_arms)
-                with active(ctrl):
-                    for a, b, g in segments:
-                        ctrl.graph = g
-                        gidx[a:b] = g
-                        k = a
-                        while k < b:
-                            n = min(chunk, b - k)
-                            got, code = ctrl.run(m, d, n, qpos[k + 1 : k + 1 + n], qvel[k + 1 : k + 1 + n], limit)
+        with contextlib.nullcontext() if fast is None else active(fast):
+            try:
+                for a, b, g in segments:
+                    ctrl.graph = g
+                    gidx[a:b] = g
+                    k = a
+                    while k < b:
+                        n = min(chunk, b - k)
+                        ctrl.prepare(k, k + n)
+                        if fast is not None:
+                            out = slice(k + 1, k + 1 + n)
+                            got, code = fast.run(m, d, k, n, qpos[out], qvel[out], act[out], limit)
                             k = done = k + got
                             if pressed():
                                 raise KeyboardInterrupt
@@ -304,40 +311,40 @@ def simulate_mujoco(
                                 raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts, world)}")
                             if on_chunk is not None:
                                 on_chunk(done, samples)
-                        if progress is not None:
-                            progress(done, n_steps)
-            else:
-                for a, b, g in segments:
-                    ctrl.graph = g
-                    gidx[a:b] = g
-                    for k in range(a, b):
-                        mujoco.mj_step(m, d)
-                        if ctrl.interrupted or pressed():
-                            raise KeyboardInterrupt
-                        why = _divergence_reason(ctrl, d, limit)
-                        if why is not None:
-                            raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(why, texts, world)}")
-                        qpos[k + 1], qvel[k + 1] = d.qpos, d.qvel
-                        done = k + 1
-                    if on_chunk is not None:
-                        on_chunk(done, samples)
+                            continue
+                        for kk in range(k, k + n):
+                            ctrl.begin_step(kk)
+                            mujoco.mj_step(m, d)
+                            if ctrl.interrupted or pressed():
+                                raise KeyboardInterrupt
+                            why = _divergence_reason(ctrl, d, limit)
+                            if why is not None:
+                                raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(why, texts, world)}")
+                            qpos[kk + 1], qvel[kk + 1], act[kk + 1] = d.qpos, d.qvel, d.act
+                            done = kk + 1
+                        k += n
+                        if on_chunk is not None:
+                            on_chunk(done, samples)
                     if progress is not None:
                         progress(done, n_steps)
-        except Divergence as e:
-            status, message = "diverged", str(e)
-        except KeyboardInterrupt:
-            status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
+            except Divergence as e:
+                status, message = "diverged", str(e)
+            except KeyboardInterrupt:
+                status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
+            gidx[done] = graph_at_step(scenario.schedule, done, dt)  # the step that would come next
+            if records.recorded <= done:  # what the controller would apply from the last sample on
+                _evaluate_last_sample(ctrl, world, done, gidx[done], qpos[done], qvel[done], act[done], dt)
     for text in texts:  # warnings that did not stop the run (e.g. a full contact buffer)
+        text = in_arm_numbering(text, world)
         if text not in message:
-            warnings.warn(f"MuJoCo: {in_arm_numbering(text, world)}", RuntimeWarning, stacklevel=2)
+            warnings.warn(f"MuJoCo: {text}", RuntimeWarning, stacklevel=2)
     n = done + 1
-    gidx[done] = graph_at_step(scenario.schedule, done, dt)  # the step that would come next
     rows: slice | np.ndarray = slice(0, n)
     try:
-        traj = _trajectory(world, ctrl, scenario, laplacians, qpos[rows], qvel[rows], gidx[rows], dt)
+        traj = _trajectory(world, scenario, plan, records, rows, qpos, qvel, act, gidx, dt)
     except MemoryError as e:  # the stepping is done: keep what the summary needs, the first and last samples
         rows = ends = np.unique([0, n - 1])
-        traj = _trajectory(world, ctrl, scenario, laplacians, qpos[ends], qvel[ends], gidx[ends], dt, times=ends * dt)
+        traj = _trajectory(world, scenario, plan, records, ends, qpos, qvel, act, gidx, dt)
         traj.extra["steps"] = n - 1
         traj.extra["out_of_memory"] = (
             f"out of memory assembling the results of {n - 1:,} steps ({' '.join(str(e).split()) or 'MemoryError'}); "
@@ -345,21 +352,44 @@ def simulate_mujoco(
         )
     if status != "completed":
         traj = traj.truncated(len(traj.times), status=status, message=message)
-    traj.extra["world"] = world
-    traj.extra["qpos"] = qpos[rows]
-    traj.extra["controller"] = kind
+    traj.extra.update(
+        world=world,
+        qpos=qpos[rows],
+        controller=kind,
+        peak_torque=ctrl.peak_applied,
+        messages_sent=ctrl.messages_sent,
+        messages_lost=ctrl.messages_lost,
+    )
     return traj, warning_counts(d)
 
 
-def _trajectory(world, ctrl, scenario, laplacians, qpos, qvel, gidx, dt, *, times=None) -> Trajectory:
-    """States, inputs and torques at the samples (at ``times``, default ``k dt``), computed with
-    the controller's own functions."""
+def _evaluate_last_sample(ctrl, world: ArmsWorld, k: int, graph: int, qpos, qvel, act, dt: float) -> None:
+    """One forward pass at the last recorded state, so the controller records its row ``k``."""
+    m, d = world.model, world.data
+    d.qpos[:], d.qvel[:], d.act[:] = qpos, qvel, act
+    d.time = k * dt
+    ctrl.graph = graph
+    ctrl.prepare(k, k + 1)
+    ctrl.begin_step(k)
+    with np.errstate(all="ignore"):
+        mujoco.mj_forward(m, d)
+
+
+def _trajectory(world, scenario, plan, records, rows, qpos, qvel, act, gidx, dt) -> Trajectory:
+    """The samples ``rows`` (a slice, or sample indices): true joints and states, the estimates, and
+    what the controller recorded."""
+    qpos, qvel, act, gidx = qpos[rows], qvel[rows], act[rows], gidx[rows]
     cols = (qpos[:, world.link_qpos], qvel[:, world.link_dof], qpos[:, world.rotor_qpos], qvel[:, world.rotor_dof])
-    p = scenario.params
-    x = state_from_joints(*cols, p)
-    # The protocol for all samples of one graph at once; sparse L: O(edges) per sample.
-    sparse_laps = [sparse.csr_matrix(L) for L in laplacians]
-    u = apply_by_graph(lambda xs, L: state_feedback(xs, L, ctrl.K1, ctrl.K2), gidx, sparse_laps, x)
-    tau = linearising_torque(*cols, u, p)
-    times = np.arange(len(qpos)) * dt if times is None else np.asarray(times, float)
-    return Trajectory(times, x, u, gidx, joints=np.stack(cols, axis=-1), torques=tau)
+    x = state_from_joints(*cols, plan.nominal)
+    est = act[:, world.observer_act[:, None] + np.arange(4)] if plan.observer else None
+    measured = None if scenario.sensing.ideal else records.measured[rows].copy()
+    return Trajectory(
+        np.arange(len(records.u))[rows] * dt,
+        x,
+        records.u[rows].copy(),
+        gidx,
+        estimates=est,
+        joints=np.stack(cols, axis=-1),
+        torques=records.torque[rows].copy(),
+        measured=measured,
+    )

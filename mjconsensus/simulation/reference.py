@@ -7,9 +7,16 @@ functions themselves by applying them to unit vectors, so the reference runs the
 protocol code as the MuJoCo controller. Discrete time runs the recurrence.
 
 Example 1's robots are feedback-linearised: their ``x`` obeys the linear chain exactly and
-is mapped back to joints with :func:`~mjconsensus.robot.joints_from_state`.
-:func:`simulate_robot_ode` instead integrates the nonlinear equations of motion with the
-torque law (DOP853, restarted at every switch) as an independent check.
+is mapped back to joints with :func:`~mjconsensus.robot.joints_from_state` (each arm with its
+own parameters when they differ). :func:`simulate_robot_ode` instead integrates the nonlinear
+equations of motion with the torque law (DOP853, restarted at every switch) as an independent
+check.
+
+Arms with observers (``[sensing] measure = "link_angle"``) are no longer linear in any
+coordinates (the torque is computed from the estimate), so :func:`simulate_robot_observers`
+integrates the arms' equations of motion and every observer as one ODE, DOP853 at tight
+tolerances, restarted at every switching instant, sampled every ``dt`` by its dense output.
+Every other effect of docs/robots.md is refused (:func:`~mjconsensus.scenarios.robot_effects.reference_refusal`).
 """
 
 from __future__ import annotations
@@ -22,7 +29,8 @@ import numpy as np
 from scipy.linalg import expm
 
 from mjconsensus._util.signals import ctrl_c_flag
-from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
+from mjconsensus.scenarios.robot_effects import reference_refusal
+from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
 from mjconsensus.simulation.trajectory import Trajectory
 from mjconsensus.theory.gains import chain_matrices
 from mjconsensus.theory.protocols import (
@@ -48,6 +56,7 @@ __all__ = [
     "simulate_linear",
     "simulate",
     "simulate_robot_ode",
+    "simulate_robot_observers",
     "n_steps_for",
 ]
 
@@ -60,7 +69,9 @@ def closed_loop_matrix(rhs: Callable[[np.ndarray, np.ndarray], np.ndarray], dim:
     return np.column_stack([rhs(e, L) for e in np.eye(dim)])
 
 
-def simulate_linear(rhs, v0: np.ndarray, schedule: Schedule, n_steps: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def simulate_linear(
+    rhs: Callable[[np.ndarray, np.ndarray], np.ndarray], v0: np.ndarray, schedule: Schedule, n_steps: int, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Samples ``v(k dt)``, ``k = 0..n_steps``, of ``dv/dt = rhs(v, L_sigma(t))``.
 
     Returns ``(values (n_steps + 1, dim), graph_index (n_steps + 1,))``; after Ctrl-C, the
@@ -110,7 +121,12 @@ def simulate_chain_states(gains, schedule, x0, n_steps, dt):
 
 
 def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
-    p = sc.params
+    refusal = reference_refusal(sc)
+    if refusal is not None:
+        raise refusal
+    if sc.observer:
+        return simulate_robot_observers(sc, n_steps)
+    p = sc.arm_params
     q0 = np.asarray(sc.q0, float)
     x0 = state_from_joints(q0[:, 0], q0[:, 1], q0[:, 2], q0[:, 3], p)
     states, u, gidx = simulate_chain_states(sc.gains, sc.schedule, x0, n_steps, sc.dt)
@@ -118,9 +134,14 @@ def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
     q1, dq1, q2, dq2 = np.moveaxis(joints, -1, 0)
     tau = linearising_torque(q1, dq1, q2, dq2, u, p)
     tr = Trajectory(np.arange(len(states)) * sc.dt, states, u, gidx, joints=joints, torques=tau)
-    # Stop at the first sample that asks for more. MuJoCo also sees the torques of its RK4
-    # stages between samples, so it can stop one step earlier.
-    if sc.torque_limit is not None:
+    return _stop_at_torque_limit(sc, tr)
+
+
+def _stop_at_torque_limit(sc: RobotScenario, tr: Trajectory) -> Trajectory:
+    """Stop at the first sample that asks for more. MuJoCo also sees the torques of its RK4
+    stages between samples, so it can stop one step earlier."""
+    tau = tr.torques
+    if sc.torque_limit is not None and tau is not None:
         k = _first_bad_sample(tr, (tau,), sc.torque_limit)
         if k is not None:
             tr = tr.truncated(
@@ -130,6 +151,82 @@ def _simulate_robot(sc: RobotScenario, n_steps: int) -> Trajectory:
                 + torque_limit_reason(np.abs(tau[k]).max(), sc.torque_limit),
             )
     return tr
+
+
+def simulate_robot_observers(
+    sc: RobotScenario, n_steps: int, *, rtol: float = 1e-12, atol: float = 1e-12
+) -> Trajectory:
+    """Arms with link-angle observers: the equations of motion and every observer as one ODE.
+
+    State: the joints ``(q1, dq1, q2, dq2)`` and the estimates ``s_i`` of all arms. Each arm's
+    torque is :func:`~mjconsensus.theory.robot.linearising_torque` at the joints recovered from
+    its estimate (:func:`~mjconsensus.theory.robot.joints_from_state`) for the protocol ``u_i``
+    on the estimates, and ``ds_i/dt`` is eq. (observerprotocol) with ``y_i = q1_i``
+    (:func:`~mjconsensus.theory.protocols.observer_feedback`, as the MuJoCo controllers use it).
+    The estimates start at ``sc.s0``, else at ``(q1_i(0), 0, 0, 0)``. DOP853 at ``rtol``,
+    ``atol``, one solve per constant-graph interval, sampled at every step ``k dt`` by the
+    solver's dense output. Ctrl-C stops it between intervals (the samples so far are kept).
+    """
+    from scipy.integrate import solve_ivp  # only this engine needs it; keep it off the import of every run
+
+    p = sc.arm_params
+    N, dt = sc.n_agents, sc.dt
+    A, B = chain_matrices(4)
+    B, C = B.ravel(), np.eye(4)[0]
+    if sc.K3 is None:
+        raise ValueError("simulate_robot_observers: the scenario runs no observer (K3 is None)")
+    K1, K2, K3 = sc.gains.K1, sc.gains.K2, np.ravel(sc.K3)
+    laps = sc.schedule.laplacians()
+    q0 = np.asarray(sc.q0, float)
+    if sc.s0 is not None:
+        s0 = np.asarray(sc.s0, float)
+    else:
+        s0 = np.zeros((N, 4))
+        s0[:, 0] = q0[:, 0]
+
+    def protocol(s, y, L):
+        u, ds = observer_feedback(s, y, L, K1, K2, K3, A, B, C)
+        q1, dq1, q2, dq2 = np.moveaxis(joints_from_state(s, p), -1, 0)
+        return u, ds, linearising_torque(q1, dq1, q2, dq2, u, p)
+
+    def rhs(_t, v, L):
+        q1, dq1, q2, dq2 = v[: 4 * N].reshape(4, N)
+        _, ds, tau = protocol(v[4 * N :].reshape(N, 4), q1, L)
+        ddq1, ddq2 = joint_accelerations(q1, dq1, q2, dq2, tau, p)
+        return np.concatenate([dq1, ddq1, dq2, ddq2, ds.ravel()])
+
+    out = np.empty((n_steps + 1, 8 * N))
+    out[0] = np.concatenate([q0.T.ravel(), s0.ravel()])
+    gidx = np.empty(n_steps + 1, dtype=int)
+    done, status, message = 0, "completed", ""
+    with ctrl_c_flag() as pressed:
+        for a, b, g in step_segments(sc.schedule, n_steps, dt):
+            if pressed():
+                break
+            gidx[a:b] = g
+            t_eval = np.arange(a + 1, b + 1) * dt
+            sol = solve_ivp(rhs, (a * dt, b * dt), out[a], "DOP853", t_eval, rtol=rtol, atol=atol, args=(laps[g],))
+            got = sol.y.shape[1]
+            out[a + 1 : a + 1 + got] = sol.y.T
+            done = a + got
+            if not sol.success or got < b - a or not np.all(np.isfinite(sol.y)):
+                status, message = (
+                    "diverged",
+                    f"diverged at t = {done * dt:.6g} s: the ODE solver stopped ({sol.message})",
+                )
+                break
+    gidx[done] = graph_at_step(sc.schedule, done, dt)
+    n = done + 1
+    q = out[:n, : 4 * N].reshape(n, 4, N)
+    est = out[:n, 4 * N :].reshape(n, N, 4)
+    joints = np.moveaxis(q, 1, 2)
+    states = state_from_joints(q[:, 0], q[:, 1], q[:, 2], q[:, 3], p)
+    u = apply_by_graph(lambda s, y, L: protocol(s, y, L)[0], gidx[:n], laps, est, q[:, 0])
+    tau = apply_by_graph(lambda s, y, L: protocol(s, y, L)[2], gidx[:n], laps, est, q[:, 0])
+    tr = Trajectory(np.arange(n) * dt, states, u, gidx[:n], estimates=est, joints=joints, torques=tau)
+    if status != "completed":
+        tr = tr.truncated(n, status=status, message=message)
+    return _stop_at_torque_limit(sc, tr)
 
 
 def _simulate_chain(sc: ChainScenario, n_steps: int) -> Trajectory:
@@ -204,28 +301,28 @@ def _simulate_discrete(sc: DiscreteScenario, n_steps: int) -> Trajectory:
     return Trajectory(np.arange(n, dtype=float), states[:n], u_all[:n], gidx[:n], estimates=est[:n], discrete=True)
 
 
-def simulate(scenario, *, duration: float | None = None, dt: float | None = None) -> Trajectory:
+def simulate(scenario: Scenario, *, duration: float | None = None, dt: float | None = None) -> Trajectory:
     """Reference trajectory of any named scenario, sampled every ``dt``.
 
     Ctrl-C stops it: the samples computed so far come back with ``status="interrupted"``.
     """
     duration = scenario.duration if duration is None else duration
-    runner: Callable[[Any, int], Trajectory]
+    runners: dict[type, Callable[[Any, int], Trajectory]] = {
+        DiscreteScenario: _simulate_discrete,
+        RobotScenario: _simulate_robot,
+        ChainScenario: _simulate_chain,
+        LTIScenario: _simulate_lti,
+    }
+    if type(scenario) not in runners:
+        raise TypeError(f"unknown scenario type {type(scenario).__name__}")
+    runner = runners[type(scenario)]
     if isinstance(scenario, DiscreteScenario):
-        n, runner = n_steps_for(duration, 1), _simulate_discrete
+        n = n_steps_for(duration, 1)
     else:
         dt = scenario.dt if dt is None else dt
         if dt != scenario.dt:
             scenario = replace(scenario, dt=dt)
         n = n_steps_for(duration, dt)
-        runners: dict[type, Callable[[Any, int], Trajectory]] = {
-            RobotScenario: _simulate_robot,
-            ChainScenario: _simulate_chain,
-            LTIScenario: _simulate_lti,
-        }
-        if type(scenario) not in runners:
-            raise TypeError(f"unknown scenario type {type(scenario).__name__}")
-        runner = runners[type(scenario)]
     with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is found below, not warned about
         tr = runner(scenario, n)
     if tr.status == "completed" and len(tr.times) < n + 1:
@@ -281,7 +378,9 @@ def cut_at_blow_up(tr: Trajectory, bound: float = MAX_VALUE) -> Trajectory:
     return tr.truncated(keep, status="diverged", message=f"diverged at {when}: the {what} {how}")
 
 
-def simulate_robot_ode(sc: RobotScenario, *, duration: float | None = None, rtol: float = 1e-11, atol: float = 1e-11):
+def simulate_robot_ode(
+    sc: RobotScenario, *, duration: float | None = None, rtol: float = 1e-11, atol: float = 1e-11
+) -> tuple[np.ndarray, np.ndarray]:
     """Nonlinear equations of motion under the torque law, DOP853 restarted at every switch.
 
     Returns ``(switch_times (K+1,), joints at those times (K+1, N, 4))``.
@@ -289,7 +388,7 @@ def simulate_robot_ode(sc: RobotScenario, *, duration: float | None = None, rtol
     from scipy.integrate import solve_ivp  # only this check needs it; keep it off the import of every run
 
     duration = sc.duration if duration is None else duration
-    p = sc.params
+    p = sc.arm_params
     K1, K2 = sc.gains.K1, sc.gains.K2
     laps = sc.schedule.laplacians()
     N = sc.n_agents

@@ -7,10 +7,14 @@ from mjconsensus.studies.bench import TARGET_MIN_DURATION_S, TARGETS, _judge, fo
 
 
 def test_a_short_bench_reports_ratios_without_judging_them(capsys):
-    res = run_bench(duration=0.2, repeat=1, arms=(5,), arms_duration=0.2)
+    res = run_bench(duration=0.2, repeat=1, arms=(5,), arms_duration=0.2, realistic=(5,))
     targets = res["targets"]
-    # no 1000-arm row ran; the live row streamed to a real local gRPC server
-    assert set(targets) == {"example1_controlled", "example1_controlled_recording", "example1_controlled_live"}
+    assert set(targets) == {  # no 1000-arm row ran; the live row streamed to a real local gRPC server
+        "example1_controlled",
+        "example1_controlled_recording",
+        "example1_controlled_live",
+        "realistic_n5_controlled",
+    }
     live = res["example1"]["rows"]["controlled_live"]
     assert live.get("status") is None and live["us_per_step"] > 0, live  # measured, not unavailable or failed
     assert "controlled_live" in format_table(res)
@@ -36,7 +40,13 @@ def test_a_run_long_enough_is_judged():
 
 def test_the_command_prints_the_verdicts(capsys):
     assert (
-        main(["bench", "--duration", "0.1", "--repeat", "1", "--arms", "5", "--arms-duration", "0.1", "--quiet"]) == 0
+        main(
+            [
+                *("bench", "--duration", "0.1", "--repeat", "1", "--arms", "5", "--arms-duration", "0.1"),
+                *("--realistic", "5", "--quiet"),
+            ]
+        )
+        == 0
     )
     out = capsys.readouterr().out
     assert "example1_controlled" in out and "not judged" in out and "NOT met" not in out
