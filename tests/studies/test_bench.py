@@ -25,7 +25,7 @@ def test_a_short_bench_reports_ratios_without_judging_them(capsys):
             == f"the target is for runs of at least {TARGET_MIN_DURATION_S[name]:g} s; this one is 0.2 s"
         )
     table = format_table(res)
-    assert "NOT met" not in table and table.count("not judged: the target is for runs of at least 60 s") == 3
+    assert "NOT met" not in table and table.count("not judged: the target is for runs of at least 60 s") == 4
     assert res["example1"]["accuracy"]["ok"]
 
 
