@@ -170,20 +170,20 @@ def test_the_web_viewer_shows_the_recording_in_a_real_browser(served, tmp_path):
     shot = tmp_path / "viewer.png"
     colours = np.array([(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189)], float)
     counts = np.zeros(len(colours))
-    with chromium(width=1600, height=1000) as page:
-        page.goto(url, width=1600, height=1000)
+    with chromium(width=1200, height=750) as page:  # small: Chromium draws in software here
+        page.goto(url, width=1200, height=750)
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
-            time.sleep(3)
+            time.sleep(2)
             shot.write_bytes(page.screenshot())
             img = imageio.imread(shot)[..., :3].astype(float)
             dist = np.linalg.norm(img[:, :, None, :] - colours[None, None], axis=-1)
             counts = (dist < 40).sum(axis=(0, 1))
-            if counts.min() > 1500:  # every arm's colour, in lines across the plots
+            if counts.min() > 1000:  # every arm's colour, in lines across the plots
                 break
         title = page.title()
     assert title == "Rerun Viewer"
-    assert counts.min() > 1500, f"the arms' colours in the screenshot ({shot}): {counts.tolist()}"
+    assert counts.min() > 1000, f"the arms' colours in the screenshot ({shot}): {counts.tolist()}"
 
 
 def test_ctrl_c_ends_the_serving_and_the_recording_is_complete(served):
