@@ -196,3 +196,13 @@ def test_ctrl_c_ends_the_serving_and_the_recording_is_complete(served):
     idx, _ = rec.scalars("arms/arm_2/q_link")
     assert len(idx) == 3001
     assert Path(rrd).stat().st_size > 0
+
+
+def test_no_overlay_reaches_the_video_options():
+    from mjconsensus.cli.app import build_parser
+    from mjconsensus.cli.run import _output_paths
+    from mjconsensus.scenarios.examples import example1
+
+    for flags, overlay in (([], True), (["--no-overlay"], False)):
+        args = build_parser().parse_args(["run", "example1", "--video", "v.mp4", *flags])
+        assert _output_paths(args, example1()).video_overlay is overlay
