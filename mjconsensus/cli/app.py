@@ -21,13 +21,13 @@ import threading
 
 from mjconsensus._util.signals import EXIT_STATUS, signal_name
 from mjconsensus._util.streams import guarded_streams
-from mjconsensus.cli import bench, catalog, run, topology
+from mjconsensus.cli import bench, catalog, compare, run, topology
 from mjconsensus.cli.common import Parser, UsageError
 from mjconsensus.scenarios.fields import ScenarioError
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
-COMMANDS = ("run", "scenarios", "show", "topology", "bench")
+COMMANDS = ("run", "scenarios", "show", "topology", "bench", "compare")
 
 
 def version() -> str:
@@ -47,6 +47,7 @@ def build_parser() -> Parser:
     run.add_parser(sub)
     topology.add_parser(sub)
     bench.add_parser(sub)
+    compare.add_parser(sub)
     catalog.add_parsers(sub)
     return p
 

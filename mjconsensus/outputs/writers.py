@@ -18,8 +18,9 @@ from pathlib import Path
 
 from mjconsensus._util.files import write_atomic
 from mjconsensus._util.signals import stop_requests
+from mjconsensus.outputs.live import LiveRecording
 from mjconsensus.outputs.paths import OutputPaths
-from mjconsensus.outputs.scene3d import VideoFrames
+from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, VideoFrames
 from mjconsensus.outputs.summary import json_safe, summary
 from mjconsensus.simulation.runner import RunResult
 from mjconsensus.simulation.trajectory import sample_rows
@@ -34,8 +35,6 @@ __all__ = [
     "render_video",
     "SCENE_RATE_HZ",
 ]
-
-SCENE_RATE_HZ = 100.0  # 3D poses in recordings: plenty for scrubbing, a fraction of the samples
 
 
 def write_summary(result: RunResult, path: str | Path, *, data: dict | None = None) -> Path:
@@ -60,13 +59,14 @@ def write_recording(
 
     tr = result.trajectory
     world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
-    scene = None
-    if world is not None and qpos is not None:  # a MuJoCo run: its bodies' poses
-        from mjconsensus.outputs.video import scene_from_qpos
+    scene = anchors = None
+    if world is not None and qpos is not None:  # a MuJoCo run: its bodies' poses, the graph between the arms
+        from mjconsensus.outputs.video import graph_anchors, scene_from_qpos
 
         rows = sample_rows(tr.times, SCENE_RATE_HZ)
         scene = scene_from_qpos(world.model, qpos[rows], times=tr.times[rows])
-    return write_rrd(path, result.scenario, tr, scene=scene, frames=frames, max_rate_hz=max_rate_hz)
+        anchors = graph_anchors(world)
+    return write_rrd(path, result.scenario, tr, scene=scene, frames=frames, anchors=anchors, max_rate_hz=max_rate_hz)
 
 
 def write_figure(result: RunResult, path: str | Path) -> Path:
@@ -84,26 +84,51 @@ def render_video(
     *,
     fps: float = 20.0,
     size: tuple[int, int] = (640, 360),
+    overlay: bool = True,
     progress: bool | None = None,
     stop: Callable[[], bool] | None = None,
 ) -> VideoFrames:
     """Render the MuJoCo arms offscreen at ``fps`` frames per simulated second, ``size = (width, height)``.
 
+    The active graph is drawn between the arms (arrows from sender to receiver, in the sender's
+    colour) and, with ``overlay``, the time, ``sigma(t)`` and the link-angle spread in a corner.
     ``progress``: a progress bar (None: only on a terminal); ``stop() -> True`` ends rendering
     early (the frames so far come back).
     """
     from mjconsensus._util.progress import progress_hook
-    from mjconsensus.outputs.video import render_frames
+    from mjconsensus.outputs.scene3d import graph_arrows
+    from mjconsensus.outputs.video import graph_anchors, render_frames
 
     tr = result.trajectory
     world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
-    if world is None or qpos is None:
+    if world is None or qpos is None or tr.joints is None:
         raise ValueError("a video needs a run of the mujoco engine (robot arms)")
     rows = sample_rows(tr.times, fps)
     w, h = size
+    graphs = result.scenario.schedule.graphs
+    anchors = graph_anchors(world)
+    drawn = {g: graph_arrows(anchors, graphs[g].edges(one_based=False)) for g in set(tr.graph_index[rows].tolist())}
+    arrows = [drawn[g] for g in tr.graph_index[rows]]
+    text = None
+    if overlay:
+        q = tr.joints[rows, :, 0]
+        spread = q.max(axis=1) - q.min(axis=1)
+        text = [
+            [f"t = {tr.times[r]:.2f} s", f"sigma(t) = {tr.graph_index[r] + 1}", f"link-angle spread = {s:.2e} rad"]
+            for r, s in zip(rows, spread)
+        ]
     with progress_hook(len(rows), enabled=progress, desc="rendering", min_steps=50, unit="frame") as hook:
         images = render_frames(
-            world.model, qpos[rows], width=w, height=h, camera="front", fps=fps, progress=hook, stop=stop
+            world.model,
+            qpos[rows],
+            width=w,
+            height=h,
+            camera="front",
+            fps=fps,
+            progress=hook,
+            stop=stop,
+            arrows=arrows,
+            overlay=text,
         )
     return VideoFrames(tr.times[rows[: len(images)]], images, name="front")  # named after the MuJoCo camera
 
@@ -114,12 +139,14 @@ def write_video(
     *,
     fps: float = 20.0,
     size: tuple[int, int] = (640, 360),
+    overlay: bool = True,
     frames: VideoFrames | None = None,
 ) -> Path:
-    """Write an MP4 of the MuJoCo arms (H.264); ``frames`` from :func:`render_video`, else rendered here."""
+    """Write an MP4 of the MuJoCo arms (H.264); ``frames`` from :func:`render_video`, else rendered here
+    (with the text ``overlay`` or without)."""
     from mjconsensus.outputs.video import write_mp4
 
-    frames = render_video(result, fps=fps, size=size) if frames is None else frames
+    frames = render_video(result, fps=fps, size=size, overlay=overlay) if frames is None else frames
     return write_mp4(path, frames.images, fps)
 
 
@@ -148,6 +175,8 @@ def one_line(e: BaseException) -> str:
 
 def _identity(path) -> tuple[int, int, int] | None:
     """Which file is at ``path`` now (a file put in place by a rename is a new one); None if none."""
+    if path is None:  # the live stream alone, no file
+        return None
     try:
         st = os.stat(path)
     except (OSError, ValueError):
@@ -155,7 +184,9 @@ def _identity(path) -> tuple[int, int, int] | None:
     return st.st_dev, st.st_ino, st.st_mtime_ns
 
 
-def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | None = None) -> WrittenOutputs:
+def write_outputs(
+    res: RunResult, paths: OutputPaths, *, summary_data: dict | None = None, live: LiveRecording | None = None
+) -> WrittenOutputs:
     """Write the requested outputs, each on its own: one that fails does not stop the others.
 
     Each is written whole or not at all, so a destination holds its previous content or a
@@ -167,6 +198,11 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
     once: the output being written is abandoned (its file stays as it was) and the rest are not
     written; they are listed in ``not_written``. A run that ran out of memory after stepping
     (``trajectory.extra["out_of_memory"]``) has its summary only; the other outputs fail with that reason.
+
+    ``live``: the run's live stream, which also writes ``paths.rrd`` if given: it gets the rest
+    of the run and the video frames here, in the recording's turn; it stays open (viewers of a
+    hosted server keep it) until :meth:`~mjconsensus.outputs.live.LiveRecording.close`. A
+    viewer that went away is no failure (``live.flush_problem`` says so).
     """
     written: dict[str, Path] = {}
     failed: dict[str, str] = {}
@@ -178,7 +214,14 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
 
     def video(path: Path) -> None:
         total = len(sample_rows(tr.times, paths.video_fps))
-        got = render_video(res, fps=paths.video_fps, size=paths.video_size, progress=paths.progress, stop=stop)
+        got = render_video(
+            res,
+            fps=paths.video_fps,
+            size=paths.video_size,
+            overlay=paths.video_overlay,
+            progress=paths.progress,
+            stop=stop,
+        )
         if len(got.times) < total:
             interrupted.append(
                 f"the video has the first {len(got.times)} of {total} frames (up to t = {got.times[-1]:g} s)"
@@ -194,7 +237,17 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
         ),
         "plot": lambda path: write_figure(res, path),
     }
-    wanted = [kind for kind in ORDER if getattr(paths, kind) is not None]
+    if live is not None:  # the stream has the run so far; it writes the .rrd, if one is asked for
+
+        def finish_live(path: Path | None) -> None:
+            live.finish(tr, frames=frames[0] if frames else None)
+            if live.error is not None:
+                raise RuntimeError(f"the live stream did not get the whole run: {live.error}")
+            if path is not None:
+                live.save()
+
+        writers["rrd"] = finish_live
+    wanted = [kind for kind in ORDER if getattr(paths, kind) is not None or (kind == "rrd" and live is not None)]
     kind: str | None = None
     before: tuple = (None, None)  # (kind, the file at its path before it was written)
     with stop_requests() as stop:
@@ -208,9 +261,11 @@ def write_outputs(res: RunResult, paths: OutputPaths, *, summary_data: dict | No
                     continue
                 try:
                     writers[kind](getattr(paths, kind))
-                    written[kind] = getattr(paths, kind)
+                    if getattr(paths, kind) is not None:
+                        written[kind] = getattr(paths, kind)
                 except (OSError, ValueError, RuntimeError, MemoryError) as e:
-                    failed[kind] = f"could not write the {kind} to {getattr(paths, kind)}: {one_line(e)}"
+                    where = "the live stream" if getattr(paths, kind) is None else getattr(paths, kind)
+                    failed[kind] = f"could not write the {kind} to {where}: {one_line(e)}"
         except KeyboardInterrupt:  # a second signal: the output in progress stays as it was, the rest are not written
             if (
                 kind is not None

@@ -212,6 +212,7 @@ def simulate_mujoco(
     progress: Callable[[int, int], None] | None = None,
     controller: str = "auto",
     world: ArmsWorld | None = None,
+    on_chunk: Callable[[int, Callable[[int, int], Trajectory]], None] | None = None,
 ) -> tuple[Trajectory, dict[str, int]]:
     """Run a :class:`RobotScenario` in MuJoCo (Example 1, or arms with the effects of docs/robots.md).
 
@@ -232,6 +233,12 @@ def simulate_mujoco(
     integrator and observers. ``trajectory.extra`` names the controller used
     (``"controller"``) and holds ``peak_torque`` (largest |torque| applied, every stage) and
     the network's ``messages_sent`` / ``messages_lost``.
+
+    ``on_chunk(done, samples)`` is called between chunks of steps (as ``progress`` is, and at
+    least once per dwell interval), with the steps done so far and ``samples(a, b)``, which
+    returns samples ``a..b-1`` (``b <= done``) as the final trajectory will have them (``extra``
+    holds ``world`` and their ``qpos``): a live view takes the new samples when it wants them,
+    at no cost when it does not.
     """
     duration = scenario.duration if duration is None else duration
     dt = scenario.dt if dt is None else dt
@@ -273,6 +280,12 @@ def simulate_mujoco(
     limit = scenario.torque_limit
     chunk = max(1, _CHUNK_ARM_STEPS // world.n_arms)
     done, status, message = 0, "completed", ""
+
+    def samples(a: int, b: int) -> Trajectory:
+        piece = _trajectory(world, scenario, plan, records, slice(a, b), qpos, qvel, act, gidx, dt)
+        piece.extra.update(world=world, qpos=qpos[a:b])
+        return piece
+
     with (
         control_callback(callback),
         ctrl_c_flag() as pressed,
@@ -296,6 +309,8 @@ def simulate_mujoco(
                             if code:
                                 reason = _divergence_reason(ctrl, d, limit) or STOP_REASONS[code]
                                 raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts, world)}")
+                            if on_chunk is not None:
+                                on_chunk(done, samples)
                             continue
                         for kk in range(k, k + n):
                             ctrl.begin_step(kk)
@@ -308,6 +323,8 @@ def simulate_mujoco(
                             qpos[kk + 1], qvel[kk + 1], act[kk + 1] = d.qpos, d.qvel, d.act
                             done = kk + 1
                         k += n
+                        if on_chunk is not None:
+                            on_chunk(done, samples)
                     if progress is not None:
                         progress(done, n_steps)
             except Divergence as e:

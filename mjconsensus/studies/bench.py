@@ -9,9 +9,12 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
 3. ``controlled_recording``: the same plus writing a rerun recording (if
    ``mjconsensus.recording`` is installed, else reported as unavailable), the same file
    ``mjconsensus run --rrd`` writes: time series, graph and the 3D arms.
-4. ``reference``: the exact reference simulation of the same scenario at the same ``dt``.
-5. ``scaling``: raw physics and the controlled run for N arms on a random UJQSC schedule.
-6. ``realistic``: the realistic arm of ``examples/robots/realistic_arm.toml`` (every effect of
+4. ``controlled_live``: the same run streamed live (as ``mjconsensus run --connect URL``) to
+   a ``rerun --serve-grpc`` server in another process on this machine: samples go out as
+   columns about every 0.1 s of wall time while the run goes, the rest at the end, flushed.
+5. ``reference``: the exact reference simulation of the same scenario at the same ``dt``.
+6. ``scaling``: raw physics and the controlled run for N arms on a random UJQSC schedule.
+7. ``realistic``: the realistic arm of ``examples/robots/realistic_arm.toml`` (every effect of
    docs/robots.md on: 1 kHz sampling, delays, loss, noise, quantisation, damping, friction,
    armature, saturation, mismatch), at 5 arms (Example 1) and N arms (random schedule): raw
    physics of that same model (damping, friction constraints and all) and the controlled run.
@@ -23,6 +26,7 @@ machine cancel. Model compilation is timed separately and not counted.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 import tempfile
@@ -56,6 +60,7 @@ __all__ = [
 TARGETS = {
     "example1_controlled": 1.5,
     "example1_controlled_recording": 1.7,
+    "example1_controlled_live": 1.7,
     "n1000_controlled": 1.3,
     "realistic_n5_controlled": 1.5,
     "realistic_n1000_controlled": 1.2,
@@ -66,6 +71,7 @@ TARGETS = {
 TARGET_MIN_DURATION_S = {
     "example1_controlled": 60.0,
     "example1_controlled_recording": 60.0,
+    "example1_controlled_live": 60.0,
     "n1000_controlled": 1.0,
     "realistic_n5_controlled": 60.0,
     "realistic_n1000_controlled": 1.0,
@@ -180,12 +186,47 @@ def _row(times: list[float], raw: list[float], n_steps: int, n_arms: int) -> dic
     }
 
 
+def _optional_row(times: list[float], raw: list[float], n_steps: int, n_arms: int, missing: str, error: str) -> dict:
+    """A row that may not have run: ``missing`` says why it could not (unavailable), ``error`` why it failed."""
+    if missing or error:
+        return {"status": "unavailable" if missing else "failed", "reason": missing or error}
+    return _row(times, raw, n_steps, n_arms)
+
+
 def _load_recording():
     try:
         from mjconsensus.outputs.writers import write_recording  # what `run --rrd` writes, 3D arms included
     except ImportError as e:
         return None, f"mjconsensus.recording is not available ({e})"
     return write_recording, ""
+
+
+def _live_runner(sc, n_steps: int, controller: str, world, url: str):
+    """A function that runs ``sc`` streamed live to ``url`` (what ``run --connect URL`` does)."""
+    from mjconsensus.outputs.live import LiveRecording, LiveTargets
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+
+    def sim_and_stream() -> None:
+        live = LiveRecording(sc, LiveTargets(connect=url).check(), planned_steps=n_steps, dt=sc.dt)
+        try:
+            tr, _ = simulate_mujoco(sc, controller=controller, world=world, on_chunk=live.on_chunk)
+            live.finish(tr)
+        finally:
+            live.close()
+        if live.error or live.flush_problem:
+            raise RuntimeError(live.error or live.flush_problem)
+
+    return sim_and_stream
+
+
+def _live_server():
+    """A local gRPC server for the live row, or ``(None, reason)``."""
+    try:
+        from mjconsensus.outputs.live import local_grpc_server
+
+        return local_grpc_server(), ""
+    except ImportError as e:
+        return None, f"live streaming is not available ({e})"
 
 
 def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
@@ -199,11 +240,18 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
     n_steps = reference.n_steps_for(duration, sc.dt)
     build_s, world = _timed(lambda: ArmsWorld.create(sc.params, sc.n_agents, dt=sc.dt, integrator=sc.integrator))
     write_recording, rec_reason = _load_recording()
-    raw, ctrl, rec, ref = [], [], [], []
-    rec_error = ""
+    raw, ctrl, rec, live, ref = [], [], [], [], []
+    rec_error = live_error = ""
     used = None
     traj = ref_traj = None
-    with tempfile.TemporaryDirectory(prefix="mjconsensus-bench-") as tmp:
+    server, live_reason = _live_server()
+    with tempfile.TemporaryDirectory(prefix="mjconsensus-bench-") as tmp, contextlib.ExitStack() as stack:
+        url = None
+        if server is not None:
+            try:
+                url = stack.enter_context(server)
+            except (OSError, RuntimeError) as e:
+                live_error = f"no local gRPC server: {e}"
         for r in range(repeat):
             raw.append(_raw_physics(world, sc.q0, n_steps))
             t, (traj, _) = _timed(lambda: simulate_mujoco(sc, controller=controller, world=world))
@@ -220,21 +268,22 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
                     rec.append(_timed(sim_and_record)[0])
                 except Exception as e:
                     rec_error = f"{type(e).__name__}: {e}"
+            if url is not None and not live_error:
+                try:
+                    live.append(_timed(_live_runner(sc, n_steps, controller, world, url))[0])
+                except Exception as e:
+                    live_error = f"{type(e).__name__}: {e}"
             t, ref_traj = _timed(lambda: reference.simulate(sc))
             ref.append(t)
             log(
                 f"example1 repetition {r + 1}/{repeat}: raw {raw[-1]:.3f} s, controlled {ctrl[-1]:.3f} s"
                 + (f", with recording {rec[-1]:.3f} s" if len(rec) == r + 1 else "")
+                + (f", streamed live {live[-1]:.3f} s" if len(live) == r + 1 else "")
                 + f", reference {ref[-1]:.3f} s"
             )
     rows = {"raw_physics": _row(raw, raw, n_steps, sc.n_agents), "controlled": _row(ctrl, raw, n_steps, sc.n_agents)}
-    if write_recording is None or rec_error:
-        rows["controlled_recording"] = {
-            "status": "unavailable" if write_recording is None else "failed",
-            "reason": rec_reason or rec_error,
-        }
-    else:
-        rows["controlled_recording"] = _row(rec, raw, n_steps, sc.n_agents)
+    rows["controlled_recording"] = _optional_row(rec, raw, n_steps, sc.n_agents, rec_reason, rec_error)
+    rows["controlled_live"] = _optional_row(live, raw, n_steps, sc.n_agents, live_reason, live_error)
     rows["reference"] = _row(ref, raw, n_steps, sc.n_agents)
     assert traj is not None and ref_traj is not None  # repeat >= 1
     diff = np.abs(traj.joints - ref_traj.joints)
@@ -355,6 +404,7 @@ def run_bench(
     checks = {
         "example1_controlled": ex1["rows"]["controlled"]["ratio"],
         "example1_controlled_recording": ex1["rows"]["controlled_recording"].get("ratio"),
+        "example1_controlled_live": ex1["rows"]["controlled_live"].get("ratio"),
     }
     for s in scaling:
         if s["n_arms"] == 1000:

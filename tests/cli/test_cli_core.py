@@ -3,30 +3,16 @@
 from __future__ import annotations
 
 import json
-import re
 
 import numpy as np
 import pytest
+from cli_checks import assert_one_line_error  # also imported from here by other test modules
 from linear_bounds import min_window_bruteforce
 
 from mjconsensus.cli import main
 from mjconsensus.scenarios.examples import example1, example2, example3
 from mjconsensus.simulation import reference
 from mjconsensus.simulation.trajectory import spread
-
-
-def assert_one_line_error(capsys, code, *needles):
-    """One error line; a command line argparse could not parse adds one usage line after it."""
-    out, err = capsys.readouterr()
-    assert code == 2
-    lines = err.splitlines()
-    assert err.startswith("mjconsensus: error: ") and len(lines) in (1, 2) and err.endswith("\n"), err
-    if len(lines) == 2:
-        assert re.fullmatch(r"usage: mjconsensus( \w+)? .*; see 'mjconsensus( \w+)? --help'", lines[1]), err
-    assert "Traceback" not in err + out
-    for n in needles:
-        assert n in err
-    return err
 
 
 def test_topology_json_example1(capsys):
