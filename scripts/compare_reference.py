@@ -1,10 +1,12 @@
 #!/usr/bin/env python
 """Headless, public API only: Example 1 in MuJoCo against the exact reference at several dt.
 
-Usage: python scripts/compare_reference.py [--duration S] [--dt S ...] [--json PATH]
+Usage: python scripts/compare_reference.py [--duration S] [--dt S ...] [--json PATH] [--plot FIG]
        python scripts/compare_reference.py --observer [FILE] [--duration S] [--dt S ...] [--json PATH]
 
-RK4 is fourth order: halving dt divides the largest difference by about 16.
+RK4 is fourth order: halving dt divides the largest difference by about 16. ``--plot FIG``
+also draws, with ``mjconsensus compare``, the difference per arm against time on a log scale
+for every integrator MuJoCo offers at these dt, and the largest difference against dt.
 
 ``--observer``: the output-feedback case of docs/robots.md instead (default FILE:
 examples/robots/output_feedback.toml): the arms and their link-angle observers in MuJoCo against the
@@ -106,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, help="simulated seconds (default: 60, or the observer file's)")
     ap.add_argument("--dt", type=float, nargs="+", help="steps (default: 0.004 0.002 0.001; observers 0.001 0.0005)")
     ap.add_argument("--json", help="write the rows as JSON")
+    ap.add_argument("--plot", metavar="FIG", help="draw every integrator at these dt (mjconsensus compare --plot)")
     ap.add_argument(
         "--observer",
         nargs="?",
@@ -132,6 +135,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)
+    if args.plot:
+        from mjconsensus.cli import main as command
+
+        dts = [str(r["dt"]) for r in rows]
+        return command(["compare", "--duration", str(duration), "--dt", *dts, "--plot", args.plot, "--quiet"])
     return 0
 
 

@@ -117,7 +117,8 @@ def test_every_script_runs(name, tmp_path):
         # RK4 is fourth order: halving dt divides the difference by 2^4 = 16 (between 8 and 32 here)
         assert 8 < rows[0]["max_err_q_rotor_rad"] / rows[1]["max_err_q_rotor_rad"] < 32
     if name == "make_docs_figures.py":
-        assert (tmp_path / "figs" / "example1.png").stat().st_size > 10_000
+        for fig in ("example1.png", "mujoco-vs-reference.png", "video-frame.png"):
+            assert (tmp_path / "figs" / fig).stat().st_size > 10_000, fig
     if name == "sweep_figures.py":  # 30 cases of 0.2 s on one local worker
         assert (tmp_path / "figs" / "sweeps-gains-dwell.png").stat().st_size > 10_000
         assert "| schedule.dwell | cases | agreed |" in done.stdout

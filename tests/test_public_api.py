@@ -135,10 +135,7 @@ def test_summary_is_the_json_the_command_writes(tmp_path, capsys):
 # Modules whose public functions still lack some type hints; being reworked by the open issues on
 # the robots (10), sweeps (11), outputs (12) and live viewing (13). Remove a module from this set
 # once its functions are typed: the test below then keeps it so.
-NOT_YET_TYPED = {
-    "mjconsensus.outputs.figures",
-    "mjconsensus.outputs.video",
-}
+NOT_YET_TYPED: set[str] = set()
 
 
 def _public_functions():

@@ -21,13 +21,13 @@ import threading
 
 from mjconsensus._util.signals import EXIT_STATUS, signal_name
 from mjconsensus._util.streams import guarded_streams
-from mjconsensus.cli import bench, catalog, run, sweep, topology
+from mjconsensus.cli import bench, catalog, compare, run, sweep, topology
 from mjconsensus.cli.common import Parser, UsageError
 from mjconsensus.scenarios.fields import ScenarioError
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
-COMMANDS = ("run", "scenarios", "show", "topology", "bench", "sweep", "sweep-report")
+COMMANDS = ("run", "scenarios", "show", "topology", "bench", "compare", "sweep", "sweep-report")
 
 
 def version() -> str:
@@ -47,6 +47,7 @@ def build_parser() -> Parser:
     run.add_parser(sub)
     topology.add_parser(sub)
     bench.add_parser(sub)
+    compare.add_parser(sub)
     sweep.add_parsers(sub)
     catalog.add_parsers(sub)
     return p

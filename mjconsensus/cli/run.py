@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from mjconsensus.cli.common import UsageError, load_scenario, output_path, positive_float
+from mjconsensus.outputs.live import DEFAULT_SPAWN_PORT, DEFAULT_WEB_PORT
 from mjconsensus.scenarios.fields import OUTPUT_KEYS  # the output options, and the keys of a file's [outputs]
 
 __all__ = ["add_parser", "cmd_run"]
@@ -43,10 +44,40 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="HZ",
         help="record at most HZ samples per simulated second (default: every sample)",
     )
+    live = r.add_argument_group("watching the run as it goes (rerun viewer; each combines with --rrd)")
+    live.add_argument(
+        "--spawn",
+        nargs="?",
+        const=DEFAULT_SPAWN_PORT,
+        type=_port,
+        metavar="PORT",
+        help=f"start rerun's desktop viewer listening on PORT (default {DEFAULT_SPAWN_PORT}; a viewer already "
+        "there is used) and stream the run into it",
+    )
+    live.add_argument(
+        "--connect",
+        metavar="URL",
+        help="stream the run to a rerun viewer or gRPC server already running, e.g. one started with "
+        "'rerun --serve-web' on another machine: rerun+http://HOST:9876/proxy",
+    )
+    live.add_argument(
+        "--serve-web",
+        nargs="?",
+        const=0,
+        type=_port,
+        metavar="PORT",
+        help=f"host rerun's web viewer on PORT (default {DEFAULT_WEB_PORT}, or a free port) and a gRPC server, "
+        "print the URL, stream the run, and keep serving after it until Ctrl-C",
+    )
     r.add_argument("--plot", type=output_path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
     r.add_argument("--video", type=output_path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
     r.add_argument(
         "--video-fps", type=positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)"
+    )
+    r.add_argument(
+        "--no-overlay",
+        action="store_true",
+        help="video without its text overlay (time, sigma(t), link-angle spread); the graph's arrows stay",
     )
     # --- the scenario file's [outputs], switched off from the command line ---
     r.add_argument(
@@ -67,6 +98,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "falling back to Python if it cannot be built (auto, the default)",
     )
     r.set_defaults(handler=cmd_run)
+
+
+def _port(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number 1..65535, got {text!r}") from None
+    if not 1 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port number 1..65535, got {text!r}")
+    return v
 
 
 def _file_outputs(args, sc) -> dict[str, Path]:
@@ -96,6 +137,7 @@ def _output_paths(args, sc):
         video=pick("video", "video"),
         rrd_max_rate_hz=args.rrd_max_rate,
         video_fps=args.video_fps,
+        video_overlay=not args.no_overlay,
         progress=False if args.no_progress else None,
     )
 
@@ -114,11 +156,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, stop) -> int:
-    from mjconsensus._util.progress import progress_hook
-    from mjconsensus.outputs.summary import summary
-    from mjconsensus.outputs.writers import write_outputs
     from mjconsensus.scenarios.loader import scenario_file
-    from mjconsensus.simulation.runner import default_engine, run
+    from mjconsensus.simulation.runner import default_engine
     from mjconsensus.theory.schedules import n_steps
 
     # --duration/--dt go through the loader, so they are validated like the file's values.
@@ -137,6 +176,7 @@ def _run(args: argparse.Namespace, stop) -> int:
             f"the scenario file's [outputs] video ({paths.video}) renders the MuJoCo arms; this run is on the "
             f"{engine} engine (--no-video or --no-outputs skips the file's outputs)"
         )
+    targets = _live_targets(args)
     try:
         if engine == "mujoco":
             from mjconsensus._util.gl import check_gl_choice
@@ -144,6 +184,7 @@ def _run(args: argparse.Namespace, stop) -> int:
             check_gl_choice()
         paths.check_options(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt)
         _check_memory(sc, engine, paths)
+        targets = targets.check()  # the viewer or server is there, the ports are free
         paths.check_files(inputs=(scenario_file(args.scenario),))
     except ValueError as e:
         raise UsageError(str(e)) from None
@@ -151,6 +192,21 @@ def _run(args: argparse.Namespace, stop) -> int:
         print(f"mjconsensus: stopped by {stop.name} before the run started; nothing was written", file=sys.stderr)
         return stop.exit_status
     total = n_steps(sc.duration, sc.dt)
+    live = _open_live(targets, sc, paths, total)  # before the run: a viewer shows it from the start
+    try:
+        return _run_live(args, stop, sc, engine, paths, total, live)
+    finally:
+        if live is not None:
+            live.close()  # a problem a viewer had was said above
+
+
+def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int, live) -> int:
+    """The run and its outputs (and its live stream, if ``live``); the exit status."""
+    from mjconsensus._util.progress import progress_hook
+    from mjconsensus.outputs.summary import summary
+    from mjconsensus.outputs.writers import write_outputs
+    from mjconsensus.simulation.runner import run
+
     unavailable: tuple[type[BaseException], ...] = ()
     if engine == "mujoco":
         from mjconsensus.simulation.native import NativeUnavailable
@@ -160,6 +216,8 @@ def _run(args: argparse.Namespace, stop) -> int:
         with progress_hook(total, enabled=False if args.no_progress else None) as hook:
             try:
                 options: dict[str, Any] = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
+                if live is not None and engine == "mujoco":
+                    options["on_chunk"] = live.on_chunk
                 res = run(sc, engine=engine, progress=hook, **options)
             except ValueError as e:
                 raise UsageError(str(e)) from None
@@ -179,7 +237,9 @@ def _run(args: argparse.Namespace, stop) -> int:
         print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to {reached}", file=sys.stderr)
     if "out_of_memory" in res.trajectory.extra:
         print(f"mjconsensus: error: {res.trajectory.extra['out_of_memory']}", file=sys.stderr)
-    out = write_outputs(res, paths, summary_data=s)
+    out = write_outputs(res, paths, summary_data=s, live=live)
+    if live is not None and live.flush_problem is not None:  # a viewer closed: the run and the files are whole
+        print(f"mjconsensus: warning: a viewer did not take the whole run: {live.flush_problem}", file=sys.stderr)
     for kind, path in out.written.items():
         print(f"{kind} written to {path}")
     for message in out.failed.values():
@@ -188,7 +248,61 @@ def _run(args: argparse.Namespace, stop) -> int:
         print(f"mjconsensus: {_stopped_message(stop, res, out, reached)}", file=sys.stderr)
         return stop.exit_status
     code = {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
-    return 1 if (out.failed or "out_of_memory" in res.trajectory.extra) and code == 0 else code
+    code = 1 if (out.failed or "out_of_memory" in res.trajectory.extra) and code == 0 else code
+    if live is not None and "web" in live.urls:
+        _serve_until_stopped(live.urls["web"], stop)  # Ctrl-C ends the serving: the run's own status
+    return code
+
+
+def _live_targets(args):
+    from mjconsensus.outputs.live import LiveTargets
+
+    return LiveTargets(
+        spawn=args.spawn is not None,
+        spawn_port=args.spawn or DEFAULT_SPAWN_PORT,
+        connect=args.connect,
+        serve_web=args.serve_web is not None,
+        web_port=args.serve_web or None,
+    )
+
+
+def _open_live(targets, sc, paths, total: int):
+    """The run's live stream (which also writes the .rrd), or None when no viewer was asked for."""
+    from mjconsensus.outputs.live import LiveRecording
+
+    if not targets.any:
+        return None
+    try:
+        live = LiveRecording(
+            sc,
+            targets,
+            rrd=paths.rrd,
+            planned_steps=total,
+            dt=sc.dt,
+            max_rate_hz=paths.rrd_max_rate_hz,
+            camera="front" if paths.video is not None else None,
+        )
+    except (ValueError, RuntimeError) as e:  # RuntimeError: rerun could not listen on a port
+        raise UsageError(" ".join(str(e).split())) from None
+    for kind, label in (("spawn", "streaming to the rerun viewer at"), ("connect", "streaming to")):
+        if kind in live.urls:
+            print(f"{label} {live.urls[kind]}", flush=True)
+    if "web" in live.urls:
+        print(f"web viewer: {live.urls['web']}", flush=True)
+        print(
+            "  (from another machine: put this machine's name for localhost, or forward "
+            f"ports {targets.web_port} and {targets.grpc_port} with ssh -L)",
+            flush=True,
+        )
+    return live
+
+
+def _serve_until_stopped(url: str, stop) -> None:
+    import time
+
+    print(f"serving the recording at {url} until Ctrl-C", flush=True)
+    while not stop():
+        time.sleep(0.1)
 
 
 def _stopped_message(stop, res, out, reached: str) -> str:

@@ -219,6 +219,7 @@ def simulate_mujoco(
     progress: Callable[[int, int], None] | None = None,
     controller: str = "auto",
     world: ArmsWorld | None = None,
+    on_chunk: Callable[[int, Callable[[int, int], Trajectory]], None] | None = None,
 ) -> tuple[Trajectory, dict[str, int]]:
     """Run a :class:`RobotScenario` in MuJoCo (Example 1, or arms with the effects of docs/robots.md).
 
@@ -242,6 +243,12 @@ def simulate_mujoco(
     (largest |torque| applied, every stage), the network's ``messages_sent`` /
     ``messages_lost`` and ``stepping_s`` (the seconds of the stepping loop; the rest is set-up
     and the trajectory).
+
+    ``on_chunk(done, samples)`` is called between chunks of steps (as ``progress`` is, and at
+    least once per dwell interval), with the steps done so far and ``samples(a, b)``, which
+    returns samples ``a..b-1`` (``b <= done``) as the final trajectory will have them (``extra``
+    holds ``world`` and their ``qpos``): a live view takes the new samples when it wants them,
+    at no cost when it does not.
     """
     duration = scenario.duration if duration is None else duration
     dt = scenario.dt if dt is None else dt
@@ -282,6 +289,12 @@ def simulate_mujoco(
     limit = scenario.torque_limit
     chunk = max(1, _CHUNK_ARM_STEPS // world.n_arms)
     done, status, message = 0, "completed", ""
+
+    def samples(a: int, b: int) -> Trajectory:
+        piece = _trajectory(world, scenario, plan, records, slice(a, b), qpos, qvel, act, gidx, dt)
+        piece.extra.update(world=world, qpos=qpos[a:b])
+        return piece
+
     with (
         control_callback(callback),
         ctrl_c_flag() as pressed,
@@ -306,6 +319,8 @@ def simulate_mujoco(
                             if code:
                                 reason = _divergence_reason(ctrl, d, limit) or STOP_REASONS[code]
                                 raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts, world)}")
+                            if on_chunk is not None:
+                                on_chunk(done, samples)
                             continue
                         for kk in range(k, k + n):
                             ctrl.begin_step(kk)
@@ -318,6 +333,8 @@ def simulate_mujoco(
                             qpos[kk + 1], qvel[kk + 1], act[kk + 1] = d.qpos, d.qvel, d.act
                             done = kk + 1
                         k += n
+                        if on_chunk is not None:
+                            on_chunk(done, samples)
                     if progress is not None:
                         progress(done, n_steps)
             except Divergence as e:

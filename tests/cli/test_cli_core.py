@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from cli_checks import assert_one_line_error
+from cli_checks import assert_one_line_error  # also imported from here by other test modules
 from linear_bounds import min_window_bruteforce
 
 from mjconsensus.cli import main

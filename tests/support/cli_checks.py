@@ -1,4 +1,4 @@
-"""What every refusal on the command line looks like: exit status 2, one error line, no traceback."""
+"""What every command-line test checks of a refusal: exit status 2, one error line, no traceback."""
 
 from __future__ import annotations
 
