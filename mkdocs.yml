@@ -18,6 +18,7 @@ nav:
   - "Robots: sensors, observers, networks, physics": robots.md
   - How we read the paper: paper.md
   - Performance: performance.md
+  - Sweeps: sweeps.md
   - Errors, signals and outputs: promises.md
   - Tests: testing.md
   - Architecture: architecture.md

@@ -86,6 +86,18 @@ SCRIPT_ARGS = {
         "--quiet",
     ],
     "robot_effects.py": ["--duration", "0.05", "--out", "figs", "--json", "effects.json"],
+    "sweep_figures.py": [
+        "--only",
+        "gains_dwell",
+        "--duration",
+        "0.2",
+        "--workers",
+        "1",
+        "--out-dir",
+        "out",
+        "--docs",
+        "figs",
+    ],
 }
 
 
@@ -107,6 +119,9 @@ def test_every_script_runs(name, tmp_path):
     if name == "make_docs_figures.py":
         for fig in ("example1.png", "mujoco-vs-reference.png", "video-frame.png"):
             assert (tmp_path / "figs" / fig).stat().st_size > 10_000, fig
+    if name == "sweep_figures.py":  # 30 cases of 0.2 s on one local worker
+        assert (tmp_path / "figs" / "sweeps-gains-dwell.png").stat().st_size > 10_000
+        assert "| schedule.dwell | cases | agreed |" in done.stdout
     if name == "robot_effects.py":
         rows = json.loads((tmp_path / "effects.json").read_text())
         assert len(rows) == 1 + 11 + 3 + 5  # ideal, each effect alone, the shipped files, five observer speeds

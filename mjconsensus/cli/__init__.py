@@ -1,4 +1,5 @@
-"""The command line, the top layer: ``mjconsensus run | scenarios | show | topology | bench | compare``."""
+"""The command line, the top layer: ``mjconsensus run | scenarios | show | topology | bench | compare``,
+``sweep | sweep-report``."""
 
 from mjconsensus.cli.app import main
 

@@ -21,13 +21,13 @@ import threading
 
 from mjconsensus._util.signals import EXIT_STATUS, signal_name
 from mjconsensus._util.streams import guarded_streams
-from mjconsensus.cli import bench, catalog, compare, run, topology
+from mjconsensus.cli import bench, catalog, compare, run, sweep, topology
 from mjconsensus.cli.common import Parser, UsageError
 from mjconsensus.scenarios.fields import ScenarioError
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
-COMMANDS = ("run", "scenarios", "show", "topology", "bench", "compare")
+COMMANDS = ("run", "scenarios", "show", "topology", "bench", "compare", "sweep", "sweep-report")
 
 
 def version() -> str:
@@ -48,6 +48,7 @@ def build_parser() -> Parser:
     topology.add_parser(sub)
     bench.add_parser(sub)
     compare.add_parser(sub)
+    sweep.add_parsers(sub)
     catalog.add_parsers(sub)
     return p
 

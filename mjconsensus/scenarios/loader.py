@@ -17,7 +17,7 @@ import copy
 import difflib
 import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import replace
 from importlib import resources
 from pathlib import Path
@@ -73,6 +73,8 @@ __all__ = [
     "resolve",
     "load",
     "from_document",
+    "with_overrides",
+    "read_input",
     "dumps",
 ]
 
@@ -228,6 +230,15 @@ def _from_document(doc, file, default_name, allow_unproven, overrides, options) 
 _PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")
 
 
+def with_overrides(doc: dict, overrides: Mapping[str, Any], *, file: str = "<scenario>") -> dict:
+    """A copy of the parsed document ``doc`` with ``overrides`` (dotted field names) set, unvalidated."""
+    doc = copy.deepcopy(doc)
+    for key, value in overrides.items():
+        if value is not None:
+            _set_field(doc, key, value, file)
+    return doc
+
+
 def _set_field(doc: Any, key: str, value: Any, file: str) -> None:
     """Set the field ``key`` (dotted, with ``[k]`` for the k-th entry of a list of tables, from 0:
     ``"graphs[1].edges"``) of ``doc`` to ``value``; missing tables are created."""
@@ -315,44 +326,52 @@ _BOMS = {
 }
 
 
-def _decode(data: bytes, file: str) -> str:
+def _decode(data: bytes, file: str, kind: str, error: Callable[..., Exception]) -> str:
     """UTF-8 text, with or without a byte-order mark; UTF-16/32 and other encodings are named."""
     for bom, name in _BOMS.items():
         if data.startswith(bom):
-            raise ScenarioError(
-                f"the file is {name} (it starts with a {name} byte-order mark); scenario files are UTF-8", file=file
+            raise error(
+                f"the file is {name} (it starts with a {name} byte-order mark); {kind} files are UTF-8", file=file
             )
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
-        raise ScenarioError(
-            f"the file is not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start}); scenario files are UTF-8",
+        raise error(
+            f"the file is not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start}); {kind} files are UTF-8",
             file=file,
         ) from None
 
 
-def _read(path: Path, file: str) -> str:
-    """The file's text, read with a bound on its size and, for a pipe or device, on the wait."""
+def read_input(
+    path: Path,
+    file: str,
+    *,
+    kind: str = "scenario",
+    error: Callable[..., Exception] = ScenarioError,
+    missing: Callable[..., Exception] = UnknownScenarioError,
+) -> str:
+    """The text of a ``kind`` file (scenario, sweep), read with a bound on its size and, for a pipe
+    or device, on the wait; ``error(reason, file=file)`` (``missing`` if there is none) in one line."""
     from mjconsensus._util.files import TooLarge, read_bounded, stream_wait
 
     try:
         data = read_bounded(path, limit=MAX_FILE_BYTES)
     except FileNotFoundError:
-        raise UnknownScenarioError("scenario file not found", file=file) from None
+        raise missing(f"{kind} file not found", file=file) from None
     except IsADirectoryError:
-        raise ScenarioError("expected a scenario file, found a directory", file=file) from None
+        raise error(f"expected a {kind} file, found a directory", file=file) from None
     except TooLarge as e:
-        raise ScenarioError(
-            f"expected a scenario file of at most {e.limit // 2**20} MiB, found a larger one", file=file
+        raise error(
+            f"expected a {kind} file of at most {e.limit // 2**20} MiB, found a larger one", file=file
         ) from None
     except TimeoutError:
-        raise ScenarioError(
-            f"expected a scenario file, found a pipe or device that sent no complete text within {stream_wait():g} s",
+        raise error(
+            f"expected a {kind} file, found a pipe or device that sent no complete text within {stream_wait():g} s",
             file=file,
         ) from None
     except OSError as e:
-        raise ScenarioError(f"cannot read the scenario file: {e.strerror or e}", file=file) from None
-    return _decode(data, file)
+        raise error(f"cannot read the {kind} file: {e.strerror or e}", file=file) from None
+    return _decode(data, file, kind, error)
 
 
 def load_file(
@@ -372,7 +391,7 @@ def load_file(
     """
     path = Path(path)
     file = str(path) if label is None else label
-    text = _read(path, file)
+    text = read_input(path, file)
     return loads(
         text, file=file, default_name=path.stem, allow_unproven=allow_unproven, overrides=overrides, options=options
     )

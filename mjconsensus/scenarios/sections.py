@@ -30,6 +30,7 @@ from mjconsensus.scenarios.fields import (
     multiple_of,
 )
 from mjconsensus.scenarios.robot_effects import ControllerTiming, EffectError, Network, Plant, Sensing
+from mjconsensus.theory.families import FAMILIES, family
 from mjconsensus.theory.gains import (
     ChainGains,
     DiscreteGains,
@@ -302,26 +303,36 @@ def graphs_memory(n: int, count: int) -> int:
 
 
 def read_graphs(ctx: Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
-    """The ``[[graphs]]`` as :class:`~mjconsensus.theory.graphs.Digraph` objects.
+    """The graphs in ``sigma``'s numbering, as :class:`~mjconsensus.theory.graphs.Digraph` objects:
+    each table is one graph, or a generated family of ``split`` (:mod:`mjconsensus.theory.families`).
 
     Their memory (:func:`graphs_memory`) is checked against what this process may use
     (:func:`~mjconsensus._util.sysmem.memory_limit`) before any matrix is allocated.
     """
     if not isinstance(raw, list) or not raw or not all(isinstance(g, dict) for g in raw):
-        ctx.expect("graphs", "one or more [[graphs]] tables, each with edges = [[receiver, sender], ...]", raw)
-    need, limit = graphs_memory(n, len(raw)), memory_limit()
+        ctx.expect(
+            "graphs",
+            "one or more [[graphs]] tables, each with edges = [[receiver, sender], ...] or generate = 'ring', "
+            "'star' or 'random'",
+            raw,
+        )
+    count = sum(_tables_graphs(g) for g in raw)
+    need, limit = graphs_memory(n, count), memory_limit()
     if limit is not None and need > limit:
         ctx.error(
             "graphs",
-            f"expected graphs that fit in memory: {len(raw)} graphs on {n} agents are dense {n} x {n} "
+            f"expected graphs that fit in memory: {count} graphs on {n} agents are dense {n} x {n} "
             f"weight matrices, about {format_bytes(need)} while loading, more than the {format_bytes(limit)} "
             "this process may use; use fewer agents or fewer graphs",
         )
-    out = []
+    out: list[Digraph] = []
     for k, g in enumerate(raw):
         path = f"graphs[{k}]"
-        t = Table(ctx, g, path, ("edges",), ("name",))
-        name = ctx.string(f"{path}.name", t.get("name")) if "name" in t else f"G{k + 1}"
+        if "generate" in g:
+            out += _read_family(ctx, g, path, n, first=len(out))
+            continue
+        t = Table(ctx, g, path, ("edges",), ("name",), _FAMILY_ONLY)
+        name = ctx.string(f"{path}.name", t.get("name")) if "name" in t else f"G{len(out) + 1}"
         edges = t.get("edges")
         if not isinstance(edges, list):
             ctx.expect(f"{path}.edges", "a list of edges [receiver, sender] or [receiver, sender, weight]", edges)
@@ -362,6 +373,75 @@ def blame_dt(ctx: Ctx, path: str, what: str, v: Any, dt: float) -> None:
     if "dt" in ctx.overridden and not ctx._touched(path):
         what = what.removeprefix("a ").removeprefix("an ")
         ctx.error("dt", f"dt = {dt:g} s does not divide the scenario's {what} of {describe_value(v)} s ({path})")
+
+
+def _tables_graphs(g: dict) -> int:
+    """How many graphs a ``[[graphs]]`` table makes (a family's ``split``), for the memory check."""
+    split = g.get("split", 1) if "generate" in g else 1
+    return split if isinstance(split, int) and not isinstance(split, bool) and split >= 1 else 1
+
+
+_FAMILY_FIELDS = {"ring": (), "star": (), "random": ("seed", "edges_per_agent")}
+_FAMILY_ONLY = {
+    "split": "'split' belongs to a generated family (generate = 'ring', 'star' or 'random')",
+    "weight": "'weight' belongs to a generated family; an edge gives its weight as [receiver, sender, weight]",
+    "seed": "'seed' belongs to a generated family with generate = 'random'",
+    "edges_per_agent": "'edges_per_agent' belongs to a generated family with generate = 'random'",
+}
+
+
+def _read_family(ctx: Ctx, g: dict, path: str, n: int, *, first: int) -> list[Digraph]:
+    """A generated family (:mod:`mjconsensus.theory.families`): ``split`` graphs for the N agents."""
+    kind = ctx.string(f"{path}.generate", g["generate"], FAMILIES)
+    hints = {"edges": "a generated family has no edges: give either edges or generate"}
+    for other, only in _FAMILY_FIELDS.items():
+        for f in only:
+            if f not in _FAMILY_FIELDS[kind]:
+                hints[f] = f"{f!r} applies to generate = {other!r} only, this is {kind!r}"
+    t = Table(
+        ctx,
+        g,
+        path,
+        ("generate", *(("seed",) if kind == "random" else ())),
+        ("name", "split", "weight", *(("edges_per_agent",) if kind == "random" else ())),
+        hints,
+    )
+    seed, per = None, 1
+    if kind == "random":
+        seed = ctx.integer(f"{path}.seed", t.get("seed"), "a non-negative integer seed", lo=0)
+        if n < 2:
+            ctx.error(
+                f"{path}.generate",
+                "expected at least 2 agents for random graphs (each receives from another), found N = 1",
+            )
+        if "edges_per_agent" in t:
+            per = ctx.integer(
+                f"{path}.edges_per_agent",
+                t.get("edges_per_agent"),
+                f"a whole number 1..{n - 1} of distinct agents each agent receives from (N = {n} agents)",
+                lo=1,
+                hi=n - 1,
+            )
+    n_edges = {"ring": n if n > 1 else 0, "star": n - 1, "random": n * per}[kind]
+    split = 1
+    if "split" in t:
+        split = ctx.integer(
+            f"{path}.split",
+            t.get("split"),
+            f"a whole number 1..{max(1, n_edges)} of graphs to deal the edges into (no graph left empty: "
+            f"this family has {n_edges} edges for N = {n} agents)",
+            lo=1,
+            hi=max(1, n_edges),
+        )
+    weight = 1.0
+    if "weight" in t:
+        weight = ctx.positive(f"{path}.weight", t.get("weight"), "a positive weight for every edge")
+    if "name" in t:
+        base = ctx.string(f"{path}.name", t.get("name"))
+        names = [base] if split == 1 else [f"{base} {j + 1}" for j in range(split)]
+    else:
+        names = [f"G{first + j + 1}" for j in range(split)]
+    return list(family(kind, n, split=split, edges_per_agent=per, seed=seed, weight=weight, names=names))
 
 
 def _off_grid(ctx: Ctx, path: str, what: str, v: Any, dt: float, discrete: bool, name: str = "dt"):

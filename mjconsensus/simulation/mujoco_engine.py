@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import re
+import time
 import warnings
 from collections.abc import Callable, Iterator
 
@@ -178,19 +179,25 @@ def make_controller(
     return ConsensusController(world, plan, records), "python"
 
 
-def _check_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrator: str) -> None:
-    opt = world.model.opt
+def _reuse_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrator: str) -> None:
+    """Make ``world`` the scenario's: the same number of arms and observers; its simulated arms,
+    ``[plant]``, dt and integrator are written in (:meth:`ArmsWorld.configure`) if the world was
+    built from parameters, else they must be its own already."""
     if world.n_arms != scenario.n_agents:
         raise ValueError(f"world has {world.n_arms} arms, the scenario {scenario.n_agents}")
-    if opt.timestep != dt:
-        raise ValueError(f"world has timestep {opt.timestep:g} s, expected dt = {dt:g} s")
-    if opt.integrator != INTEGRATORS[integrator]:
-        raise ValueError(f"world integrates with {mujoco.mjtIntegrator(opt.integrator).name}, expected {integrator}")
     if world.has_observers != scenario.observer:
         have = "has" if world.has_observers else "has no"
         raise ValueError(
             f"world {have} observer actuators, the scenario {'runs' if scenario.observer else 'runs no'} observers"
         )
+    opt = world.model.opt
+    if world.params is not None:
+        world.configure(scenario.simulated_arms, dt=dt, integrator=integrator, plant=scenario.plant)
+    elif opt.timestep != dt:
+        raise ValueError(f"world has timestep {opt.timestep:g} s, expected dt = {dt:g} s")
+    elif opt.integrator != INTEGRATORS[integrator]:
+        raise ValueError(f"world integrates with {mujoco.mjtIntegrator(opt.integrator).name}, expected {integrator}")
+    mujoco.mj_resetData(world.model, world.data)
 
 
 def _initial_estimates(ctrl: ConsensusController | NativeController, world: ArmsWorld, plan: ControlPlan) -> np.ndarray:
@@ -229,10 +236,13 @@ def simulate_mujoco(
     native callback and steps in C; ``"python"`` runs :class:`ConsensusController` in a Python
     callback, one ``mj_step`` per Python call; ``"auto"`` (default) is native where it can be
     built, else Python. Both give the same trajectory to rounding. ``world``: an
-    :class:`ArmsWorld` to reuse (reset to ``q0``); it must have the scenario's arms, ``dt``,
-    integrator and observers. ``trajectory.extra`` names the controller used
-    (``"controller"``) and holds ``peak_torque`` (largest |torque| applied, every stage) and
-    the network's ``messages_sent`` / ``messages_lost``.
+    :class:`ArmsWorld` to reuse (reset to ``q0``); it must have the scenario's number of arms and
+    observers, and the scenario's arms, ``[plant]``, ``dt`` and integrator are written into it
+    (:meth:`ArmsWorld.configure`), so a sweep compiles a world once per structure.
+    ``trajectory.extra`` names the controller used (``"controller"``) and holds ``peak_torque``
+    (largest |torque| applied, every stage), the network's ``messages_sent`` /
+    ``messages_lost`` and ``stepping_s`` (the seconds of the stepping loop; the rest is set-up
+    and the trajectory).
 
     ``on_chunk(done, samples)`` is called between chunks of steps (as ``progress`` is, and at
     least once per dwell interval), with the steps done so far and ``samples(a, b)``, which
@@ -256,8 +266,7 @@ def simulate_mujoco(
     if world is None:
         world = ArmsWorld.for_scenario(scenario, dt=dt, integrator=integrator)
     else:
-        _check_world(world, scenario, dt, integrator)
-        mujoco.mj_resetData(world.model, world.data)
+        _reuse_world(world, scenario, dt, integrator)
     m, d = world.model, world.data
     world.set_joints(scenario.q0)
     plan = ControlPlan.from_scenario(scenario, dt)
@@ -291,6 +300,7 @@ def simulate_mujoco(
         ctrl_c_flag() as pressed,
         captured_mujoco_warnings() as texts,
     ):
+        t_start = time.perf_counter()
         with contextlib.nullcontext() if fast is None else active(fast):
             try:
                 for a, b, g in segments:
@@ -331,6 +341,7 @@ def simulate_mujoco(
                 status, message = "diverged", str(e)
             except KeyboardInterrupt:
                 status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
+            stepping_s = time.perf_counter() - t_start
             gidx[done] = graph_at_step(scenario.schedule, done, dt)  # the step that would come next
             if records.recorded <= done:  # what the controller would apply from the last sample on
                 _evaluate_last_sample(ctrl, world, done, gidx[done], qpos[done], qvel[done], act[done], dt)
@@ -356,6 +367,7 @@ def simulate_mujoco(
         world=world,
         qpos=qpos[rows],
         controller=kind,
+        stepping_s=stepping_s,
         peak_torque=ctrl.peak_applied,
         messages_sent=ctrl.messages_sent,
         messages_lost=ctrl.messages_lost,

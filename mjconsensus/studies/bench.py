@@ -49,6 +49,7 @@ if TYPE_CHECKING:
 __all__ = [
     "run_bench",
     "format_table",
+    "machine_info",
     "random_arborescence_graphs",
     "random_scenario",
     "realistic_scenario",
@@ -382,7 +383,6 @@ def run_bench(
     of the realistic-arm rows (5: ``duration``, others: ``arms_duration``); ``controller``: as in
     :func:`simulate_mujoco`. ``log(str)`` gets a line per repetition.
     """
-    import mujoco
 
     from mjconsensus.simulation.mujoco_engine import CONTROLLERS
 
@@ -413,13 +413,7 @@ def run_bench(
         if s["n_arms"] in (5, 1000):
             checks[f"realistic_n{s['n_arms']}_controlled"] = s["rows"]["controlled"]["ratio"]
     return {
-        "machine": {
-            "cpu_count": os.cpu_count(),
-            "platform": platform.platform(),
-            "python": platform.python_version(),
-            "mujoco": mujoco.__version__,
-            "numpy": np.__version__,
-        },
+        "machine": machine_info(),
         "settings": {
             "duration_s": duration,
             "repeat": repeat,
@@ -447,6 +441,20 @@ def _judge(name: str, ratio: float | None, duration: float) -> dict:
     else:
         out["met"] = bool(ratio <= TARGETS[name])
     return out
+
+
+def machine_info(**extra: object) -> dict:
+    """The machine a benchmark ran on (cores, platform, versions), with ``extra`` entries."""
+    import mujoco
+
+    return {
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        **extra,
+    }
 
 
 def format_table(res: dict) -> str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from test_cli_core import assert_one_line_error
+from cli_checks import assert_one_line_error
 
 import mjconsensus as mc
 from mjconsensus.cli import main

@@ -12,7 +12,7 @@ def assert_one_line_error(capsys, code, *needles):
     lines = err.splitlines()
     assert err.startswith("mjconsensus: error: ") and len(lines) in (1, 2) and err.endswith("\n"), err
     if len(lines) == 2:
-        assert re.fullmatch(r"usage: mjconsensus( \w+)? .*; see 'mjconsensus( \w+)? --help'", lines[1]), err
+        assert re.fullmatch(r"usage: mjconsensus( [\w-]+)? .*; see 'mjconsensus( [\w-]+)? --help'", lines[1]), err
     assert "Traceback" not in err + out
     for n in needles:
         assert n in err

@@ -1,0 +1,256 @@
+"""Sweeps on a real Dask LocalCluster (two worker processes): the table against single runs,
+a worker killed mid-sweep, --resume after a killed sweep, an error row, and the same table
+from one worker and from two."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import tomllib
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from sweep_texts import BOTH_ENGINES, mujoco_cases, write_sweep
+
+from mjconsensus.outputs.summary import summary
+from mjconsensus.simulation.runner import run
+from mjconsensus.studies.sweep import case_scenario, load_sweep
+from mjconsensus.studies.sweep_run import METRICS, TIMING_COLUMNS, dask_client, read_results, run_sweep
+
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")  # Dask's own, on some Python versions
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """The scheduler address of a LocalCluster of two single-threaded worker processes, and its client."""
+    with dask_client(scheduler=None, workers=2) as client:
+        client.wait_for_workers(2, timeout=60)
+        yield client
+
+
+def _table(path) -> list[dict]:
+    return read_results(path).to_pylist()
+
+
+def _parts(folder) -> int:
+    """Finished cases in a parts folder (not the temporary files being written there)."""
+    return len([p for p in folder.glob("*.parquet") if not p.name.startswith(".")])
+
+
+def _without_timing(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
+
+
+def test_both_engines_row_by_row_against_single_runs(cluster, tmp_path):
+    sweep = load_sweep(write_sweep(tmp_path, BOTH_ENGINES))
+    out = tmp_path / "r.parquet"
+    outcome = run_sweep(sweep, out, scheduler=cluster.scheduler.address, progress=False)
+    assert outcome.counts == {"completed": 24} and outcome.ran == 24 and not outcome.interrupted
+    rows = _table(out)
+    assert [r["case"] for r in rows] == list(range(24))
+    assert not (tmp_path / "r.parquet.parts").exists()  # merged into the table and removed
+    assert pq.read_schema(out).field("agent.count").type == "int64"
+    doc = tomllib.loads(sweep.base_text)
+    for case, row in zip(sweep.cases, rows):
+        assert row["case_id"] == case.case_id
+        for axis, value in case.values.items():
+            assert row[axis] == value
+        assert row["seed_initial"] == case.values["initial.seed"] and row["seed_graphs"] == [5]
+        res = run(case_scenario(doc, sweep.base_file, case.fields, allow_unproven=False), engine=case.engine)
+        s = summary(res)
+        assert row["engine"] == res.engine == case.values["engine"]
+        assert row["status"] == s["status"] and row["steps"] == s["steps"]
+        for name in METRICS:
+            # The same formulas on the same numbers: equal, not close (the world a worker reuses is
+            # the one a fresh build compiles; tests/simulation/test_arms_world.py).
+            assert row[name] == s.get(name), (case.index, name)
+        assert row["agreed"] == (s["time_to_agreement_s"] is not None)
+        assert row["wall_time_s"] >= row["sim_time_s"] > 0
+        if case.engine == "mujoco":  # the reference does not step: no stepping time
+            assert row["sim_time_s"] >= row["step_time_s"] > 0
+        else:
+            assert row["step_time_s"] is None
+        assert row["worker"].startswith("tcp://")
+    assert len({r["worker"] for r in rows}) == 2  # both workers took cases
+
+
+def test_a_raising_case_is_an_error_row_and_the_sweep_goes_on(cluster, tmp_path):
+    # 1e5 s at 1 ms is 1e8 samples of trajectory, far beyond this machine's memory: the worker
+    # refuses it (simulation.memory) by raising, and the other case runs.
+    text = 'base = "arms.toml"\n[set]\nengine = "mujoco"\n[grid]\nduration = [0.5, 100000.0]\n'
+    out = tmp_path / "r.parquet"
+    outcome = run_sweep(
+        load_sweep(write_sweep(tmp_path, text)), out, scheduler=cluster.scheduler.address, progress=False
+    )
+    ok, bad = _table(out)
+    assert outcome.counts == {"completed": 1, "error": 1}
+    assert ok["status"] == "completed" and bad["duration"] == 100000.0
+    assert bad["status"] == "error" and bad["message"].startswith("ValueError: this run needs about")
+    assert "\n" not in bad["message"] and bad["time_reached"] is None and bad["agreed"] is None
+
+
+def _processing_worker(client) -> int:
+    """The pid of a worker that has a case running now."""
+    pids = client.run(os.getpid)
+    for _ in range(200):
+        busy = [w for w, keys in client.processing().items() if keys]
+        if busy:
+            return pids[busy[0]]
+        time.sleep(0.02)
+    raise AssertionError("no worker was busy")
+
+
+def test_a_worker_killed_mid_sweep_loses_no_case(cluster, tmp_path):
+    sweep = load_sweep(write_sweep(tmp_path, mujoco_cases(12, 10.0)))  # about 0.2 s a case
+    out = tmp_path / "r.parquet"
+    result = {}
+    thread = threading.Thread(
+        target=lambda: result.update(o=run_sweep(sweep, out, scheduler=cluster.scheduler.address, progress=False))
+    )
+    thread.start()
+    parts = tmp_path / "r.parquet.parts"
+    deadline = time.monotonic() + 60
+    while _parts(parts) < 2 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    victim = _processing_worker(cluster)
+    os.kill(victim, signal.SIGKILL)
+    thread.join(timeout=120)
+    assert not thread.is_alive()
+    rows = _table(out)
+    assert [r["case"] for r in rows] == list(range(12))  # every case, once
+    assert len({r["case_id"] for r in rows}) == 12
+    assert {r["status"] for r in rows} == {"completed"}
+    assert result["o"].counts == {"completed": 12}
+    cluster.wait_for_workers(2, timeout=60)  # the nanny restarted it, for the tests after this one
+    assert victim not in cluster.run(os.getpid).values()
+
+
+def test_resume_after_a_killed_sweep_runs_only_what_is_missing(cluster, tmp_path):
+    path = write_sweep(tmp_path, mujoco_cases(10, 10.0))
+    out = tmp_path / "r.parquet"
+    argv = [sys.executable, "-m", "mjconsensus", "sweep", str(path), "--out", str(out), "--no-progress"]
+    argv += ["--scheduler", cluster.scheduler.address]
+    proc = subprocess.Popen(argv, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    parts = tmp_path / "r.parquet.parts"
+    deadline = time.monotonic() + 90
+    while _parts(parts) < 3 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGKILL)  # the command and anything it started
+    proc.wait()
+    before = {r["case_id"]: r for r in _table(out)}  # what the killed sweep kept
+    assert 3 <= len(before) < 10, len(before)
+    sweep = load_sweep(path)
+    outcome = run_sweep(sweep, out, scheduler=cluster.scheduler.address, resume=True, progress=False)
+    assert outcome.done_before == len(before) and outcome.ran == 10 - len(before)
+    rows = _table(out)
+    assert [r["case_id"] for r in rows] == [c.case_id for c in sweep.cases]
+    for r in rows:
+        if r["case_id"] in before:  # not run again: the very row the killed sweep wrote
+            assert r == before[r["case_id"]]
+    assert not parts.exists()
+
+
+def test_one_worker_and_two_give_the_same_table(cluster, tmp_path):
+    # Masses and counts vary, so each worker rewrites its worlds in an order that depends on
+    # how the cases fall to it.
+    text = BOTH_ENGINES.replace('engine = ["reference", "mujoco"]', 'engine = ["mujoco"]')
+    sweep = load_sweep(write_sweep(tmp_path, text))
+    two = run_sweep(sweep, tmp_path / "two.parquet", scheduler=cluster.scheduler.address, progress=False)
+    one = run_sweep(sweep, tmp_path / "one.parquet", workers=1, progress=False)
+    assert two.workers == 2 and one.workers == 1
+    a, b = _table(tmp_path / "one.parquet"), _table(tmp_path / "two.parquet")
+    assert _without_timing(a) == _without_timing(b)
+    assert len({r["worker"] for r in a}) == 1 and len({r["worker"] for r in b}) == 2
+    np.testing.assert_array_equal([r["spread_q_link"] for r in a], [r["spread_q_link"] for r in b])
+
+
+REPORTED = """\
+base = "arms.toml"
+[set]
+engine = "reference"
+"agent.count" = 4
+[grid]
+duration = [1.0, 60.0]
+"schedule.dwell" = [0.05, 0.1]
+[random]
+count = 2
+seed = 1
+"initial.seed" = { integers = [0, 100] }
+"""
+
+
+def test_the_command_and_its_report(cluster, tmp_path, capsys):
+    from cli_checks import assert_one_line_error
+
+    from mjconsensus.cli import main
+
+    path, out = write_sweep(tmp_path, REPORTED), tmp_path / "r.parquet"
+    argv = ["sweep", str(path), "--out", str(out), "--scheduler", cluster.scheduler.address, "--no-progress"]
+    assert main(argv) == 0
+    stdout = capsys.readouterr().out
+    assert f"{out}: 8 of 8 cases (8 completed); 8 run now in" in stdout
+    assert main(argv) == 2 and "exists: pass --resume" in capsys.readouterr().err
+    rows = _table(out)
+    # 1 s is too short to agree, 60 s is not (about 35 s for four arms here)
+    assert [r["agreed"] for r in rows if r["duration"] == 1.0] == [False] * 4
+    assert [r["agreed"] for r in rows if r["duration"] == 60.0] == [True] * 4
+    fig, table = tmp_path / "heat.png", tmp_path / "table.md"
+    report = [
+        "sweep-report",
+        str(out),
+        "--x",
+        "duration",
+        "--y",
+        "schedule.dwell",
+        "--out",
+        str(fig),
+        "--table",
+        str(table),
+    ]
+    assert main(report) == 0
+    text = capsys.readouterr().out
+    assert "| 1 | 4 | 0 | 0.00 | " in text and "| 60 | 4 | 4 | 1.00 | " in text
+    median = np.median([r["time_to_agreement_s"] for r in rows if r["schedule.dwell"] == 0.1 and r["agreed"]])
+    assert f"| 0.1 | 4 | 2 | 0.50 | {median:.4g} |" in text
+    assert table.read_text() in text and fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    lines = tmp_path / "lines.svg"
+    assert (
+        main(["sweep-report", str(out), "--kind", "lines", "--metric", "spread_q_link", "--log", "--out", str(lines)])
+        == 0
+    )
+    assert lines.read_text().lstrip().startswith("<?xml")
+    capsys.readouterr()
+    for bad, needle in (
+        (["--x", "agent.mass"], "--x 'agent.mass': expected one of duration, schedule.dwell, initial.seed"),
+        (["--metric", "message"], "--metric 'message': expected one of"),
+        (["--kind", "heatmap"], "--kind heatmap: expected --y"),
+        (["--out", str(tmp_path / "f.gif")], "expected a file name ending in .png, .pdf or .svg"),
+    ):
+        assert_one_line_error(capsys, main(["sweep-report", str(out), *bad]), needle)
+    assert_one_line_error(capsys, main(["sweep-report", str(tmp_path / "none.parquet")]), "no such results file")
+
+
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_stopped_sweep_keeps_every_finished_case(cluster, tmp_path, signum, status):
+    path = write_sweep(tmp_path, mujoco_cases(10, 10.0))
+    out = tmp_path / "r.parquet"
+    argv = [sys.executable, "-m", "mjconsensus", "sweep", str(path), "--out", str(out), "--no-progress"]
+    argv += ["--scheduler", cluster.scheduler.address]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    parts = tmp_path / "r.parquet.parts"
+    deadline = time.monotonic() + 90
+    while _parts(parts) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.01)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == status, err
+    assert f"stopped by {signal.Signals(signum).name}; every finished case is in {out}: run again with --resume" in err
+    assert "Traceback" not in err
+    rows = pq.read_table(out).to_pylist()  # merged into the table, which is whole
+    assert 2 <= len(rows) < 10 and not parts.exists()
+    assert {r["status"] for r in rows} == {"completed"}
