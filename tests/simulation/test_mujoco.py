@@ -188,7 +188,10 @@ def test_the_loaders_inertia_floor_keeps_mujoco_clear_of_its_inertia_warning():
 
     assert MIN_INERTIA == 1000 * mujoco.mjMINVAL
     for J, warns in ((mujoco.mjMINVAL, True), (MIN_INERTIA, False)):
-        w = ArmsWorld.create(RobotParams(rotor_inertia=J), 2)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            w = ArmsWorld.create(RobotParams(rotor_inertia=J), 2)  # MjSpec.compile warns as MuJoCo does
+        assert any("Inertia matrix is too close to singular" in str(c.message) for c in caught) == warns, J
         mujoco.mj_forward(w.model, w.data)
         assert (w.data.warning[mujoco.mjtWarning.mjWARN_INERTIA].number > 0) == warns, J
     pivots = w.data.qLD[w.model.dof_Madr[w.rotor_dof]]
