@@ -162,7 +162,8 @@ class LiveRecording:
       scenario: the scenario being run.
       targets: where the stream goes (:meth:`LiveTargets.check` ed).
       rrd: the ``.rrd`` file to write from the same stream, or None.
-      planned_steps, dt: the run's steps and step time, for the sample rows of a full run.
+      planned_steps: the run's number of steps, for the sample rows of a full run.
+      dt: the run's step time [s].
       max_rate_hz: at most this many time-series samples per simulated second (None: all).
       scene_rate_hz: 3D poses per simulated second.
       camera: the name of the video frames that will be sent after the run, if any.
