@@ -12,8 +12,15 @@ and such cases count in the fractions only.
 
 "Agreed" is the table's ``agreed`` column: the run completed and the link angles stayed within
 the summary's agreement tolerance from some time to the end (robot arms), or the final spread
-is below it (other agents). Axes whose values are not numbers (lists, tables, strings) are
-placed at 0, 1, 2, ... in the order of the sweep and labelled with their values.
+is below it (other agents). A numeric axis is drawn and tabled in ascending order of its
+values; axes whose values are not numbers (lists, tables, strings) are placed at 0, 1, 2, ...
+in the order of the sweep and labelled with their values.
+
+The agreement table has a row per value of an axis; a numeric axis with more than
+:data:`TABLE_BINS` values (a ``uniform`` or ``loguniform`` random axis: every case its own
+value) has a row per bin instead, :data:`TABLE_BINS` bins of equal width between its least and
+greatest value (of equal width in the logarithm where the values are positive and span more
+than a factor of 100), each row naming its range.
 """
 
 from __future__ import annotations
@@ -36,9 +43,11 @@ __all__ = [
     "write_figure",
     "default_metric",
     "KINDS",
+    "TABLE_BINS",
 ]
 
 KINDS = ("lines", "heatmap")
+TABLE_BINS = 8  # rows of the agreement table for a numeric axis with more values than this
 _LABELS = {
     "time_to_agreement_s": "time to agreement [s]",
     "spread": "final spread of the states",
@@ -68,10 +77,13 @@ class SweepTable:
         self.n = table.num_rows
 
     def values(self, axis: str) -> list:
-        """The distinct values of ``axis`` in sweep order (first appearance by case number)."""
+        """The distinct values of ``axis``: ascending for a numeric axis, else in sweep order
+        (first appearance by case number)."""
         seen: dict = {}
         for v in self.columns[axis]:
             seen.setdefault(_key(v), v)
+        if axis in self.numeric:
+            return sorted(v for v in seen.values() if v is not None)
         return list(seen.values())
 
     def check(self, name: str, *, what: str, numeric: bool = False, choices: list[str] | None = None) -> None:
@@ -115,18 +127,39 @@ def _positions(t: SweepTable, axis: str) -> tuple[dict, list[str] | None]:
 
 
 def agreement_markdown(t: SweepTable, axes: list[str], *, metric: str) -> str:
-    """Per value of each axis: cases, how many agreed, the fraction, the median metric over them."""
+    """Per value of each axis (per bin of a numeric axis with many values, module docstring):
+    cases, how many agreed, the fraction, the median metric over them."""
     lines = []
     for axis in axes:
         lines += [f"| {axis} | cases | agreed | fraction agreed | median {metric} |", "|---|---|---|---|---|"]
-        for v in t.values(axis):
-            rows = [i for i in range(t.n) if _key(t.columns[axis][i]) == _key(v)]
+        for label, rows in _table_rows(t, axis):
             ok = [i for i in rows if t.columns["agreed"][i]]
             m = _metric_values(t, metric, rows)
             med = f"{np.median(m):.4g}" if m else "-"
-            lines.append(f"| {_text(v)} | {len(rows)} | {len(ok)} | {len(ok) / len(rows):.2f} | {med} |")
+            lines.append(f"| {label} | {len(rows)} | {len(ok)} | {len(ok) / len(rows):.2f} | {med} |")
         lines.append("")
     return "\n".join(lines)
+
+
+def _table_rows(t: SweepTable, axis: str) -> list[tuple[str, list[int]]]:
+    """The agreement table's rows for ``axis``: a label and the cases in it (none empty)."""
+    vals = t.values(axis)
+    col = t.columns[axis]
+    if axis not in t.numeric or len(vals) <= TABLE_BINS:
+        return [(_text(v), [i for i in range(t.n) if _key(col[i]) == _key(v)]) for v in vals]
+    lo, hi = float(vals[0]), float(vals[-1])
+    if lo > 0 and hi / lo > 100:
+        edges = np.geomspace(lo, hi, TABLE_BINS + 1)
+    else:
+        edges = np.linspace(lo, hi, TABLE_BINS + 1)
+    which = np.clip(np.searchsorted(edges, [float(v) for v in col], side="right") - 1, 0, TABLE_BINS - 1)
+    out = []
+    for b in range(TABLE_BINS):
+        rows = [i for i in range(t.n) if which[i] == b]
+        if rows:
+            close = "]" if b == TABLE_BINS - 1 else ")"
+            out.append((f"[{edges[b]:.4g}, {edges[b + 1]:.4g}{close}", rows))
+    return out
 
 
 def _completed(t: SweepTable, metric: str, rows: list[int]) -> list[int]:
