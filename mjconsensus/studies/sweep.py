@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from mjconsensus.scenarios.fields import Ctx, ScenarioError, Table
-from mjconsensus.scenarios.loader import from_document, read_input, scenario_file, with_overrides
+from mjconsensus.scenarios.loader import from_document, read_input, scenario_file, shipped, with_overrides
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.scenarios.writer import dumps
 from mjconsensus.simulation.runner import default_engine
@@ -115,6 +115,8 @@ class Sweep:
       file: the sweep file's label (its path) for messages.
       text: the sweep file's text (kept in the results' metadata).
       base: ``base`` as written; base_file: the scenario file it names; base_text: its text.
+      base_label: what messages call the base: a shipped scenario's name (not its path inside
+        the installed package), else ``base_file``.
       allow_unproven: run cases whose theorem conditions fail (their ``unproven`` is recorded).
       grid_axes, random_axes: axis names in file order; axes: both, grid first.
       cases: every case, in order.
@@ -137,6 +139,10 @@ class Sweep:
     @property
     def base_name(self) -> str:
         return Path(self.base_file).stem
+
+    @property
+    def base_label(self) -> str:
+        return self.base if shipped().get(self.base) == Path(self.base_file) else self.base_file
 
 
 def load_sweep(path: str | Path, *, fixed: Mapping[str, Any] | None = None) -> Sweep:
@@ -188,14 +194,15 @@ def loads_sweep(
         ctx.error("grid" if not dists else "random.count", f"expected at most {MAX_CASES} cases, found {total}")
 
     base_path = _base_file(ctx, base, Path(folder))
+    base_label = base if shipped().get(base) == base_path else str(base_path)  # as the loader names it
     try:
-        base_text = read_input(base_path, str(base_path))
+        base_text = read_input(base_path, base_label)
     except ScenarioError as e:
         raise SweepError(str(e), file=file, field="base") from None
     try:
         base_doc = tomllib.loads(base_text)
     except tomllib.TOMLDecodeError as e:
-        raise SweepError(f"{base_path}: TOML syntax error: {e}", file=file, field="base") from None
+        raise SweepError(f"{base_label}: TOML syntax error: {e}", file=file, field="base") from None
 
     draws = _draws(count, seed, dists) if dists else [{}]
     cases: list[Case] = []
@@ -204,7 +211,7 @@ def loads_sweep(
     for point in itertools.product(*grid.values()):
         for draw in draws:
             values = {**dict(zip(grid, point)), **draw}
-            case = _build_case(file, len(cases), values, {**fields, **values}, base_doc, str(base_path), allow, version)
+            case = _build_case(file, len(cases), values, {**fields, **values}, base_doc, base_label, allow, version)
             if case.case_id in seen:
                 raise SweepError(
                     f"case {case.index} ({case.describe()}) repeats case {seen[case.case_id]}: expected every case "
@@ -216,10 +223,13 @@ def loads_sweep(
     return Sweep(file, text, base, str(base_path), base_text, allow, tuple(grid), tuple(dists), tuple(cases))
 
 
-def case_scenario(base_doc: dict, base_file: str, fields: Mapping[str, Any], *, allow_unproven: bool) -> Scenario:
-    """The scenario of one case: the base document with ``fields`` set, validated (ScenarioError)."""
+def case_scenario(base_doc: dict, base_label: str, fields: Mapping[str, Any], *, allow_unproven: bool) -> Scenario:
+    """The scenario of one case: the base document with ``fields`` set, validated (ScenarioError).
+
+    ``base_label``: the base's name in messages (:attr:`Sweep.base_label`); its stem names the scenario.
+    """
     return from_document(
-        base_doc, file=base_file, default_name=Path(base_file).stem, allow_unproven=allow_unproven, overrides=fields
+        base_doc, file=base_label, default_name=Path(base_label).stem, allow_unproven=allow_unproven, overrides=fields
     )
 
 
@@ -228,14 +238,14 @@ def package_version() -> str:
     return sys.modules["mjconsensus"].__version__
 
 
-def _build_case(file, index, values, fields, base_doc, base_file, allow, version) -> Case:
+def _build_case(file, index, values, fields, base_doc, base_label, allow, version) -> Case:
     describe = ", ".join(f"{k} = {canonical(v)}" for k, v in values.items()) or "no axes"
     try:
-        sc = case_scenario(base_doc, base_file, fields, allow_unproven=allow)
+        sc = case_scenario(base_doc, base_label, fields, allow_unproven=allow)
     except ScenarioError as e:
         raise SweepError(f"case {index} ({describe}): {e}", file=file) from None
     digest = hashlib.sha256("\n".join((version, dumps(sc), canonical(fields))).encode()).hexdigest()[:16]
-    doc = with_overrides(base_doc, fields, file=base_file)
+    doc = with_overrides(base_doc, fields, file=base_label)
     graph_seeds = [g["seed"] for g in doc.get("graphs", []) if isinstance(g, dict) and g.get("generate") == "random"]
     seeds = {"initial": sc.seed, "schedule": getattr(sc.schedule, "seed", None), "graphs": graph_seeds}
     return Case(index, values, fields, digest, default_engine(sc), seeds)

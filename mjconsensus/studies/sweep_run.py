@@ -101,7 +101,7 @@ MAX_WORLD_ARMS = 4000  # arms kept compiled per worker process
 def run_case(task: dict) -> dict:
     """Run one case (on a worker) and return its results as plain data.
 
-    ``task``: ``version``, ``base_file``, ``base_text``, ``fields``, ``allow_unproven``. Never
+    ``task``: ``version``, ``base_label``, ``base_text``, ``fields``, ``allow_unproven``. Never
     raises for a problem of the case itself: that is ``status = "error"`` with the message.
     """
     t0 = time.perf_counter()
@@ -128,7 +128,7 @@ def _simulate(task: dict) -> dict:
     doc = _DOCS.get(task["base_text"])
     if doc is None:
         doc = _DOCS[task["base_text"]] = tomllib.loads(task["base_text"])
-    sc = case_scenario(doc, task["base_file"], task["fields"], allow_unproven=task["allow_unproven"])
+    sc = case_scenario(doc, task["base_label"], task["fields"], allow_unproven=task["allow_unproven"])
     engine = default_engine(sc)
     check_fits(estimate_run_memory(sc, engine), available=_memory_limit(), discrete=sc.kind == "discrete")
     options = {"world": _world(sc)} if engine == "mujoco" else {}
@@ -524,7 +524,7 @@ def case_task(sweep: Sweep, case: Case) -> dict:
     """What a worker needs to build and run ``case``: plain data only."""
     return {
         "version": package_version(),
-        "base_file": sweep.base_file,
+        "base_label": sweep.base_label,
         "base_text": sweep.base_text,
         "fields": case.fields,
         "allow_unproven": sweep.allow_unproven,

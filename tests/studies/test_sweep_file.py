@@ -71,6 +71,11 @@ def test_a_sweep_with_no_axes_is_one_case(tmp_path):
 def test_a_shipped_base_by_name():
     sweep = loads_sweep('base = "example1"\n[grid]\n"schedule.dwell" = [0.1, 0.2]\n', file="s.toml")
     assert sweep.base_name == "example1" and len(sweep.cases) == 2
+    assert sweep.base_label == "example1"  # in messages: its name, as the loader calls it, not its path
+    with pytest.raises(SweepError) as e:
+        loads_sweep('base = "example1"\n[grid]\n"gains.a" = [[1.0]]\n', file="s.toml")
+    assert str(e.value).startswith("s.toml: case 0 (gains.a = [1.0]): example1: gains.a (overridden): expected")
+    assert "scenarios/files" not in str(e.value)
 
 
 REFUSED = {

@@ -61,7 +61,7 @@ def test_both_engines_row_by_row_against_single_runs(cluster, tmp_path):
         for axis, value in case.values.items():
             assert row[axis] == value
         assert row["seed_initial"] == case.values["initial.seed"] and row["seed_graphs"] == [5]
-        res = run(case_scenario(doc, sweep.base_file, case.fields, allow_unproven=False), engine=case.engine)
+        res = run(case_scenario(doc, sweep.base_label, case.fields, allow_unproven=False), engine=case.engine)
         s = summary(res)
         assert row["engine"] == res.engine == case.values["engine"]
         assert row["status"] == s["status"] and row["steps"] == s["steps"]
