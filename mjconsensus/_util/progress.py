@@ -46,12 +46,13 @@ def progress_hook(
 
 @contextmanager
 def count_bar(
-    total: int, *, enabled: bool | None = None, desc: str = "", unit: str = "case"
+    total: int, *, enabled: bool | None = None, desc: str = "", unit: str = "case", delay: float = 0.0
 ) -> Iterator[Callable[[int], None]]:
     """Yield ``hook(failures)``, which counts one more item done and shows the failures so far.
 
     A tqdm bar (done of ``total``, rate, time left) on a terminal, as :func:`progress_hook`
-    decides; otherwise the hook does nothing.
+    decides; otherwise the hook does nothing. ``delay``: the bar appears only once the work has
+    taken that many seconds (work that is quick shows none).
     """
     if enabled is None:
         enabled = sys.stdout.isatty() and sys.stderr.isatty()
@@ -60,7 +61,7 @@ def count_bar(
         return
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=desc, unit=unit, leave=False, file=sys.stderr, dynamic_ncols=True)
+    bar = tqdm(total=total, desc=desc, unit=unit, leave=False, file=sys.stderr, dynamic_ncols=True, delay=delay)
 
     def hook(failures: int) -> None:
         bar.set_postfix_str(f"{failures} failed" if failures else "", refresh=False)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from mjconsensus._util.files import write_atomic
 from mjconsensus._util.signals import EXIT_STATUS, signal_name
-from mjconsensus.cli.common import UsageError, positive, positive_float
+from mjconsensus.cli.common import Parser, UsageError, positive, positive_float
 
 __all__ = ["add_parsers", "cmd_sweep", "cmd_sweep_report"]
 
@@ -44,7 +44,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--bench-duration", type=positive_float, default=10.0, metavar="S", help="--bench: simulated s per case (10)"
     )
     s.add_argument("--json", type=Path, metavar="PATH", help="--bench: also write the figures as JSON")
-    s.set_defaults(handler=cmd_sweep)
+    s.set_defaults(handler=cmd_sweep, usage_line=s.short_usage() if isinstance(s, Parser) else None)
 
     r = sub.add_parser(
         "sweep-report",
@@ -63,47 +63,60 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     r.set_defaults(handler=cmd_sweep_report)
 
 
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run a sweep (or ``--bench``); the exit status: 0, 1 if the cluster failed, 130 on Ctrl-C."""
     if args.bench:
         return _bench(args)
     if args.sweep is None:
-        raise UsageError("sweep: expected a sweep file (or --bench)")
+        raise UsageError("sweep: expected a sweep file (or --bench)", usage=args.usage_line)
     if args.out is None:
-        raise UsageError("sweep: expected --out PATH, the results table (.parquet)")
+        raise UsageError("sweep: expected --out PATH, the results table (.parquet)", usage=args.usage_line)
     if args.workers is not None and args.scheduler is not None:
-        raise UsageError("--workers sets the size of the local cluster; with --scheduler the cluster has its own")
+        raise UsageError(
+            "--workers sets the size of the local cluster; with --scheduler the cluster has its own",
+            usage=args.usage_line,
+        )
+    if args.out.suffix.lower() != ".parquet":
+        raise UsageError(f"--out {args.out}: expected a file name ending in .parquet (the table is Parquet)")
     from mjconsensus.outputs.paths import check_output_file
     from mjconsensus.studies.sweep import load_sweep
-    from mjconsensus.studies.sweep_run import ClusterLost, run_sweep
+    from mjconsensus.studies.sweep_run import ClusterLost, local_workers, run_sweep
 
-    sweep = load_sweep(args.sweep)  # every case validated: a bad one is a ScenarioError, exit 2
+    try:
+        n_local = None if args.scheduler else local_workers(args.workers)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    progress = False if args.no_progress else None
+    sweep = load_sweep(args.sweep, progress=progress)  # every case validated: a bad one is a ScenarioError, exit 2
     try:
         if args.out.resolve() in (Path(sweep.file).resolve(), Path(sweep.base_file).resolve()):
             raise ValueError(f"--out {args.out} is an input of the sweep; writing it would overwrite it")
         check_output_file(args.out, "results table")
-        where = args.scheduler or f"{args.workers or 'one per core'} local worker(s)"
-        print(f"{args.sweep}: {len(sweep.cases)} cases, on {where}", file=sys.stderr)
+        if n_local is None:
+            where = args.scheduler
+        else:
+            where = _plural(n_local, "local worker") + (" (one per core)" if args.workers is None else "")
+        print(f"{args.sweep}: {_plural(len(sweep.cases), 'case')}, on {where}", file=sys.stderr)
         outcome = run_sweep(
-            sweep,
-            args.out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            resume=args.resume,
-            progress=False if args.no_progress else None,
+            sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume, progress=progress
         )
     except ValueError as e:
         raise UsageError(str(e)) from None
     except ClusterLost as e:
         print(f"mjconsensus: error: {e}", file=sys.stderr)
         return 1
-    counts = ", ".join(f"{n} {status}" for status, n in sorted(outcome.counts.items()))
-    print(
-        f"{outcome.out}: {len(outcome.rows)} of {outcome.total} cases ({counts}); {outcome.ran} run now in "
-        f"{outcome.elapsed_s:.1f} s"
-        + (f" on {outcome.workers} workers" if outcome.workers else "")
-        + (f", {outcome.done_before} done before" if outcome.done_before else "")
-    )
+    if outcome.rows:
+        counts = ", ".join(f"{n} {status}" for status, n in sorted(outcome.counts.items()))
+        print(
+            f"{outcome.out}: {len(outcome.rows)} of {_plural(outcome.total, 'case')} ({counts}); {outcome.ran} run "
+            f"now in {outcome.elapsed_s:.1f} s"
+            + (f" on {_plural(outcome.workers, 'worker')}" if outcome.workers else "")
+            + (f", {outcome.done_before} done before" if outcome.done_before else "")
+        )
     if outcome.counts.get("error"):
         print(f"mjconsensus: {outcome.counts['error']} cases raised: see their message column", file=sys.stderr)
     if outcome.interrupted:
@@ -161,7 +174,7 @@ def _bench(args: argparse.Namespace) -> int:
     from mjconsensus.studies.sweep_bench import format_report, run_sweep_bench
 
     if args.sweep is not None or args.out is not None or args.resume:
-        raise UsageError("--bench runs its own cases: it takes no sweep file, --out or --resume")
+        raise UsageError("--bench runs its own cases: it takes no sweep file, --out or --resume", usage=args.usage_line)
     if args.json is not None:
         from mjconsensus.outputs.paths import check_output_file
 

@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from mjconsensus._util.progress import count_bar
 from mjconsensus.scenarios.fields import Ctx, ScenarioError, Table
 from mjconsensus.scenarios.loader import from_document, read_input, scenario_file, shipped, with_overrides
 from mjconsensus.scenarios.types import Scenario
@@ -145,21 +146,29 @@ class Sweep:
         return self.base if shipped().get(self.base) == Path(self.base_file) else self.base_file
 
 
-def load_sweep(path: str | Path, *, fixed: Mapping[str, Any] | None = None) -> Sweep:
+def load_sweep(path: str | Path, *, fixed: Mapping[str, Any] | None = None, progress: bool | None = None) -> Sweep:
     """Read, expand and validate a sweep file (:class:`SweepError` on any problem).
 
     ``fixed``: fields set in every case on top of the file's ``[set]`` (``{"duration": 1.0}``
-    for a quick run); a field that is an axis of the sweep is refused.
+    for a quick run); a field that is an axis of the sweep is refused. ``progress``: a bar of
+    the cases checked, on a terminal (None: when stderr and stdout are terminals), shown once
+    checking has taken a second (large agent counts take seconds a case).
     """
     path = Path(path)
     text = read_input(path, str(path), kind="sweep", error=SweepError, missing=SweepError)
-    return loads_sweep(text, file=str(path), folder=path.parent, fixed=fixed)
+    return loads_sweep(text, file=str(path), folder=path.parent, fixed=fixed, progress=progress)
 
 
 def loads_sweep(
-    text: str, *, file: str = "<sweep>", folder: str | Path = ".", fixed: Mapping[str, Any] | None = None
+    text: str,
+    *,
+    file: str = "<sweep>",
+    folder: str | Path = ".",
+    fixed: Mapping[str, Any] | None = None,
+    progress: bool | None = None,
 ) -> Sweep:
-    """A sweep from TOML text; a relative ``base`` path is taken from ``folder``; ``fixed`` as in :func:`load_sweep`."""
+    """A sweep from TOML text; a relative ``base`` path is taken from ``folder``; ``fixed`` and
+    ``progress`` as in :func:`load_sweep`."""
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -208,18 +217,21 @@ def loads_sweep(
     cases: list[Case] = []
     seen: dict[str, int] = {}
     version = package_version()
-    for point in itertools.product(*grid.values()):
-        for draw in draws:
-            values = {**dict(zip(grid, point)), **draw}
-            case = _build_case(file, len(cases), values, {**fields, **values}, base_doc, base_label, allow, version)
-            if case.case_id in seen:
-                raise SweepError(
-                    f"case {case.index} ({case.describe()}) repeats case {seen[case.case_id]}: expected every case "
-                    "to differ (random draws that coincide: widen the range, draw fewer, or list the values in [grid])",
-                    file=file,
-                )
-            seen[case.case_id] = case.index
-            cases.append(case)
+    with count_bar(total, enabled=progress, desc="checking cases", delay=1.0) as tick:
+        for point in itertools.product(*grid.values()):
+            for draw in draws:
+                values = {**dict(zip(grid, point)), **draw}
+                case = _build_case(file, len(cases), values, {**fields, **values}, base_doc, base_label, allow, version)
+                if case.case_id in seen:
+                    raise SweepError(
+                        f"case {case.index} ({case.describe()}) repeats case {seen[case.case_id]}: expected every "
+                        "case to differ (random draws that coincide: widen the range, draw fewer, or list the values "
+                        "in [grid])",
+                        file=file,
+                    )
+                seen[case.case_id] = case.index
+                cases.append(case)
+                tick(0)
     return Sweep(file, text, base, str(base_path), base_text, allow, tuple(grid), tuple(dists), tuple(cases))
 
 

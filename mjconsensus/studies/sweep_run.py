@@ -51,6 +51,7 @@ __all__ = [
     "case_task",
     "SweepOutcome",
     "ClusterLost",
+    "local_workers",
     "ResultsFile",
     "result_schema",
     "read_results",
@@ -342,6 +343,37 @@ class ClusterLost(RuntimeError):
     """The cluster failed during a sweep; what had finished is written (one-line message)."""
 
 
+WORKERS_PER_CORE = 4  # local workers beyond this many per core only compete for the cores and the memory
+
+
+def local_cores() -> int:
+    """The cores this process may run on (its CPU affinity, else the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def local_workers(workers: int | None) -> int:
+    """The size of a local cluster: ``workers``, or one per core (:func:`local_cores`).
+
+    ``ValueError`` (one line) for more than :data:`WORKERS_PER_CORE` per core: a case runs on one
+    core, so more workers than cores run no faster, and each is a process of its own (Python,
+    MuJoCo, Dask: some 200 MB); a thousand of them would swamp the machine.
+    """
+    cores = local_cores()
+    if workers is None:
+        return cores
+    limit = WORKERS_PER_CORE * cores
+    if not 1 <= workers <= limit:
+        raise ValueError(
+            f"--workers {workers}: expected 1 to {limit} ({WORKERS_PER_CORE} per core on the {cores} cores here): "
+            "a case runs on one core, so workers beyond the cores only compete for them, and each is a process "
+            "of its own"
+        )
+    return workers
+
+
 @dataclass(frozen=True)
 class SweepOutcome:
     """What a sweep did: ``counts`` of rows by status in the file, cases ``ran`` now, ``interrupted``
@@ -394,7 +426,7 @@ def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
             finally:
                 client.close()
             return
-        n = workers or os.cpu_count() or 1
+        n = local_workers(workers)
         config = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES, "distributed.worker.daemon": False}
         main = threading.current_thread() is threading.main_thread()
         with dask.config.set(config):
@@ -429,15 +461,18 @@ def run_sweep(
 ) -> SweepOutcome:
     """Run the cases of ``sweep`` not yet in ``out`` and write the table (module docstring).
 
-    ``ValueError`` (one line) for an output that cannot be written or resumed, or a scheduler
-    that cannot be reached. Ctrl-C, SIGTERM or SIGHUP stop it with every finished case written
-    (``interrupted=True``; the cases running are cancelled).
+    ``ValueError`` (one line) for an output that cannot be written or resumed, a scheduler
+    that cannot be reached, or too many ``workers`` (:func:`local_workers`). Ctrl-C, SIGTERM or
+    SIGHUP stop it with every finished case written (``interrupted=True``; the cases running are
+    cancelled).
     """
     from distributed import as_completed
 
     from mjconsensus._util.progress import count_bar
 
     out = Path(out)
+    if scheduler is None:
+        local_workers(workers)
     schema = result_schema(sweep)
     results = ResultsFile(out, schema, resume=resume)
     ids = {c.case_id for c in sweep.cases}

@@ -165,8 +165,10 @@ def test_the_command_refuses_an_invalid_case_before_starting_anything(tmp_path, 
         ),
         (["sweep", "SWEEP", "--out", "r.parquet", "--workers", "0"], "expected a positive int"),
         (["sweep", "--bench", "--out", "r.parquet"], "--bench runs its own cases"),
-        (["sweep", "SWEEP", "--out", "SWEEP"], "is an input of the sweep"),
-        (["sweep", "SWEEP", "--out", "."], "is a directory"),
+        (["sweep", "SWEEP", "--out", "SWEEP"], "sweep.toml: expected a file name ending in .parquet"),
+        (["sweep", "SWEEP", "--out", "results.csv"], "--out results.csv: expected a file name ending in .parquet"),
+        (["sweep", "SWEEP", "--out", "r.parquet", "--workers", "1000"], "--workers 1000: expected 1 to "),
+        (["sweep", "SWEEP", "--out", "."], "--out .: expected a file name ending in .parquet"),
     ],
 )
 def test_command_line_refusals(argv, needle, tmp_path, capsys, monkeypatch):
@@ -174,6 +176,13 @@ def test_command_line_refusals(argv, needle, tmp_path, capsys, monkeypatch):
     path = write_sweep(tmp_path, 'base = "arms.toml"\n')
     argv = [str(path) if a == "SWEEP" else a for a in argv]
     assert_one_line_error(capsys, main(argv), needle)
+
+
+@pytest.mark.parametrize("argv", [["sweep"], ["sweep", "SWEEP"], ["sweep", "--bench", "SWEEP"]])
+def test_a_command_line_missing_its_parts_prints_the_usage_line(argv, tmp_path, capsys):
+    path = write_sweep(tmp_path, 'base = "arms.toml"\n')
+    err = assert_one_line_error(capsys, main([str(path) if a == "SWEEP" else a for a in argv]))
+    assert err.splitlines()[1].startswith("usage: mjconsensus sweep SWEEP [options]")
 
 
 SHIPPED = sorted((Path(__file__).resolve().parents[2] / "examples" / "sweeps").glob("*.toml"))
