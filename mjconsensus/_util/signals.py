@@ -62,12 +62,15 @@ class StopNow(KeyboardInterrupt):
 class StopRequest:
     """The stop requests received while :func:`stop_requests` is active.
 
-    ``signum``: the first signal received (None: none yet); ``count``: how many arrived.
+    ``signum``: the first signal received (None: none yet); ``count``: how many arrived;
+    ``immediate``: set it while the work has nothing to keep (reading and checking input), and
+    the first signal, recorded all the same, raises :class:`StopNow` at once too.
     """
 
     def __init__(self) -> None:
         self.signum: int | None = None
         self.count = 0
+        self.immediate = False
 
     def __call__(self) -> bool:
         """True once a stop was requested (the loops' ``pressed()``)."""
@@ -134,7 +137,8 @@ def stop_requests(signals: tuple[int, ...] = STOP_SIGNALS) -> Iterator[StopReque
         req.count += 1
         if req.signum is None:
             req.signum = signum
-            return
+            if not req.immediate:
+                return
         if _shield_depth:
             _pending = signum
             return

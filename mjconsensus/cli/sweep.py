@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from mjconsensus._util.files import write_atomic
-from mjconsensus._util.signals import EXIT_STATUS, signal_name
+from mjconsensus._util.signals import EXIT_STATUS, StopNow, signal_name, stop_requests
 from mjconsensus.cli.common import Parser, UsageError, positive, positive_float
 
 __all__ = ["add_parsers", "cmd_sweep", "cmd_sweep_report"]
@@ -68,7 +69,8 @@ def _plural(n: int, word: str) -> str:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """Run a sweep (or ``--bench``); the exit status: 0, 1 if the cluster failed, 130 on Ctrl-C."""
+    """Run a sweep (or ``--bench``); the exit status: 0; 1 if the cluster failed or the table could
+    not be written; 130, 143, 129 if stopped by Ctrl-C, SIGTERM, SIGHUP."""
     if args.bench:
         return _bench(args)
     if args.sweep is None:
@@ -84,31 +86,36 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError(f"--out {args.out}: expected a file name ending in .parquet (the table is Parquet)")
     from mjconsensus.outputs.paths import check_output_file
     from mjconsensus.studies.sweep import load_sweep
-    from mjconsensus.studies.sweep_run import ClusterLost, local_workers, run_sweep
+    from mjconsensus.studies.sweep_run import ClusterLost, WriteFailed, local_workers, run_sweep
 
     try:
         n_local = None if args.scheduler else local_workers(args.workers)
     except ValueError as e:
         raise UsageError(str(e)) from None
     progress = False if args.no_progress else None
-    sweep = load_sweep(args.sweep, progress=progress)  # every case validated: a bad one is a ScenarioError, exit 2
-    try:
-        if args.out.resolve() in (Path(sweep.file).resolve(), Path(sweep.base_file).resolve()):
-            raise ValueError(f"--out {args.out} is an input of the sweep; writing it would overwrite it")
-        check_output_file(args.out, "results table")
-        if n_local is None:
-            where = args.scheduler
-        else:
-            where = _plural(n_local, "local worker") + (" (one per core)" if args.workers is None else "")
-        print(f"{args.sweep}: {_plural(len(sweep.cases), 'case')}, on {where}", file=sys.stderr)
-        outcome = run_sweep(
-            sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume, progress=progress
-        )
-    except ValueError as e:
-        raise UsageError(str(e)) from None
-    except ClusterLost as e:
-        print(f"mjconsensus: error: {e}", file=sys.stderr)
-        return 1
+    with stop_requests() as stop:
+        stop.immediate = True  # checking the cases: nothing to keep yet, a stop signal stops at once
+        sweep = load_sweep(args.sweep, progress=progress)  # every case validated: a bad one is a ScenarioError, exit 2
+        if stop():
+            raise StopNow(stop.signum or signal.SIGINT)
+        stop.immediate = False  # from here on it is recorded, and the cases finished are kept
+        try:
+            if args.out.resolve() in (Path(sweep.file).resolve(), Path(sweep.base_file).resolve()):
+                raise ValueError(f"--out {args.out} is an input of the sweep; writing it would overwrite it")
+            check_output_file(args.out, "results table")
+            if n_local is None:
+                where = args.scheduler
+            else:
+                where = _plural(n_local, "local worker") + (" (one per core)" if args.workers is None else "")
+            print(f"{args.sweep}: {_plural(len(sweep.cases), 'case')}, on {where}", file=sys.stderr)
+            outcome = run_sweep(
+                sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume, progress=progress
+            )
+        except ValueError as e:
+            raise UsageError(str(e)) from None
+        except (ClusterLost, WriteFailed) as e:
+            print(f"mjconsensus: error: {e}", file=sys.stderr)
+            return 1
     if outcome.rows:
         counts = ", ".join(f"{n} {status}" for status, n in sorted(outcome.counts.items()))
         print(
@@ -121,11 +128,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"mjconsensus: {outcome.counts['error']} cases raised: see their message column", file=sys.stderr)
     if outcome.interrupted:
         signum = outcome.stopped_by or signal.SIGINT
-        print(
-            f"mjconsensus: stopped by {signal_name(signum)}; every finished case is in {outcome.out}: run again with "
-            "--resume to finish the sweep",
-            file=sys.stderr,
-        )
+        if outcome.rows:
+            where = f"every finished case is in {outcome.out}: run again with --resume to finish the sweep"
+        else:
+            where = "no case had finished, nothing was written"
+        print(f"mjconsensus: stopped by {signal_name(signum)}; {where}", file=sys.stderr)
         return EXIT_STATUS.get(signum, 130)
     return 0
 
@@ -162,12 +169,26 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
     except ValueError as e:
         raise UsageError(str(e)) from None
     print(text, end="")
+    ok = True
     if args.table is not None:
-        write_atomic(args.table, text.encode())
-        print(f"table written to {args.table}")
+        ok &= _write_output("table", args.table, lambda: write_atomic(args.table, text.encode()))
     if args.out is not None:
-        print(f"figure written to {write_figure(fig, args.out)}")
-    return 0
+        ok &= _write_output("figure", args.out, lambda: write_figure(fig, args.out))
+    return 0 if ok else 1
+
+
+def _write_output(what: str, path: Path, write: Callable[[], object]) -> bool:
+    """Write one output, saying so; a failure (a full disk, a pipe without a reader) is one line,
+    and the caller goes on with the other outputs."""
+    from mjconsensus.studies.sweep_run import write_reason
+
+    try:
+        write()
+    except (OSError, TimeoutError) as e:
+        print(f"mjconsensus: error: could not write the {what} to {path}: {write_reason(e)}", file=sys.stderr)
+        return False
+    print(f"{what} written to {path}")
+    return True
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -189,6 +210,6 @@ def _bench(args: argparse.Namespace) -> int:
     if args.json is not None:
         import json
 
-        write_atomic(args.json, (json.dumps(report, indent=2) + "\n").encode())
-        print(f"JSON written to {args.json}")
+        data = (json.dumps(report, indent=2) + "\n").encode()
+        return 0 if _write_output("JSON", args.json, lambda: write_atomic(args.json, data)) else 1
     return 0

@@ -26,13 +26,14 @@ import fcntl
 import json
 import logging
 import os
+import re
 import signal
 import threading
 import time
 import tomllib
 import warnings
 from collections import OrderedDict
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -51,6 +52,8 @@ __all__ = [
     "case_task",
     "SweepOutcome",
     "ClusterLost",
+    "WriteFailed",
+    "write_reason",
     "local_workers",
     "ResultsFile",
     "result_schema",
@@ -263,10 +266,35 @@ def _part_files(folder: Path) -> list[Path]:
     return sorted(p for p in folder.glob("*.parquet") if not p.name.startswith(".")) if folder.is_dir() else []
 
 
-class ResultsFile:
-    """``<out>`` and its parts folder: rows added as they come, merged now and then (module docstring)."""
+class WriteFailed(RuntimeError):
+    """A part file or the table could not be written (a full disk, a file size limit): one line
+    naming the file. The rows written before it are on disk."""
 
-    def __init__(self, out: Path, schema: pa.Schema, *, resume: bool):
+
+def write_reason(error: BaseException) -> str:
+    """Why a write failed, in one line: an ``OSError``'s reason ("No space left on device"), also
+    where only its message carries the number (pyarrow's "... Detail: [errno 28] ..."), else the message."""
+    if isinstance(error, OSError):
+        number = re.search(r"\[errno (\d+)\]", error.strerror or str(error))
+        if number:
+            return os.strerror(int(number.group(1)))
+        if error.strerror:
+            return " ".join(error.strerror.split())
+    return " ".join(str(error).split()) or type(error).__name__
+
+
+def _cannot_write(path: Path, error: OSError) -> WriteFailed:
+    return WriteFailed(f"could not write {path}: {write_reason(error)}")
+
+
+class ResultsFile:
+    """``<out>`` and its parts folder: rows added as they come, merged now and then (module docstring).
+
+    ``ValueError`` (one line) for a table that cannot be written or resumed (``case_ids``: the
+    sweep's; a table holding other cases is another sweep's); the folder it made is removed again.
+    """
+
+    def __init__(self, out: Path, schema: pa.Schema, *, resume: bool, case_ids: Collection[str] | None = None):
         self.out, self.schema = Path(out), schema
         self.parts = _parts_dir(self.out)
         if not resume and (self.out.exists() or _part_files(self.parts)):
@@ -278,18 +306,24 @@ class ResultsFile:
             self.parts.mkdir(parents=True, exist_ok=True)
             self._lock = open(self.parts / ".lock", "w")  # held until close()
         except OSError as e:
+            with contextlib.suppress(OSError):
+                self.parts.rmdir()
             raise ValueError(f"cannot write beside {self.out}: {e.strerror or e}") from None
         try:
             fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
-            self._lock.close()
+            self._lock.close()  # the other sweep's lock file and folder stay
             raise ValueError(f"another sweep is writing {self.out} (its parts folder {self.parts} is locked)") from None
         self.rows: dict[str, dict] = {}
         self._pending: list[Path] = []
-        if resume:
-            self._load_existing()
+        try:
+            if resume:
+                self._load_existing(case_ids)
+        except BaseException:
+            self.close(remove_parts=False)
+            raise
 
-    def _load_existing(self) -> None:
+    def _load_existing(self, case_ids: Collection[str] | None) -> None:
         try:
             old = read_results(self.out)
         except FileNotFoundError:
@@ -301,38 +335,59 @@ class ResultsFile:
                 f"--resume: {self.out} has other columns than this sweep makes (another sweep file?); "
                 "choose another --out"
             )
-        self.rows = {r["case_id"]: r for r in old.to_pylist()}
+        rows = {r["case_id"]: r for r in old.to_pylist()}
+        if case_ids is not None:
+            ids = set(case_ids)
+            stray = [cid for cid in rows if cid not in ids]
+            if stray:
+                raise ValueError(
+                    f"--resume: {self.out} has {len(stray)} cases that are not in this sweep (case ids hash the "
+                    "resolved scenario and the mjconsensus version: another sweep file or version?); choose "
+                    "another --out"
+                )
+        self.rows = rows
         self._pending = _part_files(self.parts)
 
     def add(self, row: dict) -> None:
-        """Keep ``row`` and write it to its own part file at once (whole or not at all)."""
-        self.rows[row["case_id"]] = row
+        """Write ``row`` to its own part file at once (whole or not at all), then keep it;
+        :class:`WriteFailed` if the file cannot be written (the row is not kept)."""
         part = self.parts / f"{row['case']:08d}-{row['case_id']}.parquet"
-        with atomic_output(part) as tmp:
-            pq.write_table(pa.Table.from_pylist([row], schema=self.schema), tmp)
+        try:
+            with atomic_output(part) as tmp:
+                pq.write_table(pa.Table.from_pylist([row], schema=self.schema), tmp)
+        except OSError as e:
+            raise _cannot_write(part, e) from None
+        self.rows[row["case_id"]] = row
         self._pending.append(part)
 
     def compact(self) -> None:
         """Write every row kept into ``<out>`` (whole or not at all: a temporary file synced and renamed
-        into place, :func:`~mjconsensus._util.files.atomic_output`), then drop the merged parts."""
+        into place, :func:`~mjconsensus._util.files.atomic_output`), then drop the merged parts;
+        :class:`WriteFailed` if ``<out>`` cannot be written (it and the parts stay as they were)."""
         table = pa.Table.from_pylist(sorted(self.rows.values(), key=lambda r: r["case"]), schema=self.schema)
-        with atomic_output(self.out) as tmp:
-            pq.write_table(table, tmp)
+        try:
+            with atomic_output(self.out) as tmp:
+                pq.write_table(table, tmp)
+        except OSError as e:
+            raise _cannot_write(self.out, e) from None
         for part in self._pending:
             with contextlib.suppress(FileNotFoundError):
                 part.unlink()
         self._pending = []
 
     def close(self, *, remove_parts: bool) -> None:
-        """Release the lock; ``remove_parts``: remove the (merged) parts folder too, with what a
-        killed writer left half-written beside the table and in it (this one holds the lock)."""
+        """Release the lock and remove its file, and the parts folder if nothing is left in it;
+        ``remove_parts`` (all merged): what a killed writer left half-written beside the table and
+        in the folder goes too (this one holds the lock)."""
         if remove_parts:
             stale = [*self.out.parent.glob(temporary_name_pattern(self.out)), *self.parts.glob(".*.tmp*")]
-            for path in [*stale, self.parts / ".lock"]:
+            for path in stale:
                 with contextlib.suppress(OSError):
                     path.unlink()
-            with contextlib.suppress(OSError):
-                self.parts.rmdir()
+        with contextlib.suppress(OSError):
+            (self.parts / ".lock").unlink()
+        with contextlib.suppress(OSError):
+            self.parts.rmdir()
         self._lock.close()
 
 
@@ -340,7 +395,7 @@ class ResultsFile:
 
 
 class ClusterLost(RuntimeError):
-    """The cluster failed during a sweep; what had finished is written (one-line message)."""
+    """The cluster did not start, or failed during a sweep; what had finished is on disk (one-line message)."""
 
 
 WORKERS_PER_CORE = 4  # local workers beyond this many per core only compete for the cores and the memory
@@ -376,8 +431,19 @@ def local_workers(workers: int | None) -> int:
 
 @dataclass(frozen=True)
 class SweepOutcome:
-    """What a sweep did: ``counts`` of rows by status in the file, cases ``ran`` now, ``interrupted``
-    (by the signal ``stopped_by``: Ctrl-C, SIGTERM, SIGHUP)."""
+    """What a sweep did.
+
+    Attributes:
+      out: the results table.
+      total: the sweep's cases; done_before: those the table held already (``resume``); ran:
+        those run now.
+      counts: the table's rows by status (``completed``, ``diverged``, ``error``).
+      interrupted: stopped by the signal ``stopped_by`` (Ctrl-C, SIGTERM, SIGHUP) before every
+        case was in the table.
+      elapsed_s: wall time [s]; workers: the cluster's workers when the cases were sent (0: none sent).
+      rows: the table's rows as dicts, by case number (empty if no case has finished: then no
+        table was written).
+    """
 
     out: Path
     total: int
@@ -406,11 +472,43 @@ def _quiet_dask() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
-    """A client of the cluster at ``scheduler``, or of a new LocalCluster of ``workers`` processes.
+def _workers_deaf_to_ctrl_c() -> Iterator[None]:
+    """Block SIGINT in this thread while a local cluster starts.
 
-    The local workers are started with Ctrl-C ignored (they inherit it), so a press stops the
-    command, which then closes them; the cluster is closed however the block ends.
+    A Ctrl-C at a terminal reaches the whole process group, the workers too. The threads the
+    cluster starts now inherit this thread's signal mask, and so do the worker processes they
+    spawn (now, and when a nanny restarts one), so SIGINT never reaches a worker: the command
+    alone decides, and closes them. A SIGINT sent meanwhile waits and reaches the command's
+    handler when the block ends (ignoring it, ``SIG_IGN``, would lose it). The resource tracker
+    is started first: started by one of the cluster's threads, it would unblock SIGINT there.
+    """
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split()) or type(e).__name__
+
+
+@contextlib.contextmanager
+def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
+    """A client of the cluster at ``scheduler``, or of a new LocalCluster of ``workers`` processes
+    (:func:`local_workers`), closed however the block ends.
+
+    The local workers never see SIGINT (:func:`_workers_deaf_to_ctrl_c`). The cluster is
+    started and closed whole: a second stop signal meanwhile
+    (:func:`~mjconsensus._util.signals.shielded`) waits until that is done. ``ValueError`` for a
+    scheduler that cannot be reached or too many workers, :class:`ClusterLost` for a local
+    cluster that does not start.
     """
     import dask
     from distributed import Client, LocalCluster
@@ -424,29 +522,32 @@ def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
             try:
                 yield client
             finally:
-                client.close()
+                with shielded():
+                    client.close()
             return
         n = local_workers(workers)
         config = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES, "distributed.worker.daemon": False}
-        main = threading.current_thread() is threading.main_thread()
-        with dask.config.set(config):
-            previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        cluster = None
+        with dask.config.set(config):  # for the cluster's life: a nanny reads it when it restarts a worker
             try:
-                cluster = LocalCluster(
-                    n_workers=n,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=":0",
-                    silence_logs=logging.CRITICAL,
-                )
-            finally:
-                if main:
-                    signal.signal(signal.SIGINT, previous)
-            try:
+                with shielded(), _workers_deaf_to_ctrl_c():
+                    try:
+                        cluster = LocalCluster(
+                            n_workers=n,
+                            threads_per_worker=1,
+                            processes=True,
+                            dashboard_address=":0",
+                            silence_logs=logging.CRITICAL,
+                        )
+                    except Exception as e:  # Dask's own: RuntimeError("Nanny failed to start"), a timeout, ...
+                        reason = _one_line(e)
+                        raise ClusterLost(f"the local Dask cluster did not start ({reason})") from None
                 with Client(cluster) as client:
                     yield client
             finally:
-                cluster.close()
+                if cluster is not None:
+                    with shielded():
+                        cluster.close()
 
 
 def run_sweep(
@@ -461,83 +562,54 @@ def run_sweep(
 ) -> SweepOutcome:
     """Run the cases of ``sweep`` not yet in ``out`` and write the table (module docstring).
 
-    ``ValueError`` (one line) for an output that cannot be written or resumed, a scheduler
-    that cannot be reached, or too many ``workers`` (:func:`local_workers`). Ctrl-C, SIGTERM or
-    SIGHUP stop it with every finished case written (``interrupted=True``; the cases running are
-    cancelled).
+    Refused before anything is written (``ValueError``, one line): an output that cannot be
+    written or resumed, a scheduler that cannot be reached, too many ``workers``. Failures
+    during the sweep, one line each, with every case finished so far on disk (in ``out``, or
+    in its parts folder if ``out`` cannot be written; the message says which): the cluster
+    did not start or failed (:class:`ClusterLost`), a part file or the table could not be
+    written (:class:`WriteFailed`). Ctrl-C, SIGTERM or SIGHUP, at any moment, stop it with
+    every finished case written (``interrupted=True``; the cases running are cancelled and a
+    local cluster is closed); with no case finished nothing is written.
     """
-    from distributed import as_completed
-
-    from mjconsensus._util.progress import count_bar
-
     out = Path(out)
     if scheduler is None:
         local_workers(workers)
-    schema = result_schema(sweep)
-    results = ResultsFile(out, schema, resume=resume)
-    ids = {c.case_id for c in sweep.cases}
-    stray = [r["case"] for cid, r in results.rows.items() if cid not in ids]
-    if stray:
-        results.close(remove_parts=False)
-        raise ValueError(
-            f"--resume: {out} has {len(stray)} cases that are not in this sweep (case ids hash the resolved "
-            "scenario and the mjconsensus version: another sweep file or version?); choose another --out"
-        )
-    todo = [c for c in sweep.cases if c.case_id not in results.rows]
-    done_before = len(sweep.cases) - len(todo)
-    t0 = time.perf_counter()
-    interrupted, failures, n_workers, compacted = False, 0, 0, False
-    stopped_by: int | None = None
-    try:
-        if todo:
-            with dask_client(scheduler=scheduler, workers=workers) as client:
-                n_workers = len(client.scheduler_info().get("workers", {}))
-                if not n_workers:
-                    warnings.warn(
-                        "the cluster has no workers yet: the cases wait for workers to join it",
-                        RuntimeWarning,
-                        stacklevel=2,
-                    )
-                cases, futures = {}, []
-                for case in todo:
-                    key = f"case-{case.index:07d}-{case.case_id}"
-                    cases[key] = case
-                    futures.append(client.submit(run_case, case_task(sweep, case), key=key, pure=False))
-                last = time.monotonic()
+    with stop_requests() as stop:
+        schema = result_schema(sweep)
+        results = ResultsFile(out, schema, resume=resume, case_ids=[c.case_id for c in sweep.cases])
+        todo = [c for c in sweep.cases if c.case_id not in results.rows]
+        done_before = len(sweep.cases) - len(todo)
+        t0 = time.perf_counter()
+        n_workers, merged = 0, False
+        try:
+            try:
+                if todo and not stop():
+                    with dask_client(scheduler=scheduler, workers=workers) as client:
+                        n_workers = len(client.scheduler_info().get("workers", {}))
+                        if not n_workers:
+                            warnings.warn(
+                                "the cluster has no workers yet: the cases wait for workers to join it",
+                                RuntimeWarning,
+                                stacklevel=2,
+                            )
+                        if not stop():
+                            _run_cases(client, sweep, todo, schema, results, progress, compact_every_s, stop)
+            except KeyboardInterrupt:  # a second stop signal: the cases were cancelled, the cluster closed
+                if stop.signum is None:  # Ctrl-C where no handler of ours is installed (not the main thread)
+                    stop.signum = signal.SIGINT
+            except (ClusterLost, WriteFailed) as e:
+                raise type(e)(f"{e}; {_keep(results, str(e))}") from None
+            if results.rows:
                 try:
-                    with count_bar(len(todo), enabled=progress, desc="sweep") as tick, stop_requests() as stop:
-                        pending = as_completed(futures)
-                        while not pending.is_empty() and not stop():  # polled, so that a request is seen at once
-                            batch = pending.next_batch(block=False)
-                            if not batch:
-                                time.sleep(0.05)
-                            for future in batch:
-                                result = _future_result(future)
-                                failures += result["status"] == "error"
-                                with shielded():  # a part file is renamed into place whole
-                                    results.add(table_row(schema, cases[future.key], result))
-                                future.release()
-                                tick(failures)
-                            if time.monotonic() - last > compact_every_s:
-                                with shielded():
-                                    results.compact()
-                                last = time.monotonic()
-                        stopped_by = stop.signum
-                except KeyboardInterrupt as e:  # a second request, or Ctrl-C where no handler of ours is installed
-                    stopped_by = getattr(e, "signum", signal.SIGINT)
-                except (OSError, TimeoutError, ClusterLost) as e:  # CommClosedError is an OSError
-                    results.compact()
-                    raise ClusterLost(
-                        f"the Dask cluster failed ({' '.join(str(e).split()) or type(e).__name__}); the "
-                        f"{len(results.rows)} finished cases are in {out}: run again with --resume"
-                    ) from None
-                if stopped_by is not None:
-                    interrupted = True
-                    client.cancel(futures)
-        results.compact()
-        compacted = True
-    finally:
-        results.close(remove_parts=compacted)
+                    with shielded():
+                        results.compact()
+                except WriteFailed as e:
+                    where = f"the {len(results.rows)} finished cases are in {results.parts}: run again with --resume"
+                    raise WriteFailed(f"{e}; {where}") from None
+            merged = True
+        finally:
+            results.close(remove_parts=merged)
+    interrupted = stop.signum is not None and len(results.rows) < len(sweep.cases)
     counts: dict[str, int] = {}
     for row in results.rows.values():
         counts[row["status"]] = counts.get(row["status"], 0) + 1
@@ -548,11 +620,72 @@ def run_sweep(
         ran=len(results.rows) - done_before,
         counts=counts,
         interrupted=interrupted,
-        stopped_by=stopped_by,
+        stopped_by=stop.signum if interrupted else None,
         elapsed_s=time.perf_counter() - t0,
         workers=n_workers,
         rows=sorted(results.rows.values(), key=lambda r: r["case"]),
     )
+
+
+def _keep(results: ResultsFile, failure: str) -> str:
+    """Merge what finished into the table (its parts stay where that fails too); where it is, for
+    the message that follows ``failure`` (the merge's own failure is added if it is another)."""
+    n = len(results.rows)
+    if not n:
+        return "no case had finished"
+    try:
+        with shielded():
+            results.compact()
+    except WriteFailed as e:
+        also = "" if str(e) == failure else f" ({e})"
+        return f"the {n} finished cases are in {results.parts}{also}: run again with --resume"
+    return f"the {n} finished cases are in {results.out}: run again with --resume"
+
+
+def _run_cases(client, sweep, todo, schema, results, progress, compact_every_s, stop) -> None:
+    """Send the cases and keep each row as it comes, until every case is in or a stop is requested;
+    the cases not finished are cancelled however it ends. Dask's failures are :class:`ClusterLost`;
+    a row that cannot be written is :class:`WriteFailed`."""
+    from distributed import as_completed
+
+    from mjconsensus._util.progress import count_bar
+
+    cases: dict[str, Case] = {}
+    futures: list = []
+    done = 0
+    try:
+        for case in todo:
+            if stop():
+                return
+            key = f"case-{case.index:07d}-{case.case_id}"
+            cases[key] = case
+            futures.append(client.submit(run_case, case_task(sweep, case), key=key, pure=False))
+        failures = 0
+        last = time.monotonic()
+        with count_bar(len(todo), enabled=progress, desc="sweep") as tick:
+            pending = as_completed(futures)
+            while not pending.is_empty() and not stop():  # polled, so that a request is seen at once
+                batch = pending.next_batch(block=False)
+                if not batch:
+                    time.sleep(0.05)
+                for future in batch:
+                    result = _future_result(future)
+                    failures += result["status"] == "error"
+                    with shielded():  # a second stop signal waits until the row is on disk
+                        results.add(table_row(schema, cases[future.key], result))
+                    done += 1
+                    future.release()
+                    tick(failures)
+                if time.monotonic() - last > compact_every_s:
+                    with shielded():
+                        results.compact()
+                    last = time.monotonic()
+    except (OSError, TimeoutError) as e:  # CommClosedError is an OSError (the rows' own are WriteFailed)
+        raise ClusterLost(f"the Dask cluster failed ({_one_line(e)})") from None
+    finally:
+        if done < len(futures):
+            with shielded(), contextlib.suppress(Exception):  # a cluster that failed may not answer
+                client.cancel(futures)
 
 
 def case_task(sweep: Sweep, case: Case) -> dict:

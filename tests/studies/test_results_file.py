@@ -3,14 +3,18 @@ one file, a killed writer's rows recovered, and the refusals that keep two sweep
 
 from __future__ import annotations
 
+import re
+
 import pyarrow.parquet as pq
 import pytest
+from process_limits import file_size_limit
 from sweep_texts import write_sweep
 
 from mjconsensus.studies.sweep import load_sweep
 from mjconsensus.studies.sweep_run import (
     METADATA_KEY,
     ResultsFile,
+    WriteFailed,
     case_task,
     read_results,
     result_schema,
@@ -109,6 +113,34 @@ def test_resume_refuses_the_table_of_another_sweep(sweep, tmp_path):
     with pytest.raises(ValueError, match="has other columns than this sweep makes"):
         run_sweep(columns, out, resume=True, progress=False)
     assert pq.read_table(out).to_pylist() == rows  # refused: nothing changed
+    assert not (tmp_path / "r.parquet.parts").exists()  # and no parts folder (or lock) left behind
+
+
+def test_a_part_file_that_cannot_be_written_is_one_line_and_its_row_is_not_kept(sweep, tmp_path):
+    out = tmp_path / "r.parquet"
+    schema, rows = _rows(sweep)
+    rf = ResultsFile(out, schema, resume=False)
+    rf.add(rows[0])
+    with file_size_limit(0), pytest.raises(WriteFailed) as e:
+        rf.add(rows[1])
+    assert re.fullmatch(r"could not write .*/r\.parquet\.parts/00000001-\w+\.parquet: File too large", str(e.value))
+    assert list(rf.rows) == [rows[0]["case_id"]]  # the row whose file is not on disk is not counted as done
+    assert sorted(p.name for p in rf.parts.iterdir()) == [".lock", f"00000000-{rows[0]['case_id']}.parquet"]
+    rf.close(remove_parts=False)
+    assert read_results(out).to_pylist() == rows[:1]  # from the parts folder
+
+
+def test_a_table_that_cannot_be_written_leaves_it_and_the_parts_as_they_were(sweep, tmp_path):
+    out = tmp_path / "r.parquet"
+    schema, rows = _rows(sweep)
+    _written(out, schema, rows[:1])
+    rf = ResultsFile(out, schema, resume=True)
+    rf.add(rows[1])
+    with file_size_limit(out.stat().st_size), pytest.raises(WriteFailed, match=r"could not write .*r\.parquet: File"):
+        rf.compact()  # two rows do not fit where one did
+    rf.close(remove_parts=False)
+    assert pq.read_table(out).to_pylist() == rows[:1]
+    assert read_results(out).to_pylist() == rows[:2]  # the table and the part not merged into it
 
 
 def test_a_finished_sweep_resumed_runs_nothing(sweep, tmp_path):

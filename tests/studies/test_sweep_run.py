@@ -15,12 +15,13 @@ import tomllib
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from process_limits import default_ctrl_c, file_size_limit
 from sweep_texts import BOTH_ENGINES, mujoco_cases, write_sweep
 
 from mjconsensus.outputs.summary import summary
 from mjconsensus.simulation.runner import run
 from mjconsensus.studies.sweep import case_scenario, load_sweep
-from mjconsensus.studies.sweep_run import METRICS, TIMING_COLUMNS, dask_client, read_results, run_sweep
+from mjconsensus.studies.sweep_run import METRICS, TIMING_COLUMNS, WriteFailed, dask_client, read_results, run_sweep
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")  # Dask's own, on some Python versions
 
@@ -218,6 +219,17 @@ def test_the_command_and_its_report(cluster, tmp_path, capsys):
     median = np.median([r["time_to_agreement_s"] for r in rows if r["schedule.dwell"] == 0.1 and r["agreed"]])
     assert f"| 0.1 | 4 | 2 | 0.50 | {median:.4g} |" in text
     assert table.read_text() in text and fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # An output that cannot be written is one line; the other is written all the same (the
+    # command itself, as a user runs it: its own stdout and stderr).
+    for full, other in (("--table", "--out"), ("--out", "--table")):
+        again = tmp_path / ("again.png" if other == "--out" else "again.md")
+        argv = [sys.executable, "-m", "mjconsensus", "sweep-report", str(out), full, "/dev/full", other, str(again)]
+        proc = subprocess.run(argv, capture_output=True, text=True, timeout=60)
+        what = "table" if full == "--table" else "figure"
+        assert proc.returncode == 1 and proc.stderr == (
+            f"mjconsensus: error: could not write the {what} to /dev/full: No space left on device\n"
+        )
+        assert again.stat().st_size > 0
     lines = tmp_path / "lines.svg"
     assert (
         main(["sweep-report", str(out), "--kind", "lines", "--metric", "spread_q_link", "--log", "--out", str(lines)])
@@ -241,7 +253,7 @@ def test_a_stopped_sweep_keeps_every_finished_case(cluster, tmp_path, signum, st
     out = tmp_path / "r.parquet"
     argv = [sys.executable, "-m", "mjconsensus", "sweep", str(path), "--out", str(out), "--no-progress"]
     argv += ["--scheduler", cluster.scheduler.address]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(argv, preexec_fn=default_ctrl_c, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     parts = tmp_path / "r.parquet.parts"
     deadline = time.monotonic() + 90
     while _parts(parts) < 2 and time.monotonic() < deadline and proc.poll() is None:
@@ -254,3 +266,59 @@ def test_a_stopped_sweep_keeps_every_finished_case(cluster, tmp_path, signum, st
     rows = pq.read_table(out).to_pylist()  # merged into the table, which is whole
     assert 2 <= len(rows) < 10 and not parts.exists()
     assert {r["status"] for r in rows} == {"completed"}
+
+
+def test_a_part_file_that_cannot_be_written_stops_the_sweep_in_one_line(cluster, tmp_path):
+    sweep = load_sweep(write_sweep(tmp_path, mujoco_cases(2, 1.0)))
+    out = tmp_path / "r.parquet"
+    with file_size_limit(0), pytest.raises(WriteFailed) as e:  # the workers are not limited: the cases run
+        run_sweep(sweep, out, scheduler=cluster.scheduler.address, progress=False)
+    message = str(e.value)
+    assert message.startswith("could not write ") and message.endswith(": File too large; no case had finished")
+    assert "r.parquet.parts/0000000" in message and "Dask" not in message
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["arms.toml", "sweep.toml"]  # nothing left
+
+
+def test_a_table_that_cannot_be_written_keeps_the_finished_cases_in_the_parts(cluster, tmp_path, capsys):
+    from mjconsensus.cli import main
+
+    path, out = write_sweep(tmp_path, mujoco_cases(6, 1.0)), tmp_path / "r.parquet"
+    parts = tmp_path / "r.parquet.parts"
+
+    def block_the_table() -> None:  # a folder where the table goes: putting the table there fails
+        deadline = time.monotonic() + 60
+        while not _parts(parts) and time.monotonic() < deadline:
+            time.sleep(0.005)
+        out.mkdir()
+
+    blocker = threading.Thread(target=block_the_table)
+    blocker.start()
+    argv = ["sweep", str(path), "--out", str(out), "--scheduler", cluster.scheduler.address, "--no-progress"]
+    code = main(argv)
+    blocker.join()
+    err = capsys.readouterr().err.splitlines()
+    assert code == 1 and err[-1] == (
+        f"mjconsensus: error: could not write {out}: Is a directory; the 6 finished cases are in {parts}: "
+        "run again with --resume"
+    ), err
+    assert _parts(parts) == 6 and not (parts / ".lock").exists()
+    out.rmdir()
+    assert main([*argv, "--resume"]) == 0
+    assert "6 of 6 cases (6 completed); 0 run now" in capsys.readouterr().out
+    assert [r["case"] for r in _table(out)] == list(range(6)) and not parts.exists()
+
+
+def test_a_local_cluster_that_does_not_start_is_one_line(tmp_path, capsys):
+    import dask
+
+    from mjconsensus.cli import main
+
+    path, out = write_sweep(tmp_path, mujoco_cases(2, 1.0)), tmp_path / "r.parquet"
+    # Every worker process imports this module first: it does not exist, so no worker starts.
+    with dask.config.set({"distributed.worker.preload": ["mjconsensus_no_such_module"]}):
+        code = main(["sweep", str(path), "--out", str(out), "--workers", "1", "--no-progress"])
+    err = capsys.readouterr().err.splitlines()
+    assert code == 1 and err[-1] == (
+        "mjconsensus: error: the local Dask cluster did not start (Nanny failed to start.); no case had finished"
+    ), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["arms.toml", "sweep.toml"]

@@ -1,0 +1,126 @@
+"""`mjconsensus sweep` on a local cluster stopped by Ctrl-C, SIGTERM or SIGHUP at different moments:
+while it checks the cases, while the cluster starts, while cases run. Every time: the exit status
+of the signal, one line saying so, no library text, nothing left beside the table."""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import pty
+import select
+import signal
+import struct
+import subprocess
+import sys
+import termios
+import time
+
+import pytest
+from process_limits import default_ctrl_c
+from sweep_texts import mujoco_cases, write_sweep
+
+STARTING = "cases, on 1 local worker"  # printed just before the local cluster starts
+
+
+def _command(tmp_path, text: str) -> list[str]:
+    path = write_sweep(tmp_path, text)
+    return [sys.executable, "-m", "mjconsensus", "sweep", str(path), "--out", str(tmp_path / "r.parquet")]
+
+
+def _send(proc: subprocess.Popen, signum: int) -> None:
+    if signum == signal.SIGINT:  # Ctrl-C at a terminal reaches the whole process group: the workers too
+        os.killpg(proc.pid, signum)
+    else:
+        proc.send_signal(signum)
+
+
+def _assert_stopped(tmp_path, proc: subprocess.Popen, err: str, signum: int) -> None:
+    assert proc.returncode == 128 + signum, err
+    name = signal.Signals(signum).name
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines[-1].startswith(f"mjconsensus: stopped by {name}"), err
+    for text in ("Traceback", "resource_tracker", "leaked", "Hangup", "distributed."):
+        assert text not in err, err
+    left = {p.name for p in tmp_path.iterdir()} - {"arms.toml", "sweep.toml"}
+    if "every finished case is in" in lines[-1]:
+        assert left == {"r.parquet"}, left
+    else:
+        assert left == set(), left
+
+
+@pytest.mark.parametrize(
+    "signum, after_s",
+    [(signal.SIGINT, 0.0), (signal.SIGTERM, 0.3), (signal.SIGINT, 0.6), (signal.SIGHUP, 1.0)],
+    ids=["SIGINT-at-once", "SIGTERM-0.3s-in", "SIGINT-0.6s-in", "SIGHUP-1s-in"],
+)
+def test_a_signal_while_the_local_cluster_starts(tmp_path, signum, after_s):
+    argv = [*_command(tmp_path, mujoco_cases(8, 10.0)), "--workers", "1", "--no-progress"]
+    proc = subprocess.Popen(
+        argv,
+        start_new_session=True,
+        preexec_fn=default_ctrl_c,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    first = proc.stderr.readline()
+    assert STARTING in first, first
+    time.sleep(after_s)  # Dask is imported, then the cluster starts: more than a second here
+    _send(proc, signum)
+    out, err = proc.communicate(timeout=60)
+    _assert_stopped(tmp_path, proc, first + err, signum)
+
+
+def test_ctrl_c_while_cases_run_on_the_local_cluster(tmp_path):
+    signum = signal.SIGINT
+    argv = [*_command(tmp_path, mujoco_cases(30, 10.0)), "--workers", "1", "--no-progress"]
+    proc = subprocess.Popen(
+        argv,
+        start_new_session=True,
+        preexec_fn=default_ctrl_c,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    parts = tmp_path / "r.parquet.parts"
+    deadline = time.monotonic() + 90
+    while len(list(parts.glob("0*.parquet"))) < 2 and proc.poll() is None:
+        assert time.monotonic() < deadline, "no case finished in 90 s"
+        time.sleep(0.01)
+    _send(proc, signum)
+    out, err = proc.communicate(timeout=60)
+    _assert_stopped(tmp_path, proc, err, signum)
+    assert "every finished case is in" in err and "of 30 cases" in out
+
+
+def test_a_signal_while_the_cases_are_checked(tmp_path):
+    # On a terminal the cases checked are a progress bar once checking has taken a second; 2000
+    # arms take about a second a case here. The terminal is a pseudo-terminal.
+    text = 'base = "arms.toml"\n[set]\n"agent.count" = 2000\n[grid]\nduration = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]\n'
+    main, child = pty.openpty()
+    fcntl.ioctl(child, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # a bar needs columns
+    proc = subprocess.Popen(_command(tmp_path, text), start_new_session=True, stdout=child, stderr=child)
+    os.close(child)
+    seen, sent = b"", False
+    deadline = time.monotonic() + 60
+    while True:
+        assert time.monotonic() < deadline, seen
+        ready, _, _ = select.select([main], [], [], 0.1)
+        if ready:
+            try:
+                chunk = os.read(main, 4096)
+            except OSError:  # the command ended: its side of the terminal is closed
+                break
+            if not chunk:
+                break
+            seen += chunk
+        if not sent and b"checking cases" in seen:
+            time.sleep(0.2)  # not while the bar is being drawn: a bar cut short is not cleared
+            proc.send_signal(signal.SIGTERM)
+            sent = True
+    os.close(main)
+    proc.wait(timeout=30)
+    assert sent, seen
+    err = seen.decode(errors="replace").replace("\r", "\n")
+    _assert_stopped(tmp_path, proc, err, signal.SIGTERM)
+    assert "local worker" not in err  # stopped before the cluster was started

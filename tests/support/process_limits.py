@@ -1,0 +1,33 @@
+"""Limits and signal dispositions of real processes, for tests of writes that fail and of stop signals."""
+
+from __future__ import annotations
+
+import contextlib
+import resource
+import signal
+from collections.abc import Iterator
+
+
+@contextlib.contextmanager
+def file_size_limit(n_bytes: int) -> Iterator[None]:
+    """Files this process writes may not grow beyond ``n_bytes`` (``ulimit -f``): a write past it
+    fails with EFBIG, as one on a full disk fails with ENOSPC (SIGXFSZ, which would kill the
+    process, is ignored meanwhile). Processes started before (a cluster's workers) are not limited."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (n_bytes, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, previous)
+
+
+def default_ctrl_c() -> None:
+    """A ``preexec_fn`` for a child that must see Ctrl-C: SIGINT back to its default disposition.
+
+    A shell without job control starts background commands with SIGINT ignored, and a child
+    inherits that (the command then rightly ignores it too, as under ``nohup``); a test suite
+    run that way must still be able to stop its children with SIGINT.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
