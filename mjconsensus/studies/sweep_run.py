@@ -669,6 +669,9 @@ def _run_cases(client, sweep, todo, schema, results, progress, compact_every_s, 
                 if not batch:
                     time.sleep(0.05)
                 for future in batch:
+                    if future.status == "lost":  # its result was on a worker that died before it was fetched:
+                        pending.add(future)  # Dask runs the case again, and it comes back here
+                        continue
                     result = _future_result(future)
                     failures += result["status"] == "error"
                     with shielded():  # a second stop signal waits until the row is on disk

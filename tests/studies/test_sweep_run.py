@@ -95,19 +95,26 @@ def test_a_raising_case_is_an_error_row_and_the_sweep_goes_on(cluster, tmp_path)
     assert "\n" not in bad["message"] and bad["time_reached"] is None and bad["agreed"] is None
 
 
-def _processing_worker(client) -> int:
-    """The pid of a worker that has a case running now."""
-    pids = client.run(os.getpid)
-    for _ in range(200):
-        busy = [w for w, keys in client.processing().items() if keys]
-        if busy:
-            return pids[busy[0]]
+def _holder(client, key: str | None = None, *, timeout: float = 30.0) -> tuple[int, str, set[str]]:
+    """A worker that holds a case (``key``, or any) now: its pid, its address and the cases it holds."""
+    deadline = time.monotonic() + timeout
+    while True:
+        pids = client.run(os.getpid, on_error="ignore")  # a worker just killed does not answer
+        held = {w: set(keys) for w, keys in client.processing().items() if keys and (key is None or key in keys)}
+        if held and all(w in pids for w in held):
+            address, keys = next(iter(held.items()))
+            return pids[address], address, keys
+        assert time.monotonic() < deadline, f"no worker held {key or 'a case'} for {timeout} s"
         time.sleep(0.02)
-    raise AssertionError("no worker was busy")
+
+
+def _key(row: dict) -> str:
+    """The Dask key the sweep gave the case of ``row``."""
+    return f"case-{row['case']:07d}-{row['case_id']}"
 
 
 def test_a_worker_killed_mid_sweep_loses_no_case(cluster, tmp_path):
-    sweep = load_sweep(write_sweep(tmp_path, mujoco_cases(12, 10.0)))  # about 0.2 s a case
+    sweep = load_sweep(write_sweep(tmp_path, mujoco_cases(8, 40.0)))  # about 0.8 s a case
     out = tmp_path / "r.parquet"
     result = {}
     thread = threading.Thread(
@@ -116,19 +123,56 @@ def test_a_worker_killed_mid_sweep_loses_no_case(cluster, tmp_path):
     thread.start()
     parts = tmp_path / "r.parquet.parts"
     deadline = time.monotonic() + 60
-    while _parts(parts) < 2 and time.monotonic() < deadline:
+    while _parts(parts) < 2:
+        assert time.monotonic() < deadline, "two cases did not finish in 60 s"
         time.sleep(0.02)
-    victim = _processing_worker(cluster)
+    victim, address, held = _holder(cluster)
     os.kill(victim, signal.SIGKILL)
     thread.join(timeout=120)
     assert not thread.is_alive()
     rows = _table(out)
-    assert [r["case"] for r in rows] == list(range(12))  # every case, once
-    assert len({r["case_id"] for r in rows}) == 12
+    assert [r["case"] for r in rows] == list(range(8))  # every case, once
+    assert len({r["case_id"] for r in rows}) == 8
     assert {r["status"] for r in rows} == {"completed"}
-    assert result["o"].counts == {"completed": 12}
+    assert result["o"].counts == {"completed": 8}
+    # A case the victim held when it was killed was run again, to the end, on another worker (the
+    # case it was running, or if that one had just finished, the next one it had been given).
+    rerun = [r for r in rows if _key(r) in held and r["worker"] != address]
+    assert rerun, (held, address, [(r["case"], r["worker"]) for r in rows])
     cluster.wait_for_workers(2, timeout=60)  # the nanny restarted it, for the tests after this one
     assert victim not in cluster.run(os.getpid).values()
+
+
+def test_a_case_that_keeps_killing_its_worker_becomes_an_error_row(cluster, tmp_path):
+    from mjconsensus.studies.sweep_run import ALLOWED_FAILURES
+
+    # Case 0 runs for many seconds; every worker that holds it is killed, until the scheduler gives
+    # it up. Case 1 is quick and completes.
+    text = 'base = "arms.toml"\n[set]\nengine = "mujoco"\n[grid]\nduration = [2000.0, 0.5]\n'
+    sweep = load_sweep(write_sweep(tmp_path, text))
+    out = tmp_path / "r.parquet"
+    result = {}
+    thread = threading.Thread(
+        target=lambda: result.update(o=run_sweep(sweep, out, scheduler=cluster.scheduler.address, progress=False))
+    )
+    thread.start()
+    key = f"case-0000000-{sweep.cases[0].case_id}"
+    victims = []
+    for _ in range(ALLOWED_FAILURES + 1):
+        pid, address, _ = _holder(cluster, key)
+        os.kill(pid, signal.SIGKILL)
+        victims.append(pid)
+        while address in cluster.scheduler_info()["workers"]:  # until the scheduler has seen it go
+            time.sleep(0.02)
+    thread.join(timeout=60)
+    assert not thread.is_alive()
+    bad, ok = _table(out)
+    assert ok["status"] == "completed"
+    assert bad["status"] == "error" and bad["message"] == (
+        f"KilledWorker: the worker process running this case died {ALLOWED_FAILURES + 1} times (killed, or out of memory)"
+    )
+    assert result["o"].counts == {"completed": 1, "error": 1} and len(set(victims)) == ALLOWED_FAILURES + 1
+    cluster.wait_for_workers(2, timeout=60)
 
 
 def test_resume_after_a_killed_sweep_runs_only_what_is_missing(cluster, tmp_path):
