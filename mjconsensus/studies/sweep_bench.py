@@ -7,13 +7,16 @@
    single-threaded workers. Each cluster first runs a warm-up sweep of two cases per worker
    (imports, the compiled controller, the world), then the timed one; cases/s is cases over
    the timed sweep's whole wall time (connecting, submitting, gathering, writing the table).
-3. Per-case overhead, as a fraction of the time: what the sweep adds to the simulations, end to
-   end, ``1 - sum(sim_time_s) / (workers x wall time of the sweep)``, where ``sim_time_s`` is
-   the engine's run (``simulate_mujoco`` on the worker's warm world: stepping, and building the
-   trajectory the summary is made from); the rest is building the scenario, the summary, Dask's
-   scheduling and transfers and writing the table. Also shown: on the worker alone
-   (``1 - sum(sim_time_s) / sum(wall_time_s)``), and everything but MuJoCo's stepping loop
-   (``1 - sum(step_time_s) / sum(wall_time_s)``, which counts the trajectory as overhead).
+3. Per-case overhead, as a fraction of the time. The target (issue 11: "everything but
+   stepping, at most 5 % of the case's wall time") is ``non_stepping_fraction``,
+   ``1 - sum(step_time_s) / sum(wall_time_s)`` with one worker: all a case costs on its worker
+   beyond MuJoCo's stepping loop (building the scenario, assembling the trajectory from what
+   the loop recorded, the summary). Also shown: the same end to end,
+   ``1 - sum(step_time_s) / (workers x wall time of the sweep)`` (Dask's scheduling and
+   transfers, writing the table, starting the client too); what the sweep adds to the engine's
+   whole run end to end, ``1 - sum(sim_time_s) / (workers x wall time)``, where ``sim_time_s``
+   is ``simulate_mujoco`` on the worker's warm world (stepping and the trajectory); and that on
+   the worker alone (``1 - sum(sim_time_s) / sum(wall_time_s)``).
 
 The machine's load average is recorded before and after: on a shared machine the other
 processes take cores from the 2-worker run first.
@@ -29,7 +32,7 @@ from pathlib import Path
 
 __all__ = ["run_sweep_bench", "format_report", "TARGETS"]
 
-TARGETS = {"speedup_2_vs_1": 1.8, "overhead_fraction": 0.05, "build_1000_s": 2.0}
+TARGETS = {"speedup_2_vs_1": 1.8, "non_stepping_fraction": 0.05, "build_1000_s": 2.0}
 
 
 def _sweep_text(cases: int, duration: float, first_dwell: float = 0.05) -> str:
@@ -81,6 +84,7 @@ def _throughput(workers: int, cases: int, duration: float, folder: Path, log: Ca
         "overhead_fraction": 1 - sim / (workers * outcome.elapsed_s),
         "worker_overhead_fraction": 1 - sim / wall,
         "non_stepping_fraction": 1 - step / wall,
+        "non_stepping_end_to_end_fraction": 1 - step / (workers * outcome.elapsed_s),
     }
     log(
         f"{workers} worker(s): {res['cases_per_s']:.2f} cases/s, case {res['mean_case_wall_s'] * 1e3:.0f} ms "
@@ -102,7 +106,10 @@ def run_sweep_bench(*, cases: int = 48, duration: float = 10.0, log: Callable[[s
     speedup = two["cases_per_s"] / one["cases_per_s"]
     checks = {
         "speedup_2_vs_1": (speedup, speedup >= TARGETS["speedup_2_vs_1"]),
-        "overhead_fraction": (one["overhead_fraction"], one["overhead_fraction"] <= TARGETS["overhead_fraction"]),
+        "non_stepping_fraction": (
+            one["non_stepping_fraction"],
+            one["non_stepping_fraction"] <= TARGETS["non_stepping_fraction"],
+        ),
         "build_1000_s": (build["mjspec_s"], build["mjspec_s"] <= TARGETS["build_1000_s"]),
     }
     return {
@@ -122,14 +129,15 @@ def format_report(res: dict) -> str:
         f"Sweep benchmark: {s['cases']} cases of {s['duration_s']:g} s of Example 1 on MuJoCo; "
         f"{m['cpu_count']} cores, load average {m['load_average_before'][0]:.2f} before, "
         f"{m['load_average_after'][0]:.2f} after",
-        f"  {'workers':>8}{'cases/s':>9}{'case ms':>9}{'sim ms':>8}{'step ms':>9}{'overhead':>10}"
-        f"{'on worker':>11}{'non-stepping':>14}",
+        f"  {'workers':>8}{'cases/s':>9}{'case ms':>9}{'sim ms':>8}{'step ms':>9}"
+        f"{'not stepping, on worker / end to end':>39}{'not simulating, on worker / end to end':>41}",
     ]
     for r in res["throughput"]:
+        stepping = f"{r['non_stepping_fraction']:.1%} / {r['non_stepping_end_to_end_fraction']:.1%}"
+        simulating = f"{r['worker_overhead_fraction']:.1%} / {r['overhead_fraction']:.1%}"
         lines.append(
             f"  {r['workers']:>8}{r['cases_per_s']:>9.2f}{r['mean_case_wall_s'] * 1e3:>9.1f}"
-            f"{r['mean_case_sim_s'] * 1e3:>8.1f}{r['mean_case_stepping_s'] * 1e3:>9.1f}{r['overhead_fraction']:>10.1%}"
-            f"{r['worker_overhead_fraction']:>11.1%}{r['non_stepping_fraction']:>14.1%}"
+            f"{r['mean_case_sim_s'] * 1e3:>8.1f}{r['mean_case_stepping_s'] * 1e3:>9.1f}{stepping:>39}{simulating:>41}"
         )
     b = res["build_1000_arms"]
     lines.append(f"  1000-arm world: {b['mjspec_s']:.2f} s with MjSpec, {b['pymjcf_s']:.2f} s with PyMJCF")
