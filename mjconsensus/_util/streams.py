@@ -4,9 +4,14 @@ raises into the command (or at interpreter exit), and the failure is remembered 
 Two cases are covered. A descriptor 0, 1 or 2 that is closed when the command starts is
 opened on ``/dev/null``, so that no file the command opens later takes its number (a child
 process such as ffmpeg would otherwise print into it). A write or flush that fails (EPIPE from
-a closed pipe, ENOSPC from ``/dev/full``, EIO from a hung-up terminal, EBADF) is recorded, the
-descriptor is pointed at ``/dev/null`` so that later writes and the interpreter's final flush
-succeed, and the text is dropped.
+a closed pipe, ENOSPC from ``/dev/full``, EIO from a hung-up terminal, EBADF) is recorded and the
+text is dropped; if the wrapped stream writes to the process's own descriptor, that descriptor is
+pointed at ``/dev/null`` so that later writes and the interpreter's final flush succeed.
+
+The wrapper owns nothing: it never closes the stream it wraps, and it touches a descriptor only
+while its block runs and only if the wrapped stream is that descriptor's. A wrapped stream that
+is not (pytest's capture, a StringIO) may be closed before the wrapper is collected; that closing
+must not send the process's real stdout to ``/dev/null``.
 """
 
 from __future__ import annotations
@@ -28,21 +33,37 @@ class GuardedStream(io.TextIOBase):
     def __init__(self, inner, name: str, fd: int, failed: OSError | None = None):
         self._inner, self._name, self._fd = inner, name, fd
         self.failure: OSError | None = failed
+        self.guarding = True  # False once the block of guarded_streams has ended
 
-    def _fail(self, e: BaseException) -> None:
+    def fail(self, e: BaseException) -> None:
+        """Record ``e`` as this stream's failure; while guarding, hold the process's descriptor on
+        ``/dev/null`` if the wrapped stream writes to it (a closed wrapped stream, ValueError, does not)."""
         if self.failure is None:
             self.failure = e if isinstance(e, OSError) else OSError(errno.EBADF, str(e))
-        with contextlib.suppress(OSError):
-            null = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(null, self._fd)
-            os.close(null)
+        if self.guarding and self._writes_to_own_descriptor():
+            with contextlib.suppress(OSError):
+                null = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(null, self._fd)
+                os.close(null)
+
+    def _writes_to_own_descriptor(self) -> bool:
+        try:
+            return self._inner is not None and self._inner.fileno() == self._fd
+        except (OSError, ValueError, AttributeError):  # no descriptor (io.UnsupportedOperation), or closed
+            return False
+
+    def close(self) -> None:
+        """Nothing to do: the wrapped stream is not the wrapper's to flush or close (the collector calls this)."""
+
+    def __del__(self) -> None:
+        pass
 
     def write(self, text: str) -> int:
         if self.failure is None and self._inner is not None:
             try:
                 self._inner.write(text)
             except (OSError, ValueError) as e:  # ValueError: the file object was closed
-                self._fail(e)
+                self.fail(e)
         return len(text)
 
     def flush(self) -> None:
@@ -50,7 +71,7 @@ class GuardedStream(io.TextIOBase):
             try:
                 self._inner.flush()
             except (OSError, ValueError) as e:
-                self._fail(e)
+                self.fail(e)
 
     def isatty(self) -> bool:
         try:
@@ -117,4 +138,5 @@ def guarded_streams() -> Iterator[StreamFailures]:
     finally:
         for s in out.streams.values():
             s.flush()
+            s.guarding = False
         sys.stdout, sys.stderr = saved  # a failed one writes to /dev/null now, so the final flush succeeds

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import errno
-import os
 import signal
 import sys
 import threading
@@ -80,6 +79,9 @@ def main(argv: list[str] | None = None) -> int:
             code = _main(argv)
         except SystemExit as e:  # --help and --version print, then exit as argparse does
             exiting, code = True, e.code if isinstance(e.code, int) else (0 if e.code is None else 2)
+        except BrokenPipeError as e:  # stdout closed early (e.g. piped into head) where no write caught it
+            streams.streams["stdout"].fail(e)  # holds descriptor 1 on /dev/null only if it is stdout's
+            code = 141
         sys.stdout.flush()
         failed = streams.failed
         if "stdout" in failed:
@@ -136,9 +138,6 @@ def _main(argv: list[str] | None) -> int:
             f"mjconsensus: error: out of memory: {' '.join(str(e).split()) or 'an allocation failed'}", file=sys.stderr
         )
         return 1
-    except BrokenPipeError:  # stdout closed early (e.g. piped into head): stop quietly
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,11 +3,15 @@ reader left) cost no outputs and give no traceback; the exit status says what fa
 
 from __future__ import annotations
 
+import errno
+import io
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+from mjconsensus._util.streams import GuardedStream
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -96,3 +100,70 @@ def test_an_output_to_stdout_comes_in_order(tmp_path):
     assert head.startswith("example3 on reference: completed")
     assert json.loads(body + "}")["scenario"] == "example3"
     assert tail == "summary written to /dev/stdout\n"
+
+
+def test_a_wrapped_stream_closed_later_leaves_the_descriptors_alone(tmp_path):
+    """The guard around a stream that is not the process's descriptor (pytest's capture, a
+    StringIO) touches no descriptor, even when that stream is closed and the guard collected later."""
+    script = (
+        "import gc, io, os, sys\n"
+        "from mjconsensus._util.streams import guarded_streams\n"
+        "wrapped = io.TextIOWrapper(io.BytesIO())\n"
+        "real, sys.stdout = sys.stdout, wrapped\n"
+        "with guarded_streams() as streams:\n"
+        "    print('into the buffer')\n"
+        "sys.stdout = real\n"
+        "wrapped.close()\n"
+        "del streams\n"
+        "gc.collect()\n"
+        "print(os.readlink('/proc/self/fd/1'))\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    with open(tmp_path / "out.txt", "w") as out:
+        res = subprocess.run([sys.executable, "-c", script], stdout=out, stderr=subprocess.PIPE, text=True, env=env)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "out.txt").read_text() == f"{tmp_path / 'out.txt'}\n"
+
+
+def test_pytest_summary_survives_the_command_run_in_process(tmp_path):
+    """Under pytest's capsys the command wraps the capture. A kept traceback holds the wrapper
+    past the test; when it is collected after the capture was closed (here just before pytest's
+    short summary, where the cycle collector may run), pytest's report must still reach the terminal."""
+    (tmp_path / "conftest.py").write_text("import gc\n\ndef pytest_terminal_summary():\n    gc.collect()\n")
+    (tmp_path / "test_inner.py").write_text(
+        "import pytest\n"
+        "from mjconsensus.cli import main\n\n"
+        "def test_command(capsys):\n"
+        "    with pytest.raises(SystemExit) as done:  # a cycle: the traceback holds this frame, and done\n"
+        "        main(['--version'])\n"
+        "    assert done.value.code == 0\n\n"
+        "def test_after():\n"
+        "    assert False, 'the failure pytest must report'\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    res = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "test_inner.py"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 1
+    assert "short test summary info" in res.stdout and "1 failed, 1 passed" in res.stdout, res.stdout
+
+
+def test_a_failure_holds_the_descriptor_on_dev_null_only_if_it_is_the_wrapped_streams(tmp_path):
+    """What the BrokenPipeError handler and a failed write do: the descriptor of the wrapped file
+    goes to /dev/null (so the interpreter's last flush succeeds); any other descriptor is kept."""
+    with open(tmp_path / "own.txt", "w") as own, open(tmp_path / "other.txt", "w") as other:
+        GuardedStream(io.StringIO(), "stdout", other.fileno()).fail(BrokenPipeError(errno.EPIPE, "Broken pipe"))
+        assert os.readlink(f"/proc/self/fd/{other.fileno()}") == str(tmp_path / "other.txt")
+        after_block = GuardedStream(own, "stdout", own.fileno())
+        after_block.guarding = False
+        after_block.fail(OSError(errno.ENOSPC, "No space left on device"))
+        assert os.readlink(f"/proc/self/fd/{own.fileno()}") == str(tmp_path / "own.txt")
+        guard = GuardedStream(own, "stdout", own.fileno())
+        guard.fail(BrokenPipeError(errno.EPIPE, "Broken pipe"))
+        assert os.readlink(f"/proc/self/fd/{own.fileno()}") == os.devnull
+        assert guard.failure is not None and guard.failure.errno == errno.EPIPE
