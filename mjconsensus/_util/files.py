@@ -104,6 +104,8 @@ def _temporary_beside(target: Path, suffix: str) -> tuple[Path, int]:
             return tmp, os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         except FileExistsError:
             continue
+        except OSError as e:  # say it is the folder: ENOENT in /proc, or EACCES, names no file the user gave
+            raise OSError(e.errno, f"cannot create a file in {target.parent} ({e.strerror})", str(tmp)) from None
     raise FileExistsError(errno.EEXIST, "no free temporary name", str(target))  # pragma: no cover
 
 

@@ -159,18 +159,21 @@ def _check_stream(path: Path, kind: str) -> None:
 
 
 def _probe_writable(path: Path) -> None:
-    try:  # an existing file: opening it for appending leaves it as it is
+    """An existing file must open for writing (appending leaves it as it is), and the folder it is
+    in (a symbolic link's target's) must take a new file: the output is written beside it and
+    renamed over it (:func:`~mjconsensus._util.files.atomic_output`)."""
+    try:
         os.close(os.open(path, os.O_WRONLY | os.O_APPEND))
-        return
-    except FileNotFoundError:
+    except FileNotFoundError:  # a new file, or a dangling symbolic link: the file writing would create
         pass
-    target = os.path.realpath(path)  # a dangling symbolic link: the file writing would create
-    os.close(os.open(target, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
-    os.unlink(target)
+    _probe_folder(Path(os.path.realpath(path)).parent)
 
 
 def _probe_folder(folder: Path) -> None:
     """Can a folder (and so a file) be made in ``folder``? A probe file is made there and removed."""
-    fd, name = tempfile.mkstemp(prefix=".mjconsensus-probe-", dir=folder)
+    try:
+        fd, name = tempfile.mkstemp(prefix=".mjconsensus-probe-", dir=folder)
+    except OSError as e:  # the reason is the folder's, not the output's (ENOENT in /proc names no missing file)
+        raise OSError(e.errno, f"cannot create a file in {folder} ({e.strerror})") from None
     os.close(fd)
     os.unlink(name)

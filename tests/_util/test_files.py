@@ -70,6 +70,14 @@ def test_a_path_naming_a_folder_is_refused(text, tmp_path, monkeypatch):
     assert _listing(tmp_path) == []
 
 
+@pytest.mark.skipif(not os.path.isfile("/proc/version"), reason="needs Linux /proc")
+def test_a_folder_that_takes_no_new_file_is_named_as_the_reason():
+    """/proc/version exists, but /proc takes no new file (ENOENT, even for root): the error must
+    not read as if the file the user named were missing."""
+    with pytest.raises(OSError, match=r"^\[Errno 2\] cannot create a file in /proc \(No such file or directory\)"):
+        write_atomic("/proc/version", b"x")
+
+
 def test_streams_are_told_from_files(tmp_path):
     os.mkfifo(tmp_path / "fifo")
     (tmp_path / "f").write_text("")

@@ -159,6 +159,16 @@ def test_an_unwritable_existing_output_is_refused_before_the_run(capsys, no_run)
     assert_one_line_error(capsys, code, f"cannot write the summary to {READ_ONLY_SYS}")
 
 
+@pytest.mark.skipif(not os.path.isfile("/proc/version"), reason="needs Linux /proc")
+def test_an_existing_file_whose_folder_takes_no_new_file_is_refused_before_the_run(capsys, no_run):
+    """An output replaces its file by a rename from beside it: /proc/version opens for appending,
+    but /proc takes no new file, so the run is refused first, naming the folder as the reason."""
+    code = main(["run", "example3", "--summary", "/proc/version"])
+    assert_one_line_error(
+        capsys, code, "cannot write the summary to /proc/version: cannot create a file in /proc (No such file"
+    )
+
+
 @pytest.mark.skipif(not _unwritable(NEW_IN_PROC), reason="needs Linux /proc")
 def test_bench_json_unwritable_is_refused_before_running(capsys, no_bench):
     code = main(["bench", "--json", NEW_IN_PROC, "--quiet"])
