@@ -169,6 +169,7 @@ def _run(args: argparse.Namespace, stop) -> int:
     )
     paths = _output_paths(args, sc)
     engine = args.engine or default_engine(sc)
+    _check_engine_takes(sc, engine, args.scenario)
     if args.controller is not None and engine != "mujoco":
         raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
     if paths.video is not None and args.video is None and engine != "mujoco":
@@ -252,6 +253,17 @@ def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int
     if live is not None and "web" in live.urls:
         _serve_until_stopped(live.urls["web"], stop)  # Ctrl-C ends the serving: the run's own status
     return code
+
+
+def _check_engine_takes(sc, engine: str, label: str) -> None:
+    """``--engine reference`` on arms with effects the reference does not model: refused, naming the file."""
+    from mjconsensus.scenarios.robot_effects import reference_refusal
+    from mjconsensus.scenarios.types import RobotScenario
+
+    if engine == "reference" and isinstance(sc, RobotScenario):
+        refusal = reference_refusal(sc)
+        if refusal is not None:
+            raise UsageError(f"{label}: --engine reference: {refusal.reason}")
 
 
 def _live_targets(args):

@@ -148,6 +148,8 @@ def _from_document(doc, file, default_name, allow_unproven, overrides, options) 
     if discrete and duration != int(duration):
         ctx.expect("duration", "a whole number of steps", top.get("duration"))
     if duration / dt > MAX_STEPS:
+        if "dt" in ctx.overridden and not ctx._touched("duration"):  # --dt made the steps many: name it
+            ctx.expect("dt", f"at most {MAX_STEPS:.0e} steps over the duration of {duration:g} {unit}", dt)
         ctx.expect("duration", f"at most {MAX_STEPS:.0e} steps of dt = {dt:g} s", top.get("duration"))
     if not multiple_of(duration, dt) or duration < dt * (1 - STEP_TOL):  # 1e-12 s is "0 steps" to the tolerance
         blame_dt(ctx, "duration", "duration", top.get("duration"), dt)

@@ -133,7 +133,7 @@ def run(
         if isinstance(scenario, RobotScenario):
             refusal = reference_refusal(scenario)  # the reference models the ideal arms (and observers) only
             if refusal is not None:
-                raise ValueError(str(refusal))
+                raise ValueError(f"scenario {scenario.name!r}: {refusal}")
         traj = reference.simulate(scenario, duration=duration, dt=dt)
     wall = time.perf_counter() - t0
     steps = traj.extra.get("steps", len(traj.times) - 1)  # "steps": kept when only the endpoints are (out of memory)

@@ -108,6 +108,7 @@ def test_unknown_scenario(argv, capsys):
             "--dt 0.03: dt = 0.03 s does not divide",
         ),
         (["run", "example2", "--duration", "1.05", "--dt", "0.1"], "whole number of steps"),
+        (["run", "example1", "--dt", "1e-300"], "example1: --dt 1e-300: expected at most 1e+09 steps over the"),
         (["run", "example2", "--engine", "mujoco"], "robot arms only"),
         (["run", "example3", "--duration", "10.5"], "whole number of steps"),
         (["frobnicate"], "invalid choice"),

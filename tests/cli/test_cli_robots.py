@@ -24,8 +24,11 @@ def test_shipped_robot_examples_load_and_show(name, capsys):
 
 
 def test_reference_engine_refuses_an_effect_in_one_line(capsys):
-    code = main(["run", str(EXAMPLES / "realistic_arm.toml"), "--engine", "reference", "--duration", "0.1"])
-    assert_one_line_error(capsys, code, "sensing.noise_std: the reference engine simulates the ideal arms only")
+    path = EXAMPLES / "realistic_arm.toml"
+    code = main(["run", str(path), "--engine", "reference", "--duration", "0.1"])
+    assert_one_line_error(
+        capsys, code, f"error: {path}: --engine reference: the reference engine simulates the ideal arms only"
+    )
 
 
 def test_summary_of_a_realistic_run(tmp_path, capsys):
