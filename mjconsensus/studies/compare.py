@@ -4,8 +4,13 @@ For a robot scenario (a function of the scenario, so any :class:`~mjconsensus.sc
 works), every integrator MuJoCo offers is run at every time step asked for, with the same
 controller as ``mjconsensus run``, and compared with the exact reference at the same sample
 times: the difference of each arm's link angle ``|q_i,1^MuJoCo(t) - q_i,1^ref(t)|`` [rad].
-The reference is exact up to rounding (the feedback-linearised arms are a linear system
-solved with the matrix exponential), so the difference is MuJoCo's integration error.
+For the ideal arms the reference is exact up to rounding (the feedback-linearised arms are a
+linear system solved with the matrix exponential); for arms with observers it integrates the
+arms and observers with DOP853 at a relative and absolute tolerance of 1e-12. Either way its
+error is far below MuJoCo's, so the difference is MuJoCo's integration error. The reference
+depends on dt only (not on MuJoCo's integrator), so it is computed once per dt. Scenarios with
+the other effects of docs/robots.md (noise, sampling, network, unmodelled physics) have no
+reference and are refused (:func:`reference_problem`).
 
 The observed order of an integrator is the least-squares slope of ``log(max difference)``
 against ``log(dt)``: about 4 for RK4, 1 for Euler and the implicit integrators.
@@ -16,12 +21,22 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
+from mjconsensus.scenarios.robot_effects import active_effects
 from mjconsensus.scenarios.types import INTEGRATORS, RobotScenario
+from mjconsensus.theory.schedules import n_steps
 
-__all__ = ["EngineDifference", "Comparison", "compare_engines", "format_comparison", "DEFAULT_DTS"]
+__all__ = [
+    "EngineDifference",
+    "Comparison",
+    "compare_engines",
+    "format_comparison",
+    "reference_problem",
+    "DEFAULT_DTS",
+]
 
 DEFAULT_DTS = (0.004, 0.002, 0.001)
 
@@ -69,6 +84,17 @@ class Comparison:
         return out
 
 
+def reference_problem(scenario: RobotScenario) -> str | None:
+    """Why there is no exact reference to compare MuJoCo with for ``scenario`` (one line), or None."""
+    effects = active_effects(scenario)
+    if not effects:
+        return None
+    return (
+        f"the reference engine cannot simulate {effects[0][1]} (it models the ideal arms, with observers "
+        "at most), so there is no exact motion to compare MuJoCo with"
+    )
+
+
 def compare_engines(
     scenario: RobotScenario,
     *,
@@ -81,7 +107,8 @@ def compare_engines(
     """Run ``scenario`` in MuJoCo with each integrator and dt and compare it with the exact reference.
 
     ``duration`` [s] overrides the scenario's; ``controller`` as in ``simulate_mujoco``;
-    ``log(str)`` gets a line per case.
+    ``log(str)`` gets a line per case. ``ValueError`` for a scenario without a reference
+    (:func:`reference_problem`) or a dt the scenario cannot take.
     """
     from mjconsensus.simulation import reference
     from mjconsensus.simulation.mujoco_engine import simulate_mujoco
@@ -95,16 +122,25 @@ def compare_engines(
         )
     if not dts or not all(np.isfinite(dt) and dt > 0 for dt in dts):
         raise ValueError(f"time steps must be positive, got {dts}")
+    problem = reference_problem(scenario)
+    if problem is not None:
+        raise ValueError(f"scenario {scenario.name!r}: {problem}")
     duration = float(scenario.duration if duration is None else duration)
+    per_dt = {dt: replace(scenario, dt=dt, duration=duration) for dt in dict.fromkeys(dts)}
+    for dt in per_dt:  # every dt before the first run, not after the runs that fit
+        n_steps(duration, dt)
     log = log or (lambda s: None)
+    references: dict[float, Any] = {}
     cases = []
     for integrator in integrators:
         for dt in dts:
-            sc = replace(scenario, integrator=integrator, dt=dt, duration=duration)
+            sc = replace(per_dt[dt], integrator=integrator)
             t0 = time.perf_counter()
             tr, _ = simulate_mujoco(sc, controller=controller)
             wall = time.perf_counter() - t0
-            ref = reference.simulate(sc)
+            if dt not in references:  # the same for every integrator: once per dt
+                references[dt] = reference.simulate(sc)
+            ref = references[dt]
             assert tr.joints is not None and ref.joints is not None  # robot arms have joints
             n = min(len(tr.times), len(ref.times))
             diff = np.abs(tr.joints[:n, :, 0] - ref.joints[:n, :, 0])

@@ -328,3 +328,24 @@ def test_out_of_memory_after_stepping_keeps_the_summary(tmp_path, capsys, monkey
     for key in ("final_q_link", "final_q_rotor", "final_state", "spread", "time_reached"):
         assert s[key] == full[key]  # the same run: MuJoCo is deterministic
     assert np.isfinite(s["spread_q_link"])
+
+
+def test_compare_fails_each_output_alone(tmp_path):
+    """``mjconsensus compare``: a file size limit stops the figure but not the JSON, and
+    ``/dev/full`` the JSON but not the figure; one line each, exit status 1, the old file stays."""
+    out = tmp_path / "out"
+    out.mkdir()
+    plot, js = out / "c.png", out / "c.json"
+    plot.write_bytes(OLD["plot"])
+    js.write_bytes(b'{"old": "results"}\n')
+    argv = ["compare", "--duration", "0.2", "--dt", "0.004", "0.002", "--integrators", "RK4", "--quiet"]
+    res = _run(tmp_path, [], [*argv, "--plot", str(plot), "--json", str(js)], preexec_fn=_limit_file_size(4096))
+    assert res.returncode == 1, res.stderr
+    assert _last_line(res.stderr).startswith(f"mjconsensus: error: could not write the plot to {plot}: File too large")
+    assert res.stderr.count("\n") == 1 and _written(res.stdout) == {"results"}
+    assert plot.read_bytes() == OLD["plot"] and [c["dt"] for c in json.loads(js.read_text())["cases"]] == [0.004, 0.002]
+    res = _run(tmp_path, [], [*argv, "--plot", str(plot), "--json", "/dev/full"])
+    assert res.returncode == 1, res.stderr
+    assert res.stderr == "mjconsensus: error: could not write the results to /dev/full: No space left on device\n"
+    assert _written(res.stdout) == {"plot"} and iio.imread(plot).ndim == 3
+    assert sorted(p.name for p in out.iterdir()) == ["c.json", "c.png"] and list((tmp_path / "systmp").iterdir()) == []

@@ -66,3 +66,50 @@ def test_compare_refuses_what_mujoco_cannot_run(capsys, tmp_path):
     assert_one_line_error(capsys, code, ".png, .pdf or .svg")
     with pytest.raises(ValueError, match="robot arms only"):
         compare_engines(example2())
+
+
+def test_the_reference_is_computed_once_per_dt(monkeypatch):
+    """It depends on dt only; for arms with observers it is a DOP853 solve at 1e-12, the costly part."""
+    from mjconsensus.simulation import reference
+
+    calls = []
+    real = reference.simulate
+
+    def counted(sc, *args, **kwargs):
+        calls.append(sc.dt)
+        return real(sc, *args, **kwargs)
+
+    monkeypatch.setattr(reference, "simulate", counted)
+    res = compare_engines(example1(), integrators=("RK4", "Euler"), dts=(0.004, 0.002), duration=0.2)
+    assert sorted(calls) == [0.002, 0.004] and len(res.cases) == 4
+
+
+def test_compare_refuses_a_scenario_the_reference_cannot_simulate_first(capsys):
+    """realistic_arm.toml's controller rate does not fit the default dt either; the reason to
+    give first is that no exact reference exists for its effects, whatever the dt."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "robots" / "realistic_arm.toml"
+    code = main(["compare", str(path)])
+    err = assert_one_line_error(capsys, code, f"error: {path}: the reference engine cannot simulate sensing.noise_std")
+    assert "rate_hz" not in err
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (
+            ["--dt", "0.0015", "--duration", "1"],
+            "example1: --duration 1.0: expected a whole number of steps of dt = 0.0015",
+        ),
+        (["--dt", "0.004", "1e-300"], "example1: --duration 20.0: expected at most 1e+09 steps of dt = 1e-300 s"),
+    ],
+)
+def test_compare_checks_every_dt_before_the_first_run_and_names_the_option(argv, needle, capsys, monkeypatch):
+    from mjconsensus.simulation import mujoco_engine
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a MuJoCo run started")
+
+    monkeypatch.setattr(mujoco_engine, "simulate_mujoco", refuse)
+    assert_one_line_error(capsys, main(["compare", *argv]), needle)
