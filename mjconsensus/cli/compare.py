@@ -65,7 +65,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.scenario}: {problem}")
     options = {"duration": "--duration", "dt": "--dt"}
     for dt in dict.fromkeys(args.dt):  # each time step checked as `run` checks it, naming the option
-        sc = load_scenario(args.scenario, overrides={"duration": args.duration, "dt": dt}, options=options)
+        load_scenario(args.scenario, overrides={"duration": args.duration, "dt": dt}, options=options)
     try:
         if args.plot is not None:
             from mjconsensus.outputs.figures import plot_format
