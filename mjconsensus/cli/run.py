@@ -232,7 +232,12 @@ def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int
     except KeyboardInterrupt:
         print(f"mjconsensus: stopped by {stop.name or 'SIGINT'} during the run; nothing was written", file=sys.stderr)
         return stop.exit_status or 130
-    _print_summary(s, "steps" if res.trajectory.discrete else "s", beyond_paper=_beyond_paper(res.scenario))
+    _print_summary(
+        s,
+        "steps" if res.trajectory.discrete else "s",
+        beyond_paper=_beyond_paper(res.scenario),
+        measured=_measured_component(res.scenario),
+    )
     reached = f"t = {s['time_reached']:g} s" if not res.trajectory.discrete else f"step {s['steps']}"
     if res.trajectory.status == "diverged" or (res.trajectory.status == "interrupted" and not stop()):
         print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to {reached}", file=sys.stderr)
@@ -352,11 +357,13 @@ def _check_memory(sc, engine: str, paths) -> None:
 
 
 SHOWN_AGENTS = 6  # rows of the final-state table; the summary JSON has them all
+NUMBER_WIDTH = 13  # the longest "%.6g": -1.23457e-100
 
 
 def _table(label: str, columns: list[str], rows: list[list[float]]) -> list[str]:
-    """Rows ``label 1..N`` under labelled columns, at most SHOWN_AGENTS of them."""
-    width = max(12, *(len(c) + 2 for c in columns))
+    """Rows ``label 1..N`` under labelled columns, at most SHOWN_AGENTS of them; two spaces at
+    least between columns, whatever the numbers."""
+    width = max(NUMBER_WIDTH, *(len(c) for c in columns)) + 2
     lines = [" " * 10 + "".join(f"{c:>{width}}" for c in columns)]
     for i, row in enumerate(rows[:SHOWN_AGENTS]):
         lines.append(f"{label} {i + 1:<{9 - len(label)}}" + "".join(f"{x:>{width}.6g}" for x in row))
@@ -365,28 +372,48 @@ def _table(label: str, columns: list[str], rows: list[list[float]]) -> list[str]
     return lines
 
 
-def _print_summary(s: dict, unit: str, *, beyond_paper: AbstractSet[str] = frozenset()) -> None:
+def _measured_component(sc) -> int | None:
+    """The state component (0-based) the agents' output ``y = C x`` is, if ``C`` picks one out."""
+    import numpy as np
+
+    C = getattr(sc, "C", None)
+    if C is None:
+        return None
+    picked = np.flatnonzero(np.asarray(C, float).ravel())
+    return int(picked[0]) if len(picked) == 1 else None
+
+
+def _print_summary(
+    s: dict, unit: str, *, beyond_paper: AbstractSet[str] = frozenset(), measured: int | None = None
+) -> None:
     reached = f"{s['steps']} steps" if unit == "steps" else f"{s['time_reached']:g} s in {s['steps']} steps"
     print(f"{s['scenario']} on {s['engine']}: {s['status']}, {reached}, {s['wall_time_s']:.2f} s wall")
-    print(f"spread of the final states (max over components of max_i - min_i): {s['spread']:.3e}")
-    if "final_q_link" in s:
+    if "final_q_link" in s:  # the states x1..x4 of an arm mix rad, rad/s, rad/s^2, rad/s^3: the angles instead
+        print(
+            f"spread of the link angles (max_i - min_i): {s['spread_q_link']:.3e} rad, "
+            f"of the rotor angles {s['spread_q_rotor']:.3e} rad"
+        )
         print("final joint angles and velocities:")
         cols = ["q_link [rad]", "q_rotor [rad]", "dq_link [rad/s]", "dq_rotor [rad/s]"]
         keys = ("final_q_link", "final_q_rotor", "final_dq_link", "final_dq_rotor")
         rows = [list(r) for r in zip(*(s[k] for k in keys))]
         print("\n".join(_table("arm", cols, rows)))
-        print(
-            f"spread of the link angles {s['spread_q_link']:.3e} rad, of the rotor angles {s['spread_q_rotor']:.3e} rad"
-        )
         tta = s["time_to_agreement_s"]
         print(
             f"time to agreement (link spread < {s['time_to_agreement_tol_rad']:g} rad): "
             + ("not reached" if tta is None else f"{tta:g} s")
         )
-    else:
-        m = len(s["final_state"][0])
-        print(f"final state (x1..x{m} of each agent):")
-        print("\n".join(_table("agent", [f"x{j + 1}" for j in range(m)], s["final_state"])))
+    else:  # one spread per component: they have units of their own
+        final = s["final_state"]
+        m = len(final[0])
+        spreads = [max(r[j] for r in final) - min(r[j] for r in final) for j in range(m)]
+        print(
+            "spread of the final states (max_i - min_i): "
+            + ", ".join(f"x{j + 1} {v:.3e}" for j, v in enumerate(spreads))
+        )
+        output = "" if measured is None else f"; the agents measure x{measured + 1}"
+        print(f"final state (x1..x{m} of each agent{output}):")
+        print("\n".join(_table("agent", [f"x{j + 1}" for j in range(m)], final)))
     if "final_estimate_error" in s:
         print(
             f"largest observer error at the end (max over agents and components of |estimate - x|): "

@@ -232,3 +232,30 @@ def test_version(capsys):
 def test_an_unknown_name_suggests_the_nearest(capsys):
     assert_one_line_error(capsys, main(["run", "exampel2"]), "did you mean 'example2'?")
     assert_one_line_error(capsys, main(["show", "zzz"]), "unknown scenario 'zzz'")
+
+
+def test_the_final_state_table_keeps_its_columns_apart(tmp_path, capsys):
+    """Example 2 ends with states like -1.87258e-12 beside 1.99031e-13: every row must still split
+    into its agent and m numbers, equal to the summary's to the 6 digits printed; the headline
+    gives one spread per component (they have units of their own)."""
+    path = tmp_path / "s.json"
+    assert main(["run", "example2", "--summary", str(path)]) == 0
+    out = capsys.readouterr().out
+    final = json.loads(path.read_text())["final_state"]
+    rows = [line.split() for line in out.splitlines() if line.startswith("agent ")]
+    assert [r[:2] for r in rows] == [["agent", str(i + 1)] for i in range(4)]
+    for row, state in zip(rows, final):
+        assert [float(x) for x in row[2:]] == [float(f"{x:.6g}") for x in state]
+    spreads = np.ptp(np.array(final), axis=0)
+    headline = ", ".join(f"x{j + 1} {v:.3e}" for j, v in enumerate(spreads))
+    assert f"spread of the final states (max_i - min_i): {headline}\n" in out
+    assert "x1..x4 of each agent; the agents measure x3" in out  # C = (0, 0, 1, 0): the altitude
+
+
+def test_an_arm_summary_leads_with_the_link_angle_spread(capsys):
+    assert main(["run", "example1", "--engine", "reference", "--duration", "1"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert (
+        lines[1].startswith("spread of the link angles (max_i - min_i): ") and " rad, of the rotor angles " in lines[1]
+    )
+    assert not any("spread of the final states" in line for line in lines)
