@@ -167,3 +167,24 @@ def test_a_failure_holds_the_descriptor_on_dev_null_only_if_it_is_the_wrapped_st
         guard.fail(BrokenPipeError(errno.EPIPE, "Broken pipe"))
         assert os.readlink(f"/proc/self/fd/{own.fileno()}") == os.devnull
         assert guard.failure is not None and guard.failure.errno == errno.EPIPE
+
+
+def test_ctrl_c_while_the_command_loads_is_one_line(tmp_path):
+    """SIGINT (real, sent to itself) as the command's modules are imported, as a Ctrl-C in the
+    first half second: one line and 130, as the console script runs it (its import line first)."""
+    script = (
+        "import os, signal, sys\n"
+        "class CtrlC:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'mjconsensus.cli.app':\n"
+        "            os.kill(os.getpid(), signal.SIGINT)\n"
+        "        return None\n"
+        "sys.meta_path.insert(0, CtrlC())\n"
+        "from mjconsensus.cli import main\n"
+        "sys.exit(main(['run', 'example1']))\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    res = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert res.returncode == 130
+    assert res.stderr == "mjconsensus: stopped by SIGINT before the command started; nothing was done\n"
+    assert res.stdout == ""
