@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import sys
 from collections.abc import Set as AbstractSet
 from pathlib import Path
@@ -68,6 +69,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="PORT",
         help=f"host rerun's web viewer on PORT (default {DEFAULT_WEB_PORT}, or a free port) and a gRPC server, "
         "print the URL, stream the run, and keep serving after it until Ctrl-C",
+    )
+    live.add_argument(
+        "--grpc-port",
+        type=_port,
+        metavar="PORT",
+        help="with --serve-web: the port of the gRPC server that holds the recording (default 9876, or a free port)",
+    )
+    live.add_argument(
+        "--grpc-bind",
+        metavar="ADDRESS",
+        help="with --serve-web: the address that gRPC server listens on (default 0.0.0.0, every interface; "
+        "127.0.0.1: this machine only). The web viewer's page (no data) always listens on every interface",
     )
     r.add_argument("--plot", type=output_path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
     r.add_argument("--video", type=output_path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
@@ -274,12 +287,17 @@ def _check_engine_takes(sc, engine: str, label: str) -> None:
 def _live_targets(args):
     from mjconsensus.outputs.live import LiveTargets
 
+    for flag, given in (("--grpc-port", args.grpc_port), ("--grpc-bind", args.grpc_bind)):
+        if given is not None and args.serve_web is None:
+            raise UsageError(f"{flag} sets the gRPC server that --serve-web hosts; it needs --serve-web")
     return LiveTargets(
         spawn=args.spawn is not None,
         spawn_port=args.spawn or DEFAULT_SPAWN_PORT,
         connect=args.connect,
         serve_web=args.serve_web is not None,
         web_port=args.serve_web or None,
+        grpc_port=args.grpc_port,
+        grpc_bind=args.grpc_bind or "0.0.0.0",
     )
 
 
@@ -306,9 +324,12 @@ def _open_live(targets, sc, paths, total: int):
             print(f"{label} {live.urls[kind]}", flush=True)
     if "web" in live.urls:
         print(f"web viewer: {live.urls['web']}", flush=True)
+        forward = f"forward ports {targets.web_port} and {targets.grpc_port} with ssh -L"
+        local = ipaddress.ip_address(targets.grpc_bind).is_loopback
         print(
-            "  (from another machine: put this machine's name for localhost, or forward "
-            f"ports {targets.web_port} and {targets.grpc_port} with ssh -L)",
+            f"  (from another machine: {forward}; the gRPC server listens on {targets.grpc_bind} only)"
+            if local
+            else f"  (from another machine: put this machine's name for localhost, or {forward})",
             flush=True,
         )
     return live

@@ -17,9 +17,8 @@ run: the stream stops, and :meth:`LiveRecording.finish` says why.
 
 from __future__ import annotations
 
-import importlib.util
+import ipaddress
 import os
-import shutil
 import signal
 import socket
 import subprocess
@@ -36,6 +35,7 @@ import numpy as np
 
 from mjconsensus._util.processes import stop_group
 from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, Scene3D, VideoFrames
+from mjconsensus.outputs.viewer import rerun_binary
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
@@ -43,6 +43,7 @@ __all__ = [
     "LiveTargets",
     "LiveRecording",
     "local_grpc_server",
+    "rerun_binary",
     "DEFAULT_WEB_PORT",
     "DEFAULT_GRPC_PORT",
     "DEFAULT_SPAWN_PORT",
@@ -103,6 +104,9 @@ class LiveTargets:
         process, and keep serving after the run until Ctrl-C.
       web_port: None: 9090 if free, else a free port; given: that port or an error.
       grpc_port: the hosted gRPC server's port; None: 9876 if free, else a free port.
+      grpc_bind: the address the hosted gRPC server (which holds the recording) listens on:
+        every interface by default, ``127.0.0.1`` for this machine only. rerun's web viewer
+        (its page and code, no data) always listens on every interface: rerun has no option.
     """
 
     spawn: bool = False
@@ -112,6 +116,7 @@ class LiveTargets:
     grpc_port: int | None = None
     spawn_port: int = DEFAULT_SPAWN_PORT
     connect_timeout_s: float = 3.0
+    grpc_bind: str = "0.0.0.0"
 
     @property
     def any(self) -> bool:
@@ -141,7 +146,11 @@ class LiveTargets:
         web: int | None = self.web_port
         grpc: int | None = self.grpc_port
         if self.serve_web:
-            for flag, given in (("--serve-web", web), ("the gRPC port", grpc)):
+            try:
+                ipaddress.ip_address(self.grpc_bind)
+            except ValueError:
+                raise ValueError(f"--grpc-bind {self.grpc_bind!r}: expected an IP address, e.g. 127.0.0.1") from None
+            for flag, given in (("--serve-web", web), ("--grpc-port", grpc)):
                 if given is not None and not (1 <= given <= 65535):
                     raise ValueError(f"{flag} {given}: expected a port number 1..65535")
                 if given is not None and not _port_free(given):
@@ -152,7 +161,7 @@ class LiveTargets:
                 grpc = DEFAULT_GRPC_PORT if _port_free(DEFAULT_GRPC_PORT) and web != DEFAULT_GRPC_PORT else _free_port()
             if grpc == web:
                 raise ValueError(f"--serve-web {web}: the web viewer and the gRPC server need two ports")
-        return LiveTargets(self.spawn, self.connect, self.serve_web, web, grpc, self.spawn_port, self.connect_timeout_s)
+        return replace(self, web_port=web, grpc_port=grpc)
 
 
 class LiveRecording:
@@ -199,15 +208,10 @@ class LiveRecording:
             connect=targets.connect,
             spawn_port=targets.spawn_port if targets.spawn else None,
             serve_grpc_port=targets.grpc_port if targets.serve_web else None,
+            serve_grpc_bind=targets.grpc_bind,
             web_port=targets.web_port if targets.serve_web else None,
         )
         self.recorder.between_sends = lambda: time.sleep(0)  # releases the GIL for the engine's thread
-        if targets.spawn and not _listening("127.0.0.1", targets.spawn_port, targets.connect_timeout_s):
-            self.recorder.close()
-            raise ValueError(
-                f"--spawn: the rerun viewer did not start (nothing listens on port {targets.spawn_port}); "
-                "use --serve-web and open the printed URL in a browser"
-            )
         self.sent = 0  # samples 0..sent-1 are out
         self.sends = 0  # how many times samples went out while the run went
         self.error: str | None = None
@@ -317,20 +321,6 @@ class LiveRecording:
         """Close every sink (a hosted server stops); None, or why a sink did not take everything."""
         self._join()
         return self.recorder.close()
-
-
-def rerun_binary() -> str:
-    """The ``rerun`` executable that rerun-sdk ships (not its Python launcher, which kills the
-    server outright on Ctrl-C, before it has saved what it holds); else ``rerun`` on PATH."""
-    spec = importlib.util.find_spec("rerun_cli")
-    if spec is not None and spec.origin is not None:
-        bundled = Path(spec.origin).parent / ("rerun.exe" if sys.platform.startswith("win") else "rerun")
-        if bundled.is_file():
-            return str(bundled)
-    exe = shutil.which("rerun")
-    if exe is None:
-        raise FileNotFoundError("the rerun command (from rerun-sdk) is not installed")
-    return exe
 
 
 @contextmanager

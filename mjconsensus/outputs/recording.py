@@ -40,6 +40,7 @@ import rerun.blueprint as rrb
 
 from mjconsensus._util.files import write_atomic
 from mjconsensus.outputs.scene3d import AGENT_COLORS, WORLD, GraphArrows, Scene3D, VideoFrames, graph_arrows
+from mjconsensus.outputs.viewer import spawn_viewer
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
@@ -352,6 +353,7 @@ class Recorder:
         connect: str | None = None,
         spawn_port: int | None = None,
         serve_grpc_port: int | None = None,
+        serve_grpc_bind: str = "0.0.0.0",
         web_port: int | None = None,
         server_memory_limit: str = "25%",
     ) -> Recorder:
@@ -361,7 +363,9 @@ class Recorder:
         (``rerun+http://host:port/proxy``); ``spawn_port``: start a desktop viewer listening on
         this port and stream to it; ``serve_grpc_port``: host a gRPC server on this port (it
         keeps everything for viewers that connect late, up to ``server_memory_limit``), and with
-        ``web_port`` also rerun's web viewer over HTTP, pointed at that server.
+        ``web_port`` also rerun's web viewer over HTTP, pointed at that server; ``serve_grpc_bind``:
+        the address that server listens on (every interface by default; rerun's web viewer always
+        listens on every interface).
         """
         rec = rr.RecordingStream(application_id)
         sinks: list = []
@@ -376,14 +380,15 @@ class Recorder:
             memory = rr.binary_stream(recording=rec)
             sinks.append(memory)
         if spawn_port is not None:
-            rr.spawn(port=spawn_port, connect=False, recording=rec)
-            urls["spawn"] = f"rerun+http://127.0.0.1:{spawn_port}/proxy"
+            urls["spawn"] = spawn_viewer(spawn_port)  # ViewerError (one line) if it does not start
             sinks.append(rr.GrpcSink(urls["spawn"]))
         if connect is not None:
             sinks.append(rr.GrpcSink(connect))
             urls["connect"] = connect
         if serve_grpc_port is not None:
-            server = rr.GrpcServerSink(port=serve_grpc_port, server_memory_limit=server_memory_limit)
+            server = rr.GrpcServerSink(
+                bind_ip=serve_grpc_bind, port=serve_grpc_port, server_memory_limit=server_memory_limit
+            )
             sinks.append(server)
             urls["grpc"] = _local(server.uri)
         if not sinks:

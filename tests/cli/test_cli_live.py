@@ -70,17 +70,43 @@ def test_spawn_without_a_display_and_a_busy_web_port_are_one_line_errors(monkeyp
         assert_one_line_error(capsys, code, f"--serve-web {port}: the port is in use")
     code = main(["run", "example1", "--duration", "1", "--serve-web", "70000"])
     assert_one_line_error(capsys, code, "expected a port number 1..65535")
+    code = main(["run", "example1", "--duration", "1", "--grpc-port", "19877"])
+    assert_one_line_error(capsys, code, "--grpc-port", "needs --serve-web")
+    code = main(["run", "example1", "--duration", "1", "--serve-web", "--grpc-bind", "localhost:1"])
+    assert_one_line_error(capsys, code, "--grpc-bind 'localhost:1': expected an IP address")
+
+
+def test_spawn_finds_the_viewer_without_path_and_a_failed_viewer_is_one_line(tmp_path):
+    """The command called by its path with a PATH that lacks its environment (as pipx users run
+    it) still finds rerun's real viewer; on a display with no X server the viewer exits, and the
+    user sees one line with its reason, not rerun's own error lines."""
+    display = next(f":{n}" for n in range(917, 999) if not Path(f"/tmp/.X11-unix/X{n}").exists())
+    env = {k: v for k, v in os.environ.items() if k not in ("WAYLAND_DISPLAY", "RERUN_CLI_PATH", "VIRTUAL_ENV")}
+    env.update(PATH="/usr/bin:/bin", DISPLAY=display)
+    command = Path(sys.executable).parent / "mjconsensus"  # the console script, by its path
+    argv = [str(command)] if command.is_file() else [sys.executable, "-m", "mjconsensus"]
+    p = subprocess.run(
+        argv + ["run", "example1", "--duration", "1", "--spawn", str(_free_port())],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+        cwd=tmp_path,
+    )
+    assert p.returncode == 2 and p.stdout == ""
+    assert p.stderr.startswith("mjconsensus: error: --spawn: the rerun viewer exited (status "), p.stderr
+    assert len(p.stderr.splitlines()) == 1 and f"display {display}" in p.stderr and "X server" in p.stderr
 
 
 def test_spawn_starts_a_viewer_and_streams_into_it(tmp_path):
-    """``rerun`` on PATH is, here, a script that starts the real binary as a gRPC server (no
-    window: there is no screen) on the port the viewer would listen on, saving what it gets."""
+    """The viewer (``RERUN_CLI_PATH``, rerun's own override) is, here, a script that starts the
+    real binary as a gRPC server (no window: there is no screen) on the port the viewer would
+    listen on, saving what it gets."""
     saved, pidfile, port = tmp_path / "viewer.rrd", tmp_path / "viewer.pid", _free_port()
     fake = tmp_path / "bin" / "rerun"
     fake.parent.mkdir()
     fake.write_text(
         "#!/bin/sh\n"
-        f'case "$1" in --version) exec "{rerun_binary()}" "$@";; esac\n'  # rerun checks the viewer's version first
         'port=9876\nfor a in "$@"; do case "$a" in --port=*) port="${a#--port=}";; esac; done\n'
         'echo $$ > "$MJC_PIDFILE"\n'
         # no window (there is no screen) and none of the command's output pipes: it outlives the command
@@ -89,7 +115,7 @@ def test_spawn_starts_a_viewer_and_streams_into_it(tmp_path):
     fake.chmod(0o755)
     env = dict(
         os.environ,
-        PATH=f"{fake.parent}{os.pathsep}{os.environ['PATH']}",
+        RERUN_CLI_PATH=str(fake),
         DISPLAY=os.environ.get("DISPLAY", ":99"),
         MJC_PIDFILE=str(pidfile),
         MJC_SAVE=str(saved),
@@ -122,11 +148,12 @@ def _stop_pid(pid: int) -> None:
 
 @pytest.fixture(scope="module")
 def served(tmp_path_factory):
-    """``run --serve-web PORT --rrd``: the run, then serving until Ctrl-C. Yields (process, web URL, rrd)."""
+    """``run --serve-web PORT --grpc-port G --grpc-bind 127.0.0.1 --rrd``: the run, then serving until
+    Ctrl-C. Yields (process, web URL, rrd, G)."""
     tmp = tmp_path_factory.mktemp("served")
-    rrd, web = tmp / "run.rrd", _free_port()
+    rrd, web, grpc = tmp / "run.rrd", _free_port(), _free_port()
     proc = subprocess.Popen(
-        RUN + ["--serve-web", str(web), "--rrd", str(rrd)],
+        RUN + ["--serve-web", str(web), "--grpc-port", str(grpc), "--grpc-bind", "127.0.0.1", "--rrd", str(rrd)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -139,7 +166,8 @@ def served(tmp_path_factory):
                 break
         url = next((ln.split()[2] for ln in lines if ln.startswith("web viewer:")), None)
         assert url is not None and lines[-1].startswith("serving"), "".join(lines) + proc.stderr.read()
-        yield proc, url, rrd
+        assert "the gRPC server listens on 127.0.0.1 only" in "".join(lines)
+        yield proc, url, rrd, grpc
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -147,13 +175,27 @@ def served(tmp_path_factory):
 
 
 def test_serve_web_prints_the_url_and_serves_the_page_after_the_run(served):
-    proc, url, rrd = served
+    proc, url, rrd, grpc = served
     assert url.startswith("http://localhost:") and "?url=rerun+http://localhost:" in url and url.endswith("/proxy")
     page = urllib.request.urlopen(url.split("?")[0], timeout=10).read().decode()
     assert "<html" in page.lower() and "rerun" in page.lower()
-    grpc_port = int(url.rsplit(":", 1)[1].split("/")[0])
-    socket.create_connection(("127.0.0.1", grpc_port), timeout=5).close()  # the gRPC server is up too
+    assert int(url.rsplit(":", 1)[1].split("/")[0]) == grpc  # --grpc-port
+    socket.create_connection(("127.0.0.1", grpc), timeout=5).close()  # the gRPC server is up too
+    assert _listen_addresses(grpc) == {"127.0.0.1"}  # --grpc-bind: this machine only
+    web = int(url.split("?")[0].rsplit(":", 1)[1].strip("/"))
+    assert _listen_addresses(web) == {"0.0.0.0"}  # rerun's web viewer: every interface (docs/live-viewing.md)
     assert proc.poll() is None  # still serving after the run
+
+
+def _listen_addresses(port: int) -> set[str]:
+    """The IPv4 addresses on which some socket of this machine listens on ``port`` (Linux's /proc/net/tcp)."""
+    found = set()
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+        local, state = line.split()[1], line.split()[3]
+        address, hex_port = local.split(":")
+        if state == "0A" and int(hex_port, 16) == port:  # 0A: LISTEN
+            found.add(socket.inet_ntoa(bytes.fromhex(address)[::-1]))
+    return found
 
 
 def test_the_web_viewer_shows_the_recording_in_a_real_browser(served, tmp_path):
@@ -165,7 +207,7 @@ def test_the_web_viewer_shows_the_recording_in_a_real_browser(served, tmp_path):
     if chromium_path() is None:
         assert not os.environ.get("MJCONSENSUS_REQUIRE_CHROMIUM"), "chromium was to be installed (.ci/run)"
         pytest.skip("chromium is not installed (Debian: apt-get install chromium); see docs/live-viewing.md")
-    proc, url, _ = served
+    proc, url, _, _ = served
     imageio = pytest.importorskip("imageio.v2")
     shot = tmp_path / "viewer.png"
     colours = np.array([(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189)], float)
@@ -187,7 +229,7 @@ def test_the_web_viewer_shows_the_recording_in_a_real_browser(served, tmp_path):
 
 
 def test_ctrl_c_ends_the_serving_and_the_recording_is_complete(served):
-    proc, _, rrd = served
+    proc, _, rrd, _ = served
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
