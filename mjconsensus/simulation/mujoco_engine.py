@@ -42,7 +42,7 @@ import numpy as np
 from mjconsensus._util.signals import ctrl_c_flag
 from mjconsensus.scenarios.types import INTEGRATORS as INTEGRATOR_NAMES
 from mjconsensus.scenarios.types import RobotScenario
-from mjconsensus.simulation.arms_world import ArmsWorld
+from mjconsensus.simulation.arms_world import OBSERVER_STATES, ArmsWorld
 from mjconsensus.simulation.control_plan import ControlPlan
 from mjconsensus.simulation.controller import ConsensusController, ControllerRecords
 from mjconsensus.simulation.native import STOP_REASONS, NativeController, NativeUnavailable, active
@@ -113,9 +113,18 @@ _FATAL_WARNINGS = [
 def in_arm_numbering(text: str, world: ArmsWorld) -> str:
     """MuJoCo's warning ``text`` with its 0-based ``DOF k`` and ``ACTUATOR k`` named by arm, 1..N.
 
-    ``"... CTRL at ACTUATOR 2 ..."`` becomes ``"... CTRL at the motor of arm 3 (MuJoCo's ACTUATOR 2) ..."``.
+    ``"... CTRL at ACTUATOR 2 ..."`` becomes ``"... CTRL at the motor of arm 3 (MuJoCo's ACTUATOR 2) ..."``;
+    an observer's actuators (``observer_1..4``, one per estimated state) are named the same way.
     """
     names = {("ACTUATOR", int(a)): f"the motor of arm {i + 1}" for i, a in enumerate(world.actuator)}
+    if world.observer_ctrl is not None:
+        names.update(
+            {
+                ("ACTUATOR", int(first) + k): f"observer state {k + 1} of arm {i + 1}"
+                for i, first in enumerate(world.observer_ctrl)
+                for k in range(OBSERVER_STATES)
+            }
+        )
     names.update({("DOF", int(v)): f"the link hinge of arm {i + 1}" for i, v in enumerate(world.link_dof)})
     names.update({("DOF", int(v)): f"the rotor hinge of arm {i + 1}" for i, v in enumerate(world.rotor_dof)})
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -52,3 +53,16 @@ def test_output_feedback_runs_on_the_reference_engine(tmp_path, capsys):
     assert main(["run", str(path), "--engine", "reference", "--duration", "0.5", "--summary", str(summary)]) == 0
     s = json.loads(summary.read_text())
     assert s["engine"] == "reference" and len(s["final_estimate"]) == 5 and s["final_estimate_error"] > 0
+
+
+def test_a_diverged_observer_is_named_by_arm_not_by_mujocos_actuator_number(tmp_path, capsys):
+    """Observer roots far beyond what dt = 1 ms can integrate: MuJoCo's BADCTRL names an observer
+    actuator by its 0-based number; the message names the arm and the observer state (1..4)."""
+    text = (EXAMPLES / "output_feedback.toml").read_text()
+    huge = tmp_path / "huge_observer.toml"
+    huge.write_text(text.replace("roots = [-4.0, -5.0, -6.0, -7.0]", "roots = [-4e5, -5e5, -6e5, -7e5]"))
+    code = main(["run", str(huge), "--duration", "0.1", "--allow-unproven", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 1 and "MuJoCo warned BADCTRL" in err, err
+    assert re.search(r"CTRL at observer state [1-4] of arm [1-5] \(MuJoCo's ACTUATOR \d+\)", err), err
+    assert not re.search(r"at ACTUATOR \d", err)  # no number of MuJoCo's left unexplained
