@@ -23,6 +23,7 @@ mjconsensus`` does not import MuJoCo, rerun or matplotlib.
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from mjconsensus._util.gl import ensure_headless_gl as _ensure_headless_gl
@@ -144,13 +145,27 @@ __all__ = [
 ]
 
 
-def topology(scenario: Scenario) -> UJQSCReport:
+def topology(scenario: Scenario | str | Path) -> UJQSCReport:
     """The UJQSC verdict of a scenario's switching graphs (what ``mjconsensus topology`` prints).
 
-    Exact for a periodic schedule; an explicit or random one is checked over the scenario's duration.
+    ``scenario``: a scenario object, a shipped name or the path of a scenario file (loaded as
+    :func:`load` does, with ``allow_unproven=True``: the verdict is what is asked for). Exact for
+    a periodic schedule; an explicit or random one is checked over the scenario's duration.
+    The report numbers agents and graphs from 0 (``union_roots``, ``used_graphs``): the command
+    line and the scenario files number them from 1, so agent ``r`` there is ``r - 1`` here.
     """
+    from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
     from mjconsensus.theory.schedules import check_ujqsc
 
+    if isinstance(scenario, (str, Path)):
+        from mjconsensus.scenarios.loader import load
+
+        scenario = load(scenario, allow_unproven=True)
+    elif not isinstance(scenario, (RobotScenario, ChainScenario, LTIScenario, DiscreteScenario)):
+        raise TypeError(
+            "topology(): scenario must be a scenario object (mc.load, mc.example1, ...), a shipped name or the "
+            f"path of a scenario file; got {type(scenario).__name__}"
+        )
     return check_ujqsc(scenario.schedule, horizon=float(scenario.duration))
 
 

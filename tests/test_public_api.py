@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -116,6 +117,32 @@ def test_run_takes_a_name_or_a_path(tmp_path):
         np.testing.assert_array_equal(res.trajectory.states, by_object.trajectory.states)
     with pytest.raises(mc.ScenarioError, match=r"example1: duration \(overridden\)"):
         mc.run("example1", duration=0.0015)
+
+
+def test_wrong_arguments_to_run_and_topology_say_what_is_accepted():
+    """A misspelt keyword names run()'s keywords, not an internal function; a scenario of the wrong
+    type is a TypeError naming what is accepted; topology takes a name or a path as run does."""
+    import inspect
+
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+    from mjconsensus.simulation.runner import MUJOCO_OPTIONS, RUN_KEYWORDS
+
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'duraton'; its keywords are engine, duration"):
+        mc.run("example1", duraton=1)
+    for call in (mc.run, mc.topology):
+        with pytest.raises(
+            TypeError, match=r"a scenario object .*a shipped name or the path of a scenario file; got int"
+        ):
+            call(42)
+    with pytest.raises(ValueError, match="controller= applies to the mujoco engine only"):
+        mc.run("example2", controller="native")
+    passed = {"scenario", "duration", "dt", "progress"}  # what run() gives simulate_mujoco itself
+    assert set(MUJOCO_OPTIONS) == set(inspect.signature(simulate_mujoco).parameters) - passed
+    assert set(RUN_KEYWORDS) == set(inspect.signature(mc.run).parameters) - {"scenario", "engine_options"}
+    by_name, by_object = mc.topology("example1"), mc.topology(mc.load("example1"))
+    assert by_name == by_object and by_name.ujqsc
+    shipped = Path(__file__).resolve().parents[1] / "examples" / "robots" / "output_feedback.toml"
+    assert mc.topology(shipped).ujqsc and mc.topology(str(shipped)) == mc.topology(shipped)  # a path, as mc.run
 
 
 def test_summary_is_the_json_the_command_writes(tmp_path, capsys):

@@ -12,7 +12,14 @@ import numpy as np
 
 from mjconsensus.scenarios.conditions import check_conditions
 from mjconsensus.scenarios.robot_effects import reference_refusal
-from mjconsensus.scenarios.types import ENGINES, DiscreteScenario, RobotScenario, Scenario
+from mjconsensus.scenarios.types import (
+    ENGINES,
+    ChainScenario,
+    DiscreteScenario,
+    LTIScenario,
+    RobotScenario,
+    Scenario,
+)
 from mjconsensus.simulation import reference
 from mjconsensus.simulation.trajectory import Trajectory
 from mjconsensus.theory.schedules import STEP_TOL
@@ -73,6 +80,26 @@ def default_engine(scenario: Scenario) -> str:
     return "mujoco" if isinstance(scenario, RobotScenario) else "reference"
 
 
+# simulate_mujoco's keywords that run() passes on (tests/test_public_api.py checks them against it)
+MUJOCO_OPTIONS = ("controller", "world", "integrator", "on_chunk")
+RUN_KEYWORDS = ("engine", "duration", "dt", "allow_unproven", "progress")
+
+
+def _check_run_arguments(scenario: object, engine_options: dict[str, Any]) -> None:
+    """``TypeError`` for a ``scenario`` that is none of what :func:`run` takes, or an unknown keyword."""
+    if not isinstance(scenario, (str, Path, RobotScenario, ChainScenario, LTIScenario, DiscreteScenario)):
+        raise TypeError(
+            f"run(): scenario must be a scenario object (mc.load, mc.example1, ...), a shipped name or the path "
+            f"of a scenario file; got {type(scenario).__name__}"
+        )
+    unknown = [k for k in engine_options if k not in MUJOCO_OPTIONS]
+    if unknown:
+        raise TypeError(
+            f"run() got an unexpected keyword argument {unknown[0]!r}; its keywords are "
+            f"{', '.join(RUN_KEYWORDS)} and, for the mujoco engine, {', '.join(MUJOCO_OPTIONS)}"
+        )
+
+
 def run(
     scenario: Scenario | str | Path,
     *,
@@ -94,8 +121,12 @@ def run(
     ``unproven``.
     ``progress(done_steps, total_steps)`` is called now and then by the MuJoCo engine (the
     reference takes well under a second and does not report). ``engine_options`` go to the
-    MuJoCo engine (``controller="auto" | "native" | "python"``, ``world=``).
+    MuJoCo engine (``controller="auto" | "native" | "python"``, ``world=``, ``integrator=``,
+    ``on_chunk=``); any other keyword is a ``TypeError`` that lists the valid ones, and one of
+    them given to the reference engine a ``ValueError``. The field behind each entry of the
+    result's ``scenario.unproven`` is in :func:`~mjconsensus.scenarios.conditions.check_conditions`.
     """
+    _check_run_arguments(scenario, engine_options)
     if isinstance(scenario, (str, Path)):
         from mjconsensus.scenarios.loader import load
 
@@ -134,6 +165,11 @@ def run(
             refusal = reference_refusal(scenario)  # the reference models the ideal arms (and observers) only
             if refusal is not None:
                 raise ValueError(f"scenario {scenario.name!r}: {refusal}")
+        if engine_options:
+            raise ValueError(
+                f"{', '.join(f'{k}=' for k in engine_options)} applies to the mujoco engine only; "
+                f"this run is on the reference engine"
+            )
         traj = reference.simulate(scenario, duration=duration, dt=dt)
     wall = time.perf_counter() - t0
     steps = traj.extra.get("steps", len(traj.times) - 1)  # "steps": kept when only the endpoints are (out of memory)
