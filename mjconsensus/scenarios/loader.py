@@ -115,6 +115,12 @@ def _from_document(doc, file, default_name, allow_unproven, overrides, options) 
     ctx = Ctx(file, overrides, options)
     if not isinstance(doc, dict):
         ctx.expect("<top level>", "a table", doc)
+    if "base" in doc and ("grid" in doc or "random" in doc):  # a sweep file (docs/sweeps.md), not a scenario
+        raise ScenarioError(
+            "this is a sweep file (base and [grid] or [random]), not a scenario: run it with "
+            "'mjconsensus sweep FILE' (mc.load_sweep and mc.run_sweep in Python)",
+            file=file,
+        )
     raw_agent = doc.get("agent")
     if isinstance(raw_agent, dict) and "kind" in raw_agent:
         kind = ctx.string("agent.kind", raw_agent["kind"], KINDS)

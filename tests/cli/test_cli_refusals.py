@@ -288,3 +288,11 @@ def test_a_refused_run_leaves_no_new_folders(tmp_path, capsys, no_run):
     )  # a folder that cannot exist: under a regular file
     assert_one_line_error(capsys, code, "rrd")
     assert not (tmp_path / "new1").exists()
+
+
+@pytest.mark.parametrize("name", ["gains_dwell", "random_schedules"])  # [grid], [random]
+@pytest.mark.parametrize("command", ["run", "show", "topology"])
+def test_a_sweep_file_given_for_a_scenario_says_to_use_sweep(command, name, capsys):
+    path = Path(__file__).resolve().parents[2] / "examples" / "sweeps" / f"{name}.toml"
+    code = main([command, str(path)])
+    assert_one_line_error(capsys, code, f"{path}: this is a sweep file", "'mjconsensus sweep FILE'")
