@@ -75,6 +75,7 @@ def compare_observers(path: Path, duration: float | None, dts: list[float]) -> l
                 "consensus_q_link_mujoco": float(np.mean(s["final_q_link"])),
                 "consensus_q_link_reference": float(np.mean(ref_summary["final_q_link"])),
                 "final_link_spread_mujoco_rad": s["spread_q_link"],
+                "final_link_spread_reference_rad": ref_summary["spread_q_link"],
                 "time_to_agreement_mujoco_s": s["time_to_agreement_s"],
                 "time_to_agreement_reference_s": ref_summary["time_to_agreement_s"],
                 "time_to_agreement_tol_rad": s["time_to_agreement_tol_rad"],
@@ -86,20 +87,29 @@ def compare_observers(path: Path, duration: float | None, dts: list[float]) -> l
 
 def _print_observer_rows(rows: list[dict]) -> None:
     r0 = rows[0]
-    print(
-        f"{r0['scenario']}: consensus link angle {r0['consensus_q_link_reference']:.9g} rad (reference), time to "
-        f"agreement (spread < {r0['time_to_agreement_tol_rad']:g} rad) {r0['time_to_agreement_reference_s']} s; "
-        f"reference {r0['reference_wall_time_s']:.1f} s wall"
-    )
+    tol = r0["time_to_agreement_tol_rad"]
+    if r0["time_to_agreement_reference_s"] is None:  # no consensus value to speak of
+        verdict = (
+            f"the reference did not agree within {r0['duration']:g} s (the link spread did not stay below {tol:g} rad; "
+            f"{r0['final_link_spread_reference_rad']:.3e} rad at the end)"
+        )
+    else:
+        verdict = (
+            f"consensus link angle {r0['consensus_q_link_reference']:.9g} rad (reference), time to agreement "
+            f"(spread < {tol:g} rad) {r0['time_to_agreement_reference_s']} s"
+        )
+    print(f"{r0['scenario']}: {verdict}; reference {r0['reference_wall_time_s']:.1f} s wall")
     print(
         f"{'dt [s]':>8} {'max q_link err':>15} {'max q_rotor err':>16} {'max est err':>12} {'final err':>10} "
         f"{'consensus (MuJoCo)':>19} {'agreement [s]':>14} {'wall [s]':>9}"
     )
     for r in rows:
+        agreed = r["time_to_agreement_mujoco_s"] is not None
+        consensus = f"{r['consensus_q_link_mujoco']:19.9g}" if agreed else f"{'none':>19}"
+        agreement = f"{r['time_to_agreement_mujoco_s']!s:>14}" if agreed else f"{'not reached':>14}"
         print(
             f"{r['dt']:8.5f} {r['max_err_q_link_rad']:15.3e} {r['max_err_q_rotor_rad']:16.3e} "
-            f"{r['max_err_estimate']:12.3e} {r['final_err_rad']:10.3e} {r['consensus_q_link_mujoco']:19.9g} "
-            f"{r['time_to_agreement_mujoco_s']!s:>14} {r['wall_time_s']:9.2f}"
+            f"{r['max_err_estimate']:12.3e} {r['final_err_rad']:10.3e} {consensus} {agreement} {r['wall_time_s']:9.2f}"
         )
 
 

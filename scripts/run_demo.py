@@ -18,7 +18,7 @@ import mjconsensus as mc
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))  # the first paragraph
     ap.add_argument("scenario", nargs="?", default="example1", help="a shipped name or a scenario .toml file")
     ap.add_argument("--duration", type=float, help="simulated time (default: the scenario's)")
     ap.add_argument("--engine", choices=("mujoco", "reference"), help="default: mujoco for arms, else reference")

@@ -141,3 +141,31 @@ def test_the_scripts_use_the_public_api_only():
             if isinstance(node, ast.Import):
                 for a in node.names:
                     assert a.name == "mjconsensus" or not a.name.startswith("mjconsensus."), f"{path.name}: {a.name}"
+
+
+def test_every_scripts_help_has_its_whole_first_paragraph(tmp_path):
+    """--help's description is the docstring's first paragraph, not its first line cut mid-sentence."""
+    import ast
+    import re
+
+    described = [
+        n for n in sorted(SCRIPT_ARGS) if "description=" in (SCRIPTS / n).read_text()
+    ]  # bench.py: the command's
+    assert "run_demo.py" in described
+    for name in described:
+        doc = ast.get_docstring(ast.parse((SCRIPTS / name).read_text()))
+        assert doc is not None, name
+        done = _script(str(SCRIPTS / name), "--help", cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+        help_text = " ".join(done.stdout.split())
+        assert " ".join(doc.split("\n\n")[0].split()) in help_text, name
+        assert re.search(r"[.:)]$", " ".join(doc.split("\n\n")[0].split())), name  # the paragraph ends a sentence
+
+
+def test_compare_reference_says_when_the_observer_run_did_not_agree(tmp_path):
+    """In 2 s the output-feedback arms are still far apart: no 'consensus link angle' is printed."""
+    done = _script(str(SCRIPTS / "compare_reference.py"), "--observer", "--duration", "2", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    first = done.stdout.splitlines()[0]
+    assert "the reference did not agree within 2 s" in first and "consensus link angle" not in first, first
+    assert all("not reached" in row for row in done.stdout.splitlines()[2:]), done.stdout
