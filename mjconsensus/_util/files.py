@@ -41,6 +41,7 @@ __all__ = [
     "read_bounded",
     "TooLarge",
     "temporary_name_pattern",
+    "clear_stale_temporaries",
 ]
 
 STREAM_WAIT_S = 10.0  # longest wait for a pipe's reader or writer to appear or make progress [s]
@@ -96,10 +97,45 @@ def temporary_name_pattern(dest: str | os.PathLike) -> str:
     return f".{name[:100]}.*.tmp{Path(name).suffix}"
 
 
+_TEMPORARY_TAG = re.compile(r"(\d+)-[0-9a-f]{8}")  # the middle of a temporary name: the writer's pid, a random part
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):  # another user's process, or not a pid here
+        return True
+    return True
+
+
+def clear_stale_temporaries(dest: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files beside ``dest`` that a writer killed part way left (SIGKILL, a crash).
+
+    A temporary name carries its writer's process id; one whose process no longer exists is
+    removed (a live process's, another user's, or one not of this form is left alone). Returns
+    what was removed. :func:`atomic_output` calls it before each write, so a killed run's leftover
+    lasts only until the next write of the same file.
+    """
+    target = Path(dest)
+    removed = []
+    with contextlib.suppress(OSError):
+        for path in target.parent.glob(temporary_name_pattern(target)):
+            middle = path.name[len(f".{target.name[:100]}.") :].split(".tmp", 1)[0]
+            m = _TEMPORARY_TAG.fullmatch(middle)
+            if m and not _pid_alive(int(m.group(1))):
+                with contextlib.suppress(OSError):
+                    path.unlink()
+                    removed.append(path)
+    return removed
+
+
 def _temporary_beside(target: Path, suffix: str) -> tuple[Path, int]:
-    """Create a new empty file beside ``target`` (permissions as ``open`` would give, umask applied)."""
+    """Create a new empty file beside ``target`` (permissions as ``open`` would give, umask applied),
+    named with this process's id so that a later writer can tell it was left by a killed one."""
     for _ in range(100):
-        tmp = target.with_name(f".{target.name[:100]}.{secrets.token_hex(4)}.tmp{suffix}")
+        tmp = target.with_name(f".{target.name[:100]}.{os.getpid()}-{secrets.token_hex(4)}.tmp{suffix}")
         try:
             return tmp, os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         except FileExistsError:
@@ -125,7 +161,7 @@ def atomic_output(dest: str | os.PathLike, *, suffix: str | None = None) -> Iter
     """Yield a temporary path to write ``dest``'s new content to; it becomes ``dest`` only if the block ends normally.
 
     For a regular file (the usual case) the temporary file is beside ``dest``, named
-    ``.<name>.<random>.tmp<suffix>`` (``suffix`` defaults to ``dest``'s, for writers that pick a
+    ``.<name>.<pid>-<random>.tmp<suffix>`` (``suffix`` defaults to ``dest``'s, for writers that pick a
     format by the extension). When the block ends normally it is flushed to disk (fsync) and
     renamed over ``dest`` in one step, and the folder is synced. When the block raises anything
     (an ``OSError`` such as ENOSPC, ``KeyboardInterrupt``, ``SystemExit``) the temporary file is
@@ -168,6 +204,7 @@ def atomic_output(dest: str | os.PathLike, *, suffix: str | None = None) -> Iter
     tmp: Path | None = None
     try:
         folder.mkdir(parents=True, exist_ok=True)
+        clear_stale_temporaries(target)
         tmp, fd = _temporary_beside(target, dest.suffix if suffix is None else suffix)
         try:
             with contextlib.suppress(FileNotFoundError):

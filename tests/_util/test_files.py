@@ -150,3 +150,37 @@ def test_writers_in_threads_never_mix_their_files(tmp_path):
     for t in threads:
         t.join()
     assert dest.read_bytes() in blobs and _listing(tmp_path) == ["table.bin"]
+
+
+def test_a_killed_writers_temporary_is_cleared_by_the_next_write(tmp_path):
+    """SIGKILL part way through a write leaves its temporary file; the next write of that file removes
+    it, and leaves alone one whose writer still runs."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    dest = tmp_path / "out.json"
+    code = (
+        "import sys, time\n"
+        "from mjconsensus._util.files import atomic_output\n"
+        "with atomic_output(sys.argv[1]) as tmp:\n"
+        "    tmp.write_text('half')\n"
+        "    print(tmp, flush=True)\n"
+        "    time.sleep(60)\n"
+    )
+    killed = subprocess.Popen([sys.executable, "-c", code, str(dest)], stdout=subprocess.PIPE, text=True)
+    left = Path(killed.stdout.readline().strip())
+    killed.send_signal(signal.SIGKILL)
+    killed.wait()
+    assert left.exists()  # SIGKILL leaves it
+    running = subprocess.Popen([sys.executable, "-c", code, str(dest)], stdout=subprocess.PIPE, text=True)
+    try:
+        busy = Path(running.stdout.readline().strip())
+        assert not left.exists()  # the next writer of the file removed it: its writer is gone
+        assert busy.exists()
+        write_atomic(dest, b"{}")
+        assert dest.read_bytes() == b"{}"
+        assert busy.exists()  # its writer is still at work
+    finally:
+        running.kill()
+        running.wait()
