@@ -16,10 +16,16 @@ from mjconsensus._util.streams import GuardedStream
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _command(tmp_path: Path, *extra: str, **kwargs) -> subprocess.CompletedProcess:
+def _python(tmp_path: Path, *args: str, **kwargs) -> subprocess.CompletedProcess:
+    """``python ARGS`` in ``tmp_path`` with this checkout's package first on the path."""
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    argv = [sys.executable, "-m", "mjconsensus", "run", "example3", "--summary", str(tmp_path / "s.json"), *extra]
-    return subprocess.run(argv, cwd=tmp_path, env=env, timeout=120, **kwargs)
+    return subprocess.run([sys.executable, *args], cwd=tmp_path, env=env, timeout=120, **kwargs)
+
+
+def _command(tmp_path: Path, *extra: str, **kwargs) -> subprocess.CompletedProcess:
+    return _python(
+        tmp_path, "-m", "mjconsensus", "run", "example3", "--summary", str(tmp_path / "s.json"), *extra, **kwargs
+    )
 
 
 def _summary_written(tmp_path: Path) -> None:
@@ -85,14 +91,8 @@ def test_both_streams_closed(tmp_path):
 
 def test_an_output_to_stdout_comes_in_order(tmp_path):
     """``--summary /dev/stdout``: the JSON is written as a stream, after the printed lines."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    res = subprocess.run(
-        [sys.executable, "-m", "mjconsensus", "run", "example3", "--summary", "/dev/stdout"],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
+    res = _python(
+        tmp_path, "-m", "mjconsensus", "run", "example3", "--summary", "/dev/stdout", capture_output=True, text=True
     )
     assert res.returncode == 0, res.stderr
     head, _, rest = res.stdout.partition("{\n")
@@ -118,9 +118,8 @@ def test_a_wrapped_stream_closed_later_leaves_the_descriptors_alone(tmp_path):
         "gc.collect()\n"
         "print(os.readlink('/proc/self/fd/1'))\n"
     )
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     with open(tmp_path / "out.txt", "w") as out:
-        res = subprocess.run([sys.executable, "-c", script], stdout=out, stderr=subprocess.PIPE, text=True, env=env)
+        res = _python(tmp_path, "-c", script, stdout=out, stderr=subprocess.PIPE, text=True)
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "out.txt").read_text() == f"{tmp_path / 'out.txt'}\n"
 
@@ -140,14 +139,8 @@ def test_pytest_summary_survives_the_command_run_in_process(tmp_path):
         "def test_after():\n"
         "    assert False, 'the failure pytest must report'\n"
     )
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    res = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "test_inner.py"],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
+    res = _python(
+        tmp_path, "-m", "pytest", "-q", "-p", "no:cacheprovider", "test_inner.py", capture_output=True, text=True
     )
     assert res.returncode == 1
     assert "short test summary info" in res.stdout and "1 failed, 1 passed" in res.stdout, res.stdout
@@ -183,8 +176,7 @@ def test_ctrl_c_while_the_command_loads_is_one_line(tmp_path):
         "from mjconsensus.cli import main\n"
         "sys.exit(main(['run', 'example1']))\n"
     )
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    res = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True)
+    res = _python(tmp_path, "-c", script, capture_output=True, text=True)
     assert res.returncode == 130
     assert res.stderr == "mjconsensus: stopped by SIGINT before the command started; nothing was done\n"
     assert res.stdout == ""
