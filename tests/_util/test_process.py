@@ -66,6 +66,14 @@ def test_an_ignored_signal_stays_ignored():
 
 
 class _Broken:
+    """A stream on descriptor ``fd`` whose writes fail as a closed pipe's do."""
+
+    def __init__(self, fd: int):
+        self.fd = fd
+
+    def fileno(self) -> int:
+        return self.fd
+
     def write(self, text):
         raise BrokenPipeError(errno.EPIPE, "Broken pipe")
 
@@ -74,9 +82,9 @@ class _Broken:
 
 
 def test_a_failing_stream_records_the_failure_and_drops_the_text():
-    read, write = os.pipe()  # a descriptor of its own: the guard points it at /dev/null after the failure
+    read, write = os.pipe()  # the stream's own descriptor: the guard points it at /dev/null after the failure
     try:
-        s = GuardedStream(_Broken(), "stdout", write)
+        s = GuardedStream(_Broken(write), "stdout", write)
         assert s.write("hello\n") == 6 and s.failure.errno == errno.EPIPE
         s.write("more")
         s.flush()
