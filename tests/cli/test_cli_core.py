@@ -180,7 +180,7 @@ def test_topology_prints_and_writes_windows_without_float_noise(tmp_path, capsys
 def test_the_text_summary_labels_components(capsys):
     assert main(["run", "example3"]) == 0
     out = capsys.readouterr().out
-    header, *rows = out.split("final state (x1..x4 of each agent):\n")[1].splitlines()[:5]
+    header, *rows = out.split("final state (x1..x4 of each agent; the agents measure x1):\n")[1].splitlines()[:5]
     assert header.split() == ["x1", "x2", "x3", "x4"]
     final = reference.simulate(example3()).final_state
     for i, row in enumerate(rows):
