@@ -1,5 +1,6 @@
 <!-- The world the arms are attached to: floor, light, camera, integrator. The arms are
-     attached in Python with dm_control's PyMJCF (mjconsensus/arms.py), one per mount site. -->
+     attached in Python (mjconsensus/simulation/arms_world.py: MjSpec, or dm_control's PyMJCF
+     for the readable reference build), one per mount site. -->
 <mujoco model="consensus_arms">
   <option timestep="0.001" integrator="RK4" gravity="0 0 -9.8"/>
   <visual>

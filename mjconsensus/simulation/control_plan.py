@@ -3,7 +3,7 @@
 :class:`ControlPlan` is read once from a :class:`~mjconsensus.scenarios.types.RobotScenario`
 at a time step: gains, each arm's nominal model, the Laplacians and the directed edges of their
 union, the sample period and delays in steps and samples, noise, quantisation, saturation. The
-readable Python controller (:class:`~mjconsensus.simulation.mujoco_engine.ConsensusController`)
+readable Python controller (:class:`~mjconsensus.simulation.controller.ConsensusController`)
 and the compiled one (:class:`~mjconsensus.simulation.native.NativeController`) are built from
 the same plan and consume the same :class:`Draws`, so they give the same trajectory to rounding.
 
@@ -40,6 +40,9 @@ class GraphEdges:
     receivers: np.ndarray
     edge: np.ndarray
     weights: np.ndarray
+
+    def __post_init__(self) -> None:
+        _read_only(self)
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,9 +84,14 @@ class ControlPlan:
     loss_seed: int
     s0: np.ndarray | None
 
+    def __post_init__(self) -> None:
+        _read_only(self)
+        for L in self.laplacians:
+            L.setflags(write=False)
+
     @classmethod
     def from_scenario(cls, sc: RobotScenario, dt: float) -> ControlPlan:
-        laplacians = tuple(np.asarray(L, float) for L in sc.schedule.laplacians())
+        laplacians = tuple(np.array(L, float) for L in sc.schedule.laplacians())
         union = np.zeros((sc.n_agents, sc.n_agents), dtype=bool)
         for g in sc.schedule.graphs:
             union |= np.asarray(g.weights) != 0
@@ -139,6 +147,15 @@ class ControlPlan:
         """``(A, B, C)`` of each arm's linearised chain: shift, ``e4`` and ``C = e1`` (the link angle)."""
         A, B = chain_matrices(4)
         return A, B.ravel(), np.eye(4)[0]
+
+
+def _read_only(obj: object) -> None:
+    """Make each numpy array attribute of a frozen dataclass read-only (a copy: the caller's stays writable)."""
+    for name, value in vars(obj).items():
+        if isinstance(value, np.ndarray):
+            value = value.copy()
+            value.setflags(write=False)
+            object.__setattr__(obj, name, value)
 
 
 def quantise(angle: ArrayLike, step: float) -> np.ndarray:

@@ -47,7 +47,7 @@ class ConsensusController:
     """
 
     def __init__(self, world: ArmsWorld, plan: ControlPlan, records: ControllerRecords | None = None):
-        if plan.observer and not getattr(world, "has_observers", False):
+        if plan.observer and not world.has_observers:
             raise ValueError("the plan runs observers, the world has no observer actuators")
         self.world, self.plan = world, plan
         self.K1, self.K2 = plan.K1, plan.K2

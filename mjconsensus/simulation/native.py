@@ -2,7 +2,7 @@
 
 A Python ``mjcb_control`` takes the GIL and runs numpy code at every RK4 stage, which costs
 an order of magnitude more than MuJoCo's own step for Example 1. This module compiles
-``native_controller.c`` (the same formulas as :class:`~mjconsensus.mujoco_engine.ConsensusController`,
+``native_controller.c`` (the same formulas as :class:`~mjconsensus.simulation.controller.ConsensusController`,
 sparse Laplacians) with the system C compiler against the headers and library shipped in
 the ``mujoco`` package, and loads it with ctypes. It also holds a small stepping loop that
 steps, checks for divergence and copies ``qpos``/``qvel`` after every step, so a whole dwell
@@ -242,7 +242,7 @@ def load_library() -> ctypes.CDLL:
     ctx_p = ctypes.POINTER(_Context)
     lib.mjc_set_context.argtypes = [ctx_p]
     lib.mjc_set_context.restype = None
-    lib.mjc_torque.argtypes = [ctx_p, _DBL_P, _DBL_P, _DBL_P]
+    lib.mjc_torque.argtypes = [ctx_p, _DBL_P, _DBL_P, _DBL_P, _DBL_P]
     lib.mjc_torque.restype = None
     lib.mjc_control.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     lib.mjc_control.restype = None
@@ -280,7 +280,7 @@ def _ptr(a: np.ndarray, kind):
 
 
 class NativeController:
-    """Same torques as :class:`~mjconsensus.simulation.mujoco_engine.ConsensusController`, in C.
+    """Same torques as :class:`~mjconsensus.simulation.controller.ConsensusController`, in C.
 
     Built from the same :class:`~mjconsensus.simulation.control_plan.ControlPlan` and fed the
     same :class:`~mjconsensus.simulation.control_plan.Draws`. ``graph`` (an index into the
@@ -297,7 +297,7 @@ class NativeController:
         lib = load_library()
         self._lib = lib
         n = plan.n
-        if plan.observer and not getattr(world, "has_observers", False):
+        if plan.observer and not world.has_observers:
             raise ValueError("the plan runs observers, the world has no observer actuators")
         csr = [sparse.csr_matrix(L, dtype=float) for L in plan.laplacians]
         edge_id = -np.ones((n, n), dtype=np.int32)
@@ -436,9 +436,9 @@ class NativeController:
         qpos, qvel, ctrl = np.zeros(m.nq), np.zeros(m.nv), np.zeros(m.nu)
         qpos[w.link_qpos], qvel[w.link_dof] = q1, dq1
         qpos[w.rotor_qpos], qvel[w.rotor_dof] = q2, dq2
-        saved = self._ctx.max_abs_torque
-        self._lib.mjc_torque(self._ctx_p, _ptr(qpos, _DBL_P), _ptr(qvel, _DBL_P), _ptr(ctrl, _DBL_P))
-        self._ctx.max_abs_torque = saved
+        scratch = np.empty(3 * self.plan.n)  # the torque, u and y the C code holds are left alone
+        args = (_ptr(a, _DBL_P) for a in (qpos, qvel, ctrl, scratch))
+        self._lib.mjc_torque(self._ctx_p, *args)
         return ctrl[w.actuator]
 
     def run(

@@ -1,4 +1,4 @@
-/* Compiled twin of mjconsensus.simulation.mujoco_engine.ConsensusController, and a stepping loop.
+/* Compiled twin of mjconsensus.simulation.controller.ConsensusController, and a stepping loop.
  *
  * Built on first use by mjconsensus/simulation/native.py against the MuJoCo headers and library
  * that ship with the `mujoco` Python package, and loaded with ctypes. The formulas are those of
@@ -196,18 +196,24 @@ static void evaluate(mjc_ctx* c, const mjModel* m, mjData* d, int first, long lo
 }
 
 /* The ideal torques (joints measured exactly, ideal network) for the state in qpos/qvel, written
- * to ctrl[actuator[i]]; for tests. Leaves the records and the held values alone. */
-void mjc_torque(mjc_ctx* c, const double* qpos, const double* qvel, double* ctrl) {
+ * to ctrl[actuator[i]]; for tests. The controller's state is left as it was: evaluate() writes the
+ * torque, u and y it holds into the caller's scratch (3 n) instead, and max_abs_torque is restored. */
+void mjc_torque(mjc_ctx* c, const double* qpos, const double* qvel, double* ctrl, double* scratch) {
   const int n = c->n;
   mjData d;
   memset(&d, 0, sizeof(d));
   d.qpos = (double*)qpos, d.qvel = (double*)qvel;
   const int flags = c->flags;
   const double* noise = c->noise;
+  double *tau_app = c->tau_app, *u_app = c->u_app, *y = c->y;
+  const double asked = c->max_abs_torque;
   c->flags = F_CONTINUOUS | F_IDEAL_NET, c->noise = NULL;
+  c->tau_app = scratch, c->u_app = scratch + n, c->y = scratch + 2 * (size_t)n;
   evaluate(c, NULL, &d, 1, 0);
-  c->flags = flags, c->noise = noise;
   for (int i = 0; i < n; i++) ctrl[c->actuator[i]] = c->tau_app[i];
+  c->flags = flags, c->noise = noise;
+  c->tau_app = tau_app, c->u_app = u_app, c->y = y;
+  c->max_abs_torque = asked;
 }
 
 /* The mjcb_control callback. */

@@ -75,6 +75,8 @@ def test_native_torque_equals_python_at_random_states(n, world5):
             got = fast.torque(*q)
             # Same formulas in another order of rounding: a few ulp of the largest term.
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * max(1.0, np.abs(want).max()))
+    # torque() is a probe: what the controller holds and the largest torque asked for are untouched.
+    assert fast.max_abs_torque == 0.0 and all(np.all(a == 0) for a in fast._held)
 
 
 @needs_native
@@ -266,3 +268,10 @@ def test_cc_with_flags_builds(monkeypatch, tmp_path):
     monkeypatch.setenv("CC", "cc -DMJCONSENSUS_TEST_FLAG=1")
     path = native._build()
     assert path.is_file() and path.parent == tmp_path
+
+
+def test_a_control_plan_is_read_only():
+    plan = ControlPlan.from_scenario(example1(), 1e-3)
+    for a in (plan.K1, plan.edges, plan.laplacians[0], plan.graph_edges[0].weights, plan.nominal.mass):
+        with pytest.raises(ValueError, match="read-only"):
+            a[0] = 1.0

@@ -66,7 +66,7 @@ def test_damping_dissipates_energy_at_the_rate_damping_times_velocity_squared():
     rate = b * (joints[:, :, 1] ** 2 + joints[:, :, 3] ** 2).sum(axis=1)
     dissipated = simpson(rate, dx=dt)
     # Simpson's error: T h^4 / 180 max|f''''| (f'''' from the samples' fourth differences); RK4's
-    # own error at 1 ms is far below it. The energy lost is ~40 J, so the check is to ~1e-9.
+    # own error at 1 ms is far below it. The energy lost is ~59 J, so the check is to ~1e-9.
     f4 = np.abs(np.diff(rate, 4)).max() / dt**4
     tol = 2 * T * dt**4 / 180 * f4 + 1e-9 * abs(dissipated)
     assert dissipated > 1.0  # the arms swing and lose a good part of their energy
@@ -87,7 +87,7 @@ def test_energy_balance_under_a_saturated_sample_and_hold_torque():
     np.testing.assert_array_equal(world.model.actuator_ctrlrange[world.actuator], [[-sat, sat]] * 5)
     E = energies(world, tr.joints)
     work = (tau[:-1] * np.diff(tr.joints[:, :, 2], axis=0)).sum(axis=1)
-    # RK4's local error per step at 1 ms, on energies of ~100 J: well below 1e-9 J.
+    # RK4's local error per step at 1 ms, on energies of 660-690 J: well below 1e-9 J.
     np.testing.assert_allclose(np.diff(E), work, rtol=0, atol=1e-9)
 
 
