@@ -2,3 +2,12 @@
 from mjconsensus._util.gl import ensure_headless_gl
 
 ensure_headless_gl()
+
+import pytest  # noqa: E402  (after the GL choice, which must precede mujoco's import)
+from ci_requirements import require_native  # noqa: E402
+
+
+@pytest.fixture
+def native_controller_required() -> None:
+    """For ``ci_requirements.needs_native``: skip without the compiled controller, or fail where CI requires it."""
+    require_native()

@@ -53,6 +53,8 @@ def summary(res: RunResult) -> dict:
     if tr.torques is not None:  # MuJoCo: over every integrator stage; the reference: at the samples
         peak = tr.extra.get("peak_torque")
         out["peak_torque"] = float(np.max(np.abs(tr.torques))) if peak is None else float(peak)
+        if "peak_torque_requested" in tr.extra:  # MuJoCo: asked for, before saturation, the stopping step too
+            out["peak_torque_requested"] = float(tr.extra["peak_torque_requested"])
     if tr.extra.get("messages_sent"):
         out["messages_sent"] = tr.extra["messages_sent"]
         out["messages_lost_fraction"] = tr.extra["messages_lost"] / tr.extra["messages_sent"]

@@ -28,7 +28,7 @@ from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.theory.gains import chain_matrices
 from mjconsensus.theory.robot import ArmParams
 
-__all__ = ["ControlPlan", "GraphEdges", "Draws", "quantise", "first_sample", "CHANNELS"]
+__all__ = ["ControlPlan", "GraphEdges", "Draws", "Tally", "quantise", "first_sample", "CHANNELS"]
 
 CHANNELS = ("q_link", "dq_link", "q_rotor", "dq_rotor")  # measured with sensing.measure = "joints"
 
@@ -147,6 +147,25 @@ class ControlPlan:
         """``(A, B, C)`` of each arm's linearised chain: shift, ``e4`` and ``C = e1`` (the link angle)."""
         A, B = chain_matrices(4)
         return A, B.ravel(), np.eye(4)[0]
+
+
+@dataclass(frozen=True)
+class Tally:
+    """What a controller has counted so far in a run.
+
+    Attributes:
+      peak_applied: the largest |torque| applied, after the motor's saturation, at any stage [N m].
+      peak_requested: the largest |torque| the controller asked for [N m] (NaN once one was NaN).
+      messages_sent: messages due on the network (delivered or lost); messages_lost: of them, lost.
+
+    A step the run does not keep (it stopped the run) and the evaluation after the last step
+    (which records the last row, but is never applied) are taken back with ``restore``.
+    """
+
+    peak_applied: float = 0.0
+    peak_requested: float = 0.0
+    messages_sent: int = 0
+    messages_lost: int = 0
 
 
 def _read_only(obj: object) -> None:

@@ -14,7 +14,7 @@ import numpy as np
 from scipy import sparse
 
 from mjconsensus.simulation.arms_world import ArmsWorld
-from mjconsensus.simulation.control_plan import ControlPlan, Draws, first_sample, quantise
+from mjconsensus.simulation.control_plan import ControlPlan, Draws, Tally, first_sample, quantise
 from mjconsensus.theory.protocols import observer_derivative, state_feedback
 from mjconsensus.theory.robot import Values, joints_from_state, linearising_torque, state_from_joints
 
@@ -43,7 +43,8 @@ class ConsensusController:
     sets ``graph`` (an index into the plan's Laplacians) between steps and calls
     :meth:`begin_step` before each step, :meth:`prepare` before a run of steps (it fetches
     their random draws). ``max_abs_torque`` is the largest torque asked for since construction,
-    ``peak_applied`` the largest applied (after the motor's saturation).
+    ``peak_applied`` the largest applied (after the motor's saturation); :meth:`tally` and
+    :meth:`restore` read and reset them with the message counts.
     """
 
     def __init__(self, world: ArmsWorld, plan: ControlPlan, records: ControllerRecords | None = None):
@@ -92,6 +93,19 @@ class ConsensusController:
     def begin_step(self, k: int) -> None:
         """Step ``k`` is next: its first forward pass is its first integrator stage."""
         self.step, self.stage = k, 0
+
+    def tally(self) -> Tally:
+        """The peaks and message counts so far."""
+        return Tally(self.peak_applied, self.max_abs_torque, self.messages_sent, self.messages_lost)
+
+    def restore(self, t: Tally) -> None:
+        """Set the peaks and message counts back to ``t`` (a step or a pass the run does not keep)."""
+        self.peak_applied, self.max_abs_torque, self.messages_sent, self.messages_lost = (
+            t.peak_applied,
+            t.peak_requested,
+            t.messages_sent,
+            t.messages_lost,
+        )
 
     def measure_link_angles(self, true_angles: np.ndarray, sample: int) -> np.ndarray:
         """What the encoders read at ``sample``: the angles plus noise, quantised."""

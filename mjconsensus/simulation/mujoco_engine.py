@@ -35,6 +35,7 @@ import re
 import time
 import warnings
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -240,9 +241,11 @@ def simulate_mujoco(
     observers, and the scenario's arms, ``[plant]``, ``dt`` and integrator are written into it
     (:meth:`ArmsWorld.configure`), so a sweep compiles a world once per structure.
     ``trajectory.extra`` names the controller used (``"controller"``) and holds ``peak_torque``
-    (largest |torque| applied, every stage), the network's ``messages_sent`` /
-    ``messages_lost`` and ``stepping_s`` (the seconds of the stepping loop; the rest is set-up
-    and the trajectory).
+    (largest |torque| applied, every stage of the steps taken: after saturation, and not the
+    step that stopped a run), ``peak_torque_requested`` (the largest the controller asked for,
+    that step included), the network's ``messages_sent`` / ``messages_lost`` (messages due at
+    the samples of the steps taken) and ``stepping_s`` (the seconds of the stepping loop; the
+    rest is set-up and the trajectory).
 
     ``on_chunk(done, samples)`` is called between chunks of steps (as ``progress`` is, and at
     least once per dwell interval), with the steps done so far and ``samples(a, b)``, which
@@ -258,8 +261,6 @@ def simulate_mujoco(
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
     if dt != scenario.dt:
-        from dataclasses import replace
-
         scenario = replace(scenario, dt=dt)  # re-checks the sample period and delays on the new grid
     n_steps = schedule_steps(duration, dt)
     segments = step_segments(scenario.schedule, n_steps, dt)
@@ -323,12 +324,15 @@ def simulate_mujoco(
                                 on_chunk(done, samples)
                             continue
                         for kk in range(k, k + n):
+                            before = ctrl.tally()
                             ctrl.begin_step(kk)
                             mujoco.mj_step(m, d)
                             if ctrl.interrupted or pressed():
+                                ctrl.restore(before)
                                 raise KeyboardInterrupt
                             why = _divergence_reason(ctrl, d, limit)
-                            if why is not None:
+                            if why is not None:  # the step is not kept; the torque it asked for is reported
+                                ctrl.restore(replace(before, peak_requested=ctrl.max_abs_torque))
                                 raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(why, texts, world)}")
                             qpos[kk + 1], qvel[kk + 1], act[kk + 1] = d.qpos, d.qvel, d.act
                             done = kk + 1
@@ -363,28 +367,35 @@ def simulate_mujoco(
         )
     if status != "completed":
         traj = traj.truncated(len(traj.times), status=status, message=message)
+    tally = ctrl.tally()
     traj.extra.update(
         world=world,
         qpos=qpos[rows],
         controller=kind,
         stepping_s=stepping_s,
-        peak_torque=ctrl.peak_applied,
-        messages_sent=ctrl.messages_sent,
-        messages_lost=ctrl.messages_lost,
+        peak_torque=tally.peak_applied,
+        peak_torque_requested=tally.peak_requested,
+        messages_sent=tally.messages_sent,
+        messages_lost=tally.messages_lost,
     )
     return traj, warning_counts(d)
 
 
 def _evaluate_last_sample(ctrl, world: ArmsWorld, k: int, graph: int, qpos, qvel, act, dt: float) -> None:
-    """One forward pass at the last recorded state, so the controller records its row ``k``."""
+    """One forward pass at the last recorded state, so the controller records its row ``k``.
+
+    No step applies what it computes, so it counts for nothing: the peaks and the message counts
+    are set back to what the steps taken made them."""
     m, d = world.model, world.data
     d.qpos[:], d.qvel[:], d.act[:] = qpos, qvel, act
     d.time = k * dt
     ctrl.graph = graph
     ctrl.prepare(k, k + 1)
+    before = ctrl.tally()
     ctrl.begin_step(k)
     with np.errstate(all="ignore"):
         mujoco.mj_forward(m, d)
+    ctrl.restore(before)
 
 
 def _trajectory(world, scenario, plan, records, rows, qpos, qvel, act, gidx, dt) -> Trajectory:

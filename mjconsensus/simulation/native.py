@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike
 from scipy import sparse
 
 from mjconsensus._util.files import write_atomic
-from mjconsensus.simulation.control_plan import ControlPlan, Draws, first_sample, quantise
+from mjconsensus.simulation.control_plan import ControlPlan, Draws, Tally, first_sample, quantise
 
 __all__ = [
     "NativeUnavailable",
@@ -285,7 +285,7 @@ class NativeController:
     Built from the same :class:`~mjconsensus.simulation.control_plan.ControlPlan` and fed the
     same :class:`~mjconsensus.simulation.control_plan.Draws`. ``graph`` (an index into the
     plan's Laplacians) is set between steps; ``max_abs_torque`` is the largest torque asked for
-    since construction, ``peak_applied`` the largest applied. ``callback`` is the ctypes
+    since construction, ``peak_applied`` the largest applied (:meth:`tally`). ``callback`` is the ctypes
     function pointer to install with :func:`~mjconsensus.simulation.mujoco_engine.control_callback`;
     it reads this controller only while :meth:`activate` is in effect.
     """
@@ -398,6 +398,18 @@ class NativeController:
     @property
     def messages_lost(self) -> int:
         return int(self._ctx.nlost)
+
+    def tally(self) -> Tally:
+        """The peaks and message counts so far."""
+        c = self._ctx
+        return Tally(float(c.peak_applied), float(c.max_abs_torque), int(c.sent), int(c.nlost))
+
+    def restore(self, t: Tally) -> None:
+        """Set the peaks and message counts back to ``t`` (a pass the run does not keep; mjc_run
+        takes back a step that fails its checks itself)."""
+        c = self._ctx
+        c.peak_applied, c.max_abs_torque = t.peak_applied, t.peak_requested
+        c.sent, c.nlost = t.messages_sent, t.messages_lost
 
     def activate(self) -> None:
         """Make the callback read this controller (one controller at a time per process)."""

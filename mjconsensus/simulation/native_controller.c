@@ -278,16 +278,22 @@ static int check(const mjModel* m, const mjData* d, const mjc_ctx* c, double tor
 /* Take up to nstep steps with the installed callback, from step c->step on, checking after
  * every step. Copies qpos/qvel/act after step s to qpos_out + s*nq, ... (if not NULL).
  * *done = steps completed and recorded; returns MJC_OK or why it stopped (the failing
- * step is not recorded). torque_limit < 0 means none. */
+ * step is not recorded, and what it applied and sent is taken back from peak_applied and the
+ * message counts; the torque it asked for stays in max_abs_torque). torque_limit < 0 means none. */
 int mjc_run(const mjModel* m, mjData* d, mjc_ctx* c, int nstep, double* qpos_out, double* qvel_out,
             double* act_out, double torque_limit, int* done) {
   const int nq = m->nq, nv = m->nv, na = m->na;
   *done = 0;
   for (int s = 0; s < nstep; s++) {
+    const double peak0 = c->peak_applied;
+    const long long sent0 = c->sent, lost0 = c->nlost;
     c->stage = 0;
     mj_step(m, d);
     int why = check(m, d, c, torque_limit);
-    if (why != MJC_OK) return why;
+    if (why != MJC_OK) {
+      c->peak_applied = peak0, c->sent = sent0, c->nlost = lost0;
+      return why;
+    }
     c->step++;
     if (qpos_out) memcpy(qpos_out + (size_t)s * nq, d->qpos, sizeof(double) * nq);
     if (qvel_out) memcpy(qvel_out + (size_t)s * nv, d->qvel, sizeof(double) * nv);

@@ -10,6 +10,7 @@ import threading
 import time
 
 import pytest
+from ci_requirements import require_native
 from scenario_texts import CHAIN
 from test_cli_core import assert_one_line_error
 
@@ -171,8 +172,7 @@ def test_the_accepted_mujoco_gl_values_are_what_dm_control_and_mujoco_accept():
 def test_a_corrupt_cached_controller_is_rebuilt(tmp_path, monkeypatch):
     from mjconsensus.simulation import native
 
-    if not native.native_available()[0]:
-        pytest.skip("no C compiler here: the native controller cannot be built at all")
+    require_native()
     monkeypatch.setenv("MJCONSENSUS_CACHE", str(tmp_path))
     built = native._build()
     good = built.read_bytes()

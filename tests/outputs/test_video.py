@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from ci_requirements import skip_without_gl
 
 from mjconsensus._util import gl as _gl
 from mjconsensus.outputs import video  # first: selects a headless MUJOCO_GL before mujoco is imported
@@ -44,7 +45,7 @@ def frames(model):
         return video.render_frames(model, qpos, width=160, height=120, camera="side")
     except RuntimeError as e:
         if "OpenGL context" in str(e):
-            pytest.skip(str(e))
+            skip_without_gl(e)
         raise
 
 
@@ -175,7 +176,7 @@ def test_video_draws_the_active_graph_and_the_overlay(arms_run):
         with_all = render_video(arms_run, fps=10, size=(320, 180), progress=False)
     except RuntimeError as e:
         if "OpenGL context" in str(e):
-            pytest.skip(str(e))
+            skip_without_gl(e)
         raise
     bare = render_video(arms_run, fps=10, size=(320, 180), overlay=False, progress=False)
     tr = arms_run.trajectory

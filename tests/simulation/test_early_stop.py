@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -11,6 +12,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
+from ci_requirements import require_native
 from rrd_reader import Recording
 from scenario_texts import CHAIN
 
@@ -161,6 +164,21 @@ def test_both_engines_stop_at_the_torque_limit():
     assert abs(len(mj.times) - len(ref.times)) <= 1
     # The last sample kept is the one whose torque crossed the limit; none before it did.
     assert np.abs(ref.torques[:-1]).max() <= 1000.0 < np.abs(ref.torques[-1]).max()
+
+
+@pytest.mark.parametrize("controller", ["python", "native"])
+def test_a_torque_limit_stop_reports_the_torque_applied_and_the_one_asked_for(controller):
+    """peak_torque: applied in the steps kept (the stopping step is not one); peak_torque_requested: asked for."""
+    import mjconsensus as mc
+
+    if controller == "native":
+        require_native()
+    sc = mc.load("example1", duration=1.0, fields={"agent.torque_limit": 1000.0})
+    s = mc.summary(mc.run(sc, controller=controller))
+    assert s["status"] == "diverged"
+    asked = float(re.search(r"a torque of (\S+) N m exceeded", s["message"]).group(1))
+    assert s["peak_torque"] <= 1000.0 < s["peak_torque_requested"]
+    assert s["peak_torque_requested"] == pytest.approx(asked, rel=1e-3)  # the message prints 4 digits
 
 
 def test_ctrl_c_while_rendering_keeps_the_frames_so_far_and_the_other_outputs(tmp_path, capsys, monkeypatch):

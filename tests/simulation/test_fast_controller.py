@@ -13,6 +13,7 @@ from types import SimpleNamespace
 import mujoco
 import numpy as np
 import pytest
+from ci_requirements import needs_native
 
 import mjconsensus as mc
 from mjconsensus.cli import main as cli_main
@@ -30,9 +31,6 @@ from mjconsensus.studies.bench import (
 )
 from mjconsensus.theory.graphs import is_quasi_strongly_connected, union
 from mjconsensus.theory.schedules import check_ujqsc
-
-available, why = native.native_available()
-needs_native = pytest.mark.skipif(not available, reason=f"native controller unavailable: {why}")
 
 
 @pytest.fixture(scope="module")

@@ -14,12 +14,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from ci_requirements import require_native
 
 from mjconsensus._util.signals import ctrl_c_flag
 from mjconsensus.scenarios.examples import example1, example3
 from mjconsensus.simulation import reference
 from mjconsensus.simulation.mujoco_engine import simulate_mujoco
-from mjconsensus.simulation.native import native_available
 
 
 class _PressOnDelete:
@@ -64,8 +64,8 @@ def test_a_handler_of_the_process_is_left_alone():
 
 @pytest.mark.parametrize("controller", ["native", "python"])
 def test_mujoco_run_stops_on_a_press_python_would_swallow(controller):
-    if controller == "native" and not native_available()[0]:
-        pytest.skip("native controller unavailable")
+    if controller == "native":
+        require_native()
     calls = []
 
     def progress(done, total):  # called between dwell intervals

@@ -13,17 +13,15 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from ci_requirements import needs_native, require_native
 from scipy.integrate import simpson
 
 import mjconsensus as mc
-from mjconsensus.simulation import native
 from mjconsensus.simulation.arms_world import ArmsWorld
 from mjconsensus.simulation.mujoco_engine import simulate_mujoco
 from mjconsensus.theory.protocols import state_feedback
 from mjconsensus.theory.robot import linearising_torque, state_from_joints
 
-available, why = native.native_available()
-needs_native = pytest.mark.skipif(not available, reason=f"native controller unavailable: {why}")
 EPS = np.finfo(float).eps
 
 
@@ -147,10 +145,23 @@ def test_realised_loss_matches_the_probability_within_a_binomial_bound():
     sc = arms(2.0, network__loss=loss, network__seed=11)
     tr, _ = simulate_mujoco(sc)
     n, lost = tr.extra["messages_sent"], tr.extra["messages_lost"]
-    assert n == 9 * 2001  # the nine directed edges of the graphs' union, one message each per sample
+    assert n == 9 * 2000  # the nine directed edges of the graphs' union, one message each per step taken
     assert abs(lost - n * loss) <= 5 * math.sqrt(n * loss * (1 - loss))  # 5 sigma
     s = mc.summary(mc.run(sc))
     assert s["messages_lost_fraction"] == pytest.approx(lost / n) and s["seeds"] == {"network": 11}
+
+
+@pytest.mark.parametrize("controller", ["python", "native"])
+def test_the_row_recorded_after_the_last_step_counts_for_nothing(controller):
+    """The torque, u and y at t = T are recorded, but no step applies them: they add no message and no peak."""
+    if controller == "native":
+        require_native()
+    sc = arms(0.3, controller__rate_hz=100.0, network__loss=0.2)  # 30 samples; the torque still rises at T
+    tr, _ = simulate_mujoco(sc, controller=controller)
+    applied = np.abs(tr.torques[:-1]).max()  # held within each step: every stage applies the recorded row
+    assert np.abs(tr.torques[-1]).max() > applied  # so counting the last row would show
+    assert tr.extra["peak_torque"] == applied
+    assert tr.extra["messages_sent"] == 9 * 30
 
 
 def test_a_network_that_loses_every_message_leaves_each_arm_alone():
