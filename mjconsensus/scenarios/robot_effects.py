@@ -165,12 +165,14 @@ class ControllerTiming:
 
 @dataclass(frozen=True)
 class Network:
-    """The messages ``K2 x_j`` that agents send their neighbours, one per sample and directed edge.
+    """The messages ``K2 x_j`` that agents send their neighbours: one per sample on each directed edge
+    of that sample's graph (a link that is switched off carries nothing).
 
     Attributes:
-      delay_s: a message is this old when used [s] (a whole number of samples).
-      loss: probability that a message is lost, independently per edge and sample; the
-        receiver then uses the last message it got on that edge (none yet: the edge is unused).
+      delay_s: a message arrives this much after it was sent [s] (a whole number of samples).
+      loss: probability that a message is lost, independently per edge and sample. On each edge
+        of the active graph the receiver uses the last message that has arrived on it (none yet:
+        the edge contributes nothing).
       seed: seed of the loss draws.
     """
 

@@ -11,8 +11,10 @@ Timing (docs/robots.md): a *sample* is taken every ``period`` time steps (every 
 ``rate_hz = 0``). Noise and message losses are drawn once per sample. With ``continuous`` (no
 sampling, no actuation delay) the torque is evaluated at every integrator stage, else at the
 first stage of a sample's step and held. With an ideal network the protocol reads the
-neighbours' current values; otherwise each agent broadcasts ``K2 x_i`` once per sample, and the
-message on a directed edge arrives ``network_delay`` samples later unless it is lost.
+neighbours' current values; otherwise, at each sample, every edge active in that sample's graph
+carries one message ``K2 x_j`` from its sender j, which arrives ``network_delay`` samples later
+unless it is lost (an edge that is switched off carries nothing). The protocol uses, on each
+edge of the active graph, the last message that has arrived on it.
 """
 
 from __future__ import annotations
@@ -35,9 +37,11 @@ CHANNELS = ("q_link", "dq_link", "q_rotor", "dq_rotor")  # measured with sensing
 
 @dataclass(frozen=True, eq=False)
 class GraphEdges:
-    """One graph's edges as entries of the union's edge list: ``receivers``, ``edge`` ids, ``weights`` ``(E_g,)``."""
+    """One graph's edges as entries of the union's edge list: ``receivers``, ``senders``, ``edge`` ids and
+    ``weights``, each ``(E_g,)``."""
 
     receivers: np.ndarray
+    senders: np.ndarray
     edge: np.ndarray
     weights: np.ndarray
 
@@ -104,7 +108,7 @@ class ControlPlan:
             w = np.asarray(g.weights, float).copy()
             np.fill_diagonal(w, 0.0)
             r, s = np.nonzero(w)
-            graph_edges.append(GraphEdges(r, edge_id[r, s], w[r, s]))
+            graph_edges.append(GraphEdges(r, s, edge_id[r, s], w[r, s]))
         timing = sc.controller
         return cls(
             n=sc.n_agents,

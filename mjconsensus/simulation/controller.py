@@ -71,7 +71,8 @@ class ConsensusController:
         self._lost: np.ndarray | None = None
         self._draw_base = 0
         d_net, d_act = plan.network_delay, plan.actuation_delay
-        self._sent = np.full((d_net + 1, n), np.nan)  # broadcast K2 x_j, one row per sample, a ring
+        self._sent = np.full((d_net + 1, n), np.nan)  # K2 x_j sent at each sample, a ring
+        self._sent_graph = np.zeros(d_net + 1, dtype=int)  # the graph whose edges carried them
         self._last = np.full(plan.n_edges, np.nan)  # last message received on each edge; NaN: none yet
         self._fifo = np.zeros((d_act + 1, 2, n))  # (torque, u) computed at each sample, a ring
         self.messages_sent = 0
@@ -141,19 +142,20 @@ class ConsensusController:
         return state_from_joints(q[0], q[1], q[2], q[3], plan.nominal), q, q[0]
 
     def _exchange(self, xbar: np.ndarray, sample: int) -> None:
-        """Broadcast ``K2 x_i``; deliver, on each edge, the message sent ``network_delay`` samples ago."""
-        delay = self.plan.network_delay
-        self._sent[sample % (delay + 1)] = xbar
-        if sample < delay:
+        """Send ``K2 x_j`` on each edge active now; deliver what was sent ``network_delay`` samples ago, unless lost."""
+        ring = self.plan.network_delay + 1
+        self._sent[sample % ring], self._sent_graph[sample % ring] = xbar, self.graph
+        sent_at = sample - self.plan.network_delay
+        if sent_at < 0:
             return
-        sent = self._sent[(sample - delay) % (delay + 1)][self.plan.edges[:, 1]]
-        if self._lost is None:
-            self._last = sent
-        else:
-            lost = self._lost[sample - self._draw_base]
-            self._last = np.where(lost, self._last, sent)
+        e = self.plan.graph_edges[self._sent_graph[sent_at % ring]]  # the edges that were on when it was sent
+        message = self._sent[sent_at % ring][e.senders]
+        if self._lost is not None:
+            lost = self._lost[sample - self._draw_base][e.edge]
+            message = np.where(lost, self._last[e.edge], message)
             self.messages_lost += int(lost.sum())
-        self.messages_sent += self.plan.n_edges
+        self._last[e.edge] = message
+        self.messages_sent += len(e.edge)
 
     def _coupling(self, xbar: np.ndarray) -> np.ndarray:
         """``sum_j alpha^{ij} (xbar_i - xbar_j)`` over the active graph, ``xbar_j`` the last message received."""

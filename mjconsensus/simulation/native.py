@@ -90,10 +90,11 @@ class _Context(ctypes.Structure):
         ("indices", _INT_P),
         ("data", _DBL_P),
         ("edge", _INT_P),
-        ("edge_src", _INT_P),
         *((name, _DBL_P) for name in ("I", "J", "k", "mgl", "noise")),
         ("lost", ctypes.POINTER(ctypes.c_ubyte)),
-        *((name, _DBL_P) for name in ("hist", "last", "fifo", "tau_app", "u_app", "y", "work")),
+        ("hist", _DBL_P),
+        ("hist_graph", _INT_P),
+        *((name, _DBL_P) for name in ("last", "fifo", "tau_app", "u_app", "y", "work")),
         *((name, _DBL_P) for name in ("tau_out", "u_out", "y_out")),
         ("K1", ctypes.c_double * 4),
         ("K2", ctypes.c_double * 4),
@@ -339,10 +340,10 @@ class NativeController:
         c.indices = _ptr(arr(np.concatenate([L.indices for L in csr]), np.int32), _INT_P)
         c.data = _ptr(arr(np.concatenate([L.data for L in csr])), _DBL_P)
         c.edge = _ptr(arr(np.concatenate(entries_edge), np.int32), _INT_P)
-        c.edge_src = _ptr(arr(plan.edges[:, 1], np.int32), _INT_P)
         p = plan.nominal
         c.I, c.J, c.k, c.mgl = (_ptr(arr(a), _DBL_P) for a in (p.link_inertia, p.rotor_inertia, p.stiffness, p.mgl))
         c.hist = _ptr(arr(np.full((plan.network_delay + 1) * n, np.nan)), _DBL_P)
+        c.hist_graph = _ptr(arr(np.zeros(plan.network_delay + 1), np.int32), _INT_P)
         c.last = _ptr(arr(np.full(plan.n_edges, np.nan)), _DBL_P)
         c.fifo = _ptr(arr(np.zeros((plan.actuation_delay + 1) * 2 * n)), _DBL_P)
         self._held = [arr(np.zeros(n)) for _ in range(3)]

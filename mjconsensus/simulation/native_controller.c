@@ -60,14 +60,14 @@ typedef struct {
   const int* indices;     /* column indices, all graphs one after another */
   const double* data;     /* Laplacian entries L_ij (diagonal included) */
   const int* edge;        /* per entry: union edge id, -1 on the diagonal */
-  const int* edge_src;    /* (nedge,) sender of each edge */
   const double* I;        /* (n,) each arm's nominal model */
   const double* J;
   const double* k;
   const double* mgl;
   const double* noise;    /* (samples, n, nch) standard normal draws, or NULL */
   const unsigned char* lost;  /* (samples, nedge) 1 = lost, or NULL */
-  double* hist;           /* (net_delay + 1, n) broadcast K2 x, a ring */
+  double* hist;           /* (net_delay + 1, n) K2 x sent at each sample, a ring */
+  int* hist_graph;        /* (net_delay + 1,) the graph whose edges carried them */
   double* last;           /* (nedge,) last message received; NaN: none yet */
   double* fifo;           /* (act_delay + 1, 2, n) (tau, u) of each sample, a ring */
   double* tau_app;        /* (n,) torque applied (held between samples) */
@@ -134,22 +134,28 @@ static void measure(mjc_ctx* c, const mjModel* m, mjData* d, int first, long lon
   }
 }
 
-/* Broadcast K2 x_i; deliver on each edge the message sent net_delay samples ago, unless lost. */
+/* Send K2 x_j on each edge active now; deliver what was sent net_delay samples ago (on the edges
+ * of the graph active then), unless lost. */
 static void exchange(mjc_ctx* c, long long sample) {
   const int n = c->n, ring = c->net_delay + 1;
   double* now = c->hist + (size_t)(sample % ring) * n;
   for (int i = 0; i < n; i++) now[i] = c->work[8 * (size_t)i + 4];
-  if (sample < c->net_delay) return;
-  const double* sent = c->hist + (size_t)((sample - c->net_delay) % ring) * n;
+  c->hist_graph[sample % ring] = c->graph;
+  const long long sent_at = sample - c->net_delay;
+  if (sent_at < 0) return;
+  const double* sent = c->hist + (size_t)(sent_at % ring) * n;
+  const int* ptr = c->indptr + (size_t)c->hist_graph[sent_at % ring] * (n + 1);
   const unsigned char* lost = c->lost ? c->lost + (size_t)(sample - c->lost_base) * c->nedge : NULL;
-  for (int e = 0; e < c->nedge; e++) {
+  for (int p = ptr[0]; p < ptr[n]; p++) {
+    const int e = c->edge[p];
+    if (e < 0) continue; /* the diagonal */
+    c->sent++;
     if (lost && lost[e]) {
       c->nlost++;
       continue;
     }
-    c->last[e] = sent[c->edge_src[e]];
+    c->last[e] = sent[c->indices[p]];
   }
-  c->sent += c->nedge;
 }
 
 static void evaluate(mjc_ctx* c, const mjModel* m, mjData* d, int first, long long sample) {

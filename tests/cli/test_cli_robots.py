@@ -39,7 +39,9 @@ def test_summary_of_a_realistic_run(tmp_path, capsys):
     assert s["peak_torque"] == 500.0  # the 500 N m motor saturates in the first second
     assert s["seeds"] == {"sensing": 1, "network": 1, "plant": 1}
     assert 0 < s["messages_lost_fraction"] < 0.05
-    assert s["messages_sent"] == 9 * (500 - 2)  # nine edges, a message due at each sample taken from the delay (2) on
+    assert s["messages_sent"] == 3 * (
+        500 - 2
+    )  # three edges on, a message due at each sample taken from the delay (2) on
     assert s["peak_torque_requested"] > 500  # the protocol asks more than the motor gives
     assert any("consensus is not proven" in r for r in s["unproven"])
 

@@ -104,25 +104,62 @@ def test_sampled_torque_is_constant_between_samples():
     np.testing.assert_allclose(blocks[:, 0], linearising_torque(*cols, u, p), rtol=1e-12, atol=1e-9)
 
 
+def _replayed_inputs(sc, tr, period: int, delay: int, lost: np.ndarray | None = None):
+    """``(rows, u, bound)``: u at each sample rebuilt from the recorded states by the network's model.
+
+    At each sample every edge of that sample's graph carries ``K2 x_j``, which arrives ``delay``
+    samples later unless ``lost[arrival, i, j]``; the protocol uses, on each edge of the active
+    graph, the last message that has arrived on it. ``bound``: what evaluating the same sums of
+    products in another order may change, ``32 eps`` times the sum of the magnitudes of every term
+    (Higham's bound, a few eps per operation, over the ~16 operations of each term; x3 and x4 by
+    their own terms, since q1 - q2 cancels).
+    """
+    n = sc.n_agents
+    rows = np.arange(0, len(tr.times) - 1, period)
+    x, q = tr.states[rows], tr.joints[rows]
+    K1, K2 = np.asarray(sc.gains.K1), np.asarray(sc.gains.K2)
+    xbar = x @ K2
+    p = sc.arm_params
+    size = np.stack(  # |terms| of each component of x
+        [
+            np.abs(q[..., 0]),
+            np.abs(q[..., 1]),
+            (np.abs(p.mgl * np.sin(q[..., 0])) + p.stiffness * (np.abs(q[..., 0]) + np.abs(q[..., 2])))
+            / p.link_inertia,
+            (np.abs(p.mgl * q[..., 1] * np.cos(q[..., 0])) + p.stiffness * (np.abs(q[..., 1]) + np.abs(q[..., 3])))
+            / p.link_inertia,
+        ],
+        axis=-1,
+    )
+    W = [np.where(np.eye(n, dtype=bool), 0.0, np.asarray(g.weights, float)) for g in sc.schedule.graphs]
+    last = np.full((n, n), np.nan)  # last[i, j]: the last K2 x_j that arrived at i on the edge j -> i
+    u, bound = np.empty_like(xbar), np.empty_like(xbar)
+    for s, row in enumerate(rows):
+        if s >= delay:
+            arrives = W[tr.graph_index[rows[s - delay]]] != 0  # the edges that were on when it was sent
+            if lost is not None:
+                arrives &= ~lost[s]
+            last = np.where(arrives, xbar[s - delay][None, :], last)
+        Wg = W[tr.graph_index[row]]
+        used = (Wg != 0) & ~np.isnan(last)
+        u[s] = x[s] @ K1 - np.where(used, Wg * (xbar[s][:, None] - last), 0.0).sum(axis=1)
+        sizes = size[s] @ np.abs(K2)
+        neighbours = np.where(used, np.abs(Wg) * (sizes[:, None] + sizes[None, :]), 0.0).sum(axis=1)
+        bound[s] = 32 * EPS * (size[s] @ np.abs(K1) + neighbours)
+    return rows, u, bound
+
+
 @pytest.mark.parametrize("rate_hz", [0.0, 200.0])
 def test_network_delay_shifts_a_neighbours_message_by_exactly_the_delay(rate_hz):
-    """u_i uses K2 x_j from `delay` samples earlier: checked against the recorded states, sample by sample."""
+    """u_i uses the K2 x_j sent `delay` samples earlier on an edge that was on then, the last such one:
+    checked against the recorded states, sample by sample, across the switches of 0.4 s."""
     delay_samples = 7
     step_s = 1e-3 if rate_hz == 0 else 1 / rate_hz
     sc = arms(0.4, controller__rate_hz=rate_hz, network__delay_s=delay_samples * step_s)
     tr, _ = simulate_mujoco(sc)
     period = 1 if rate_hz == 0 else int(round(1 / (rate_hz * sc.dt)))
-    rows = np.arange(0, len(tr.times) - 1, period)  # the samples
-    xbar = tr.states[rows] @ sc.gains.K2
-    K1x = tr.states[rows] @ sc.gains.K1
-    graphs = sc.schedule.graphs
-    for s, row in enumerate(rows):
-        W = graphs[tr.graph_index[row]].weights
-        if s < delay_samples:  # nothing has arrived yet: no coupling
-            expected = K1x[s]
-        else:
-            expected = K1x[s] - (W * (xbar[s][:, None] - xbar[s - delay_samples][None, :])).sum(axis=1)
-        np.testing.assert_allclose(tr.inputs[row], expected, rtol=0, atol=1e-9 * max(1, np.abs(expected).max()))
+    rows, expected, bound = _replayed_inputs(sc, tr, period, delay_samples)
+    assert np.all(np.abs(tr.inputs[rows] - expected) <= bound)
 
 
 def test_actuation_delay_applies_each_sample_that_much_later():
@@ -145,7 +182,7 @@ def test_realised_loss_matches_the_probability_within_a_binomial_bound():
     sc = arms(2.0, network__loss=loss, network__seed=11)
     tr, _ = simulate_mujoco(sc)
     n, lost = tr.extra["messages_sent"], tr.extra["messages_lost"]
-    assert n == 9 * 2000  # the nine directed edges of the graphs' union, one message each per step taken
+    assert n == 3 * 2000  # the three edges of the active graph, one message each per step taken
     assert abs(lost - n * loss) <= 5 * math.sqrt(n * loss * (1 - loss))  # 5 sigma
     s = mc.summary(mc.run(sc))
     assert s["messages_lost_fraction"] == pytest.approx(lost / n) and s["seeds"] == {"network": 11}
@@ -161,7 +198,27 @@ def test_the_row_recorded_after_the_last_step_counts_for_nothing(controller):
     applied = np.abs(tr.torques[:-1]).max()  # held within each step: every stage applies the recorded row
     assert np.abs(tr.torques[-1]).max() > applied  # so counting the last row would show
     assert tr.extra["peak_torque"] == applied
-    assert tr.extra["messages_sent"] == 9 * 30
+    assert tr.extra["messages_sent"] == 3 * 30  # three edges on at each sample
+
+
+@pytest.mark.parametrize("delay", [0, 3])
+def test_each_edge_uses_the_last_message_that_arrived_on_it(delay):
+    """Half the messages lost: u rebuilt from the recorded states and the seeded loss draws, sample by sample."""
+    from mjconsensus.simulation.control_plan import ControlPlan, Draws
+
+    sc = arms(0.35, network__loss=0.5, network__seed=4, network__delay_s=delay * 1e-3)
+    tr, _ = simulate_mujoco(sc)
+    plan = ControlPlan.from_scenario(sc, sc.dt)
+    samples = len(tr.times) - 1
+    drawn = Draws(plan).take(0, samples)[1]  # (samples, union edges), the controllers' own draws
+    lost = np.zeros((samples, 5, 5), dtype=bool)
+    lost[:, plan.edges[:, 0], plan.edges[:, 1]] = drawn
+    rows, expected, bound = _replayed_inputs(sc, tr, 1, delay, lost)
+    assert np.all(np.abs(tr.inputs[rows] - expected) <= bound)
+    # Counted on the edges that were on when each message was sent, as it arrives.
+    due = [plan.graph_edges[g].edge for g in tr.graph_index[: samples - delay]]
+    assert tr.extra["messages_sent"] == sum(len(e) for e in due)
+    assert tr.extra["messages_lost"] == sum(int(drawn[s + delay, e].sum()) for s, e in enumerate(due))
 
 
 def test_a_network_that_loses_every_message_leaves_each_arm_alone():
