@@ -32,6 +32,7 @@ __all__ = [
     "MISMATCHED",
     "steps_per_sample",
     "delay_samples",
+    "run_delays",
     "timing_problem",
     "plant_arms",
     "active_effects",
@@ -256,6 +257,22 @@ def steps_per_sample(timing: ControllerTiming, dt: float) -> int:
 def delay_samples(delay_s: float, timing: ControllerTiming, dt: float) -> int:
     """A delay in controller samples (time steps when ``rate_hz = 0``)."""
     return int(round(delay_s / (steps_per_sample(timing, dt) * dt)))
+
+
+def run_delays(sc: WithEffects, dt: float, steps: int | None = None) -> tuple[int, int]:
+    """``(network, actuation)`` delays in controller samples, for a run of ``steps`` time steps.
+
+    Capped at one more than the run's last sample (``steps // period``, the row recorded after
+    the last step included): a message or a torque delayed that long never arrives within the
+    run, so any longer delay acts the same. The controllers keep one slot per sample of delay,
+    so the cap bounds those buffers by the run's length. ``steps=None``: not capped.
+    """
+    timing = sc.controller
+    delays = delay_samples(sc.network.delay_s, timing, dt), delay_samples(timing.delay_s, timing, dt)
+    if steps is None:
+        return delays
+    cap = steps // steps_per_sample(timing, dt) + 1
+    return min(delays[0], cap), min(delays[1], cap)
 
 
 def _dwell_grid(schedule: Schedule) -> tuple[str, list[float]]:

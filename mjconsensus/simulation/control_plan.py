@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from mjconsensus.scenarios.robot_effects import delay_samples, steps_per_sample
+from mjconsensus.scenarios.robot_effects import run_delays, steps_per_sample
 from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.theory.gains import chain_matrices
 from mjconsensus.theory.robot import ArmParams
@@ -61,7 +61,8 @@ class ControlPlan:
       graph_edges: per graph, its edges as union edge ids with their weights.
       period: time steps per sample. continuous: the torque is evaluated at every integrator stage.
       ideal_network: neighbours' current values (no delay, no loss).
-      network_delay, actuation_delay: in samples.
+      network_delay, actuation_delay: in samples, at most one more than the run's last sample
+        (:func:`~mjconsensus.scenarios.robot_effects.run_delays`: a longer delay delivers nothing in the run).
       noise_std [rad, rad/s], angle_step [rad] (0: none), saturation [N m] (inf: none).
       loss: message loss probability; noise_seed, loss_seed: the draws' seeds.
       s0: ``(N, 4)`` initial estimates, or None (each arm's first measured link angle, then 0).
@@ -94,7 +95,8 @@ class ControlPlan:
             L.setflags(write=False)
 
     @classmethod
-    def from_scenario(cls, sc: RobotScenario, dt: float) -> ControlPlan:
+    def from_scenario(cls, sc: RobotScenario, dt: float, *, steps: int | None = None) -> ControlPlan:
+        """The plan of ``sc`` at time step ``dt`` [s], for a run of ``steps`` steps (None: delays not capped)."""
         laplacians = tuple(np.array(L, float) for L in sc.schedule.laplacians())
         union = np.zeros((sc.n_agents, sc.n_agents), dtype=bool)
         for g in sc.schedule.graphs:
@@ -110,6 +112,7 @@ class ControlPlan:
             r, s = np.nonzero(w)
             graph_edges.append(GraphEdges(r, s, edge_id[r, s], w[r, s]))
         timing = sc.controller
+        network_delay, actuation_delay = run_delays(sc, dt, steps)
         return cls(
             n=sc.n_agents,
             K1=np.asarray(sc.gains.K1, float),
@@ -122,8 +125,8 @@ class ControlPlan:
             period=steps_per_sample(timing, dt),
             continuous=timing.continuous,
             ideal_network=sc.network.ideal,
-            network_delay=delay_samples(sc.network.delay_s, timing, dt),
-            actuation_delay=delay_samples(timing.delay_s, timing, dt),
+            network_delay=network_delay,
+            actuation_delay=actuation_delay,
             noise_std=sc.sensing.noise_std,
             angle_step=sc.sensing.angle_step,
             saturation=sc.plant.torque_saturation,

@@ -9,7 +9,9 @@ by name, from their shapes (float64 and int64: 8 bytes a number):
   3N), then in ``_trajectory`` the four joint columns (4N), the states ``x`` (4N), the inputs
   and torques (N each) and the stacked joints (4N); with observers also ``act`` and the
   estimates (4N each), with inexact sensing the measured angles (N); plus the world itself
-  (compiled model and data), about 0.3 MB an arm.
+  (compiled model and data), about 0.3 MB an arm, and the controller's delay buffers, one slot
+  per sample of delay (capped at the run's samples): the messages in flight (``K2 x`` of every
+  agent and the graph that carried them, N + 1) and the torques in flight (torque and u, 2N).
 - reference, continuous time (:func:`~mjconsensus.reference.simulate`), per sample: the
   closed-loop state (``dim = N m``, or ``2 N m`` with observers), a copy of it made while the
   inputs are computed graph by graph and the inputs (N); for robot arms, whose peak comes
@@ -35,6 +37,7 @@ import math
 from dataclasses import dataclass
 
 from mjconsensus._util import sysmem
+from mjconsensus.scenarios.robot_effects import run_delays
 from mjconsensus.scenarios.types import RobotScenario, Scenario
 from mjconsensus.theory.schedules import n_steps as schedule_steps
 
@@ -97,6 +100,10 @@ def estimate_run_memory(
         if sensing is not None and not sensing.ideal:
             numbers += n  # the measured angles kept in the trajectory
         other["world"] = n * WORLD_BYTES_PER_ARM
+        if isinstance(scenario, RobotScenario):
+            network, actuation = run_delays(scenario, dt, steps)
+            other["network delay"] = (network + 1) * (n + 1) * NUMBER
+            other["actuation delay"] = (actuation + 1) * 2 * n * NUMBER
     elif discrete:
         numbers = n * m + n * m + n + 1  # states estimates inputs graph
     elif isinstance(scenario, RobotScenario) and scenario.observer:  # the ODE of arms and observers, sampled by DOP853
@@ -133,6 +140,8 @@ _PARTS = {  # name: (what it is, in a message; what makes it smaller)
     "closed-loop matrices": ("dense closed-loop matrices", "use fewer agents, or for robot arms --engine mujoco"),
     "laplacians": ("dense Laplacians", "use fewer agents"),
     "world": ("the MuJoCo world", "use fewer arms"),
+    "network delay": ("messages in flight for network.delay_s", "use a shorter network.delay_s or --duration"),
+    "actuation delay": ("torques in flight for controller.delay_s", "use a shorter controller.delay_s or --duration"),
 }
 
 

@@ -270,7 +270,7 @@ def simulate_mujoco(
         _reuse_world(world, scenario, dt, integrator)
     m, d = world.model, world.data
     world.set_joints(scenario.q0)
-    plan = ControlPlan.from_scenario(scenario, dt)
+    plan = ControlPlan.from_scenario(scenario, dt, steps=n_steps)
     records = ControllerRecords(n_steps + 1, scenario.n_agents)
     ctrl, kind = make_controller(controller, world, plan, records)
     fast: NativeController | None = None

@@ -18,6 +18,7 @@ from scipy.integrate import simpson
 
 import mjconsensus as mc
 from mjconsensus.simulation.arms_world import ArmsWorld
+from mjconsensus.simulation.memory import estimate_run_memory
 from mjconsensus.simulation.mujoco_engine import simulate_mujoco
 from mjconsensus.theory.protocols import state_feedback
 from mjconsensus.theory.robot import linearising_torque, state_from_joints
@@ -382,3 +383,20 @@ def test_draws_are_the_same_however_a_run_is_chunked():
     assert whole[1].mean() == pytest.approx(0.3, abs=0.1)
     with pytest.raises(ValueError, match="draws before 98 are gone"):
         parts.take(50, 60)
+
+
+@pytest.mark.parametrize("controller", ["python", "native"])
+def test_a_delay_longer_than_the_run_costs_what_the_run_can_use(controller):
+    """Nothing sent arrives within 0.1 s, so the buffers hold the run's 101 samples, not 1e10."""
+    from mjconsensus.simulation.control_plan import ControlPlan
+
+    if controller == "native":
+        require_native()
+    sc = arms(0.1, network__delay_s=1e7, controller__delay_s=1e6)
+    plan = ControlPlan.from_scenario(sc, sc.dt, steps=100)
+    assert plan.network_delay == plan.actuation_delay == 101
+    tr, _ = simulate_mujoco(sc, controller=controller)
+    assert tr.status == "completed" and tr.extra["messages_sent"] == 0
+    assert np.all(tr.torques == 0)  # no torque computed has arrived
+    need = estimate_run_memory(sc, "mujoco")
+    assert need.other["network delay"] == 102 * 6 * 8 and need.other["actuation delay"] == 102 * 10 * 8
