@@ -4,8 +4,8 @@
 could run there fails instead of being skipped silently:
 
 - ``MJCONSENSUS_REQUIRE_NATIVE``: a C compiler is present, so the compiled controller must build.
-- ``MJCONSENSUS_REQUIRE_EGL`` / ``MJCONSENSUS_REQUIRE_OSMESA``: an OpenGL backend renders here,
-  so a video test may not skip on "no OpenGL context".
+- ``MJCONSENSUS_REQUIRE_EGL`` / ``MJCONSENSUS_REQUIRE_OSMESA``: that OpenGL backend renders here,
+  so a video test running on it may not skip on "no OpenGL context".
 """
 
 from __future__ import annotations
@@ -39,8 +39,10 @@ needs_native = pytest.mark.usefixtures("native_controller_required")
 
 
 def skip_without_gl(error: RuntimeError) -> None:
-    """A video test could not create an OpenGL context: skip it, or fail where CI says a backend renders."""
-    required = [v for v in ("MJCONSENSUS_REQUIRE_EGL", "MJCONSENSUS_REQUIRE_OSMESA") if os.environ.get(v)]
-    if required:
-        pytest.fail(f"{' and '.join(required)} set, but rendering failed: {error}")
+    """A video test could not create an OpenGL context: skip it, or fail where CI says the backend in use
+    (``MUJOCO_GL``, chosen by tests/conftest.py) renders here."""
+    backend = os.environ.get("MUJOCO_GL", "").lower()
+    variable = {"egl": "MJCONSENSUS_REQUIRE_EGL", "osmesa": "MJCONSENSUS_REQUIRE_OSMESA"}.get(backend)
+    if variable is not None and os.environ.get(variable):
+        pytest.fail(f"{variable} is set, but rendering with MUJOCO_GL={backend} failed: {error}")
     pytest.skip(str(error))
