@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -88,13 +89,12 @@ def arm_model(
     """
     arm = mjcf.from_path(str(model_path("flexible_joint_arm.xml")))
     arm.model = name
-    I_com = params.link_inertia - params.mass * params.com_length**2
     link = arm.find("body", "link")
     link.inertial.mass = params.mass
     link.inertial.pos = (0.0, 0.0, -params.com_length)
     # Only the axis (y) inertia matters for a hinge; keep the others equal. A point mass
     # (I = M L^2) gets a negligible positive inertia about its centre, which MuJoCo requires.
-    link.inertial.diaginertia = (max(I_com, 1e-9),) * 3
+    link.inertial.diaginertia = (_inertia_at_com(params),) * 3
     arm.find("geom", "bob").pos = (0.0, 0.0, -params.com_length)
     rotor = arm.find("body", "rotor")
     rotor.inertial.diaginertia = (params.rotor_inertia,) * 3
@@ -113,6 +113,11 @@ def arm_model(
         for k in range(1, OBSERVER_STATES + 1):
             arm.find("actuator", f"observer_{k}").remove()
     return arm
+
+
+def _inertia_at_com(params: RobotParams) -> float:
+    """The link's inertia about its centre of mass, ``I - M L^2``, at least 1e-9 (MuJoCo needs > 0)."""
+    return max(params.link_inertia - params.mass * params.com_length**2, 1e-9)
 
 
 def _per_arm(params: RobotParams | Sequence[RobotParams], n_arms: int) -> tuple[RobotParams, ...]:
@@ -482,6 +487,56 @@ class ArmsWorld:
             _mean_statistics(m, self.data)
         mujoco.mj_resetData(m, self.data)
         self.params, self.plant, self.dt, self.integrator = arms, plant, dt, integrator
+
+    def differences(self, params: RobotParams | Sequence[RobotParams], plant: Plant | None = None) -> list[str]:
+        """Where the compiled model's arms are not ``params`` (one for all, or one per arm) with ``plant``.
+
+        Read from the model by element name, as :func:`arm_model` writes them: the link's mass,
+        centre of mass and inertia, the rotor's inertia, the spring's stiffness, the joints'
+        damping and dry friction, the rotor's armature, the motor's range and the gravity. Each
+        entry names the arm and the value (``[]``: the world is those arms). Equal means equal to
+        ``1e-12`` relative (a model written as text and parsed again keeps 17 digits)."""
+        arms = _per_arm(params, self.n_arms)
+        plant = Plant() if plant is None else plant
+        m, out = self.model, []
+
+        def compare(where: str, what: str, have: float, want: float) -> None:
+            if not math.isclose(float(have), float(want), rel_tol=1e-12, abs_tol=0.0):
+                out.append(f"{where}: {what} is {float(have):.10g} in the world, {float(want):.10g} in the scenario")
+
+        compare("the world", "gravity [m/s^2]", float(np.linalg.norm(m.opt.gravity)), arms[0].gravity)
+
+        def idx(kind: mujoco.mjtObj, i: int, suffix: str) -> int:
+            return mujoco.mj_name2id(m, kind, f"arm_{i}/{suffix}")
+
+        for i, p in enumerate(arms, start=1):
+            arm = f"arm {i}"
+            link, rotor = idx(mujoco.mjtObj.mjOBJ_BODY, i, "link"), idx(mujoco.mjtObj.mjOBJ_BODY, i, "rotor")
+            compare(arm, "link mass M [kg]", m.body_mass[link], p.mass)
+            compare(arm, "com_length L [m]", -m.body_ipos[link][2], p.com_length)
+            compare(arm, "link inertia about its centre of mass [kg m^2]", m.body_inertia[link][1], _inertia_at_com(p))
+            compare(arm, "rotor_inertia J [kg m^2]", m.body_inertia[rotor][1], p.rotor_inertia)
+            compare(
+                arm,
+                "stiffness k [N m/rad]",
+                m.tendon_stiffness[idx(mujoco.mjtObj.mjOBJ_TENDON, i, "spring")],
+                p.stiffness,
+            )
+            for joint in ("link", "rotor"):
+                dof = m.jnt_dofadr[idx(mujoco.mjtObj.mjOBJ_JOINT, i, joint)]
+                compare(arm, f"{joint} damping [N m s/rad]", m.dof_damping[dof], plant.damping)
+                compare(arm, f"{joint} frictionloss [N m]", m.dof_frictionloss[dof], plant.frictionloss)
+            rotor_dof = m.jnt_dofadr[idx(mujoco.mjtObj.mjOBJ_JOINT, i, "rotor")]
+            compare(arm, "rotor armature [kg m^2]", m.dof_armature[rotor_dof], plant.armature)
+            motor = idx(mujoco.mjtObj.mjOBJ_ACTUATOR, i, "motor")
+            limited = bool(m.actuator_ctrllimited[motor])
+            compare(
+                arm,
+                "torque_saturation [N m]",
+                m.actuator_ctrlrange[motor][1] if limited else math.inf,
+                plant.torque_saturation,
+            )
+        return out
 
     def _layout(self) -> tuple[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
         """The world's structure signature and, per element kind, ``(world rows (N, k), one arm's rows (k,))``."""

@@ -183,7 +183,8 @@ def make_controller(
 def _reuse_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrator: str) -> None:
     """Make ``world`` the scenario's: the same number of arms and observers; its simulated arms,
     ``[plant]``, dt and integrator are written in (:meth:`ArmsWorld.configure`) if the world was
-    built from parameters, else they must be its own already."""
+    built from parameters, else (a world bound with :meth:`ArmsWorld.from_model`, never rewritten)
+    they must be its own already (:meth:`ArmsWorld.differences`)."""
     if world.n_arms != scenario.n_agents:
         raise ValueError(f"world has {world.n_arms} arms, the scenario {scenario.n_agents}")
     if world.has_observers != scenario.observer:
@@ -198,6 +199,11 @@ def _reuse_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrato
         raise ValueError(f"world has timestep {opt.timestep:g} s, expected dt = {dt:g} s")
     elif opt.integrator != INTEGRATORS[integrator]:
         raise ValueError(f"world integrates with {mujoco.mjtIntegrator(opt.integrator).name}, expected {integrator}")
+    elif differences := world.differences(scenario.simulated_arms, scenario.plant):
+        more = f" (and {len(differences) - 1} more)" if len(differences) > 1 else ""
+        raise ValueError(
+            f"the world (bound with ArmsWorld.from_model, not rewritten) is not the scenario's: {differences[0]}{more}"
+        )
     mujoco.mj_resetData(world.model, world.data)
 
 
@@ -239,7 +245,8 @@ def simulate_mujoco(
     built, else Python. Both give the same trajectory to rounding. ``world``: an
     :class:`ArmsWorld` to reuse (reset to ``q0``); it must have the scenario's number of arms and
     observers, and the scenario's arms, ``[plant]``, ``dt`` and integrator are written into it
-    (:meth:`ArmsWorld.configure`), so a sweep compiles a world once per structure.
+    (:meth:`ArmsWorld.configure`), so a sweep compiles a world once per structure; a world bound
+    with :meth:`ArmsWorld.from_model` is not rewritten and must hold them already (else ``ValueError``).
     ``trajectory.extra`` names the controller used (``"controller"``) and holds ``peak_torque``
     (largest |torque| applied, every stage of the steps taken: after saturation, and not the
     step that stopped a run), ``peak_torque_requested`` (the largest the controller asked for,

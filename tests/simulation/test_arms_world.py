@@ -133,3 +133,24 @@ def test_a_world_of_another_size_is_refused():
     world = ArmsWorld.create(RobotParams(), 3)
     with pytest.raises(ValueError, match="world has 3 arms, the scenario 5"):
         simulate_mujoco(example1(duration=0.01), world=world)
+
+
+def test_a_world_bound_from_a_model_must_hold_the_scenarios_arms_and_plant():
+    """A from_model world is never rewritten: a scenario whose arms or [plant] it does not hold is refused."""
+    import mjconsensus as mc
+
+    sc = mc.load("examples/robots/realistic_arm.toml", duration=0.01)  # five unequal arms and a plant
+    kw = dict(plant=sc.plant, observer=sc.observer)
+    world = ArmsWorld.from_model(pymjcf_model(sc.simulated_arms, 5, **kw), 5, observer=sc.observer)
+    assert world.differences(sc.simulated_arms, sc.plant) == []
+    assert ArmsWorld.for_scenario(sc).differences(sc.simulated_arms, sc.plant) == []
+    assert simulate_mujoco(sc, world=world)[0].status == "completed"
+    nominal = replace(sc, plant=replace(sc.plant, mismatch=0.0))  # the arms of [agent], not the drawn ones
+    with pytest.raises(ValueError, match=r"not the scenario's: arm 1: link mass M \[kg\] is .* in the world"):
+        simulate_mujoco(nominal, world=world)
+    weaker = replace(sc, plant=replace(sc.plant, torque_saturation=100.0))
+    with pytest.raises(ValueError, match=r"torque_saturation \[N m\] is 500 in the world, 100 in the scenario"):
+        simulate_mujoco(weaker, world=world)
+    damped = replace(sc, plant=replace(sc.plant, damping=0.5))
+    with pytest.raises(ValueError, match=r"arm 1: link damping .* \(and 9 more\)"):
+        simulate_mujoco(damped, world=world)
