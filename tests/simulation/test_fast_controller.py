@@ -85,8 +85,9 @@ def test_native_trajectory_equals_python(world5):
     assert fast.extra["controller"] == "native" and slow.extra["controller"] == "python"
     assert fast.status == slow.status == "completed"
     np.testing.assert_array_equal(fast.graph_index, slow.graph_index)
-    assert np.abs(fast.joints - slow.joints).max() <= 1e-12
-    assert np.abs(fast.torques - slow.torques).max() <= 1e-9
+    eps = np.finfo(float).eps  # one evaluation's rounding (tests/simulation/test_robot_effects.py)
+    assert np.abs(fast.joints - slow.joints).max() <= 32 * eps * np.abs(slow.joints).max()
+    assert np.abs(fast.torques - slow.torques).max() <= 32 * eps * np.abs(slow.torques).max()
     assert wf == ws
     assert mujoco.get_mjcb_control() is None  # the context manager removed the callback
 

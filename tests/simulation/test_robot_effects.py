@@ -340,20 +340,53 @@ def _everything(duration: float, continuous: bool) -> mc.RobotScenario:
     return mc.load("example1", duration=duration, fields=fields)
 
 
+OBSERVER = {"sensing.measure": "link_angle", "observer.roots": [-4.0, -5.0, -6.0, -7.0]}  # output_feedback.toml's
+EQUIVALENCE_CASES = {  # each effect alone, then the combinations where the controllers' code paths meet
+    "ideal": {},
+    "observer": OBSERVER,  # with an ideal network: examples/robots/output_feedback.toml
+    "observer-noise-quantised": {**OBSERVER, "sensing.noise_std": 1e-3, "sensing.encoder_counts": 4096},
+    "joint-noise": {"sensing.noise_std": 1e-3},  # four channels per arm: C reads noise + 4 i
+    "joint-quantisation": {"sensing.encoder_counts": 1024},  # link and rotor angles
+    "sampling": {"controller.rate_hz": 500.0},  # ideal network
+    "actuation-delay": {"controller.rate_hz": 500.0, "controller.delay_s": 0.004},
+    "network-delay": {"network.delay_s": 0.003},  # joint sensing
+    "network-loss": {"network.loss": 0.2},
+    "sampled-network": {"controller.rate_hz": 500.0, "network.delay_s": 0.004, "network.loss": 0.2},
+    "plant": {"plant.damping": 0.05, "plant.frictionloss": 0.05, "plant.armature": 0.05, "plant.mismatch": 0.05},
+    "saturation": {"plant.torque_saturation": 300.0},
+}
+
+
+def _equivalence_case(name: str, duration: float) -> mc.RobotScenario:
+    if name in ("everything-every-stage", "everything-sampled"):
+        return _everything(duration, name == "everything-every-stage")
+    return mc.load("example1", duration=duration, fields=EQUIVALENCE_CASES[name])
+
+
 @needs_native
-@pytest.mark.parametrize("continuous", [True, False], ids=["every-stage", "sampled"])
-def test_both_controllers_give_the_same_run_with_every_effect_on(continuous):
-    sc = _everything(0.5, continuous)
+@pytest.mark.parametrize("case", [*EQUIVALENCE_CASES, "everything-every-stage", "everything-sampled"])
+def test_both_controllers_give_the_same_run(case):
+    """The same plan and draws through the Python and the C controller: the same run to rounding.
+
+    Bound: one evaluation's rounding of the same sums of products in another order, ``32 eps``
+    of the largest value (a few eps per operation over the ~16 of each term, as in
+    :func:`_replayed_inputs`). A step's rounding does not build up over the run: 0.35 s is short
+    against the closed loop's time constants (the chain's poles at -1, the observer's at -4 to -7),
+    and each step's torque is computed afresh from the state. Seen: at most 2.3 eps (saturation)."""
+    sc = _equivalence_case(case, 0.35)  # crosses three switches
     world = ArmsWorld.for_scenario(sc)
     fast, wf = simulate_mujoco(sc, controller="native", world=world)
     slow, ws = simulate_mujoco(sc, controller="python", world=world)
+    assert fast.extra["controller"] == "native" and slow.extra["controller"] == "python"
     assert fast.status == slow.status == "completed" and wf == ws
-    # The same draws, the same formulas in another order of rounding, over 500 steps.
+    np.testing.assert_array_equal(fast.graph_index, slow.graph_index)
     for name in ("joints", "estimates", "torques", "inputs", "measured"):
         a, b = getattr(fast, name), getattr(slow, name)
-        assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max()), name
+        assert (a is None) == (b is None), name
+        if a is not None:
+            assert np.abs(a - b).max() <= 32 * EPS * max(1.0, np.abs(b).max()), name
     for key in ("messages_sent", "messages_lost"):
-        assert fast.extra[key] == slow.extra[key] > 0
+        assert fast.extra[key] == slow.extra[key]
     assert fast.extra["peak_torque"] == pytest.approx(slow.extra["peak_torque"], rel=1e-12)
 
 
