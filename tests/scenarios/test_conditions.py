@@ -4,6 +4,7 @@ a file and loaded get the same verdict, condition by condition."""
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,8 @@ import mjconsensus as mc
 from mjconsensus.scenarios.examples import example1, example2, example3
 from mjconsensus.theory.graphs import Digraph
 from mjconsensus.theory.schedules import PeriodicSchedule
+
+ROBOTS = Path(__file__).resolve().parents[2] / "examples" / "robots"
 
 
 def test_the_issue_case_gets_the_observer_failure():
@@ -27,6 +30,7 @@ def _broken_scenarios():
     """One scenario per condition (and kind) that fails it, each built in Python."""
     ex1, ex2, ex3 = example1(duration=1.0), example2(duration=1.0), example3(duration=8)
     base = example1()
+    output_feedback = mc.load(ROBOTS / "output_feedback.toml", duration=1.0)  # link angle, observer
     ring_without_root = PeriodicSchedule(
         tuple(Digraph.from_edges(5, e, name=f"G{k + 1}") for k, e in enumerate([[(2, 1)], [(1, 2)]])), 0.1
     )
@@ -38,12 +42,22 @@ def _broken_scenarios():
         "robot-gains": replace(ex1, gains=mc.ChainGains([-1.0, 3.0, 3.0])),
         "robot-no-root": replace(ex1, schedule=ring_without_root),
         "lti-observer": replace(ex2, K3=np.zeros(4)),
+        "lti-undetectable": replace(ex2, C=np.array([1.0, 0, 0, 0])),  # A's double eigenvalue 0 is not seen
+        "robot-observer-K3": replace(output_feedback, K3=np.array([1.0, 0, 0, 0])),  # A + K3 C: s^4 - s^3
         "discrete-observer": replace(ex3, K6=np.array([2.0, 0, 0, 0])),  # eigenvalues 2, 0, 0, 0
         "discrete-gains": replace(ex3, gains=mc.DiscreteGains([3.0, 3.0, 3.0])),
     }
 
 
 BROKEN = _broken_scenarios()
+
+
+def test_a_discrete_chain_is_detectable_whatever_it_measures():
+    """No undetectable discrete case exists: the chain's A is nilpotent, every mode at 0, inside the unit
+    circle, so (A, C) is detectable even for C = 0 (only K6 can break the observer condition)."""
+    ex3 = example3(duration=8)
+    for C in (np.zeros(4), np.array([0.0, 0, 0, 1])):
+        assert [f.field for f in mc.check_conditions(replace(ex3, C=C))] == []
 
 
 @pytest.mark.parametrize("name", sorted(BROKEN))

@@ -7,6 +7,7 @@ and every element name the same; "the same trajectory" means equal arrays, not c
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -17,6 +18,8 @@ from mjconsensus.scenarios.robot_effects import Plant
 from mjconsensus.simulation.arms_world import ArmsWorld, build_spec, pymjcf_model
 from mjconsensus.simulation.mujoco_engine import simulate_mujoco
 from mjconsensus.theory.robot import RobotParams
+
+ROBOTS = Path(__file__).resolve().parents[2] / "examples" / "robots"
 
 # Drawing-only statistics that ArmsWorld.configure leaves as first compiled (its docstring says so).
 DRAWING_STATS = {"meansize", "extent", "center"}
@@ -139,7 +142,7 @@ def test_a_world_bound_from_a_model_must_hold_the_scenarios_arms_and_plant():
     """A from_model world is never rewritten: a scenario whose arms or [plant] it does not hold is refused."""
     import mjconsensus as mc
 
-    sc = mc.load("examples/robots/realistic_arm.toml", duration=0.01)  # five unequal arms and a plant
+    sc = mc.load(ROBOTS / "realistic_arm.toml", duration=0.01)  # five unequal arms and a plant
     kw = dict(plant=sc.plant, observer=sc.observer)
     world = ArmsWorld.from_model(pymjcf_model(sc.simulated_arms, 5, **kw), 5, observer=sc.observer)
     assert world.differences(sc.simulated_arms, sc.plant) == []
