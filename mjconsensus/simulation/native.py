@@ -2,7 +2,7 @@
 
 A Python ``mjcb_control`` takes the GIL and runs numpy code at every RK4 stage, which costs
 an order of magnitude more than MuJoCo's own step for Example 1. This module compiles
-``native_controller.c`` (the same formulas as :class:`~mjconsensus.mujoco_engine.ConsensusController`,
+``native_controller.c`` (the same formulas as :class:`~mjconsensus.simulation.controller.ConsensusController`,
 sparse Laplacians) with the system C compiler against the headers and library shipped in
 the ``mujoco`` package, and loads it with ctypes. It also holds a small stepping loop that
 steps, checks for divergence and copies ``qpos``/``qvel`` after every step, so a whole dwell
@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike
 from scipy import sparse
 
 from mjconsensus._util.files import write_atomic
-from mjconsensus.simulation.control_plan import ControlPlan, Draws, first_sample, quantise
+from mjconsensus.simulation.control_plan import ControlPlan, Draws, Tally, first_sample, quantise
 
 __all__ = [
     "NativeUnavailable",
@@ -90,10 +90,11 @@ class _Context(ctypes.Structure):
         ("indices", _INT_P),
         ("data", _DBL_P),
         ("edge", _INT_P),
-        ("edge_src", _INT_P),
         *((name, _DBL_P) for name in ("I", "J", "k", "mgl", "noise")),
         ("lost", ctypes.POINTER(ctypes.c_ubyte)),
-        *((name, _DBL_P) for name in ("hist", "last", "fifo", "tau_app", "u_app", "y", "work")),
+        ("hist", _DBL_P),
+        ("hist_graph", _INT_P),
+        *((name, _DBL_P) for name in ("last", "fifo", "tau_app", "u_app", "y", "work")),
         *((name, _DBL_P) for name in ("tau_out", "u_out", "y_out")),
         ("K1", ctypes.c_double * 4),
         ("K2", ctypes.c_double * 4),
@@ -242,7 +243,7 @@ def load_library() -> ctypes.CDLL:
     ctx_p = ctypes.POINTER(_Context)
     lib.mjc_set_context.argtypes = [ctx_p]
     lib.mjc_set_context.restype = None
-    lib.mjc_torque.argtypes = [ctx_p, _DBL_P, _DBL_P, _DBL_P]
+    lib.mjc_torque.argtypes = [ctx_p, _DBL_P, _DBL_P, _DBL_P, _DBL_P]
     lib.mjc_torque.restype = None
     lib.mjc_control.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     lib.mjc_control.restype = None
@@ -280,12 +281,12 @@ def _ptr(a: np.ndarray, kind):
 
 
 class NativeController:
-    """Same torques as :class:`~mjconsensus.simulation.mujoco_engine.ConsensusController`, in C.
+    """Same torques as :class:`~mjconsensus.simulation.controller.ConsensusController`, in C.
 
     Built from the same :class:`~mjconsensus.simulation.control_plan.ControlPlan` and fed the
     same :class:`~mjconsensus.simulation.control_plan.Draws`. ``graph`` (an index into the
     plan's Laplacians) is set between steps; ``max_abs_torque`` is the largest torque asked for
-    since construction, ``peak_applied`` the largest applied. ``callback`` is the ctypes
+    since construction, ``peak_applied`` the largest applied (:meth:`tally`). ``callback`` is the ctypes
     function pointer to install with :func:`~mjconsensus.simulation.mujoco_engine.control_callback`;
     it reads this controller only while :meth:`activate` is in effect.
     """
@@ -297,7 +298,7 @@ class NativeController:
         lib = load_library()
         self._lib = lib
         n = plan.n
-        if plan.observer and not getattr(world, "has_observers", False):
+        if plan.observer and not world.has_observers:
             raise ValueError("the plan runs observers, the world has no observer actuators")
         csr = [sparse.csr_matrix(L, dtype=float) for L in plan.laplacians]
         edge_id = -np.ones((n, n), dtype=np.int32)
@@ -339,10 +340,10 @@ class NativeController:
         c.indices = _ptr(arr(np.concatenate([L.indices for L in csr]), np.int32), _INT_P)
         c.data = _ptr(arr(np.concatenate([L.data for L in csr])), _DBL_P)
         c.edge = _ptr(arr(np.concatenate(entries_edge), np.int32), _INT_P)
-        c.edge_src = _ptr(arr(plan.edges[:, 1], np.int32), _INT_P)
         p = plan.nominal
         c.I, c.J, c.k, c.mgl = (_ptr(arr(a), _DBL_P) for a in (p.link_inertia, p.rotor_inertia, p.stiffness, p.mgl))
         c.hist = _ptr(arr(np.full((plan.network_delay + 1) * n, np.nan)), _DBL_P)
+        c.hist_graph = _ptr(arr(np.zeros(plan.network_delay + 1), np.int32), _INT_P)
         c.last = _ptr(arr(np.full(plan.n_edges, np.nan)), _DBL_P)
         c.fifo = _ptr(arr(np.zeros((plan.actuation_delay + 1) * 2 * n)), _DBL_P)
         self._held = [arr(np.zeros(n)) for _ in range(3)]
@@ -399,6 +400,18 @@ class NativeController:
     def messages_lost(self) -> int:
         return int(self._ctx.nlost)
 
+    def tally(self) -> Tally:
+        """The peaks and message counts so far."""
+        c = self._ctx
+        return Tally(float(c.peak_applied), float(c.max_abs_torque), int(c.sent), int(c.nlost))
+
+    def restore(self, t: Tally) -> None:
+        """Set the peaks and message counts back to ``t`` (a pass the run does not keep; mjc_run
+        takes back a step that fails its checks itself)."""
+        c = self._ctx
+        c.peak_applied, c.max_abs_torque = t.peak_applied, t.peak_requested
+        c.sent, c.nlost = t.messages_sent, t.messages_lost
+
     def activate(self) -> None:
         """Make the callback read this controller (one controller at a time per process)."""
         self._lib.mjc_set_context(self._ctx_p)
@@ -436,9 +449,9 @@ class NativeController:
         qpos, qvel, ctrl = np.zeros(m.nq), np.zeros(m.nv), np.zeros(m.nu)
         qpos[w.link_qpos], qvel[w.link_dof] = q1, dq1
         qpos[w.rotor_qpos], qvel[w.rotor_dof] = q2, dq2
-        saved = self._ctx.max_abs_torque
-        self._lib.mjc_torque(self._ctx_p, _ptr(qpos, _DBL_P), _ptr(qvel, _DBL_P), _ptr(ctrl, _DBL_P))
-        self._ctx.max_abs_torque = saved
+        scratch = np.empty(3 * self.plan.n)  # the torque, u and y the C code holds are left alone
+        args = (_ptr(a, _DBL_P) for a in (qpos, qvel, ctrl, scratch))
+        self._lib.mjc_torque(self._ctx_p, *args)
         return ctrl[w.actuator]
 
     def run(

@@ -13,6 +13,7 @@ from types import SimpleNamespace
 import mujoco
 import numpy as np
 import pytest
+from ci_requirements import needs_native
 
 import mjconsensus as mc
 from mjconsensus.cli import main as cli_main
@@ -30,9 +31,6 @@ from mjconsensus.studies.bench import (
 )
 from mjconsensus.theory.graphs import is_quasi_strongly_connected, union
 from mjconsensus.theory.schedules import check_ujqsc
-
-available, why = native.native_available()
-needs_native = pytest.mark.skipif(not available, reason=f"native controller unavailable: {why}")
 
 
 @pytest.fixture(scope="module")
@@ -75,6 +73,8 @@ def test_native_torque_equals_python_at_random_states(n, world5):
             got = fast.torque(*q)
             # Same formulas in another order of rounding: a few ulp of the largest term.
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * max(1.0, np.abs(want).max()))
+    # torque() is a probe: what the controller holds and the largest torque asked for are untouched.
+    assert fast.max_abs_torque == 0.0 and all(np.all(a == 0) for a in fast._held)
 
 
 @needs_native
@@ -85,8 +85,9 @@ def test_native_trajectory_equals_python(world5):
     assert fast.extra["controller"] == "native" and slow.extra["controller"] == "python"
     assert fast.status == slow.status == "completed"
     np.testing.assert_array_equal(fast.graph_index, slow.graph_index)
-    assert np.abs(fast.joints - slow.joints).max() <= 1e-12
-    assert np.abs(fast.torques - slow.torques).max() <= 1e-9
+    eps = np.finfo(float).eps  # one evaluation's rounding (tests/simulation/test_robot_effects.py)
+    assert np.abs(fast.joints - slow.joints).max() <= 32 * eps * np.abs(slow.joints).max()
+    assert np.abs(fast.torques - slow.torques).max() <= 32 * eps * np.abs(slow.torques).max()
     assert wf == ws
     assert mujoco.get_mjcb_control() is None  # the context manager removed the callback
 
@@ -266,3 +267,10 @@ def test_cc_with_flags_builds(monkeypatch, tmp_path):
     monkeypatch.setenv("CC", "cc -DMJCONSENSUS_TEST_FLAG=1")
     path = native._build()
     assert path.is_file() and path.parent == tmp_path
+
+
+def test_a_control_plan_is_read_only():
+    plan = ControlPlan.from_scenario(example1(), 1e-3)
+    for a in (plan.K1, plan.edges, plan.laplacians[0], plan.graph_edges[0].weights, plan.nominal.mass):
+        with pytest.raises(ValueError, match="read-only"):
+            a[0] = 1.0
