@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import sys
 from collections.abc import Set as AbstractSet
 from pathlib import Path
@@ -68,6 +69,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="PORT",
         help=f"host rerun's web viewer on PORT (default {DEFAULT_WEB_PORT}, or a free port) and a gRPC server, "
         "print the URL, stream the run, and keep serving after it until Ctrl-C",
+    )
+    live.add_argument(
+        "--grpc-port",
+        type=_port,
+        metavar="PORT",
+        help="with --serve-web: the port of the gRPC server that holds the recording (default 9876, or a free port)",
+    )
+    live.add_argument(
+        "--grpc-bind",
+        metavar="ADDRESS",
+        help="with --serve-web: the address that gRPC server listens on (default 0.0.0.0, every interface; "
+        "127.0.0.1: this machine only). The web viewer's page (no data) always listens on every interface",
     )
     r.add_argument("--plot", type=output_path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
     r.add_argument("--video", type=output_path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
@@ -169,6 +182,7 @@ def _run(args: argparse.Namespace, stop) -> int:
     )
     paths = _output_paths(args, sc)
     engine = args.engine or default_engine(sc)
+    _check_engine_takes(sc, engine, args.scenario)
     if args.controller is not None and engine != "mujoco":
         raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
     if paths.video is not None and args.video is None and engine != "mujoco":
@@ -231,7 +245,12 @@ def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int
     except KeyboardInterrupt:
         print(f"mjconsensus: stopped by {stop.name or 'SIGINT'} during the run; nothing was written", file=sys.stderr)
         return stop.exit_status or 130
-    _print_summary(s, "steps" if res.trajectory.discrete else "s", beyond_paper=_beyond_paper(res.scenario))
+    _print_summary(
+        s,
+        "steps" if res.trajectory.discrete else "s",
+        beyond_paper=_beyond_paper(res.scenario),
+        measured=_measured_component(res.scenario),
+    )
     reached = f"t = {s['time_reached']:g} s" if not res.trajectory.discrete else f"step {s['steps']}"
     if res.trajectory.status == "diverged" or (res.trajectory.status == "interrupted" and not stop()):
         print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to {reached}", file=sys.stderr)
@@ -254,15 +273,31 @@ def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int
     return code
 
 
+def _check_engine_takes(sc, engine: str, label: str) -> None:
+    """``--engine reference`` on arms with effects the reference does not model: refused, naming the file."""
+    from mjconsensus.scenarios.robot_effects import reference_refusal
+    from mjconsensus.scenarios.types import RobotScenario
+
+    if engine == "reference" and isinstance(sc, RobotScenario):
+        refusal = reference_refusal(sc)
+        if refusal is not None:
+            raise UsageError(f"{label}: --engine reference: {refusal.reason}")
+
+
 def _live_targets(args):
     from mjconsensus.outputs.live import LiveTargets
 
+    for flag, given in (("--grpc-port", args.grpc_port), ("--grpc-bind", args.grpc_bind)):
+        if given is not None and args.serve_web is None:
+            raise UsageError(f"{flag} sets the gRPC server that --serve-web hosts; it needs --serve-web")
     return LiveTargets(
         spawn=args.spawn is not None,
         spawn_port=args.spawn or DEFAULT_SPAWN_PORT,
         connect=args.connect,
         serve_web=args.serve_web is not None,
         web_port=args.serve_web or None,
+        grpc_port=args.grpc_port,
+        grpc_bind=args.grpc_bind or "0.0.0.0",
     )
 
 
@@ -289,9 +324,12 @@ def _open_live(targets, sc, paths, total: int):
             print(f"{label} {live.urls[kind]}", flush=True)
     if "web" in live.urls:
         print(f"web viewer: {live.urls['web']}", flush=True)
+        forward = f"forward ports {targets.web_port} and {targets.grpc_port} with ssh -L"
+        local = ipaddress.ip_address(targets.grpc_bind).is_loopback
         print(
-            "  (from another machine: put this machine's name for localhost, or forward "
-            f"ports {targets.web_port} and {targets.grpc_port} with ssh -L)",
+            f"  (from another machine: {forward}; the gRPC server listens on {targets.grpc_bind} only)"
+            if local
+            else f"  (from another machine: put this machine's name for localhost, or {forward})",
             flush=True,
         )
     return live
@@ -340,11 +378,13 @@ def _check_memory(sc, engine: str, paths) -> None:
 
 
 SHOWN_AGENTS = 6  # rows of the final-state table; the summary JSON has them all
+NUMBER_WIDTH = 13  # the longest "%.6g": -1.23457e-100
 
 
 def _table(label: str, columns: list[str], rows: list[list[float]]) -> list[str]:
-    """Rows ``label 1..N`` under labelled columns, at most SHOWN_AGENTS of them."""
-    width = max(12, *(len(c) + 2 for c in columns))
+    """Rows ``label 1..N`` under labelled columns, at most SHOWN_AGENTS of them; two spaces at
+    least between columns, whatever the numbers."""
+    width = max(NUMBER_WIDTH, *(len(c) for c in columns)) + 2
     lines = [" " * 10 + "".join(f"{c:>{width}}" for c in columns)]
     for i, row in enumerate(rows[:SHOWN_AGENTS]):
         lines.append(f"{label} {i + 1:<{9 - len(label)}}" + "".join(f"{x:>{width}.6g}" for x in row))
@@ -353,28 +393,48 @@ def _table(label: str, columns: list[str], rows: list[list[float]]) -> list[str]
     return lines
 
 
-def _print_summary(s: dict, unit: str, *, beyond_paper: AbstractSet[str] = frozenset()) -> None:
+def _measured_component(sc) -> int | None:
+    """The state component (0-based) the agents' output ``y = C x`` is, if ``C`` picks one out."""
+    import numpy as np
+
+    C = getattr(sc, "C", None)
+    if C is None:
+        return None
+    picked = np.flatnonzero(np.asarray(C, float).ravel())
+    return int(picked[0]) if len(picked) == 1 else None
+
+
+def _print_summary(
+    s: dict, unit: str, *, beyond_paper: AbstractSet[str] = frozenset(), measured: int | None = None
+) -> None:
     reached = f"{s['steps']} steps" if unit == "steps" else f"{s['time_reached']:g} s in {s['steps']} steps"
     print(f"{s['scenario']} on {s['engine']}: {s['status']}, {reached}, {s['wall_time_s']:.2f} s wall")
-    print(f"spread of the final states (max over components of max_i - min_i): {s['spread']:.3e}")
-    if "final_q_link" in s:
+    if "final_q_link" in s:  # the states x1..x4 of an arm mix rad, rad/s, rad/s^2, rad/s^3: the angles instead
+        print(
+            f"spread of the link angles (max_i - min_i): {s['spread_q_link']:.3e} rad, "
+            f"of the rotor angles {s['spread_q_rotor']:.3e} rad"
+        )
         print("final joint angles and velocities:")
         cols = ["q_link [rad]", "q_rotor [rad]", "dq_link [rad/s]", "dq_rotor [rad/s]"]
         keys = ("final_q_link", "final_q_rotor", "final_dq_link", "final_dq_rotor")
         rows = [list(r) for r in zip(*(s[k] for k in keys))]
         print("\n".join(_table("arm", cols, rows)))
-        print(
-            f"spread of the link angles {s['spread_q_link']:.3e} rad, of the rotor angles {s['spread_q_rotor']:.3e} rad"
-        )
         tta = s["time_to_agreement_s"]
         print(
             f"time to agreement (link spread < {s['time_to_agreement_tol_rad']:g} rad): "
             + ("not reached" if tta is None else f"{tta:g} s")
         )
-    else:
-        m = len(s["final_state"][0])
-        print(f"final state (x1..x{m} of each agent):")
-        print("\n".join(_table("agent", [f"x{j + 1}" for j in range(m)], s["final_state"])))
+    else:  # one spread per component: they have units of their own
+        final = s["final_state"]
+        m = len(final[0])
+        spreads = [max(r[j] for r in final) - min(r[j] for r in final) for j in range(m)]
+        print(
+            "spread of the final states (max_i - min_i): "
+            + ", ".join(f"x{j + 1} {v:.3e}" for j, v in enumerate(spreads))
+        )
+        output = "" if measured is None else f"; the agents measure x{measured + 1}"
+        print(f"final state (x1..x{m} of each agent{output}):")
+        print("\n".join(_table("agent", [f"x{j + 1}" for j in range(m)], final)))
     if "final_estimate_error" in s:
         print(
             f"largest observer error at the end (max over agents and components of |estimate - x|): "

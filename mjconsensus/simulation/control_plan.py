@@ -3,7 +3,7 @@
 :class:`ControlPlan` is read once from a :class:`~mjconsensus.scenarios.types.RobotScenario`
 at a time step: gains, each arm's nominal model, the Laplacians and the directed edges of their
 union, the sample period and delays in steps and samples, noise, quantisation, saturation. The
-readable Python controller (:class:`~mjconsensus.simulation.mujoco_engine.ConsensusController`)
+readable Python controller (:class:`~mjconsensus.simulation.controller.ConsensusController`)
 and the compiled one (:class:`~mjconsensus.simulation.native.NativeController`) are built from
 the same plan and consume the same :class:`Draws`, so they give the same trajectory to rounding.
 
@@ -11,8 +11,10 @@ Timing (docs/robots.md): a *sample* is taken every ``period`` time steps (every 
 ``rate_hz = 0``). Noise and message losses are drawn once per sample. With ``continuous`` (no
 sampling, no actuation delay) the torque is evaluated at every integrator stage, else at the
 first stage of a sample's step and held. With an ideal network the protocol reads the
-neighbours' current values; otherwise each agent broadcasts ``K2 x_i`` once per sample, and the
-message on a directed edge arrives ``network_delay`` samples later unless it is lost.
+neighbours' current values; otherwise, at each sample, every edge active in that sample's graph
+carries one message ``K2 x_j`` from its sender j, which arrives ``network_delay`` samples later
+unless it is lost (an edge that is switched off carries nothing). The protocol uses, on each
+edge of the active graph, the last message that has arrived on it.
 """
 
 from __future__ import annotations
@@ -23,23 +25,28 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from mjconsensus.scenarios.robot_effects import delay_samples, steps_per_sample
+from mjconsensus.scenarios.robot_effects import run_delays, steps_per_sample
 from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.theory.gains import chain_matrices
 from mjconsensus.theory.robot import ArmParams
 
-__all__ = ["ControlPlan", "GraphEdges", "Draws", "quantise", "first_sample", "CHANNELS"]
+__all__ = ["ControlPlan", "GraphEdges", "Draws", "Tally", "quantise", "first_sample", "CHANNELS"]
 
 CHANNELS = ("q_link", "dq_link", "q_rotor", "dq_rotor")  # measured with sensing.measure = "joints"
 
 
 @dataclass(frozen=True, eq=False)
 class GraphEdges:
-    """One graph's edges as entries of the union's edge list: ``receivers``, ``edge`` ids, ``weights`` ``(E_g,)``."""
+    """One graph's edges as entries of the union's edge list: ``receivers``, ``senders``, ``edge`` ids and
+    ``weights``, each ``(E_g,)``."""
 
     receivers: np.ndarray
+    senders: np.ndarray
     edge: np.ndarray
     weights: np.ndarray
+
+    def __post_init__(self) -> None:
+        _read_only(self)
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,7 +61,8 @@ class ControlPlan:
       graph_edges: per graph, its edges as union edge ids with their weights.
       period: time steps per sample. continuous: the torque is evaluated at every integrator stage.
       ideal_network: neighbours' current values (no delay, no loss).
-      network_delay, actuation_delay: in samples.
+      network_delay, actuation_delay: in samples, at most one more than the run's last sample
+        (:func:`~mjconsensus.scenarios.robot_effects.run_delays`: a longer delay delivers nothing in the run).
       noise_std [rad, rad/s], angle_step [rad] (0: none), saturation [N m] (inf: none).
       loss: message loss probability; noise_seed, loss_seed: the draws' seeds.
       s0: ``(N, 4)`` initial estimates, or None (each arm's first measured link angle, then 0).
@@ -81,9 +89,15 @@ class ControlPlan:
     loss_seed: int
     s0: np.ndarray | None
 
+    def __post_init__(self) -> None:
+        _read_only(self)
+        for L in self.laplacians:
+            L.setflags(write=False)
+
     @classmethod
-    def from_scenario(cls, sc: RobotScenario, dt: float) -> ControlPlan:
-        laplacians = tuple(np.asarray(L, float) for L in sc.schedule.laplacians())
+    def from_scenario(cls, sc: RobotScenario, dt: float, *, steps: int | None = None) -> ControlPlan:
+        """The plan of ``sc`` at time step ``dt`` [s], for a run of ``steps`` steps (None: delays not capped)."""
+        laplacians = tuple(np.array(L, float) for L in sc.schedule.laplacians())
         union = np.zeros((sc.n_agents, sc.n_agents), dtype=bool)
         for g in sc.schedule.graphs:
             union |= np.asarray(g.weights) != 0
@@ -96,8 +110,9 @@ class ControlPlan:
             w = np.asarray(g.weights, float).copy()
             np.fill_diagonal(w, 0.0)
             r, s = np.nonzero(w)
-            graph_edges.append(GraphEdges(r, edge_id[r, s], w[r, s]))
+            graph_edges.append(GraphEdges(r, s, edge_id[r, s], w[r, s]))
         timing = sc.controller
+        network_delay, actuation_delay = run_delays(sc, dt, steps)
         return cls(
             n=sc.n_agents,
             K1=np.asarray(sc.gains.K1, float),
@@ -110,8 +125,8 @@ class ControlPlan:
             period=steps_per_sample(timing, dt),
             continuous=timing.continuous,
             ideal_network=sc.network.ideal,
-            network_delay=delay_samples(sc.network.delay_s, timing, dt),
-            actuation_delay=delay_samples(timing.delay_s, timing, dt),
+            network_delay=network_delay,
+            actuation_delay=actuation_delay,
             noise_std=sc.sensing.noise_std,
             angle_step=sc.sensing.angle_step,
             saturation=sc.plant.torque_saturation,
@@ -139,6 +154,34 @@ class ControlPlan:
         """``(A, B, C)`` of each arm's linearised chain: shift, ``e4`` and ``C = e1`` (the link angle)."""
         A, B = chain_matrices(4)
         return A, B.ravel(), np.eye(4)[0]
+
+
+@dataclass(frozen=True)
+class Tally:
+    """What a controller has counted so far in a run.
+
+    Attributes:
+      peak_applied: the largest |torque| applied, after the motor's saturation, at any stage [N m].
+      peak_requested: the largest |torque| the controller asked for [N m] (NaN once one was NaN).
+      messages_sent: messages due on the network (delivered or lost); messages_lost: of them, lost.
+
+    A step the run does not keep (it stopped the run) and the evaluation after the last step
+    (which records the last row, but is never applied) are taken back with ``restore``.
+    """
+
+    peak_applied: float = 0.0
+    peak_requested: float = 0.0
+    messages_sent: int = 0
+    messages_lost: int = 0
+
+
+def _read_only(obj: object) -> None:
+    """Make each numpy array attribute of a frozen dataclass read-only (a copy: the caller's stays writable)."""
+    for name, value in vars(obj).items():
+        if isinstance(value, np.ndarray):
+            value = value.copy()
+            value.setflags(write=False)
+            object.__setattr__(obj, name, value)
 
 
 def quantise(angle: ArrayLike, step: float) -> np.ndarray:

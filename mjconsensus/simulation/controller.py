@@ -14,7 +14,7 @@ import numpy as np
 from scipy import sparse
 
 from mjconsensus.simulation.arms_world import ArmsWorld
-from mjconsensus.simulation.control_plan import ControlPlan, Draws, first_sample, quantise
+from mjconsensus.simulation.control_plan import ControlPlan, Draws, Tally, first_sample, quantise
 from mjconsensus.theory.protocols import observer_derivative, state_feedback
 from mjconsensus.theory.robot import Values, joints_from_state, linearising_torque, state_from_joints
 
@@ -43,11 +43,12 @@ class ConsensusController:
     sets ``graph`` (an index into the plan's Laplacians) between steps and calls
     :meth:`begin_step` before each step, :meth:`prepare` before a run of steps (it fetches
     their random draws). ``max_abs_torque`` is the largest torque asked for since construction,
-    ``peak_applied`` the largest applied (after the motor's saturation).
+    ``peak_applied`` the largest applied (after the motor's saturation); :meth:`tally` and
+    :meth:`restore` read and reset them with the message counts.
     """
 
     def __init__(self, world: ArmsWorld, plan: ControlPlan, records: ControllerRecords | None = None):
-        if plan.observer and not getattr(world, "has_observers", False):
+        if plan.observer and not world.has_observers:
             raise ValueError("the plan runs observers, the world has no observer actuators")
         self.world, self.plan = world, plan
         self.K1, self.K2 = plan.K1, plan.K2
@@ -70,7 +71,8 @@ class ConsensusController:
         self._lost: np.ndarray | None = None
         self._draw_base = 0
         d_net, d_act = plan.network_delay, plan.actuation_delay
-        self._sent = np.full((d_net + 1, n), np.nan)  # broadcast K2 x_j, one row per sample, a ring
+        self._sent = np.full((d_net + 1, n), np.nan)  # K2 x_j sent at each sample, a ring
+        self._sent_graph = np.zeros(d_net + 1, dtype=int)  # the graph whose edges carried them
         self._last = np.full(plan.n_edges, np.nan)  # last message received on each edge; NaN: none yet
         self._fifo = np.zeros((d_act + 1, 2, n))  # (torque, u) computed at each sample, a ring
         self.messages_sent = 0
@@ -92,6 +94,19 @@ class ConsensusController:
     def begin_step(self, k: int) -> None:
         """Step ``k`` is next: its first forward pass is its first integrator stage."""
         self.step, self.stage = k, 0
+
+    def tally(self) -> Tally:
+        """The peaks and message counts so far."""
+        return Tally(self.peak_applied, self.max_abs_torque, self.messages_sent, self.messages_lost)
+
+    def restore(self, t: Tally) -> None:
+        """Set the peaks and message counts back to ``t`` (a step or a pass the run does not keep)."""
+        self.peak_applied, self.max_abs_torque, self.messages_sent, self.messages_lost = (
+            t.peak_applied,
+            t.peak_requested,
+            t.messages_sent,
+            t.messages_lost,
+        )
 
     def measure_link_angles(self, true_angles: np.ndarray, sample: int) -> np.ndarray:
         """What the encoders read at ``sample``: the angles plus noise, quantised."""
@@ -127,19 +142,20 @@ class ConsensusController:
         return state_from_joints(q[0], q[1], q[2], q[3], plan.nominal), q, q[0]
 
     def _exchange(self, xbar: np.ndarray, sample: int) -> None:
-        """Broadcast ``K2 x_i``; deliver, on each edge, the message sent ``network_delay`` samples ago."""
-        delay = self.plan.network_delay
-        self._sent[sample % (delay + 1)] = xbar
-        if sample < delay:
+        """Send ``K2 x_j`` on each edge active now; deliver what was sent ``network_delay`` samples ago, unless lost."""
+        ring = self.plan.network_delay + 1
+        self._sent[sample % ring], self._sent_graph[sample % ring] = xbar, self.graph
+        sent_at = sample - self.plan.network_delay
+        if sent_at < 0:
             return
-        sent = self._sent[(sample - delay) % (delay + 1)][self.plan.edges[:, 1]]
-        if self._lost is None:
-            self._last = sent
-        else:
-            lost = self._lost[sample - self._draw_base]
-            self._last = np.where(lost, self._last, sent)
+        e = self.plan.graph_edges[self._sent_graph[sent_at % ring]]  # the edges that were on when it was sent
+        message = self._sent[sent_at % ring][e.senders]
+        if self._lost is not None:
+            lost = self._lost[sample - self._draw_base][e.edge]
+            message = np.where(lost, self._last[e.edge], message)
             self.messages_lost += int(lost.sum())
-        self.messages_sent += self.plan.n_edges
+        self._last[e.edge] = message
+        self.messages_sent += len(e.edge)
 
     def _coupling(self, xbar: np.ndarray) -> np.ndarray:
         """``sum_j alpha^{ij} (xbar_i - xbar_j)`` over the active graph, ``xbar_j`` the last message received."""

@@ -35,6 +35,7 @@ import re
 import time
 import warnings
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -42,7 +43,7 @@ import numpy as np
 from mjconsensus._util.signals import ctrl_c_flag
 from mjconsensus.scenarios.types import INTEGRATORS as INTEGRATOR_NAMES
 from mjconsensus.scenarios.types import RobotScenario
-from mjconsensus.simulation.arms_world import ArmsWorld
+from mjconsensus.simulation.arms_world import OBSERVER_STATES, ArmsWorld
 from mjconsensus.simulation.control_plan import ControlPlan
 from mjconsensus.simulation.controller import ConsensusController, ControllerRecords
 from mjconsensus.simulation.native import STOP_REASONS, NativeController, NativeUnavailable, active
@@ -113,9 +114,18 @@ _FATAL_WARNINGS = [
 def in_arm_numbering(text: str, world: ArmsWorld) -> str:
     """MuJoCo's warning ``text`` with its 0-based ``DOF k`` and ``ACTUATOR k`` named by arm, 1..N.
 
-    ``"... CTRL at ACTUATOR 2 ..."`` becomes ``"... CTRL at the motor of arm 3 (MuJoCo's ACTUATOR 2) ..."``.
+    ``"... CTRL at ACTUATOR 2 ..."`` becomes ``"... CTRL at the motor of arm 3 (MuJoCo's ACTUATOR 2) ..."``;
+    an observer's actuators (``observer_1..4``, one per estimated state) are named the same way.
     """
     names = {("ACTUATOR", int(a)): f"the motor of arm {i + 1}" for i, a in enumerate(world.actuator)}
+    if world.observer_ctrl is not None:
+        names.update(
+            {
+                ("ACTUATOR", int(first) + k): f"observer state {k + 1} of arm {i + 1}"
+                for i, first in enumerate(world.observer_ctrl)
+                for k in range(OBSERVER_STATES)
+            }
+        )
     names.update({("DOF", int(v)): f"the link hinge of arm {i + 1}" for i, v in enumerate(world.link_dof)})
     names.update({("DOF", int(v)): f"the rotor hinge of arm {i + 1}" for i, v in enumerate(world.rotor_dof)})
 
@@ -182,7 +192,8 @@ def make_controller(
 def _reuse_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrator: str) -> None:
     """Make ``world`` the scenario's: the same number of arms and observers; its simulated arms,
     ``[plant]``, dt and integrator are written in (:meth:`ArmsWorld.configure`) if the world was
-    built from parameters, else they must be its own already."""
+    built from parameters, else (a world bound with :meth:`ArmsWorld.from_model`, never rewritten)
+    they must be its own already (:meth:`ArmsWorld.differences`)."""
     if world.n_arms != scenario.n_agents:
         raise ValueError(f"world has {world.n_arms} arms, the scenario {scenario.n_agents}")
     if world.has_observers != scenario.observer:
@@ -197,6 +208,11 @@ def _reuse_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrato
         raise ValueError(f"world has timestep {opt.timestep:g} s, expected dt = {dt:g} s")
     elif opt.integrator != INTEGRATORS[integrator]:
         raise ValueError(f"world integrates with {mujoco.mjtIntegrator(opt.integrator).name}, expected {integrator}")
+    elif differences := world.differences(scenario.simulated_arms, scenario.plant):
+        more = f" (and {len(differences) - 1} more)" if len(differences) > 1 else ""
+        raise ValueError(
+            f"the world (bound with ArmsWorld.from_model, not rewritten) is not the scenario's: {differences[0]}{more}"
+        )
     mujoco.mj_resetData(world.model, world.data)
 
 
@@ -238,11 +254,14 @@ def simulate_mujoco(
     built, else Python. Both give the same trajectory to rounding. ``world``: an
     :class:`ArmsWorld` to reuse (reset to ``q0``); it must have the scenario's number of arms and
     observers, and the scenario's arms, ``[plant]``, ``dt`` and integrator are written into it
-    (:meth:`ArmsWorld.configure`), so a sweep compiles a world once per structure.
+    (:meth:`ArmsWorld.configure`), so a sweep compiles a world once per structure; a world bound
+    with :meth:`ArmsWorld.from_model` is not rewritten and must hold them already (else ``ValueError``).
     ``trajectory.extra`` names the controller used (``"controller"``) and holds ``peak_torque``
-    (largest |torque| applied, every stage), the network's ``messages_sent`` /
-    ``messages_lost`` and ``stepping_s`` (the seconds of the stepping loop; the rest is set-up
-    and the trajectory).
+    (largest |torque| applied, every stage of the steps taken: after saturation, and not the
+    step that stopped a run), ``peak_torque_requested`` (the largest the controller asked for,
+    that step included), the network's ``messages_sent`` / ``messages_lost`` (messages due at
+    the samples of the steps taken) and ``stepping_s`` (the seconds of the stepping loop; the
+    rest is set-up and the trajectory).
 
     ``on_chunk(done, samples)`` is called between chunks of steps (as ``progress`` is, and at
     least once per dwell interval), with the steps done so far and ``samples(a, b)``, which
@@ -258,8 +277,6 @@ def simulate_mujoco(
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
     if dt != scenario.dt:
-        from dataclasses import replace
-
         scenario = replace(scenario, dt=dt)  # re-checks the sample period and delays on the new grid
     n_steps = schedule_steps(duration, dt)
     segments = step_segments(scenario.schedule, n_steps, dt)
@@ -269,7 +286,7 @@ def simulate_mujoco(
         _reuse_world(world, scenario, dt, integrator)
     m, d = world.model, world.data
     world.set_joints(scenario.q0)
-    plan = ControlPlan.from_scenario(scenario, dt)
+    plan = ControlPlan.from_scenario(scenario, dt, steps=n_steps)
     records = ControllerRecords(n_steps + 1, scenario.n_agents)
     ctrl, kind = make_controller(controller, world, plan, records)
     fast: NativeController | None = None
@@ -323,12 +340,15 @@ def simulate_mujoco(
                                 on_chunk(done, samples)
                             continue
                         for kk in range(k, k + n):
+                            before = ctrl.tally()
                             ctrl.begin_step(kk)
                             mujoco.mj_step(m, d)
                             if ctrl.interrupted or pressed():
+                                ctrl.restore(before)
                                 raise KeyboardInterrupt
                             why = _divergence_reason(ctrl, d, limit)
-                            if why is not None:
+                            if why is not None:  # the step is not kept; the torque it asked for is reported
+                                ctrl.restore(replace(before, peak_requested=ctrl.max_abs_torque))
                                 raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(why, texts, world)}")
                             qpos[kk + 1], qvel[kk + 1], act[kk + 1] = d.qpos, d.qvel, d.act
                             done = kk + 1
@@ -363,28 +383,35 @@ def simulate_mujoco(
         )
     if status != "completed":
         traj = traj.truncated(len(traj.times), status=status, message=message)
+    tally = ctrl.tally()
     traj.extra.update(
         world=world,
         qpos=qpos[rows],
         controller=kind,
         stepping_s=stepping_s,
-        peak_torque=ctrl.peak_applied,
-        messages_sent=ctrl.messages_sent,
-        messages_lost=ctrl.messages_lost,
+        peak_torque=tally.peak_applied,
+        peak_torque_requested=tally.peak_requested,
+        messages_sent=tally.messages_sent,
+        messages_lost=tally.messages_lost,
     )
     return traj, warning_counts(d)
 
 
 def _evaluate_last_sample(ctrl, world: ArmsWorld, k: int, graph: int, qpos, qvel, act, dt: float) -> None:
-    """One forward pass at the last recorded state, so the controller records its row ``k``."""
+    """One forward pass at the last recorded state, so the controller records its row ``k``.
+
+    No step applies what it computes, so it counts for nothing: the peaks and the message counts
+    are set back to what the steps taken made them."""
     m, d = world.model, world.data
     d.qpos[:], d.qvel[:], d.act[:] = qpos, qvel, act
     d.time = k * dt
     ctrl.graph = graph
     ctrl.prepare(k, k + 1)
+    before = ctrl.tally()
     ctrl.begin_step(k)
     with np.errstate(all="ignore"):
         mujoco.mj_forward(m, d)
+    ctrl.restore(before)
 
 
 def _trajectory(world, scenario, plan, records, rows, qpos, qvel, act, gidx, dt) -> Trajectory:

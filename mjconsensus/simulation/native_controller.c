@@ -1,4 +1,4 @@
-/* Compiled twin of mjconsensus.simulation.mujoco_engine.ConsensusController, and a stepping loop.
+/* Compiled twin of mjconsensus.simulation.controller.ConsensusController, and a stepping loop.
  *
  * Built on first use by mjconsensus/simulation/native.py against the MuJoCo headers and library
  * that ship with the `mujoco` Python package, and loaded with ctypes. The formulas are those of
@@ -60,14 +60,14 @@ typedef struct {
   const int* indices;     /* column indices, all graphs one after another */
   const double* data;     /* Laplacian entries L_ij (diagonal included) */
   const int* edge;        /* per entry: union edge id, -1 on the diagonal */
-  const int* edge_src;    /* (nedge,) sender of each edge */
   const double* I;        /* (n,) each arm's nominal model */
   const double* J;
   const double* k;
   const double* mgl;
   const double* noise;    /* (samples, n, nch) standard normal draws, or NULL */
   const unsigned char* lost;  /* (samples, nedge) 1 = lost, or NULL */
-  double* hist;           /* (net_delay + 1, n) broadcast K2 x, a ring */
+  double* hist;           /* (net_delay + 1, n) K2 x sent at each sample, a ring */
+  int* hist_graph;        /* (net_delay + 1,) the graph whose edges carried them */
   double* last;           /* (nedge,) last message received; NaN: none yet */
   double* fifo;           /* (act_delay + 1, 2, n) (tau, u) of each sample, a ring */
   double* tau_app;        /* (n,) torque applied (held between samples) */
@@ -134,22 +134,28 @@ static void measure(mjc_ctx* c, const mjModel* m, mjData* d, int first, long lon
   }
 }
 
-/* Broadcast K2 x_i; deliver on each edge the message sent net_delay samples ago, unless lost. */
+/* Send K2 x_j on each edge active now; deliver what was sent net_delay samples ago (on the edges
+ * of the graph active then), unless lost. */
 static void exchange(mjc_ctx* c, long long sample) {
   const int n = c->n, ring = c->net_delay + 1;
   double* now = c->hist + (size_t)(sample % ring) * n;
   for (int i = 0; i < n; i++) now[i] = c->work[8 * (size_t)i + 4];
-  if (sample < c->net_delay) return;
-  const double* sent = c->hist + (size_t)((sample - c->net_delay) % ring) * n;
+  c->hist_graph[sample % ring] = c->graph;
+  const long long sent_at = sample - c->net_delay;
+  if (sent_at < 0) return;
+  const double* sent = c->hist + (size_t)(sent_at % ring) * n;
+  const int* ptr = c->indptr + (size_t)c->hist_graph[sent_at % ring] * (n + 1);
   const unsigned char* lost = c->lost ? c->lost + (size_t)(sample - c->lost_base) * c->nedge : NULL;
-  for (int e = 0; e < c->nedge; e++) {
+  for (int p = ptr[0]; p < ptr[n]; p++) {
+    const int e = c->edge[p];
+    if (e < 0) continue; /* the diagonal */
+    c->sent++;
     if (lost && lost[e]) {
       c->nlost++;
       continue;
     }
-    c->last[e] = sent[c->edge_src[e]];
+    c->last[e] = sent[c->indices[p]];
   }
-  c->sent += c->nedge;
 }
 
 static void evaluate(mjc_ctx* c, const mjModel* m, mjData* d, int first, long long sample) {
@@ -196,18 +202,24 @@ static void evaluate(mjc_ctx* c, const mjModel* m, mjData* d, int first, long lo
 }
 
 /* The ideal torques (joints measured exactly, ideal network) for the state in qpos/qvel, written
- * to ctrl[actuator[i]]; for tests. Leaves the records and the held values alone. */
-void mjc_torque(mjc_ctx* c, const double* qpos, const double* qvel, double* ctrl) {
+ * to ctrl[actuator[i]]; for tests. The controller's state is left as it was: evaluate() writes the
+ * torque, u and y it holds into the caller's scratch (3 n) instead, and max_abs_torque is restored. */
+void mjc_torque(mjc_ctx* c, const double* qpos, const double* qvel, double* ctrl, double* scratch) {
   const int n = c->n;
   mjData d;
   memset(&d, 0, sizeof(d));
   d.qpos = (double*)qpos, d.qvel = (double*)qvel;
   const int flags = c->flags;
   const double* noise = c->noise;
+  double *tau_app = c->tau_app, *u_app = c->u_app, *y = c->y;
+  const double asked = c->max_abs_torque;
   c->flags = F_CONTINUOUS | F_IDEAL_NET, c->noise = NULL;
+  c->tau_app = scratch, c->u_app = scratch + n, c->y = scratch + 2 * (size_t)n;
   evaluate(c, NULL, &d, 1, 0);
-  c->flags = flags, c->noise = noise;
   for (int i = 0; i < n; i++) ctrl[c->actuator[i]] = c->tau_app[i];
+  c->flags = flags, c->noise = noise;
+  c->tau_app = tau_app, c->u_app = u_app, c->y = y;
+  c->max_abs_torque = asked;
 }
 
 /* The mjcb_control callback. */
@@ -272,16 +284,22 @@ static int check(const mjModel* m, const mjData* d, const mjc_ctx* c, double tor
 /* Take up to nstep steps with the installed callback, from step c->step on, checking after
  * every step. Copies qpos/qvel/act after step s to qpos_out + s*nq, ... (if not NULL).
  * *done = steps completed and recorded; returns MJC_OK or why it stopped (the failing
- * step is not recorded). torque_limit < 0 means none. */
+ * step is not recorded, and what it applied and sent is taken back from peak_applied and the
+ * message counts; the torque it asked for stays in max_abs_torque). torque_limit < 0 means none. */
 int mjc_run(const mjModel* m, mjData* d, mjc_ctx* c, int nstep, double* qpos_out, double* qvel_out,
             double* act_out, double torque_limit, int* done) {
   const int nq = m->nq, nv = m->nv, na = m->na;
   *done = 0;
   for (int s = 0; s < nstep; s++) {
+    const double peak0 = c->peak_applied;
+    const long long sent0 = c->sent, lost0 = c->nlost;
     c->stage = 0;
     mj_step(m, d);
     int why = check(m, d, c, torque_limit);
-    if (why != MJC_OK) return why;
+    if (why != MJC_OK) {
+      c->peak_applied = peak0, c->sent = sent0, c->nlost = lost0;
+      return why;
+    }
     c->step++;
     if (qpos_out) memcpy(qpos_out + (size_t)s * nq, d->qpos, sizeof(double) * nq);
     if (qvel_out) memcpy(qvel_out + (size_t)s * nv, d->qvel, sizeof(double) * nv);

@@ -70,6 +70,14 @@ def test_a_path_naming_a_folder_is_refused(text, tmp_path, monkeypatch):
     assert _listing(tmp_path) == []
 
 
+@pytest.mark.skipif(not os.path.isfile("/proc/version"), reason="needs Linux /proc")
+def test_a_folder_that_takes_no_new_file_is_named_as_the_reason():
+    """/proc/version exists, but /proc takes no new file (ENOENT, even for root): the error must
+    not read as if the file the user named were missing."""
+    with pytest.raises(OSError, match=r"^\[Errno 2\] cannot create a file in /proc \(No such file or directory\)"):
+        write_atomic("/proc/version", b"x")
+
+
 def test_streams_are_told_from_files(tmp_path):
     os.mkfifo(tmp_path / "fifo")
     (tmp_path / "f").write_text("")
@@ -150,3 +158,37 @@ def test_writers_in_threads_never_mix_their_files(tmp_path):
     for t in threads:
         t.join()
     assert dest.read_bytes() in blobs and _listing(tmp_path) == ["table.bin"]
+
+
+def test_a_killed_writers_temporary_is_cleared_by_the_next_write(tmp_path):
+    """SIGKILL part way through a write leaves its temporary file; the next write of that file removes
+    it, and leaves alone one whose writer still runs."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    dest = tmp_path / "out.json"
+    code = (
+        "import sys, time\n"
+        "from mjconsensus._util.files import atomic_output\n"
+        "with atomic_output(sys.argv[1]) as tmp:\n"
+        "    tmp.write_text('half')\n"
+        "    print(tmp, flush=True)\n"
+        "    time.sleep(60)\n"
+    )
+    killed = subprocess.Popen([sys.executable, "-c", code, str(dest)], stdout=subprocess.PIPE, text=True)
+    left = Path(killed.stdout.readline().strip())
+    killed.send_signal(signal.SIGKILL)
+    killed.wait()
+    assert left.exists()  # SIGKILL leaves it
+    running = subprocess.Popen([sys.executable, "-c", code, str(dest)], stdout=subprocess.PIPE, text=True)
+    try:
+        busy = Path(running.stdout.readline().strip())
+        assert not left.exists()  # the next writer of the file removed it: its writer is gone
+        assert busy.exists()
+        write_atomic(dest, b"{}")
+        assert dest.read_bytes() == b"{}"
+        assert busy.exists()  # its writer is still at work
+    finally:
+        running.kill()
+        running.wait()

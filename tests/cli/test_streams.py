@@ -3,19 +3,29 @@ reader left) cost no outputs and give no traceback; the exit status says what fa
 
 from __future__ import annotations
 
+import errno
+import io
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
 
+from mjconsensus._util.streams import GuardedStream
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _command(tmp_path: Path, *extra: str, **kwargs) -> subprocess.CompletedProcess:
+def _python(tmp_path: Path, *args: str, **kwargs) -> subprocess.CompletedProcess:
+    """``python ARGS`` in ``tmp_path`` with this checkout's package first on the path."""
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    argv = [sys.executable, "-m", "mjconsensus", "run", "example3", "--summary", str(tmp_path / "s.json"), *extra]
-    return subprocess.run(argv, cwd=tmp_path, env=env, timeout=120, **kwargs)
+    return subprocess.run([sys.executable, *args], cwd=tmp_path, env=env, timeout=120, **kwargs)
+
+
+def _command(tmp_path: Path, *extra: str, **kwargs) -> subprocess.CompletedProcess:
+    return _python(
+        tmp_path, "-m", "mjconsensus", "run", "example3", "--summary", str(tmp_path / "s.json"), *extra, **kwargs
+    )
 
 
 def _summary_written(tmp_path: Path) -> None:
@@ -81,14 +91,8 @@ def test_both_streams_closed(tmp_path):
 
 def test_an_output_to_stdout_comes_in_order(tmp_path):
     """``--summary /dev/stdout``: the JSON is written as a stream, after the printed lines."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    res = subprocess.run(
-        [sys.executable, "-m", "mjconsensus", "run", "example3", "--summary", "/dev/stdout"],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
+    res = _python(
+        tmp_path, "-m", "mjconsensus", "run", "example3", "--summary", "/dev/stdout", capture_output=True, text=True
     )
     assert res.returncode == 0, res.stderr
     head, _, rest = res.stdout.partition("{\n")
@@ -96,3 +100,83 @@ def test_an_output_to_stdout_comes_in_order(tmp_path):
     assert head.startswith("example3 on reference: completed")
     assert json.loads(body + "}")["scenario"] == "example3"
     assert tail == "summary written to /dev/stdout\n"
+
+
+def test_a_wrapped_stream_closed_later_leaves_the_descriptors_alone(tmp_path):
+    """The guard around a stream that is not the process's descriptor (pytest's capture, a
+    StringIO) touches no descriptor, even when that stream is closed and the guard collected later."""
+    script = (
+        "import gc, io, os, sys\n"
+        "from mjconsensus._util.streams import guarded_streams\n"
+        "wrapped = io.TextIOWrapper(io.BytesIO())\n"
+        "real, sys.stdout = sys.stdout, wrapped\n"
+        "with guarded_streams() as streams:\n"
+        "    print('into the buffer')\n"
+        "sys.stdout = real\n"
+        "wrapped.close()\n"
+        "del streams\n"
+        "gc.collect()\n"
+        "print(os.readlink('/proc/self/fd/1'))\n"
+    )
+    with open(tmp_path / "out.txt", "w") as out:
+        res = _python(tmp_path, "-c", script, stdout=out, stderr=subprocess.PIPE, text=True)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "out.txt").read_text() == f"{tmp_path / 'out.txt'}\n"
+
+
+def test_pytest_summary_survives_the_command_run_in_process(tmp_path):
+    """Under pytest's capsys the command wraps the capture. A kept traceback holds the wrapper
+    past the test; when it is collected after the capture was closed (here just before pytest's
+    short summary, where the cycle collector may run), pytest's report must still reach the terminal."""
+    (tmp_path / "conftest.py").write_text("import gc\n\ndef pytest_terminal_summary():\n    gc.collect()\n")
+    (tmp_path / "test_inner.py").write_text(
+        "import pytest\n"
+        "from mjconsensus.cli import main\n\n"
+        "def test_command(capsys):\n"
+        "    with pytest.raises(SystemExit) as done:  # a cycle: the traceback holds this frame, and done\n"
+        "        main(['--version'])\n"
+        "    assert done.value.code == 0\n\n"
+        "def test_after():\n"
+        "    assert False, 'the failure pytest must report'\n"
+    )
+    res = _python(
+        tmp_path, "-m", "pytest", "-q", "-p", "no:cacheprovider", "test_inner.py", capture_output=True, text=True
+    )
+    assert res.returncode == 1
+    assert "short test summary info" in res.stdout and "1 failed, 1 passed" in res.stdout, res.stdout
+
+
+def test_a_failure_holds_the_descriptor_on_dev_null_only_if_it_is_the_wrapped_streams(tmp_path):
+    """What the BrokenPipeError handler and a failed write do: the descriptor of the wrapped file
+    goes to /dev/null (so the interpreter's last flush succeeds); any other descriptor is kept."""
+    with open(tmp_path / "own.txt", "w") as own, open(tmp_path / "other.txt", "w") as other:
+        GuardedStream(io.StringIO(), "stdout", other.fileno()).fail(BrokenPipeError(errno.EPIPE, "Broken pipe"))
+        assert os.readlink(f"/proc/self/fd/{other.fileno()}") == str(tmp_path / "other.txt")
+        after_block = GuardedStream(own, "stdout", own.fileno())
+        after_block.guarding = False
+        after_block.fail(OSError(errno.ENOSPC, "No space left on device"))
+        assert os.readlink(f"/proc/self/fd/{own.fileno()}") == str(tmp_path / "own.txt")
+        guard = GuardedStream(own, "stdout", own.fileno())
+        guard.fail(BrokenPipeError(errno.EPIPE, "Broken pipe"))
+        assert os.readlink(f"/proc/self/fd/{own.fileno()}") == os.devnull
+        assert guard.failure is not None and guard.failure.errno == errno.EPIPE
+
+
+def test_ctrl_c_while_the_command_loads_is_one_line(tmp_path):
+    """SIGINT (real, sent to itself) as the command's modules are imported, as a Ctrl-C in the
+    first half second: one line and 130, as the console script runs it (its import line first)."""
+    script = (
+        "import os, signal, sys\n"
+        "class CtrlC:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'mjconsensus.cli.app':\n"
+        "            os.kill(os.getpid(), signal.SIGINT)\n"
+        "        return None\n"
+        "sys.meta_path.insert(0, CtrlC())\n"
+        "from mjconsensus.cli import main\n"
+        "sys.exit(main(['run', 'example1']))\n"
+    )
+    res = _python(tmp_path, "-c", script, capture_output=True, text=True)
+    assert res.returncode == 130
+    assert res.stderr == "mjconsensus: stopped by SIGINT before the command started; nothing was done\n"
+    assert res.stdout == ""

@@ -13,17 +13,16 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from ci_requirements import needs_native, require_native
 from scipy.integrate import simpson
 
 import mjconsensus as mc
-from mjconsensus.simulation import native
 from mjconsensus.simulation.arms_world import ArmsWorld
+from mjconsensus.simulation.memory import estimate_run_memory
 from mjconsensus.simulation.mujoco_engine import simulate_mujoco
 from mjconsensus.theory.protocols import state_feedback
 from mjconsensus.theory.robot import linearising_torque, state_from_joints
 
-available, why = native.native_available()
-needs_native = pytest.mark.skipif(not available, reason=f"native controller unavailable: {why}")
 EPS = np.finfo(float).eps
 
 
@@ -66,7 +65,7 @@ def test_damping_dissipates_energy_at_the_rate_damping_times_velocity_squared():
     rate = b * (joints[:, :, 1] ** 2 + joints[:, :, 3] ** 2).sum(axis=1)
     dissipated = simpson(rate, dx=dt)
     # Simpson's error: T h^4 / 180 max|f''''| (f'''' from the samples' fourth differences); RK4's
-    # own error at 1 ms is far below it. The energy lost is ~40 J, so the check is to ~1e-9.
+    # own error at 1 ms is far below it. The energy lost is ~59 J, so the check is to ~1e-9.
     f4 = np.abs(np.diff(rate, 4)).max() / dt**4
     tol = 2 * T * dt**4 / 180 * f4 + 1e-9 * abs(dissipated)
     assert dissipated > 1.0  # the arms swing and lose a good part of their energy
@@ -87,7 +86,7 @@ def test_energy_balance_under_a_saturated_sample_and_hold_torque():
     np.testing.assert_array_equal(world.model.actuator_ctrlrange[world.actuator], [[-sat, sat]] * 5)
     E = energies(world, tr.joints)
     work = (tau[:-1] * np.diff(tr.joints[:, :, 2], axis=0)).sum(axis=1)
-    # RK4's local error per step at 1 ms, on energies of ~100 J: well below 1e-9 J.
+    # RK4's local error per step at 1 ms, on energies of 660-690 J: well below 1e-9 J.
     np.testing.assert_allclose(np.diff(E), work, rtol=0, atol=1e-9)
 
 
@@ -106,25 +105,62 @@ def test_sampled_torque_is_constant_between_samples():
     np.testing.assert_allclose(blocks[:, 0], linearising_torque(*cols, u, p), rtol=1e-12, atol=1e-9)
 
 
+def _replayed_inputs(sc, tr, period: int, delay: int, lost: np.ndarray | None = None):
+    """``(rows, u, bound)``: u at each sample rebuilt from the recorded states by the network's model.
+
+    At each sample every edge of that sample's graph carries ``K2 x_j``, which arrives ``delay``
+    samples later unless ``lost[arrival, i, j]``; the protocol uses, on each edge of the active
+    graph, the last message that has arrived on it. ``bound``: what evaluating the same sums of
+    products in another order may change, ``32 eps`` times the sum of the magnitudes of every term
+    (Higham's bound, a few eps per operation, over the ~16 operations of each term; x3 and x4 by
+    their own terms, since q1 - q2 cancels).
+    """
+    n = sc.n_agents
+    rows = np.arange(0, len(tr.times) - 1, period)
+    x, q = tr.states[rows], tr.joints[rows]
+    K1, K2 = np.asarray(sc.gains.K1), np.asarray(sc.gains.K2)
+    xbar = x @ K2
+    p = sc.arm_params
+    size = np.stack(  # |terms| of each component of x
+        [
+            np.abs(q[..., 0]),
+            np.abs(q[..., 1]),
+            (np.abs(p.mgl * np.sin(q[..., 0])) + p.stiffness * (np.abs(q[..., 0]) + np.abs(q[..., 2])))
+            / p.link_inertia,
+            (np.abs(p.mgl * q[..., 1] * np.cos(q[..., 0])) + p.stiffness * (np.abs(q[..., 1]) + np.abs(q[..., 3])))
+            / p.link_inertia,
+        ],
+        axis=-1,
+    )
+    W = [np.where(np.eye(n, dtype=bool), 0.0, np.asarray(g.weights, float)) for g in sc.schedule.graphs]
+    last = np.full((n, n), np.nan)  # last[i, j]: the last K2 x_j that arrived at i on the edge j -> i
+    u, bound = np.empty_like(xbar), np.empty_like(xbar)
+    for s, row in enumerate(rows):
+        if s >= delay:
+            arrives = W[tr.graph_index[rows[s - delay]]] != 0  # the edges that were on when it was sent
+            if lost is not None:
+                arrives &= ~lost[s]
+            last = np.where(arrives, xbar[s - delay][None, :], last)
+        Wg = W[tr.graph_index[row]]
+        used = (Wg != 0) & ~np.isnan(last)
+        u[s] = x[s] @ K1 - np.where(used, Wg * (xbar[s][:, None] - last), 0.0).sum(axis=1)
+        sizes = size[s] @ np.abs(K2)
+        neighbours = np.where(used, np.abs(Wg) * (sizes[:, None] + sizes[None, :]), 0.0).sum(axis=1)
+        bound[s] = 32 * EPS * (size[s] @ np.abs(K1) + neighbours)
+    return rows, u, bound
+
+
 @pytest.mark.parametrize("rate_hz", [0.0, 200.0])
 def test_network_delay_shifts_a_neighbours_message_by_exactly_the_delay(rate_hz):
-    """u_i uses K2 x_j from `delay` samples earlier: checked against the recorded states, sample by sample."""
+    """u_i uses the K2 x_j sent `delay` samples earlier on an edge that was on then, the last such one:
+    checked against the recorded states, sample by sample, across the switches of 0.4 s."""
     delay_samples = 7
     step_s = 1e-3 if rate_hz == 0 else 1 / rate_hz
     sc = arms(0.4, controller__rate_hz=rate_hz, network__delay_s=delay_samples * step_s)
     tr, _ = simulate_mujoco(sc)
     period = 1 if rate_hz == 0 else int(round(1 / (rate_hz * sc.dt)))
-    rows = np.arange(0, len(tr.times) - 1, period)  # the samples
-    xbar = tr.states[rows] @ sc.gains.K2
-    K1x = tr.states[rows] @ sc.gains.K1
-    graphs = sc.schedule.graphs
-    for s, row in enumerate(rows):
-        W = graphs[tr.graph_index[row]].weights
-        if s < delay_samples:  # nothing has arrived yet: no coupling
-            expected = K1x[s]
-        else:
-            expected = K1x[s] - (W * (xbar[s][:, None] - xbar[s - delay_samples][None, :])).sum(axis=1)
-        np.testing.assert_allclose(tr.inputs[row], expected, rtol=0, atol=1e-9 * max(1, np.abs(expected).max()))
+    rows, expected, bound = _replayed_inputs(sc, tr, period, delay_samples)
+    assert np.all(np.abs(tr.inputs[rows] - expected) <= bound)
 
 
 def test_actuation_delay_applies_each_sample_that_much_later():
@@ -147,10 +183,43 @@ def test_realised_loss_matches_the_probability_within_a_binomial_bound():
     sc = arms(2.0, network__loss=loss, network__seed=11)
     tr, _ = simulate_mujoco(sc)
     n, lost = tr.extra["messages_sent"], tr.extra["messages_lost"]
-    assert n == 9 * 2001  # the nine directed edges of the graphs' union, one message each per sample
+    assert n == 3 * 2000  # the three edges of the active graph, one message each per step taken
     assert abs(lost - n * loss) <= 5 * math.sqrt(n * loss * (1 - loss))  # 5 sigma
     s = mc.summary(mc.run(sc))
     assert s["messages_lost_fraction"] == pytest.approx(lost / n) and s["seeds"] == {"network": 11}
+
+
+@pytest.mark.parametrize("controller", ["python", "native"])
+def test_the_row_recorded_after_the_last_step_counts_for_nothing(controller):
+    """The torque, u and y at t = T are recorded, but no step applies them: they add no message and no peak."""
+    if controller == "native":
+        require_native()
+    sc = arms(0.3, controller__rate_hz=100.0, network__loss=0.2)  # 30 samples; the torque still rises at T
+    tr, _ = simulate_mujoco(sc, controller=controller)
+    applied = np.abs(tr.torques[:-1]).max()  # held within each step: every stage applies the recorded row
+    assert np.abs(tr.torques[-1]).max() > applied  # so counting the last row would show
+    assert tr.extra["peak_torque"] == applied
+    assert tr.extra["messages_sent"] == 3 * 30  # three edges on at each sample
+
+
+@pytest.mark.parametrize("delay", [0, 3])
+def test_each_edge_uses_the_last_message_that_arrived_on_it(delay):
+    """Half the messages lost: u rebuilt from the recorded states and the seeded loss draws, sample by sample."""
+    from mjconsensus.simulation.control_plan import ControlPlan, Draws
+
+    sc = arms(0.35, network__loss=0.5, network__seed=4, network__delay_s=delay * 1e-3)
+    tr, _ = simulate_mujoco(sc)
+    plan = ControlPlan.from_scenario(sc, sc.dt)
+    samples = len(tr.times) - 1
+    drawn = Draws(plan).take(0, samples)[1]  # (samples, union edges), the controllers' own draws
+    lost = np.zeros((samples, 5, 5), dtype=bool)
+    lost[:, plan.edges[:, 0], plan.edges[:, 1]] = drawn
+    rows, expected, bound = _replayed_inputs(sc, tr, 1, delay, lost)
+    assert np.all(np.abs(tr.inputs[rows] - expected) <= bound)
+    # Counted on the edges that were on when each message was sent, as it arrives.
+    due = [plan.graph_edges[g].edge for g in tr.graph_index[: samples - delay]]
+    assert tr.extra["messages_sent"] == sum(len(e) for e in due)
+    assert tr.extra["messages_lost"] == sum(int(drawn[s + delay, e].sum()) for s, e in enumerate(due))
 
 
 def test_a_network_that_loses_every_message_leaves_each_arm_alone():
@@ -271,26 +340,61 @@ def _everything(duration: float, continuous: bool) -> mc.RobotScenario:
     return mc.load("example1", duration=duration, fields=fields)
 
 
+OBSERVER = {"sensing.measure": "link_angle", "observer.roots": [-4.0, -5.0, -6.0, -7.0]}  # output_feedback.toml's
+EQUIVALENCE_CASES = {  # each effect alone, then the combinations where the controllers' code paths meet
+    "ideal": {},
+    "observer": OBSERVER,  # with an ideal network: examples/robots/output_feedback.toml
+    "observer-noise-quantised": {**OBSERVER, "sensing.noise_std": 1e-3, "sensing.encoder_counts": 4096},
+    "joint-noise": {"sensing.noise_std": 1e-3},  # four channels per arm: C reads noise + 4 i
+    "joint-quantisation": {"sensing.encoder_counts": 1024},  # link and rotor angles
+    "sampling": {"controller.rate_hz": 500.0},  # ideal network
+    "actuation-delay": {"controller.rate_hz": 500.0, "controller.delay_s": 0.004},
+    "network-delay": {"network.delay_s": 0.003},  # joint sensing
+    "network-loss": {"network.loss": 0.2},
+    "sampled-network": {"controller.rate_hz": 500.0, "network.delay_s": 0.004, "network.loss": 0.2},
+    "plant": {"plant.damping": 0.05, "plant.frictionloss": 0.05, "plant.armature": 0.05, "plant.mismatch": 0.05},
+    "saturation": {"plant.torque_saturation": 300.0},
+}
+
+
+def _equivalence_case(name: str, duration: float) -> mc.RobotScenario:
+    if name in ("everything-every-stage", "everything-sampled"):
+        return _everything(duration, name == "everything-every-stage")
+    return mc.load("example1", duration=duration, fields=EQUIVALENCE_CASES[name])
+
+
 @needs_native
-@pytest.mark.parametrize("continuous", [True, False], ids=["every-stage", "sampled"])
-def test_both_controllers_give_the_same_run_with_every_effect_on(continuous):
-    sc = _everything(0.5, continuous)
+@pytest.mark.parametrize("case", [*EQUIVALENCE_CASES, "everything-every-stage", "everything-sampled"])
+def test_both_controllers_give_the_same_run(case):
+    """The same plan and draws through the Python and the C controller: the same run to rounding.
+
+    Bound: one evaluation's rounding of the same sums of products in another order, ``32 eps``
+    of the largest value (a few eps per operation over the ~16 of each term, as in
+    :func:`_replayed_inputs`). A step's rounding does not build up over the run: 0.35 s is short
+    against the closed loop's time constants (the chain's poles at -1, the observer's at -4 to -7),
+    and each step's torque is computed afresh from the state. Seen: at most 2.3 eps (saturation)."""
+    sc = _equivalence_case(case, 0.35)  # crosses three switches
     world = ArmsWorld.for_scenario(sc)
     fast, wf = simulate_mujoco(sc, controller="native", world=world)
     slow, ws = simulate_mujoco(sc, controller="python", world=world)
+    assert fast.extra["controller"] == "native" and slow.extra["controller"] == "python"
     assert fast.status == slow.status == "completed" and wf == ws
-    # The same draws, the same formulas in another order of rounding, over 500 steps.
+    np.testing.assert_array_equal(fast.graph_index, slow.graph_index)
     for name in ("joints", "estimates", "torques", "inputs", "measured"):
         a, b = getattr(fast, name), getattr(slow, name)
-        assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max()), name
+        assert (a is None) == (b is None), name
+        if a is not None:
+            assert np.abs(a - b).max() <= 32 * EPS * max(1.0, np.abs(b).max()), name
     for key in ("messages_sent", "messages_lost"):
-        assert fast.extra[key] == slow.extra[key] > 0
+        assert fast.extra[key] == slow.extra[key]
     assert fast.extra["peak_torque"] == pytest.approx(slow.extra["peak_torque"], rel=1e-12)
 
 
 def test_reference_engine_refuses_effects_with_the_field_named():
     sc = arms(1.0, network__delay_s=0.002)
-    with pytest.raises(ValueError, match=r"^network\.delay_s: the reference engine simulates the ideal arms only"):
+    with pytest.raises(
+        ValueError, match=r"^scenario '\w+': network\.delay_s: the reference engine simulates the ideal arms only"
+    ):
         mc.run(sc, engine="reference")
     with pytest.raises(
         mc.ScenarioError, match=r"plant\.damping \(overridden\): the reference engine simulates the ideal arms only"
@@ -314,3 +418,20 @@ def test_draws_are_the_same_however_a_run_is_chunked():
     assert whole[1].mean() == pytest.approx(0.3, abs=0.1)
     with pytest.raises(ValueError, match="draws before 98 are gone"):
         parts.take(50, 60)
+
+
+@pytest.mark.parametrize("controller", ["python", "native"])
+def test_a_delay_longer_than_the_run_costs_what_the_run_can_use(controller):
+    """Nothing sent arrives within 0.1 s, so the buffers hold the run's 101 samples, not 1e10."""
+    from mjconsensus.simulation.control_plan import ControlPlan
+
+    if controller == "native":
+        require_native()
+    sc = arms(0.1, network__delay_s=1e7, controller__delay_s=1e6)
+    plan = ControlPlan.from_scenario(sc, sc.dt, steps=100)
+    assert plan.network_delay == plan.actuation_delay == 101
+    tr, _ = simulate_mujoco(sc, controller=controller)
+    assert tr.status == "completed" and tr.extra["messages_sent"] == 0
+    assert np.all(tr.torques == 0)  # no torque computed has arrived
+    need = estimate_run_memory(sc, "mujoco")
+    assert need.other["network delay"] == 102 * 6 * 8 and need.other["actuation delay"] == 102 * 10 * 8
