@@ -27,6 +27,19 @@ def _command(tmp_path, text: str) -> list[str]:
     return [sys.executable, "-m", "mjconsensus", "sweep", str(path), "--out", str(tmp_path / "r.parquet")]
 
 
+def _start(tmp_path, cases: int) -> subprocess.Popen:
+    """The command on ``cases`` MuJoCo cases of about 0.2 s, on one local worker, in a session of its own."""
+    argv = [*_command(tmp_path, mujoco_cases(cases, 10.0)), "--workers", "1", "--no-progress"]
+    return subprocess.Popen(
+        argv,
+        start_new_session=True,
+        preexec_fn=default_ctrl_c,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
 def _send(proc: subprocess.Popen, signum: int) -> None:
     if signum == signal.SIGINT:  # Ctrl-C at a terminal reaches the whole process group: the workers too
         os.killpg(proc.pid, signum)
@@ -54,15 +67,7 @@ def _assert_stopped(tmp_path, proc: subprocess.Popen, err: str, signum: int) -> 
     ids=["SIGINT-at-once", "SIGTERM-0.3s-in", "SIGINT-0.6s-in", "SIGHUP-1s-in"],
 )
 def test_a_signal_while_the_local_cluster_starts(tmp_path, signum, after_s):
-    argv = [*_command(tmp_path, mujoco_cases(8, 10.0)), "--workers", "1", "--no-progress"]
-    proc = subprocess.Popen(
-        argv,
-        start_new_session=True,
-        preexec_fn=default_ctrl_c,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    proc = _start(tmp_path, 8)
     first = proc.stderr.readline()
     assert STARTING in first, first
     time.sleep(after_s)  # Dask is imported, then the cluster starts: more than a second here
@@ -73,15 +78,7 @@ def test_a_signal_while_the_local_cluster_starts(tmp_path, signum, after_s):
 
 def test_ctrl_c_while_cases_run_on_the_local_cluster(tmp_path):
     signum = signal.SIGINT
-    argv = [*_command(tmp_path, mujoco_cases(30, 10.0)), "--workers", "1", "--no-progress"]
-    proc = subprocess.Popen(
-        argv,
-        start_new_session=True,
-        preexec_fn=default_ctrl_c,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    proc = _start(tmp_path, 30)
     parts = tmp_path / "r.parquet.parts"
     deadline = time.monotonic() + 90
     while len(list(parts.glob("0*.parquet"))) < 2 and proc.poll() is None:
