@@ -2,14 +2,18 @@
 ``sweep | sweep-report``.
 
 :func:`main` is the console entry point. It imports the command's modules itself (numpy,
-scipy and the parser take about 0.4 s), so that Ctrl-C while they load ends in one line and
-exit status 130, not in a traceback from the middle of an import.
+scipy and the parser take about 0.4 s), so that Ctrl-C, SIGTERM or SIGHUP while they load
+ends in one line and exit status 130, 143 or 129, not in a traceback from the middle of an
+import or a silent death.
 """
 
 from __future__ import annotations
 
 import contextlib
+import signal
 import sys
+
+from mjconsensus._util.signals import STOP_SIGNALS, StopNow, signal_name
 
 __all__ = ["main"]
 
@@ -17,17 +21,38 @@ __all__ = ["main"]
 def main(argv: list[str] | None = None) -> int:
     """The ``mjconsensus`` command on ``argv`` (default ``sys.argv[1:]``); returns the exit status
     (:func:`mjconsensus.cli.app.main`)."""
+    previous = _stop_while_loading()
     try:
         from mjconsensus.cli.app import main as command
-    except KeyboardInterrupt:
-        return _interrupted("before the command started; nothing was done")
+    except KeyboardInterrupt as e:
+        return _interrupted(getattr(e, "signum", signal.SIGINT), "before the command started; nothing was done")
+    finally:
+        for signum, handler in previous.items():  # the command installs its own (only over the defaults)
+            signal.signal(signum, handler)
     try:
         return command(argv)
-    except KeyboardInterrupt:  # in the moments before or after the command's own handlers
-        return _interrupted("")
+    except KeyboardInterrupt as e:  # in the moments before or after the command's own handlers
+        return _interrupted(getattr(e, "signum", signal.SIGINT), "")
 
 
-def _interrupted(when: str) -> int:
+def _raise_stop(signum: int, frame: object) -> None:
+    raise StopNow(signum)
+
+
+def _stop_while_loading() -> dict[int, object]:
+    """SIGTERM and SIGHUP raise :class:`StopNow` while the command loads (SIGINT already raises
+    ``KeyboardInterrupt``), where their disposition is the default; returns what to restore."""
+    previous: dict[int, object] = {}
+    for signum in STOP_SIGNALS:
+        if signum == signal.SIGINT:
+            continue
+        with contextlib.suppress(ValueError, OSError):  # not the main thread: leave it
+            if signal.getsignal(signum) is signal.SIG_DFL:
+                previous[signum] = signal.signal(signum, _raise_stop)
+    return previous
+
+
+def _interrupted(signum: int, when: str) -> int:
     with contextlib.suppress(OSError, ValueError):  # stderr may be closed
-        print(f"mjconsensus: stopped by SIGINT{' ' + when if when else ''}", file=sys.stderr, flush=True)
-    return 130
+        print(f"mjconsensus: stopped by {signal_name(signum)}{' ' + when if when else ''}", file=sys.stderr, flush=True)
+    return 128 + int(signum)

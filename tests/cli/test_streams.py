@@ -7,9 +7,12 @@ import errno
 import io
 import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 from mjconsensus._util.streams import GuardedStream
 
@@ -162,21 +165,30 @@ def test_a_failure_holds_the_descriptor_on_dev_null_only_if_it_is_the_wrapped_st
         assert guard.failure is not None and guard.failure.errno == errno.EPIPE
 
 
-def test_ctrl_c_while_the_command_loads_is_one_line(tmp_path):
-    """SIGINT (real, sent to itself) as the command's modules are imported, as a Ctrl-C in the
-    first half second: one line and 130, as the console script runs it (its import line first)."""
+def _default_stop_signals() -> None:
+    """``preexec_fn``: SIGINT, SIGTERM and SIGHUP at their defaults (a shell without job control
+    or ``nohup`` may have started the suite with some ignored, and a child inherits that)."""
+    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, signal.SIG_DFL)
+
+
+@pytest.mark.parametrize(("name", "status"), [("SIGINT", 130), ("SIGTERM", 143), ("SIGHUP", 129)])
+def test_a_stop_signal_while_the_command_loads_is_one_line(tmp_path, name, status):
+    """A real signal, sent to itself as the command's modules are imported (a Ctrl-C, a kill or a
+    closed terminal in the first half second): one line and 128 + the signal's number, as the
+    console script runs it (its import line first), not a traceback or a silent death."""
     script = (
         "import os, signal, sys\n"
-        "class CtrlC:\n"
+        "class Stop:\n"
         "    def find_spec(self, name, path=None, target=None):\n"
         "        if name == 'mjconsensus.cli.app':\n"
-        "            os.kill(os.getpid(), signal.SIGINT)\n"
+        f"            os.kill(os.getpid(), signal.{name})\n"
         "        return None\n"
-        "sys.meta_path.insert(0, CtrlC())\n"
+        "sys.meta_path.insert(0, Stop())\n"
         "from mjconsensus.cli import main\n"
         "sys.exit(main(['run', 'example1']))\n"
     )
-    res = _python(tmp_path, "-c", script, capture_output=True, text=True)
-    assert res.returncode == 130
-    assert res.stderr == "mjconsensus: stopped by SIGINT before the command started; nothing was done\n"
+    res = _python(tmp_path, "-c", script, capture_output=True, text=True, preexec_fn=_default_stop_signals)
+    assert res.stderr == f"mjconsensus: stopped by {name} before the command started; nothing was done\n"
+    assert res.returncode == status
     assert res.stdout == ""
