@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import sys
+from typing import Any
 
 from mjconsensus._util.signals import STOP_SIGNALS, StopNow, signal_name
 
@@ -39,10 +40,10 @@ def _raise_stop(signum: int, frame: object) -> None:
     raise StopNow(signum)
 
 
-def _stop_while_loading() -> dict[int, object]:
+def _stop_while_loading() -> dict[int, Any]:
     """SIGTERM and SIGHUP raise :class:`StopNow` while the command loads (SIGINT already raises
     ``KeyboardInterrupt``), where their disposition is the default; returns what to restore."""
-    previous: dict[int, object] = {}
+    previous: dict[int, Any] = {}
     for signum in STOP_SIGNALS:
         if signum == signal.SIGINT:
             continue
