@@ -14,9 +14,10 @@ inside :func:`shielded` blocks (putting a finished file in place, removing a tem
 which it interrupts when they end.
 
 Only default dispositions are replaced (SIGINT's ``default_int_handler``, SIGTERM's and
-SIGHUP's ``SIG_DFL``), and only in the main thread (the one place a handler can be
-installed). Elsewhere, or when the process ignores a signal (``nohup``) or has its own
-handler, that signal behaves as it did, so the loops keep their ``except KeyboardInterrupt`` too.
+SIGHUP's ``SIG_DFL``, or :func:`raise_stop`, which the console entry point installs for them),
+and only in the main thread (the one place a handler can be installed). Elsewhere, or when the
+process ignores a signal (``nohup``) or has its own handler, that signal behaves as it did, so
+the loops keep their ``except KeyboardInterrupt`` too.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ __all__ = [
     "ctrl_c_flag",
     "shielded",
     "signal_name",
+    "raise_stop",
 ]
 
 STOP_SIGNALS: tuple[int, ...] = tuple(
@@ -117,6 +119,18 @@ def _default(signum: int) -> object:
     return signal.default_int_handler if signum == signal.SIGINT else signal.SIG_DFL
 
 
+def raise_stop(signum: int, frame: object) -> None:
+    """The handler of SIGTERM and SIGHUP from the console entry point on, until a command's own
+    :func:`stop_requests` takes over (which replaces it as it does a default): stop at once, as
+    SIGINT's default handler does, so that the command ends in one line instead of dying."""
+    raise StopNow(signum)
+
+
+def _replaceable(signum: int) -> bool:
+    handler = signal.getsignal(signum)
+    return handler is _default(signum) or handler is raise_stop
+
+
 @contextmanager
 def stop_requests(signals: tuple[int, ...] = STOP_SIGNALS) -> Iterator[StopRequest]:
     """Yield a :class:`StopRequest` that records ``signals`` (default SIGINT, SIGTERM, SIGHUP).
@@ -146,7 +160,7 @@ def stop_requests(signals: tuple[int, ...] = STOP_SIGNALS) -> Iterator[StopReque
 
     installed = {}
     for s in signals:
-        if signal.getsignal(s) is _default(s):
+        if _replaceable(s):
             installed[s] = signal.signal(s, handler)
     _active.append(req)
     try:

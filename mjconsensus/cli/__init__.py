@@ -2,9 +2,10 @@
 ``sweep | sweep-report``.
 
 :func:`main` is the console entry point. It imports the command's modules itself (numpy,
-scipy and the parser take about 0.4 s), so that Ctrl-C, SIGTERM or SIGHUP while they load
-ends in one line and exit status 130, 143 or 129, not in a traceback from the middle of an
-import or a silent death.
+scipy and the parser take about half a second), and from its first line until the command's
+own handlers take over (:func:`~mjconsensus._util.signals.stop_requests`), SIGTERM and SIGHUP
+stop it as Ctrl-C does: one line and exit status 130, 143 or 129, not a traceback from the
+middle of an import or a silent death.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import signal
 import sys
 from typing import Any
 
-from mjconsensus._util.signals import STOP_SIGNALS, StopNow, signal_name
+from mjconsensus._util.signals import STOP_SIGNALS, raise_stop, signal_name
 
 __all__ = ["main"]
 
@@ -22,34 +23,33 @@ __all__ = ["main"]
 def main(argv: list[str] | None = None) -> int:
     """The ``mjconsensus`` command on ``argv`` (default ``sys.argv[1:]``); returns the exit status
     (:func:`mjconsensus.cli.app.main`)."""
-    previous = _stop_while_loading()
+    previous = _stop_at_once()
     try:
-        from mjconsensus.cli.app import main as command
-    except KeyboardInterrupt as e:
-        return _interrupted(getattr(e, "signum", signal.SIGINT), "before the command started; nothing was done")
+        try:
+            from mjconsensus.cli.app import main as command
+        except KeyboardInterrupt as e:
+            return _interrupted(getattr(e, "signum", signal.SIGINT), "before the command started; nothing was done")
+        try:
+            return command(argv)
+        except KeyboardInterrupt as e:  # in the moments before or after the command's own handlers
+            return _interrupted(getattr(e, "signum", signal.SIGINT), "")
     finally:
-        for signum, handler in previous.items():  # the command installs its own (only over the defaults)
-            signal.signal(signum, handler)
-    try:
-        return command(argv)
-    except KeyboardInterrupt as e:  # in the moments before or after the command's own handlers
-        return _interrupted(getattr(e, "signum", signal.SIGINT), "")
+        for signum, handler in previous.items():
+            with contextlib.suppress(ValueError, OSError):
+                signal.signal(signum, handler)
 
 
-def _raise_stop(signum: int, frame: object) -> None:
-    raise StopNow(signum)
-
-
-def _stop_while_loading() -> dict[int, Any]:
-    """SIGTERM and SIGHUP raise :class:`StopNow` while the command loads (SIGINT already raises
-    ``KeyboardInterrupt``), where their disposition is the default; returns what to restore."""
+def _stop_at_once() -> dict[int, Any]:
+    """SIGTERM and SIGHUP raise ``StopNow`` (:func:`~mjconsensus._util.signals.raise_stop`) where
+    their disposition is the default (SIGINT already raises ``KeyboardInterrupt``); returns what
+    to restore. A signal the process ignores (``nohup``) stays ignored."""
     previous: dict[int, Any] = {}
     for signum in STOP_SIGNALS:
         if signum == signal.SIGINT:
             continue
         with contextlib.suppress(ValueError, OSError):  # not the main thread: leave it
             if signal.getsignal(signum) is signal.SIG_DFL:
-                previous[signum] = signal.signal(signum, _raise_stop)
+                previous[signum] = signal.signal(signum, raise_stop)
     return previous
 
 

@@ -192,3 +192,26 @@ def test_a_stop_signal_while_the_command_loads_is_one_line(tmp_path, name, statu
     assert res.stderr == f"mjconsensus: stopped by {name} before the command started; nothing was done\n"
     assert res.returncode == status
     assert res.stdout == ""
+
+
+@pytest.mark.parametrize(("name", "status"), [("SIGTERM", 143), ("SIGHUP", 129)])
+def test_a_stop_signal_between_loading_and_the_commands_handlers_is_one_line(tmp_path, name, status):
+    """The same signal once the command runs but before its own handlers: as ``sweep`` imports
+    its modules (pyarrow and the sweep's code, about 0.1 s): one line and 128 + the number (it
+    killed the process silently there)."""
+    (tmp_path / "s.toml").write_text('base = "example1"\n[grid]\nduration = [0.01, 0.02]\n')
+    script = (
+        "import os, signal, sys\n"
+        "class Stop:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'mjconsensus.studies.sweep_run':\n"
+        f"            os.kill(os.getpid(), signal.{name})\n"
+        "        return None\n"
+        "from mjconsensus.cli import main\n"
+        "import mjconsensus.cli.app\n"
+        "sys.meta_path.insert(0, Stop())\n"
+        "sys.exit(main(['sweep', 's.toml', '--out', 'r.parquet', '--workers', '1']))\n"
+    )
+    res = _python(tmp_path, "-c", script, capture_output=True, text=True, preexec_fn=_default_stop_signals)
+    assert (res.returncode, res.stderr) == (status, f"mjconsensus: stopped by {name}\n")
+    assert res.stdout == "" and sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
