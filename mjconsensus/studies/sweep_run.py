@@ -302,18 +302,7 @@ class ResultsFile:
             raise ValueError(f"{what} exists: pass --resume to run only the cases not in it, or choose another --out")
         if self.out.is_dir():
             raise ValueError(f"--out {self.out} is a directory; expected a file name")
-        try:
-            self.parts.mkdir(parents=True, exist_ok=True)
-            self._lock = open(self.parts / ".lock", "w")  # held until close()
-        except OSError as e:
-            with contextlib.suppress(OSError):
-                self.parts.rmdir()
-            raise ValueError(f"cannot write beside {self.out}: {e.strerror or e}") from None
-        try:
-            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            self._lock.close()  # the other sweep's lock file and folder stay
-            raise ValueError(f"another sweep is writing {self.out} (its parts folder {self.parts} is locked)") from None
+        self._lock = self._take_lock()
         self.rows: dict[str, dict] = {}
         self._pending: list[Path] = []
         try:
@@ -374,6 +363,35 @@ class ResultsFile:
             with contextlib.suppress(FileNotFoundError):
                 part.unlink()
         self._pending = []
+
+    def _take_lock(self):
+        """The parts folder's ``.lock``, open and locked (held until :meth:`close`). A sweep that
+        finishes removes its lock file: one opened just before and locked just after that is
+        no longer the file at the path, so it is let go and the folder made again."""
+        for _ in range(5):
+            try:
+                self.parts.mkdir(parents=True, exist_ok=True)
+                lock = open(self.parts / ".lock", "w")
+            except OSError as e:
+                with contextlib.suppress(OSError):
+                    self.parts.rmdir()
+                raise ValueError(f"cannot write beside {self.out}: {e.strerror or e}") from None
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                lock.close()  # the other sweep's lock file and folder stay
+                raise ValueError(
+                    f"another sweep is writing {self.out} (its parts folder {self.parts} is locked)"
+                ) from None
+            held = os.fstat(lock.fileno())
+            try:
+                now = os.stat(self.parts / ".lock")
+            except OSError:
+                now = None
+            if now is not None and (now.st_dev, now.st_ino) == (held.st_dev, held.st_ino):
+                return lock
+            lock.close()  # locked a file the other sweep had just removed: take the new one
+        raise ValueError(f"could not lock {self.parts / '.lock'}: other sweeps keep replacing it")
 
     def close(self, *, remove_parts: bool) -> None:
         """Release the lock and remove its file, and the parts folder if nothing is left in it;

@@ -170,3 +170,32 @@ def test_what_a_killed_writer_left_half_written_is_cleared_when_the_sweep_comple
     again.close(remove_parts=True)
     assert pq.read_table(out).to_pylist() == rows
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arms.toml", "r.parquet", "sweep.toml"]
+
+
+def test_a_sweep_that_locks_just_as_another_finishes_holds_the_lock_at_the_path(sweep, tmp_path, monkeypatch):
+    """B opens the lock file, A finishes (removing that file and the folder), then B locks: B must
+    hold the lock of the file now at the path (else a third sweep could lock a new one beside it)."""
+    import fcntl
+    import os
+
+    from mjconsensus.studies import sweep_run
+
+    schema, out = result_schema(sweep), tmp_path / "r.parquet"
+    a = ResultsFile(out, schema, resume=False)
+    real_flock, calls = fcntl.flock, []
+
+    def flock_after_a_finishes(f, op):
+        calls.append(op)
+        if len(calls) == 1:
+            a.close(remove_parts=True)
+        return real_flock(f, op)
+
+    monkeypatch.setattr(sweep_run.fcntl, "flock", flock_after_a_finishes)
+    b = ResultsFile(out, schema, resume=False)
+    monkeypatch.setattr(sweep_run.fcntl, "flock", real_flock)
+    held, now = os.fstat(b._lock.fileno()), os.stat(b.parts / ".lock")
+    assert len(calls) == 2 and (held.st_dev, held.st_ino) == (now.st_dev, now.st_ino)
+    with pytest.raises(ValueError, match="another sweep is writing"):
+        ResultsFile(out, schema, resume=True)  # a third one is refused
+    b.close(remove_parts=True)
+    assert not b.parts.exists()
