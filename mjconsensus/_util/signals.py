@@ -37,6 +37,7 @@ __all__ = [
     "shielded",
     "signal_name",
     "raise_stop",
+    "stop_at_once",
 ]
 
 STOP_SIGNALS: tuple[int, ...] = tuple(
@@ -124,6 +125,25 @@ def raise_stop(signum: int, frame: object) -> None:
     :func:`stop_requests` takes over (which replaces it as it does a default): stop at once, as
     SIGINT's default handler does, so that the command ends in one line instead of dying."""
     raise StopNow(signum)
+
+
+@contextmanager
+def stop_at_once() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`StopNow` (:func:`raise_stop`) inside the block, where
+    their disposition is the default (SIGINT's default already raises ``KeyboardInterrupt``), and
+    get back what they had afterwards. A signal the process ignores (``nohup``) stays ignored;
+    outside the main thread nothing changes. :func:`stop_requests` inside replaces them as it
+    does a default."""
+    previous = {}
+    for s in STOP_SIGNALS:
+        if s != signal.SIGINT and threading.current_thread() is threading.main_thread():
+            if signal.getsignal(s) is _default(s):
+                previous[s] = signal.signal(s, raise_stop)
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def _replaceable(signum: int) -> bool:

@@ -13,9 +13,8 @@ from __future__ import annotations
 import contextlib
 import signal
 import sys
-from typing import Any
 
-from mjconsensus._util.signals import STOP_SIGNALS, raise_stop, signal_name
+from mjconsensus._util.signals import signal_name, stop_at_once
 
 __all__ = ["main"]
 
@@ -23,8 +22,7 @@ __all__ = ["main"]
 def main(argv: list[str] | None = None) -> int:
     """The ``mjconsensus`` command on ``argv`` (default ``sys.argv[1:]``); returns the exit status
     (:func:`mjconsensus.cli.app.main`)."""
-    previous = _stop_at_once()
-    try:
+    with stop_at_once():
         try:
             from mjconsensus.cli.app import main as command
         except KeyboardInterrupt as e:
@@ -33,24 +31,6 @@ def main(argv: list[str] | None = None) -> int:
             return command(argv)
         except KeyboardInterrupt as e:  # in the moments before or after the command's own handlers
             return _interrupted(getattr(e, "signum", signal.SIGINT), "")
-    finally:
-        for signum, handler in previous.items():
-            with contextlib.suppress(ValueError, OSError):
-                signal.signal(signum, handler)
-
-
-def _stop_at_once() -> dict[int, Any]:
-    """SIGTERM and SIGHUP raise ``StopNow`` (:func:`~mjconsensus._util.signals.raise_stop`) where
-    their disposition is the default (SIGINT already raises ``KeyboardInterrupt``); returns what
-    to restore. A signal the process ignores (``nohup``) stays ignored."""
-    previous: dict[int, Any] = {}
-    for signum in STOP_SIGNALS:
-        if signum == signal.SIGINT:
-            continue
-        with contextlib.suppress(ValueError, OSError):  # not the main thread: leave it
-            if signal.getsignal(signum) is signal.SIG_DFL:
-                previous[signum] = signal.signal(signum, raise_stop)
-    return previous
 
 
 def _interrupted(signum: int, when: str) -> int:

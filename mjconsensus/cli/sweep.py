@@ -139,6 +139,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_sweep_report(args: argparse.Namespace) -> int:
     """Print the agreement table and write the figure of a sweep's results."""
+    from mjconsensus.outputs.paths import check_output_file
     from mjconsensus.studies.sweep_report import (
         agreement_markdown,
         default_metric,
@@ -150,13 +151,10 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
     try:
         if args.out is not None:
             from mjconsensus.outputs.figures import plot_format
-            from mjconsensus.outputs.paths import check_output_file
 
             plot_format(args.out)
             check_output_file(args.out, "figure")
         if args.table is not None:
-            from mjconsensus.outputs.paths import check_output_file
-
             check_output_file(args.table, "table")
         t = load_sweep_table(args.results)
         if not t.axes:
