@@ -59,7 +59,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--connect",
         metavar="URL",
         help="stream the run to a rerun viewer or gRPC server already running, e.g. one started with "
-        "'rerun --serve-web' on another machine: rerun+http://HOST:9876/proxy",
+        "'rerun --serve-web' on another machine: rerun+http://HOST:9876/relay (or /proxy, or the web viewer "
+        "link it prints)",
     )
     live.add_argument(
         "--serve-web",

@@ -29,13 +29,13 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
-from urllib.parse import urlsplit
+from urllib.parse import unquote, urlsplit
 
 import numpy as np
 
 from mjconsensus._util.processes import stop_group
 from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, Scene3D, VideoFrames
-from mjconsensus.outputs.viewer import rerun_binary
+from mjconsensus.outputs.viewer import GRPC_PATHS, grpc_path, grpc_url, rerun_binary
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
@@ -78,11 +78,26 @@ def _listening(host: str, port: int, timeout_s: float) -> bool:
     return True
 
 
-def check_url(url: str) -> tuple[str, int]:
-    """``(host, port)`` of a rerun gRPC URL ``rerun+http://host:port/proxy``; ``ValueError`` otherwise."""
-    parts = urlsplit(url)
-    expected = "expected rerun+http://HOST:PORT/proxy (or rerun:// or rerun+https://)"
-    if parts.scheme not in SCHEMES or not parts.hostname or parts.path.rstrip("/") != "/proxy":
+def connect_url(url: str) -> tuple[str, str, int]:
+    """``(url, host, port)`` for ``--connect URL``; ``ValueError`` (one line) for a URL that is none.
+
+    Accepted: a rerun gRPC URL ``rerun+http://HOST:PORT/relay`` (``rerun://``, ``rerun+https://``;
+    ``/proxy``, as rerun up to 0.46 prints it, or ``/relay``, as 0.47 does), and the web viewer
+    link that ``rerun --serve-web`` (and ``run --serve-web``) print, ``http://HOST:PORT/?url=<that
+    URL>``, for its ``url``. The URL returned has the endpoint path of the installed rerun.
+    """
+    expected = (
+        f"expected rerun+http://HOST:PORT{grpc_path()} (or rerun:// or rerun+https://; "
+        f"{' or '.join(GRPC_PATHS)}), or a web viewer link http://HOST:PORT/?url=rerun+http://..."
+    )
+    parts = urlsplit(url.strip())
+    if parts.scheme in ("http", "https"):
+        # unquote, not parse_qs: a '+' in an unencoded link is rerun+http's, not a space
+        inner = [unquote(q[4:]) for q in parts.query.split("&") if q.startswith("url=")]
+        if len(inner) != 1 or urlsplit(inner[0]).scheme not in SCHEMES:
+            raise ValueError(f"--connect {url!r}: a web link without ?url=rerun+http://...; {expected}")
+        parts = urlsplit(inner[0])
+    if parts.scheme not in SCHEMES or not parts.hostname or (parts.path.rstrip("/") or "/") not in GRPC_PATHS:
         raise ValueError(f"--connect {url!r}: {expected}")
     try:
         port = parts.port
@@ -90,7 +105,14 @@ def check_url(url: str) -> tuple[str, int]:
         raise ValueError(f"--connect {url!r}: the port is not a number; {expected}") from None
     if port is None:
         port = 443 if parts.scheme == "rerun+https" else DEFAULT_GRPC_PORT
-    return parts.hostname, port
+    host = f"[{parts.hostname}]" if ":" in parts.hostname else parts.hostname
+    return grpc_url(host, port, parts.scheme), parts.hostname, port
+
+
+def check_url(url: str) -> tuple[str, int]:
+    """``(host, port)`` of a URL :func:`connect_url` accepts; ``ValueError`` otherwise."""
+    _, host, port = connect_url(url)
+    return host, port
 
 
 @dataclass(frozen=True)
@@ -99,7 +121,8 @@ class LiveTargets:
 
     Attributes:
       spawn: start rerun's desktop viewer (on ``spawn_port``) and stream to it.
-      connect: the URL of a running viewer or gRPC server, ``rerun+http://host:port/proxy``.
+      connect: the URL of a running viewer or gRPC server, ``rerun+http://host:port/relay``
+        (any form :func:`connect_url` accepts; :meth:`check` gives the installed rerun's form).
       serve_web: host a gRPC server and rerun's web viewer on ``web_port`` (HTTP) in this
         process, and keep serving after the run until Ctrl-C.
       web_port: None: 9090 if free, else a free port; given: that port or an error.
@@ -127,8 +150,9 @@ class LiveTargets:
         returns the targets with the ports chosen (the same targets if none is asked for)."""
         if not self.any:
             return self
-        if self.connect is not None:
-            host, port = check_url(self.connect)
+        connect = self.connect
+        if connect is not None:
+            connect, host, port = connect_url(connect)
             try:
                 socket.create_connection((host, port), timeout=self.connect_timeout_s).close()
             except OSError as e:
@@ -161,7 +185,7 @@ class LiveTargets:
                 grpc = DEFAULT_GRPC_PORT if _port_free(DEFAULT_GRPC_PORT) and web != DEFAULT_GRPC_PORT else _free_port()
             if grpc == web:
                 raise ValueError(f"--serve-web {web}: the web viewer and the gRPC server need two ports")
-        return replace(self, web_port=web, grpc_port=grpc)
+        return replace(self, connect=connect, web_port=web, grpc_port=grpc)
 
 
 class LiveRecording:
@@ -352,7 +376,7 @@ def local_grpc_server(
             if proc.poll() is not None or time.monotonic() > deadline:
                 raise RuntimeError(f"rerun --serve-grpc did not start on port {port}")
             time.sleep(0.05)
-        yield f"rerun+http://127.0.0.1:{port}/proxy"
+        yield grpc_url("127.0.0.1", port)
         if save is not None:
             _settle(Path(save), timeout_s)
     finally:

@@ -29,6 +29,7 @@ viewer or gRPC server at a URL, and a gRPC server with rerun's web viewer that i
 from __future__ import annotations
 
 import functools
+import inspect
 import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -360,9 +361,9 @@ class Recorder:
         """A recording sent to every sink asked for (any combination, at least one).
 
         ``rrd``: a file; ``connect``: the URL of a running viewer or gRPC server
-        (``rerun+http://host:port/proxy``); ``spawn_port``: start a desktop viewer listening on
-        this port and stream to it; ``serve_grpc_port``: host a gRPC server on this port (it
-        keeps everything for viewers that connect late, up to ``server_memory_limit``), and with
+        (``rerun+http://host:port/relay``; ``/proxy`` for rerun up to 0.46); ``spawn_port``: start
+        a desktop viewer listening on this port and stream to it; ``serve_grpc_port``: host a gRPC
+        server on this port (it keeps everything for viewers that connect late, up to ``server_memory_limit``), and with
         ``web_port`` also rerun's web viewer over HTTP, pointed at that server; ``serve_grpc_bind``:
         the address that server listens on (every interface by default; rerun's web viewer always
         listens on every interface).
@@ -397,7 +398,10 @@ class Recorder:
         if web_port is not None:
             if serve_grpc_port is None:
                 raise ValueError("web_port needs serve_grpc_port: the web viewer shows what that server holds")
-            rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=urls["grpc"])
+            # Every interface, as rerun up to 0.46 always did (0.47 added bind_ip, default 127.0.0.1):
+            # the page holds no data, and a browser on another machine needs it.
+            every = {"bind_ip": "0.0.0.0"} if "bind_ip" in inspect.signature(rr.serve_web_viewer).parameters else {}
+            rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=urls["grpc"], **every)
             urls["web"] = f"http://localhost:{web_port}/?url={_local(urls['grpc'])}"
         return cls(rec, rrd=path, urls=urls, memory=memory)
 

@@ -19,7 +19,13 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["rerun_binary", "spawn_viewer", "ViewerError"]
+__all__ = ["rerun_binary", "spawn_viewer", "grpc_path", "grpc_url", "GRPC_PATHS", "ViewerError"]
+
+# The path of rerun's gRPC endpoint, as each rerun-sdk minor prints it: ``/proxy`` up to 0.46,
+# ``/relay`` from 0.47 (which still accepts ``/proxy``). A URL with either is accepted
+# (``--connect``), and the one the installed rerun uses is printed and connected to.
+GRPC_PATHS = ("/proxy", "/relay")
+_RELAY_SINCE = (0, 47)
 
 SETTLE_S = 0.5  # a viewer alive this long after it started listening has opened its window
 _VIEWERS: list[subprocess.Popen] = []  # they outlive the command, as a user's window does
@@ -51,6 +57,23 @@ def rerun_binary() -> str:
     return exe
 
 
+def grpc_path() -> str:
+    """The gRPC endpoint's path for the installed rerun-sdk (read from its metadata: no import)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        found = version("rerun-sdk")
+    except PackageNotFoundError:
+        return GRPC_PATHS[-1]
+    numbers = tuple(int(m) for m in re.findall(r"\d+", found)[:2])
+    return "/relay" if numbers >= _RELAY_SINCE else "/proxy"
+
+
+def grpc_url(host: str, port: int, scheme: str = "rerun+http") -> str:
+    """``scheme://host:port/<path>`` with the endpoint path of the installed rerun."""
+    return f"{scheme}://{host}:{port}{grpc_path()}"
+
+
 def _listening(port: int) -> bool:
     try:
         socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
@@ -67,7 +90,7 @@ def spawn_viewer(port: int, *, timeout_s: float = 20.0, memory_limit: str = "75%
     within ``timeout_s``) is a :class:`ViewerError` whose one line ends with the viewer's own
     last error line.
     """
-    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    url = grpc_url("127.0.0.1", port)
     if _listening(port):
         return url
     try:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -16,14 +17,17 @@ import sys
 import time
 import urllib.request
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import numpy as np
 import pytest
 from cli_checks import assert_one_line_error
 from rrd_reader import Recording, row_counts
 
+from mjconsensus._util.processes import stop_group
 from mjconsensus.cli import main
 from mjconsensus.outputs.live import _free_port, _settle, local_grpc_server, rerun_binary
+from mjconsensus.outputs.viewer import grpc_path
 
 RUN = [sys.executable, "-m", "mjconsensus", "run", "example1", "--duration", "3", "--no-progress"]
 
@@ -44,17 +48,68 @@ def test_connect_streams_the_run_to_a_running_server(tmp_path):
     assert row_counts(saved)["arms/arm_1/q_link"] == 3001 + 1
 
 
+_PRINTED_URL = re.compile(r"(?:rerun(?:\+https?)?|https?)://[^\s`'\"]+")
+
+
+def _printed_urls(mode: str, tmp_path: Path) -> tuple[int, set[str]]:
+    """Start the installed ``rerun MODE`` (``--serve-web``, ``--serve-grpc``) on free ports and
+    collect the URLs it prints for connecting to it: its rerun gRPC URLs and its web viewer links
+    with ``?url=`` (not the bare page address, which names no gRPC server). Returns (gRPC port, URLs)."""
+    grpc, web = _free_port(), _free_port()
+    log = tmp_path / f"rerun{mode}.log"
+    env = dict(os.environ, RUST_LOG="info", RERUN_APP_ONLY="true", NO_COLOR="1")
+    with log.open("w") as out:
+        proc = subprocess.Popen(
+            [rerun_binary(), mode, "--port", str(grpc), "--web-viewer-port", str(web)],
+            stdin=subprocess.DEVNULL,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
+        )
+    try:
+        want = 2 if mode == "--serve-web" else 1  # the gRPC URL, and for --serve-web the viewer link
+        deadline = time.monotonic() + 60
+        while True:
+            text = re.sub(r"\x1b\[[0-9;]*m", "", log.read_text())
+            urls = {u for u in _PRINTED_URL.findall(text) if u.startswith("rerun") or "url=" in u}
+            if len(urls) >= want or proc.poll() is not None or time.monotonic() > deadline:
+                break
+            time.sleep(0.1)
+        assert len(urls) >= want, f"rerun {mode} printed no URL to connect to:\n{text}"
+        for url in urls:
+            code = main(["run", "example1", "--duration", "0.2", "--no-progress", "--connect", url])
+            assert code == 0, f"--connect {url} (printed by rerun {mode}) was refused"
+    finally:
+        stop_group(proc, signal.SIGINT)
+    return grpc, urls
+
+
+@pytest.mark.parametrize("mode", ["--serve-web", "--serve-grpc"])
+def test_every_url_the_installed_rerun_prints_is_accepted_by_connect(mode, tmp_path, capsys):
+    """The installed ``rerun``'s own output, scraped: each URL it prints for connecting to it is
+    accepted by ``run --connect``, the run streams to it, and the URL this command prints has the
+    endpoint path that rerun prints (``/proxy`` up to rerun 0.46, ``/relay`` from 0.47)."""
+    grpc, urls = _printed_urls(mode, tmp_path)
+    out, err = capsys.readouterr()
+    assert err == ""
+    printed = {urlsplit(u).path for u in urls if u.startswith("rerun")}
+    assert printed == {grpc_path()}, urls
+    assert out.count("streaming to rerun+http://") == len(urls), out
+    assert all(f":{grpc}{grpc_path()}" in line for line in out.splitlines() if line.startswith("streaming to")), out
+
+
 def test_a_refused_or_malformed_url_is_a_one_line_error_before_the_run(tmp_path, capsys):
     port = _free_port()  # nothing listens there
     summary = tmp_path / "out" / "s.json"
     code = main(
-        ["run", "example1", "--duration", "1", "--connect", f"rerun+http://127.0.0.1:{port}/proxy"]
+        ["run", "example1", "--duration", "1", "--connect", f"rerun+http://127.0.0.1:{port}/relay"]
         + ["--summary", str(summary)]
     )
-    assert_one_line_error(capsys, code, f"--connect rerun+http://127.0.0.1:{port}/proxy: cannot reach", "refused")
+    assert_one_line_error(capsys, code, f"--connect rerun+http://127.0.0.1:{port}/relay: cannot reach", "refused")
     assert not summary.exists() and not summary.parent.exists()  # refused before anything ran or was written
     code = main(["run", "example1", "--duration", "1", "--connect", "localhost:9876"])
-    assert_one_line_error(capsys, code, "expected rerun+http://HOST:PORT/proxy")
+    assert_one_line_error(capsys, code, f"expected rerun+http://HOST:PORT{grpc_path()} ")
 
 
 def test_spawn_without_a_display_and_a_busy_web_port_are_one_line_errors(monkeypatch, capsys):
@@ -124,7 +179,7 @@ def test_spawn_starts_a_viewer_and_streams_into_it(tmp_path):
         p = _run(["--spawn", str(port), "--rrd", str(tmp_path / "run.rrd")], env=env)
         assert p.returncode == 0, p.stderr
         assert p.stderr == ""
-        assert f"streaming to the rerun viewer at rerun+http://127.0.0.1:{port}/proxy" in p.stdout
+        assert f"streaming to the rerun viewer at rerun+http://127.0.0.1:{port}{grpc_path()}" in p.stdout
         _settle(saved, 20.0)
     finally:
         if pidfile.exists():  # the viewer outlives the command, as a user's window does
@@ -176,7 +231,7 @@ def served(tmp_path_factory):
 
 def test_serve_web_prints_the_url_and_serves_the_page_after_the_run(served):
     proc, url, rrd, grpc = served
-    assert url.startswith("http://localhost:") and "?url=rerun+http://localhost:" in url and url.endswith("/proxy")
+    assert url.startswith("http://localhost:") and "?url=rerun+http://localhost:" in url and url.endswith(grpc_path())
     page = urllib.request.urlopen(url.split("?")[0], timeout=10).read().decode()
     assert "<html" in page.lower() and "rerun" in page.lower()
     assert int(url.rsplit(":", 1)[1].split("/")[0]) == grpc  # --grpc-port

@@ -8,12 +8,15 @@ engine, the stream is rerun's gRPC sink, the server is the ``rerun`` binary.
 from __future__ import annotations
 
 import time
+from importlib.metadata import version
+from urllib.parse import urlsplit
 
 import numpy as np
 import pytest
 from rrd_reader import Recording, row_counts
 
-from mjconsensus.outputs.live import LiveRecording, LiveTargets, local_grpc_server
+from mjconsensus.outputs.live import LiveRecording, LiveTargets, connect_url, local_grpc_server
+from mjconsensus.outputs.viewer import grpc_path
 from mjconsensus.outputs.writers import write_recording
 from mjconsensus.scenarios.examples import example1
 from mjconsensus.simulation.mujoco_engine import simulate_mujoco
@@ -146,7 +149,32 @@ def test_a_refused_url_and_a_bad_url_are_refused_before_the_run():
     port = _free_port()
     with pytest.raises(ValueError, match=rf"cannot reach 127.0.0.1:{port} \(Connection refused\)"):
         LiveTargets(connect=f"rerun+http://127.0.0.1:{port}/proxy").check()
-    with pytest.raises(ValueError, match="expected rerun\\+http://HOST:PORT/proxy"):
+    with pytest.raises(ValueError, match=f"expected rerun\\+http://HOST:PORT{grpc_path()} "):
         LiveTargets(connect="http://127.0.0.1:9876").check()
     with pytest.raises(ValueError, match="the port is not a number"):
         LiveTargets(connect="rerun+http://127.0.0.1:x/proxy").check()
+    for bad in ("rerun+http://127.0.0.1:9876/", "rerun+http://127.0.0.1:9876/grpc", "grpc://127.0.0.1:9876/relay"):
+        with pytest.raises(ValueError, match="expected rerun"):
+            connect_url(bad)
+
+
+@pytest.mark.parametrize(
+    ("given", "host", "port"),
+    [
+        ("rerun+http://127.0.0.1:9876/proxy", "127.0.0.1", 9876),  # rerun <= 0.46
+        ("rerun+http://127.0.0.1:9876/relay", "127.0.0.1", 9876),  # rerun >= 0.47
+        ("rerun+http://example.org:9877/relay/", "example.org", 9877),
+        ("rerun://localhost/proxy", "localhost", 9876),
+        ("rerun+https://example.org/relay", "example.org", 443),
+        ("rerun+http://[::1]:9876/relay", "::1", 9876),
+        # the web viewer links: rerun 0.47's (encoded, no slash) and this command's / rerun 0.46's
+        ("http://127.0.0.1:9090?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A9877%2Frelay", "localhost", 9877),
+        ("http://localhost:9090/?url=rerun+http://localhost:9878/proxy", "localhost", 9878),
+    ],
+)
+def test_every_endpoint_form_is_accepted_and_given_the_installed_path(given, host, port):
+    url, got_host, got_port = connect_url(given)
+    assert (got_host, got_port) == (host, port)
+    assert url.endswith(f":{port}{grpc_path()}") and urlsplit(url).hostname == host
+    minor = tuple(int(n) for n in version("rerun-sdk").split(".")[:2])
+    assert grpc_path() == ("/relay" if minor >= (0, 47) else "/proxy")

@@ -320,7 +320,7 @@ def test_unequal_arms_each_with_its_own_controller_model_still_agree():
     )
 
 
-def _everything(duration: float, continuous: bool) -> mc.RobotScenario:
+def _everything(duration: float, continuous: bool, friction: bool = True) -> mc.RobotScenario:
     fields = {
         "sensing.measure": "link_angle",
         "observer.roots": [-8.0, -10.0, -12.0, -14.0],
@@ -329,7 +329,7 @@ def _everything(duration: float, continuous: bool) -> mc.RobotScenario:
         "network.delay_s": 0.002 if continuous else 0.004,
         "network.loss": 0.05,
         "plant.damping": 0.01,
-        "plant.frictionloss": 0.01,
+        "plant.frictionloss": 0.01 if friction else 0.0,
         "plant.armature": 0.01,
         "plant.torque_saturation": 300.0,
         "plant.mismatch": 0.05,
@@ -352,21 +352,25 @@ EQUIVALENCE_CASES = {  # each effect alone, then the combinations where the cont
     "network-delay": {"network.delay_s": 0.003},  # joint sensing
     "network-loss": {"network.loss": 0.2},
     "sampled-network": {"controller.rate_hz": 500.0, "network.delay_s": 0.004, "network.loss": 0.2},
-    "plant": {"plant.damping": 0.05, "plant.frictionloss": 0.05, "plant.armature": 0.05, "plant.mismatch": 0.05},
+    "plant": {"plant.damping": 0.05, "plant.armature": 0.05, "plant.mismatch": 0.05},  # dry friction: below
     "saturation": {"plant.torque_saturation": 300.0},
 }
+FRICTION = {"plant.frictionloss": 0.05}  # MuJoCo's constraint solver in the loop: its own tolerance, not rounding
 
 
-def _equivalence_case(name: str, duration: float) -> mc.RobotScenario:
+def _equivalence_case(name: str, duration: float, friction: bool = False) -> mc.RobotScenario:
     if name in ("everything-every-stage", "everything-sampled"):
-        return _everything(duration, name == "everything-every-stage")
-    return mc.load("example1", duration=duration, fields=EQUIVALENCE_CASES[name])
+        return _everything(duration, name == "everything-every-stage", friction)
+    return mc.load("example1", duration=duration, fields={**EQUIVALENCE_CASES[name], **(FRICTION if friction else {})})
 
 
 @needs_native
 @pytest.mark.parametrize("case", [*EQUIVALENCE_CASES, "everything-every-stage", "everything-sampled"])
 def test_both_controllers_give_the_same_run(case):
     """The same plan and draws through the Python and the C controller: the same run to rounding.
+
+    Without dry friction (``plant.frictionloss``, tested below): there MuJoCo's constraint solver,
+    which stops at its tolerance, turns a rounding difference into a larger one.
 
     Bound: one evaluation's rounding of the same sums of products in another order, ``32 eps``
     of the largest value (a few eps per operation over the ~16 of each term, as in
@@ -388,6 +392,78 @@ def test_both_controllers_give_the_same_run(case):
     for key in ("messages_sent", "messages_lost"):
         assert fast.extra[key] == slow.extra[key]
     assert fast.extra["peak_torque"] == pytest.approx(slow.extra["peak_torque"], rel=1e-12)
+
+
+def _solver_acceleration_error(world: ArmsWorld) -> float:
+    """How far MuJoCo's constraint solver may leave a step's joint accelerations from the exact
+    constrained ones [rad/s^2], from the model's own solver options.
+
+    The solver (Newton or CG) stops once the scaled norm of its cost's gradient, ``|grad| /
+    (meaninertia * max(1, nv))``, falls below ``opt.tolerance`` (engine_solver.c; or when a step
+    improves the scaled cost by less than that). The cost's Hessian is at least the mass matrix M,
+    so the acceleration it returns is within ``|grad| / lambda_min(M)`` of the exact one.
+    """
+    m, d = world.model, mujoco.MjData(world.model)
+    mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    return float(m.opt.tolerance * m.stat.meaninertia * max(1, m.nv) / np.linalg.eigvalsh(M)[0])
+
+
+def _protocol_torque(sc: mc.RobotScenario, tr, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, tau)`` of the continuous ideal-network protocol from ``(T, N, 4)`` joints (the nominal arm)."""
+    p, L = sc.arm_params, sc.schedule.laplacians()
+    cols = np.moveaxis(joints, -1, 0)
+    x = state_from_joints(*cols, p)
+    u = np.stack([state_feedback(x[k], L[tr.graph_index[k]], sc.gains.K1, sc.gains.K2) for k in range(len(x))])
+    return u, linearising_torque(*cols, u, p)
+
+
+@needs_native
+def test_both_controllers_give_the_same_run_with_dry_friction_to_the_solver_tolerance():
+    """Dry friction (``plant.frictionloss``) with damping, armature and mismatch: the two
+    controllers' runs agree to what MuJoCo's friction constraint solver promises, no closer.
+
+    Both controllers' torques differ by rounding (the 32-eps test above); the solver then stops each
+    step within ``da`` (:func:`_solver_acceleration_error`, about 2e-7 rad/s^2 here) of the exact
+    accelerations, on each side, so from one and the same start the runs' velocities may drift
+    apart by up to ``2 da`` per unit of time and the angles by ``2 da t^2 / 2``: ``2 da T`` and
+    ``da T^2`` over the run's T = 0.35 s, which is short against the closed loop's time constants
+    (its poles at -1), so the feedback does not build the difference up. Torques and inputs are
+    the protocol's functions of the joints: bounded by that difference through the protocol's
+    derivative (central differences on the Python run's joints), plus 32 eps of rounding. Seen:
+    4e-11 rad/s against 1.5e-7 allowed, and 2e-9 N m of torque (MuJoCo 4.2)."""
+    sc = _equivalence_case("plant", 0.35, friction=True)
+    assert sc.plant.frictionloss > 0 and sc.controller.rate_hz == 0 and sc.network.delay_s == 0
+    world = ArmsWorld.for_scenario(sc)
+    fast, wf = simulate_mujoco(sc, controller="native", world=world)
+    slow, ws = simulate_mujoco(sc, controller="python", world=world)
+    assert fast.extra["controller"] == "native" and slow.extra["controller"] == "python"
+    assert fast.status == slow.status == "completed" and wf == ws
+    np.testing.assert_array_equal(fast.graph_index, slow.graph_index)
+    da, T = _solver_acceleration_error(world), slow.times[-1]
+    dq = np.array([da * T**2, 2 * da * T, da * T**2, 2 * da * T])  # (q1, dq1, q2, dq2)
+    diff = np.abs(fast.joints - slow.joints)
+    assert np.all(diff <= dq), (diff.max(axis=(0, 1)), dq)
+    assert diff.max() > 0  # the solver's tolerance shows: else this case would belong to the 32-eps test
+    # The protocol on the Python run's joints reproduces its inputs and torques (same evaluation).
+    u0, tau0 = _protocol_torque(sc, slow, slow.joints)
+    np.testing.assert_allclose(slow.inputs, u0, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(slow.torques, tau0, rtol=1e-12, atol=1e-9)
+    du, dtau = np.zeros_like(u0), np.zeros_like(tau0)  # |d(u, tau)/d joint| * the joint's bound, summed
+    for arm in range(sc.n_agents):
+        for c in range(4):
+            h = 1e-6 * max(1.0, np.abs(slow.joints[:, arm, c]).max())
+            up, down = slow.joints.copy(), slow.joints.copy()
+            up[:, arm, c] += h
+            down[:, arm, c] -= h
+            (u_up, tau_up), (u_down, tau_down) = _protocol_torque(sc, slow, up), _protocol_torque(sc, slow, down)
+            du += np.abs(u_up - u_down) / (2 * h) * dq[c]
+            dtau += np.abs(tau_up - tau_down) / (2 * h) * dq[c]
+    for name, allowed in (("inputs", du), ("torques", dtau)):
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert np.all(np.abs(a - b) <= allowed + 32 * EPS * np.abs(b).max()), name
+    assert fast.extra["messages_sent"] == slow.extra["messages_sent"]
 
 
 def test_reference_engine_refuses_effects_with_the_field_named():
