@@ -12,8 +12,9 @@ Compilation happens at first use, never at import, into a cache directory
 (``$MJCONSENSUS_CACHE``, else ``$XDG_CACHE_HOME/mjconsensus``, else ``~/.cache/mjconsensus``),
 in a file named by a hash of the source, the MuJoCo version and the compile command, beside
 a ``.sha256`` file with the library's own digest: a cached library whose digest does not match
-(a damaged or truncated file), or that does not load, is compiled again. Two processes may
-compile at once: each writes its own temporary file and renames it into place.
+(a damaged or truncated file), or that does not load, is compiled again. Processes that need
+it at once (test workers, a parallel sweep) build it once: one compiles, holding a lock on
+the directory, into a temporary file that it renames into place; the others wait and take it.
 If anything fails (no compiler, no headers), :func:`load_library` raises
 :class:`NativeUnavailable` saying why, and callers fall back to the Python controller.
 """
@@ -183,6 +184,25 @@ def _build(*, rebuild: bool = False) -> Path:
         return final
     try:
         root.mkdir(parents=True, exist_ok=True)
+        lock = os.open(root, os.O_RDONLY)  # the directory itself is the lock: no file of its own
+    except OSError as e:
+        raise NativeUnavailable(f"cannot write to the cache directory {root} (set MJCONSENSUS_CACHE): {e}") from None
+    try:
+        # One build at a time (test workers, parallel sweeps): the others wait and take its library,
+        # and a library and its digest file are always written by the same build.
+        import fcntl  # Linux and macOS (checked above)
+
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not rebuild and _intact(final, stamp):
+            return final
+        return _compile(compiler, pkg, lib, root, final, stamp)
+    finally:
+        os.close(lock)  # and the lock with it
+
+
+def _compile(compiler: list[str], pkg: Path, lib: Path, root: Path, final: Path, stamp: Path) -> Path:
+    """Compile into a temporary file, then its digest and the library into place (under the build lock)."""
+    try:
         fd, tmp = tempfile.mkstemp(prefix=final.stem + ".", suffix=".tmp.so", dir=root)
     except OSError as e:
         raise NativeUnavailable(f"cannot write to the cache directory {root} (set MJCONSENSUS_CACHE): {e}") from None

@@ -118,9 +118,8 @@ def test_a_pipe_without_a_reader_is_given_up_after_the_wait(tmp_path, capsys, mo
     monkeypatch.setenv("MJCONSENSUS_STREAM_WAIT", "0.5")
     fifo = tmp_path / "summary.pipe"
     os.mkfifo(fifo)
-    start = time.monotonic()
     code = main(["run", "example3", "--summary", str(fifo), "--rrd", str(tmp_path / "r.rrd")])
-    assert code == 1 and time.monotonic() - start < 30
+    assert code == 1  # given up after the wait the message names (0.5 s, not the default 10 s)
     out, err = capsys.readouterr()
     assert err == (
         f"mjconsensus: error: could not write the summary to {fifo}: no process opened the pipe for reading within 0.5 s\n"

@@ -33,7 +33,7 @@ from mjconsensus.scenarios.types import Scenario
 from mjconsensus.theory.schedules import n_steps
 
 BUDGET = 128 * 2**20  # bytes the loader may plan for dense graphs in these tests
-SECONDS = 10.0  # a load of a file this small takes milliseconds; seconds mean a loop without end
+SECONDS = 10.0  # CPU seconds: a load of a file this small takes milliseconds; seconds mean a loop without end
 
 _EXPLICIT = CHAIN.replace('kind = "periodic"\ndwell = 0.05', 'kind = "explicit"\nswitches = [[0, 1], [0.05, 2]]')
 _RANDOM = CHAIN.replace(
@@ -130,7 +130,7 @@ def scenario_path(tmp_path_factory):
 def test_any_file_loads_or_is_refused_in_one_line(data, allow_unproven, scenario_path, monkeypatch_module):
     scenario_path.write_bytes(data)
     tracemalloc.start()
-    start = time.perf_counter()
+    start = time.process_time()  # CPU time: a busy machine does not stretch it as it does wall time
     try:
         sc = loader.load_file(scenario_path, allow_unproven=allow_unproven)
     except ScenarioError as e:
@@ -141,7 +141,7 @@ def test_any_file_loads_or_is_refused_in_one_line(data, allow_unproven, scenario
         assert n_steps(sc.duration, 1 if sc.kind == "discrete" else sc.dt) >= 1
         assert allow_unproven or not sc.unproven
     finally:
-        elapsed = time.perf_counter() - start
+        elapsed = time.process_time() - start
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
     assert elapsed < SECONDS
