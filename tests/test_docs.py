@@ -31,7 +31,9 @@ def test_the_readme_is_a_front_page():
     assert "pip install . && mjconsensus run example1" in text
     assert "pip install '.[test]' && python -m pytest -q" in text
     ci = (ROOT / ".ci" / "run").read_text()
-    assert "pip install --quiet '.[test]'" in ci and ci.rstrip().endswith("python -m pytest -q")
+    assert (
+        "pip install --quiet '.[test]'" in ci and 'python -m pytest -q "$@"' in ci and "\nrun_suite || newest=$?" in ci
+    )
 
 
 @pytest.mark.parametrize("page", [README, *sorted(DOCS.rglob("*.md"))], ids=lambda p: str(p.relative_to(ROOT)))
@@ -66,6 +68,7 @@ def test_the_mkdocs_nav_has_every_page():
 
 
 @pytest.mark.parametrize("page", [README, DOCS / "python-api.md", DOCS / "scenario-files.md"], ids=lambda p: p.name)
+@pytest.mark.slow
 def test_the_python_examples_run_as_written(page, tmp_path, monkeypatch):
     """Each ```python block, in order, in a fresh folder (the scenario-files page loads a file
     called my_arms.toml: there it is that page's complete example)."""

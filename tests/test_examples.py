@@ -56,6 +56,7 @@ def test_every_example_runs_on_the_command_line(path, tmp_path, monkeypatch, cap
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
+@pytest.mark.slow
 def test_every_example_agrees_by_its_own_duration(path):
     """What each file promises: Theorem 1, 2 or 3 applies, so the agents agree (exact reference).
 
@@ -106,6 +107,7 @@ def test_every_script_is_exercised():
 
 
 @pytest.mark.parametrize("name", sorted(SCRIPT_ARGS))
+@pytest.mark.slow
 def test_every_script_runs(name, tmp_path):
     done = _script(str(SCRIPTS / name), *SCRIPT_ARGS[name], cwd=tmp_path)
     assert done.returncode == 0, done.stderr
@@ -162,6 +164,7 @@ def test_every_scripts_help_has_its_whole_first_paragraph(tmp_path):
         assert re.search(r"[.:)]$", " ".join(doc.split("\n\n")[0].split())), name  # the paragraph ends a sentence
 
 
+@pytest.mark.slow
 def test_compare_reference_says_when_the_observer_run_did_not_agree(tmp_path):
     """In 2 s the output-feedback arms are still far apart: no 'consensus link angle' is printed."""
     done = _script(str(SCRIPTS / "compare_reference.py"), "--observer", "--duration", "2", cwd=tmp_path)

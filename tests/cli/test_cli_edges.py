@@ -95,6 +95,7 @@ def test_a_socket_is_refused_before_the_run(tmp_path, capsys, no_run):
     assert_one_line_error(capsys, code, f"summary path {path} is a socket")
 
 
+@pytest.mark.slow
 def test_a_pipe_is_written_as_a_stream(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("MJCONSENSUS_STREAM_WAIT", "5")
     fifo = tmp_path / "summary.pipe"
@@ -168,6 +169,7 @@ def test_the_accepted_mujoco_gl_values_are_what_dm_control_and_mujoco_accept():
     assert set(gl.GL_CHOICES) | {""} == dm  # dm_control compares exactly; mujoco lower-cases, a superset on Linux
 
 
+@pytest.mark.slow
 def test_a_corrupt_cached_controller_is_rebuilt(tmp_path, monkeypatch):
     from mjconsensus.simulation import native
 

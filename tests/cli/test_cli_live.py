@@ -29,6 +29,9 @@ from mjconsensus.cli import main
 from mjconsensus.outputs.live import _free_port, _settle, local_grpc_server, rerun_binary
 from mjconsensus.outputs.viewer import grpc_path
 
+# One xdist worker for the whole module: the served process is one: its tests run in order on one worker.
+pytestmark = pytest.mark.xdist_group("served_web_viewer")
+
 RUN = [sys.executable, "-m", "mjconsensus", "run", "example1", "--duration", "3", "--no-progress"]
 
 
@@ -36,6 +39,7 @@ def _run(args, **kw) -> subprocess.CompletedProcess:
     return subprocess.run(RUN + args, capture_output=True, text=True, timeout=300, **kw)
 
 
+@pytest.mark.slow
 def test_connect_streams_the_run_to_a_running_server(tmp_path):
     saved, rrd, summary = tmp_path / "server.rrd", tmp_path / "run.rrd", tmp_path / "s.json"
     with local_grpc_server(save=saved) as url:
@@ -131,6 +135,7 @@ def test_spawn_without_a_display_and_a_busy_web_port_are_one_line_errors(monkeyp
     assert_one_line_error(capsys, code, "--grpc-bind 'localhost:1': expected an IP address")
 
 
+@pytest.mark.slow
 def test_spawn_finds_the_viewer_without_path_and_a_failed_viewer_is_one_line(tmp_path):
     """The command called by its path with a PATH that lacks its environment (as pipx users run
     it) still finds rerun's real viewer; on a display with no X server the viewer exits, and the
@@ -153,6 +158,7 @@ def test_spawn_finds_the_viewer_without_path_and_a_failed_viewer_is_one_line(tmp
     assert len(p.stderr.splitlines()) == 1 and f"display {display}" in p.stderr and "X server" in p.stderr
 
 
+@pytest.mark.slow
 def test_spawn_starts_a_viewer_and_streams_into_it(tmp_path):
     """The viewer (``RERUN_CLI_PATH``, rerun's own override) is, here, a script that starts the
     real binary as a gRPC server (no window: there is no screen) on the port the viewer would
@@ -229,6 +235,7 @@ def served(tmp_path_factory):
             proc.wait()
 
 
+@pytest.mark.slow
 def test_serve_web_prints_the_url_and_serves_the_page_after_the_run(served):
     proc, url, rrd, grpc = served
     assert url.startswith("http://localhost:") and "?url=rerun+http://localhost:" in url and url.endswith(grpc_path())
@@ -253,6 +260,7 @@ def _listen_addresses(port: int) -> set[str]:
     return found
 
 
+@pytest.mark.slow
 def test_the_web_viewer_shows_the_recording_in_a_real_browser(served, tmp_path):
     """Headless Chromium loads the served page; the screenshot shows the recording's plots.
 
@@ -283,6 +291,7 @@ def test_the_web_viewer_shows_the_recording_in_a_real_browser(served, tmp_path):
     assert counts.min() > 1000, f"the arms' colours in the screenshot ({shot}): {counts.tolist()}"
 
 
+@pytest.mark.slow
 def test_ctrl_c_ends_the_serving_and_the_recording_is_complete(served):
     proc, _, rrd, _ = served
     proc.send_signal(signal.SIGINT)

@@ -22,6 +22,7 @@ def arms_file(tmp_path, monkeypatch):
     return tmp_path
 
 
+@pytest.mark.slow
 def test_a_file_with_a_video_runs_on_the_reference_engine_without_it(arms_file, capsys):
     assert_one_line_error(capsys, main(["run", "arms.toml", "--engine", "reference"]), "--no-video")
     assert not (arms_file / "out").exists()  # refused before anything was written
@@ -43,6 +44,7 @@ def test_a_summary_only_run_leaves_the_files_figure_alone(arms_file, capsys):
 
 
 @pytest.mark.parametrize("key", ["summary", "plot", "rrd"])
+@pytest.mark.slow
 def test_one_output_switched_off(arms_file, key):
     assert main(["run", "arms.toml", "--engine", "reference", "--no-video", f"--no-{key}"]) == 0
     names = {"summary": "s.json", "plot": "fig.png", "rrd": "rec.rrd"}

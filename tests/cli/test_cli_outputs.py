@@ -6,11 +6,13 @@ import json
 
 import imageio.v3 as iio
 import numpy as np
+import pytest
 from rrd_reader import Recording
 
 from mjconsensus.cli import main
 
 
+@pytest.mark.slow
 def test_run_example1_defaults_to_mujoco_with_all_outputs(tmp_path, capsys):
     out = tmp_path / "out"
     code = main(

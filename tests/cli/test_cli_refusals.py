@@ -199,6 +199,7 @@ def test_a_symbolic_link_loop_is_one_line(tmp_path, capsys, no_run):
 
 
 @pytest.mark.parametrize("name", ["p.pdf", "p.svg", "P.PNG"])
+@pytest.mark.slow
 def test_plot_is_written_in_the_format_its_extension_names(name, tmp_path, capsys):
     path = tmp_path / name
     assert main(["run", "example3", "--plot", str(path)]) == 0
@@ -231,6 +232,7 @@ def test_video_fps_must_be_positive_and_at_most_the_sample_rate(argv, needle, tm
     assert not (tmp_path / "v.mp4").exists()
 
 
+@pytest.mark.slow
 def test_video_fps_equal_to_the_sample_rate_is_allowed(tmp_path, capsys):
     imageio = pytest.importorskip("imageio.v3")
     video = tmp_path / "v.mp4"
@@ -260,6 +262,7 @@ def test_a_video_fps_above_the_sample_rate_is_named_before_the_memory_it_would_n
     assert_one_line_error(capsys, code, "--video-fps 1001 is above the sample rate")
 
 
+@pytest.mark.slow
 def test_devices_and_pipes_are_outputs_as_they_are(tmp_path, capsys):
     """/dev/null twice is no collision; a FIFO is not probed (no reader yet is not an error)."""
     fifo = tmp_path / "fifo"

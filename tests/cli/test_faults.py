@@ -129,6 +129,7 @@ EXAMPLE3_MOMENTS = {
 
 
 @pytest.mark.parametrize("moment", list(EXAMPLE3_MOMENTS))
+@pytest.mark.slow
 def test_a_signal_at_any_moment_keeps_what_was_finished(moment, tmp_path):
     faults, status = EXAMPLE3_MOMENTS[moment]
     kinds = ("summary", "rrd", "plot") if "figure" in moment else ("summary", "rrd")
@@ -156,6 +157,7 @@ def test_a_signal_at_any_moment_keeps_what_was_finished(moment, tmp_path):
         assert written == {"summary"}
 
 
+@pytest.mark.slow
 def test_mujoco_signals_while_assembling_and_inside_ffmpeg(tmp_path):
     """MuJoCo with every output. INT as the results are assembled: the run is complete, and the
     video's rendering stops after its first frame (the MP4 is written with that frame). INT
@@ -177,6 +179,7 @@ def test_mujoco_signals_while_assembling_and_inside_ffmpeg(tmp_path):
     assert iio.imread(dest["video"]).shape[0] == 1
 
 
+@pytest.mark.slow
 def test_sigterm_from_outside_while_stepping_keeps_every_output(tmp_path):
     """A plain `mjconsensus run`, stopped by `kill` (as `timeout` does) while it steps a long run."""
     out, dest, options = _prepare(tmp_path, ("summary", "rrd"))
@@ -208,6 +211,7 @@ def _wait_until_cpu(proc, cpu_s: float, timeout_s: float = 60.0) -> None:
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_sigkill_before_writing_leaves_no_folders(tmp_path):
     """The checks before the run make no folders, so a run killed outright leaves nothing behind."""
     target = tmp_path / "new" / "deeper" / "s.json"
@@ -227,6 +231,7 @@ def _limit_file_size(limit: int):
     return preexec
 
 
+@pytest.mark.slow
 def test_a_file_size_limit_fails_each_large_output_alone(tmp_path):
     """``ulimit -f``: writes beyond 4 KiB fail with EFBIG (real, from the kernel; ffmpeg's too).
 
@@ -263,6 +268,7 @@ def _fail_part_way(code: int):
 
 
 @pytest.mark.parametrize("code", [errno.ENOSPC, errno.EIO])
+@pytest.mark.slow
 def test_a_write_failing_part_way_leaves_the_old_file(code, tmp_path, capsys, monkeypatch):
     out, dest, options = _prepare(tmp_path, ("summary", "rrd", "plot"))
     monkeypatch.setattr(files, "_write_all", _fail_part_way(code))  # the summary and the recording
@@ -330,6 +336,7 @@ def test_out_of_memory_after_stepping_keeps_the_summary(tmp_path, capsys, monkey
     assert np.isfinite(s["spread_q_link"])
 
 
+@pytest.mark.slow
 def test_compare_fails_each_output_alone(tmp_path):
     """``mjconsensus compare``: a file size limit stops the figure but not the JSON, and
     ``/dev/full`` the JSON but not the figure; one line each, exit status 1, the old file stays."""

@@ -35,6 +35,7 @@ def _summary_written(tmp_path: Path) -> None:
     assert json.loads((tmp_path / "s.json").read_text())["status"] == "completed"
 
 
+@pytest.mark.slow
 def test_stdout_on_a_full_device(tmp_path):
     with open("/dev/full", "w") as full:
         res = _command(tmp_path, stdout=full, stderr=subprocess.PIPE, text=True)
@@ -46,6 +47,7 @@ def test_stdout_on_a_full_device(tmp_path):
     _summary_written(tmp_path)
 
 
+@pytest.mark.slow
 def test_stdout_a_pipe_whose_reader_has_gone(tmp_path):
     read, write = os.pipe()
     os.close(read)  # as `mjconsensus run ... | head -1` once head has exited
@@ -58,6 +60,7 @@ def test_stdout_a_pipe_whose_reader_has_gone(tmp_path):
     _summary_written(tmp_path)
 
 
+@pytest.mark.slow
 def test_stdout_closed_and_no_output_file_takes_its_place(tmp_path):
     """With descriptor 1 closed, the next file opened would get it; ffmpeg (which inherits it)
     or a print would then write into an output. It is held on /dev/null instead."""
@@ -73,6 +76,7 @@ def test_stdout_closed_and_no_output_file_takes_its_place(tmp_path):
     assert (tmp_path / "p.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_stderr_on_a_full_device_still_gives_the_status(tmp_path):
     """A failed output is reported on stderr; if stderr cannot take it, the exit status still says so."""
     with open("/dev/full", "w") as full:
@@ -82,6 +86,7 @@ def test_stderr_on_a_full_device_still_gives_the_status(tmp_path):
     _summary_written(tmp_path)
 
 
+@pytest.mark.slow
 def test_both_streams_closed(tmp_path):
     def close_both():
         os.close(1)
@@ -92,6 +97,7 @@ def test_both_streams_closed(tmp_path):
     _summary_written(tmp_path)
 
 
+@pytest.mark.slow
 def test_an_output_to_stdout_comes_in_order(tmp_path):
     """``--summary /dev/stdout``: the JSON is written as a stream, after the printed lines."""
     res = _python(
@@ -127,6 +133,7 @@ def test_a_wrapped_stream_closed_later_leaves_the_descriptors_alone(tmp_path):
     assert (tmp_path / "out.txt").read_text() == f"{tmp_path / 'out.txt'}\n"
 
 
+@pytest.mark.slow
 def test_pytest_summary_survives_the_command_run_in_process(tmp_path):
     """Under pytest's capsys the command wraps the capture. A kept traceback holds the wrapper
     past the test; when it is collected after the capture was closed (here just before pytest's
@@ -195,6 +202,7 @@ def test_a_stop_signal_while_the_command_loads_is_one_line(tmp_path, name, statu
 
 
 @pytest.mark.parametrize(("name", "status"), [("SIGTERM", 143), ("SIGHUP", 129)])
+@pytest.mark.slow
 def test_a_stop_signal_between_loading_and_the_commands_handlers_is_one_line(tmp_path, name, status):
     """The same signal once the command runs but before its own handlers: as ``sweep`` imports
     its modules (pyarrow and the sweep's code, about 0.1 s): one line and 128 + the number (it

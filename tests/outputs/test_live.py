@@ -66,6 +66,7 @@ def _stream(sc, url, rrd, *, on_chunk=None, lives=None):
     return tr, live, calls
 
 
+@pytest.mark.slow
 def test_a_streamed_run_arrives_complete_and_as_it_goes(plain, tmp_path, capfd):
     sc, tr_plain, plain_rrd = plain
     saved, rrd = tmp_path / "server.rrd", tmp_path / "tee.rrd"

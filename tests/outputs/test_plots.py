@@ -22,6 +22,7 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
         (lambda: example3(duration=30), 1),
     ],
 )
+@pytest.mark.slow
 def test_png_written(tmp_path, make, panels):
     sc = make()
     tr = simulate(sc)
@@ -35,6 +36,7 @@ def test_png_written(tmp_path, make, panels):
     assert img[..., :3].std() > 10, "blank figure"
 
 
+@pytest.mark.slow
 def test_status_in_title(tmp_path):
     sc = example1(duration=0.5)
     tr = simulate(sc).truncated(100, status="diverged", message="diverged at t = 0.099 s")
@@ -62,6 +64,7 @@ def test_title_says_the_status_and_the_seed():
     assert "seed" not in _title(sc, simulate(sc), None)
 
 
+@pytest.mark.slow
 def test_pdf_and_svg_by_extension_and_others_refused(tmp_path):
     sc = example3(duration=10)
     tr = simulate(sc)
@@ -76,6 +79,7 @@ def _legend_texts(fig):
     return [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
 
 
+@pytest.mark.slow
 def test_only_example2_is_labelled_aircraft_and_altitude():
     from dataclasses import replace
 
@@ -122,6 +126,7 @@ def test_last_panel_is_the_spread_on_a_log_scale_with_units(make, units):
     assert fig.axes[-1].get_xlabel() in ("time $t$ [s]", "step $k$")
 
 
+@pytest.mark.slow
 def test_many_agents_draw_without_a_per_agent_legend_and_without_layout_warnings(tmp_path):
     import warnings
 

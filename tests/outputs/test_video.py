@@ -99,6 +99,7 @@ def test_osmesa_renders_the_same_scene(frames, tmp_path):
     assert differ.mean() < 0.05
 
 
+@pytest.mark.slow
 def test_frames_show_the_motion(frames):
     assert frames.shape == (8, 120, 160, 3) and frames.dtype == np.uint8
     diffs = [np.abs(frames[k + 1].astype(int) - frames[k]).sum() for k in range(len(frames) - 1)]
@@ -107,6 +108,7 @@ def test_frames_show_the_motion(frames):
 
 
 @pytest.mark.parametrize("codec", ["libx264", "libsvtav1"])
+@pytest.mark.slow
 def test_mp4_reads_back(frames, tmp_path, codec):
     path = video.write_mp4(tmp_path / f"pendulum_{codec}.mp4", frames, fps=10, codec=codec)
     assert path.stat().st_size > 0
@@ -166,6 +168,7 @@ def _near(img: np.ndarray, rgb, tol: float = 40.0) -> int:
     return int((np.linalg.norm(img.astype(float) - np.array(rgb, float), axis=-1) < tol).sum())
 
 
+@pytest.mark.slow
 def test_video_draws_the_active_graph_and_the_overlay(arms_run):
     """The arrows of G1 (senders arm 1 and arm 3) are drawn into the scene in their senders'
     colours; the overlay is text on a dark box in the bottom-left corner, and only there."""

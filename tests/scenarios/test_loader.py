@@ -815,6 +815,7 @@ def toml_for_graph(n: int, edges) -> str:
 
 @FAST
 @given(edge_lists())
+@pytest.mark.slow
 def test_roots_agree_with_brute_force_reachability(g):
     n, edges = g
     graph = Digraph.from_edges(n, edges)
@@ -852,6 +853,7 @@ def rooted_graph_sets(draw):
 
 @FAST
 @given(rooted_graph_sets(), st.integers(0, 10**6), st.integers(1, 5), st.integers(0, 5))
+@pytest.mark.slow
 def test_random_schedules_respect_min_dwell_and_are_ujqsc(graphs, seed, lo_q, extra_q):
     dt = 0.01
     lo, hi = lo_q * dt, (lo_q + extra_q) * dt
@@ -892,6 +894,7 @@ def test_periodic_index_at_is_floor_t_over_dwell_mod_p(p, dwell, k, frac, data):
 
 @FAST
 @given(rooted_graph_sets(), st.integers(1, 5), st.booleans())
+@pytest.mark.slow
 def test_loaded_periodic_schedules_round_trip(graphs, dwell_steps, observer):
     n = graphs[0].n
     text = [
@@ -958,6 +961,7 @@ def test_random_schedule_and_random_robot_state_load(tmp_path):
     assert_scenarios_equal(config.loads(config.dumps(sc)), sc, skip=set())
 
 
+@pytest.mark.slow
 def test_the_documented_complete_example_loads_and_runs(tmp_path, monkeypatch, capsys):
     root = Path(__file__).resolve().parents[2]
     text = (root / "docs" / "scenario-files.md").read_text()
@@ -1009,6 +1013,7 @@ def _paths(node, prefix=()):
     toml_values,
     st.booleans(),
 )
+@pytest.mark.slow
 def test_any_corrupted_field_is_a_scenario_error_never_a_crash(base, data, value, delete):
     import tomllib
 

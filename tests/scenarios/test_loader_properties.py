@@ -127,6 +127,7 @@ def scenario_path(tmp_path_factory):
 
 @settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=encoded_files(), allow_unproven=st.booleans())
+@pytest.mark.slow
 def test_any_file_loads_or_is_refused_in_one_line(data, allow_unproven, scenario_path, monkeypatch_module):
     scenario_path.write_bytes(data)
     tracemalloc.start()

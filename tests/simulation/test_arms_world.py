@@ -73,6 +73,7 @@ def _random_params(rng) -> RobotParams:
 
 
 @pytest.mark.parametrize("n", [1, 5, 40])  # 40 > 32: two groups of arms
+@pytest.mark.slow
 def test_fast_world_is_the_pymjcf_world(n):
     p = RobotParams(mass=1.3, gravity=9.7, rotor_inertia=2.1, link_inertia=1.4, com_length=0.7, stiffness=3.3)
     slow = pymjcf_model(p, n, dt=2e-3, integrator="Euler")
@@ -89,6 +90,7 @@ def test_fast_world_is_the_pymjcf_world_with_observers_a_plant_and_unequal_arms(
     assert _differences(build_spec(arms, 4, **kw).compile(), pymjcf_model(arms, 4, **kw)) == []
 
 
+@pytest.mark.slow
 def test_fast_world_runs_the_pymjcf_trajectory():
     sc = example1(duration=1.0)
     slow_world = ArmsWorld.from_model(pymjcf_model(sc.params, 5), 5)
@@ -109,6 +111,7 @@ def test_a_rewritten_world_is_the_freshly_built_one():
         assert _differences(world.model, fresh.model, skip_stats=DRAWING_STATS) == []
 
 
+@pytest.mark.slow
 def test_a_rewritten_world_is_the_fresh_one_with_unequal_arms_and_a_plant():
     rng = np.random.default_rng(5)
     world = ArmsWorld.create(RobotParams(), 4, observer=True)
@@ -138,6 +141,7 @@ def test_a_world_of_another_size_is_refused():
         simulate_mujoco(example1(duration=0.01), world=world)
 
 
+@pytest.mark.slow
 def test_a_world_bound_from_a_model_must_hold_the_scenarios_arms_and_plant():
     """A from_model world is never rewritten: a scenario whose arms or [plant] it does not hold is refused."""
     import mjconsensus as mc

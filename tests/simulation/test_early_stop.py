@@ -32,6 +32,7 @@ def _robot_file(tmp_path: Path, **agent_overrides) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_diverged_run_writes_summary_and_recording(tmp_path, capsys):
     # A torque limit far below what the protocol asks for stops the run at once.
     scenario = _robot_file(tmp_path, torque_limit=5.0)
@@ -87,6 +88,7 @@ def _wait_until_simulating(proc, *, cpu_s: float = 3.0, timeout_s: float = 60.0)
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_ctrl_c_writes_summary_and_readable_recording(tmp_path):
     summary, rrd = tmp_path / "s.json", tmp_path / "r.rrd"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -167,6 +169,7 @@ def test_both_engines_stop_at_the_torque_limit():
 
 
 @pytest.mark.parametrize("controller", ["python", "native"])
+@pytest.mark.slow
 def test_a_torque_limit_stop_reports_the_torque_applied_and_the_one_asked_for(controller):
     """peak_torque: applied in the steps kept (the stopping step is not one); peak_torque_requested: asked for."""
     import mjconsensus as mc
@@ -181,6 +184,7 @@ def test_a_torque_limit_stop_reports_the_torque_applied_and_the_one_asked_for(co
     assert s["peak_torque_requested"] == pytest.approx(asked, rel=1e-3)  # the message prints 4 digits
 
 
+@pytest.mark.slow
 def test_ctrl_c_while_rendering_keeps_the_frames_so_far_and_the_other_outputs(tmp_path, capsys, monkeypatch):
     import imageio.v3 as iio
     import mujoco
@@ -255,6 +259,7 @@ def test_reference_blow_up_is_a_divergence_not_a_result(tmp_path, capsys):
     assert np.all(np.isfinite(s["final_state"]))
 
 
+@pytest.mark.slow
 def test_both_engines_call_an_unstable_gain_a_divergence(tmp_path):
     """a = (1, -3, 3) is not Hurwitz: MuJoCo stops on BADCTRL; the reference at the same bound, 1e10."""
     from dataclasses import replace

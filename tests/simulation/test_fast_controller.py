@@ -184,6 +184,7 @@ def test_random_graphs_are_jointly_rooted_but_not_each():
     assert check_ujqsc(sc.schedule, horizon=2.0).ujqsc
 
 
+@pytest.mark.slow
 def test_bench_runs_with_tiny_settings_and_reports_ratios(tmp_path, capsys):
     path = tmp_path / "bench.json"
     code = cli_main(

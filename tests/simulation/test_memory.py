@@ -54,6 +54,7 @@ def _peak_allocation(fn) -> int:
         "observers-ref",
     ],
 )
+@pytest.mark.slow
 def test_estimate_is_within_a_factor_of_the_real_allocation(make, engine):
     sc = make()
     runner.run(sc, engine=engine, duration=sc.dt if sc.kind != "discrete" else 1)  # imports, caches, compiled code

@@ -12,6 +12,9 @@ from mjconsensus.simulation.arms_world import ArmsWorld
 from mjconsensus.simulation.mujoco_engine import control_callback, simulate_mujoco
 from mjconsensus.theory.robot import RobotParams, static_rotor_angle
 
+# One xdist worker for the whole module: its module fixture (a full-length run) is computed once.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("example1_mujoco_runs")]
+
 
 @pytest.fixture(scope="module")
 def example1_runs():

@@ -21,6 +21,9 @@ from mjconsensus.simulation import reference
 from mjconsensus.simulation.mujoco_engine import simulate_mujoco
 from mjconsensus.simulation.trajectory import time_to_agreement
 
+# One xdist worker for the whole module: its module fixture (two long MuJoCo runs and the reference) is computed once.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("observer_reference")]
+
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "robots" / "output_feedback.toml"
 
 

@@ -303,6 +303,7 @@ def test_mismatch_changes_the_simulated_arms_only_and_is_seeded():
     assert np.abs(tr.joints[-1] - ideal.joints[-1]).max() > 1e-4
 
 
+@pytest.mark.slow
 def test_unequal_arms_each_with_its_own_controller_model_still_agree():
     """Each controller knows its own arm exactly, so each x_i obeys the chain: Theorem 1 still holds."""
     sc = mc.load(
@@ -366,6 +367,7 @@ def _equivalence_case(name: str, duration: float, friction: bool = False) -> mc.
 
 @needs_native
 @pytest.mark.parametrize("case", [*EQUIVALENCE_CASES, "everything-every-stage", "everything-sampled"])
+@pytest.mark.slow
 def test_both_controllers_give_the_same_run(case):
     """The same plan and draws through the Python and the C controller: the same run to rounding.
 
@@ -420,6 +422,7 @@ def _protocol_torque(sc: mc.RobotScenario, tr, joints: np.ndarray) -> tuple[np.n
 
 
 @needs_native
+@pytest.mark.slow
 def test_both_controllers_give_the_same_run_with_dry_friction_to_the_solver_tolerance():
     """Dry friction (``plant.frictionloss``) with damping, armature and mismatch: the two
     controllers' runs agree to what MuJoCo's friction constraint solver promises, no closer.

@@ -12,6 +12,9 @@ from mjconsensus.cli import main
 from mjconsensus.scenarios.examples import example1, example2
 from mjconsensus.studies.compare import compare_engines, format_comparison
 
+# One xdist worker for the whole module: its module fixture (the engine comparison) is computed once.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("engine_comparison")]
+
 
 @pytest.fixture(scope="module")
 def comparison():

@@ -46,6 +46,7 @@ def _written(out, schema, rows) -> None:
     rf.close(remove_parts=True)
 
 
+@pytest.mark.slow
 def test_a_killed_writer_keeps_every_added_row_and_resume_merges_them(sweep, tmp_path):
     out = tmp_path / "r.parquet"
     schema, rows = _rows(sweep)
@@ -143,6 +144,7 @@ def test_a_table_that_cannot_be_written_leaves_it_and_the_parts_as_they_were(swe
     assert read_results(out).to_pylist() == rows[:2]  # the table and the part not merged into it
 
 
+@pytest.mark.slow
 def test_a_finished_sweep_resumed_runs_nothing(sweep, tmp_path):
     out = tmp_path / "r.parquet"
     schema, rows = _rows(sweep)

@@ -34,6 +34,7 @@ def test_grid_times_draws_in_order_with_the_same_draws_at_every_point(tmp_path):
     assert sweep.cases[0].seeds == {"initial": draws[0], "schedule": None, "graphs": [5]}
 
 
+@pytest.mark.slow
 def test_draws_are_seeded_and_integers_include_both_ends(tmp_path):
     text = 'base = "arms.toml"\n[random]\ncount = 40\nseed = 3\n"initial.seed" = { integers = [0, 1] }\n'
     text += '"agent.mass" = { uniform = [0.5, 1.5] }\n"agent.gravity" = { loguniform = [1.0, 100.0] }\n'
@@ -47,6 +48,7 @@ def test_draws_are_seeded_and_integers_include_both_ends(tmp_path):
     assert [c.values for c in other.cases] != [c.values for c in a.cases]
 
 
+@pytest.mark.slow
 def test_case_ids_are_stable_distinct_and_change_with_the_version(tmp_path, monkeypatch):
     path = write_sweep(tmp_path, BOTH_ENGINES)
     ids = [c.case_id for c in load_sweep(path).cases]
@@ -189,6 +191,7 @@ SHIPPED = sorted((Path(__file__).resolve().parents[2] / "examples" / "sweeps").g
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+@pytest.mark.slow
 def test_shipped_sweeps_validate_and_their_first_and_last_cases_run(path):
     sweep = load_sweep(path)
     assert len(sweep.cases) >= 20 and sweep.axes

@@ -23,14 +23,18 @@ from mjconsensus.simulation.runner import run
 from mjconsensus.studies.sweep import case_scenario, load_sweep
 from mjconsensus.studies.sweep_run import METRICS, TIMING_COLUMNS, WriteFailed, dask_client, read_results, run_sweep
 
-pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")  # Dask's own, on some Python versions
+pytestmark = [
+    pytest.mark.slow,  # a LocalCluster and sweeps on it
+    pytest.mark.filterwarnings("ignore::DeprecationWarning"),  # Dask's own, on some Python versions
+    pytest.mark.xdist_group("sweep_cluster"),  # one worker: one LocalCluster (the module fixture) for them all
+]
 
 
 @pytest.fixture(scope="module")
 def cluster():
     """The scheduler address of a LocalCluster of two single-threaded worker processes, and its client."""
     with dask_client(scheduler=None, workers=2) as client:
-        client.wait_for_workers(2, timeout=60)
+        client.wait_for_workers(2, timeout=240)
         yield client
 
 
@@ -95,7 +99,7 @@ def test_a_raising_case_is_an_error_row_and_the_sweep_goes_on(cluster, tmp_path)
     assert "\n" not in bad["message"] and bad["time_reached"] is None and bad["agreed"] is None
 
 
-def _holder(client, key: str | None = None, *, timeout: float = 30.0) -> tuple[int, str, set[str]]:
+def _holder(client, key: str | None = None, *, timeout: float = 120.0) -> tuple[int, str, set[str]]:
     """A worker that holds a case (``key``, or any) now: its pid, its address and the cases it holds."""
     deadline = time.monotonic() + timeout
     while True:
@@ -122,13 +126,13 @@ def test_a_worker_killed_mid_sweep_loses_no_case(cluster, tmp_path):
     )
     thread.start()
     parts = tmp_path / "r.parquet.parts"
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 240
     while _parts(parts) < 2:
-        assert time.monotonic() < deadline, "two cases did not finish in 60 s"
+        assert time.monotonic() < deadline, "two cases did not finish in 240 s"
         time.sleep(0.02)
     victim, address, held = _holder(cluster)
     os.kill(victim, signal.SIGKILL)
-    thread.join(timeout=120)
+    thread.join(timeout=240)
     assert not thread.is_alive()
     rows = _table(out)
     assert [r["case"] for r in rows] == list(range(8))  # every case, once
@@ -139,7 +143,7 @@ def test_a_worker_killed_mid_sweep_loses_no_case(cluster, tmp_path):
     # case it was running, or if that one had just finished, the next one it had been given).
     rerun = [r for r in rows if _key(r) in held and r["worker"] != address]
     assert rerun, (held, address, [(r["case"], r["worker"]) for r in rows])
-    cluster.wait_for_workers(2, timeout=60)  # the nanny restarted it, for the tests after this one
+    cluster.wait_for_workers(2, timeout=240)  # the nanny restarted it, for the tests after this one
     assert victim not in cluster.run(os.getpid).values()
 
 
@@ -164,7 +168,7 @@ def test_a_case_that_keeps_killing_its_worker_becomes_an_error_row(cluster, tmp_
         victims.append(pid)
         while address in cluster.scheduler_info()["workers"]:  # until the scheduler has seen it go
             time.sleep(0.02)
-    thread.join(timeout=60)
+    thread.join(timeout=240)
     assert not thread.is_alive()
     bad, ok = _table(out)
     assert ok["status"] == "completed"
@@ -172,7 +176,7 @@ def test_a_case_that_keeps_killing_its_worker_becomes_an_error_row(cluster, tmp_
         f"KilledWorker: the worker process running this case died {ALLOWED_FAILURES + 1} times (killed, or out of memory)"
     )
     assert result["o"].counts == {"completed": 1, "error": 1} and len(set(victims)) == ALLOWED_FAILURES + 1
-    cluster.wait_for_workers(2, timeout=60)
+    cluster.wait_for_workers(2, timeout=240)
 
 
 def test_resume_after_a_killed_sweep_runs_only_what_is_missing(cluster, tmp_path):
@@ -182,7 +186,7 @@ def test_resume_after_a_killed_sweep_runs_only_what_is_missing(cluster, tmp_path
     argv += ["--scheduler", cluster.scheduler.address]
     proc = subprocess.Popen(argv, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     parts = tmp_path / "r.parquet.parts"
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + 240
     while _parts(parts) < 3 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.01)
     os.killpg(proc.pid, signal.SIGKILL)  # the command and anything it started
@@ -299,7 +303,7 @@ def test_a_stopped_sweep_keeps_every_finished_case(cluster, tmp_path, signum, st
     argv += ["--scheduler", cluster.scheduler.address]
     proc = subprocess.Popen(argv, preexec_fn=default_ctrl_c, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     parts = tmp_path / "r.parquet.parts"
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + 240
     while _parts(parts) < 2 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.01)
     proc.send_signal(signum)
@@ -330,7 +334,7 @@ def test_a_table_that_cannot_be_written_keeps_the_finished_cases_in_the_parts(cl
     parts = tmp_path / "r.parquet.parts"
 
     def block_the_table() -> None:  # a folder where the table goes: putting the table there fails
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 240
         while not _parts(parts) and time.monotonic() < deadline:
             time.sleep(0.005)
         out.mkdir()

@@ -66,6 +66,7 @@ def _assert_stopped(tmp_path, proc: subprocess.Popen, err: str, signum: int) -> 
     [(signal.SIGINT, 0.0), (signal.SIGTERM, 0.3), (signal.SIGINT, 0.6), (signal.SIGHUP, 1.0)],
     ids=["SIGINT-at-once", "SIGTERM-0.3s-in", "SIGINT-0.6s-in", "SIGHUP-1s-in"],
 )
+@pytest.mark.slow
 def test_a_signal_while_the_local_cluster_starts(tmp_path, signum, after_s):
     proc = _start(tmp_path, 8)
     first = proc.stderr.readline()
@@ -76,6 +77,7 @@ def test_a_signal_while_the_local_cluster_starts(tmp_path, signum, after_s):
     _assert_stopped(tmp_path, proc, first + err, signum)
 
 
+@pytest.mark.slow
 def test_ctrl_c_while_cases_run_on_the_local_cluster(tmp_path):
     signum = signal.SIGINT
     proc = _start(tmp_path, 30)
@@ -90,6 +92,7 @@ def test_ctrl_c_while_cases_run_on_the_local_cluster(tmp_path):
     assert "every finished case is in" in err and "of 30 cases" in out
 
 
+@pytest.mark.slow
 def test_a_signal_while_the_cases_are_checked(tmp_path):
     # On a terminal the cases checked are a progress bar once checking has taken a second; 2000
     # arms take about a second a case here. The terminal is a pseudo-terminal.
