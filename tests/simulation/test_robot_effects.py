@@ -365,6 +365,17 @@ def _equivalence_case(name: str, duration: float, friction: bool = False) -> mc.
     return mc.load("example1", duration=duration, fields={**EQUIVALENCE_CASES[name], **(FRICTION if friction else {})})
 
 
+def _both_controllers(sc: mc.RobotScenario):
+    """``(native run, Python run, world)`` of ``sc`` on one world; the same status, warnings and switches."""
+    world = ArmsWorld.for_scenario(sc)
+    fast, wf = simulate_mujoco(sc, controller="native", world=world)
+    slow, ws = simulate_mujoco(sc, controller="python", world=world)
+    assert fast.extra["controller"] == "native" and slow.extra["controller"] == "python"
+    assert fast.status == slow.status == "completed" and wf == ws
+    np.testing.assert_array_equal(fast.graph_index, slow.graph_index)
+    return fast, slow, world
+
+
 @needs_native
 @pytest.mark.parametrize("case", [*EQUIVALENCE_CASES, "everything-every-stage", "everything-sampled"])
 @pytest.mark.slow
@@ -380,12 +391,7 @@ def test_both_controllers_give_the_same_run(case):
     against the closed loop's time constants (the chain's poles at -1, the observer's at -4 to -7),
     and each step's torque is computed afresh from the state. Seen: at most 2.3 eps (saturation)."""
     sc = _equivalence_case(case, 0.35)  # crosses three switches
-    world = ArmsWorld.for_scenario(sc)
-    fast, wf = simulate_mujoco(sc, controller="native", world=world)
-    slow, ws = simulate_mujoco(sc, controller="python", world=world)
-    assert fast.extra["controller"] == "native" and slow.extra["controller"] == "python"
-    assert fast.status == slow.status == "completed" and wf == ws
-    np.testing.assert_array_equal(fast.graph_index, slow.graph_index)
+    fast, slow, _ = _both_controllers(sc)
     for name in ("joints", "estimates", "torques", "inputs", "measured"):
         a, b = getattr(fast, name), getattr(slow, name)
         assert (a is None) == (b is None), name
@@ -438,12 +444,7 @@ def test_both_controllers_give_the_same_run_with_dry_friction_to_the_solver_tole
     4e-11 rad/s against 1.5e-7 allowed, and 2e-9 N m of torque (MuJoCo 4.2)."""
     sc = _equivalence_case("plant", 0.35, friction=True)
     assert sc.plant.frictionloss > 0 and sc.controller.rate_hz == 0 and sc.network.delay_s == 0
-    world = ArmsWorld.for_scenario(sc)
-    fast, wf = simulate_mujoco(sc, controller="native", world=world)
-    slow, ws = simulate_mujoco(sc, controller="python", world=world)
-    assert fast.extra["controller"] == "native" and slow.extra["controller"] == "python"
-    assert fast.status == slow.status == "completed" and wf == ws
-    np.testing.assert_array_equal(fast.graph_index, slow.graph_index)
+    fast, slow, world = _both_controllers(sc)
     da, T = _solver_acceleration_error(world), slow.times[-1]
     dq = np.array([da * T**2, 2 * da * T, da * T**2, 2 * da * T])  # (q1, dq1, q2, dq2)
     diff = np.abs(fast.joints - slow.joints)
