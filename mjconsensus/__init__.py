@@ -9,6 +9,7 @@ The public API, for headless scripts::
     print(mc.summary(res)["spread_q_link"])
     mc.write_figure(res, "out/example1.png")
     mc.write_recording(res, "out/example1.rrd")
+    mc.write_trajectory(res, "out/example1.parquet")  # or .npz, .csv: a row per sample and arm
     mc.run_sweep(mc.load_sweep("examples/sweeps/gains_dwell.toml"), "out/gains.parquet")  # on Dask
 
 The package is layered (docs/architecture.md); each folder imports only those below it:
@@ -79,6 +80,8 @@ _EXPORTS = {
     "Trajectory": "mjconsensus.simulation.trajectory",
     # outputs
     "summary": "mjconsensus.outputs.summary",
+    "RunSummary": "mjconsensus.outputs.summary",
+    "write_trajectory": "mjconsensus.outputs.writers",
     "write_summary": "mjconsensus.outputs.writers",
     "write_recording": "mjconsensus.outputs.writers",
     "write_figure": "mjconsensus.outputs.writers",
@@ -131,7 +134,9 @@ __all__ = [
     "ConditionsNotMet",
     "Trajectory",
     "summary",
+    "RunSummary",
     "write_summary",
+    "write_trajectory",
     "write_recording",
     "write_figure",
     "write_video",
@@ -183,8 +188,15 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
-    from mjconsensus.outputs.summary import summary
-    from mjconsensus.outputs.writers import render_video, write_figure, write_recording, write_summary, write_video
+    from mjconsensus.outputs.summary import RunSummary, summary
+    from mjconsensus.outputs.writers import (
+        render_video,
+        write_figure,
+        write_recording,
+        write_summary,
+        write_trajectory,
+        write_video,
+    )
     from mjconsensus.scenarios.conditions import ConditionFailure, check_conditions, theorem_for
     from mjconsensus.scenarios.examples import example1, example2, example3
     from mjconsensus.scenarios.fields import ScenarioError, UnknownScenarioError

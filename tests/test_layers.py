@@ -26,7 +26,7 @@ ALLOWED_HEAVY = {
     "theory": set(),
     "scenarios": set(),
     "simulation": {"mujoco", "dm_control"},
-    "outputs": {"mujoco", "rerun", "matplotlib"},  # rendering frames, the recording, the figures
+    "outputs": {"mujoco", "rerun", "matplotlib", "pyarrow"},  # frames, the recording, figures, trajectory tables
     "studies": {"mujoco", "matplotlib", "dask", "distributed", "pyarrow"},  # sweeps: Dask, Parquet, figures
     "cli": set(),
 }
@@ -141,7 +141,7 @@ def test_the_checker_sees_a_cycle_and_an_upward_import(monkeypatch):
     with pytest.raises(AssertionError, match="import cycle: mjconsensus.theory.a -> mjconsensus.theory.b"):
         test_no_import_cycles()
     assert _layer("mjconsensus.cli.app") > _layer("mjconsensus.theory.graphs")
-    assert _imports("mjconsensus.outputs.writers")[0] >= {"mjconsensus.simulation.runner", "mjconsensus.outputs.paths"}
+    assert _imports("mjconsensus.outputs.registry")[0] >= {"mjconsensus.simulation.runner", "mjconsensus.outputs.paths"}
 
 
 def test_the_public_api_names_resolve():

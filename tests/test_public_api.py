@@ -153,10 +153,11 @@ def test_summary_is_the_json_the_command_writes(tmp_path, capsys):
     ours = mc.summary(mc.run("example3", duration=20))
     mc.write_summary(mc.run("example3", duration=20), tmp_path / "api.json")
     again = json.loads((tmp_path / "api.json").read_text())
-    for d in (ours, again):
+    mine = json.loads(ours.to_json())
+    assert mine == ours.to_dict() == dict(ours)  # the typed summary reads as the JSON's dict
+    for d in (mine, again, written):
         d.pop("wall_time_s")
-    written.pop("wall_time_s")
-    assert json.loads(json.dumps(ours)) == written == again
+    assert mine == written == again
 
 
 # Modules whose public functions still lack some type hints; being reworked by the open issues on

@@ -5,13 +5,11 @@ from __future__ import annotations
 import argparse
 import ipaddress
 import sys
-from collections.abc import Set as AbstractSet
 from pathlib import Path
-from typing import Any
 
 from mjconsensus.cli.common import UsageError, load_scenario, output_path, positive_float
 from mjconsensus.outputs.live import DEFAULT_SPAWN_PORT, DEFAULT_WEB_PORT
-from mjconsensus.scenarios.fields import OUTPUT_KEYS  # the output options, and the keys of a file's [outputs]
+from mjconsensus.outputs.registry import OUTPUTS, output  # the output options, and the keys of a file's [outputs]
 
 __all__ = ["add_parser", "cmd_run"]
 
@@ -27,18 +25,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     r.add_argument(
         "--engine", choices=("reference", "mujoco"), help="default: mujoco for robot arms, reference otherwise"
     )
-    r.add_argument(
-        "--summary",
-        type=output_path,
-        metavar="PATH",
-        help="write the JSON summary here (default: the file's [outputs] summary)",
-    )
+    for o in OUTPUTS:  # --summary, --trajectory, --video, --rrd, --plot: each also a key of a file's [outputs]
+        r.add_argument(
+            o.flag, type=output_path, metavar="PATH", help=f"{o.help} (default: the file's [outputs] {o.name})"
+        )
     r.add_argument(
         "--allow-unproven",
         action="store_true",
         help="run even if the theorems' conditions (Hurwitz/Schur gains, UJQSC) fail; the summary lists them",
     )
-    r.add_argument("--rrd", type=output_path, metavar="PATH", help="write a rerun recording (open with: rerun PATH)")
     r.add_argument(
         "--rrd-max-rate",
         type=positive_float,
@@ -82,8 +77,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="with --serve-web: the address that gRPC server listens on (default 0.0.0.0, every interface; "
         "127.0.0.1: this machine only). The web viewer's page (no data) always listens on every interface",
     )
-    r.add_argument("--plot", type=output_path, metavar="PATH", help="write the paper-style figure (.png, .pdf or .svg)")
-    r.add_argument("--video", type=output_path, metavar="PATH", help="render the arms offscreen to MP4 (mujoco engine)")
     r.add_argument(
         "--video-fps", type=positive_float, default=20.0, metavar="FPS", help="video frame rate (default 20)"
     )
@@ -98,8 +91,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="write none of the scenario file's [outputs] (an output option given here is still written)",
     )
-    for key in OUTPUT_KEYS:
-        r.add_argument(f"--no-{key}", action="store_true", help=f"do not write the scenario file's [outputs] {key}")
+    for o in OUTPUTS:
+        r.add_argument(
+            f"--no-{o.name}", action="store_true", help=f"do not write the scenario file's [outputs] {o.name}"
+        )
     # ---
     r.add_argument(
         "--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)"
@@ -123,31 +118,26 @@ def _port(text: str) -> int:
     return v
 
 
-def _file_outputs(args, sc) -> dict[str, Path]:
-    """The scenario file's ``[outputs]`` that this run writes: none with ``--no-outputs``, and
-    none that ``--no-<key>`` switches off; an option giving a path replaces the file's."""
-    for key in OUTPUT_KEYS:
-        if getattr(args, f"no_{key}") and getattr(args, key) is not None:
-            raise UsageError(f"--no-{key} and --{key} contradict each other: give one of them")
-    if args.no_outputs:
-        return {}
-    return {k: Path(v) for k, v in sc.outputs.items() if k in OUTPUT_KEYS and not getattr(args, f"no_{k}")}
+def _output_plan(args, sc, scenario_path: Path):
+    """The outputs this run writes: each option given, else the scenario file's ``[outputs]``
+    entry unless ``--no-outputs`` or ``--no-<name>`` switches it off."""
+    from mjconsensus.outputs.registry import OutputPlan
 
-
-def _output_paths(args, sc):
-    from mjconsensus.outputs.paths import OutputPaths
-
-    from_file = _file_outputs(args, sc)
-
-    def pick(flag, key):
-        value = getattr(args, flag)
-        return from_file.get(key) if value is None else value
-
-    return OutputPaths(
-        summary=pick("summary", "summary"),
-        rrd=pick("rrd", "rrd"),
-        plot=pick("plot", "plot"),
-        video=pick("video", "video"),
+    files, sources, hints = {}, {}, {}
+    for o in OUTPUTS:
+        given, off = getattr(args, o.name), getattr(args, f"no_{o.name}")
+        if off and given is not None:
+            raise UsageError(f"--no-{o.name} and {o.flag} contradict each other: give one of them")
+        if given is not None:
+            files[o.name], sources[o.name] = given, o.flag
+        elif o.name in sc.outputs and not (off or args.no_outputs):
+            files[o.name], sources[o.name] = Path(sc.outputs[o.name]), f"the scenario file's [outputs] {o.name}"
+            hints[o.name] = f"{o.flag} PATH replaces it; --no-{o.name} or --no-outputs skips the file's outputs"
+    return OutputPlan(
+        files=files,
+        sources=sources,
+        skip_hint=hints,
+        inputs=(scenario_path,),
         rrd_max_rate_hz=args.rrd_max_rate,
         video_fps=args.video_fps,
         video_overlay=not args.no_overlay,
@@ -168,10 +158,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         return _run(args, stop)
 
 
+# how the request's messages spell the options of this command
+OPTION_NAMES = {"engine": "--engine", "controller": "--controller", "duration": "--duration", "dt": "--dt"}
+
+
 def _run(args: argparse.Namespace, stop) -> int:
     from mjconsensus.scenarios.loader import scenario_file
-    from mjconsensus.simulation.runner import default_engine
-    from mjconsensus.theory.schedules import n_steps
+    from mjconsensus.simulation.request import make_request
 
     # --duration/--dt go through the loader, so they are validated like the file's values.
     sc = load_scenario(
@@ -180,59 +173,58 @@ def _run(args: argparse.Namespace, stop) -> int:
         overrides={"duration": args.duration, "dt": args.dt},
         options={"duration": "--duration", "dt": "--dt"},
     )
-    paths = _output_paths(args, sc)
-    engine = args.engine or default_engine(sc)
-    _check_engine_takes(sc, engine, args.scenario)
-    if args.controller is not None and engine != "mujoco":
-        raise UsageError(f"--controller chooses the MuJoCo control callback; this run is on the {engine} engine")
-    if paths.video is not None and args.video is None and engine != "mujoco":
-        raise UsageError(
-            f"the scenario file's [outputs] video ({paths.video}) renders the MuJoCo arms; this run is on the "
-            f"{engine} engine (--no-video or --no-outputs skips the file's outputs)"
-        )
+    plan = _output_plan(args, sc, scenario_file(args.scenario))
     targets = _live_targets(args)
     try:
-        if engine == "mujoco":
+        # every rule of the run, its outputs and the machine's limits: checked once, as mc.run checks them
+        request = make_request(
+            sc,
+            engine=args.engine,
+            controller=args.controller,
+            outputs=plan,
+            names=OPTION_NAMES,
+            label=args.scenario,
+            allow_unproven=args.allow_unproven,
+        )
+        if request.engine == "mujoco":
             from mjconsensus._util.gl import check_gl_choice
 
             check_gl_choice()
-        paths.check_options(engine=engine, discrete=sc.kind == "discrete", dt=sc.dt)
-        _check_memory(sc, engine, paths)
         targets = targets.check()  # the viewer or server is there, the ports are free
-        paths.check_files(inputs=(scenario_file(args.scenario),))
     except ValueError as e:
         raise UsageError(str(e)) from None
     if stop():
         print(f"mjconsensus: stopped by {stop.name} before the run started; nothing was written", file=sys.stderr)
         return stop.exit_status
-    total = n_steps(sc.duration, sc.dt)
-    live = _open_live(targets, sc, paths, total)  # before the run: a viewer shows it from the start
+    live = _open_live(
+        targets, request.scenario, plan, request.steps
+    )  # before the run: a viewer shows it from the start
     try:
-        return _run_live(args, stop, sc, engine, paths, total, live)
+        return _run_live(args, stop, request, plan, live)
     finally:
         if live is not None:
             live.close()  # a problem a viewer had was said above
 
 
-def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int, live) -> int:
+def _run_live(args: argparse.Namespace, stop, request, plan, live) -> int:
     """The run and its outputs (and its live stream, if ``live``); the exit status."""
     from mjconsensus._util.progress import progress_hook
-    from mjconsensus.outputs.summary import summary
-    from mjconsensus.outputs.writers import write_outputs
-    from mjconsensus.simulation.runner import run
+    from mjconsensus.outputs.registry import write_outputs
+    from mjconsensus.outputs.summary import engine_report, summary
+    from mjconsensus.simulation.request import with_options
+    from mjconsensus.simulation.runner import run_request
 
     unavailable: tuple[type[BaseException], ...] = ()
-    if engine == "mujoco":
+    if request.engine == "mujoco":
         from mjconsensus.simulation.native import NativeUnavailable
 
         unavailable = (NativeUnavailable,)
+        if live is not None:
+            request = with_options(request, on_chunk=live.on_chunk)
     try:
-        with progress_hook(total, enabled=False if args.no_progress else None) as hook:
+        with progress_hook(request.steps, enabled=False if args.no_progress else None) as hook:
             try:
-                options: dict[str, Any] = {"controller": args.controller or "auto"} if engine == "mujoco" else {}
-                if live is not None and engine == "mujoco":
-                    options["on_chunk"] = live.on_chunk
-                res = run(sc, engine=engine, progress=hook, **options)
+                res = run_request(request, progress=hook)
             except ValueError as e:
                 raise UsageError(str(e)) from None
             except unavailable as e:
@@ -245,43 +237,28 @@ def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int
     except KeyboardInterrupt:
         print(f"mjconsensus: stopped by {stop.name or 'SIGINT'} during the run; nothing was written", file=sys.stderr)
         return stop.exit_status or 130
-    _print_summary(
-        s,
-        "steps" if res.trajectory.discrete else "s",
-        beyond_paper=_beyond_paper(res.scenario),
-        measured=_measured_component(res.scenario),
-    )
-    reached = f"t = {s['time_reached']:g} s" if not res.trajectory.discrete else f"step {s['steps']}"
+    print(s.format_text())
+    reached = f"t = {s.time_reached:g} s" if not s.discrete else f"step {s.steps}"
     if res.trajectory.status == "diverged" or (res.trajectory.status == "interrupted" and not stop()):
         print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to {reached}", file=sys.stderr)
-    if "out_of_memory" in res.trajectory.extra:
-        print(f"mjconsensus: error: {res.trajectory.extra['out_of_memory']}", file=sys.stderr)
-    out = write_outputs(res, paths, summary_data=s, live=live)
+    out_of_memory = engine_report(res.trajectory).get("out_of_memory")
+    if out_of_memory is not None:
+        print(f"mjconsensus: error: {out_of_memory}", file=sys.stderr)
+    out = write_outputs(res, plan, summary_data=s, live=live)
     if live is not None and live.flush_problem is not None:  # a viewer closed: the run and the files are whole
         print(f"mjconsensus: warning: a viewer did not take the whole run: {live.flush_problem}", file=sys.stderr)
-    for kind, path in out.written.items():
-        print(f"{kind} written to {path}")
+    for name, path in out.written.items():
+        print(f"{name} written to {path}")
     for message in out.failed.values():
         print(f"mjconsensus: error: {message}", file=sys.stderr)
     if stop():
         print(f"mjconsensus: {_stopped_message(stop, res, out, reached)}", file=sys.stderr)
         return stop.exit_status
-    code = {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
-    code = 1 if (out.failed or "out_of_memory" in res.trajectory.extra) and code == 0 else code
+    code = {"completed": 0, "diverged": 1, "interrupted": 130}[s.status]
+    code = 1 if (out.failed or out_of_memory is not None) and code == 0 else code
     if live is not None and "web" in live.urls:
         _serve_until_stopped(live.urls["web"], stop)  # Ctrl-C ends the serving: the run's own status
     return code
-
-
-def _check_engine_takes(sc, engine: str, label: str) -> None:
-    """``--engine reference`` on arms with effects the reference does not model: refused, naming the file."""
-    from mjconsensus.scenarios.robot_effects import reference_refusal
-    from mjconsensus.scenarios.types import RobotScenario
-
-    if engine == "reference" and isinstance(sc, RobotScenario):
-        refusal = reference_refusal(sc)
-        if refusal is not None:
-            raise UsageError(f"{label}: --engine reference: {refusal.reason}")
 
 
 def _live_targets(args):
@@ -301,7 +278,7 @@ def _live_targets(args):
     )
 
 
-def _open_live(targets, sc, paths, total: int):
+def _open_live(targets, sc, plan, total: int):
     """The run's live stream (which also writes the .rrd), or None when no viewer was asked for."""
     from mjconsensus.outputs.live import LiveRecording
 
@@ -311,11 +288,11 @@ def _open_live(targets, sc, paths, total: int):
         live = LiveRecording(
             sc,
             targets,
-            rrd=paths.rrd,
+            rrd=plan.path("rrd"),
             planned_steps=total,
             dt=sc.dt,
-            max_rate_hz=paths.rrd_max_rate_hz,
-            camera="front" if paths.video is not None else None,
+            max_rate_hz=plan.rrd_max_rate_hz,
+            camera="front" if plan.path("video") is not None else None,
         )
     except (ValueError, RuntimeError) as e:  # RuntimeError: rerun could not listen on a port
         raise UsageError(" ".join(str(e).split())) from None
@@ -346,109 +323,12 @@ def _serve_until_stopped(url: str, stop) -> None:
 def _stopped_message(stop, res, out, reached: str) -> str:
     """One line: which signal stopped the run, where, what was kept and what was not written."""
     when = f"at {reached}" if res.trajectory.status == "interrupted" else "after the run"
-    kept = [f"the {OUTPUT_NAMES[kind]} ({path})" for kind, path in out.written.items()]
+    kept = [f"the {output(name).label} ({path})" for name, path in out.written.items()]
     if out.interrupted and "video" in out.written:
         kept[list(out.written).index("video")] = f"the video ({out.written['video']}; {out.interrupted})"
     text = f"stopped by {stop.name} {when}; kept " + (", ".join(kept) if kept else "nothing")
     if out.not_written:
-        text += f"; not written (a second signal): {', '.join(OUTPUT_NAMES[k] for k in out.not_written)}"
+        text += f"; not written (a second signal): {', '.join(output(k).label for k in out.not_written)}"
     if out.failed:
-        text += f"; failed: {', '.join(OUTPUT_NAMES[k] for k in out.failed)}"
+        text += f"; failed: {', '.join(output(k).label for k in out.failed)}"
     return text
-
-
-OUTPUT_NAMES = {"summary": "summary", "rrd": "recording", "plot": "plot", "video": "video"}
-
-
-def _beyond_paper(sc) -> set[str]:
-    """The ``unproven`` entries that are settings beyond the paper, not failed conditions."""
-    from mjconsensus.scenarios.conditions import check_conditions
-
-    return {f.reason for f in check_conditions(sc) if f.advisory}
-
-
-def _check_memory(sc, engine: str, paths) -> None:
-    """``ValueError`` for a run whose arrays would not fit in this machine's physical memory."""
-    from mjconsensus.simulation.memory import check_fits, estimate_run_memory
-
-    need = estimate_run_memory(
-        sc, engine, video_fps=paths.video_fps if paths.video is not None else None, video_size=paths.video_size
-    )
-    check_fits(need, discrete=sc.kind == "discrete")
-
-
-SHOWN_AGENTS = 6  # rows of the final-state table; the summary JSON has them all
-NUMBER_WIDTH = 13  # the longest "%.6g": -1.23457e-100
-
-
-def _table(label: str, columns: list[str], rows: list[list[float]]) -> list[str]:
-    """Rows ``label 1..N`` under labelled columns, at most SHOWN_AGENTS of them; two spaces at
-    least between columns, whatever the numbers."""
-    width = max(NUMBER_WIDTH, *(len(c) for c in columns)) + 2
-    lines = [" " * 10 + "".join(f"{c:>{width}}" for c in columns)]
-    for i, row in enumerate(rows[:SHOWN_AGENTS]):
-        lines.append(f"{label} {i + 1:<{9 - len(label)}}" + "".join(f"{x:>{width}.6g}" for x in row))
-    if len(rows) > SHOWN_AGENTS:
-        lines.append(f"... and {len(rows) - SHOWN_AGENTS} more {label}s (every one is in the summary JSON)")
-    return lines
-
-
-def _measured_component(sc) -> int | None:
-    """The state component (0-based) the agents' output ``y = C x`` is, if ``C`` picks one out."""
-    import numpy as np
-
-    C = getattr(sc, "C", None)
-    if C is None:
-        return None
-    picked = np.flatnonzero(np.asarray(C, float).ravel())
-    return int(picked[0]) if len(picked) == 1 else None
-
-
-def _print_summary(
-    s: dict, unit: str, *, beyond_paper: AbstractSet[str] = frozenset(), measured: int | None = None
-) -> None:
-    reached = f"{s['steps']} steps" if unit == "steps" else f"{s['time_reached']:g} s in {s['steps']} steps"
-    print(f"{s['scenario']} on {s['engine']}: {s['status']}, {reached}, {s['wall_time_s']:.2f} s wall")
-    if "final_q_link" in s:  # the states x1..x4 of an arm mix rad, rad/s, rad/s^2, rad/s^3: the angles instead
-        print(
-            f"spread of the link angles (max_i - min_i): {s['spread_q_link']:.3e} rad, "
-            f"of the rotor angles {s['spread_q_rotor']:.3e} rad"
-        )
-        print("final joint angles and velocities:")
-        cols = ["q_link [rad]", "q_rotor [rad]", "dq_link [rad/s]", "dq_rotor [rad/s]"]
-        keys = ("final_q_link", "final_q_rotor", "final_dq_link", "final_dq_rotor")
-        rows = [list(r) for r in zip(*(s[k] for k in keys))]
-        print("\n".join(_table("arm", cols, rows)))
-        tta = s["time_to_agreement_s"]
-        print(
-            f"time to agreement (link spread < {s['time_to_agreement_tol_rad']:g} rad): "
-            + ("not reached" if tta is None else f"{tta:g} s")
-        )
-    else:  # one spread per component: they have units of their own
-        final = s["final_state"]
-        m = len(final[0])
-        spreads = [max(r[j] for r in final) - min(r[j] for r in final) for j in range(m)]
-        print(
-            "spread of the final states (max_i - min_i): "
-            + ", ".join(f"x{j + 1} {v:.3e}" for j, v in enumerate(spreads))
-        )
-        output = "" if measured is None else f"; the agents measure x{measured + 1}"
-        print(f"final state (x1..x{m} of each agent{output}):")
-        print("\n".join(_table("agent", [f"x{j + 1}" for j in range(m)], final)))
-    if "final_estimate_error" in s:
-        print(
-            f"largest observer error at the end (max over agents and components of |estimate - x|): "
-            f"{s['final_estimate_error']:.3e}"
-        )
-    if "peak_torque" in s:
-        print(f"largest torque applied: {s['peak_torque']:.4g} N m")
-    if "messages_lost_fraction" in s:
-        print(f"messages lost: {s['messages_lost_fraction']:.2%} of {s['messages_sent']}")
-    if "mujoco_warnings" in s:
-        raised = {k: v for k, v in s["mujoco_warnings"].items() if v}
-        print("MuJoCo warnings:", ", ".join(f"{k}={v}" for k, v in raised.items()) if raised else "none")
-    for reason in s.get("unproven", []):
-        if reason in beyond_paper:
-            print(f"beyond what the paper proves: {reason}")
-        else:
-            print(f"theorem condition that does not hold (run allowed by --allow-unproven): {reason}")

@@ -1,92 +1,44 @@
-"""Where a run's outputs go, and the checks made on those paths before the run starts."""
+"""The checks made on a run's output paths before the run starts (the outputs: :mod:`~mjconsensus.outputs.registry`)."""
 
 from __future__ import annotations
 
 import os
 import stat
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from mjconsensus._util.files import is_stream
-from mjconsensus.scenarios.fields import OUTPUT_KEYS
 
-__all__ = ["OutputPaths", "check_output_file"]
+__all__ = ["check_files", "check_output_file"]
 
 
-@dataclass(frozen=True)
-class OutputPaths:
-    summary: Path | None = None
-    rrd: Path | None = None
-    plot: Path | None = None
-    video: Path | None = None
-    rrd_max_rate_hz: float | None = None
-    video_fps: float = 20.0
-    video_size: tuple[int, int] = (640, 360)
-    video_overlay: bool = True  # time, sigma(t) and the link-angle spread drawn on the video
-    progress: bool | None = None  # rendering progress bar: None = only on a terminal
+def check_files(given: list[tuple[str, Path]], *, inputs: tuple[Path, ...] = ()) -> None:
+    """Refuse (``ValueError``) outputs ``(name, path)`` that cannot be written where they are to go.
 
-    def check(self, *, engine: str, discrete: bool, dt: float | None = None, inputs: tuple[Path, ...] = ()) -> None:
-        """Refuse, before anything runs, outputs this run cannot write (``ValueError``).
-
-        ``dt``: the run's sample time, which bounds the video's frame rate (a frame per sample
-        at most). ``inputs``: files the run reads (the scenario file), which no output may overwrite.
-        """
-        self.check_options(engine=engine, discrete=discrete, dt=dt)
-        self.check_files(inputs=inputs)
-
-    def check_options(self, *, engine: str, discrete: bool, dt: float | None = None) -> None:
-        """The part of :meth:`check` that does not touch the file system."""
-        if self.video is not None and engine != "mujoco":
-            raise ValueError(
-                f"--video / [outputs] video ({self.video}) renders the MuJoCo arms; this run is on the {engine} engine"
-            )
-        if self.video is not None and not (np.isfinite(self.video_fps) and self.video_fps > 0):
-            raise ValueError(f"--video-fps: expected a positive finite number, got {self.video_fps}")
-        if self.video is not None and dt is not None and self.video_fps > (1 / dt) * (1 + 1e-9):
-            raise ValueError(
-                f"--video-fps {self.video_fps:g} is above the sample rate 1/dt = {1 / dt:g} Hz; a video "
-                "has at most one frame per sample (lower --video-fps, or lower --dt)"
-            )
-        if self.rrd_max_rate_hz is not None and discrete:
-            raise ValueError("--rrd-max-rate is for continuous time; a discrete-time run records every step")
-        if self.plot is not None:
-            from mjconsensus.outputs.figures import plot_format
-
-            try:
-                plot_format(self.plot)
-            except ValueError as e:
-                raise ValueError(f"plot path {self.plot}: {e}") from None
-
-    def check_files(self, *, inputs: tuple[Path, ...] = ()) -> None:
-        """The part of :meth:`check` that compares the paths and probes them.
-
-        Nothing is left behind: missing folders are not created here (the writers make them,
-        and remove them again if the write fails), and a probe file is removed at once.
-        Streams (``/dev/null``, ``/dev/stdout``, a FIFO) are not compared. Any ``OSError`` while
-        looking at a path (a name too long, a loop of symbolic links) is a ``ValueError``
-        naming the output.
-        """
-        given = [(kind, getattr(self, kind)) for kind in OUTPUT_KEYS if getattr(self, kind) is not None]
-        for kind, path in given:
-            _no_nul(path, kind)
-        files = [(kind, path) for kind, path in given if not is_stream(path)]
-        for i, (kind, path) in enumerate(files):
-            for other, other_path in files[:i]:
-                if _same_file(path, other_path):
-                    raise ValueError(
-                        f"the {other} ({other_path}) and the {kind} ({path}) would be written to the "
-                        "same file; give each output its own path"
-                    )
-            for source in inputs:
-                if _same_file(path, source):
-                    raise ValueError(
-                        f"the {kind} path {path} is the scenario file; writing it would overwrite the scenario"
-                    )
-        for kind, path in given:
-            check_output_file(path, kind)
+    No two outputs on one file, none on an input (``inputs``: the scenario file), each one
+    writable (:func:`check_output_file`). Nothing is left behind: missing folders are not
+    created here (the writers make them, and remove them again if the write fails), and a probe
+    file is removed at once. Streams (``/dev/null``, ``/dev/stdout``, a FIFO) are not compared.
+    Any ``OSError`` while looking at a path (a name too long, a loop of symbolic links) is a
+    ``ValueError`` naming the output.
+    """
+    for kind, path in given:
+        _no_nul(path, kind)
+    files = [(kind, path) for kind, path in given if not is_stream(path)]
+    for i, (kind, path) in enumerate(files):
+        for other, other_path in files[:i]:
+            if _same_file(path, other_path):
+                raise ValueError(
+                    f"the {other} ({other_path}) and the {kind} ({path}) would be written to the "
+                    "same file; give each output its own path"
+                )
+        for source in inputs:
+            if _same_file(path, source):
+                raise ValueError(
+                    f"the {kind} path {path} is the scenario file; writing it would overwrite the scenario"
+                )
+    for kind, path in given:
+        check_output_file(path, kind)
 
 
 def _same_file(a: Path, b: Path) -> bool:

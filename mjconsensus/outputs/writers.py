@@ -1,4 +1,5 @@
-"""Everything a run writes besides what it prints: summary JSON, rerun recording, figure, video.
+"""Everything a run writes besides what it prints: summary JSON, trajectory table, rerun recording,
+figure, video; one function each (the list of outputs: :mod:`~mjconsensus.outputs.registry`).
 
 Each writer puts its file in place whole or not at all (:func:`~mjconsensus._util.files.atomic_output`):
 it creates the missing folders of its path, and removes them again if the write fails.
@@ -10,25 +11,18 @@ the time they reached.
 
 from __future__ import annotations
 
-import json
-import os
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from mjconsensus._util.files import write_atomic
-from mjconsensus._util.signals import stop_requests
-from mjconsensus.outputs.live import LiveRecording
-from mjconsensus.outputs.paths import OutputPaths
 from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, VideoFrames
-from mjconsensus.outputs.summary import json_safe, summary
+from mjconsensus.outputs.summary import RunSummary, engine_report, summary
 from mjconsensus.simulation.runner import RunResult
 from mjconsensus.simulation.trajectory import sample_rows
 
 __all__ = [
-    "WrittenOutputs",
-    "write_outputs",
     "write_summary",
+    "write_trajectory",
     "write_recording",
     "write_figure",
     "write_video",
@@ -37,14 +31,34 @@ __all__ = [
 ]
 
 
-def write_summary(result: RunResult, path: str | Path, *, data: dict | None = None) -> Path:
-    """Write the run's summary (:func:`~mjconsensus.outputs.summary.summary`) as strict JSON.
+def write_summary(result: RunResult, path: str | Path, *, data: RunSummary | None = None) -> Path:
+    """Write the run's summary (:func:`~mjconsensus.outputs.summary.summary`) as strict JSON
+    (:meth:`~mjconsensus.outputs.summary.RunSummary.to_json`).
 
     ``data``: the summary, if the caller has it already. Non-finite numbers are written as null.
     Written whole or not at all (:func:`~mjconsensus._util.files.write_atomic`).
     """
     data = summary(result) if data is None else data
-    return write_atomic(path, (json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n").encode())
+    return write_atomic(path, (data.to_json() + "\n").encode())
+
+
+def write_trajectory(result: RunResult, path: str | Path) -> Path:
+    """Write the run's trajectory as a table: ``.parquet``, ``.npz`` or ``.csv`` by the extension.
+
+    One row per sample and agent, in labelled columns with their units (``time`` [s], ``arm``,
+    ``q_link`` [rad], ``dq_link`` [rad/s], ``q_rotor``, ``dq_rotor``, ``torque`` [N m], ``u``,
+    ``sigma`` (the active graph, from 1), the state ``x1..xm`` and an observer's estimate;
+    :mod:`~mjconsensus.outputs.trajectory_file`). Units are in the Parquet schema's metadata
+    (``units``, and each field's ``unit``), the CSV header (``q_link [rad]``) and the ``.npz``
+    file's ``columns`` and ``units`` arrays. Written whole or not at all.
+    """
+    from mjconsensus.outputs.trajectory_file import write_trajectory as write_table
+
+    tr = result.trajectory
+    oom = engine_report(tr).get("out_of_memory")
+    if oom is not None:
+        raise ValueError(f"only the first and last samples were kept: {oom}")
+    return write_table(tr, path, scenario=result.scenario.name)
 
 
 def write_recording(
@@ -58,7 +72,7 @@ def write_recording(
     from mjconsensus.outputs.recording import write_rrd
 
     tr = result.trajectory
-    world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
+    world, qpos = engine_report(tr).get("world"), engine_report(tr).get("qpos")
     scene = anchors = None
     if world is not None and qpos is not None:  # a MuJoCo run: its bodies' poses, the graph between the arms
         from mjconsensus.outputs.video import graph_anchors, scene_from_qpos
@@ -100,7 +114,7 @@ def render_video(
     from mjconsensus.outputs.video import graph_anchors, render_frames
 
     tr = result.trajectory
-    world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
+    world, qpos = engine_report(tr).get("world"), engine_report(tr).get("qpos")
     if world is None or qpos is None or tr.joints is None:
         raise ValueError("a video needs a run of the mujoco engine (robot arms)")
     rows = sample_rows(tr.times, fps)
@@ -148,131 +162,3 @@ def write_video(
 
     frames = render_video(result, fps=fps, size=size, overlay=overlay) if frames is None else frames
     return write_mp4(path, frames.images, fps)
-
-
-@dataclass
-class WrittenOutputs:
-    """What :func:`write_outputs` did: paths by kind, one-line error messages by kind, a
-    message saying how much of the video was rendered if a stop signal cut it short, and the
-    kinds a second stop signal left unwritten (their files are as they were)."""
-
-    written: dict[str, Path]
-    failed: dict[str, str]
-    interrupted: str | None = None
-    not_written: list[str] = field(default_factory=list)
-
-
-ORDER = ("summary", "video", "rrd", "plot")  # the summary first: it must survive anything that follows
-
-
-def one_line(e: BaseException) -> str:
-    """An exception as one line: an ``OSError``'s reason without the temporary file's name."""
-    text = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
-    if isinstance(e, MemoryError):
-        text = "out of memory" + (f" ({text})" if text else "")
-    return " ".join(text.split()) or type(e).__name__
-
-
-def _identity(path) -> tuple[int, int, int] | None:
-    """Which file is at ``path`` now (a file put in place by a rename is a new one); None if none."""
-    if path is None:  # the live stream alone, no file
-        return None
-    try:
-        st = os.stat(path)
-    except (OSError, ValueError):
-        return None
-    return st.st_dev, st.st_ino, st.st_mtime_ns
-
-
-def write_outputs(
-    res: RunResult, paths: OutputPaths, *, summary_data: dict | None = None, live: LiveRecording | None = None
-) -> WrittenOutputs:
-    """Write the requested outputs, each on its own: one that fails does not stop the others.
-
-    Each is written whole or not at all, so a destination holds its previous content or a
-    complete new file. ``summary_data`` is ``summary(res)`` if the caller has it already.
-
-    Stop signals (Ctrl-C, SIGTERM, SIGHUP; :func:`~mjconsensus._util.signals.stop_requests`):
-    after the first, outputs are still written, and the video (the one slow part) ends at the
-    frames rendered so far (they are written, to the MP4 and the recording). A second stops at
-    once: the output being written is abandoned (its file stays as it was) and the rest are not
-    written; they are listed in ``not_written``. A run that ran out of memory after stepping
-    (``trajectory.extra["out_of_memory"]``) has its summary only; the other outputs fail with that reason.
-
-    ``live``: the run's live stream, which also writes ``paths.rrd`` if given: it gets the rest
-    of the run and the video frames here, in the recording's turn; it stays open (viewers of a
-    hosted server keep it) until :meth:`~mjconsensus.outputs.live.LiveRecording.close`. A
-    viewer that went away is no failure (``live.flush_problem`` says so).
-    """
-    written: dict[str, Path] = {}
-    failed: dict[str, str] = {}
-    interrupted: list[str] = []
-    not_written: list[str] = []
-    tr = res.trajectory
-    oom = tr.extra.get("out_of_memory")
-    frames: list[VideoFrames] = []  # rendered once, written to the MP4 and, if asked for, into the recording
-
-    def video(path: Path) -> None:
-        total = len(sample_rows(tr.times, paths.video_fps))
-        got = render_video(
-            res,
-            fps=paths.video_fps,
-            size=paths.video_size,
-            overlay=paths.video_overlay,
-            progress=paths.progress,
-            stop=stop,
-        )
-        if len(got.times) < total:
-            interrupted.append(
-                f"the video has the first {len(got.times)} of {total} frames (up to t = {got.times[-1]:g} s)"
-            )
-        frames.append(got)
-        write_video(res, path, fps=paths.video_fps, frames=got)
-
-    writers: dict[str, Callable[[Path], object]] = {  # each called with its (given) path
-        "summary": lambda path: write_summary(res, path, data=summary_data),
-        "video": video,
-        "rrd": lambda path: write_recording(
-            res, path, frames=frames[0] if frames else None, max_rate_hz=paths.rrd_max_rate_hz
-        ),
-        "plot": lambda path: write_figure(res, path),
-    }
-    if live is not None:  # the stream has the run so far; it writes the .rrd, if one is asked for
-
-        def finish_live(path: Path | None) -> None:
-            live.finish(tr, frames=frames[0] if frames else None)
-            if live.error is not None:
-                raise RuntimeError(f"the live stream did not get the whole run: {live.error}")
-            if path is not None:
-                live.save()
-
-        writers["rrd"] = finish_live
-    wanted = [kind for kind in ORDER if getattr(paths, kind) is not None or (kind == "rrd" and live is not None)]
-    kind: str | None = None
-    before: tuple = (None, None)  # (kind, the file at its path before it was written)
-    with stop_requests() as stop:
-        try:
-            for kind in wanted:
-                before = (kind, _identity(getattr(paths, kind)))
-                if stop.count >= 2:
-                    raise KeyboardInterrupt
-                if oom is not None and kind != "summary":
-                    failed[kind] = f"could not write the {kind} to {getattr(paths, kind)}: {oom}"
-                    continue
-                try:
-                    writers[kind](getattr(paths, kind))
-                    if getattr(paths, kind) is not None:
-                        written[kind] = getattr(paths, kind)
-                except (OSError, ValueError, RuntimeError, MemoryError) as e:
-                    where = "the live stream" if getattr(paths, kind) is None else getattr(paths, kind)
-                    failed[kind] = f"could not write the {kind} to {where}: {one_line(e)}"
-        except KeyboardInterrupt:  # a second signal: the output in progress stays as it was, the rest are not written
-            if (
-                kind is not None
-                and before[0] == kind
-                and kind not in written
-                and _identity(getattr(paths, kind)) != before[1]
-            ):
-                written[kind] = getattr(paths, kind)  # it arrived while the finished file was put in place
-            not_written.extend(kind for kind in wanted if kind not in written and kind not in failed)
-    return WrittenOutputs(written, failed, interrupted[0] if interrupted else None, not_written)

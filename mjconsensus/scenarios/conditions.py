@@ -7,6 +7,9 @@ scenario built in Python is judged exactly as one loaded from a file.
 
 from __future__ import annotations
 
+import weakref
+from collections.abc import Iterable
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
@@ -23,7 +26,7 @@ from mjconsensus.theory.conditions import (
 )
 from mjconsensus.theory.gains import chain_matrices
 
-__all__ = ["ConditionFailure", "check_conditions", "theorem_for"]
+__all__ = ["ConditionFailure", "check_conditions", "with_unproven", "theorem_for"]
 
 
 class ConditionFailure(NamedTuple):
@@ -108,6 +111,26 @@ def check_conditions(scenario: Scenario) -> list[ConditionFailure]:
     """
     if not isinstance(scenario, (RobotScenario, ChainScenario, LTIScenario, DiscreteScenario)):
         raise TypeError(f"expected a scenario, got {type(scenario).__name__}")
+    known = _JUDGED.get(scenario)  # a scenario is frozen: judged once, whoever asks again
+    if known is None:
+        known = _JUDGED[scenario] = tuple(_failures(scenario))
+    return list(known)
+
+
+# scenario -> its failures; scenarios compare by identity, so one made by ``replace`` is judged anew
+_JUDGED: weakref.WeakKeyDictionary[Scenario, tuple[ConditionFailure, ...]] = weakref.WeakKeyDictionary()
+
+
+def with_unproven(scenario: Scenario, failures: Iterable[ConditionFailure]) -> Scenario:
+    """``scenario`` with ``unproven`` listing ``failures`` (its :func:`check_conditions`), which
+    the new scenario keeps: ``unproven`` is not a condition, so it is not judged again."""
+    failures = tuple(failures)
+    out = replace(scenario, unproven=tuple(f.reason for f in failures))
+    _JUDGED[out] = failures
+    return out
+
+
+def _failures(scenario: Scenario) -> list[ConditionFailure]:
     theorem = theorem_for(scenario)
     discrete = isinstance(scenario, DiscreteScenario)
     out: list[ConditionFailure] = []

@@ -35,7 +35,13 @@ __all__ = [
 ]
 
 KINDS = ("robot", "chain", "lti", "discrete")
-OUTPUT_KEYS = ("summary", "rrd", "plot", "video")
+OUTPUT_KEYS = (
+    "summary",
+    "trajectory",
+    "video",
+    "rrd",
+    "plot",
+)  # outputs.registry.OUTPUT_NAMES (a test keeps them equal)
 ROBOT_PARAMS = {  # field -> what it is, for messages
     "mass": "link mass M [kg]",
     "gravity": "gravity g [m/s^2]",

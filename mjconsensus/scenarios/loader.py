@@ -18,7 +18,6 @@ import difflib
 import re
 import tomllib
 from collections.abc import Callable, Mapping
-from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -26,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from mjconsensus._util.files import is_stream
-from mjconsensus.scenarios.conditions import check_conditions
+from mjconsensus.scenarios.conditions import check_conditions, with_unproven
 from mjconsensus.scenarios.fields import (
     ENGINES,
     INTEGRATORS,
@@ -232,7 +231,7 @@ def _from_document(doc, file, default_name, allow_unproven, overrides, options) 
         ctx.error(
             refused[0].field, refused[0].reason + "; pass --allow-unproven (allow_unproven=True) to run it anyway"
         )
-    return replace(sc, unproven=tuple(f.reason for f in failures))
+    return with_unproven(sc, failures)
 
 
 _PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")

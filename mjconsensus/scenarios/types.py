@@ -9,7 +9,7 @@ A scenario is built in Python (the constructors below, or the paper's examples i
 Fields every scenario has besides its model (all optional):
   seed: seed of the random initial state, if it was drawn (recorded in every output).
   engine: preferred engine ("reference" or "mujoco"); None means the runner's default.
-  outputs: output paths from the scenario file, keys among "summary", "rrd", "plot", "video".
+  outputs: output paths from the scenario file, keys among ``scenarios.fields.OUTPUT_KEYS``.
   unproven: the theorem conditions that do not hold, as sentences; ``()`` if all were
     checked and hold, None if never checked (see :func:`mjconsensus.scenarios.conditions.check_conditions`).
 """

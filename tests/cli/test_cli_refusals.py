@@ -9,7 +9,7 @@ import pytest
 from cli_checks import assert_one_line_error
 
 from mjconsensus.cli import main
-from mjconsensus.outputs.writers import OutputPaths
+from mjconsensus.outputs.paths import check_files
 from mjconsensus.scenarios import loader as config
 from mjconsensus.scenarios.fields import MAX_AGENTS
 from mjconsensus.studies import bench
@@ -180,12 +180,12 @@ def test_the_writability_probe_leaves_files_as_they_were(tmp_path):
     existing.write_text("previous summary")
     os.utime(existing, (1_000_000, 1_000_000))
     new = tmp_path / "sub" / "new.rrd"
-    OutputPaths(summary=existing, rrd=new).check(engine="reference", discrete=False)
+    check_files([("summary", existing), ("rrd", new)])
     assert existing.read_text() == "previous summary" and existing.stat().st_mtime == 1_000_000
     assert not new.exists() and not new.parent.exists()  # checks make no folders: the writer makes them
     dangling = tmp_path / "link.json"
     dangling.symlink_to(tmp_path / "target.json")
-    OutputPaths(summary=dangling).check(engine="reference", discrete=False)
+    check_files([("summary", dangling)])
     assert not (tmp_path / "target.json").exists() and dangling.is_symlink()
 
 

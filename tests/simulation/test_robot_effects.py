@@ -393,7 +393,8 @@ def test_both_controllers_give_the_same_run(case):
 def test_reference_engine_refuses_effects_with_the_field_named():
     sc = arms(1.0, network__delay_s=0.002)
     with pytest.raises(
-        ValueError, match=r"^scenario '\w+': network\.delay_s: the reference engine simulates the ideal arms only"
+        ValueError,
+        match=r"^scenario '\w+': engine='reference': network\.delay_s: the reference engine simulates the ideal arms only",
     ):
         mc.run(sc, engine="reference")
     with pytest.raises(
