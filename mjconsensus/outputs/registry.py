@@ -25,6 +25,7 @@ import numpy as np
 
 from mjconsensus._util.signals import stop_requests
 from mjconsensus.outputs.paths import check_files
+from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.simulation.trajectory import sample_rows
 
 if TYPE_CHECKING:  # kept off the command line's start-up: it lists the outputs before it runs one
@@ -177,7 +178,8 @@ def _video_memory(plan: OutputPlan, request: RunRequest, path: Path) -> dict[str
 def _trajectory_memory(plan: OutputPlan, request: RunRequest, path: Path) -> dict[str, int]:
     from mjconsensus.outputs.trajectory_file import table_bytes, trajectory_format
 
-    columns = 12 + 2 * (4 if request.scenario.kind == "robot" else len(request.scenario.x0[0]))  # at most
+    m = 4 if isinstance(request.scenario, RobotScenario) else len(request.scenario.x0[0])
+    columns = 12 + 2 * m  # at most: time, agent, joints, torque, measured, u, sigma, x and its estimate
     need = table_bytes(request.steps + 1, request.scenario.n_agents, columns, trajectory_format(path))
     return {"trajectory table": need}
 
@@ -276,14 +278,6 @@ class WrittenOutputs:
     not_written: list[str] = field(default_factory=list)
 
 
-def one_line(e: BaseException) -> str:
-    """An exception as one line: an ``OSError``'s reason without the temporary file's name."""
-    text = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
-    if isinstance(e, MemoryError):
-        text = "out of memory" + (f" ({text})" if text else "")
-    return " ".join(text.split()) or type(e).__name__
-
-
 def _identity(path: Path | None) -> tuple[int, int, int] | None:
     """Which file is at ``path`` now (a file put in place by a rename is a new one); None if none."""
     if path is None:  # the live stream alone, no file
@@ -324,6 +318,7 @@ def write_outputs(
     failed: dict[str, str] = {}
     not_written: list[str] = []
     from mjconsensus.outputs.summary import engine_report
+    from mjconsensus.outputs.writers import one_line
 
     out_of_memory = engine_report(res.trajectory).get("out_of_memory")
     wanted = [o for o in OUTPUTS if o.name in plan.files or (o.name == "rrd" and live is not None)]

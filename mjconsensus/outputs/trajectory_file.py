@@ -22,6 +22,7 @@ import json
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -129,7 +130,7 @@ def _parquet(cols: list[Column], tmp: Path, scenario: str) -> None:
 
 
 def _npz(cols: list[Column], tmp: Path, scenario: str) -> None:
-    arrays = {c.name: np.ascontiguousarray(c.values).reshape(-1) for c in cols}
+    arrays: dict[str, Any] = {c.name: np.ascontiguousarray(c.values).reshape(-1) for c in cols}
     arrays["columns"] = np.array([c.name for c in cols])
     arrays["units"] = np.array([c.unit for c in cols])
     arrays["scenario"] = np.array(scenario)

@@ -27,6 +27,7 @@ __all__ = [
     "write_figure",
     "write_video",
     "render_video",
+    "one_line",
     "SCENE_RATE_HZ",
 ]
 
@@ -162,3 +163,11 @@ def write_video(
 
     frames = render_video(result, fps=fps, size=size, overlay=overlay) if frames is None else frames
     return write_mp4(path, frames.images, fps)
+
+
+def one_line(e: BaseException) -> str:
+    """An exception as one line: an ``OSError``'s reason without the temporary file's name."""
+    text = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
+    if isinstance(e, MemoryError):
+        text = "out of memory" + (f" ({text})" if text else "")
+    return " ".join(text.split()) or type(e).__name__

@@ -8,5 +8,6 @@
 - :mod:`~mjconsensus.simulation.native`: the same controller compiled to C.
 - :mod:`~mjconsensus.simulation.mujoco_engine`: the controlled MuJoCo run (either controller).
 - :mod:`~mjconsensus.simulation.memory`: the memory a run needs, estimated before it starts.
+- :mod:`~mjconsensus.simulation.request`: a run request, every rule of a run checked once.
 - :mod:`~mjconsensus.simulation.runner`: :func:`run`, one entry point for both engines.
 """

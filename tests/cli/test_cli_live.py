@@ -241,10 +241,12 @@ def test_ctrl_c_ends_the_serving_and_the_recording_is_complete(served):
 
 
 def test_no_overlay_reaches_the_video_options():
+    from pathlib import Path
+
     from mjconsensus.cli.app import build_parser
-    from mjconsensus.cli.run import _output_paths
+    from mjconsensus.cli.run import _output_plan
     from mjconsensus.scenarios.examples import example1
 
     for flags, overlay in (([], True), (["--no-overlay"], False)):
         args = build_parser().parse_args(["run", "example1", "--video", "v.mp4", *flags])
-        assert _output_paths(args, example1()).video_overlay is overlay
+        assert _output_plan(args, example1(), Path("example1.toml")).video_overlay is overlay

@@ -28,7 +28,10 @@ def test_reference_engine_refuses_an_effect_in_one_line(capsys):
     path = EXAMPLES / "realistic_arm.toml"
     code = main(["run", str(path), "--engine", "reference", "--duration", "0.1"])
     assert_one_line_error(
-        capsys, code, f"error: {path}: --engine reference: the reference engine simulates the ideal arms only"
+        capsys,
+        code,
+        f"error: {path}: --engine reference: sensing.",
+        ": the reference engine simulates the ideal arms only",
     )
 
 

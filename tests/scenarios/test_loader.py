@@ -361,7 +361,7 @@ REJECTIONS = {
     "outputs key": (
         "chain",
         [("[initial]", '[outputs]\nmovie = "a.mp4"\n\n[initial]')],
-        r"outputs\.movie: unknown field \(expected one of: summary, rrd, plot, video\)",
+        r"outputs\.movie: unknown field \(expected one of: summary, trajectory, video, rrd, plot\)",
     ),
     # non-finite and non-positive
     "nan mass": (
