@@ -14,7 +14,6 @@ calls :meth:`OutputPlan.check` and :meth:`OutputPlan.memory`), and :func:`write_
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -170,9 +169,9 @@ def _check_trajectory(plan: OutputPlan, request: RunRequest, path: Path) -> None
 
 
 def _video_memory(plan: OutputPlan, request: RunRequest, path: Path) -> dict[str, int]:
-    frames = math.floor(request.duration * plan.video_fps) + 2  # sample_rows: one a tick, plus the last sample
-    width, height = plan.video_size
-    return {"video frames": min(frames, request.steps + 1) * width * height * 3}  # rendered before encoding
+    from mjconsensus.simulation.memory import video_frames_bytes
+
+    return {"video frames": video_frames_bytes(request.duration, request.steps + 1, plan.video_fps, plan.video_size)}
 
 
 def _trajectory_memory(plan: OutputPlan, request: RunRequest, path: Path) -> dict[str, int]:

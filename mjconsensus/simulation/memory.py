@@ -41,7 +41,14 @@ from mjconsensus.scenarios.robot_effects import run_delays
 from mjconsensus.scenarios.types import RobotScenario, Scenario
 from mjconsensus.theory.schedules import n_steps as schedule_steps
 
-__all__ = ["MemoryEstimate", "estimate_run_memory", "physical_memory", "check_fits", "format_bytes"]
+__all__ = [
+    "MemoryEstimate",
+    "estimate_run_memory",
+    "video_frames_bytes",
+    "physical_memory",
+    "check_fits",
+    "format_bytes",
+]
 
 NUMBER = 8  # bytes of a float64 or int64
 WORLD_BYTES_PER_ARM = 300_000  # RSS growth of ArmsWorld.create (MjSpec): 0.29-0.30 MB an arm for 100..1000 arms
@@ -119,10 +126,15 @@ def estimate_run_memory(
             numbers = dim + dim + n + 1  # samples, their copy in apply_by_graph, inputs, graph
         other["closed-loop matrices"] = (graphs + EXPM_WORK_MATRICES) * dim * dim * NUMBER
     if video_fps is not None:
-        frames = math.floor(duration * video_fps) + 2  # sample_rows: one a tick, plus the last sample
-        width, height = video_size
-        other["video frames"] = min(frames, samples) * width * height * 3
+        other["video frames"] = video_frames_bytes(duration, samples, video_fps, video_size)
     return MemoryEstimate(samples, numbers * NUMBER, other)
+
+
+def video_frames_bytes(duration: float, samples: int, fps: float, size: tuple[int, int]) -> int:
+    """Bytes of a video's frames (``size = (width, height)``, RGB), all rendered before they are encoded."""
+    frames = math.floor(duration * fps) + 2  # sample_rows: one a tick, plus the last sample
+    width, height = size
+    return min(frames, samples) * width * height * 3
 
 
 def physical_memory() -> int | None:

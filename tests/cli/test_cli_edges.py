@@ -24,7 +24,7 @@ def no_run(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the simulation ran")
 
-    monkeypatch.setattr(runner, "run", refuse)
+    monkeypatch.setattr(runner, "run_request", refuse)  # what mc.run and the command call
 
 
 @pytest.mark.parametrize("flag", ["--summary", "--rrd", "--plot", "--video"])

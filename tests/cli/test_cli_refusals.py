@@ -142,7 +142,7 @@ def no_run(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the simulation ran")
 
-    monkeypatch.setattr(runner, "run", refuse)
+    monkeypatch.setattr(runner, "run_request", refuse)  # what mc.run and the command call
 
 
 @pytest.mark.skipif(not _unwritable(NEW_IN_PROC), reason="needs Linux /proc")

@@ -98,7 +98,7 @@ def test_runs_that_cannot_fit_are_refused_before_running(argv, needle, tmp_path,
     def refuse(*args, **kwargs):
         raise AssertionError("the simulation ran")
 
-    monkeypatch.setattr(runner, "run", refuse)
+    monkeypatch.setattr(runner, "run_request", refuse)  # what mc.run and the command call
     monkeypatch.setattr(memory, "physical_memory", lambda: 16 * 2**30)
     summary = tmp_path / "new" / "s.json"
     err = assert_one_line_error(
@@ -127,7 +127,7 @@ def test_memory_error_during_a_run_is_one_line_exit_1(capsys, monkeypatch):
     def oom(*args, **kwargs):
         raise MemoryError("Unable to allocate 74.5 GiB for an array with shape (1000000001, 10) and data type float64")
 
-    monkeypatch.setattr(runner, "run", oom)
+    monkeypatch.setattr(runner, "run_request", oom)
     code = main(["run", "example3"])
     out, err = capsys.readouterr()
     assert code == 1 and err.count("\n") == 1 and "Traceback" not in out + err
