@@ -61,7 +61,7 @@ def trajectory_columns(tr: Trajectory) -> list[Column]:
     """The columns of ``tr`` in table order (see the module docstring)."""
     T, N = tr.inputs.shape
     robot = tr.joints is not None
-    per_sample = lambda v: np.repeat(np.asarray(v)[:, None], N, axis=1)
+    per_sample = lambda v: np.broadcast_to(np.asarray(v)[:, None], (T, N))  # a view: no copy per agent
     agents = np.broadcast_to(np.arange(1, N + 1, dtype=np.int64), (T, N))
     if tr.discrete:
         cols = [Column("step", "step", per_sample(np.asarray(tr.times).astype(np.int64))), Column("agent", "", agents)]
