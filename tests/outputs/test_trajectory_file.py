@@ -2,7 +2,7 @@
 
 Each file is read with the reader a user would take (pyarrow, numpy, the csv module) and compared
 with the run's trajectory: equal, not close, since float64 goes to Parquet and .npz as it is and
-to CSV with 17 significant digits, which round-trip a float64 exactly.
+to CSV in the shortest form that reads back to the same float64.
 """
 
 from __future__ import annotations
