@@ -149,6 +149,10 @@ _SHORTER = "use a shorter --duration or a larger --dt"
 _PARTS = {  # name: (what it is, in a message; what makes it smaller)
     "segments": ("the schedule's step segments", _SHORTER),
     "video frames": ("video frames", "use a lower --video-fps or a shorter --duration"),
+    "trajectory table": (
+        "the trajectory's table (.npz holds whole columns)",
+        "write the trajectory as .parquet or .csv",
+    ),
     "closed-loop matrices": ("dense closed-loop matrices", "use fewer agents, or for robot arms --engine mujoco"),
     "laplacians": ("dense Laplacians", "use fewer agents"),
     "world": ("the MuJoCo world", "use fewer arms"),

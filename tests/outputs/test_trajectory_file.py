@@ -161,3 +161,39 @@ def _run_help() -> str:
     with contextlib.redirect_stdout(out), contextlib.suppress(SystemExit):
         main(["run", "--help"])
     return out.getvalue()
+
+
+def test_a_write_that_fails_leaves_the_file_as_it_was(arms_run, tmp_path, monkeypatch):
+    from mjconsensus.outputs import trajectory_file
+
+    path = tmp_path / "t.csv"
+    path.write_text("an earlier trajectory\n")
+    real = trajectory_file._blocks
+
+    def fail_after_one(cols):
+        blocks = real(cols)
+        yield next(blocks)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(trajectory_file, "ROWS_PER_BLOCK", 10)  # several blocks, the second fails
+    monkeypatch.setattr(trajectory_file, "_blocks", fail_after_one)
+    with pytest.raises(OSError, match="No space left"):
+        mc.write_trajectory(arms_run, path)
+    assert path.read_text() == "an earlier trajectory\n" and [p.name for p in tmp_path.iterdir()] == ["t.csv"]
+
+
+def test_an_npz_trajectory_counts_in_the_memory_check(monkeypatch):
+    from mjconsensus.outputs.registry import OutputPlan
+    from mjconsensus.simulation import memory
+    from mjconsensus.simulation.request import make_request
+
+    sc = mc.load("example3", duration=2_000_000)  # 2e6 steps of 4 agents: 8e6 rows of 14 columns
+    plan = OutputPlan(files={"trajectory": Path("t.npz")})
+    need = plan.memory(make_request(sc))["trajectory table"]
+    assert need == 2_000_001 * 4 * (12 + 2 * 4) * 8  # rows x the columns counted at most x 8 bytes
+    assert OutputPlan(files={"trajectory": Path("t.parquet")}).memory(make_request(sc))["trajectory table"] < need / 50
+    monkeypatch.setattr(memory, "physical_memory", lambda: need)  # the run fits, the table too, not both
+    monkeypatch.setattr(memory.sysmem, "process_limit", lambda: None)
+    make_request(sc, outputs=OutputPlan(files={"trajectory": Path("t.csv")}))
+    with pytest.raises(ValueError, match=r"of the trajectory's table .*write the trajectory as .parquet or .csv"):
+        make_request(sc, outputs=plan)
