@@ -254,8 +254,9 @@ def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int
     reached = f"t = {s['time_reached']:g} s" if not res.trajectory.discrete else f"step {s['steps']}"
     if res.trajectory.status == "diverged" or (res.trajectory.status == "interrupted" and not stop()):
         print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to {reached}", file=sys.stderr)
-    if "out_of_memory" in res.trajectory.extra:
-        print(f"mjconsensus: error: {res.trajectory.extra['out_of_memory']}", file=sys.stderr)
+    oom = None if res.trajectory.mujoco is None else res.trajectory.mujoco.out_of_memory
+    if oom:
+        print(f"mjconsensus: error: {oom}", file=sys.stderr)
     out = write_outputs(res, paths, summary_data=s, live=live)
     if live is not None and live.flush_problem is not None:  # a viewer closed: the run and the files are whole
         print(f"mjconsensus: warning: a viewer did not take the whole run: {live.flush_problem}", file=sys.stderr)
@@ -267,7 +268,7 @@ def _run_live(args: argparse.Namespace, stop, sc, engine: str, paths, total: int
         print(f"mjconsensus: {_stopped_message(stop, res, out, reached)}", file=sys.stderr)
         return stop.exit_status
     code = {"completed": 0, "diverged": 1, "interrupted": 130}[s["status"]]
-    code = 1 if (out.failed or "out_of_memory" in res.trajectory.extra) and code == 0 else code
+    code = 1 if (out.failed or oom) and code == 0 else code
     if live is not None and "web" in live.urls:
         _serve_until_stopped(live.urls["web"], stop)  # Ctrl-C ends the serving: the run's own status
     return code

@@ -271,7 +271,7 @@ class LiveRecording:
         if not self._begun:
             from mjconsensus.outputs.video import graph_anchors
 
-            world = piece.extra.get("world")
+            world = None if piece.mujoco is None else piece.mujoco.world
             anchors = graph_anchors(world) if world is not None else None
             self.recorder.begin(self.scenario, piece, scene=scene, anchors=anchors, camera=self.camera)
             self._begun = True
@@ -279,7 +279,7 @@ class LiveRecording:
         self.sent = b
 
     def _scene(self, piece: Trajectory, rows: np.ndarray):
-        world, qpos = piece.extra.get("world"), piece.extra.get("qpos")
+        world, qpos = (None, None) if piece.mujoco is None else (piece.mujoco.world, piece.mujoco.qpos)
         if world is None or qpos is None:
             return None
         from mjconsensus.outputs.video import scene_from_qpos, scene_poses
@@ -373,12 +373,12 @@ def _settle(path: Path, timeout_s: float, quiet_s: float = 0.3) -> None:
 
 
 def _tail(tr: Trajectory, start: int) -> Trajectory:
-    """Samples ``start..`` of ``tr``: every per-sample array cut, ``extra`` with their ``qpos`` and the world."""
+    """Samples ``start..`` of ``tr``: every per-sample array cut, ``mujoco`` with their ``qpos``."""
     n = len(tr.times)
     cut = {
         f.name: getattr(tr, f.name)[start:]
         for f in fields(tr)
         if isinstance(getattr(tr, f.name), np.ndarray) and len(getattr(tr, f.name)) == n
     }
-    qpos = tr.extra.get("qpos")
-    return replace(tr, **cut, extra={"world": tr.extra.get("world"), "qpos": None if qpos is None else qpos[start:]})
+    report = tr.mujoco
+    return replace(tr, **cut, mujoco=None if report is None else replace(report, qpos=report.qpos[start:]))

@@ -762,7 +762,7 @@ def check_inputs(
             raise ValueError("max_rate_hz applies to continuous time; a discrete-time run is recorded step by step")
         if not (np.isfinite(max_rate_hz) and max_rate_hz > 0):
             raise ValueError(f"max_rate_hz must be positive, got {max_rate_hz}")
-    scene = tr.extra.get("scene") if scene is None else scene
+    scene = tr.scene if scene is None else scene
     if scene is not None and not isinstance(scene, Scene3D):
         raise TypeError(f"scene must be a Scene3D, got {type(scene).__name__}")
     if isinstance(frames, tuple):
@@ -797,7 +797,7 @@ def write_rrd(
         (:func:`~mjconsensus._util.files.write_atomic`): a failure leaves what was there.
       scenario: the scenario that was run (graphs, gains, name).
       trajectory: its result; robot arms are recognised by ``trajectory.joints``.
-      scene: body poses and geometry; default ``trajectory.extra.get("scene")``. Its samples are
+      scene: body poses and geometry; default ``trajectory.scene``. Its samples are
         at ``scene.times`` or, if None, at the trajectory's samples.
       frames: rendered camera images, a :class:`~mjconsensus.outputs.scene3d.VideoFrames` or a
         tuple ``(times (F,), images (F, H, W, 3) uint8)``; stored as one encoded MP4 (AV1 if available).

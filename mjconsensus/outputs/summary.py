@@ -51,13 +51,13 @@ def summary(res: RunResult) -> dict:
         out["time_to_agreement_s"] = time_to_agreement(tr.times, tr.joints[:, :, 0], AGREEMENT_TOL_RAD)
         out["time_to_agreement_tol_rad"] = AGREEMENT_TOL_RAD
     if tr.torques is not None:  # MuJoCo: over every integrator stage; the reference: at the samples
-        peak = tr.extra.get("peak_torque")
-        out["peak_torque"] = float(np.max(np.abs(tr.torques))) if peak is None else float(peak)
-        if "peak_torque_requested" in tr.extra:  # MuJoCo: asked for, before saturation, the stopping step too
-            out["peak_torque_requested"] = float(tr.extra["peak_torque_requested"])
-    if tr.extra.get("messages_sent"):
-        out["messages_sent"] = tr.extra["messages_sent"]
-        out["messages_lost_fraction"] = tr.extra["messages_lost"] / tr.extra["messages_sent"]
+        mj = tr.mujoco
+        out["peak_torque"] = float(np.max(np.abs(tr.torques))) if mj is None else float(mj.peak_torque)
+        if mj is not None:  # MuJoCo: asked for, before saturation, the stopping step too
+            out["peak_torque_requested"] = float(mj.peak_torque_requested)
+    if tr.mujoco is not None and tr.mujoco.messages_sent:
+        out["messages_sent"] = tr.mujoco.messages_sent
+        out["messages_lost_fraction"] = tr.mujoco.messages_lost / tr.mujoco.messages_sent
     seeds = _effect_seeds(res.scenario)
     if seeds:
         out["seeds"] = seeds
@@ -68,10 +68,10 @@ def summary(res: RunResult) -> dict:
         out["unproven"] = list(unproven)
     if res.mujoco_warnings is not None:
         out["mujoco_warnings"] = res.mujoco_warnings
-    if "controller" in tr.extra:
-        out["controller"] = tr.extra["controller"]
-    if "out_of_memory" in tr.extra:  # only the first and last samples were kept: nothing over time is known
-        out["out_of_memory"] = tr.extra["out_of_memory"]
+    if tr.mujoco is not None:
+        out["controller"] = tr.mujoco.controller
+    if tr.mujoco is not None and tr.mujoco.out_of_memory:  # only the first and last samples were kept
+        out["out_of_memory"] = tr.mujoco.out_of_memory
         if "time_to_agreement_s" in out:
             out["time_to_agreement_s"] = None
     return out

@@ -58,7 +58,7 @@ def write_recording(
     from mjconsensus.outputs.recording import write_rrd
 
     tr = result.trajectory
-    world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
+    world, qpos = (None, None) if tr.mujoco is None else (tr.mujoco.world, tr.mujoco.qpos)
     scene = anchors = None
     if world is not None and qpos is not None:  # a MuJoCo run: its bodies' poses, the graph between the arms
         from mjconsensus.outputs.video import graph_anchors, scene_from_qpos
@@ -100,7 +100,7 @@ def render_video(
     from mjconsensus.outputs.video import graph_anchors, render_frames
 
     tr = result.trajectory
-    world, qpos = tr.extra.get("world"), tr.extra.get("qpos")
+    world, qpos = (None, None) if tr.mujoco is None else (tr.mujoco.world, tr.mujoco.qpos)
     if world is None or qpos is None or tr.joints is None:
         raise ValueError("a video needs a run of the mujoco engine (robot arms)")
     rows = sample_rows(tr.times, fps)
@@ -197,7 +197,7 @@ def write_outputs(
     frames rendered so far (they are written, to the MP4 and the recording). A second stops at
     once: the output being written is abandoned (its file stays as it was) and the rest are not
     written; they are listed in ``not_written``. A run that ran out of memory after stepping
-    (``trajectory.extra["out_of_memory"]``) has its summary only; the other outputs fail with that reason.
+    (``trajectory.mujoco.out_of_memory``) has its summary only; the other outputs fail with that reason.
 
     ``live``: the run's live stream, which also writes ``paths.rrd`` if given: it gets the rest
     of the run and the video frames here, in the recording's turn; it stays open (viewers of a
@@ -209,7 +209,7 @@ def write_outputs(
     interrupted: list[str] = []
     not_written: list[str] = []
     tr = res.trajectory
-    oom = tr.extra.get("out_of_memory")
+    oom = None if tr.mujoco is None else tr.mujoco.out_of_memory
     frames: list[VideoFrames] = []  # rendered once, written to the MP4 and, if asked for, into the recording
 
     def video(path: Path) -> None:

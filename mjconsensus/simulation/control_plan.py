@@ -66,6 +66,7 @@ class ControlPlan:
       noise_std [rad, rad/s], angle_step [rad] (0: none), saturation [N m] (inf: none).
       loss: message loss probability; noise_seed, loss_seed: the draws' seeds.
       s0: ``(N, 4)`` initial estimates, or None (each arm's first measured link angle, then 0).
+      dt: the time step [s].
     """
 
     n: int
@@ -88,6 +89,7 @@ class ControlPlan:
     noise_seed: int
     loss_seed: int
     s0: np.ndarray | None
+    dt: float = 0.0
 
     def __post_init__(self) -> None:
         _read_only(self)
@@ -134,6 +136,7 @@ class ControlPlan:
             noise_seed=sc.sensing.seed,
             loss_seed=sc.network.seed,
             s0=None if sc.s0 is None else np.asarray(sc.s0, float),
+            dt=float(dt),
         )
 
     @property
@@ -148,6 +151,17 @@ class ControlPlan:
     @property
     def n_edges(self) -> int:
         return len(self.edges)
+
+    @property
+    def adjacency(self) -> tuple[np.ndarray, ...]:
+        """Each graph's ``(N, N)`` weights ``alpha_ij`` (arm i receives from arm j), zero diagonal."""
+        out = []
+        for L in self.laplacians:
+            a = -np.array(L, float)
+            np.fill_diagonal(a, 0.0)
+            a.setflags(write=False)
+            out.append(a)
+        return tuple(out)
 
     @property
     def chain(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

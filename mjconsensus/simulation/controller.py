@@ -1,10 +1,12 @@
-"""The readable consensus controller: the body of MuJoCo's control callback, in numpy.
+"""The readable controller: the body of MuJoCo's control callback, in numpy.
 
-:class:`ConsensusController` measures, estimates, exchanges messages, computes the protocol
-``u`` and the linearising torque for all arms at once, as
-:mod:`mjconsensus.simulation.control_plan` describes; its compiled twin is
-:class:`~mjconsensus.simulation.native.NativeController`. The stepping loop of
-:func:`~mjconsensus.simulation.mujoco_engine.simulate_mujoco` drives either.
+:class:`ConsensusController` runs the stages of :mod:`mjconsensus.simulation.stages` (measure,
+transmit, actuate) around a protocol, an :class:`~mjconsensus.simulation.interface.Controller`:
+the built-in one (:class:`~mjconsensus.simulation.controllers.Consensus`, the Python twin of
+:class:`~mjconsensus.simulation.native.NativeController`) or a user's. It is called at every
+integrator stage, so it is the one path for ``rate_hz = 0`` (a user controller is then called
+at every stage: many Python calls per step); with ``rate_hz > 0`` a user controller runs once
+per sample with the stepping in C (:class:`~mjconsensus.simulation.stepper.SampledStepper`).
 """
 
 from __future__ import annotations
@@ -15,10 +17,27 @@ from scipy import sparse
 
 from mjconsensus.simulation.arms_world import ArmsWorld
 from mjconsensus.simulation.control_plan import ControlPlan, Draws, Tally, first_sample, quantise
+from mjconsensus.simulation.interface import Controller, RunInfo, check_controller, checked_action, checked_messages
+from mjconsensus.simulation.stages import Actuation, Network, actuate_saturate, linearised_input, measure
 from mjconsensus.theory.protocols import observer_derivative, state_feedback
-from mjconsensus.theory.robot import Values, joints_from_state, linearising_torque, state_from_joints
+from mjconsensus.theory.robot import Values, linearising_torque, state_from_joints
 
-__all__ = ["ConsensusController", "ControllerRecords"]
+__all__ = ["ConsensusController", "ControllerRecords", "run_info"]
+
+
+def run_info(plan: ControlPlan) -> RunInfo:
+    """What a controller is told of the run before its first sample."""
+    return RunInfo(
+        n=plan.n,
+        dt=plan.dt,
+        sample_period=0.0 if plan.continuous else plan.period * plan.dt,
+        K1=plan.K1,
+        K2=plan.K2,
+        K3=plan.K3,
+        arms=plan.nominal,
+        laplacians=plan.laplacians,
+        observer=plan.observer,
+    )
 
 
 class ControllerRecords:
@@ -37,26 +56,44 @@ class ControllerRecords:
 
 
 class ConsensusController:
-    """The callback body, readable: measure, estimate, exchange, protocol ``u``, linearising torque.
+    """The callback body, readable: measure, transmit, the protocol, actuate (the linearising torque).
 
-    Built from a :class:`~mjconsensus.simulation.control_plan.ControlPlan`. The stepping loop
-    sets ``graph`` (an index into the plan's Laplacians) between steps and calls
-    :meth:`begin_step` before each step, :meth:`prepare` before a run of steps (it fetches
-    their random draws). ``max_abs_torque`` is the largest torque asked for since construction,
-    ``peak_applied`` the largest applied (after the motor's saturation); :meth:`tally` and
-    :meth:`restore` read and reset them with the message counts.
+    Built from a :class:`~mjconsensus.simulation.control_plan.ControlPlan` and a ``protocol``
+    (an :class:`~mjconsensus.simulation.interface.Controller`; default the built-in
+    :class:`~mjconsensus.simulation.controllers.Consensus`). The stepping loop sets ``graph`` (an
+    index into the plan's Laplacians) between steps and calls :meth:`begin_step` before each
+    step, :meth:`prepare` before a run of steps (it fetches their random draws).
+    ``max_abs_torque`` is the largest torque asked for since construction, ``peak_applied`` the
+    largest applied (after the motor's saturation); :meth:`tally` and :meth:`restore` read and
+    reset them with the message counts.
     """
 
-    def __init__(self, world: ArmsWorld, plan: ControlPlan, records: ControllerRecords | None = None):
+    def __init__(
+        self,
+        world: ArmsWorld,
+        plan: ControlPlan,
+        records: ControllerRecords | None = None,
+        protocol: Controller | None = None,
+    ):
         if plan.observer and not world.has_observers:
             raise ValueError("the plan runs observers, the world has no observer actuators")
+        self.user = protocol is not None  # a user's action is checked to be finite
+        if protocol is None:
+            from mjconsensus.simulation.controllers import Consensus
+
+            protocol = Consensus()
+        self.protocol = check_controller(protocol)
+        self.torque_level = protocol.level == "torque"
         self.world, self.plan = world, plan
         self.K1, self.K2 = plan.K1, plan.K2
         n = plan.n
         # Sparse for many arms, so a step costs O(edges), not O(N^2); dense is quicker for a few.
         self.laplacians = [sparse.csr_matrix(L) if n > 64 else L for L in plan.laplacians]
+        self.adjacency = plan.adjacency
         self.records = records
         self.draws = Draws(plan)
+        self.network = Network(plan)
+        self.actuation = Actuation(plan)
         self.graph = 0
         self.step = 0
         self.stage = 0
@@ -64,25 +101,33 @@ class ConsensusController:
         self.peak_applied = 0.0
         self.error: BaseException | None = None
         self.interrupted = False
-        self.tau_applied = np.zeros(n)
-        self.u_applied = np.zeros(n)
         self.y = np.zeros(n)
         self._noise: np.ndarray | None = None
         self._lost: np.ndarray | None = None
         self._draw_base = 0
-        d_net, d_act = plan.network_delay, plan.actuation_delay
-        self._sent = np.full((d_net + 1, n), np.nan)  # K2 x_j sent at each sample, a ring
-        self._sent_graph = np.zeros(d_net + 1, dtype=int)  # the graph whose edges carried them
-        self._last = np.full(plan.n_edges, np.nan)  # last message received on each edge; NaN: none yet
-        self._fifo = np.zeros((d_act + 1, 2, n))  # (torque, u) computed at each sample, a ring
-        self.messages_sent = 0
-        self.messages_lost = 0
         if plan.K3 is not None:
             assert world.observer_act is not None and world.observer_ctrl is not None  # checked above
             self._act = world.observer_act[:, None] + np.arange(4)
             self._obs_ctrl = world.observer_ctrl[:, None] + np.arange(4)
             self._A, self._B, self._C = plan.chain
             self._K3 = plan.K3
+        protocol.start(run_info(plan))
+
+    @property
+    def messages_sent(self) -> int:
+        return self.network.messages_sent
+
+    @property
+    def messages_lost(self) -> int:
+        return self.network.messages_lost
+
+    @property
+    def tau_applied(self) -> np.ndarray:
+        return self.actuation.tau
+
+    @property
+    def u_applied(self) -> np.ndarray:
+        return self.actuation.u
 
     # --- driven by the stepping loop --------------------------------------------------------
     def prepare(self, first_step: int, stop_step: int) -> None:
@@ -97,16 +142,13 @@ class ConsensusController:
 
     def tally(self) -> Tally:
         """The peaks and message counts so far."""
-        return Tally(self.peak_applied, self.max_abs_torque, self.messages_sent, self.messages_lost)
+        n = self.network
+        return Tally(self.peak_applied, self.max_abs_torque, n.messages_sent, n.messages_lost)
 
     def restore(self, t: Tally) -> None:
         """Set the peaks and message counts back to ``t`` (a step or a pass the run does not keep)."""
-        self.peak_applied, self.max_abs_torque, self.messages_sent, self.messages_lost = (
-            t.peak_applied,
-            t.peak_requested,
-            t.messages_sent,
-            t.messages_lost,
-        )
+        self.peak_applied, self.max_abs_torque = t.peak_applied, t.peak_requested
+        self.network.messages_sent, self.network.messages_lost = t.messages_sent, t.messages_lost
 
     def measure_link_angles(self, true_angles: np.ndarray, sample: int) -> np.ndarray:
         """What the encoders read at ``sample``: the angles plus noise, quantised."""
@@ -123,70 +165,33 @@ class ConsensusController:
         u = state_feedback(x, self.laplacians[self.graph], self.K1, self.K2)
         return linearising_torque(q1, dq1, q2, dq2, u, p)
 
-    def _measure(
-        self, m: mujoco.MjModel, d: mujoco.MjData, sample: int, first: bool
-    ) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
-        """``(x, joints, y)``: the agent states the protocol uses, the joints the torque uses, the link angles."""
-        w, plan = self.world, self.plan
+    def _evaluate(self, m, d, sample: int, first: bool) -> None:
+        plan, w, proto = self.plan, self.world, self.protocol
+        noise = None if self._noise is None else self._noise[sample - self._draw_base]
         if plan.observer:
             if not first:  # RK4's later stages do not compute sensors: read the encoder at this stage
                 mujoco.mj_sensorPos(m, d)
-            y = self.measure_link_angles(d.sensordata[w.link_sensor], sample)
-            s = d.act[self._act]
-            return s, list(joints_from_state(s, plan.nominal).T), y
-        q = [d.qpos[w.link_qpos], d.qvel[w.link_dof], d.qpos[w.rotor_qpos], d.qvel[w.rotor_dof]]
-        if self._noise is not None:
-            noise = self._noise[sample - self._draw_base]
-            q = [q[c] + plan.noise_std * noise[:, c] for c in range(4)]
-        q[0], q[2] = quantise(q[0], plan.angle_step), quantise(q[2], plan.angle_step)
-        return state_from_joints(q[0], q[1], q[2], q[3], plan.nominal), q, q[0]
-
-    def _exchange(self, xbar: np.ndarray, sample: int) -> None:
-        """Send ``K2 x_j`` on each edge active now; deliver what was sent ``network_delay`` samples ago, unless lost."""
-        ring = self.plan.network_delay + 1
-        self._sent[sample % ring], self._sent_graph[sample % ring] = xbar, self.graph
-        sent_at = sample - self.plan.network_delay
-        if sent_at < 0:
-            return
-        e = self.plan.graph_edges[self._sent_graph[sent_at % ring]]  # the edges that were on when it was sent
-        message = self._sent[sent_at % ring][e.senders]
-        if self._lost is not None:
-            lost = self._lost[sample - self._draw_base][e.edge]
-            message = np.where(lost, self._last[e.edge], message)
-            self.messages_lost += int(lost.sum())
-        self._last[e.edge] = message
-        self.messages_sent += len(e.edge)
-
-    def _coupling(self, xbar: np.ndarray) -> np.ndarray:
-        """``sum_j alpha^{ij} (xbar_i - xbar_j)`` over the active graph, ``xbar_j`` the last message received."""
-        e = self.plan.graph_edges[self.graph]
-        received = self._last[e.edge]
-        have = ~np.isnan(received)
-        rows = e.receivers[have]
-        return np.bincount(rows, e.weights[have] * (xbar[rows] - received[have]), minlength=self.plan.n)
-
-    def _evaluate(self, m, d, sample: int, first: bool) -> None:
-        plan = self.plan
-        x, joints, y = self._measure(m, d, sample, first)
-        if plan.ideal_network:
-            u = state_feedback(x, self.laplacians[self.graph], self.K1, self.K2)
+            true, est = [d.sensordata[w.link_sensor]], d.act[self._act]
         else:
-            xbar = x @ self.K2
-            if first:
-                self._exchange(xbar, sample)
-            u = x @ self.K1 - self._coupling(xbar)
-        tau = linearising_torque(joints[0], joints[1], joints[2], joints[3], u, plan.nominal)
+            true, est = [d.qpos[w.link_qpos], d.qvel[w.link_dof], d.qpos[w.rotor_qpos], d.qvel[w.rotor_dof]], None
+        obs, joints = measure(plan, true, est, noise, float(d.time), sample, self.adjacency[self.graph])
+        if plan.ideal_network:
+            self.network.transmit_ideal(checked_messages(proto, proto.message(obs), plan.n, obs.t))
+        elif first:
+            lost = None if self._lost is None else self._lost[sample - self._draw_base]
+            messages = checked_messages(proto, proto.message(obs), plan.n, obs.t)
+            self.network.transmit_delay(sample, self.graph, messages, lost)
+        action = checked_action(proto, proto.act(obs, self.network.inbox()), plan.n, obs.t, finite=self.user)
+        if self.torque_level:
+            tau, u = action, linearised_input(*joints, action, plan.nominal)
+        else:
+            tau, u = linearising_torque(*joints, action, plan.nominal), action
         peak = float(np.max(np.abs(tau)))
         if not peak <= self.max_abs_torque:  # also catches NaN
             self.max_abs_torque = peak
-        self.y = y
-        if plan.continuous:
-            self.tau_applied, self.u_applied = tau, u
-            return
-        delay = plan.actuation_delay
-        self._fifo[sample % (delay + 1)] = (tau, u)
-        if sample >= delay:
-            self.tau_applied, self.u_applied = self._fifo[(sample - delay) % (delay + 1)]
+        self.y = obs.q_link
+        self.actuation.actuate_delay(sample, tau, u)
+        self.actuation.actuate_hold(sample)
 
     def __call__(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
         plan, w = self.plan, self.world
@@ -206,7 +211,7 @@ class ConsensusController:
             self.error = e
             tau = np.full(w.n_arms, np.nan)
         d.ctrl[w.actuator] = tau
-        applied = np.clip(tau, -plan.saturation, plan.saturation)  # what MuJoCo's ctrlrange lets through
+        applied = actuate_saturate(tau, plan.saturation)  # what MuJoCo's ctrlrange lets through
         peak = float(np.max(np.abs(applied)))
         if not peak <= self.peak_applied:
             self.peak_applied = peak

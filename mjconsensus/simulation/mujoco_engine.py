@@ -19,22 +19,24 @@ so a controller that evaluates at every stage refreshes them (``mj_sensorPos``).
 actuation and network delays, message loss, noise and quantisation follow
 :mod:`mjconsensus.simulation.control_plan`.
 
-Two interchangeable controllers compute all this:
-:class:`~mjconsensus.simulation.controller.ConsensusController`, the readable numpy version in
-a Python callback, and :class:`~mjconsensus.simulation.native.NativeController`,
-the same formulas compiled to C and installed as a native callback, with a C loop that steps
-many steps, checks for divergence and records ``qpos``/``qvel``/``act`` after every step
-(see ``simulate_mujoco(controller=...)``). Both record, at the first stage of every step,
-the torque they apply, ``u`` and the measured link angle.
+The steps are taken by a :class:`~mjconsensus.simulation.stepper.Stepper`: the compiled
+controller (:class:`~mjconsensus.simulation.native.NativeController`, a C loop that steps many
+steps, checks for divergence and records ``qpos``/``qvel``/``act`` after every step), the
+readable numpy one in a Python callback
+(:class:`~mjconsensus.simulation.controller.ConsensusController`), or a user's
+``mc.Controller`` once per sample with C stepping in between (see
+``simulate_mujoco(controller=...)``). Each records, at the first stage of every step, the
+torque it applies, ``u`` and the measured link angle. :func:`simulate_mujoco` is the loop over
+the schedule's segments and chunks of steps: build, step, handle the outcome, report, assemble.
 """
 
 from __future__ import annotations
 
-import contextlib
 import re
 import time
 import warnings
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 
 import mujoco
@@ -46,9 +48,11 @@ from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.simulation.arms_world import OBSERVER_STATES, ArmsWorld
 from mjconsensus.simulation.control_plan import ControlPlan
 from mjconsensus.simulation.controller import ConsensusController, ControllerRecords
-from mjconsensus.simulation.native import STOP_REASONS, NativeController, NativeUnavailable, active
+from mjconsensus.simulation.interface import Controller
+from mjconsensus.simulation.result import MujocoResult
+from mjconsensus.simulation.stepper import CONTROLLERS, Rows, control_callback, make_stepper
 from mjconsensus.simulation.trajectory import Trajectory
-from mjconsensus.theory.robot import state_from_joints, torque_limit_reason
+from mjconsensus.theory.robot import state_from_joints
 from mjconsensus.theory.schedules import graph_at_step, step_segments
 from mjconsensus.theory.schedules import n_steps as schedule_steps
 
@@ -57,7 +61,6 @@ __all__ = [
     "ConsensusController",
     "ControllerRecords",
     "simulate_mujoco",
-    "make_controller",
     "CONTROLLERS",
     "warning_counts",
     "INTEGRATORS",
@@ -72,19 +75,7 @@ class Divergence(RuntimeError):
     """The run left the range where its result means anything."""
 
 
-@contextlib.contextmanager
-def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None]) -> Iterator[None]:
-    """Install ``fn`` as MuJoCo's process-global control callback; always remove it after."""
-    if mujoco.get_mjcb_control() is not None:
-        raise RuntimeError("a MuJoCo control callback is already installed in this process")
-    mujoco.set_mjcb_control(fn)
-    try:
-        yield
-    finally:
-        mujoco.set_mjcb_control(None)
-
-
-@contextlib.contextmanager
+@contextmanager
 def captured_mujoco_warnings() -> Iterator[list[str]]:
     """Collect MuJoCo's warning texts during the block (instead of dm_control's absl log lines).
 
@@ -103,12 +94,6 @@ def captured_mujoco_warnings() -> Iterator[list[str]]:
 def warning_counts(d: mujoco.MjData) -> dict[str, int]:
     """MuJoCo's warning counts of this run, by name (``BADQACC``, ...)."""
     return {name: int(d.warning[i].number) for i, name in enumerate(WARNING_NAMES)}
-
-
-# Warnings that mean the numbers no longer mean anything (checked after every step).
-_FATAL_WARNINGS = [
-    (int(getattr(mujoco.mjtWarning, f"mjWARN_{n}")), n) for n in ("BADQPOS", "BADQVEL", "BADQACC", "BADCTRL", "INERTIA")
-]
 
 
 def in_arm_numbering(text: str, world: ArmsWorld) -> str:
@@ -143,52 +128,6 @@ def _with_texts(reason: str, texts: list[str], world: ArmsWorld) -> str:
     return reason
 
 
-def _divergence_reason(
-    ctrl: ConsensusController | NativeController, d: mujoco.MjData, torque_limit: float | None
-) -> str | None:
-    if ctrl.error is not None:
-        return f"the controller raised {type(ctrl.error).__name__}: {ctrl.error}"
-    bad = [name for i, name in _FATAL_WARNINGS if d.warning[i].number]
-    if bad:
-        return "MuJoCo warned " + ", ".join(bad)
-    if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.act))):
-        return "the state became non-finite"
-    if not np.isfinite(ctrl.max_abs_torque):
-        return "the torque became non-finite"
-    if torque_limit is not None and ctrl.max_abs_torque > torque_limit:
-        return torque_limit_reason(ctrl.max_abs_torque, torque_limit)
-    return None
-
-
-CONTROLLERS = ("auto", "native", "python")
-# Steps per call into the native loop: about N * steps <= this, so Ctrl-C (seen between
-# calls) answers within ~50 ms however long a dwell interval is.
-_CHUNK_ARM_STEPS = 20_000
-
-
-def make_controller(
-    kind: str, world: ArmsWorld, plan: ControlPlan, records: ControllerRecords | None = None
-) -> tuple[ConsensusController | NativeController, str]:
-    """``(controller, name)`` for ``kind`` in :data:`CONTROLLERS`.
-
-    ``"auto"`` is the native (compiled) controller if it can be built here, else the Python
-    one with a ``RuntimeWarning`` saying why; ``"native"`` raises
-    :class:`~mjconsensus.simulation.native.NativeUnavailable` instead of falling back.
-    """
-    if kind not in CONTROLLERS:
-        raise ValueError(f"unknown controller {kind!r}; expected one of {', '.join(CONTROLLERS)}")
-    if kind in ("auto", "native"):
-        try:
-            return NativeController(world, plan, records), "native"
-        except NativeUnavailable as e:
-            if kind == "native":
-                raise
-            warnings.warn(
-                f"native controller unavailable, using the (much slower) Python one: {e}", RuntimeWarning, stacklevel=3
-            )
-    return ConsensusController(world, plan, records), "python"
-
-
 def _reuse_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrator: str) -> None:
     """Make ``world`` the scenario's: the same number of arms and observers; its simulated arms,
     ``[plant]``, dt and integrator are written in (:meth:`ArmsWorld.configure`) if the world was
@@ -216,14 +155,9 @@ def _reuse_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrato
     mujoco.mj_resetData(world.model, world.data)
 
 
-def _initial_estimates(ctrl: ConsensusController | NativeController, world: ArmsWorld, plan: ControlPlan) -> np.ndarray:
-    """``s_i(0)``: the plan's, else each arm's first measured link angle (sample 0) and zeros."""
-    if plan.s0 is not None:
-        return plan.s0
-    s0 = np.zeros((plan.n, 4))
-    ctrl.prepare(0, 1)
-    s0[:, 0] = ctrl.measure_link_angles(world.data.sensordata[world.link_sensor], 0)
-    return s0
+# Steps per call into the native loop: about N * steps <= this, so Ctrl-C (seen between
+# calls) answers within ~50 ms however long a dwell interval is.
+_CHUNK_ARM_STEPS = 20_000
 
 
 def simulate_mujoco(
@@ -233,7 +167,7 @@ def simulate_mujoco(
     dt: float | None = None,
     integrator: str | None = None,
     progress: Callable[[int, int], None] | None = None,
-    controller: str = "auto",
+    controller: str | Controller = "auto",
     world: ArmsWorld | None = None,
     on_chunk: Callable[[int, Callable[[int, int], Trajectory]], None] | None = None,
 ) -> tuple[Trajectory, dict[str, int]]:
@@ -244,42 +178,40 @@ def simulate_mujoco(
     if they run, and what the controller recorded at the first stage of each step: ``inputs``
     = ``u``, ``torques`` = the torque applied, ``measured`` = the measured link angle) and
     MuJoCo's warning counts. A diverging run (non-finite state, a MuJoCo
-    BADQ*/BADCTRL/INERTIA warning, a torque asked for above ``scenario.torque_limit``) stops at
-    once and the trajectory up to the last good sample is returned with ``status="diverged"``;
-    Ctrl-C gives ``status="interrupted"``.
+    BADQ*/BADCTRL/INERTIA warning, a torque asked for above ``scenario.torque_limit``, a user
+    controller that raised or returned a bad action) stops at once and the trajectory up to the
+    last good sample is returned with ``status="diverged"``; Ctrl-C gives ``status="interrupted"``.
 
     ``controller``: ``"native"`` computes the torque in compiled C installed as MuJoCo's
     native callback and steps in C; ``"python"`` runs :class:`ConsensusController` in a Python
     callback, one ``mj_step`` per Python call; ``"auto"`` (default) is native where it can be
-    built, else Python. Both give the same trajectory to rounding. ``world``: an
+    built, else Python. Both give the same trajectory to rounding. An
+    :class:`~mjconsensus.simulation.interface.Controller` (``mc.Controller``) is called at each
+    controller sample, MuJoCo stepping in C between samples with its action held (at every
+    integrator stage when ``rate_hz = 0``). ``world``: an
     :class:`ArmsWorld` to reuse (reset to ``q0``); it must have the scenario's number of arms and
     observers, and the scenario's arms, ``[plant]``, ``dt`` and integrator are written into it
     (:meth:`ArmsWorld.configure`), so a sweep compiles a world once per structure; a world bound
     with :meth:`ArmsWorld.from_model` is not rewritten and must hold them already (else ``ValueError``).
-    ``trajectory.extra`` names the controller used (``"controller"``) and holds ``peak_torque``
-    (largest |torque| applied, every stage of the steps taken: after saturation, and not the
-    step that stopped a run), ``peak_torque_requested`` (the largest the controller asked for,
-    that step included), the network's ``messages_sent`` / ``messages_lost`` (messages due at
-    the samples of the steps taken) and ``stepping_s`` (the seconds of the stepping loop; the
-    rest is set-up and the trajectory).
+    ``trajectory.mujoco`` (:class:`~mjconsensus.simulation.result.MujocoResult`) holds the world,
+    ``qpos``, the controller used, the peaks, the message counts, the stepping time and the warnings.
 
     ``on_chunk(done, samples)`` is called between chunks of steps (as ``progress`` is, and at
     least once per dwell interval), with the steps done so far and ``samples(a, b)``, which
-    returns samples ``a..b-1`` (``b <= done``) as the final trajectory will have them (``extra``
-    holds ``world`` and their ``qpos``): a live view takes the new samples when it wants them,
-    at no cost when it does not.
+    returns samples ``a..b-1`` (``b <= done``) as the final trajectory will have them (its
+    ``mujoco`` holds ``world`` and their ``qpos``): a live view takes the new samples when it
+    wants them, at no cost when it does not.
     """
     duration = scenario.duration if duration is None else duration
     dt = scenario.dt if dt is None else dt
     integrator = scenario.integrator if integrator is None else integrator
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r}; expected one of {', '.join(INTEGRATORS)}")
-    if controller not in CONTROLLERS:
+    if isinstance(controller, str) and controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
     if dt != scenario.dt:
         scenario = replace(scenario, dt=dt)  # re-checks the sample period and delays on the new grid
     n_steps = schedule_steps(duration, dt)
-    segments = step_segments(scenario.schedule, n_steps, dt)
     if world is None:
         world = ArmsWorld.for_scenario(scenario, dt=dt, integrator=integrator)
     else:
@@ -288,130 +220,77 @@ def simulate_mujoco(
     world.set_joints(scenario.q0)
     plan = ControlPlan.from_scenario(scenario, dt, steps=n_steps)
     records = ControllerRecords(n_steps + 1, scenario.n_agents)
-    ctrl, kind = make_controller(controller, world, plan, records)
-    fast: NativeController | None = None
-    callback: Callable[[mujoco.MjModel, mujoco.MjData], None]
-    if isinstance(ctrl, NativeController):
-        fast, callback = ctrl, ctrl.callback
-    else:
-        callback = ctrl
+    rows = Rows.empty(m, n_steps)
+    stepper = make_stepper(controller, world, plan, rows, scenario.torque_limit, records)
     if world.observer_act is not None:
-        d.act[world.observer_act[:, None] + np.arange(4)] = _initial_estimates(ctrl, world, plan)
-
-    qpos = np.empty((n_steps + 1, m.nq))
-    qvel = np.empty((n_steps + 1, m.nv))
-    act = np.empty((n_steps + 1, m.na))
+        d.act[world.observer_act[:, None] + np.arange(4)] = stepper.initial_estimates()
+    rows.keep(0, d)
     gidx = np.empty(n_steps + 1, dtype=int)
-    qpos[0], qvel[0], act[0] = d.qpos, d.qvel, d.act
-    limit = scenario.torque_limit
     chunk = max(1, _CHUNK_ARM_STEPS // world.n_arms)
     done, status, message = 0, "completed", ""
 
     def samples(a: int, b: int) -> Trajectory:
-        piece = _trajectory(world, scenario, plan, records, slice(a, b), qpos, qvel, act, gidx, dt)
-        piece.extra.update(world=world, qpos=qpos[a:b])
-        return piece
+        piece = _trajectory(world, scenario, plan, records, slice(a, b), rows.qpos, rows.qvel, rows.act, gidx, dt)
+        return replace(piece, mujoco=MujocoResult(world, rows.qpos[a:b], stepper.name))
 
-    with (
-        control_callback(callback),
-        ctrl_c_flag() as pressed,
-        captured_mujoco_warnings() as texts,
-    ):
+    with stepper.installed(), ctrl_c_flag() as pressed, captured_mujoco_warnings() as texts:
         t_start = time.perf_counter()
-        with contextlib.nullcontext() if fast is None else active(fast):
-            try:
-                for a, b, g in segments:
-                    ctrl.graph = g
-                    gidx[a:b] = g
-                    k = a
-                    while k < b:
-                        n = min(chunk, b - k)
-                        ctrl.prepare(k, k + n)
-                        if fast is not None:
-                            out = slice(k + 1, k + 1 + n)
-                            got, code = fast.run(m, d, k, n, qpos[out], qvel[out], act[out], limit)
-                            k = done = k + got
-                            if pressed():
-                                raise KeyboardInterrupt
-                            if code:
-                                reason = _divergence_reason(ctrl, d, limit) or STOP_REASONS[code]
-                                raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(reason, texts, world)}")
-                            if on_chunk is not None:
-                                on_chunk(done, samples)
-                            continue
-                        for kk in range(k, k + n):
-                            before = ctrl.tally()
-                            ctrl.begin_step(kk)
-                            mujoco.mj_step(m, d)
-                            if ctrl.interrupted or pressed():
-                                ctrl.restore(before)
-                                raise KeyboardInterrupt
-                            why = _divergence_reason(ctrl, d, limit)
-                            if why is not None:  # the step is not kept; the torque it asked for is reported
-                                ctrl.restore(replace(before, peak_requested=ctrl.max_abs_torque))
-                                raise Divergence(f"diverged at t = {d.time:.6g} s: {_with_texts(why, texts, world)}")
-                            qpos[kk + 1], qvel[kk + 1], act[kk + 1] = d.qpos, d.qvel, d.act
-                            done = kk + 1
-                        k += n
-                        if on_chunk is not None:
-                            on_chunk(done, samples)
-                    if progress is not None:
-                        progress(done, n_steps)
-            except Divergence as e:
-                status, message = "diverged", str(e)
-            except KeyboardInterrupt:
-                status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
-            stepping_s = time.perf_counter() - t_start
-            gidx[done] = graph_at_step(scenario.schedule, done, dt)  # the step that would come next
-            if records.recorded <= done:  # what the controller would apply from the last sample on
-                _evaluate_last_sample(ctrl, world, done, gidx[done], qpos[done], qvel[done], act[done], dt)
+        try:
+            for a, b, g in step_segments(scenario.schedule, n_steps, dt):
+                gidx[a:b] = g
+                while done < b:
+                    out = stepper.advance(done, min(chunk, b - done), g)
+                    done = out.done
+                    if out.interrupted or pressed():
+                        raise KeyboardInterrupt
+                    if out.reason is not None:
+                        reason = _with_texts(out.reason, texts, world)
+                        raise Divergence(f"diverged at t = {d.time:.6g} s: {reason}")
+                    if on_chunk is not None:
+                        on_chunk(done, samples)
+                if progress is not None:
+                    progress(done, n_steps)
+        except Divergence as e:
+            status, message = "diverged", str(e)
+        except KeyboardInterrupt:
+            status, message = "interrupted", f"interrupted at t = {done * dt:.6g} s"
+        stepping_s = time.perf_counter() - t_start
+        gidx[done] = graph_at_step(scenario.schedule, done, dt)  # the step that would come next
+        if records.recorded <= done:  # what the controller would apply from the last sample on
+            stepper.evaluate_last(done, int(gidx[done]))
     for text in texts:  # warnings that did not stop the run (e.g. a full contact buffer)
         text = in_arm_numbering(text, world)
         if text not in message:
             warnings.warn(f"MuJoCo: {text}", RuntimeWarning, stacklevel=2)
     n = done + 1
-    rows: slice | np.ndarray = slice(0, n)
+    kept: slice | np.ndarray = slice(0, n)
+    oom = None
     try:
-        traj = _trajectory(world, scenario, plan, records, rows, qpos, qvel, act, gidx, dt)
+        traj = _trajectory(world, scenario, plan, records, kept, rows.qpos, rows.qvel, rows.act, gidx, dt)
     except MemoryError as e:  # the stepping is done: keep what the summary needs, the first and last samples
-        rows = ends = np.unique([0, n - 1])
-        traj = _trajectory(world, scenario, plan, records, ends, qpos, qvel, act, gidx, dt)
-        traj.extra["steps"] = n - 1
-        traj.extra["out_of_memory"] = (
+        kept = np.unique([0, n - 1])
+        traj = _trajectory(world, scenario, plan, records, kept, rows.qpos, rows.qvel, rows.act, gidx, dt)
+        oom = (
             f"out of memory assembling the results of {n - 1:,} steps ({' '.join(str(e).split()) or 'MemoryError'}); "
             "the summary has the final state only (no time to agreement), the other outputs need every sample"
         )
     if status != "completed":
         traj = traj.truncated(len(traj.times), status=status, message=message)
-    tally = ctrl.tally()
-    traj.extra.update(
+    tally, counts = stepper.tally(), warning_counts(d)
+    report = MujocoResult(
         world=world,
-        qpos=qpos[rows],
-        controller=kind,
+        qpos=rows.qpos[kept],
+        controller=stepper.name,
         stepping_s=stepping_s,
         peak_torque=tally.peak_applied,
         peak_torque_requested=tally.peak_requested,
         messages_sent=tally.messages_sent,
         messages_lost=tally.messages_lost,
+        warnings=counts,
+        steps=n - 1,
+        out_of_memory=oom,
     )
-    return traj, warning_counts(d)
-
-
-def _evaluate_last_sample(ctrl, world: ArmsWorld, k: int, graph: int, qpos, qvel, act, dt: float) -> None:
-    """One forward pass at the last recorded state, so the controller records its row ``k``.
-
-    No step applies what it computes, so it counts for nothing: the peaks and the message counts
-    are set back to what the steps taken made them."""
-    m, d = world.model, world.data
-    d.qpos[:], d.qvel[:], d.act[:] = qpos, qvel, act
-    d.time = k * dt
-    ctrl.graph = graph
-    ctrl.prepare(k, k + 1)
-    before = ctrl.tally()
-    ctrl.begin_step(k)
-    with np.errstate(all="ignore"):
-        mujoco.mj_forward(m, d)
-    ctrl.restore(before)
+    return replace(traj, mujoco=report), counts
 
 
 def _trajectory(world, scenario, plan, records, rows, qpos, qvel, act, gidx, dt) -> Trajectory:

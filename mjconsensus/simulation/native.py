@@ -39,6 +39,7 @@ from scipy import sparse
 
 from mjconsensus._util.files import write_atomic
 from mjconsensus.simulation.control_plan import ControlPlan, Draws, Tally, first_sample, quantise
+from mjconsensus.simulation.native_fields import FLAGS, c_header, ctypes_structure
 
 __all__ = [
     "NativeUnavailable",
@@ -70,43 +71,8 @@ class NativeUnavailable(RuntimeError):
     """The compiled controller cannot be built or loaded here (the message says why)."""
 
 
-class _Context(ctypes.Structure):
-    """Mirror of ``mjc_ctx`` in native_controller.c (checked against ``mjc_ctx_size``)."""
-
-    _fields_ = [
-        *((name, ctypes.c_int) for name in ("n", "ngraph", "graph", "flags", "period", "stage", "nedge", "nch")),
-        ("net_delay", ctypes.c_int),
-        ("act_delay", ctypes.c_int),
-        *(
-            (name, ctypes.c_longlong)
-            for name in ("step", "ncall", "recorded", "nrow", "noise_base", "lost_base", "sent", "nlost")
-        ),
-        *(
-            (name, _INT_P)
-            for name in ("link_qpos", "link_dof", "rotor_qpos", "rotor_dof", "actuator", "sensor", "obs_act")
-        ),
-        ("obs_ctrl", _INT_P),
-        ("indptr", _INT_P),
-        ("indices", _INT_P),
-        ("data", _DBL_P),
-        ("edge", _INT_P),
-        *((name, _DBL_P) for name in ("I", "J", "k", "mgl", "noise")),
-        ("lost", ctypes.POINTER(ctypes.c_ubyte)),
-        ("hist", _DBL_P),
-        ("hist_graph", _INT_P),
-        *((name, _DBL_P) for name in ("last", "fifo", "tau_app", "u_app", "y", "work")),
-        *((name, _DBL_P) for name in ("tau_out", "u_out", "y_out")),
-        ("K1", ctypes.c_double * 4),
-        ("K2", ctypes.c_double * 4),
-        ("K3", ctypes.c_double * 4),
-        *(
-            (name, ctypes.c_double)
-            for name in ("noise_std", "angle_step", "saturation", "max_abs_torque", "peak_applied")
-        ),
-    ]
-
-
-_F_OBSERVER, _F_CONTINUOUS, _F_IDEAL_NET = 1, 2, 4
+_Context = ctypes_structure()  # the ctypes mirror of mjc_ctx, from the same table as the C header
+_F = FLAGS
 
 
 def _mujoco_dir() -> Path:
@@ -139,8 +105,19 @@ def compiler_command() -> list[str]:
     return words or ["cc"]
 
 
-def _compile_command(compiler: list[str], src: Path, out: Path, pkg: Path, lib: Path) -> list[str]:
-    return [*compiler, *CFLAGS, f"-I{pkg / 'include'}", str(src), "-o", str(out), str(lib), f"-Wl,-rpath,{pkg}", "-lm"]
+def _compile_command(compiler: list[str], src: Path, out: Path, pkg: Path, lib: Path, gen: Path) -> list[str]:
+    return [
+        *compiler,
+        *CFLAGS,
+        f"-I{gen}",
+        f"-I{pkg / 'include'}",
+        str(src),
+        "-o",
+        str(out),
+        str(lib),
+        f"-Wl,-rpath,{pkg}",
+        "-lm",
+    ]
 
 
 def _digest(path: Path) -> str:
@@ -170,9 +147,10 @@ def _build(*, rebuild: bool = False) -> Path:
     if not (pkg / "include" / "mujoco" / "mujoco.h").is_file():
         raise NativeUnavailable(f"the MuJoCo C headers are not in {pkg / 'include'}")
     lib = _mujoco_library(pkg)
-    key_cmd = _compile_command(compiler, Path("SRC"), Path("OUT"), pkg, lib)
+    key_cmd = _compile_command(compiler, Path("SRC"), Path("OUT"), pkg, lib, Path("GEN"))
     headers = sorted((pkg / "include" / "mujoco").glob("*.h"))  # the struct layouts the library is built for
-    parts = [SOURCE.read_bytes(), mujoco.__version__.encode(), " ".join(key_cmd).encode()] + [
+    header = c_header().encode()  # mjc_ctx, generated from native_fields.FIELDS
+    parts = [SOURCE.read_bytes(), header, mujoco.__version__.encode(), " ".join(key_cmd).encode()] + [
         h.read_bytes() for h in headers
     ]
     key = hashlib.sha256(b"\0".join(parts)).hexdigest()[:16]
@@ -184,11 +162,13 @@ def _build(*, rebuild: bool = False) -> Path:
     try:
         root.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=final.stem + ".", suffix=".tmp.so", dir=root)
+        gen = Path(tempfile.mkdtemp(prefix=final.stem + ".", suffix=".include", dir=root))
+        (gen / "mjc_ctx.h").write_bytes(header)
     except OSError as e:
         raise NativeUnavailable(f"cannot write to the cache directory {root} (set MJCONSENSUS_CACHE): {e}") from None
     os.close(fd)
     try:
-        cmd = _compile_command(compiler, SOURCE, Path(tmp), pkg, lib)
+        cmd = _compile_command(compiler, SOURCE, Path(tmp), pkg, lib, gen)
         try:
             res = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         except (OSError, subprocess.TimeoutExpired) as e:
@@ -205,6 +185,7 @@ def _build(*, rebuild: bool = False) -> Path:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        shutil.rmtree(gen, ignore_errors=True)
     return final
 
 
@@ -252,9 +233,9 @@ def load_library() -> ctypes.CDLL:
         ctypes.c_void_p,
         ctx_p,
         ctypes.c_int,
-        _DBL_P,
-        _DBL_P,
-        _DBL_P,
+        ctypes.c_void_p,  # qpos_out, qvel_out, act_out: addresses (or None)
+        ctypes.c_void_p,
+        ctypes.c_void_p,
         ctypes.c_double,
         _INT_P,
     ]
@@ -294,7 +275,7 @@ class NativeController:
     error: BaseException | None = None  # the C code cannot raise; kept for the divergence check
     interrupted = False  # likewise: Ctrl-C is seen between calls into the C loop
 
-    def __init__(self, world, plan: ControlPlan, records=None):
+    def __init__(self, world, plan: ControlPlan, records=None, *, external: str | None = None):
         lib = load_library()
         self._lib = lib
         n = plan.n
@@ -323,10 +304,14 @@ class NativeController:
         c = _Context()
         c.n, c.ngraph, c.graph = n, len(csr), 0
         c.flags = (
-            (_F_OBSERVER if plan.observer else 0)
-            | (_F_CONTINUOUS if plan.continuous else 0)
-            | (_F_IDEAL_NET if plan.ideal_network else 0)
+            (_F["F_OBSERVER"] if plan.observer else 0)
+            | (_F["F_CONTINUOUS"] if plan.continuous else 0)
+            | (_F["F_IDEAL_NET"] if plan.ideal_network else 0)
         )
+        if external is not None:  # a Python controller gives each sample's action (u, or the torque)
+            c.flags |= _F["F_EXTERNAL"] | (_F["F_TORQUE"] if external == "torque" else 0)
+        self.action = arr(np.zeros(n))
+        c.action = _ptr(self.action, _DBL_P)
         c.period, c.nedge, c.nch = plan.period, plan.n_edges, plan.channels
         c.net_delay, c.act_delay = plan.network_delay, plan.actuation_delay
         index = [world.link_qpos, world.link_dof, world.rotor_qpos, world.rotor_dof, world.actuator, world.link_sensor]
@@ -364,6 +349,8 @@ class NativeController:
         c.max_abs_torque = c.peak_applied = 0.0
         self._ctx = c
         self._ctx_p = ctypes.pointer(c)
+        self._done = ctypes.c_int(0)
+        self._done_p = ctypes.pointer(self._done)
         self.world, self.plan = world, plan
         self.K1, self.K2 = plan.K1, plan.K2
         self.n_graphs = len(csr)
@@ -485,19 +472,35 @@ class NativeController:
                 raise ValueError(
                     f"{name} must be a C-contiguous float64 ({nstep}, {width}) array, got {out.dtype} {out.shape}"
                 )
+        return self.run_unchecked(
+            m,
+            d,
+            first_step,
+            nstep,
+            None if qpos_out is None else qpos_out.ctypes.data,
+            None if qvel_out is None else qvel_out.ctypes.data,
+            None if act_out is None or m.na == 0 else act_out.ctypes.data,
+            -1.0 if torque_limit is None else float(torque_limit),
+        )
+
+    def run_unchecked(
+        self,
+        m: mujoco.MjModel,
+        d: mujoco.MjData,
+        first_step: int,
+        nstep: int,
+        qpos_out: int | None,
+        qvel_out: int | None,
+        act_out: int | None,
+        torque_limit: float,
+    ) -> tuple[int, int]:
+        """:meth:`run` with the rows given as addresses of ``(nstep, nq)`` ... float64 arrays
+        and ``torque_limit < 0`` for none, unchecked (the per-sample loop of a Python controller)."""
         self._ctx.step = int(first_step)
-        done = ctypes.c_int(0)
+        done = self._done
         calls = self._ctx.ncall
         code = self._lib.mjc_run(
-            m._address,
-            d._address,
-            self._ctx_p,
-            int(nstep),
-            None if qpos_out is None else _ptr(qpos_out, _DBL_P),
-            None if qvel_out is None else _ptr(qvel_out, _DBL_P),
-            None if act_out is None or m.na == 0 else _ptr(act_out, _DBL_P),
-            -1.0 if torque_limit is None else float(torque_limit),
-            ctypes.byref(done),
+            m._address, d._address, self._ctx_p, int(nstep), qpos_out, qvel_out, act_out, torque_limit, self._done_p
         )
         if self.records is not None:
             self.records.recorded = int(self._ctx.recorded)

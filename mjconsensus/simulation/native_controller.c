@@ -28,64 +28,7 @@
 
 #include <mujoco/mujoco.h>
 
-enum { F_OBSERVER = 1, F_CONTINUOUS = 2, F_IDEAL_NET = 4 };
-
-typedef struct {
-  int n;                  /* arms */
-  int ngraph;             /* graphs */
-  int graph;              /* active graph, 0..ngraph-1; set between steps */
-  int flags;              /* F_* */
-  int period;             /* time steps per sample */
-  int stage;              /* forward passes so far in this step (0 before the first) */
-  int nedge;              /* directed edges of the union of the graphs */
-  int nch;                /* measured channels per arm: 1 (link angle) or 4 (joints) */
-  int net_delay;          /* network delay [samples] */
-  int act_delay;          /* actuation delay [samples] */
-  long long step;         /* the step being taken; advanced by mjc_run */
-  long long ncall;        /* callback invocations */
-  long long recorded;     /* rows of tau_out/u_out/y_out written (steps 0..recorded-1) */
-  long long nrow;         /* rows available in the records */
-  long long noise_base;   /* sample of the first row of noise */
-  long long lost_base;    /* sample of the first row of lost */
-  long long sent, nlost;  /* messages due so far (delivered or lost), and of them lost */
-  const int* link_qpos;   /* (n,) index arrays, arm 1 first */
-  const int* link_dof;
-  const int* rotor_qpos;
-  const int* rotor_dof;
-  const int* actuator;
-  const int* sensor;      /* (n,) sensordata address of the link-angle sensor */
-  const int* obs_act;     /* (n,) act address of s_i1 (s_i1..s_i4 consecutive) */
-  const int* obs_ctrl;    /* (n,) ctrl index of observer_1 (four consecutive) */
-  const int* indptr;      /* (ngraph, n + 1) CSR row pointers into indices/data/edge */
-  const int* indices;     /* column indices, all graphs one after another */
-  const double* data;     /* Laplacian entries L_ij (diagonal included) */
-  const int* edge;        /* per entry: union edge id, -1 on the diagonal */
-  const double* I;        /* (n,) each arm's nominal model */
-  const double* J;
-  const double* k;
-  const double* mgl;
-  const double* noise;    /* (samples, n, nch) standard normal draws, or NULL */
-  const unsigned char* lost;  /* (samples, nedge) 1 = lost, or NULL */
-  double* hist;           /* (net_delay + 1, n) K2 x sent at each sample, a ring */
-  int* hist_graph;        /* (net_delay + 1,) the graph whose edges carried them */
-  double* last;           /* (nedge,) last message received; NaN: none yet */
-  double* fifo;           /* (act_delay + 1, 2, n) (tau, u) of each sample, a ring */
-  double* tau_app;        /* (n,) torque applied (held between samples) */
-  double* u_app;          /* (n,) the u it realises */
-  double* y;              /* (n,) measured link angle */
-  double* work;           /* (8 n,) scratch */
-  double* tau_out;        /* (nrow, n) records at the first stage of each step, or NULL */
-  double* u_out;
-  double* y_out;
-  double K1[4];
-  double K2[4];
-  double K3[4];
-  double noise_std;       /* [rad, rad/s] */
-  double angle_step;      /* encoder resolution [rad], 0: none */
-  double saturation;      /* the motor's range [N m], inf: none */
-  double max_abs_torque;  /* largest |tau| asked for; NaN once a torque was NaN */
-  double peak_applied;    /* largest |tau| applied (after saturation) */
-} mjc_ctx;
+#include "mjc_ctx.h" /* mjc_ctx and the F_* flags, generated from native_fields.FIELDS */
 
 static mjc_ctx* g_ctx = NULL;
 
@@ -93,7 +36,11 @@ void mjc_set_context(mjc_ctx* c) { g_ctx = c; }
 
 int mjc_ctx_size(void) { return (int)sizeof(mjc_ctx); }
 
-static double quantise(double v, double step) { return step > 0 ? step * nearbyint(v / step) : v; }
+/* ---- the stages, named as in simulation/stages.py ---------------------------------------- */
+
+/* measure: an encoder's reading, noise added (then quantised). */
+static double measure_noise(double v, const double* noise, double std) { return noise ? v + std * *noise : v; }
+static double measure_quantise(double v, double step) { return step > 0 ? step * nearbyint(v / step) : v; }
 
 /* Per arm into w[8 i ..]: the joints the torque uses (4), K2 . x, K1 . x, the measured link angle. */
 static void measure(mjc_ctx* c, const mjModel* m, mjData* d, int first, long long sample) {
@@ -101,28 +48,25 @@ static void measure(mjc_ctx* c, const mjModel* m, mjData* d, int first, long lon
   const double* noise = c->noise ? c->noise + (size_t)(sample - c->noise_base) * n * c->nch : NULL;
   const double* K1 = c->K1;
   const double* K2 = c->K2;
+  const double std = c->noise_std, step = c->angle_step;
   if ((c->flags & F_OBSERVER) && !first) mj_sensorPos(m, d); /* RK4's later stages skip sensors */
   for (int i = 0; i < n; i++) {
     const double I = c->I[i], k = c->k[i], mgl = c->mgl[i];
     double* wi = c->work + 8 * (size_t)i;
     double q1, dq1, q2, dq2, x3, x4, y;
     if (c->flags & F_OBSERVER) {
-      y = d->sensordata[c->sensor[i]];
-      if (noise) y += c->noise_std * noise[i];
-      y = quantise(y, c->angle_step);
+      y = measure_quantise(measure_noise(d->sensordata[c->sensor[i]], noise ? noise + i : NULL, std), step);
       const double* s = d->act + c->obs_act[i];
       q1 = s[0], dq1 = s[1], x3 = s[2], x4 = s[3];
       q2 = q1 + (I * x3 + mgl * sin(q1)) / k;
       dq2 = dq1 + (I * x4 + mgl * dq1 * cos(q1)) / k;
     } else {
-      q1 = d->qpos[c->link_qpos[i]], dq1 = d->qvel[c->link_dof[i]];
-      q2 = d->qpos[c->rotor_qpos[i]], dq2 = d->qvel[c->rotor_dof[i]];
-      if (noise) {
-        const double* ni = noise + 4 * (size_t)i;
-        q1 += c->noise_std * ni[0], dq1 += c->noise_std * ni[1];
-        q2 += c->noise_std * ni[2], dq2 += c->noise_std * ni[3];
-      }
-      q1 = quantise(q1, c->angle_step), q2 = quantise(q2, c->angle_step);
+      const double* ni = noise ? noise + 4 * (size_t)i : NULL;
+      q1 = measure_noise(d->qpos[c->link_qpos[i]], ni, std);
+      dq1 = measure_noise(d->qvel[c->link_dof[i]], ni ? ni + 1 : NULL, std);
+      q2 = measure_noise(d->qpos[c->rotor_qpos[i]], ni ? ni + 2 : NULL, std);
+      dq2 = measure_noise(d->qvel[c->rotor_dof[i]], ni ? ni + 3 : NULL, std);
+      q1 = measure_quantise(q1, step), q2 = measure_quantise(q2, step);
       x3 = -(mgl * sin(q1) + k * (q1 - q2)) / I;
       x4 = -(mgl * dq1 * cos(q1) + k * (dq1 - dq2)) / I;
       y = q1;
@@ -134,9 +78,15 @@ static void measure(mjc_ctx* c, const mjModel* m, mjData* d, int first, long lon
   }
 }
 
-/* Send K2 x_j on each edge active now; deliver what was sent net_delay samples ago (on the edges
- * of the graph active then), unless lost. */
-static void exchange(mjc_ctx* c, long long sample) {
+/* transmit: send K2 x_j on each edge active now (transmit_delay: into the ring, delivered
+ * net_delay samples later, on the edges of the graph active when it was sent), unless lost
+ * (transmit_loss: the receiver keeps its last message). */
+static int transmit_loss(const mjc_ctx* c, const unsigned char* lost, int e) {
+  (void)c;
+  return lost && lost[e];
+}
+
+static void transmit_delay(mjc_ctx* c, long long sample) {
   const int n = c->n, ring = c->net_delay + 1;
   double* now = c->hist + (size_t)(sample % ring) * n;
   for (int i = 0; i < n; i++) now[i] = c->work[8 * (size_t)i + 4];
@@ -150,7 +100,7 @@ static void exchange(mjc_ctx* c, long long sample) {
     const int e = c->edge[p];
     if (e < 0) continue; /* the diagonal */
     c->sent++;
-    if (lost && lost[e]) {
+    if (transmit_loss(c, lost, e)) {
       c->nlost++;
       continue;
     }
@@ -158,47 +108,88 @@ static void exchange(mjc_ctx* c, long long sample) {
   }
 }
 
+/* The protocol u_i = K1 . x_i - sum_j a_ij (K2 . x_i - m_ij) over the active graph, m_ij the message
+ * from j (ideal network: K2 . x_j now). */
+static double protocol(const mjc_ctx* c, int i) {
+  const double* w = c->work;
+  const double* wi = w + 8 * (size_t)i;
+  const int* ptr = c->indptr + (size_t)c->graph * (c->n + 1);
+  const int ideal = c->flags & F_IDEAL_NET;
+  double lx = 0.0; /* sum_j a_ij (K2 . x_i - m_ij), in column order (as mc.controllers.Consensus sums) */
+  for (int p = ptr[i]; p < ptr[i + 1]; p++) {
+    const int e = c->edge[p];
+    if (e < 0) continue; /* the diagonal */
+    const double m_ij = ideal ? w[8 * (size_t)c->indices[p] + 4] : c->last[e];
+    if (isnan(m_ij)) continue; /* an edge with no message yet */
+    lx += -c->data[p] * (wi[4] - m_ij);
+  }
+  return wi[5] - lx;
+}
+
+/* The feedback-linearising torque for u, and the u a torque realises (its inverse). */
+static double linearise(const mjc_ctx* c, int i, double u) {
+  const double* wi = c->work + 8 * (size_t)i;
+  const double I = c->I[i], J = c->J[i], k = c->k[i], mgl = c->mgl[i];
+  const double g_i = mgl / I, kI = k / I, kJ = k / J, gain = I * J / k;
+  double q1 = wi[0], dq1 = wi[1], q2 = wi[2], s = sin(q1), co = cos(q1);
+  return gain * (u - g_i * s * (dq1 * dq1 + g_i * co + kI) - kI * (q1 - q2) * (kI + kJ + g_i * co));
+}
+
+static double linearised_input(const mjc_ctx* c, int i, double tau) {
+  const double* wi = c->work + 8 * (size_t)i;
+  const double I = c->I[i], J = c->J[i], k = c->k[i], mgl = c->mgl[i];
+  const double g_i = mgl / I, kI = k / I, kJ = k / J, gain = I * J / k;
+  double q1 = wi[0], dq1 = wi[1], q2 = wi[2], s = sin(q1), co = cos(q1);
+  return tau / gain + g_i * s * (dq1 * dq1 + g_i * co + kI) + kI * (q1 - q2) * (kI + kJ + g_i * co);
+}
+
+/* actuate_delay: what a sample computed is applied act_delay samples later (a ring);
+ * actuate_hold: tau_app/u_app stay as they are between samples. */
+static void actuate_delay(mjc_ctx* c, long long sample, int i, double tau, double u) {
+  if (c->flags & F_CONTINUOUS) {
+    c->tau_app[i] = tau, c->u_app[i] = u;
+    return;
+  }
+  double* slot = c->fifo + (size_t)(sample % (c->act_delay + 1)) * 2 * c->n;
+  slot[i] = tau, slot[c->n + i] = u;
+}
+
+static void actuate_hold(mjc_ctx* c, long long sample) {
+  if ((c->flags & F_CONTINUOUS) || sample < c->act_delay) return;
+  const int n = c->n;
+  const double* slot = c->fifo + (size_t)((sample - c->act_delay) % (c->act_delay + 1)) * 2 * n;
+  memcpy(c->tau_app, slot, sizeof(double) * n);
+  memcpy(c->u_app, slot + n, sizeof(double) * n);
+}
+
+/* actuate_saturate: what MuJoCo's ctrlrange lets through (a NaN stays NaN). */
+static double actuate_saturate(double tau, double sat) {
+  double applied = fmin(fmax(tau, -sat), sat);
+  return isnan(tau) ? tau : applied;
+}
+
 static void evaluate(mjc_ctx* c, const mjModel* m, mjData* d, int first, long long sample) {
   const int n = c->n;
-  const double* w = c->work;
+  const int external = c->flags & F_EXTERNAL, torque_level = c->flags & F_TORQUE;
   measure(c, m, d, first, sample);
-  if (!(c->flags & F_IDEAL_NET) && first) exchange(c, sample);
-  const int* ptr = c->indptr + (size_t)c->graph * (n + 1);
+  if (!(c->flags & (F_IDEAL_NET | F_EXTERNAL)) && first) transmit_delay(c, sample);
   double peak = c->max_abs_torque;
   for (int i = 0; i < n; i++) {
-    const double* wi = w + 8 * (size_t)i;
-    double lx = 0.0;
-    if (c->flags & F_IDEAL_NET) {
-      for (int p = ptr[i]; p < ptr[i + 1]; p++) lx += c->data[p] * w[8 * (size_t)c->indices[p] + 4];
+    double u, tau;
+    if (external && torque_level) {
+      tau = c->action[i];
+      u = linearised_input(c, i, tau);
     } else {
-      for (int p = ptr[i]; p < ptr[i + 1]; p++) {
-        int e = c->edge[p];
-        if (e < 0 || isnan(c->last[e])) continue; /* the diagonal; an edge with no message yet */
-        lx += -c->data[p] * (wi[4] - c->last[e]);
-      }
+      u = external ? c->action[i] : protocol(c, i);
+      tau = linearise(c, i, u);
     }
-    const double I = c->I[i], J = c->J[i], k = c->k[i], mgl = c->mgl[i];
-    const double g_i = mgl / I, kI = k / I, kJ = k / J, gain = I * J / k;
-    double u = wi[5] - lx;
-    double q1 = wi[0], dq1 = wi[1], q2 = wi[2], s = sin(q1), co = cos(q1);
-    double tau = gain * (u - g_i * s * (dq1 * dq1 + g_i * co + kI) - kI * (q1 - q2) * (kI + kJ + g_i * co));
     double a = fabs(tau);
     if (!(a <= peak) && !isnan(peak)) peak = a; /* a NaN torque sticks */
-    c->y[i] = wi[6];
-    if (c->flags & F_CONTINUOUS) {
-      c->tau_app[i] = tau, c->u_app[i] = u;
-    } else {
-      const int ring = c->act_delay + 1;
-      double* slot = c->fifo + (size_t)(sample % ring) * 2 * n;
-      slot[i] = tau, slot[n + i] = u;
-    }
+    c->y[i] = c->work[8 * (size_t)i + 6];
+    actuate_delay(c, sample, i, tau, u);
   }
   c->max_abs_torque = peak;
-  if (!(c->flags & F_CONTINUOUS) && sample >= c->act_delay) {
-    const double* slot = c->fifo + (size_t)((sample - c->act_delay) % (c->act_delay + 1)) * 2 * n;
-    memcpy(c->tau_app, slot, sizeof(double) * n);
-    memcpy(c->u_app, slot + n, sizeof(double) * n);
-  }
+  actuate_hold(c, sample);
 }
 
 /* The ideal torques (joints measured exactly, ideal network) for the state in qpos/qvel, written
@@ -237,8 +228,7 @@ void mjc_control(const mjModel* m, mjData* d) {
   for (int i = 0; i < n; i++) {
     double tau = c->tau_app[i];
     d->ctrl[c->actuator[i]] = tau;
-    double applied = fmin(fmax(tau, -sat), sat); /* what MuJoCo's ctrlrange lets through */
-    if (isnan(tau)) applied = tau;
+    double applied = actuate_saturate(tau, sat);
     double a = fabs(applied);
     if (!(a <= peak) && !isnan(peak)) peak = a;
     if (rec) row_tau[i] = applied;

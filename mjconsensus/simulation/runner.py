@@ -172,5 +172,7 @@ def run(
             )
         traj = reference.simulate(scenario, duration=duration, dt=dt)
     wall = time.perf_counter() - t0
-    steps = traj.extra.get("steps", len(traj.times) - 1)  # "steps": kept when only the endpoints are (out of memory)
+    steps = (
+        len(traj.times) - 1 if traj.mujoco is None else traj.mujoco.steps
+    )  # only the endpoints kept if out of memory
     return RunResult(scenario, traj, engine, float(duration), float(dt), steps, wall, warnings)

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from mjconsensus.simulation.result import MujocoResult
 
 __all__ = ["Trajectory", "spread", "time_to_agreement", "sample_rows"]
 
@@ -30,6 +34,10 @@ class Trajectory:
       discrete: True if ``times`` counts steps.
       status: ``"completed"``, ``"diverged"`` or ``"interrupted"``.
       message: why the run stopped early, if it did.
+      mujoco: what MuJoCo reported (the world, ``qpos``, peaks, message counts, stepping time,
+        warnings, out of memory: :class:`~mjconsensus.simulation.result.MujocoResult`), or None
+        for the reference engine.
+      scene: the 3D scene of the run's bodies an output attached (``outputs.recording``), or None.
     """
 
     times: np.ndarray
@@ -43,7 +51,8 @@ class Trajectory:
     discrete: bool = False
     status: str = "completed"
     message: str = ""
-    extra: dict = field(default_factory=dict)
+    mujoco: MujocoResult | None = None
+    scene: Any = None
 
     @property
     def n_agents(self) -> int:
@@ -72,7 +81,8 @@ class Trajectory:
             self.discrete,
             status,
             message,
-            dict(self.extra),
+            self.mujoco,
+            self.scene,
         )
 
 

@@ -149,7 +149,7 @@ def _simulate(task: dict) -> dict:
         **{name: _number(s.get(name)) for name in METRICS},
         "steps": s["steps"],
         "sim_time_s": res.wall_time_s,
-        "step_time_s": res.trajectory.extra.get("stepping_s"),
+        "step_time_s": None if res.trajectory.mujoco is None else res.trajectory.mujoco.stepping_s,
     }
 
 

@@ -137,7 +137,7 @@ def test_on_chunk_samples_are_the_final_trajectorys_rows():
         for a, b, p in pieces:
             for name in ("times", "states", "inputs", "graph_index", "joints", "torques"):
                 np.testing.assert_array_equal(getattr(p, name), getattr(tr, name)[a:b], err_msg=f"{controller} {name}")
-            np.testing.assert_array_equal(p.extra["qpos"], tr.extra["qpos"][a:b])
+            np.testing.assert_array_equal(p.mujoco.qpos, tr.mujoco.qpos[a:b])
 
 
 def test_a_refused_url_and_a_bad_url_are_refused_before_the_run():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from rrd_reader import Recording
@@ -202,7 +204,7 @@ def test_scene_from_trajectory_extra_and_nested_names(tmp_path):
     xpos[:, 1, 0] = np.linspace(0, 1, T)
     xquat = np.tile([1.0, 0, 0, 0], (T, 2, 1))
     geoms = [Geom("arm_1", "box", [0.1, 0.1, 0.1]), Geom("arm_1/link", "sphere", [0.1])]
-    tr.extra["scene"] = Scene3D(["arm_1", "arm_1/link"], xpos, xquat, geoms)
+    tr = dataclasses.replace(tr, scene=Scene3D(["arm_1", "arm_1/link"], xpos, xquat, geoms))
     rec = Recording(write_rrd(tmp_path / "nested.rrd", sc, tr))
     # "arm_1/link" under "arm_1" would compose two world poses, so the names are kept flat.
     moving = [e for e in rec.temporal if e.startswith("world/")]
@@ -297,7 +299,7 @@ def test_graph_arrows_between_the_arms_change_exactly_at_each_switch(mujoco_run)
     _, colors = rec.column("world/graph/arrows", "Arrows3D:colors")
     _, labels = rec.column("world/graph/arrows", "Arrows3D:labels")
     np.testing.assert_array_equal(idx, seconds_ns(tr.times[switches]))  # 0, 0.1, 0.2, 0.3 s: nothing between
-    anchors = graph_anchors(tr.extra["world"])
+    anchors = graph_anchors(tr.mujoco.world)
     for k, row in enumerate(switches):
         edges = sc.schedule.graphs[tr.graph_index[row]].edges(one_based=False)
         tips = np.array(origins[k]) + np.array(vectors[k])

@@ -180,8 +180,8 @@ def test_video_draws_the_active_graph_and_the_overlay(arms_run):
         raise
     bare = render_video(arms_run, fps=10, size=(320, 180), overlay=False, progress=False)
     tr = arms_run.trajectory
-    world = tr.extra["world"]
-    plain = video.render_frames(world.model, tr.extra["qpos"][[0]], width=320, height=180, camera="front")
+    world = tr.mujoco.world
+    plain = video.render_frames(world.model, tr.mujoco.qpos[[0]], width=320, height=180, camera="front")
     first, no_text = with_all.images[0], bare.images[0]
     top = slice(0, 70)  # above the arms, where the graph is drawn
     for sender in (0, 2):  # G1: 2<-1, 4<-1, 5<-3

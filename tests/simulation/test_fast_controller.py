@@ -82,7 +82,7 @@ def test_native_trajectory_equals_python(world5):
     sc = example1(duration=0.35)  # crosses three switches
     fast, wf = simulate_mujoco(sc, controller="native", world=world5)
     slow, ws = simulate_mujoco(sc, controller="python", world=world5)
-    assert fast.extra["controller"] == "native" and slow.extra["controller"] == "python"
+    assert fast.mujoco.controller == "native" and slow.mujoco.controller == "python"
     assert fast.status == slow.status == "completed"
     np.testing.assert_array_equal(fast.graph_index, slow.graph_index)
     eps = np.finfo(float).eps  # one evaluation's rounding (tests/simulation/test_robot_effects.py)
@@ -150,7 +150,7 @@ def test_unbuildable_native_falls_back_to_python_with_a_message(broken, monkeypa
         match = "cannot write to the cache directory"
     with pytest.warns(RuntimeWarning, match=match):
         traj, _ = simulate_mujoco(example1(duration=0.01), world=world5)
-    assert traj.extra["controller"] == "python" and traj.status == "completed"
+    assert traj.mujoco.controller == "python" and traj.status == "completed"
     with pytest.raises(native.NativeUnavailable, match=match):
         simulate_mujoco(example1(duration=0.01), controller="native", world=world5)
 

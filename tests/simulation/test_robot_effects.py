@@ -81,8 +81,8 @@ def test_energy_balance_under_a_saturated_sample_and_hold_torque():
     tr, _ = simulate_mujoco(sc)
     assert tr.status == "completed"
     tau = tr.torques
-    assert np.abs(tau).max() <= sat and tr.extra["peak_torque"] == sat  # the protocol asks for ~2000 N m
-    world = tr.extra["world"]
+    assert np.abs(tau).max() <= sat and tr.mujoco.peak_torque == sat  # the protocol asks for ~2000 N m
+    world = tr.mujoco.world
     np.testing.assert_array_equal(world.model.actuator_ctrlrange[world.actuator], [[-sat, sat]] * 5)
     E = energies(world, tr.joints)
     work = (tau[:-1] * np.diff(tr.joints[:, :, 2], axis=0)).sum(axis=1)
@@ -182,7 +182,7 @@ def test_realised_loss_matches_the_probability_within_a_binomial_bound():
     loss = 0.2
     sc = arms(2.0, network__loss=loss, network__seed=11)
     tr, _ = simulate_mujoco(sc)
-    n, lost = tr.extra["messages_sent"], tr.extra["messages_lost"]
+    n, lost = tr.mujoco.messages_sent, tr.mujoco.messages_lost
     assert n == 3 * 2000  # the three edges of the active graph, one message each per step taken
     assert abs(lost - n * loss) <= 5 * math.sqrt(n * loss * (1 - loss))  # 5 sigma
     s = mc.summary(mc.run(sc))
@@ -198,8 +198,8 @@ def test_the_row_recorded_after_the_last_step_counts_for_nothing(controller):
     tr, _ = simulate_mujoco(sc, controller=controller)
     applied = np.abs(tr.torques[:-1]).max()  # held within each step: every stage applies the recorded row
     assert np.abs(tr.torques[-1]).max() > applied  # so counting the last row would show
-    assert tr.extra["peak_torque"] == applied
-    assert tr.extra["messages_sent"] == 3 * 30  # three edges on at each sample
+    assert tr.mujoco.peak_torque == applied
+    assert tr.mujoco.messages_sent == 3 * 30  # three edges on at each sample
 
 
 @pytest.mark.parametrize("delay", [0, 3])
@@ -218,15 +218,15 @@ def test_each_edge_uses_the_last_message_that_arrived_on_it(delay):
     assert np.all(np.abs(tr.inputs[rows] - expected) <= bound)
     # Counted on the edges that were on when each message was sent, as it arrives.
     due = [plan.graph_edges[g].edge for g in tr.graph_index[: samples - delay]]
-    assert tr.extra["messages_sent"] == sum(len(e) for e in due)
-    assert tr.extra["messages_lost"] == sum(int(drawn[s + delay, e].sum()) for s, e in enumerate(due))
+    assert tr.mujoco.messages_sent == sum(len(e) for e in due)
+    assert tr.mujoco.messages_lost == sum(int(drawn[s + delay, e].sum()) for s, e in enumerate(due))
 
 
 def test_a_network_that_loses_every_message_leaves_each_arm_alone():
     sc = arms(0.3, network__loss=1.0)
     tr, _ = simulate_mujoco(sc)
     np.testing.assert_allclose(tr.inputs, tr.states @ sc.gains.K1, rtol=0, atol=1e-9)  # no coupling term
-    assert tr.extra["messages_lost"] == tr.extra["messages_sent"] > 0
+    assert tr.mujoco.messages_lost == tr.mujoco.messages_sent > 0
 
 
 def test_measurement_noise_has_the_requested_standard_deviation():
@@ -274,7 +274,7 @@ def test_neutral_settings_reproduce_the_ideal_run():
     np.testing.assert_array_equal(tr.joints, base.joints)
     # A motor range above every torque asked for changes the model (ctrllimited), not the run.
     wide, _ = simulate_mujoco(arms(2.0, plant__torque_saturation=1e6))
-    assert wide.extra["world"].model.actuator_ctrllimited[0]
+    assert wide.mujoco.world.model.actuator_ctrllimited[0]
     np.testing.assert_array_equal(wide.joints, base.joints)
     # And the ideal run is still today's: the exact reference to RK4's error at 1 ms.
     ref = mc.run(arms(2.0), engine="reference").trajectory
@@ -377,7 +377,7 @@ def test_both_controllers_give_the_same_run(case):
     world = ArmsWorld.for_scenario(sc)
     fast, wf = simulate_mujoco(sc, controller="native", world=world)
     slow, ws = simulate_mujoco(sc, controller="python", world=world)
-    assert fast.extra["controller"] == "native" and slow.extra["controller"] == "python"
+    assert fast.mujoco.controller == "native" and slow.mujoco.controller == "python"
     assert fast.status == slow.status == "completed" and wf == ws
     np.testing.assert_array_equal(fast.graph_index, slow.graph_index)
     for name in ("joints", "estimates", "torques", "inputs", "measured"):
@@ -386,8 +386,8 @@ def test_both_controllers_give_the_same_run(case):
         if a is not None:
             assert np.abs(a - b).max() <= 32 * EPS * max(1.0, np.abs(b).max()), name
     for key in ("messages_sent", "messages_lost"):
-        assert fast.extra[key] == slow.extra[key]
-    assert fast.extra["peak_torque"] == pytest.approx(slow.extra["peak_torque"], rel=1e-12)
+        assert getattr(fast.mujoco, key) == getattr(slow.mujoco, key)
+    assert fast.mujoco.peak_torque == pytest.approx(slow.mujoco.peak_torque, rel=1e-12)
 
 
 def test_reference_engine_refuses_effects_with_the_field_named():
@@ -431,7 +431,7 @@ def test_a_delay_longer_than_the_run_costs_what_the_run_can_use(controller):
     plan = ControlPlan.from_scenario(sc, sc.dt, steps=100)
     assert plan.network_delay == plan.actuation_delay == 101
     tr, _ = simulate_mujoco(sc, controller=controller)
-    assert tr.status == "completed" and tr.extra["messages_sent"] == 0
+    assert tr.status == "completed" and tr.mujoco.messages_sent == 0
     assert np.all(tr.torques == 0)  # no torque computed has arrived
     need = estimate_run_memory(sc, "mujoco")
     assert need.other["network delay"] == 102 * 6 * 8 and need.other["actuation delay"] == 102 * 10 * 8

@@ -1,0 +1,70 @@
+"""The built-in consensus protocol as Python ``mc.Controller`` implementations (``mc.controllers``).
+
+:class:`Consensus` is the paper's protocol (eq. protocol) at protocol level: each arm
+broadcasts ``K2 x_i`` and applies
+
+    u_i = K1 x_i - sum_j alpha_ij (K2 x_i - m_ij)
+
+over the active graph, ``m_ij`` the last message arm i received from arm j (an edge with no
+message yet contributes nothing). It reproduces the compiled controller to rounding in each
+of its modes: joints measured or ``[observer]`` estimates, ideal or delayed and lossy network
+(the project applies the observer, the network, the linearising torque, the actuation delay
+and saturation around it). :class:`ConsensusTorque` is the same protocol at torque level,
+the linearising torque written out here (the nominal ``[agent]`` model, from
+:class:`~mjconsensus.simulation.interface.RunInfo`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mjconsensus.simulation.interface import Controller, Inbox, Observation, RunInfo
+from mjconsensus.theory.robot import joints_from_state, linearising_torque
+
+__all__ = ["Consensus", "ConsensusTorque"]
+
+
+class Consensus(Controller):
+    """The paper's protocol, ``u_i = K1 x_i - sum_j alpha_ij (K2 x_i - K2 x_j)`` over the messages received.
+
+    ``K1``, ``K2``: ``(4,)`` gains; default the scenario's.
+    """
+
+    level = "protocol"
+
+    def __init__(self, K1=None, K2=None):
+        self._given = (K1, K2)
+        self.K1 = None if K1 is None else np.asarray(K1, float)
+        self.K2 = None if K2 is None else np.asarray(K2, float)
+
+    def start(self, run: RunInfo) -> None:
+        if self._given[0] is None:
+            self.K1 = run.K1
+        if self._given[1] is None:
+            self.K2 = run.K2
+
+    def message(self, obs: Observation) -> np.ndarray:
+        return (obs.x @ self.K2)[:, None]
+
+    def act(self, obs: Observation, inbox: Inbox) -> np.ndarray:
+        xbar = obs.x @ self.K2
+        w = obs.graph * inbox.valid
+        return obs.x @ self.K1 - (w * (xbar[:, None] - inbox.value[:, :, 0])).sum(axis=1)
+
+
+class ConsensusTorque(Consensus):
+    """:class:`Consensus` at torque level: its ``u`` turned into the feedback-linearising torque here."""
+
+    level = "torque"
+
+    def start(self, run: RunInfo) -> None:
+        super().start(run)
+        self.arms = run.arms
+
+    def act(self, obs: Observation, inbox: Inbox) -> np.ndarray:
+        u = super().act(obs, inbox)
+        if obs.dq_link is None:  # link angle measured: the joints from the observer's estimate
+            q1, dq1, q2, dq2 = joints_from_state(obs.x, self.arms).T
+        else:
+            q1, dq1, q2, dq2 = obs.q_link, obs.dq_link, obs.q_rotor, obs.dq_rotor
+        return linearising_torque(q1, dq1, q2, dq2, u, self.arms)
