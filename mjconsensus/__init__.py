@@ -77,6 +77,11 @@ _EXPORTS = {
     "RunResult": "mjconsensus.simulation.runner",
     "ConditionsNotMet": "mjconsensus.simulation.runner",
     "Trajectory": "mjconsensus.simulation.trajectory",
+    "Controller": "mjconsensus.simulation.interface",
+    "Observation": "mjconsensus.simulation.interface",
+    "Inbox": "mjconsensus.simulation.interface",
+    "RunInfo": "mjconsensus.simulation.interface",
+    "controllers": "mjconsensus.simulation.controllers",  # a module: the built-in protocols in Python
     # outputs
     "summary": "mjconsensus.outputs.summary",
     "write_summary": "mjconsensus.outputs.writers",
@@ -92,6 +97,8 @@ _EXPORTS = {
     "sweep_figure": "mjconsensus.studies.sweep_report",
     "agreement_markdown": "mjconsensus.studies.sweep_report",
 }
+
+_MODULES = {"controllers"}  # public names that are modules
 
 __all__ = [
     "__version__",
@@ -130,6 +137,11 @@ __all__ = [
     "RunResult",
     "ConditionsNotMet",
     "Trajectory",
+    "Controller",
+    "Observation",
+    "Inbox",
+    "RunInfo",
+    "controllers",
     "summary",
     "write_summary",
     "write_recording",
@@ -173,7 +185,9 @@ def __getattr__(name: str) -> Any:
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'mjconsensus' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
+    value = importlib.import_module(module)
+    if name not in _MODULES:  # a name in the module, not the module itself
+        value = getattr(value, name)
     globals()[name] = value  # the next access is a plain lookup
     return value
 
@@ -192,6 +206,8 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
     from mjconsensus.scenarios.robot_effects import ControllerTiming, Network, Plant, Sensing
     from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
     from mjconsensus.scenarios.writer import dumps
+    from mjconsensus.simulation import controllers
+    from mjconsensus.simulation.interface import Controller, Inbox, Observation, RunInfo
     from mjconsensus.simulation.runner import ConditionsNotMet, RunResult, run
     from mjconsensus.simulation.trajectory import Trajectory
     from mjconsensus.studies.sweep import load_sweep

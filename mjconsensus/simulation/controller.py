@@ -84,6 +84,7 @@ class ConsensusController:
             protocol = Consensus()
         self.protocol = check_controller(protocol)
         self.torque_level = protocol.level == "torque"
+        self._who_act, self._who_message = (f"controller {type(protocol).__name__}.{f}" for f in ("act", "message"))
         self.world, self.plan = world, plan
         self.K1, self.K2 = plan.K1, plan.K2
         n = plan.n
@@ -176,12 +177,12 @@ class ConsensusController:
             true, est = [d.qpos[w.link_qpos], d.qvel[w.link_dof], d.qpos[w.rotor_qpos], d.qvel[w.rotor_dof]], None
         obs, joints = measure(plan, true, est, noise, float(d.time), sample, self.adjacency[self.graph])
         if plan.ideal_network:
-            self.network.transmit_ideal(checked_messages(proto, proto.message(obs), plan.n, obs.t))
+            self.network.transmit_ideal(checked_messages(self._who_message, proto.message(obs), plan.n, obs.t))
         elif first:
             lost = None if self._lost is None else self._lost[sample - self._draw_base]
-            messages = checked_messages(proto, proto.message(obs), plan.n, obs.t)
+            messages = checked_messages(self._who_message, proto.message(obs), plan.n, obs.t)
             self.network.transmit_delay(sample, self.graph, messages, lost)
-        action = checked_action(proto, proto.act(obs, self.network.inbox()), plan.n, obs.t, finite=self.user)
+        action = checked_action(self._who_act, proto.act(obs, self.network.inbox()), plan.n, obs.t, finite=self.user)
         if self.torque_level:
             tau, u = action, linearised_input(*joints, action, plan.nominal)
         else:

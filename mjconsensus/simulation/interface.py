@@ -33,7 +33,7 @@ class ControllerError(ValueError):
     """A user controller that cannot run, or returned an action that cannot be applied (one line)."""
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False, slots=True)
 class Observation:
     """What the arms' controllers know at one sample (arms 0..N-1).
 
@@ -58,12 +58,12 @@ class Observation:
     sample: int = 0
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False, slots=True)
 class Inbox:
     """The messages the arms hold at one sample, over the ``[network]`` model.
 
     Attributes:
-      value: ``(N, N, M)`` the last message arm i received from arm j (0 where none has arrived).
+      value: ``(N, N, M)`` the last message arm i received from arm j (finite, meaningless where not ``valid``).
       valid: ``(N, N)`` True where a message has arrived on edge ``(i, j)``. A message stays
         until a newer one arrives, also after the edge is switched off: weigh by ``obs.graph``.
     """
@@ -137,34 +137,35 @@ def check_controller(ctrl: object) -> Controller:
 
 
 def controller_name(ctrl: object) -> str:
+    """How a run names a user controller (``python:ClassName``)."""
     return f"python:{type(ctrl).__name__}"
 
 
-def checked_action(ctrl: object, action: object, n: int, t: float, *, finite: bool = True) -> np.ndarray:
+def checked_action(who: str, action: object, n: int, t: float, *, finite: bool = True) -> np.ndarray:
     """``action`` as a ``(n,)`` float array, else :class:`ControllerError` (shape, type, non-finite
-    unless ``finite=False``: the built-in protocol's blow-up is MuJoCo's to report)."""
+    unless ``finite=False``: the built-in protocol's blow-up is MuJoCo's to report). ``who``
+    returned it (``"controller MyProtocol.act"``)."""
+    if type(action) is np.ndarray and action.dtype == np.float64 and action.shape == (n,):
+        if not finite or np.isfinite(action.sum()):  # a finite sum: every entry is finite
+            return action
     try:
         a = np.asarray(action, dtype=float)
     except (TypeError, ValueError):
         raise ControllerError(
-            f"controller {type(ctrl).__name__}.act returned {type(action).__name__} at t = {t:.6g} s; "
-            f"expected an array of shape ({n},)"
+            f"{who} returned {type(action).__name__} at t = {t:.6g} s; expected an array of shape ({n},)"
         ) from None
     if a.shape != (n,):
-        raise ControllerError(
-            f"controller {type(ctrl).__name__}.act returned shape {a.shape} at t = {t:.6g} s; expected ({n},)"
-        )
+        raise ControllerError(f"{who} returned shape {a.shape} at t = {t:.6g} s; expected ({n},)")
     if finite and not np.all(np.isfinite(a)):
         bad = int(np.flatnonzero(~np.isfinite(a))[0])
-        raise ControllerError(
-            f"controller {type(ctrl).__name__}.act returned a non-finite action at t = {t:.6g} s "
-            f"(arm {bad + 1}: {a[bad]})"
-        )
+        raise ControllerError(f"{who} returned a non-finite action at t = {t:.6g} s (arm {bad + 1}: {a[bad]})")
     return a
 
 
-def checked_messages(ctrl: object, messages: object, n: int, t: float) -> np.ndarray:
+def checked_messages(who: str, messages: object, n: int, t: float) -> np.ndarray:
     """``messages`` as an ``(n, M)`` float array (a ``(n,)`` one is ``(n, 1)``), else :class:`ControllerError`."""
+    if type(messages) is np.ndarray and messages.ndim == 2 and messages.shape[0] == n and messages.dtype == np.float64:
+        return messages
     try:
         m = np.asarray(messages, dtype=float)
     except (TypeError, ValueError):
@@ -172,8 +173,5 @@ def checked_messages(ctrl: object, messages: object, n: int, t: float) -> np.nda
     if m.ndim == 1 and m.shape == (n,):
         m = m[:, None]
     if m.ndim != 2 or m.shape[0] != n:
-        raise ControllerError(
-            f"controller {type(ctrl).__name__}.message returned shape {np.shape(messages)} at t = {t:.6g} s; "
-            f"expected ({n}, M)"
-        )
+        raise ControllerError(f"{who} returned shape {np.shape(messages)} at t = {t:.6g} s; expected ({n}, M)")
     return m

@@ -39,7 +39,7 @@ from scipy import sparse
 
 from mjconsensus._util.files import write_atomic
 from mjconsensus.simulation.control_plan import ControlPlan, Draws, Tally, first_sample, quantise
-from mjconsensus.simulation.native_fields import FLAGS, c_header, ctypes_structure
+from mjconsensus.simulation.native_fields import FLAGS, WORK, c_header, ctypes_structure
 
 __all__ = [
     "NativeUnavailable",
@@ -226,6 +226,8 @@ def load_library() -> ctypes.CDLL:
     lib.mjc_set_context.restype = None
     lib.mjc_torque.argtypes = [ctx_p, _DBL_P, _DBL_P, _DBL_P, _DBL_P]
     lib.mjc_torque.restype = None
+    lib.mjc_measure.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctx_p, ctypes.c_longlong]
+    lib.mjc_measure.restype = None
     lib.mjc_control.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     lib.mjc_control.restype = None
     lib.mjc_run.argtypes = [
@@ -333,7 +335,8 @@ class NativeController:
         c.fifo = _ptr(arr(np.zeros((plan.actuation_delay + 1) * 2 * n)), _DBL_P)
         self._held = [arr(np.zeros(n)) for _ in range(3)]
         c.tau_app, c.u_app, c.y = (_ptr(a, _DBL_P) for a in self._held)
-        c.work = _ptr(arr(np.zeros(8 * n)), _DBL_P)
+        self.work = arr(np.zeros((n, WORK)))  # what measure() wrote last: mjc_measure's result
+        c.work = _ptr(self.work, _DBL_P)
         self.records = records
         if records is not None:
             for name in ("torque", "u", "measured"):
@@ -440,6 +443,11 @@ class NativeController:
         args = (_ptr(a, _DBL_P) for a in (qpos, qvel, ctrl, scratch))
         self._lib.mjc_torque(self._ctx_p, *args)
         return ctrl[w.actuator]
+
+    def measure(self, m: mujoco.MjModel, d: mujoco.MjData, sample: int) -> np.ndarray:
+        """The measurement at ``sample`` between steps (its draws prepared): ``(N, WORK)``, see native_fields."""
+        self._lib.mjc_measure(m._address, d._address, self._ctx_p, sample)
+        return self.work
 
     def run(
         self,

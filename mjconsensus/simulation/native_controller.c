@@ -42,7 +42,8 @@ int mjc_ctx_size(void) { return (int)sizeof(mjc_ctx); }
 static double measure_noise(double v, const double* noise, double std) { return noise ? v + std * *noise : v; }
 static double measure_quantise(double v, double step) { return step > 0 ? step * nearbyint(v / step) : v; }
 
-/* Per arm into w[8 i ..]: the joints the torque uses (4), K2 . x, K1 . x, the measured link angle. */
+/* Per arm into work[MJC_WORK i + W_*] (native_fields.WORK_COLUMNS): x = (q1, dq1, x3, x4), the
+ * rotor's q2, dq2 (the torque uses the joints), K2 . x, K1 . x, the measured link angle. */
 static void measure(mjc_ctx* c, const mjModel* m, mjData* d, int first, long long sample) {
   const int n = c->n;
   const double* noise = c->noise ? c->noise + (size_t)(sample - c->noise_base) * n * c->nch : NULL;
@@ -52,7 +53,7 @@ static void measure(mjc_ctx* c, const mjModel* m, mjData* d, int first, long lon
   if ((c->flags & F_OBSERVER) && !first) mj_sensorPos(m, d); /* RK4's later stages skip sensors */
   for (int i = 0; i < n; i++) {
     const double I = c->I[i], k = c->k[i], mgl = c->mgl[i];
-    double* wi = c->work + 8 * (size_t)i;
+    double* wi = c->work + MJC_WORK * (size_t)i;
     double q1, dq1, q2, dq2, x3, x4, y;
     if (c->flags & F_OBSERVER) {
       y = measure_quantise(measure_noise(d->sensordata[c->sensor[i]], noise ? noise + i : NULL, std), step);
@@ -71,11 +72,19 @@ static void measure(mjc_ctx* c, const mjModel* m, mjData* d, int first, long lon
       x4 = -(mgl * dq1 * cos(q1) + k * (dq1 - dq2)) / I;
       y = q1;
     }
-    wi[0] = q1, wi[1] = dq1, wi[2] = q2, wi[3] = dq2;
-    wi[4] = q1 * K2[0] + dq1 * K2[1] + x3 * K2[2] + x4 * K2[3];
-    wi[5] = q1 * K1[0] + dq1 * K1[1] + x3 * K1[2] + x4 * K1[3];
-    wi[6] = y;
+    wi[W_Q_LINK] = q1, wi[W_DQ_LINK] = dq1, wi[W_X3] = x3, wi[W_X4] = x4;
+    wi[W_Q_ROTOR] = q2, wi[W_DQ_ROTOR] = dq2;
+    wi[W_K2X] = q1 * K2[0] + dq1 * K2[1] + x3 * K2[2] + x4 * K2[3];
+    wi[W_K1X] = q1 * K1[0] + dq1 * K1[1] + x3 * K1[2] + x4 * K1[3];
+    wi[W_Y] = y;
   }
+}
+
+/* The measurement of `sample` between steps (before its step is taken), into work: what a Python
+ * controller observes (mjc_measure) is what the callback then measures at the step's first stage. */
+void mjc_measure(const mjModel* m, mjData* d, mjc_ctx* c, long long sample) {
+  if (c->flags & F_OBSERVER) mj_sensorPos(m, d); /* sensordata is the last step's first stage's */
+  measure(c, m, d, 1, sample);
 }
 
 /* transmit: send K2 x_j on each edge active now (transmit_delay: into the ring, delivered
@@ -89,7 +98,7 @@ static int transmit_loss(const mjc_ctx* c, const unsigned char* lost, int e) {
 static void transmit_delay(mjc_ctx* c, long long sample) {
   const int n = c->n, ring = c->net_delay + 1;
   double* now = c->hist + (size_t)(sample % ring) * n;
-  for (int i = 0; i < n; i++) now[i] = c->work[8 * (size_t)i + 4];
+  for (int i = 0; i < n; i++) now[i] = c->work[MJC_WORK * (size_t)i + W_K2X];
   c->hist_graph[sample % ring] = c->graph;
   const long long sent_at = sample - c->net_delay;
   if (sent_at < 0) return;
@@ -112,34 +121,34 @@ static void transmit_delay(mjc_ctx* c, long long sample) {
  * from j (ideal network: K2 . x_j now). */
 static double protocol(const mjc_ctx* c, int i) {
   const double* w = c->work;
-  const double* wi = w + 8 * (size_t)i;
+  const double* wi = w + MJC_WORK * (size_t)i;
   const int* ptr = c->indptr + (size_t)c->graph * (c->n + 1);
   const int ideal = c->flags & F_IDEAL_NET;
   double lx = 0.0; /* sum_j a_ij (K2 . x_i - m_ij), in column order (as mc.controllers.Consensus sums) */
   for (int p = ptr[i]; p < ptr[i + 1]; p++) {
     const int e = c->edge[p];
     if (e < 0) continue; /* the diagonal */
-    const double m_ij = ideal ? w[8 * (size_t)c->indices[p] + 4] : c->last[e];
+    const double m_ij = ideal ? w[MJC_WORK * (size_t)c->indices[p] + W_K2X] : c->last[e];
     if (isnan(m_ij)) continue; /* an edge with no message yet */
-    lx += -c->data[p] * (wi[4] - m_ij);
+    lx += -c->data[p] * (wi[W_K2X] - m_ij);
   }
-  return wi[5] - lx;
+  return wi[W_K1X] - lx;
 }
 
 /* The feedback-linearising torque for u, and the u a torque realises (its inverse). */
 static double linearise(const mjc_ctx* c, int i, double u) {
-  const double* wi = c->work + 8 * (size_t)i;
+  const double* wi = c->work + MJC_WORK * (size_t)i;
   const double I = c->I[i], J = c->J[i], k = c->k[i], mgl = c->mgl[i];
   const double g_i = mgl / I, kI = k / I, kJ = k / J, gain = I * J / k;
-  double q1 = wi[0], dq1 = wi[1], q2 = wi[2], s = sin(q1), co = cos(q1);
+  double q1 = wi[W_Q_LINK], dq1 = wi[W_DQ_LINK], q2 = wi[W_Q_ROTOR], s = sin(q1), co = cos(q1);
   return gain * (u - g_i * s * (dq1 * dq1 + g_i * co + kI) - kI * (q1 - q2) * (kI + kJ + g_i * co));
 }
 
 static double linearised_input(const mjc_ctx* c, int i, double tau) {
-  const double* wi = c->work + 8 * (size_t)i;
+  const double* wi = c->work + MJC_WORK * (size_t)i;
   const double I = c->I[i], J = c->J[i], k = c->k[i], mgl = c->mgl[i];
   const double g_i = mgl / I, kI = k / I, kJ = k / J, gain = I * J / k;
-  double q1 = wi[0], dq1 = wi[1], q2 = wi[2], s = sin(q1), co = cos(q1);
+  double q1 = wi[W_Q_LINK], dq1 = wi[W_DQ_LINK], q2 = wi[W_Q_ROTOR], s = sin(q1), co = cos(q1);
   return tau / gain + g_i * s * (dq1 * dq1 + g_i * co + kI) + kI * (q1 - q2) * (kI + kJ + g_i * co);
 }
 
@@ -185,7 +194,7 @@ static void evaluate(mjc_ctx* c, const mjModel* m, mjData* d, int first, long lo
     }
     double a = fabs(tau);
     if (!(a <= peak) && !isnan(peak)) peak = a; /* a NaN torque sticks */
-    c->y[i] = c->work[8 * (size_t)i + 6];
+    c->y[i] = c->work[MJC_WORK * (size_t)i + W_Y];
     actuate_delay(c, sample, i, tau, u);
   }
   c->max_abs_torque = peak;

@@ -81,41 +81,52 @@ class Network:
 
     Non-ideal: at each sample every edge of that sample's graph carries its sender's message
     (:meth:`transmit_delay`: it arrives ``network_delay`` samples later), unless it is lost
-    (:meth:`transmit_loss`: the receiver keeps its last message). Ideal: each edge holds the
-    sender's current message. A message row of NaN is not sent. ``messages_sent`` counts the
-    messages due (delivered or lost), ``messages_lost`` those lost.
+    (:meth:`transmit_loss`: the receiver keeps its last message). Ideal
+    (:meth:`transmit_ideal`): each edge holds the sender's current message. A message row of
+    NaN is not sent. ``messages_sent`` counts the messages due (delivered or lost),
+    ``messages_lost`` those lost. The :class:`Inbox` is updated in place as messages arrive.
     """
 
     def __init__(self, plan: ControlPlan):
         self.plan = plan
         self.messages_sent = 0
         self.messages_lost = 0
+        n = plan.n
         self._ring: np.ndarray | None = None  # (delay + 1, N, M) messages sent at each sample
         self._ring_graph = np.zeros(plan.network_delay + 1, dtype=int)
-        self._last: np.ndarray | None = None  # (E, M) last message on each edge; NaN: none yet
-        r, s = plan.edges[:, 0], plan.edges[:, 1]
-        self._receivers, self._senders = r, s
+        self._box = Inbox(np.zeros((n, n, 0)), np.zeros((n, n), dtype=bool))
+        self._receivers, self._senders = plan.edges[:, 0], plan.edges[:, 1]
+        self._all_valid = False  # every union edge holds a message
 
     def _width(self, messages: np.ndarray) -> None:
-        m = messages.shape[1]
-        if self._last is None:
-            self._last = np.full((self.plan.n_edges, m), np.nan)
-            self._ring = np.full((self.plan.network_delay + 1, self.plan.n, m), np.nan)
-        elif self._last.shape[1] != m:
-            raise ValueError(f"message width changed from {self._last.shape[1]} to {m} during the run")
+        m, n = messages.shape[1], self.plan.n
+        if self._ring is None:
+            self._box = Inbox(np.zeros((n, n, m)), self._box.valid)
+            self._ring = np.full((self.plan.network_delay + 1, n, m), np.nan)
+        elif self._ring.shape[2] != m:
+            raise ValueError(f"the message width changed from {self._ring.shape[2]} to {m} during the run")
+
+    def _deliver(self, receivers: np.ndarray, senders: np.ndarray, m: np.ndarray) -> None:
+        self._box.value[receivers, senders] = m
+        self._box.valid[receivers, senders] = True
 
     def transmit_ideal(self, messages: np.ndarray) -> None:
         """Every edge holds its sender's current message (a NaN row: the last one stays)."""
         self._width(messages)
-        assert self._last is not None
-        m = messages[self._senders]
+        r, s = self._receivers, self._senders
+        if not np.isnan(messages.sum()):  # every arm sends (the common case): every edge has it now
+            np.copyto(self._box.value, messages[None])  # also off the edges, where valid stays False
+            if not self._all_valid:
+                self._box.valid[r, s] = self._all_valid = True
+            return
+        m = messages[s]
         sending = ~np.isnan(m).any(axis=1)
-        self._last[sending] = m[sending]
+        self._deliver(r[sending], s[sending], m[sending])
 
     def transmit_delay(self, sample: int, graph: int, messages: np.ndarray, lost: np.ndarray | None) -> None:
         """Send ``messages`` on the edges of ``graph``; deliver those sent ``network_delay`` samples ago."""
         self._width(messages)
-        assert self._ring is not None and self._last is not None
+        assert self._ring is not None
         ring = self.plan.network_delay + 1
         self._ring[sample % ring], self._ring_graph[sample % ring] = messages, graph
         sent_at = sample - self.plan.network_delay
@@ -126,31 +137,19 @@ class Network:
         sending = ~np.isnan(m).any(axis=1)
         arrives = self.transmit_loss(sending, None if lost is None else lost[e.edge])
         self.messages_sent += int(sending.sum())
-        self._last[e.edge[arrives]] = m[arrives]
+        self._deliver(e.receivers[arrives], e.senders[arrives], m[arrives])
 
     def transmit_loss(self, sending: np.ndarray, lost: np.ndarray | None) -> np.ndarray:
         """Which of the messages ``sending`` arrive: those not lost (``lost``: this sample's draws on their edges)."""
         if lost is None:
             return sending
-        dropped = sending & lost
-        self.messages_lost += int(dropped.sum())
+        self.messages_lost += int((sending & lost).sum())
         return sending & ~lost
 
-    def last(self) -> np.ndarray:
-        """``(E, M)`` the last message on each union edge (NaN: none yet)."""
-        return np.full((self.plan.n_edges, 0), np.nan) if self._last is None else self._last
-
     def inbox(self) -> Inbox:
-        """The last messages as ``(N, N, M)`` values and ``(N, N)`` valid flags."""
-        last = self.last()
-        n = self.plan.n
-        have = ~np.isnan(last).any(axis=1) if last.shape[1] else np.zeros(len(last), dtype=bool)
-        value = np.zeros((n, n, last.shape[1]))
-        valid = np.zeros((n, n), dtype=bool)
-        r, s = self._receivers[have], self._senders[have]
-        value[r, s] = last[have]
-        valid[r, s] = True
-        return Inbox(value, valid)
+        """The last messages as ``(N, N, M)`` values and ``(N, N)`` valid flags (the network's own
+        arrays, updated in place: copy them to keep a sample's inbox)."""
+        return self._box
 
 
 # ---- actuate --------------------------------------------------------------------------------

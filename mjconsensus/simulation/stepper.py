@@ -21,8 +21,9 @@ each sample's action from outside (:class:`~mjconsensus.simulation.session.Sampl
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -40,7 +41,8 @@ from mjconsensus.simulation.interface import (
     controller_name,
 )
 from mjconsensus.simulation.native import STOP_REASONS, NativeController, NativeUnavailable, active
-from mjconsensus.simulation.stages import Network, measure
+from mjconsensus.simulation.native_fields import WORK_COLUMNS
+from mjconsensus.simulation.stages import Network
 from mjconsensus.theory.robot import torque_limit_reason
 
 __all__ = [
@@ -57,6 +59,7 @@ __all__ = [
 ]
 
 CONTROLLERS = ("auto", "native", "python")
+_Y, _Q_ROTOR, _DQ_ROTOR = (WORK_COLUMNS.index(c) for c in ("y", "q_rotor", "dq_rotor"))
 
 # Warnings that mean the numbers no longer mean anything (checked after every step).
 FATAL_WARNINGS = [
@@ -65,7 +68,7 @@ FATAL_WARNINGS = [
 
 
 @contextlib.contextmanager
-def control_callback(fn) -> Iterator[None]:
+def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None] | object) -> Iterator[None]:
     """Install ``fn`` as MuJoCo's process-global control callback; always remove it after."""
     if mujoco.get_mjcb_control() is not None:
         raise RuntimeError("a MuJoCo control callback is already installed in this process")
@@ -89,6 +92,7 @@ class Rows:
         return cls(np.empty((n_steps + 1, m.nq)), np.empty((n_steps + 1, m.nv)), np.empty((n_steps + 1, m.na)))
 
     def keep(self, k: int, d: mujoco.MjData) -> None:
+        """Row ``k`` is the state in ``d`` now."""
         self.qpos[k], self.qvel[k], self.act[k] = d.qpos, d.qvel, d.act
 
 
@@ -102,9 +106,9 @@ class Outcome:
     interrupted: bool = False
 
 
-def divergence_reason(ctrl, d: mujoco.MjData, torque_limit: float | None) -> str | None:
+def divergence_reason(ctrl: Any, d: mujoco.MjData, torque_limit: float | None) -> str | None:
     """Why the state after a step ends the run (None: it does not); the same checks, in the same
-    order, as ``check`` in native_controller.c."""
+    order, as ``check`` in native_controller.c. ``ctrl``: what ran it (``error``, ``max_abs_torque``)."""
     if ctrl.error is not None:
         e = ctrl.error
         return str(e) if type(e).__name__ == "ControllerError" else f"the controller raised {type(e).__name__}: {e}"
@@ -134,10 +138,17 @@ class Stepper:
         raise NotImplementedError
 
     def advance(self, k: int, n: int, graph: int) -> Outcome:
+        """Take steps ``k .. k + n - 1`` under ``graph`` (an index into the plan's graphs), recording
+        each into the rows; stop at the first step that fails its checks (not recorded)."""
         raise NotImplementedError
 
     def tally(self) -> Tally:
+        """The peaks and message counts so far."""
         return self.ctrl.tally()
+
+    def restore(self, t: Tally) -> None:
+        """Set the peaks and message counts back to ``t`` (a pass the run does not keep)."""
+        self.ctrl.restore(t)
 
     def initial_estimates(self) -> np.ndarray:
         """``s_i(0)``: the plan's, else each arm's first measured link angle (sample 0) and zeros."""
@@ -158,12 +169,12 @@ class Stepper:
         d.time = k * self.plan.dt
         self.ctrl.graph = graph
         self.ctrl.prepare(k, k + 1)
-        before = self.ctrl.tally()
+        before = self.tally()
         self._before_last(k, graph)
         self.ctrl.begin_step(k)
         with np.errstate(all="ignore"):
             mujoco.mj_forward(m, d)
-        self.ctrl.restore(before)
+        self.restore(before)
 
     def _before_last(self, k: int, graph: int) -> None:
         pass
@@ -238,15 +249,15 @@ class SampledStepper(NativeStepper):
     def __init__(self, world, plan, rows, torque_limit, records, controller: Controller | None, level: str):
         if plan.continuous:
             raise ValueError("a per-sample controller needs [controller] rate_hz > 0 (or a delay_s)")
+        if plan.observer and not world.has_observers:
+            raise ValueError("the plan runs observers, the world has no observer actuators")
         super().__init__(world, plan, rows, torque_limit, records, external=level)
         self.controller = controller
+        self._who_act, self._who_message = (f"controller {type(controller).__name__}.{f}" for f in ("act", "message"))
         self.name = "python:external" if controller is None else controller_name(controller)
         self.network = Network(plan)
         self.adjacency = plan.adjacency
         self.error: BaseException | None = None
-        w = world
-        self._true_idx = (w.link_qpos, w.link_dof, w.rotor_qpos, w.rotor_dof)
-        self._est_idx = None if w.observer_act is None else w.observer_act[:, None] + np.arange(4)
         self._graph = 0
         r = rows
         self._addr = (r.qpos.ctypes.data, r.qvel.ctypes.data, r.act.ctypes.data if world.model.na else None)
@@ -255,27 +266,22 @@ class SampledStepper(NativeStepper):
         if controller is not None:
             controller.start(run_info(plan))
 
-    # the draws the C code also reads: Python's measurement uses the same rows
-    def _noise(self, s: int) -> np.ndarray | None:
-        noise = self.fast._draws[0]
-        return None if noise is None else noise[s - self.fast._ctx.noise_base]
-
     def _lost(self, s: int) -> np.ndarray | None:
         lost = self.fast._draws[1]
         return None if lost is None else lost[s - self.fast._ctx.lost_base]
 
     def observe(self, k: int, graph: int) -> Observation:
-        """What the controllers know at step ``k`` (a sample's step), before it is taken."""
-        d, plan = self.world.data, self.plan
+        """What the controllers know at step ``k`` (a sample's step), before it is taken: measured
+        by the C code (the same arithmetic the callback then applies at the step's first stage)."""
+        plan = self.plan
         self._graph = graph
         s = k // plan.period
-        if self._est_idx is not None:
-            true, est = [d.qpos[self._true_idx[0]]], d.act[self._est_idx]
-        else:
-            true, est = [d.qpos[self._true_idx[0]], d.qvel[self._true_idx[1]]], None
-            true += [d.qpos[self._true_idx[2]], d.qvel[self._true_idx[3]]]
-        obs, _ = measure(plan, true, est, self._noise(s), k * plan.dt, s, self.adjacency[graph])
-        return obs
+        w = self.fast.measure(self.world.model, self.world.data, s).copy()  # (N, WORK_COLUMNS)
+        if plan.observer:
+            return Observation(k * plan.dt, w[:, :4], w[:, _Y], None, None, None, self.adjacency[graph], s)
+        return Observation(
+            k * plan.dt, w[:, :4], w[:, 0], w[:, 1], w[:, _Q_ROTOR], w[:, _DQ_ROTOR], self.adjacency[graph], s
+        )
 
     def transmit(self, obs: Observation, messages: np.ndarray) -> Inbox:
         """This sample's ``(N, M)`` messages over ``[network]``; the inbox the arms then hold."""
@@ -287,22 +293,30 @@ class SampledStepper(NativeStepper):
 
     def set_action(self, action: np.ndarray) -> None:
         """This sample's ``(N,)`` action (u, or the torque at torque level), applied by the C code."""
-        self.fast.action[:] = action
+        np.copyto(self.fast.action, action)
 
     def _decide(self, k: int, graph: int) -> None:
         ctrl = self.controller
         assert ctrl is not None
         obs = self.observe(k, graph)
-        inbox = self.transmit(obs, checked_messages(ctrl, ctrl.message(obs), self.plan.n, obs.t))
-        self.set_action(checked_action(ctrl, ctrl.act(obs, inbox), self.plan.n, obs.t))
+        inbox = self.transmit(obs, checked_messages(self._who_message, ctrl.message(obs), self.plan.n, obs.t))
+        self.set_action(checked_action(self._who_act, ctrl.act(obs, inbox), self.plan.n, obs.t))
 
     def steps(self, k: int, n: int) -> Outcome:
         """Take steps ``k .. k + n - 1`` (within one sample) with the action set."""
-        m, d = self.world.model, self.world.data
-        a = [None if addr is None else addr + (k + 1) * b for addr, b in zip(self._addr, self._row_bytes)]
-        got, code = self.fast.run_unchecked(m, d, k, n, a[0], a[1], a[2], self._limit)
+        (qpos, qvel, act), (bq, bv, ba) = self._addr, self._row_bytes
+        got, code = self.fast.run_unchecked(
+            self.world.model,
+            self.world.data,
+            k,
+            n,
+            qpos + (k + 1) * bq,
+            qvel + (k + 1) * bv,
+            None if act is None else act + (k + 1) * ba,
+            self._limit,
+        )
         if code:
-            return Outcome(k + got, divergence_reason(self, d, self.torque_limit) or STOP_REASONS[code])
+            return Outcome(k + got, divergence_reason(self, self.world.data, self.torque_limit) or STOP_REASONS[code])
         return Outcome(k + got)
 
     @property
@@ -313,29 +327,31 @@ class SampledStepper(NativeStepper):
         t = self.fast.tally()
         return replace(t, messages_sent=self.network.messages_sent, messages_lost=self.network.messages_lost)
 
-    def _restore_messages(self, t: Tally) -> None:
+    def restore(self, t: Tally) -> None:
+        self.fast.restore(t)
         self.network.messages_sent, self.network.messages_lost = t.messages_sent, t.messages_lost
 
     def advance(self, k: int, n: int, graph: int) -> Outcome:
-        period, end = self.plan.period, k + n
+        period, end, net = self.plan.period, k + n, self.network
         self.fast.graph = graph
         self.fast.prepare(k, end)
         while k < end:
-            before = self.tally()
-            if k % period == 0:
+            sample = k % period == 0
+            if sample:
+                before = net.messages_sent, net.messages_lost  # a sample that is not kept is taken back
                 try:
                     self._decide(k, graph)
                 except KeyboardInterrupt:
-                    self._restore_messages(before)
+                    net.messages_sent, net.messages_lost = before
                     return Outcome(k, interrupted=True)
                 except Exception as e:
-                    self._restore_messages(before)
+                    net.messages_sent, net.messages_lost = before
                     self.error = e
                     return Outcome(k, divergence_reason(self, self.world.data, self.torque_limit))
             out = self.steps(k, min(end, (k // period + 1) * period) - k)
             if out.reason is not None:
-                if out.done == k and k % period == 0:  # the sample's first step failed: its messages are not kept
-                    self._restore_messages(before)
+                if sample and out.done == k:  # the sample's first step failed: its messages are not kept
+                    net.messages_sent, net.messages_lost = before
                 return out
             k = out.done
         return Outcome(k)

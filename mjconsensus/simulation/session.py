@@ -1,0 +1,202 @@
+"""A MuJoCo run stepped one controller sample at a time, each sample's action supplied from outside.
+
+For environments (dm_env, Gymnasium, PettingZoo) and any loop that decides the action itself::
+
+    sess = SampleSession(scenario, level="protocol")   # [controller] rate_hz > 0
+    obs = sess.reset()
+    while not sess.done:
+        inbox = sess.transmit(obs.x)                    # optional: this sample's messages, (N, M)
+        out = sess.step(u)                              # (N,) action; steps to the next sample
+        obs = sess.observation
+
+Every effect of the scenario applies as in :func:`~mjconsensus.simulation.mujoco_engine.simulate_mujoco`
+with a user ``mc.Controller`` (the same :class:`~mjconsensus.simulation.stepper.SampledStepper`,
+the same draws): ``[sensing]`` in the observation, ``[network]`` in the inbox, the linearising
+torque (protocol level), actuation delay, zero-order hold and saturation in the step. The
+control callback is installed only during :meth:`step`, so several sessions can live in one
+process and be stepped in turn.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from mjconsensus.scenarios.types import RobotScenario
+from mjconsensus.simulation.arms_world import ArmsWorld
+from mjconsensus.simulation.control_plan import ControlPlan
+from mjconsensus.simulation.controller import ControllerRecords, run_info
+from mjconsensus.simulation.interface import LEVELS, Inbox, Observation, RunInfo, checked_action, checked_messages
+from mjconsensus.simulation.stepper import Outcome, Rows, SampledStepper
+from mjconsensus.simulation.trajectory import Trajectory
+from mjconsensus.theory.schedules import n_steps as schedule_steps
+from mjconsensus.theory.schedules import step_segments
+
+__all__ = ["SampleSession"]
+
+
+class SampleSession:
+    """One run of ``scenario`` (``[controller] rate_hz > 0``), one controller sample per :meth:`step`.
+
+    ``level``: ``"protocol"`` (actions are ``u``) or ``"torque"`` (actions are torques [N m]).
+    ``duration``, ``dt``, ``integrator``: overrides of the scenario's. ``world``: an
+    :class:`~mjconsensus.simulation.arms_world.ArmsWorld` to reuse (as ``simulate_mujoco`` does).
+    Attributes: ``info`` (:class:`~mjconsensus.simulation.interface.RunInfo`), ``n_samples``,
+    ``sample`` (the next sample to act on), ``done``, ``status`` (``"running"``, ``"completed"``,
+    ``"diverged"``) and ``message`` (why it diverged).
+    """
+
+    def __init__(
+        self,
+        scenario: RobotScenario,
+        *,
+        level: str = "protocol",
+        duration: float | None = None,
+        dt: float | None = None,
+        integrator: str | None = None,
+        world: ArmsWorld | None = None,
+    ):
+        from mjconsensus.simulation.mujoco_engine import INTEGRATORS, _reuse_world
+
+        if level not in LEVELS:
+            raise ValueError(f"level must be one of {', '.join(map(repr, LEVELS))}, got {level!r}")
+        dt = scenario.dt if dt is None else dt
+        if dt != scenario.dt:
+            scenario = replace(scenario, dt=dt)
+        if scenario.controller.continuous:
+            raise ValueError(
+                "a session steps one controller sample at a time: [controller] rate_hz must be > 0 "
+                "(with rate_hz = 0 the controller acts at every integrator stage)"
+            )
+        integrator = scenario.integrator if integrator is None else integrator
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"unknown integrator {integrator!r}; expected one of {', '.join(INTEGRATORS)}")
+        self.scenario, self.level = scenario, level
+        self.n_steps = schedule_steps(scenario.duration if duration is None else duration, dt)
+        if world is None:
+            world = ArmsWorld.for_scenario(scenario, dt=dt, integrator=integrator)
+        else:
+            _reuse_world(world, scenario, dt, integrator)
+        self.world = world
+        self.plan = ControlPlan.from_scenario(scenario, dt, steps=self.n_steps)
+        self.info: RunInfo = run_info(self.plan)
+        self.n_samples = -(-self.n_steps // self.plan.period)
+        self._graphs = np.empty(self.n_steps + 1, dtype=int)
+        for a, b, g in step_segments(scenario.schedule, self.n_steps, dt):
+            self._graphs[a:b] = g
+        self._graphs[self.n_steps] = self._graphs[self.n_steps - 1]
+        self.reset()
+
+    def reset(self) -> Observation:
+        """Back to ``q0`` (and the initial estimates), sample 0, fresh draws; the first observation."""
+        w, plan = self.world, self.plan
+        import mujoco
+
+        mujoco.mj_resetData(w.model, w.data)
+        w.set_joints(self.scenario.q0)
+        self.records = ControllerRecords(self.n_steps + 1, plan.n)
+        self.rows = Rows.empty(w.model, self.n_steps)
+        self.stepper = SampledStepper(w, plan, self.rows, self.scenario.torque_limit, self.records, None, self.level)
+        if w.observer_act is not None:
+            w.data.act[w.observer_act[:, None] + np.arange(4)] = self.stepper.initial_estimates()
+        self.rows.keep(0, w.data)
+        self.steps_done, self.status, self.message = 0, "running", ""
+        self._sent = False
+        self._observe()
+        return self.observation
+
+    @property
+    def sample(self) -> int:
+        return self.steps_done // self.plan.period
+
+    @property
+    def done(self) -> bool:
+        return self.status != "running"
+
+    @property
+    def t(self) -> float:
+        return self.steps_done * self.plan.dt
+
+    def _observe(self) -> None:
+        k = self.steps_done
+        self.stepper.fast.prepare(k, min(self.n_steps, k + self.plan.period))
+        self.observation: Observation = self.stepper.observe(k, int(self._graphs[k]))
+
+    def transmit(self, messages: np.ndarray) -> Inbox:
+        """This sample's ``(N, M)`` messages (a NaN row: that arm sends nothing) over ``[network]``;
+        returns the inbox the arms then hold (the network's arrays, updated in place)."""
+        self._running()
+        if self._sent:
+            raise RuntimeError("transmit() was already called at this sample")
+        m = checked_messages("transmit(messages): messages", messages, self.plan.n, self.t)
+        self._sent = True
+        return self.stepper.transmit(self.observation, m)
+
+    def inbox(self) -> Inbox:
+        """The messages the arms hold now."""
+        return self.stepper.network.inbox()
+
+    def step(self, action: np.ndarray) -> Outcome:
+        """Apply ``action`` (``(N,)``: ``u``, or torques at torque level) from this sample, step to
+        the next one (or the end); :attr:`observation` is then the next sample's."""
+        from mjconsensus.simulation.stepper import control_callback
+
+        self._running()
+        a = checked_action("step(action): action", action, self.plan.n, self.t)
+        self.stepper.set_action(a)
+        k = self.steps_done
+        stop = min(self.n_steps, (k // self.plan.period + 1) * self.plan.period)
+        with control_callback(self.stepper.fast.callback), _active(self.stepper):
+            out = self.stepper.steps(k, stop - k)
+        self.steps_done, self._sent = out.done, False
+        if out.reason is not None:
+            self.status, self.message = "diverged", f"diverged at t = {self.world.data.time:.6g} s: {out.reason}"
+        elif self.steps_done >= self.n_steps:
+            self.status = "completed"
+        if not self.done:
+            self._observe()
+        return out
+
+    def _running(self) -> None:
+        if self.done:
+            raise RuntimeError(f"the session has ended ({self.status}); call reset()")
+
+    def trajectory(self) -> Trajectory:
+        """The samples so far (steps ``0 .. steps_done``), as ``simulate_mujoco`` returns them."""
+        from mjconsensus.simulation.mujoco_engine import _trajectory
+        from mjconsensus.simulation.result import MujocoResult
+
+        n, r = self.steps_done + 1, self.rows
+        traj = _trajectory(
+            self.world,
+            self.scenario,
+            self.plan,
+            self.records,
+            slice(0, n),
+            r.qpos,
+            r.qvel,
+            r.act,
+            self._graphs,
+            self.plan.dt,
+        )
+        if self.status == "diverged":
+            traj = traj.truncated(n, status="diverged", message=self.message)
+        t = self.stepper.tally()
+        report = MujocoResult(
+            self.world,
+            r.qpos[:n],
+            self.stepper.name,
+            peak_torque=t.peak_applied,
+            peak_torque_requested=t.peak_requested,
+            messages_sent=t.messages_sent,
+            messages_lost=t.messages_lost,
+            steps=n - 1,
+        )
+        return replace(traj, mujoco=report)
+
+
+def _active(stepper: SampledStepper):
+    from mjconsensus.simulation.native import active
+
+    return active(stepper.fast)
