@@ -14,8 +14,9 @@ Invalid values raise :class:`EffectError`, a ``ValueError`` that names the scena
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
-from typing import Protocol
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -145,10 +146,15 @@ class ControllerTiming:
         that stage; else sampled at ``rate_hz`` and held between samples (zero-order hold).
       delay_s: the torque computed from a sample is applied this much later [s]: a whole number
         of samples (of time steps when ``rate_hz = 0``, and the controller then samples every step).
+      python: ``"/abs/path/file.py:Class"``, a user ``mc.Controller`` to run instead of the
+        built-in protocol (the file's path is relative to the scenario file in the file); "": none.
+      params: keyword arguments for its constructor.
     """
 
     rate_hz: float = 0.0
     delay_s: float = 0.0
+    python: str = ""
+    params: Mapping[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -157,6 +163,12 @@ class ControllerTiming:
             _number("controller", "rate_hz", self.rate_hz, what="a sample rate >= 0 [Hz] (0: every integrator stage)"),
         )
         object.__setattr__(self, "delay_s", _number("controller", "delay_s", self.delay_s, what="a delay >= 0 [s]"))
+        if not isinstance(self.python, str):
+            raise EffectError("controller.python", f"expected 'file.py:ClassName', found {type(self.python).__name__}")
+        if not isinstance(self.params, Mapping) or not all(isinstance(k, str) for k in self.params):
+            raise EffectError("controller.params", "expected a table of keyword arguments, e.g. {threshold = 0.01}")
+        if self.params and not self.python:
+            raise EffectError("controller.params", "applies with controller.python only")
 
     @property
     def continuous(self) -> bool:
@@ -379,8 +391,11 @@ def active_effects(sc: WithEffects) -> list[tuple[str, str]]:
         value = getattr(sc, section)
         for f in fields(value):
             v = getattr(value, f.name)
-            if f.name != "seed" and v != getattr(neutral, f.name):
-                out.append((f"{section}.{f.name}", f"{section}.{f.name} = {_text(v)}"))
+            if f.name in ("seed", "params") or v == getattr(neutral, f.name):
+                continue
+            if f.name == "python":  # a user controller, named by its file and class
+                v = v.rsplit("/", 1)[-1]
+            out.append((f"{section}.{f.name}", f"{section}.{f.name} = {_text(v)}"))
     return out
 
 

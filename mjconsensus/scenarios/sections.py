@@ -281,7 +281,12 @@ def read_effect(ctx: Ctx, raw: Any, section: str):
             continue
         v, path = t.get(f.name), f"{section}.{f.name}"
         integer = isinstance(f.default, int)
-        if isinstance(f.default, str):
+        if path == "controller.python":  # a user controller: imported now, so that a bad one stops the load
+            v = _user_controller(ctx, v, t.get("params", {}) if "params" in t else {})
+        elif path == "controller.params":
+            if not isinstance(v, dict):
+                ctx.expect(path, "a table of keyword arguments for the controller, e.g. {threshold = 0.01}", v)
+        elif isinstance(f.default, str):
             ctx.string(path, v)
         elif isinstance(v, bool) or not isinstance(v, int if integer else (int, float)):
             ctx.expect(path, "an integer" if integer else "a number", v)
@@ -290,6 +295,23 @@ def read_effect(ctx: Ctx, raw: Any, section: str):
         return cls(**values)
     except EffectError as e:
         ctx.error(e.field, e.reason)
+
+
+def _user_controller(ctx: Ctx, spec: Any, params: Any) -> str:
+    """``controller.python`` resolved against the scenario file's folder, its class imported and built once."""
+    from pathlib import Path
+
+    from mjconsensus.scenarios.user_code import UserCodeError, make_controller, resolve_spec
+
+    ctx.string("controller.python", spec)
+    file = Path(ctx.file)
+    try:
+        resolved = resolve_spec(spec, file.parent if file.is_file() else Path.cwd())
+        if isinstance(params, dict):
+            make_controller(resolved, params)
+    except UserCodeError as e:
+        ctx.error("controller.python", str(e))
+    return resolved
 
 
 DENSE_WORK_MATRICES = 3  # the peak of loading besides the graphs: 2.1 more N x N matrices (measured), and a margin

@@ -49,6 +49,12 @@ def _str(s: str) -> str:
 def _value(v) -> str:
     if isinstance(v, str):
         return _str(v)
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, dict):  # [controller] params: an inline table
+        return "{" + ", ".join(f"{_str(k)} = {_value(x)}" for k, x in v.items()) + "}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
     if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
         return str(int(v))
     return _f(v)

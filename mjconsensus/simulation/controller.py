@@ -17,7 +17,14 @@ from scipy import sparse
 
 from mjconsensus.simulation.arms_world import ArmsWorld
 from mjconsensus.simulation.control_plan import ControlPlan, Draws, Tally, first_sample, quantise
-from mjconsensus.simulation.interface import Controller, RunInfo, check_controller, checked_action, checked_messages
+from mjconsensus.simulation.interface import (
+    Controller,
+    RunInfo,
+    check_controller,
+    checked_action,
+    checked_messages,
+    start_controller,
+)
 from mjconsensus.simulation.stages import Actuation, Network, actuate_saturate, linearised_input, measure
 from mjconsensus.theory.protocols import observer_derivative, state_feedback
 from mjconsensus.theory.robot import Values, linearising_torque, state_from_joints
@@ -112,7 +119,7 @@ class ConsensusController:
             self._obs_ctrl = world.observer_ctrl[:, None] + np.arange(4)
             self._A, self._B, self._C = plan.chain
             self._K3 = plan.K3
-        protocol.start(run_info(plan))
+        start_controller(protocol, run_info(plan))
 
     @property
     def messages_sent(self) -> int:
@@ -184,9 +191,9 @@ class ConsensusController:
             self.network.transmit_delay(sample, self.graph, messages, lost)
         action = checked_action(self._who_act, proto.act(obs, self.network.inbox()), plan.n, obs.t, finite=self.user)
         if self.torque_level:
-            tau, u = action, linearised_input(*joints, action, plan.nominal)
+            tau, u = action, linearised_input(joints[0], joints[1], joints[2], joints[3], action, plan.nominal)
         else:
-            tau, u = linearising_torque(*joints, action, plan.nominal), action
+            tau, u = linearising_torque(joints[0], joints[1], joints[2], joints[3], action, plan.nominal), action
         peak = float(np.max(np.abs(tau)))
         if not peak <= self.max_abs_torque:  # also catches NaN
             self.max_abs_torque = peak
@@ -208,9 +215,9 @@ class ConsensusController:
         except KeyboardInterrupt:  # Ctrl-C landed in here: the stepping loop re-raises it after this step
             self.interrupted = True
             return
-        except BaseException as e:
+        except BaseException as e:  # the run stops after this step (which it does not keep)
             self.error = e
-            tau = np.full(w.n_arms, np.nan)
+            tau = self.tau_applied  # held: no MuJoCo warning about a torque nobody asked for
         d.ctrl[w.actuator] = tau
         applied = actuate_saturate(tau, plan.saturation)  # what MuJoCo's ctrlrange lets through
         peak = float(np.max(np.abs(applied)))

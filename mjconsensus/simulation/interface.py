@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mjconsensus.theory.robot import ArmParams
+
 __all__ = ["Controller", "Observation", "Inbox", "RunInfo", "ControllerError", "LEVELS", "check_controller"]
 
 LEVELS = ("protocol", "torque")
@@ -91,7 +93,7 @@ class RunInfo:
     K1: np.ndarray
     K2: np.ndarray
     K3: np.ndarray | None
-    arms: object
+    arms: ArmParams
     laplacians: tuple[np.ndarray, ...]
     observer: bool
 
@@ -136,6 +138,17 @@ def check_controller(ctrl: object) -> Controller:
     return ctrl  # type: ignore[return-value]
 
 
+def start_controller(ctrl: Controller, run: RunInfo) -> None:
+    """``ctrl.start(run)``, its failure a one-line :class:`ControllerError`."""
+    try:
+        ctrl.start(run)
+    except Exception as e:
+        text = " ".join(str(e).split())
+        raise ControllerError(
+            f"controller {type(ctrl).__name__}.start raised {type(e).__name__}{': ' + text if text else ''}"
+        ) from None
+
+
 def controller_name(ctrl: object) -> str:
     """How a run names a user controller (``python:ClassName``)."""
     return f"python:{type(ctrl).__name__}"
@@ -173,5 +186,6 @@ def checked_messages(who: str, messages: object, n: int, t: float) -> np.ndarray
     if m.ndim == 1 and m.shape == (n,):
         m = m[:, None]
     if m.ndim != 2 or m.shape[0] != n:
-        raise ControllerError(f"{who} returned shape {np.shape(messages)} at t = {t:.6g} s; expected ({n}, M)")
+        found = f"shape {m.shape}" if m.size or m.ndim > 1 else type(messages).__name__
+        raise ControllerError(f"{who} returned {found} at t = {t:.6g} s; expected shape ({n}, M)")
     return m

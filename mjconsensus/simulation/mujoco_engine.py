@@ -193,6 +193,8 @@ def simulate_mujoco(
     observers, and the scenario's arms, ``[plant]``, ``dt`` and integrator are written into it
     (:meth:`ArmsWorld.configure`), so a sweep compiles a world once per structure; a world bound
     with :meth:`ArmsWorld.from_model` is not rewritten and must hold them already (else ``ValueError``).
+    A scenario with ``[controller] python = "file.py:Class"`` runs that class (built with
+    ``params``) when ``controller`` is ``"auto"``.
     ``trajectory.mujoco`` (:class:`~mjconsensus.simulation.result.MujocoResult`) holds the world,
     ``qpos``, the controller used, the peaks, the message counts, the stepping time and the warnings.
 
@@ -211,6 +213,7 @@ def simulate_mujoco(
         raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
     if dt != scenario.dt:
         scenario = replace(scenario, dt=dt)  # re-checks the sample period and delays on the new grid
+    controller = _scenario_controller(scenario, controller)
     n_steps = schedule_steps(duration, dt)
     if world is None:
         world = ArmsWorld.for_scenario(scenario, dt=dt, integrator=integrator)
@@ -291,6 +294,22 @@ def simulate_mujoco(
         out_of_memory=oom,
     )
     return replace(traj, mujoco=report), counts
+
+
+def _scenario_controller(scenario: RobotScenario, controller: str | Controller) -> str | Controller:
+    """The controller to run: the scenario's own (``[controller] python``, built here: a sweep's
+    worker imports the file itself) unless one is given."""
+    spec = scenario.controller.python
+    if not spec or not isinstance(controller, str):
+        return controller
+    if controller != "auto":
+        raise ValueError(
+            f"controller {controller!r} runs the built-in protocol, but scenario {scenario.name!r} names its own "
+            f"(controller.python = {spec!r}); leave the controller to auto"
+        )
+    from mjconsensus.scenarios.user_code import make_controller
+
+    return make_controller(spec, scenario.controller.params)
 
 
 def _trajectory(world, scenario, plan, records, rows, qpos, qvel, act, gidx, dt) -> Trajectory:

@@ -10,6 +10,7 @@ last check that the compiler laid the struct out as ctypes does.
 from __future__ import annotations
 
 import ctypes
+from typing import Any
 
 __all__ = ["FIELDS", "FLAGS", "WORK", "WORK_COLUMNS", "c_header", "ctypes_structure"]
 
@@ -92,10 +93,10 @@ _CTYPES = {"int": ctypes.c_int, "long long": ctypes.c_longlong, "double": ctypes
 _POINTED = {"int": ctypes.c_int, "double": ctypes.c_double, "unsigned char": ctypes.c_ubyte}
 
 
-def _ctype(kind: str, count: int):
+def _ctype(kind: str, count: int) -> Any:
     if kind.endswith("*"):
         return ctypes.POINTER(_POINTED[kind.removeprefix("const ").removesuffix("*").strip()])
-    base = _CTYPES[kind]
+    base: Any = _CTYPES[kind]
     return base * count if count else base
 
 

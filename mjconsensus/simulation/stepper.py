@@ -39,6 +39,7 @@ from mjconsensus.simulation.interface import (
     checked_action,
     checked_messages,
     controller_name,
+    start_controller,
 )
 from mjconsensus.simulation.native import STOP_REASONS, NativeController, NativeUnavailable, active
 from mjconsensus.simulation.native_fields import WORK_COLUMNS
@@ -264,7 +265,7 @@ class SampledStepper(NativeStepper):
         self._row_bytes = (r.qpos.strides[0], r.qvel.strides[0], r.act.strides[0])
         self._limit = -1.0 if torque_limit is None else float(torque_limit)
         if controller is not None:
-            controller.start(run_info(plan))
+            start_controller(controller, run_info(plan))
 
     def _lost(self, s: int) -> np.ndarray | None:
         lost = self.fast._draws[1]
