@@ -44,12 +44,12 @@ class Consensus(Controller):
             self.K2 = run.K2
 
     def message(self, obs: Observation) -> np.ndarray:
-        return (obs.x @ self.K2)[:, None]
+        return obs.x.dot(self.K2)[:, None]
 
     def act(self, obs: Observation, inbox: Inbox) -> np.ndarray:
-        xbar = obs.x @ self.K2
+        xbar = obs.x.dot(self.K2)
         w = obs.graph * inbox.valid
-        return obs.x @ self.K1 - (w * (xbar[:, None] - inbox.value[:, :, 0])).sum(axis=1)
+        return obs.x.dot(self.K1) - (w * (xbar[:, None] - inbox.value[:, :, 0])).sum(axis=1)
 
 
 class ConsensusTorque(Consensus):

@@ -20,6 +20,7 @@ does not import MuJoCo.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +30,7 @@ from mjconsensus.theory.robot import ArmParams
 __all__ = ["Controller", "Observation", "Inbox", "RunInfo", "ControllerError", "LEVELS", "check_controller"]
 
 LEVELS = ("protocol", "torque")
+_add = np.add.reduce  # without ndarray.sum's Python wrapper: this runs at every controller sample
 
 
 class ControllerError(ValueError):
@@ -159,7 +161,7 @@ def checked_action(who: str, action: object, n: int, t: float, *, finite: bool =
     unless ``finite=False``: the built-in protocol's blow-up is MuJoCo's to report). ``who``
     returned it (``"controller MyProtocol.act"``)."""
     if type(action) is np.ndarray and action.dtype == np.float64 and action.shape == (n,):
-        if not finite or np.isfinite(action.sum()):  # a finite sum: every entry is finite
+        if not finite or math.isfinite(_add(action)):  # a finite sum: every entry is finite
             return action
     try:
         a = np.asarray(action, dtype=float)

@@ -21,6 +21,8 @@ its field in ``scenarios/robot_effects.py`` (docs/architecture.md).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from mjconsensus.simulation.control_plan import ControlPlan, quantise
@@ -114,7 +116,7 @@ class Network:
         """Every edge holds its sender's current message (a NaN row: the last one stays)."""
         self._width(messages)
         r, s = self._receivers, self._senders
-        if not np.isnan(messages.sum()):  # every arm sends (the common case): every edge has it now
+        if not math.isnan(np.add.reduce(messages, axis=None)):  # every arm sends (the common case)
             np.copyto(self._box.value, messages[None])  # also off the edges, where valid stays False
             if not self._all_valid:
                 self._box.valid[r, s] = self._all_valid = True

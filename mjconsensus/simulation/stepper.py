@@ -297,11 +297,11 @@ class SampledStepper(NativeStepper):
         np.copyto(self.fast.action, action)
 
     def _decide(self, k: int, graph: int) -> None:
-        ctrl = self.controller
+        ctrl, n = self.controller, self.plan.n
         assert ctrl is not None
         obs = self.observe(k, graph)
-        inbox = self.transmit(obs, checked_messages(self._who_message, ctrl.message(obs), self.plan.n, obs.t))
-        self.set_action(checked_action(self._who_act, ctrl.act(obs, inbox), self.plan.n, obs.t))
+        inbox = self.transmit(obs, checked_messages(self._who_message, ctrl.message(obs), n, obs.t))
+        np.copyto(self.fast.action, checked_action(self._who_act, ctrl.act(obs, inbox), n, obs.t))
 
     def steps(self, k: int, n: int) -> Outcome:
         """Take steps ``k .. k + n - 1`` (within one sample) with the action set."""
@@ -333,9 +333,21 @@ class SampledStepper(NativeStepper):
         self.network.messages_sent, self.network.messages_lost = t.messages_sent, t.messages_lost
 
     def advance(self, k: int, n: int, graph: int) -> Outcome:
-        period, end, net = self.plan.period, k + n, self.network
-        self.fast.graph = graph
-        self.fast.prepare(k, end)
+        period, end, net, fast = self.plan.period, k + n, self.network, self.fast
+        fast.graph = graph
+        fast.prepare(k, end)
+        fast._ctx.step = k
+        calls = fast._ctx.ncall
+        run, m, d, ctx_p, done_p = (
+            fast._lib.mjc_run,
+            self.world.model._address,
+            self.world.data._address,
+            fast._ctx_p,
+            fast._done_p,
+        )
+        (qpos, qvel, act), (bq, bv, ba), limit = self._addr, self._row_bytes, self._limit
+        out: Outcome | None = None
+        before, stepped = (net.messages_sent, net.messages_lost), False
         while k < end:
             sample = k % period == 0
             if sample:
@@ -344,18 +356,32 @@ class SampledStepper(NativeStepper):
                     self._decide(k, graph)
                 except KeyboardInterrupt:
                     net.messages_sent, net.messages_lost = before
-                    return Outcome(k, interrupted=True)
+                    out = Outcome(k, interrupted=True)
+                    break
                 except Exception as e:
                     net.messages_sent, net.messages_lost = before
                     self.error = e
-                    return Outcome(k, divergence_reason(self, self.world.data, self.torque_limit))
-            out = self.steps(k, min(end, (k // period + 1) * period) - k)
-            if out.reason is not None:
-                if sample and out.done == k:  # the sample's first step failed: its messages are not kept
+                    out = Outcome(k, divergence_reason(self, self.world.data, self.torque_limit))
+                    break
+            stop = min(end, (k // period + 1) * period)
+            row = k + 1
+            code = run(m, d, ctx_p, stop - k, qpos + row * bq, qvel + row * bv, act and act + row * ba, limit, done_p)
+            stepped = True
+            got = fast._done.value
+            k += got
+            if code:
+                if sample and got == 0:  # the sample's first step failed: its messages are not kept
                     net.messages_sent, net.messages_lost = before
-                return out
-            k = out.done
-        return Outcome(k)
+                reason = divergence_reason(self, self.world.data, self.torque_limit) or STOP_REASONS[code]
+                out = Outcome(k, reason)
+                break
+        if fast.records is not None:
+            fast.records.recorded = int(fast._ctx.recorded)
+        if stepped and fast._ctx.ncall == calls:  # e.g. a second copy of libmujoco: its steps are not controlled
+            raise RuntimeError(
+                "MuJoCo stepped without calling the native controller: is it installed with control_callback?"
+            )
+        return out or Outcome(k)
 
     def _before_last(self, k: int, graph: int) -> None:
         if self.controller is not None and k % self.plan.period == 0:

@@ -14,6 +14,8 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
    columns about every 0.1 s of wall time while the run goes, the rest at the end, flushed.
 5. ``reference``: the exact reference simulation of the same scenario at the same ``dt``.
 6. ``scaling``: raw physics and the controlled run for N arms on a random UJQSC schedule.
+8. ``python_controller``: Example 1 sampled at 100 Hz and 1 kHz, a Python ``mc.Controller``
+   (the paper's protocol in numpy) against the compiled controller at the same rate.
 7. ``realistic``: the realistic arm of ``examples/robots/realistic_arm.toml`` (every effect of
    docs/robots.md on: 1 kHz sampling, delays, loss, noise, quantisation, damping, friction,
    armature, saturation, mismatch), at 5 arms (Example 1) and N arms (random schedule): raw
@@ -366,6 +368,47 @@ def _bench_realistic(n: int, duration: float, repeat: int, controller: str, log)
     }
 
 
+# A user's Python controller (mc.controllers.Consensus: the paper's protocol in vectorised numpy)
+# against the compiled controller at the same sample rate on Example 1: at most these ratios (issue 19).
+PYTHON_CONTROLLER_TARGETS = {100.0: 1.3, 1000.0: 2.0}
+
+
+def _bench_python_controller(duration: float, repeat: int, log) -> dict:
+    """Example 1 sampled at 100 Hz and 1 kHz: the compiled controller and a Python ``mc.Controller``."""
+    from dataclasses import replace
+
+    from mjconsensus.scenarios.examples import example1
+    from mjconsensus.scenarios.robot_effects import ControllerTiming
+    from mjconsensus.simulation.arms_world import ArmsWorld
+    from mjconsensus.simulation.controllers import Consensus
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+
+    rows = {}
+    for rate, limit in PYTHON_CONTROLLER_TARGETS.items():
+        sc = replace(example1(duration=duration), controller=ControllerTiming(rate_hz=rate))
+        world = ArmsWorld.for_scenario(sc)
+        compiled, python = [], []
+        for r in range(repeat):
+            compiled.append(_timed(lambda sc=sc, world=world: simulate_mujoco(sc, world=world))[0])
+            t, (traj, _) = _timed(lambda sc=sc, world=world: simulate_mujoco(sc, world=world, controller=Consensus()))
+            python.append(t)
+            log(
+                f"Python controller at {rate:g} Hz repetition {r + 1}/{repeat}: compiled {compiled[-1]:.3f} s, "
+                f"Python {python[-1]:.3f} s"
+            )
+        ratio = float(np.median([p / c for p, c in zip(python, compiled)]))
+        rows[f"{rate:g}_hz"] = {
+            "rate_hz": rate,
+            "controller": traj.mujoco.controller,
+            "compiled_s": float(np.median(compiled)),
+            "python_s": float(np.median(python)),
+            "ratio": ratio,
+            "max_ratio": limit,
+            "met": bool(ratio <= limit) if duration >= 60.0 else None,  # judged on the default run length only
+        }
+    return rows
+
+
 def run_bench(
     *,
     duration: float = 60.0,
@@ -401,6 +444,7 @@ def run_bench(
     ex1 = _bench_example1(duration, repeat, controller, log)
     scaling = [_bench_arms(int(n), arms_duration, repeat, controller, log) for n in arms]
     real = [_bench_realistic(int(n), duration if n == 5 else arms_duration, repeat, controller, log) for n in realistic]
+    python_controller = _bench_python_controller(duration, repeat, log)
     checks = {
         "example1_controlled": ex1["rows"]["controlled"]["ratio"],
         "example1_controlled_recording": ex1["rows"]["controlled_recording"].get("ratio"),
@@ -425,6 +469,7 @@ def run_bench(
         "example1": ex1,
         "scaling": scaling,
         "realistic": real,
+        "python_controller": python_controller,
         "targets": {k: _judge(k, v, arms_duration if "n1000" in k else duration) for k, v in checks.items()},
     }
 
@@ -496,6 +541,15 @@ def format_table(res: dict) -> str:
             lines.append(
                 f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}"
                 f"{s['peak_torque']:>10.4g}{s['build_s']:>9.2f}"
+            )
+    if res.get("python_controller"):
+        lines.append("Python controller (mc.controllers.Consensus) against the compiled one, Example 1, same rate")
+        lines.append(f"  {'rate':>8}{'compiled s':>12}{'Python s':>10}{'ratio':>8}  target")
+        for row in res["python_controller"].values():
+            verdict = "judged on 60 s runs" if row["met"] is None else ("met" if row["met"] else "NOT met")
+            lines.append(
+                f"  {row['rate_hz']:>6g}Hz{row['compiled_s']:>12.3f}{row['python_s']:>10.3f}{row['ratio']:>8.3f}"
+                f"  <= {row['max_ratio']:g}: {verdict}"
             )
     lines.append("Targets (ratio to raw physics):")
     for k, t in res["targets"].items():
