@@ -14,6 +14,7 @@ nav:
   - Scenario files: scenario-files.md
   - Python API: python-api.md
   - MuJoCo model and controllers: mujoco.md
+  - Your own controller: controllers.md
   - MuJoCo against the reference: mujoco-vs-reference.md
   - "Robots: sensors, observers, networks, physics": robots.md
   - How we read the paper: paper.md

@@ -17,6 +17,7 @@ the linearising torque written out here (the nominal ``[agent]`` model, from
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from mjconsensus.simulation.interface import Controller, Inbox, Observation, RunInfo
 from mjconsensus.theory.robot import joints_from_state, linearising_torque
@@ -32,21 +33,24 @@ class Consensus(Controller):
 
     level = "protocol"
 
-    def __init__(self, K1=None, K2=None):
+    def __init__(self, K1: ArrayLike | None = None, K2: ArrayLike | None = None):
         self._given = (K1, K2)
-        self.K1 = None if K1 is None else np.asarray(K1, float)
-        self.K2 = None if K2 is None else np.asarray(K2, float)
+        self.K1: np.ndarray = np.zeros(4) if K1 is None else np.asarray(K1, float)
+        self.K2: np.ndarray = np.zeros(4) if K2 is None else np.asarray(K2, float)
 
     def start(self, run: RunInfo) -> None:
+        """Take the scenario's gains where none were given."""
         if self._given[0] is None:
             self.K1 = run.K1
         if self._given[1] is None:
             self.K2 = run.K2
 
     def message(self, obs: Observation) -> np.ndarray:
+        """``K2 x_i``, ``(N, 1)``."""
         return obs.x.dot(self.K2)[:, None]
 
     def act(self, obs: Observation, inbox: Inbox) -> np.ndarray:
+        """``u``, ``(N,)``."""
         xbar = obs.x.dot(self.K2)
         w = obs.graph * inbox.valid
         return obs.x.dot(self.K1) - (w * (xbar[:, None] - inbox.value[:, :, 0])).sum(axis=1)
@@ -58,10 +62,12 @@ class ConsensusTorque(Consensus):
     level = "torque"
 
     def start(self, run: RunInfo) -> None:
+        """The gains, and the nominal arms for the torque."""
         super().start(run)
         self.arms = run.arms
 
     def act(self, obs: Observation, inbox: Inbox) -> np.ndarray:
+        """The linearising torque for the protocol's ``u``, ``(N,)`` [N m]."""
         u = super().act(obs, inbox)
         if obs.dq_link is None:  # link angle measured: the joints from the observer's estimate
             q1, dq1, q2, dq2 = joints_from_state(obs.x, self.arms).T
