@@ -265,18 +265,7 @@ def simulate_mujoco(
         text = in_arm_numbering(text, world)
         if text not in message:
             warnings.warn(f"MuJoCo: {text}", RuntimeWarning, stacklevel=2)
-    n = done + 1
-    kept: slice | np.ndarray = slice(0, n)
-    oom = None
-    try:
-        traj = _trajectory(world, scenario, plan, records, kept, rows.qpos, rows.qvel, rows.act, gidx, dt)
-    except MemoryError as e:  # the stepping is done: keep what the summary needs, the first and last samples
-        kept = np.unique([0, n - 1])
-        traj = _trajectory(world, scenario, plan, records, kept, rows.qpos, rows.qvel, rows.act, gidx, dt)
-        oom = (
-            f"out of memory assembling the results of {n - 1:,} steps ({' '.join(str(e).split()) or 'MemoryError'}); "
-            "the summary has the final state only (no time to agreement), the other outputs need every sample"
-        )
+    traj, kept, oom = _assembled(world, scenario, plan, records, rows, gidx, done, dt)
     if status != "completed":
         traj = traj.truncated(len(traj.times), status=status, message=message)
     tally, counts = stepper.tally(), warning_counts(d)
@@ -290,10 +279,26 @@ def simulate_mujoco(
         messages_sent=tally.messages_sent,
         messages_lost=tally.messages_lost,
         warnings=counts,
-        steps=n - 1,
+        steps=done,
         out_of_memory=oom,
     )
     return replace(traj, mujoco=report), counts
+
+
+def _assembled(world, scenario, plan, records, rows: Rows, gidx, done: int, dt: float):
+    """``(trajectory, rows kept, out-of-memory reason)``: every sample ``0..done``, or, if that does
+    not fit in memory (the stepping is done), the first and last only, which the summary needs."""
+    kept: slice | np.ndarray = slice(0, done + 1)
+    try:
+        return _trajectory(world, scenario, plan, records, kept, rows.qpos, rows.qvel, rows.act, gidx, dt), kept, None
+    except MemoryError as e:
+        kept = np.unique([0, done])
+        traj = _trajectory(world, scenario, plan, records, kept, rows.qpos, rows.qvel, rows.act, gidx, dt)
+        oom = (
+            f"out of memory assembling the results of {done:,} steps ({' '.join(str(e).split()) or 'MemoryError'}); "
+            "the summary has the final state only (no time to agreement), the other outputs need every sample"
+        )
+        return traj, kept, oom
 
 
 def _scenario_controller(scenario: RobotScenario, controller: str | Controller) -> str | Controller:
