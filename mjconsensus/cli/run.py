@@ -210,7 +210,7 @@ def _run_live(args: argparse.Namespace, stop, request, plan, live) -> int:
     """The run and its outputs (and its live stream, if ``live``); the exit status."""
     from mjconsensus._util.progress import progress_hook
     from mjconsensus.outputs.registry import write_outputs
-    from mjconsensus.outputs.summary import engine_report, summary
+    from mjconsensus.outputs.summary import summary
     from mjconsensus.simulation.request import with_options
     from mjconsensus.simulation.runner import run_request
 
@@ -241,9 +241,8 @@ def _run_live(args: argparse.Namespace, stop, request, plan, live) -> int:
     reached = f"t = {s.time_reached:g} s" if not s.discrete else f"step {s.steps}"
     if res.trajectory.status == "diverged" or (res.trajectory.status == "interrupted" and not stop()):
         print(f"mjconsensus: {res.trajectory.message}; writing what was computed up to {reached}", file=sys.stderr)
-    out_of_memory = engine_report(res.trajectory).get("out_of_memory")
-    if out_of_memory is not None:
-        print(f"mjconsensus: error: {out_of_memory}", file=sys.stderr)
+    if s.out_of_memory is not None:
+        print(f"mjconsensus: error: {s.out_of_memory}", file=sys.stderr)
     out = write_outputs(res, plan, summary_data=s, live=live)
     if live is not None and live.flush_problem is not None:  # a viewer closed: the run and the files are whole
         print(f"mjconsensus: warning: a viewer did not take the whole run: {live.flush_problem}", file=sys.stderr)
@@ -255,7 +254,7 @@ def _run_live(args: argparse.Namespace, stop, request, plan, live) -> int:
         print(f"mjconsensus: {_stopped_message(stop, res, out, reached)}", file=sys.stderr)
         return stop.exit_status
     code = {"completed": 0, "diverged": 1, "interrupted": 130}[s.status]
-    code = 1 if (out.failed or out_of_memory is not None) and code == 0 else code
+    code = 1 if (out.failed or s.out_of_memory is not None) and code == 0 else code
     if live is not None and "web" in live.urls:
         _serve_until_stopped(live.urls["web"], stop)  # Ctrl-C ends the serving: the run's own status
     return code

@@ -306,7 +306,7 @@ def write_outputs(
     frames rendered so far (they are written, to the MP4 and the recording). A second stops at
     once: the output being written is abandoned (its file stays as it was) and the rest are not
     written; they are listed in ``not_written``. A run that ran out of memory after stepping
-    (:func:`~mjconsensus.outputs.summary.engine_report`) has its summary only; the other outputs fail with that reason.
+    (``trajectory.mujoco.out_of_memory``) has its summary only; the other outputs fail with that reason.
 
     ``live``: the run's live stream, which also writes the recording if the plan has one: it gets
     the rest of the run and the video frames here, in the recording's turn; it stays open (viewers
@@ -316,10 +316,10 @@ def write_outputs(
     written: dict[str, Path] = {}
     failed: dict[str, str] = {}
     not_written: list[str] = []
-    from mjconsensus.outputs.summary import engine_report
     from mjconsensus.outputs.writers import one_line
 
-    out_of_memory = engine_report(res.trajectory).get("out_of_memory")
+    mj = res.trajectory.mujoco
+    out_of_memory = None if mj is None else mj.out_of_memory
     wanted = [o for o in OUTPUTS if o.name in plan.files or (o.name == "rrd" and live is not None)]
     current: Output | None = None
     before: tuple[Any, Any] = (None, None)  # (name, the file at its path before it was written)

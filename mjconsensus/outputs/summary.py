@@ -12,21 +12,15 @@ from typing import Any
 import numpy as np
 
 from mjconsensus.simulation.runner import RunResult
-from mjconsensus.simulation.trajectory import Trajectory, spread, time_to_agreement
+from mjconsensus.simulation.trajectory import spread, time_to_agreement
 
-__all__ = ["RunSummary", "summary", "json_safe", "engine_report", "AGREEMENT_TOL_RAD"]
+__all__ = ["RunSummary", "summary", "json_safe", "AGREEMENT_TOL_RAD"]
 
 AGREEMENT_TOL_RAD = 1e-3  # time_to_agreement: link-angle spread that must hold from then on
 ROBOT_STATE_UNITS = ["rad", "rad/s", "rad/s^2", "rad/s^3"]  # x_i = (q, dq, d2q, d3q) of the link angle
 SHOWN_AGENTS = 6  # rows of the final-state table in format_text; the JSON has them all
 NUMBER_WIDTH = 13  # the longest "%.6g": -1.23457e-100
 _TEXT_ONLY = {"json": False}  # a field format_text uses that the JSON does not hold
-
-
-def engine_report(tr: Trajectory) -> Mapping[str, Any]:
-    """What the engine reported besides the samples (MuJoCo: the world, ``qpos``, peaks, message
-    counts, the controller, out of memory); the one place the outputs read it from."""
-    return tr.extra
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,7 +175,7 @@ def summary(res: RunResult) -> RunSummary:
     from mjconsensus.scenarios.conditions import check_conditions
 
     tr, sc = res.trajectory, res.scenario
-    report = engine_report(tr)
+    mj = tr.mujoco  # what MuJoCo reported; None on the reference engine
     m = tr.states.shape[2]
     robot = tr.joints is not None
     out: dict[str, Any] = {
@@ -216,13 +210,12 @@ def summary(res: RunResult) -> RunSummary:
         out["time_to_agreement_s"] = time_to_agreement(tr.times, tr.joints[:, :, 0], AGREEMENT_TOL_RAD)
         out["time_to_agreement_tol_rad"] = AGREEMENT_TOL_RAD
     if tr.torques is not None:  # MuJoCo: over every integrator stage; the reference: at the samples
-        peak = report.get("peak_torque")
-        out["peak_torque"] = float(np.max(np.abs(tr.torques))) if peak is None else float(peak)
-        if "peak_torque_requested" in report:  # MuJoCo: asked for, before saturation, the stopping step too
-            out["peak_torque_requested"] = float(report["peak_torque_requested"])
-    if report.get("messages_sent"):
-        out["messages_sent"] = report["messages_sent"]
-        out["messages_lost_fraction"] = report["messages_lost"] / report["messages_sent"]
+        out["peak_torque"] = float(np.max(np.abs(tr.torques))) if mj is None else float(mj.peak_torque)
+        if mj is not None:  # MuJoCo: asked for, before saturation, the stopping step too
+            out["peak_torque_requested"] = float(mj.peak_torque_requested)
+    if mj is not None and mj.messages_sent:
+        out["messages_sent"] = int(mj.messages_sent)
+        out["messages_lost_fraction"] = mj.messages_lost / mj.messages_sent
     out["seeds"] = _effect_seeds(sc) or None
     out["seed"] = getattr(sc, "seed", None)  # the seed of a random initial state
     unproven = getattr(sc, "unproven", None)
@@ -230,9 +223,10 @@ def summary(res: RunResult) -> RunSummary:
         out["unproven"] = list(unproven)
         out["beyond_paper"] = frozenset(f.reason for f in check_conditions(sc) if f.advisory)  # judged once: memo
     out["mujoco_warnings"] = res.mujoco_warnings
-    out["controller"] = report.get("controller")
-    if "out_of_memory" in report:  # only the first and last samples were kept: nothing over time is known
-        out["out_of_memory"] = report["out_of_memory"]
+    if mj is not None:
+        out["controller"] = mj.controller
+    if mj is not None and mj.out_of_memory is not None:  # only the first and last samples were kept
+        out["out_of_memory"] = mj.out_of_memory
         if "time_to_agreement_s" in out:
             out["time_to_agreement_s"] = None
     return RunSummary(**out)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from mjconsensus._util.files import write_atomic
 from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, VideoFrames
-from mjconsensus.outputs.summary import RunSummary, engine_report, summary
+from mjconsensus.outputs.summary import RunSummary, summary
 from mjconsensus.simulation.runner import RunResult
 from mjconsensus.simulation.trajectory import sample_rows
 
@@ -56,7 +56,7 @@ def write_trajectory(result: RunResult, path: str | Path) -> Path:
     from mjconsensus.outputs.trajectory_file import write_trajectory as write_table
 
     tr = result.trajectory
-    oom = engine_report(tr).get("out_of_memory")
+    oom = None if tr.mujoco is None else tr.mujoco.out_of_memory
     if oom is not None:
         raise ValueError(f"only the first and last samples were kept: {oom}")
     return write_table(tr, path, scenario=result.scenario.name)
@@ -73,7 +73,7 @@ def write_recording(
     from mjconsensus.outputs.recording import write_rrd
 
     tr = result.trajectory
-    world, qpos = engine_report(tr).get("world"), engine_report(tr).get("qpos")
+    world, qpos = (None, None) if tr.mujoco is None else (tr.mujoco.world, tr.mujoco.qpos)
     scene = anchors = None
     if world is not None and qpos is not None:  # a MuJoCo run: its bodies' poses, the graph between the arms
         from mjconsensus.outputs.video import graph_anchors, scene_from_qpos
@@ -115,7 +115,7 @@ def render_video(
     from mjconsensus.outputs.video import graph_anchors, render_frames
 
     tr = result.trajectory
-    world, qpos = engine_report(tr).get("world"), engine_report(tr).get("qpos")
+    world, qpos = (None, None) if tr.mujoco is None else (tr.mujoco.world, tr.mujoco.qpos)
     if world is None or qpos is None or tr.joints is None:
         raise ValueError("a video needs a run of the mujoco engine (robot arms)")
     rows = sample_rows(tr.times, fps)

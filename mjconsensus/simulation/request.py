@@ -49,6 +49,7 @@ __all__ = [
     "MUJOCO_OPTIONS",
     "RUN_KEYWORDS",
     "CONTROLLERS",
+    "check_mujoco_options",
 ]
 
 # simulate_mujoco's keywords that run() passes on (tests/test_public_api.py checks them against it)
@@ -170,8 +171,8 @@ def make_request(
     _check_arguments(scenario, engine_options)
     spelled = dict(names or {})
 
-    def given(key: str, value: object) -> str:  # an option as the caller gave it
-        return f"{spelled[key]} {value}" if key in spelled else f"{key}={value!r}"
+    def given(key: str, value: object) -> str:
+        return _given(spelled, key, value)
 
     if isinstance(scenario, (str, Path)):
         from mjconsensus.scenarios.loader import load
@@ -213,15 +214,13 @@ def make_request(
             f"{', '.join(spelled.get(k, f'{k}=') for k in engine_options)} applies to the mujoco engine only; "
             f"this run is on the {engine} engine"
         )
-    controller = engine_options.get("controller")
-    if isinstance(controller, str) and controller not in CONTROLLERS:
-        raise ValueError(
-            f"{given('controller', controller)}: unknown controller; expected one of {', '.join(CONTROLLERS)}"
-        )
-    integrator = engine_options.get("integrator")
-    if integrator is not None and integrator not in INTEGRATORS:
-        raise ValueError(
-            f"{given('integrator', integrator)}: unknown integrator; expected one of {', '.join(INTEGRATORS)}"
+    if engine == "mujoco":
+        assert isinstance(scenario, RobotScenario)  # checked above
+        check_mujoco_options(
+            scenario,
+            controller=engine_options.get("controller"),
+            integrator=engine_options.get("integrator"),
+            names=spelled,
         )
 
     request = RunRequest(scenario, engine, duration, dt, tuple(check_conditions(scenario)), engine_options)
@@ -229,6 +228,56 @@ def make_request(
         outputs.check(request)
     check_limits(request, extra_memory=outputs.memory(request) if outputs is not None else None)
     return request
+
+
+def _given(names: Mapping[str, str], key: str, value: object) -> str:
+    """An option as the caller gave it: ``--controller fast`` on the command line, else ``controller='fast'``."""
+    return f"{names[key]} {value}" if key in names else f"{key}={value!r}"
+
+
+def check_mujoco_options(
+    scenario: RobotScenario,
+    *,
+    controller: object = None,
+    integrator: str | None = None,
+    names: Mapping[str, str] | None = None,
+) -> None:
+    """``ValueError`` for a controller or an integrator the mujoco engine cannot run ``scenario`` with.
+
+    The one place these rules are written: :func:`make_request` checks them for ``mc.run`` and
+    the command line, and :func:`~mjconsensus.simulation.mujoco_engine.simulate_mujoco` for a
+    direct call. ``controller``: one of :data:`CONTROLLERS`, or an instance of
+    :class:`~mjconsensus.simulation.interface.Controller` (``mc.Controller``) that defines ``act``
+    and a valid ``level``; a scenario that names its own (``[controller] python``) takes
+    ``"auto"`` only. None is not given. ``names``: as in :func:`make_request`.
+    """
+    from mjconsensus.simulation.interface import Controller, check_controller
+
+    spelled = dict(names or {})
+    if controller is None or isinstance(controller, str):
+        if controller is not None and controller not in CONTROLLERS:
+            raise ValueError(
+                f"{_given(spelled, 'controller', controller)}: unknown controller; "
+                f"expected one of {', '.join(CONTROLLERS)} or an mc.Controller instance"
+            )
+        own = scenario.controller.python
+        if own and controller not in (None, "auto"):
+            raise ValueError(
+                f"{_given(spelled, 'controller', controller)} runs the built-in protocol, but scenario "
+                f"{scenario.name!r} names its own (controller.python = {own!r}); leave the controller to auto"
+            )
+    elif isinstance(controller, Controller):
+        check_controller(controller)  # act defined, a known level: a one-line ControllerError (a ValueError)
+    else:
+        what = f"the class {controller.__name__}" if isinstance(controller, type) else type(controller).__name__
+        hint = f" (an instance: {controller.__name__}())" if isinstance(controller, type) else ""
+        raise ValueError(
+            f"controller: expected one of {', '.join(CONTROLLERS)} or an mc.Controller instance{hint}; got {what}"
+        )
+    if integrator is not None and integrator not in INTEGRATORS:
+        raise ValueError(
+            f"{_given(spelled, 'integrator', integrator)}: unknown integrator; expected one of {', '.join(INTEGRATORS)}"
+        )
 
 
 def check_limits(request: RunRequest, *, extra_memory: Mapping[str, int] | None = None) -> None:

@@ -106,5 +106,5 @@ def run_request(request: RunRequest, *, progress: Callable[[int, int], None] | N
     else:
         traj = reference.simulate(scenario, duration=duration, dt=dt)
     wall = time.perf_counter() - t0
-    steps = traj.extra.get("steps", len(traj.times) - 1)  # "steps": kept when only the endpoints are (out of memory)
+    steps = len(traj.times) - 1 if traj.mujoco is None else traj.mujoco.steps  # the endpoints only if out of memory
     return RunResult(scenario, traj, request.engine, float(duration), float(dt), steps, wall, warnings)

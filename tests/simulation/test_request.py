@@ -72,3 +72,38 @@ def test_the_request_knows_its_steps_and_what_is_beyond_the_paper():
     req = make_request(EXAMPLES / "robots" / "realistic_arm.toml", duration=0.5)
     assert req.engine == "mujoco" and req.steps == round(0.5 / req.dt)
     assert req.beyond_paper and req.beyond_paper <= set(req.scenario.unproven)
+
+
+class _NoAct(mc.Controller):
+    pass
+
+
+class _BadLevel(mc.Controller):
+    level = "voltage"
+
+    def act(self, obs, inbox):
+        return obs.x[:, 0]
+
+
+def test_the_controller_is_checked_in_the_request_whatever_the_caller():
+    """A built-in name or an mc.Controller instance; anything else one line before any MuJoCo work."""
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+
+    expected = r"expected one of auto, native, python or an mc.Controller instance"
+    with pytest.raises(ValueError, match=rf"^controller='fast': unknown controller; {expected}$"):
+        mc.run("example1", controller="fast")
+    with pytest.raises(ValueError, match=rf"^controller='fast': unknown controller; {expected}$"):
+        simulate_mujoco(mc.example1(), controller="fast")  # a direct call: the same rule, the same words
+    with pytest.raises(
+        ValueError, match=rf"^controller: {expected} \(an instance: _BadLevel\(\)\); got the class _BadLevel$"
+    ):
+        make_request("example1", controller=_BadLevel)
+    with pytest.raises(ValueError, match=rf"^controller: {expected}; got dict$"):
+        make_request("example1", controller={"act": None})
+    with pytest.raises(ValueError, match=r"^controller _NoAct has no act\(obs, inbox\) method$"):
+        make_request("example1", controller=_NoAct())
+    with pytest.raises(
+        ValueError, match=r"^controller _BadLevel: level must be one of 'protocol', 'torque', got 'voltage'$"
+    ):
+        mc.run("example1", controller=_BadLevel())
+    assert make_request("example1", controller=mc.controllers.Consensus()).options["controller"] is not None
