@@ -38,6 +38,7 @@ import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import replace
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -50,7 +51,7 @@ from mjconsensus.simulation.control_plan import ControlPlan
 from mjconsensus.simulation.controller import ConsensusController, ControllerRecords
 from mjconsensus.simulation.interface import Controller
 from mjconsensus.simulation.result import MujocoResult
-from mjconsensus.simulation.stepper import CONTROLLERS, Rows, control_callback, make_stepper
+from mjconsensus.simulation.stepper import CONTROLLERS, Rows, SampledStepper, Stepper, control_callback, make_stepper
 from mjconsensus.simulation.trajectory import Trajectory
 from mjconsensus.theory.robot import state_from_joints
 from mjconsensus.theory.schedules import graph_at_step, step_segments
@@ -65,6 +66,8 @@ __all__ = [
     "warning_counts",
     "INTEGRATORS",
     "Divergence",
+    "prepare_run",
+    "RunSetup",
 ]
 
 INTEGRATORS = {name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}") for name in INTEGRATOR_NAMES}
@@ -204,30 +207,9 @@ def simulate_mujoco(
     ``mujoco`` holds ``world`` and their ``qpos``): a live view takes the new samples when it
     wants them, at no cost when it does not.
     """
-    duration = scenario.duration if duration is None else duration
-    dt = scenario.dt if dt is None else dt
-    integrator = scenario.integrator if integrator is None else integrator
-    if integrator not in INTEGRATORS:
-        raise ValueError(f"unknown integrator {integrator!r}; expected one of {', '.join(INTEGRATORS)}")
-    if isinstance(controller, str) and controller not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
-    if dt != scenario.dt:
-        scenario = replace(scenario, dt=dt)  # re-checks the sample period and delays on the new grid
-    controller = _scenario_controller(scenario, controller)
-    n_steps = schedule_steps(duration, dt)
-    if world is None:
-        world = ArmsWorld.for_scenario(scenario, dt=dt, integrator=integrator)
-    else:
-        _reuse_world(world, scenario, dt, integrator)
-    m, d = world.model, world.data
-    world.set_joints(scenario.q0)
-    plan = ControlPlan.from_scenario(scenario, dt, steps=n_steps)
-    records = ControllerRecords(n_steps + 1, scenario.n_agents)
-    rows = Rows.empty(m, n_steps)
-    stepper = make_stepper(controller, world, plan, rows, scenario.torque_limit, records)
-    if world.observer_act is not None:
-        d.act[world.observer_act[:, None] + np.arange(4)] = stepper.initial_estimates()
-    rows.keep(0, d)
+    run = prepare_run(scenario, controller, duration=duration, dt=dt, integrator=integrator, world=world)
+    scenario, world, plan, records, rows, stepper, n_steps = run
+    d, dt = world.data, plan.dt
     gidx = np.empty(n_steps + 1, dtype=int)
     chunk = max(1, _CHUNK_ARM_STEPS // world.n_arms)
     done, status, message = 0, "completed", ""
@@ -283,6 +265,62 @@ def simulate_mujoco(
         out_of_memory=oom,
     )
     return replace(traj, mujoco=report), counts
+
+
+class RunSetup(NamedTuple):
+    """A run ready to step: what :func:`prepare_run` builds."""
+
+    scenario: RobotScenario
+    world: ArmsWorld
+    plan: ControlPlan
+    records: ControllerRecords
+    rows: Rows
+    stepper: Stepper
+    n_steps: int
+
+
+def prepare_run(
+    scenario: RobotScenario,
+    controller: str | Controller = "auto",
+    *,
+    duration: float | None = None,
+    dt: float | None = None,
+    integrator: str | None = None,
+    world: ArmsWorld | None = None,
+    external: str | None = None,
+) -> RunSetup:
+    """The world at ``q0`` (built, or ``world`` reused), the plan, the records and the stepper of a run
+    (as :func:`simulate_mujoco` takes them); ``external``: a level, for a stepper whose actions come
+    from outside (:class:`~mjconsensus.simulation.session.SampleSession`) instead of ``controller``."""
+    duration = scenario.duration if duration is None else duration
+    dt = scenario.dt if dt is None else dt
+    integrator = scenario.integrator if integrator is None else integrator
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"unknown integrator {integrator!r}; expected one of {', '.join(INTEGRATORS)}")
+    if isinstance(controller, str) and controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; expected one of {', '.join(CONTROLLERS)}")
+    if dt != scenario.dt:
+        scenario = replace(scenario, dt=dt)  # re-checks the sample period and delays on the new grid
+    if external is None:
+        controller = _scenario_controller(scenario, controller)
+    n_steps = schedule_steps(duration, dt)
+    if world is None:
+        world = ArmsWorld.for_scenario(scenario, dt=dt, integrator=integrator)
+    else:
+        _reuse_world(world, scenario, dt, integrator)
+    d = world.data
+    world.set_joints(scenario.q0)
+    plan = ControlPlan.from_scenario(scenario, dt, steps=n_steps)
+    records = ControllerRecords(n_steps + 1, scenario.n_agents)
+    rows = Rows.empty(world.model, n_steps)
+    if external is not None:
+        stepper: Stepper = SampledStepper(world, plan, rows, scenario.torque_limit, records, None, external)
+    else:
+        stepper = make_stepper(controller, world, plan, rows, scenario.torque_limit, records)
+    if world.observer_act is not None:
+        d.act[world.observer_act[:, None] + np.arange(4)] = stepper.initial_estimates()
+    rows.keep(0, d)
+    return RunSetup(scenario, world, plan, records, rows, stepper, n_steps)
 
 
 def _assembled(world, scenario, plan, records, rows: Rows, gidx, done: int, dt: float):

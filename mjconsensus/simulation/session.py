@@ -25,12 +25,11 @@ import numpy as np
 
 from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.simulation.arms_world import ArmsWorld
-from mjconsensus.simulation.control_plan import ControlPlan
-from mjconsensus.simulation.controller import ControllerRecords, run_info
+from mjconsensus.simulation.controller import run_info
 from mjconsensus.simulation.interface import LEVELS, Inbox, Observation, RunInfo, checked_action, checked_messages
-from mjconsensus.simulation.stepper import Outcome, Rows, SampledStepper
+from mjconsensus.simulation.mujoco_engine import prepare_run
+from mjconsensus.simulation.stepper import Outcome, SampledStepper
 from mjconsensus.simulation.trajectory import Trajectory
-from mjconsensus.theory.schedules import n_steps as schedule_steps
 from mjconsensus.theory.schedules import step_segments
 
 __all__ = ["SampleSession"]
@@ -57,50 +56,39 @@ class SampleSession:
         integrator: str | None = None,
         world: ArmsWorld | None = None,
     ):
-        from mjconsensus.simulation.mujoco_engine import INTEGRATORS, _reuse_world
-
         if level not in LEVELS:
             raise ValueError(f"level must be one of {', '.join(map(repr, LEVELS))}, got {level!r}")
         dt = scenario.dt if dt is None else dt
-        if dt != scenario.dt:
-            scenario = replace(scenario, dt=dt)
         if scenario.controller.continuous:
             raise ValueError(
                 "a session steps one controller sample at a time: [controller] rate_hz must be > 0 "
                 "(with rate_hz = 0 the controller acts at every integrator stage)"
             )
-        integrator = scenario.integrator if integrator is None else integrator
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"unknown integrator {integrator!r}; expected one of {', '.join(INTEGRATORS)}")
-        self.scenario, self.level = scenario, level
-        self.n_steps = schedule_steps(scenario.duration if duration is None else duration, dt)
-        if world is None:
-            world = ArmsWorld.for_scenario(scenario, dt=dt, integrator=integrator)
-        else:
-            _reuse_world(world, scenario, dt, integrator)
-        self.world = world
-        self.plan = ControlPlan.from_scenario(scenario, dt, steps=self.n_steps)
-        self.info: RunInfo = run_info(self.plan)
-        self.n_samples = -(-self.n_steps // self.plan.period)
-        self._graphs = np.empty(self.n_steps + 1, dtype=int)
-        for a, b, g in step_segments(scenario.schedule, self.n_steps, dt):
-            self._graphs[a:b] = g
-        self._graphs[self.n_steps] = self._graphs[self.n_steps - 1]
+        self.level = level
+        self._duration, self._dt, self._integrator = duration, dt, integrator
+        self._scenario, self._world = scenario, world
         self.reset()
 
     def reset(self) -> Observation:
         """Back to ``q0`` (and the initial estimates), sample 0, fresh draws; the first observation."""
-        w, plan = self.world, self.plan
-        import mujoco
-
-        mujoco.mj_resetData(w.model, w.data)
-        w.set_joints(self.scenario.q0)
-        self.records = ControllerRecords(self.n_steps + 1, plan.n)
-        self.rows = Rows.empty(w.model, self.n_steps)
-        self.stepper = SampledStepper(w, plan, self.rows, self.scenario.torque_limit, self.records, None, self.level)
-        if w.observer_act is not None:
-            w.data.act[w.observer_act[:, None] + np.arange(4)] = self.stepper.initial_estimates()
-        self.rows.keep(0, w.data)
+        run = prepare_run(
+            self._scenario,
+            duration=self._duration,
+            dt=self._dt,
+            integrator=self._integrator,
+            world=self._world,
+            external=self.level,
+        )
+        self.scenario, self.world, self.plan, self.records, self.rows, stepper, self.n_steps = run
+        self._world = self.world  # the next reset reuses it
+        assert isinstance(stepper, SampledStepper)
+        self.stepper = stepper
+        self.info: RunInfo = run_info(self.plan)
+        self.n_samples = -(-self.n_steps // self.plan.period)
+        self._graphs = np.empty(self.n_steps + 1, dtype=int)
+        for a, b, g in step_segments(self.scenario.schedule, self.n_steps, self.plan.dt):
+            self._graphs[a:b] = g
+        self._graphs[self.n_steps] = self._graphs[self.n_steps - 1]
         self.steps_done, self.status, self.message = 0, "running", ""
         self._sent = False
         self._observe()
