@@ -85,8 +85,11 @@ class Comparison:
 
 
 def reference_problem(scenario: RobotScenario) -> str | None:
-    """Why there is no exact reference to compare MuJoCo with for ``scenario`` (one line), or None."""
-    effects = active_effects(scenario)
+    """Why there is no exact reference to compare MuJoCo with for ``scenario`` (one line), or None.
+
+    A user controller (``controller.python``) is compared with the reference of the paper's
+    protocol: how far it is from the motion the paper's protocol makes."""
+    effects = [e for e in active_effects(scenario) if e[0] != "controller.python"]
     if not effects:
         return None
     return (
@@ -139,7 +142,10 @@ def compare_engines(
             tr, _ = simulate_mujoco(sc, controller=controller)
             wall = time.perf_counter() - t0
             if dt not in references:  # the same for every integrator: once per dt
-                references[dt] = reference.simulate(sc)
+                # the paper's protocol (a user controller's scenario without it)
+                references[dt] = reference.simulate(
+                    replace(sc, controller=replace(sc.controller, python="", params={}))
+                )
             ref = references[dt]
             assert tr.joints is not None and ref.joints is not None  # robot arms have joints
             n = min(len(tr.times), len(ref.times))

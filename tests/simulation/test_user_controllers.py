@@ -272,3 +272,31 @@ def test_a_sweep_runs_the_scenario_s_own_controller_on_every_dask_worker(tmp_pat
         assert row["spread_q_link"] == s["spread_q_link"] and row["peak_torque"] == s["peak_torque"]
     assert len({r["spread_q_link"] for r in rows}) == 4  # each threshold its own run
     assert len({r["worker"] for r in rows}) == 2
+
+
+@needs_native
+def test_compare_measures_a_user_controller_against_the_exact_reference(tmp_path):
+    """The paper's protocol as a user controller at every stage: as close to the reference as the built-in one."""
+    from mjconsensus.studies.compare import compare_engines
+
+    sc = mc.example1(duration=0.5)
+    user = replace(sc, controller=ControllerTiming(python=f"{EXAMPLES / 'paper_protocol.py'}:PaperProtocol"))
+    built_in = compare_engines(sc, integrators=("RK4",), dts=(0.002, 0.001)).cases
+    theirs = compare_engines(user, integrators=("RK4",), dts=(0.002, 0.001)).cases
+    for a, b in zip(theirs, built_in):
+        assert a.status == "completed" and 0 < a.max_diff < 1e-6  # RK4's error at these steps
+        assert abs(a.max_diff - b.max_diff) <= ROUNDING_RAD
+
+
+@needs_native
+def test_the_torque_level_twin_with_observers_feeds_them_the_u_its_torque_realises():
+    """At torque level the observers integrate the u the torque realises on the nominal model (C and Python alike)."""
+    effects = {"sensing": Sensing(measure="link_angle"), "network": Network(delay_s=0.002, loss=0.1, seed=2)}
+    sc = replace(mc.load(ROOT / "examples/robots/output_feedback.toml", duration=1.0), **effects)
+    sc = replace(sc, controller=ControllerTiming(rate_hz=500.0))
+    compiled = mc.run(sc, allow_unproven=True).trajectory
+    twin = mc.run(sc, allow_unproven=True, controller=mc.controllers.ConsensusTorque()).trajectory
+    for name in ("joints", "estimates"):
+        a, b = getattr(twin, name), getattr(compiled, name)
+        assert np.abs(a - b).max() <= ROUNDING_RAD * max(1.0, np.abs(b).max()), name
+    np.testing.assert_allclose(twin.inputs[:-1], compiled.inputs[:-1], rtol=0, atol=1e-9)
