@@ -365,7 +365,17 @@ class SampledStepper(NativeStepper):
                     break
             stop = min(end, (k // period + 1) * period)
             row = k + 1
-            code = run(m, d, ctx_p, stop - k, qpos + row * bq, qvel + row * bv, act and act + row * ba, limit, done_p)
+            code = run(
+                m,
+                d,
+                ctx_p,
+                stop - k,
+                qpos + row * bq,
+                qvel + row * bv,
+                None if act is None else act + row * ba,
+                limit,
+                done_p,
+            )
             stepped = True
             got = fast._done.value
             k += got
