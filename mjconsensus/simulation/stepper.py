@@ -13,9 +13,10 @@ did). Three implementations, chosen by :func:`make_stepper`:
   next sample with the action held (the compiled controller in its ``F_EXTERNAL`` mode applies
   the linearising torque, actuation delay, saturation and the observers, as for the built-in one).
 
-:class:`SampledStepper` also offers the three stages one by one (:meth:`~SampledStepper.observe`,
-:meth:`~SampledStepper.transmit`, :meth:`~SampledStepper.actuate`) for a caller that supplies
-each sample's action from outside (:class:`~mjconsensus.simulation.session.SampleSession`).
+:class:`SampledStepper` also offers the stages one by one (:meth:`~SampledStepper.observe`,
+:meth:`~SampledStepper.transmit`, :meth:`~SampledStepper.set_action`, :meth:`~SampledStepper.steps`)
+for a caller that supplies each sample's action from outside
+(:class:`~mjconsensus.simulation.session.SampleSession`).
 """
 
 from __future__ import annotations
@@ -243,8 +244,8 @@ class SampledStepper(NativeStepper):
     """A Python controller once per sample; between samples C steps with the action held.
 
     ``controller``: the ``mc.Controller`` called at each sample; None: the caller supplies each
-    sample's action with :meth:`observe`, :meth:`transmit` and :meth:`actuate` (``level`` says
-    what the action is).
+    sample's action with :meth:`observe`, :meth:`transmit`, :meth:`set_action` and :meth:`steps`
+    (``level`` says what the action is; :class:`~mjconsensus.simulation.session.SampleSession`).
     """
 
     def __init__(self, world, plan, rows, torque_limit, records, controller: Controller | None, level: str):
