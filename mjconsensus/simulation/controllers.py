@@ -47,13 +47,16 @@ class Consensus(Controller):
 
     def message(self, obs: Observation) -> np.ndarray:
         """``K2 x_i``, ``(N, 1)``."""
-        return obs.x.dot(self.K2)[:, None]
+        self._sent = obs, obs.x.dot(self.K2)  # act() at the same sample reuses it
+        return self._sent[1][:, None]
 
     def act(self, obs: Observation, inbox: Inbox) -> np.ndarray:
         """``u``, ``(N,)``."""
-        xbar = obs.x.dot(self.K2)
+        seen, xbar = getattr(self, "_sent", (None, None))
+        if seen is not obs or xbar is None:
+            xbar = obs.x.dot(self.K2)
         w = obs.graph * inbox.valid
-        return obs.x.dot(self.K1) - (w * (xbar[:, None] - inbox.value[:, :, 0])).sum(axis=1)
+        return obs.x.dot(self.K1) - np.add.reduce(w * (xbar[:, None] - inbox.value[:, :, 0]), axis=1)
 
 
 class ConsensusTorque(Consensus):

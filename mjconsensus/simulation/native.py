@@ -335,8 +335,9 @@ class NativeController:
         c.fifo = _ptr(arr(np.zeros((plan.actuation_delay + 1) * 2 * n)), _DBL_P)
         self._held = [arr(np.zeros(n)) for _ in range(3)]
         c.tau_app, c.u_app, c.y = (_ptr(a, _DBL_P) for a in self._held)
-        self.work = arr(np.zeros((n, WORK)))  # what measure() wrote last: mjc_measure's result
-        c.work = _ptr(self.work, _DBL_P)
+        c.work = _ptr(arr(np.zeros((n, WORK))), _DBL_P)
+        self.observed = arr(np.zeros((WORK, n)))  # mjc_measure's result, one row per WORK_COLUMNS entry
+        c.observed = _ptr(self.observed, _DBL_P)
         self.records = records
         if records is not None:
             for name in ("torque", "u", "measured"):
@@ -445,9 +446,10 @@ class NativeController:
         return ctrl[w.actuator]
 
     def measure(self, m: mujoco.MjModel, d: mujoco.MjData, sample: int) -> np.ndarray:
-        """The measurement at ``sample`` between steps (its draws prepared): ``(N, WORK)``, see native_fields."""
+        """The measurement at ``sample`` between steps (its draws prepared): ``(WORK, N)``, one row per
+        entry of ``native_fields.WORK_COLUMNS`` (the array is overwritten by the next call)."""
         self._lib.mjc_measure(m._address, d._address, self._ctx_p, sample)
-        return self.work
+        return self.observed
 
     def run(
         self,

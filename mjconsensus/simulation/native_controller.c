@@ -80,11 +80,15 @@ static void measure(mjc_ctx* c, const mjModel* m, mjData* d, int first, long lon
   }
 }
 
-/* The measurement of `sample` between steps (before its step is taken), into work: what a Python
- * controller observes (mjc_measure) is what the callback then measures at the step's first stage. */
+/* The measurement of `sample` between steps (before its step is taken), into work and, one row per
+ * quantity (W_*), into observed: what a Python controller observes is what the callback then
+ * measures at the step's first stage. */
 void mjc_measure(const mjModel* m, mjData* d, mjc_ctx* c, long long sample) {
   if (c->flags & F_OBSERVER) mj_sensorPos(m, d); /* sensordata is the last step's first stage's */
   measure(c, m, d, 1, sample);
+  const int n = c->n;
+  for (int i = 0; i < n; i++)
+    for (int w = 0; w < MJC_WORK; w++) c->observed[(size_t)w * n + i] = c->work[MJC_WORK * (size_t)i + w];
 }
 
 /* transmit: send K2 x_j on each edge active now (transmit_delay: into the ring, delivered

@@ -61,6 +61,7 @@ FIELDS: tuple[tuple[str, str, int, str], ...] = (
     ("u_app", "double*", 0, "(n,) the u it realises"),
     ("y", "double*", 0, "(n,) measured link angle"),
     ("work", "double*", 0, "(MJC_WORK n,) per arm: measured joints, K2 x, K1 x, y, x3, x4"),
+    ("observed", "double*", 0, "(MJC_WORK, n) mjc_measure's result, column by column (W_* rows)"),
     ("action", "const double*", 0, "(n,) F_EXTERNAL: the action of this sample (u, or tau with F_TORQUE)"),
     ("tau_out", "double*", 0, "(nrow, n) records at the first stage of each step, or NULL"),
     ("u_out", "double*", 0, ""),

@@ -278,12 +278,10 @@ class SampledStepper(NativeStepper):
         plan = self.plan
         self._graph = graph
         s = k // plan.period
-        w = self.fast.measure(self.world.model, self.world.data, s).copy()  # (N, WORK_COLUMNS)
+        w = self.fast.measure(self.world.model, self.world.data, s).copy()  # (WORK_COLUMNS, N)
         if plan.observer:
-            return Observation(k * plan.dt, w[:, :4], w[:, _Y], None, None, None, self.adjacency[graph], s)
-        return Observation(
-            k * plan.dt, w[:, :4], w[:, 0], w[:, 1], w[:, _Q_ROTOR], w[:, _DQ_ROTOR], self.adjacency[graph], s
-        )
+            return Observation(k * plan.dt, w[:4].T, w[_Y], None, None, None, self.adjacency[graph], s)
+        return Observation(k * plan.dt, w[:4].T, w[0], w[1], w[_Q_ROTOR], w[_DQ_ROTOR], self.adjacency[graph], s)
 
     def transmit(self, obs: Observation, messages: np.ndarray) -> Inbox:
         """This sample's ``(N, M)`` messages over ``[network]``; the inbox the arms then hold."""
