@@ -9,6 +9,7 @@ The public API, for headless scripts::
     print(mc.summary(res)["spread_q_link"])
     mc.write_figure(res, "out/example1.png")
     mc.write_recording(res, "out/example1.rrd")
+    mc.write_trajectory(res, "out/example1.parquet")  # or .npz, .csv: a row per sample and arm
     mc.run_sweep(mc.load_sweep("examples/sweeps/gains_dwell.toml"), "out/gains.parquet")  # on Dask
 
 The package is layered (docs/architecture.md); each folder imports only those below it:
@@ -77,8 +78,15 @@ _EXPORTS = {
     "RunResult": "mjconsensus.simulation.runner",
     "ConditionsNotMet": "mjconsensus.simulation.runner",
     "Trajectory": "mjconsensus.simulation.trajectory",
+    "Controller": "mjconsensus.simulation.interface",
+    "Observation": "mjconsensus.simulation.interface",
+    "Inbox": "mjconsensus.simulation.interface",
+    "RunInfo": "mjconsensus.simulation.interface",
+    "controllers": "mjconsensus.simulation.controllers",  # a module: the built-in protocols in Python
     # outputs
     "summary": "mjconsensus.outputs.summary",
+    "RunSummary": "mjconsensus.outputs.summary",
+    "write_trajectory": "mjconsensus.outputs.writers",
     "write_summary": "mjconsensus.outputs.writers",
     "write_recording": "mjconsensus.outputs.writers",
     "write_figure": "mjconsensus.outputs.writers",
@@ -92,6 +100,8 @@ _EXPORTS = {
     "sweep_figure": "mjconsensus.studies.sweep_report",
     "agreement_markdown": "mjconsensus.studies.sweep_report",
 }
+
+_MODULES = {"controllers"}  # public names that are modules
 
 __all__ = [
     "__version__",
@@ -130,8 +140,15 @@ __all__ = [
     "RunResult",
     "ConditionsNotMet",
     "Trajectory",
+    "Controller",
+    "Observation",
+    "Inbox",
+    "RunInfo",
+    "controllers",
     "summary",
+    "RunSummary",
     "write_summary",
+    "write_trajectory",
     "write_recording",
     "write_figure",
     "write_video",
@@ -173,7 +190,9 @@ def __getattr__(name: str) -> Any:
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'mjconsensus' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
+    value = importlib.import_module(module)
+    if name not in _MODULES:  # a name in the module, not the module itself
+        value = getattr(value, name)
     globals()[name] = value  # the next access is a plain lookup
     return value
 
@@ -183,8 +202,15 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
-    from mjconsensus.outputs.summary import summary
-    from mjconsensus.outputs.writers import render_video, write_figure, write_recording, write_summary, write_video
+    from mjconsensus.outputs.summary import RunSummary, summary
+    from mjconsensus.outputs.writers import (
+        render_video,
+        write_figure,
+        write_recording,
+        write_summary,
+        write_trajectory,
+        write_video,
+    )
     from mjconsensus.scenarios.conditions import ConditionFailure, check_conditions, theorem_for
     from mjconsensus.scenarios.examples import example1, example2, example3
     from mjconsensus.scenarios.fields import ScenarioError, UnknownScenarioError
@@ -192,6 +218,8 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
     from mjconsensus.scenarios.robot_effects import ControllerTiming, Network, Plant, Sensing
     from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
     from mjconsensus.scenarios.writer import dumps
+    from mjconsensus.simulation import controllers
+    from mjconsensus.simulation.interface import Controller, Inbox, Observation, RunInfo
     from mjconsensus.simulation.runner import ConditionsNotMet, RunResult, run
     from mjconsensus.simulation.trajectory import Trajectory
     from mjconsensus.studies.sweep import load_sweep
