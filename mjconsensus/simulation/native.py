@@ -173,12 +173,12 @@ def _build(*, rebuild: bool = False) -> Path:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not rebuild and _intact(final, stamp):
             return final
-        return _compile(compiler, pkg, lib, root, final, stamp)
+        return _compile(compiler, pkg, lib, root, final, stamp, header)
     finally:
         os.close(lock)  # and the lock with it
 
 
-def _compile(compiler: list[str], pkg: Path, lib: Path, root: Path, final: Path, stamp: Path) -> Path:
+def _compile(compiler: list[str], pkg: Path, lib: Path, root: Path, final: Path, stamp: Path, header: bytes) -> Path:
     """Compile into a temporary file, then its digest and the library into place (under the build lock)."""
     try:
         fd, tmp = tempfile.mkstemp(prefix=final.stem + ".", suffix=".tmp.so", dir=root)
