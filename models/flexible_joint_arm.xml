@@ -5,13 +5,14 @@
      length 0). The motor drives the rotor. At q_link = 0 the link hangs straight down.
      The inertial values here are placeholders: mjconsensus writes the scenario's M, L, I, J, k,
      and the [plant] section's damping, friction, armature and motor range, into the model before
-     compiling (mjconsensus/simulation/arms_world.py, arm_model). No contacts.
+     compiling (mjconsensus/simulation/arm_files.py). No contacts.
 
      The sensor `link_angle` is the link's encoder: what an arm measures with
-     [sensing] measure = "link_angle". The four `observer_<k>` actuators carry no force (zero
-     gain); their activations are the arm's observer state s = (s1, s2, s3, s4), integrated by
-     MuJoCo's integrator together with the arm (act_dot = ctrl, which the control callback sets
-     to ds/dt). They are removed when no observer runs. -->
+     [sensing] measure = "link_angle". When an observer runs, mjconsensus adds four zero-force
+     actuators observer_1..observer_4 on the link joint (mjconsensus/simulation/arm_files.py):
+     their activations are the arm's observer state s = (s1, s2, s3, s4), integrated by MuJoCo's
+     integrator together with the arm (act_dot = ctrl, which the control callback sets to ds/dt).
+     The file is an instance of models/arm_template.xml, the roles any arm file has. -->
 <mujoco model="flexible_joint_arm">
   <compiler angle="radian" autolimits="true"/>
 
@@ -27,10 +28,6 @@
       </default>
       <default class="mount_visual">
         <geom type="box" rgba="0.35 0.35 0.38 1"/>
-      </default>
-      <default class="observer">
-        <general dyntype="integrator" gaintype="fixed" gainprm="0" biastype="none" ctrllimited="false"
-                 actlimited="false"/>
       </default>
     </default>
   </default>
@@ -66,9 +63,5 @@
 
   <actuator>
     <motor name="motor" joint="rotor" gear="1" ctrllimited="false"/>
-    <general name="observer_1" class="observer" joint="link"/>
-    <general name="observer_2" class="observer" joint="link"/>
-    <general name="observer_3" class="observer" joint="link"/>
-    <general name="observer_4" class="observer" joint="link"/>
   </actuator>
 </mujoco>

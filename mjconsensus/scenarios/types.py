@@ -18,9 +18,11 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from mjconsensus.scenarios.arm_models import ArmModel
 from mjconsensus.scenarios.robot_effects import (
     ControllerTiming,
     EffectError,
@@ -110,6 +112,9 @@ class RobotScenario:
       arms: one :class:`RobotParams` per arm when the arms are not alike (``params`` is then
         arm 1's, and all share its gravity); None: every arm is ``params``. Each arm's
         controller uses its own arm's nominal values.
+      models: one :class:`~mjconsensus.scenarios.arm_models.ArmModel` per arm when the arms are
+        read from MJCF files (``[agent] model``; ``params`` and ``arms`` are then what was read);
+        None: the shipped arm, with ``params`` written into it.
     """
 
     name: str
@@ -133,6 +138,7 @@ class RobotScenario:
     network: Network = field(default_factory=Network)
     plant: Plant = field(default_factory=Plant)
     arms: tuple[RobotParams, ...] | None = None
+    models: tuple[ArmModel, ...] | None = None
     kind: str = field(default="robot", init=False)
     simulated_arms: tuple[RobotParams, ...] = field(init=False, repr=False)
 
@@ -176,6 +182,13 @@ class RobotScenario:
             if any(a.gravity != self.params.gravity for a in arms):
                 raise EffectError("agent.gravity", "expected one gravity for all arms (they share one world)")
             object.__setattr__(self, "arms", arms)
+        if self.models is not None:
+            models = tuple(self.models)
+            if len(models) != n or not all(isinstance(a, ArmModel) for a in models):
+                raise ValueError(f"RobotScenario {self.name!r}: models must be {n} ArmModel, one per arm")
+            if any(a.params != p for a, p in zip(models, self.nominal_arms)):
+                raise ValueError(f"RobotScenario {self.name!r}: the arms' params must be those read from their models")
+            object.__setattr__(self, "models", models)
         problem = timing_problem(self.controller, self.network, self.dt, self.schedule)
         if problem is not None:
             raise problem
@@ -194,6 +207,11 @@ class RobotScenario:
     def nominal_arms(self) -> tuple[RobotParams, ...]:
         """Each arm's ``[agent]`` values: what its controller assumes."""
         return self.arms if self.arms is not None else (self.params,) * self.n_agents
+
+    @property
+    def model_files(self) -> tuple[Path, ...] | None:
+        """Each arm's model file (None: the shipped arm, for every arm)."""
+        return None if self.models is None else tuple(Path(a.path) for a in self.models)
 
     @property
     def arm_params(self) -> ArmParams:

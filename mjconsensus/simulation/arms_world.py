@@ -1,41 +1,51 @@
-"""The MuJoCo world of Example 1: N flexible-joint arms in a row.
+"""The MuJoCo world of N flexible-joint arms in a row, bound by name to index arrays.
 
-One arm is one MJCF file (``models/flexible_joint_arm.xml``); :func:`arm_model` writes a
-scenario's parameters into it (the one function that does: its physical parameters, its
-``[plant]``, and whether it keeps the observer actuators). The world is ``models/scene.xml``
-with, per arm ``i = 1..N`` (the paper's numbering), a mount site ``mount_<i>`` and the arm
-attached there, its names prefixed ``arm_<i>/`` (``arm_3/link``, ``arm_3/motor``, ...).
+The world is built in three concerns, one module each:
 
-Two builders compose that same world (a test checks that they compile to the same model):
+- :mod:`~mjconsensus.simulation.arm_files`: one arm's MJCF file (the shipped arm or a user's,
+  ``[agent] model``): its roles checked, its parameters read from the compiled model, and the
+  values written into it per arm (:class:`RobotParams`, ``[plant]`` by one table, observers).
+- :mod:`~mjconsensus.simulation.world_spec`: the world composed as a ``mujoco.MjSpec`` (fast,
+  distinct arms included); :mod:`~mjconsensus.simulation.pymjcf_reference` is the same world
+  through dm_control's PyMJCF, kept as the readable reference that tests compare with.
+- :mod:`~mjconsensus.simulation.world_rewrite`: a compiled world rewritten for other arms.
 
-- :func:`build_world`: dm_control's PyMJCF, one ``attach`` per arm: the readable composition,
-  but slow (17 s for 1000 arms).
-- :func:`build_spec`: ``mujoco.MjSpec`` from the arm's XML as :func:`arm_model` writes it. An
-  attach into a spec costs time in proportion to what the spec holds already, so N attaches
-  into the world take O(N^2); the arms are attached in groups of :data:`GROUP` into small specs
-  and the groups into the world, under a second for 1000 arms. :meth:`ArmsWorld.create` uses it.
-
-A compiled world is reused for another scenario of the same structure (same number of arms,
-same arm file, observers or not): :meth:`ArmsWorld.configure` writes the new arms, plant, time
-step and integrator into the compiled model instead of compiling again (see :func:`arm_template`).
+:class:`ArmsWorld` (here) binds a compiled world by element names (``arm_<i>/link``, ...) and
+is what the engines step. The names below are re-exported so that callers import them from here.
 """
 
 from __future__ import annotations
 
-import functools
-import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
 import mujoco
 import numpy as np
-from dm_control import mjcf
 
 from mjconsensus.scenarios.robot_effects import Plant
 from mjconsensus.scenarios.types import RobotScenario
+from mjconsensus.simulation.arm_files import (
+    OBSERVER_STATES,
+    PLANT_MJCF,
+    arm_base,
+    model_path,
+    plant_values,
+    read_params,
+)
+from mjconsensus.simulation.pymjcf_reference import arm_model, build_world, pymjcf_model
+from mjconsensus.simulation.world_rewrite import arm_rows, arm_template, int_signature, mean_statistics, write_arms
+from mjconsensus.simulation.world_spec import (
+    ARM_SPACING_M,
+    GROUP,
+    MOUNT_HEIGHT_M,
+    ModelFile,
+    build_spec,
+    per_arm,
+    per_arm_models,
+    scene_options,
+)
 from mjconsensus.theory.robot import RobotParams
 
 __all__ = [
@@ -51,292 +61,11 @@ __all__ = [
     "MOUNT_HEIGHT_M",
     "GROUP",
     "OBSERVER_STATES",
+    "PLANT_MJCF",
 ]
 
-ARM_SPACING_M = 2.4  # arms in a row along x; each link sweeps a circle of radius 1 m
-MOUNT_HEIGHT_M = 1.3
-GROUP = 32  # arms per intermediate spec in build_spec (about the square root of a large N)
 
-
-def model_path(name: str) -> Path:
-    """Path of an MJCF file in ``models/`` (installed as package data ``mjconsensus.models``)."""
-    try:
-        p = resources.files("mjconsensus.models") / name
-        if p.is_file():
-            return Path(str(p))
-    except ModuleNotFoundError:
-        pass
-    p = Path(__file__).resolve().parents[2] / "models" / name
-    if not p.is_file():
-        raise FileNotFoundError(f"model file {name!r} not found (looked in the package and in {p.parent})")
-    return p
-
-
-OBSERVER_STATES = 4  # observer_1..observer_4 in the arm's MJCF: one activation per component of s
-
-
-def arm_model(
-    params: RobotParams, *, plant: Plant | None = None, observer: bool = False, name: str = "arm"
-) -> mjcf.RootElement:
-    """One arm with the scenario's physical parameters written into it.
-
-    Link: mass M with its centre at distance L below the axis, inertia I about the axis
-    (so ``I - M L^2`` about the centre of mass). Rotor: inertia J about the axis, centre
-    of mass on the axis (gravity exerts no torque on it). Spring: tendon stiffness k.
-    ``plant`` (the ``[plant]`` section): joint damping and dry friction on link and rotor,
-    rotor armature, and the motor's control range (``ctrllimited``) for a saturating motor.
-    ``observer``: keep the four zero-force observer actuators (removed otherwise).
-    """
-    arm = mjcf.from_path(str(model_path("flexible_joint_arm.xml")))
-    arm.model = name
-    link = arm.find("body", "link")
-    link.inertial.mass = params.mass
-    link.inertial.pos = (0.0, 0.0, -params.com_length)
-    # Only the axis (y) inertia matters for a hinge; keep the others equal. A point mass
-    # (I = M L^2) gets a negligible positive inertia about its centre, which MuJoCo requires.
-    link.inertial.diaginertia = (_inertia_at_com(params),) * 3
-    arm.find("geom", "bob").pos = (0.0, 0.0, -params.com_length)
-    rotor = arm.find("body", "rotor")
-    rotor.inertial.diaginertia = (params.rotor_inertia,) * 3
-    arm.find("tendon", "spring").stiffness = params.stiffness
-    plant = Plant() if plant is None else plant
-    for joint in ("link", "rotor"):
-        j = arm.find("joint", joint)
-        j.damping = plant.damping
-        j.frictionloss = plant.frictionloss
-    arm.find("joint", "rotor").armature = plant.armature
-    if plant.saturates:
-        motor = arm.find("actuator", "motor")
-        motor.ctrllimited = True
-        motor.ctrlrange = (-plant.torque_saturation, plant.torque_saturation)
-    if not observer:
-        for k in range(1, OBSERVER_STATES + 1):
-            arm.find("actuator", f"observer_{k}").remove()
-    return arm
-
-
-def _inertia_at_com(params: RobotParams) -> float:
-    """The link's inertia about its centre of mass, ``I - M L^2``, at least 1e-9 (MuJoCo needs > 0)."""
-    return max(params.link_inertia - params.mass * params.com_length**2, 1e-9)
-
-
-def _per_arm(params: RobotParams | Sequence[RobotParams], n_arms: int) -> tuple[RobotParams, ...]:
-    if isinstance(params, RobotParams):
-        return (params,) * int(n_arms)
-    arms = tuple(params)
-    if len(arms) != n_arms:
-        raise ValueError(f"expected one RobotParams per arm ({n_arms}), got {len(arms)}")
-    if len({a.gravity for a in arms}) > 1:
-        raise ValueError("the arms share one world, so they must have one gravity")
-    return arms
-
-
-def scene_options(gravity: float, *, dt: float, integrator: str) -> dict:
-    """The world's ``<option>`` values: time step [s], integrator name, gravity (magnitude ``gravity`` [m/s^2])."""
-    return {"timestep": float(dt), "integrator": integrator, "gravity": (0.0, 0.0, -float(gravity))}
-
-
-def _check_count(n_arms) -> int:
-    if isinstance(n_arms, bool) or int(n_arms) != n_arms or n_arms < 1:
-        raise ValueError(f"n_arms must be a positive integer, got {n_arms!r}")
-    return int(n_arms)
-
-
-def _mount(i: int, n_arms: int) -> tuple[float, float, float]:
-    """Where arm ``i`` (1..N) hangs [m]."""
-    return (-(n_arms - 1) * ARM_SPACING_M / 2 + (i - 1) * ARM_SPACING_M, 0.0, MOUNT_HEIGHT_M)
-
-
-def _camera_pos(n_arms: int) -> tuple[float, float, float] | None:
-    """The front camera pulled back so a long row stays in view (None: the scene's own)."""
-    return (0.0, -8.6 * n_arms / 5, 1.5) if n_arms > 5 else None
-
-
-def build_world(
-    params: RobotParams | Sequence[RobotParams],
-    n_arms: int,
-    *,
-    dt: float = 1e-3,
-    integrator: str = "RK4",
-    plant: Plant | None = None,
-    observer: bool = False,
-) -> mjcf.RootElement:
-    """The scene with ``n_arms`` arms attached to mount sites in a row along x (PyMJCF).
-
-    ``params``: one :class:`RobotParams` for all arms or one per arm (arm 1 first); ``plant``
-    and ``observer`` as in :func:`arm_model`.
-    """
-    n_arms = _check_count(n_arms)
-    arms = _per_arm(params, n_arms)
-    scene = mjcf.from_path(str(model_path("scene.xml")))
-    for key, value in scene_options(arms[0].gravity, dt=dt, integrator=integrator).items():
-        setattr(scene.option, key, value)
-    for i in range(1, n_arms + 1):
-        site = scene.worldbody.add("site", name=f"mount_{i}", pos=_mount(i, n_arms), size=(0.01,))
-        site.attach(arm_model(arms[i - 1], plant=plant, observer=observer, name=f"arm_{i}"))
-    camera = _camera_pos(n_arms)
-    if camera is not None:
-        scene.find("camera", "front").pos = camera
-    return scene
-
-
-def pymjcf_model(
-    params: RobotParams | Sequence[RobotParams],
-    n_arms: int,
-    *,
-    dt: float = 1e-3,
-    integrator: str = "RK4",
-    plant: Plant | None = None,
-    observer: bool = False,
-) -> mujoco.MjModel:
-    """:func:`build_world` compiled (by dm_control's ``mjcf.Physics``): the reference for :func:`build_spec`."""
-    scene = build_world(params, n_arms, dt=dt, integrator=integrator, plant=plant, observer=observer)
-    return mjcf.Physics.from_mjcf_model(scene).model.ptr
-
-
-@functools.lru_cache(maxsize=64)
-def _arm_spec(params: RobotParams, plant: Plant | None, observer: bool) -> mujoco.MjSpec:
-    """One arm as :func:`arm_model` writes it, as a spec to attach copies of (never changed itself)."""
-    return mujoco.MjSpec.from_string(arm_model(params, plant=plant, observer=observer).to_xml_string())
-
-
-def _attach_arm(parent: mujoco.MjSpec, arm: mujoco.MjSpec, name: str, pos) -> None:
-    """The arm's worldbody as body ``name`` (as PyMJCF makes it) at ``pos``, names prefixed ``name``."""
-    frame_body = parent.worldbody.add_body(name=name, pos=list(pos))
-    frame_body.add_frame().attach_body(arm.body("base"), name, "")
-
-
-def _set_options(spec: mujoco.MjSpec, options: dict) -> None:
-    spec.option.timestep = options["timestep"]
-    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{options['integrator'].upper()}")
-    spec.option.gravity = list(options["gravity"])
-
-
-def build_spec(
-    params: RobotParams | Sequence[RobotParams],
-    n_arms: int,
-    *,
-    dt: float = 1e-3,
-    integrator: str = "RK4",
-    plant: Plant | None = None,
-    observer: bool = False,
-) -> mujoco.MjSpec:
-    """The same world as :func:`build_world`, as a ``mujoco.MjSpec`` (fast; see the module docstring)."""
-    n_arms = _check_count(n_arms)
-    arms = _per_arm(params, n_arms)
-    spec = mujoco.MjSpec.from_file(str(model_path("scene.xml")))
-    spec.copy_during_attach = True  # every attach copies the arm
-    _set_options(spec, scene_options(arms[0].gravity, dt=dt, integrator=integrator))
-    for i in range(1, n_arms + 1):
-        site = spec.worldbody.add_site(name=f"mount_{i}", pos=list(_mount(i, n_arms)))
-        site.size[0] = 0.01  # the other two entries keep MuJoCo's defaults, as in PyMJCF
-    for first in range(1, n_arms + 1, GROUP):
-        group = mujoco.MjSpec()
-        group.copy_during_attach = True
-        for i in range(first, min(n_arms, first + GROUP - 1) + 1):
-            _attach_arm(group, _arm_spec(arms[i - 1], plant, observer), f"{i}/", _mount(i, n_arms))
-        spec.attach(group, prefix="arm_", frame=spec.worldbody.add_frame())  # "3/link" becomes "arm_3/link"
-    camera = _camera_pos(n_arms)
-    if camera is not None:
-        spec.camera("front").pos = list(camera)
-    return spec
-
-
-@functools.lru_cache(maxsize=64)
-def arm_template(params: RobotParams, plant: Plant | None = None, observer: bool = False) -> mujoco.MjModel:
-    """One arm alone, compiled from :func:`arm_model`, attached as ``arm_1/`` at the origin.
-
-    :meth:`ArmsWorld.configure` copies its per-element values into the arms of a compiled
-    world. Cached by its arguments (a sweep that changes other fields compiles it once).
-    """
-    spec = mujoco.MjSpec()
-    spec.copy_during_attach = True
-    _attach_arm(spec, _arm_spec(params, plant, observer), "arm_1/", (0.0, 0.0, 0.0))
-    return spec.compile()
-
-
-# Compiled arrays that belong to one element each, by the element's prefix, and where the count is.
-_OWNED_BY_BODY = {"jnt": "jnt_bodyid", "dof": "dof_bodyid", "geom": "geom_bodyid", "site": "site_bodyid"}
-_OWNED_BY_BODY |= {"cam": "cam_bodyid", "light": "light_bodyid"}
-_IN_ORDER = {"tendon": "ntendon", "wrap": "nwrap", "actuator": "nu", "sensor": "nsensor", "eq": "neq"}
-_COUNT = {"body": "nbody", "jnt": "njnt", "dof": "nv", "geom": "ngeom", "site": "nsite", "cam": "ncam"}
-_COUNT |= {"light": "nlight", "bvh": "nbvh", "qpos": "nq", **_IN_ORDER}
-_QPOS_ARRAYS = ("qpos0", "qpos_spring")  # per qpos entry, not prefixed
-_QPOS_WIDTH = {int(mujoco.mjtJoint.mjJNT_FREE): 7, int(mujoco.mjtJoint.mjJNT_BALL): 4}  # else 1
-
-
-def _arrays(m: mujoco.MjModel, prefix: str) -> dict[str, np.ndarray]:
-    """The model's arrays with one row per element of kind ``prefix``."""
-    if prefix == "qpos":
-        return {name: getattr(m, name) for name in _QPOS_ARRAYS}
-    n = getattr(m, _COUNT[prefix])
-    out = {}
-    for name in dir(m):
-        if name.startswith(prefix + "_"):
-            a = getattr(m, name)
-            if isinstance(a, np.ndarray) and a.shape[:1] == (n,):
-                out[name] = a
-    return out
-
-
-def _ranges(starts, counts) -> np.ndarray:
-    return np.concatenate([np.arange(a, a + c) for a, c in zip(starts, counts)] or [np.zeros(0, int)]).astype(int)
-
-
-def _arm_rows(m: mujoco.MjModel, n_arms: int, one_arm: mujoco.MjModel) -> dict[str, np.ndarray]:
-    """``prefix -> (n_arms, k)`` rows of each arm's elements, arm 1 first, in compiled order.
-
-    A body belongs to arm i if its root (child of the world) is the body ``arm_<i>/``, which is
-    left out itself (it only places the arm); joints, geoms, ... and bounding-volume nodes
-    belong to their body's arm, qpos entries to their joint's; tendons, actuators, ... come arm
-    by arm after the scene's own, in the order the arms were attached (as many per arm as
-    ``one_arm``, the arm compiled alone, has).
-    """
-    roots = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"arm_{i}/") for i in range(1, n_arms + 1)]
-    if min(roots) < 0:
-        raise ValueError("not an arms world: a body arm_<i>/ is missing")
-    body = [np.flatnonzero((m.body_rootid == r) & (np.arange(m.nbody) != r)) for r in roots]
-    has_bvh = [b[m.body_bvhadr[b] >= 0] for b in body]
-    rows = {"body": body, "bvh": [_ranges(m.body_bvhadr[b], m.body_bvhnum[b]) for b in has_bvh]}
-    for prefix, owner in _OWNED_BY_BODY.items():
-        bodies = getattr(m, owner)
-        rows[prefix] = [np.flatnonzero(m.body_rootid[bodies] == r) for r in roots]
-    width = np.array([_QPOS_WIDTH.get(int(t), 1) for t in m.jnt_type], dtype=int)
-    rows["qpos"] = [_ranges(m.jnt_qposadr[j], width[j]) for j in rows["jnt"]]
-    out = {k: np.array(v, dtype=int).reshape(n_arms, -1) for k, v in rows.items()}
-    for prefix, count in _IN_ORDER.items():
-        total, per = getattr(m, count), getattr(one_arm, count)
-        out[prefix] = total - per * n_arms + np.arange(per * n_arms).reshape(n_arms, per)
-    return out
-
-
-def _int_signature(m: mujoco.MjModel) -> str:
-    """A hash of the compiled model's integer arrays: the structure (ids, addresses, types)."""
-    h = hashlib.sha256()
-    for name in sorted(dir(m)):
-        a = getattr(m, name, None)
-        if isinstance(a, np.ndarray) and a.dtype.kind == "i":
-            h.update(name.encode())
-            h.update(np.ascontiguousarray(a).tobytes())
-    return h.hexdigest()
-
-
-def _mean_statistics(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-    """``stat.meanmass`` and ``stat.meaninertia`` as MuJoCo's compiler computes them (``mj_setConst``
-    does not): the mean body mass, and the mean diagonal of the mass matrix at ``qpos0``. The
-    solver scales its tolerance by the latter. Summed in MuJoCo's order, so the bits agree."""
-    mass = 0.0
-    for i in range(1, m.nbody):
-        mass += float(m.body_mass[i])
-    if m.nbody > 1:
-        m.stat.meanmass = mass / (m.nbody - 1)
-    mujoco.mj_resetData(m, d)
-    mujoco.mj_forward(m, d)
-    inertia = 0.0
-    for i in range(m.nv):
-        inertia += float(d.M[m.M_rowadr[i] + m.M_rownnz[i] - 1])
-    if m.nv:
-        m.stat.meaninertia = inertia / m.nv
+_PLANT_UNITS = {"damping": "N m s/rad", "frictionloss": "N m", "armature": "kg m^2", "torque_saturation": "N m"}
 
 
 @dataclass(eq=False)
@@ -351,6 +80,7 @@ class ArmsWorld:
         index of each arm's ``observer_1``, its four states being consecutive; None without observers.
       params, plant, dt, integrator: what is written in the model now, ``params`` one per arm
         (None if the world was compiled elsewhere and bound with :meth:`from_model`).
+      models: each arm's model file (None: the shipped arm), as built.
     """
 
     model: mujoco.MjModel
@@ -367,7 +97,8 @@ class ArmsWorld:
     plant: Plant | None = None
     dt: float | None = None
     integrator: str | None = None
-    _pairs: tuple | None = field(default=None, repr=False)
+    models: tuple[Path | None, ...] | None = None
+    _layout_cache: tuple | None = field(default=None, repr=False)
 
     @classmethod
     def create(
@@ -379,11 +110,14 @@ class ArmsWorld:
         integrator: str = "RK4",
         plant: Plant | None = None,
         observer: bool = False,
+        models: ModelFile | Sequence[ModelFile] = None,
     ) -> ArmsWorld:
-        """Build and compile the world (:func:`build_spec`; arguments as in :func:`build_world`)."""
-        model = build_spec(params, n_arms, dt=dt, integrator=integrator, plant=plant, observer=observer).compile()
+        """Build and compile the world (:func:`build_spec`, which says what the arguments are)."""
+        kw = dict(dt=dt, integrator=integrator, plant=plant, observer=observer, models=models)
+        model = build_spec(params, n_arms, **kw).compile()  # type: ignore[arg-type]
         world = cls.from_model(model, n_arms, observer=observer)
-        world.params, world.plant, world.dt, world.integrator = _per_arm(params, n_arms), plant, dt, integrator
+        world.params, world.plant, world.dt, world.integrator = per_arm(params, n_arms), plant, dt, integrator
+        world.models = per_arm_models(models, n_arms)
         return world
 
     @classmethod
@@ -432,6 +166,7 @@ class ArmsWorld:
             integrator=scenario.integrator if integrator is None else integrator,
             plant=scenario.plant,
             observer=scenario.observer,
+            models=scenario.model_files,
         )
 
     @property
@@ -446,57 +181,57 @@ class ArmsWorld:
         dt: float,
         integrator: str,
         plant: Plant | None = None,
+        models: ModelFile | Sequence[ModelFile] = None,
     ) -> None:
         """Write arms (one :class:`RobotParams` for all, or one per arm), a plant, a time step and an
         integrator into the compiled model.
 
-        Each arm's per-element arrays (floats and flags: masses, inertias, positions,
-        stiffness, damping, friction, the motor's range, ...) are copied from
-        :func:`arm_template` of its parameters, the options from :func:`scene_options`;
-        ``mj_setConst`` then recomputes what depends on them (subtree masses, ``dof_M0``,
-        inverse weights, ...) and :func:`_mean_statistics` the solver's mean inertia. The result
-        is the model a fresh build compiles, but for three statistics used only for drawing
-        (``stat.meansize``, ``extent``, ``center``, kept from the first build). ``ValueError`` if
-        the world was not built from parameters, or an arm compiled with the new ones has another
-        structure (integer arrays) than the world's: then build a new world.
+        Each arm's per-element arrays (floats and flags: masses, inertias, positions, stiffness,
+        damping, friction, the motor's range, ...) are copied from :func:`arm_template` of its
+        parameters and file, the options from :func:`scene_options`; ``mj_setConst`` then
+        recomputes what depends on them (subtree masses, ``dof_M0``, inverse weights, ...) and
+        :func:`~mjconsensus.simulation.world_rewrite.mean_statistics` the solver's mean inertia.
+        The result is the model a fresh build compiles, but for three statistics used only for
+        drawing (``stat.meansize``, ``extent``, ``center``, kept from the first build).
+        ``ValueError`` if the world was not built from parameters, ``models`` are not the files it
+        was built from, or an arm compiled with the new values has another structure than the
+        world's: then build a new world.
         """
-        arms = _per_arm(params, self.n_arms)
+        arms, files = per_arm(params, self.n_arms), per_arm_models(models, self.n_arms)
+        if self.params is not None and files != self.models:
+            raise ValueError("the arms' model files are not the ones this world was built from: build a new world")
         if (arms, plant, dt, integrator) == (self.params, self.plant, self.dt, self.integrator):
             return
         m = self.model
-        observer = self.has_observers
         if (arms, plant) != (self.params, self.plant):
-            signature, pairs = self._layout()
-            for p in set(arms):
-                template = arm_template(p, plant, observer)
-                if _int_signature(template) != signature:
-                    raise ValueError("an arm compiled with these parameters has another structure than the world's")
-                which = np.array([a == p for a in arms])
-                for prefix, (rows, src) in pairs.items():
-                    mine = rows[which]
-                    if mine.size:
-                        for name, a in _arrays(m, prefix).items():
-                            if a.dtype.kind in "fbu":  # floats and flags; integers are the structure
-                                a[mine.ravel()] = getattr(template, name)[np.tile(src, mine.shape[0])]
+            rows, signatures = self._layout()
+            write_arms(m, rows, signatures, arms, files, plant, self.has_observers)
         options = scene_options(arms[0].gravity, dt=dt, integrator=integrator)
         m.opt.timestep = options["timestep"]
         m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
         m.opt.gravity[:] = options["gravity"]
         if (arms, plant) != (self.params, self.plant):
             mujoco.mj_setConst(m, self.data)
-            _mean_statistics(m, self.data)
+            mean_statistics(m, self.data)
         mujoco.mj_resetData(m, self.data)
         self.params, self.plant, self.dt, self.integrator = arms, plant, dt, integrator
 
-    def differences(self, params: RobotParams | Sequence[RobotParams], plant: Plant | None = None) -> list[str]:
+    def differences(
+        self,
+        params: RobotParams | Sequence[RobotParams],
+        plant: Plant | None = None,
+        models: ModelFile | Sequence[ModelFile] = None,
+    ) -> list[str]:
         """Where the compiled model's arms are not ``params`` (one for all, or one per arm) with ``plant``.
 
-        Read from the model by element name, as :func:`arm_model` writes them: the link's mass,
-        centre of mass and inertia, the rotor's inertia, the spring's stiffness, the joints'
-        damping and dry friction, the rotor's armature, the motor's range and the gravity. Each
-        entry names the arm and the value (``[]``: the world is those arms). Equal means equal to
-        ``1e-12`` relative (a model written as text and parsed again keeps 17 digits)."""
-        arms = _per_arm(params, self.n_arms)
+        Read from the model by element name, as an arm file is read
+        (:func:`~mjconsensus.simulation.arm_files.read_params`: the link's mass, centre of mass
+        and inertia about the axis, the rotor's inertia, the spring's stiffness), and the
+        ``[plant]`` values by :data:`PLANT_MJCF` (``models``: the arms' files, whose own rotor
+        armature is not ``[plant]``'s), and the gravity. Each entry names the arm and the value
+        (``[]``: the world is those arms). Equal means equal to ``1e-12`` relative (a model
+        written as text and parsed again keeps 17 digits)."""
+        arms, files = per_arm(params, self.n_arms), per_arm_models(models, self.n_arms)
         plant = Plant() if plant is None else plant
         m, out = self.model, []
 
@@ -505,53 +240,42 @@ class ArmsWorld:
                 out.append(f"{where}: {what} is {float(have):.10g} in the world, {float(want):.10g} in the scenario")
 
         compare("the world", "gravity [m/s^2]", float(np.linalg.norm(m.opt.gravity)), arms[0].gravity)
-
-        def idx(kind: mujoco.mjtObj, i: int, suffix: str) -> int:
-            return mujoco.mj_name2id(m, kind, f"arm_{i}/{suffix}")
-
-        for i, p in enumerate(arms, start=1):
-            arm = f"arm {i}"
-            link, rotor = idx(mujoco.mjtObj.mjOBJ_BODY, i, "link"), idx(mujoco.mjtObj.mjOBJ_BODY, i, "rotor")
-            compare(arm, "link mass M [kg]", m.body_mass[link], p.mass)
-            compare(arm, "com_length L [m]", -m.body_ipos[link][2], p.com_length)
-            compare(arm, "link inertia about its centre of mass [kg m^2]", m.body_inertia[link][1], _inertia_at_com(p))
-            compare(arm, "rotor_inertia J [kg m^2]", m.body_inertia[rotor][1], p.rotor_inertia)
-            compare(
-                arm,
-                "stiffness k [N m/rad]",
-                m.tendon_stiffness[idx(mujoco.mjtObj.mjOBJ_TENDON, i, "spring")],
-                p.stiffness,
-            )
-            for joint in ("link", "rotor"):
-                dof = m.jnt_dofadr[idx(mujoco.mjtObj.mjOBJ_JOINT, i, joint)]
-                compare(arm, f"{joint} damping [N m s/rad]", m.dof_damping[dof], plant.damping)
-                compare(arm, f"{joint} frictionloss [N m]", m.dof_frictionloss[dof], plant.frictionloss)
-            rotor_dof = m.jnt_dofadr[idx(mujoco.mjtObj.mjOBJ_JOINT, i, "rotor")]
-            compare(arm, "rotor armature [kg m^2]", m.dof_armature[rotor_dof], plant.armature)
-            motor = idx(mujoco.mjtObj.mjOBJ_ACTUATOR, i, "motor")
-            limited = bool(m.actuator_ctrllimited[motor])
-            compare(
-                arm,
-                "torque_saturation [N m]",
-                m.actuator_ctrlrange[motor][1] if limited else math.inf,
-                plant.torque_saturation,
-            )
+        labels = {
+            "mass": "link mass M [kg]",
+            "com_length": "com_length L [m]",
+            "link_inertia": "link_inertia I [kg m^2]",
+            "rotor_inertia": "rotor_inertia J [kg m^2]",
+            "stiffness": "stiffness k [N m/rad]",
+        }
+        for i, (p, f) in enumerate(zip(arms, files), start=1):
+            arm, prefix = f"arm {i}", f"arm_{i}/"
+            base_armature = arm_base(f).rotor_armature
+            have, _ = read_params(m, prefix, gravity=p.gravity, armature_offset=plant.armature)
+            for name, label in labels.items():
+                want = getattr(p, name)
+                if name == "link_inertia":  # a point mass is written with a 1e-9 inertia about its centre
+                    want = max(want, p.mass * p.com_length**2 + 1e-9)
+                compare(arm, label, getattr(have, name), want)
+            for name, where, value in plant_values(m, prefix, base_armature):
+                compare(arm, f"{where} [{_PLANT_UNITS[name]}]", value, getattr(plant, name))
         return out
 
-    def _layout(self) -> tuple[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
-        """The world's structure signature and, per element kind, ``(world rows (N, k), one arm's rows (k,))``."""
-        if self._pairs is None:
-            if self.params is None:
+    def _layout(self) -> tuple[list[dict[str, np.ndarray]], list[str]]:
+        """Per arm, its rows of each element kind, and the structure signature of its template as built."""
+        if self._layout_cache is None:
+            if self.params is None or self.models is None:
                 raise ValueError("this world was not built from parameters (ArmsWorld.create): cannot rewrite them")
-            template = arm_template(self.params[0], self.plant, self.has_observers)
-            one, pairs = _arm_rows(template, 1, template), {}
-            for prefix, rows in _arm_rows(self.model, self.n_arms, template).items():
-                if rows.shape[1] != one[prefix].shape[1]:
-                    k, k1 = rows.shape[1], one[prefix].shape[1]
-                    raise ValueError(f"each arm of the world has {k} {prefix} entries, one arm alone {k1}")
-                pairs[prefix] = (rows, one[prefix][0])
-            self._pairs = (_int_signature(template), pairs)
-        return self._pairs
+            templates = [
+                arm_template(p, self.plant, self.has_observers, f) for p, f in zip(self.params, self.models)
+            ]
+            rows = arm_rows(self.model, templates)
+            for r, t in zip(rows, templates):
+                for prefix, one in arm_rows(t, [t])[0].items():
+                    if r[prefix].shape != one.shape:
+                        k, k1 = r[prefix].shape[0], one.shape[0]
+                        raise ValueError(f"an arm of the world has {k} {prefix} entries, the arm alone {k1}")
+            self._layout_cache = (rows, [int_signature(t) for t in templates])
+        return self._layout_cache
 
     @property
     def n_arms(self) -> int:
