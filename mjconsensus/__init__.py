@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 from mjconsensus._util.gl import ensure_headless_gl as _ensure_headless_gl
 from mjconsensus._util.quiet import quiet_rerun_log as _quiet_rerun_log
+from mjconsensus.scenarios import arm_models as _arm_models
 
 # Headless by default (EGL, or OSMesa where EGL is missing). mujoco and dm_control choose
 # their OpenGL backend when first imported, so this runs before any submodule imports them;
@@ -37,6 +38,17 @@ _ensure_headless_gl()
 _quiet_rerun_log()
 
 __version__ = "0.2.0"
+
+
+def _read_arm_model(path: Path, gravity: float) -> Any:
+    """Read an arm's MJCF file for the scenario loader ([agent] model): the simulation layer compiles it."""
+    from mjconsensus.simulation.arm_files import read_arm
+
+    return read_arm(path, gravity)
+
+
+# The scenario layer does not import MuJoCo; the package gives its loader the reader of arm files.
+_arm_models.install_reader(_read_arm_model)
 
 # public name -> the module that defines it
 _EXPORTS = {

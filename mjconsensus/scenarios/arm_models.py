@@ -58,7 +58,7 @@ def install_reader(reader: Callable[[Path, float], ArmModel]) -> None:
 
 
 def read_arm_model(path: Path, gravity: float) -> ArmModel:
-    """The arm in the MJCF file ``path``, its parameters read from the compiled model; ``ArmModelError`` if it is not one."""
+    """The arm in the MJCF file ``path``, read from the compiled model; ``ArmModelError`` if it is not one."""
     if _reader is None:  # pragma: no cover - the package installs it on import
         raise ArmModelError("no reader of arm model files is installed (import mjconsensus)")
     return _reader(path, gravity)

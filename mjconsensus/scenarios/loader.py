@@ -201,6 +201,7 @@ def _from_document(doc, file, default_name, allow_unproven, overrides, options) 
                 K3=None if obs is None else obs[1],
                 s0=init.get("estimate"),
                 arms=model["arms"],
+                models=model.get("models"),
                 **effects,
                 **common,
             )

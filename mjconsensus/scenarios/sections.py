@@ -9,12 +9,14 @@ polynomials, UJQSC) are judged afterwards, on the built scenario, by
 from __future__ import annotations
 
 from dataclasses import fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mjconsensus._util.files import names_directory
 from mjconsensus._util.sysmem import format_bytes, memory_limit
+from mjconsensus.scenarios.arm_models import MODEL_FIELDS, ArmModel, ArmModelError, read_arm_model
 from mjconsensus.scenarios.fields import (
     KINDS,
     MAX_AGENTS,
@@ -50,6 +52,7 @@ AGENT_FIELDS = {
     "A": ("lti",),
     "B": ("lti",),
     "torque_limit": ("robot",),
+    "model": ("robot",),
     **{k: ("robot",) for k in ROBOT_PARAMS},
 }
 EFFECT_SECTIONS = {"sensing": Sensing, "controller": ControllerTiming, "network": Network, "plant": Plant}
@@ -100,7 +103,15 @@ def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
     if "kind" not in raw:
         ctx.error("agent.kind", "missing: a required field, expected one of " + ", ".join(map(repr, KINDS)))
     kind = ctx.string("agent.kind", raw["kind"], KINDS)
-    required = {"robot": tuple(ROBOT_PARAMS), "chain": ("order",), "lti": ("A", "B"), "discrete": ("order",)}[kind]
+    if kind == "robot" and "model" in raw:
+        both = [k for k in MODEL_FIELDS if k in raw]
+        if both:
+            ctx.error(
+                f"agent.{both[0]}",
+                f"expected agent.model or agent.{both[0]}, found both (the model file gives M, L, I, J and k)",
+            )
+    robot_fields = ("gravity", "model") if kind == "robot" and "model" in raw else tuple(ROBOT_PARAMS)
+    required = {"robot": robot_fields, "chain": ("order",), "lti": ("A", "B"), "discrete": ("order",)}[kind]
     optional = {"robot": ("torque_limit",), "lti": ("order",)}.get(kind, ())
     t = Table(
         ctx,
@@ -112,6 +123,12 @@ def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
     )
     n = ctx.integer("agent.count", t.get("count"), f"a whole number of agents, 1..{MAX_AGENTS}", lo=1, hi=MAX_AGENTS)
     model: dict = {}
+    if kind == "robot" and "model" in t:
+        model.update(_read_models(ctx, t, n))
+        model["torque_limit"] = None
+        if "torque_limit" in t:
+            model["torque_limit"] = ctx.positive("agent.torque_limit", t.get("torque_limit"), "a positive torque [N m]")
+        return kind, n, 4, model
     if kind == "robot":
         per_arm: list[dict[str, float]] = [{} for _ in range(n)]
         for key, what in ROBOT_PARAMS.items():
@@ -160,6 +177,32 @@ def read_agent(ctx: Ctx, raw: Any) -> tuple[str, int, int, dict]:
         return kind, n, m, model
     m = ctx.integer("agent.order", t.get("order"), f"the agent order m, an integer 2..{MAX_ORDER}", lo=2, hi=MAX_ORDER)
     return kind, n, m, model
+
+
+def _read_models(ctx: Ctx, t: Table, n: int) -> dict:
+    """``params``, ``arms`` and ``models`` of arms read from MJCF files (``[agent] model``), paths
+    relative to the scenario file; the parameters come from the compiled models."""
+    gravity = _robot_value(ctx, "agent.gravity", "gravity", ROBOT_PARAMS["gravity"], t.get("gravity"))
+    raw = t.get("model")
+    listed = isinstance(raw, list)
+    what = f"an MJCF file of one arm, or a list of one per arm (N = {n})"
+    if listed and len(raw) != n:
+        ctx.expect("agent.model", what, raw)
+    here = Path(ctx.file).parent if not ctx.file.startswith("<") else Path.cwd()
+    read: dict[str, ArmModel] = {}
+    models = []
+    for i in range(n):
+        path, v = (f"agent.model[{i}]", raw[i]) if listed else ("agent.model", raw)
+        if not isinstance(v, str) or not v:
+            ctx.expect(path, what, v)
+        if v not in read:
+            try:
+                read[v] = read_arm_model(here / v, gravity)
+            except ArmModelError as e:
+                ctx.error(path, str(e))
+        models.append(read[v])
+    arms = tuple(a.params for a in models)
+    return {"params": arms[0], "arms": arms if len(set(arms)) > 1 else None, "models": tuple(models)}
 
 
 def _robot_value(ctx: Ctx, path: str, key: str, what: str, v: Any) -> float:

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import fields
+from pathlib import Path
 
 import numpy as np
 
+from mjconsensus.scenarios.arm_models import MODEL_FIELDS
 from mjconsensus.scenarios.conditions import check_conditions, theorem_for
 from mjconsensus.scenarios.fields import ROBOT_PARAMS
 from mjconsensus.scenarios.sections import EFFECT_SECTIONS
@@ -65,6 +67,21 @@ def _effect_sections(sc: RobotScenario) -> list[str]:
     return lines
 
 
+def _model_lines(sc: RobotScenario) -> list[str]:
+    """``model = ...`` (absolute paths) and, as comments, where each parameter was read from the
+    compiled model; the parameters themselves follow as commented lines (the file gives them)."""
+    assert sc.models is not None
+    paths = [a.path for a in sc.models]
+    lines = [f"model = {_str(paths[0]) if len(set(paths)) == 1 else '[' + ', '.join(map(_str, paths)) + ']'}"]
+    lines.append("# read from the compiled model (docs/mujoco.md), not given in this file:")
+    for a in dict.fromkeys(sc.models):
+        for key, source in zip(MODEL_FIELDS, a.sources):
+            lines.append(f"#   {Path(a.path).name}: {key} = {_f(getattr(a.params, key))}  <- {source}")
+        if a.gear != 1:
+            lines.append(f"#   {Path(a.path).name}: motor gear {_f(a.gear)} (torques are the rotor joint's)")
+    return lines
+
+
 def dumps(sc: Scenario) -> str:
     """The scenario as a TOML scenario file, fully resolved (random draws written out).
 
@@ -91,10 +108,13 @@ def dumps(sc: Scenario) -> str:
 
     lines += ["", "[agent]", f"kind = {_str(sc.kind)}", f"count = {sc.n_agents}"]
     if isinstance(sc, RobotScenario):
+        if sc.models is not None:
+            lines += _model_lines(sc)
         for key, what in ROBOT_PARAMS.items():
             values = [getattr(p, key) for p in sc.nominal_arms]
             text = _f(values[0]) if len(set(values)) == 1 else _vec(values)
-            lines.append(f"{key} = {text}  # {what}")
+            comment = "# " if sc.models is not None and key != "gravity" else ""
+            lines.append(f"{comment}{key} = {text}  # {what}")
         if sc.torque_limit is not None:
             lines.append(f"torque_limit = {_f(sc.torque_limit)}  # N m")
     elif isinstance(sc, LTIScenario):

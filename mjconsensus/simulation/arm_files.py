@@ -110,7 +110,9 @@ def plant_values(m: mujoco.MjModel, prefix: str, base_armature: float = 0.0) -> 
             out.append((field, f"{role} {field}", v))
         else:
             motor = ids[role]
-            out.append((field, field, float(m.actuator_ctrlrange[motor][1]) if m.actuator_ctrllimited[motor] else math.inf))
+            out.append(
+                (field, field, float(m.actuator_ctrlrange[motor][1]) if m.actuator_ctrllimited[motor] else math.inf)
+            )
     return out
 
 
@@ -215,16 +217,24 @@ def _check(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel) -> None:
     obj, ids = mujoco.mjtObj, _ids(m, "")
     for role, what in (("link", "hinge joint"), ("rotor", "hinge joint"), ("spring", "fixed tendon")):
         if ids[role] < 0:
-            raise _fail(path, f"no {what} named {role!r} (the roles: hinge joints link and rotor, tendon spring, motor)")
+            raise _fail(
+                path, f"no {what} named {role!r} (the roles: hinge joints link and rotor, tendon spring, motor)"
+            )
     if ids["motor"] < 0:
         raise _fail(path, "no actuator named 'motor' (a <motor> on the rotor joint)")
     for role in ("link", "rotor"):
         if m.jnt_type[ids[role]] != mujoco.mjtJoint.mjJNT_HINGE:
             found = mujoco.mjtJoint(m.jnt_type[ids[role]]).name.removeprefix("mjJNT_").lower()
             raise _fail(path, f"joint {role!r} must be a hinge, found a {found} joint")
-    extra = [mujoco.mj_id2name(m, obj.mjOBJ_JOINT, j) or f"#{j}" for j in range(m.njnt) if j not in (ids["link"], ids["rotor"])]
+    extra = [
+        mujoco.mj_id2name(m, obj.mjOBJ_JOINT, j) or f"#{j}"
+        for j in range(m.njnt)
+        if j not in (ids["link"], ids["rotor"])
+    ]
     if extra or m.nv != 2:
-        raise _fail(path, f"extra degrees of freedom (joint {extra[0]!r}): the controller models the link and the rotor only")
+        raise _fail(
+            path, f"extra degrees of freedom (joint {extra[0]!r}): the controller models the link and the rotor only"
+        )
     bl, br = int(m.jnt_bodyid[ids["link"]]), int(m.jnt_bodyid[ids["rotor"]])
 
     def ancestors(b: int) -> set[int]:
@@ -239,12 +249,11 @@ def _check(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel) -> None:
     top = [b for b in range(1, m.nbody) if m.body_parentid[b] == 0]
     if len(top) != 1 or any(m.geom_bodyid == 0) or any(m.site_bodyid == 0):
         raise _fail(path, "everything of the arm must be inside one body under <worldbody> (its fixed base)")
-    al, ar = _unit(m.jnt_axis[ids["link"]]), _unit(m.jnt_axis[ids["rotor"]])
     d = mujoco.MjData(m)
     mujoco.mj_kinematics(m, d)
     xl, xr = d.xaxis[ids["link"]], d.xaxis[ids["rotor"]]
     if np.linalg.norm(np.cross(xl, xr)) > _AXIS_TOL:
-        raise _fail(path, f"the axes of 'link' ({_vec(xl)}) and 'rotor' ({_vec(xr)}) are not parallel")
+        raise _fail(path, f"the axes of 'link' {_vec(xl)} and 'rotor' {_vec(xr)} are not parallel")
     if abs(xl[2]) > _AXIS_TOL:
         raise _fail(path, f"the link axis {_vec(xl)} is not horizontal (gravity is along -z)")
     r = d.xipos[bl] - d.xanchor[ids["link"]]
@@ -252,7 +261,8 @@ def _check(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel) -> None:
     if np.linalg.norm(perp) == 0 or perp[2] / np.linalg.norm(perp) > -1 + _AXIS_TOL:
         raise _fail(
             path,
-            f"the link's centre of mass must hang straight below its axis at q = 0, found it at {_vec(perp)} m from the axis",
+            "the link's centre of mass must hang straight below its axis at q = 0, found it at "
+            f"{_vec(perp)} m from the axis",
         )
     rr = d.xipos[br] - d.xanchor[ids["rotor"]]
     if np.linalg.norm(rr - np.dot(rr, xr) * xr) > _POS_TOL:
@@ -270,7 +280,9 @@ def _check(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel) -> None:
         or joints[ids["link"]] != -joints[ids["rotor"]]
         or joints[ids["link"]] == 0
     ):
-        raise _fail(path, "tendon 'spring' must be a <fixed> tendon over joints link and rotor with coefficients c and -c")
+        raise _fail(
+            path, "tendon 'spring' must be a <fixed> tendon over joints link and rotor with coefficients c and -c"
+        )
     if not m.tendon_stiffness[t] > 0:
         raise _fail(path, f"tendon 'spring' must have a positive stiffness, found {m.tendon_stiffness[t]:g}")
     a = ids["motor"]
@@ -295,33 +307,10 @@ def _check(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel) -> None:
     ):
         raise _fail(path, f"sensor {SENSOR!r} must be a <jointpos> of joint 'link'")
     # What the linearising controller does not model, each with where it belongs instead.
-    zero = (
-        ("npair", m.npair, "contact pairs (the controller models no contacts)"),
-        ("neq", m.neq, "equality constraints (the controller models none)"),
-        ("nflex", m.nflex, "flexes"),
-        ("jnt_limited", np.sum(m.jnt_limited), "joint limits (a limit is a contact; the controller models none)"),
-        ("jnt_stiffness", np.sum(np.abs(m.jnt_stiffness)), "joint stiffness (the coupling spring is the tendon 'spring')"),
-        ("dof_damping", np.sum(np.abs(m.dof_damping)), "joint damping in the file (give it as [plant] damping)"),
-        ("dof_frictionloss", np.sum(m.dof_frictionloss), "joint friction in the file (give it as [plant] frictionloss)"),
-        ("tendon_limited", np.sum(m.tendon_limited), "a limited spring tendon"),
-        ("tendon_damping", np.sum(np.abs(m.tendon_damping)), "damping on the spring tendon"),
-        ("tendon_frictionloss", np.sum(m.tendon_frictionloss), "friction on the spring tendon"),
-        ("tendon_armature", np.sum(np.abs(m.tendon_armature)), "armature on the spring tendon"),
-        ("tendon_stiffnesspoly", np.sum(np.abs(m.tendon_stiffnesspoly)), "a nonlinear spring (stiffness beyond the first)"),
-        ("tendon_lengthspring", np.sum(np.abs(m.tendon_lengthspring)), "a spring length other than 0"),
-        ("body_gravcomp", np.sum(np.abs(m.body_gravcomp)), "gravity compensation"),
-        ("actuator_ctrllimited", np.sum(m.actuator_ctrllimited), "a motor control range (give it as [plant] torque_saturation)"),
-        ("actuator_forcelimited", np.sum(m.actuator_forcelimited), "a motor force range (give it as [plant] torque_saturation)"),
-        ("actuator_damping", np.sum(np.abs(m.actuator_damping)), "motor damping"),
-        ("actuator_armature", np.sum(np.abs(m.actuator_armature)), "motor armature (give it as armature on joint 'rotor')"),
-        ("actuator_delay", np.sum(np.abs(m.actuator_delay)), "a motor delay (give it as [controller] delay_s)"),
-    )
-    for _name, value, what in zero:
-        if value:
+    for name, what in _UNMODELLED:
+        if np.any(getattr(m, name)):
             raise _fail(path, f"{what}: refused, the linearising controller does not model it")
-    collide = [
-        g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]
-    ]
+    collide = [g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
     if collide:
         name = mujoco.mj_id2name(m, obj.mjOBJ_GEOM, collide[0]) or f"#{collide[0]}"
         raise _fail(
@@ -330,7 +319,30 @@ def _check(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel) -> None:
             f"{m.geom_conaffinity[collide[0]]}): the controller models no contacts; give every geom "
             'contype="0" conaffinity="0" (a <default> does it for all)',
         )
-    del spec, al, ar
+
+
+# Compiled arrays (or counts) that must be zero in an arm file, and what they are.
+_UNMODELLED = (
+    ("npair", "contact pairs"),
+    ("neq", "equality constraints"),
+    ("nflex", "flexes"),
+    ("jnt_limited", "joint limits (a limit is a contact)"),
+    ("jnt_stiffness", "joint stiffness (the coupling spring is the tendon 'spring')"),
+    ("dof_damping", "joint damping in the file (give it as [plant] damping)"),
+    ("dof_frictionloss", "joint friction in the file (give it as [plant] frictionloss)"),
+    ("tendon_limited", "a limited spring tendon"),
+    ("tendon_damping", "damping on the spring tendon"),
+    ("tendon_frictionloss", "friction on the spring tendon"),
+    ("tendon_armature", "armature on the spring tendon"),
+    ("tendon_stiffnesspoly", "a nonlinear spring (stiffness beyond the first)"),
+    ("tendon_lengthspring", "a spring length other than 0"),
+    ("body_gravcomp", "gravity compensation"),
+    ("actuator_ctrllimited", "a motor control range (give it as [plant] torque_saturation)"),
+    ("actuator_forcelimited", "a motor force range (give it as [plant] torque_saturation)"),
+    ("actuator_damping", "motor damping"),
+    ("actuator_armature", "motor armature (give it as armature on joint 'rotor')"),
+    ("actuator_delay", "a motor delay (give it as [controller] delay_s)"),
+)
 
 
 def _vec(v) -> str:
@@ -432,7 +444,9 @@ class PreparedArm:
         self.bob = spec.geom("bob")  # the shipped arm's visual: drawn at the link's centre of mass
         self.bob_pos = None if self.bob is None else np.array(self.bob.pos)
         if not base.has_sensor:
-            spec.add_sensor(name=SENSOR, type=mujoco.mjtSensor.mjSENS_JOINTPOS, objtype=mujoco.mjtObj.mjOBJ_JOINT, objname="link")
+            spec.add_sensor(
+                name=SENSOR, type=mujoco.mjtSensor.mjSENS_JOINTPOS, objtype=mujoco.mjtObj.mjOBJ_JOINT, objname="link"
+            )
         if observer:
             for k in range(1, OBSERVER_STATES + 1):
                 spec.add_actuator(
@@ -501,7 +515,9 @@ class PreparedArm:
 
 
 def _same_arm(p: RobotParams, q: RobotParams) -> bool:
-    return all(getattr(p, f) == getattr(q, f) for f in ("mass", "com_length", "link_inertia", "rotor_inertia", "stiffness"))
+    return all(
+        getattr(p, f) == getattr(q, f) for f in ("mass", "com_length", "link_inertia", "rotor_inertia", "stiffness")
+    )
 
 
 def _body_name(spec: mujoco.MjSpec, joint: str) -> str:

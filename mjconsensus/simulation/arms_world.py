@@ -265,9 +265,7 @@ class ArmsWorld:
         if self._layout_cache is None:
             if self.params is None or self.models is None:
                 raise ValueError("this world was not built from parameters (ArmsWorld.create): cannot rewrite them")
-            templates = [
-                arm_template(p, self.plant, self.has_observers, f) for p, f in zip(self.params, self.models)
-            ]
+            templates = [arm_template(p, self.plant, self.has_observers, f) for p, f in zip(self.params, self.models)]
             rows = arm_rows(self.model, templates)
             for r, t in zip(rows, templates):
                 for prefix, one in arm_rows(t, [t])[0].items():

@@ -203,12 +203,14 @@ def _reuse_world(world: ArmsWorld, scenario: RobotScenario, dt: float, integrato
         )
     opt = world.model.opt
     if world.params is not None:
-        world.configure(scenario.simulated_arms, dt=dt, integrator=integrator, plant=scenario.plant)
+        world.configure(
+            scenario.simulated_arms, dt=dt, integrator=integrator, plant=scenario.plant, models=scenario.model_files
+        )
     elif opt.timestep != dt:
         raise ValueError(f"world has timestep {opt.timestep:g} s, expected dt = {dt:g} s")
     elif opt.integrator != INTEGRATORS[integrator]:
         raise ValueError(f"world integrates with {mujoco.mjtIntegrator(opt.integrator).name}, expected {integrator}")
-    elif differences := world.differences(scenario.simulated_arms, scenario.plant):
+    elif differences := world.differences(scenario.simulated_arms, scenario.plant, scenario.model_files):
         more = f" (and {len(differences) - 1} more)" if len(differences) > 1 else ""
         raise ValueError(
             f"the world (bound with ArmsWorld.from_model, not rewritten) is not the scenario's: {differences[0]}{more}"

@@ -44,8 +44,9 @@ GROUP = 32  # arms per intermediate spec in build_spec (about the square root of
 ModelFile = str | Path | None  # an arm's MJCF file; None: the shipped arm, its values written from RobotParams
 
 
-def check_count(n_arms) -> int:
-    if isinstance(n_arms, bool) or int(n_arms) != n_arms or n_arms < 1:
+def check_count(n_arms: object) -> int:
+    """``n_arms`` as an int, or ``ValueError`` if it is not a positive whole number."""
+    if isinstance(n_arms, bool) or not isinstance(n_arms, (int, float)) or int(n_arms) != n_arms or n_arms < 1:
         raise ValueError(f"n_arms must be a positive integer, got {n_arms!r}")
     return int(n_arms)
 
@@ -87,7 +88,7 @@ def camera_pos(n_arms: int) -> tuple[float, float, float] | None:
     return (0.0, -8.6 * n_arms / 5, 1.5) if n_arms > 5 else None
 
 
-def attach_arm(parent: mujoco.MjSpec, arm: PreparedArm, name: str, pos) -> None:
+def attach_arm(parent: mujoco.MjSpec, arm: PreparedArm, name: str, pos: Sequence[float]) -> None:
     """The arm's base as body ``name`` (as PyMJCF makes it) at ``pos``, names prefixed ``name``."""
     frame_body = parent.worldbody.add_body(name=name, pos=list(pos))
     frame_body.add_frame().attach_body(arm.root, name, "")

@@ -18,6 +18,8 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
    docs/robots.md on: 1 kHz sampling, delays, loss, noise, quantisation, damping, friction,
    armature, saturation, mismatch), at 5 arms (Example 1) and N arms (random schedule): raw
    physics of that same model (damping, friction constraints and all) and the controlled run.
+8. ``builds``: seconds to build and compile 1000 arms: equal, mismatched (``[plant] mismatch``),
+   and from three model files (targets: 2 s and 3 s).
 
 Each figure is the median over ``repeat`` repetitions; a ratio is the median over
 repetitions of (row time / raw-physics time of the same repetition), so slow drifts of the
@@ -366,6 +368,43 @@ def _bench_realistic(n: int, duration: float, repeat: int, controller: str, log)
     }
 
 
+# Building worlds of distinct arms (issue 20): seconds for 1000 arms, build and compile.
+BUILD_TARGETS_S = {"mismatched_1000": 2.0, "three_files_1000": 3.0}
+
+
+def _bench_builds(repeat: int, log) -> dict:
+    """Seconds to build and compile 1000 arms: each drawn apart by ``[plant] mismatch = 0.1``
+    (Example 1's arm), and a third each from the three shipped arm files (``models/``); the
+    median of ``repeat``, each after one untimed build (the arm files are read and compiled alone
+    once per process), beside 1000 equal arms."""
+    from dataclasses import replace
+
+    from mjconsensus.scenarios.robot_effects import Plant, plant_arms
+    from mjconsensus.simulation.arm_files import arm_base, model_path
+    from mjconsensus.simulation.arms_world import ArmsWorld
+    from mjconsensus.theory.robot import RobotParams
+
+    p = RobotParams()
+    files = [model_path(f) for f in ("flexible_joint_arm.xml", "desk_arm.xml", "arm_template.xml")]
+    models = [files[i % 3] for i in range(1000)]
+    cases = {
+        "equal_1000": lambda: ArmsWorld.create(p, 1000),
+        "mismatched_1000": lambda: ArmsWorld.create(plant_arms((p,) * 1000, Plant(mismatch=0.1, seed=1)), 1000),
+        "three_files_1000": lambda: ArmsWorld.create(
+            [replace(arm_base(f).params, gravity=p.gravity) for f in models], 1000, models=models
+        ),
+    }
+    out: dict = {}
+    for name, build in cases.items():
+        build()
+        times = [_timed(build)[0] for _ in range(repeat)]
+        log(f"build {name}: {', '.join(f'{t:.2f} s' for t in times)}")
+        out[name] = {"build_s": float(np.median(times))}
+        if name in BUILD_TARGETS_S:
+            out[name] |= {"max_s": BUILD_TARGETS_S[name], "met": bool(out[name]["build_s"] <= BUILD_TARGETS_S[name])}
+    return out
+
+
 def run_bench(
     *,
     duration: float = 60.0,
@@ -401,6 +440,7 @@ def run_bench(
     ex1 = _bench_example1(duration, repeat, controller, log)
     scaling = [_bench_arms(int(n), arms_duration, repeat, controller, log) for n in arms]
     real = [_bench_realistic(int(n), duration if n == 5 else arms_duration, repeat, controller, log) for n in realistic]
+    builds = _bench_builds(repeat, log)
     checks = {
         "example1_controlled": ex1["rows"]["controlled"]["ratio"],
         "example1_controlled_recording": ex1["rows"]["controlled_recording"].get("ratio"),
@@ -425,6 +465,7 @@ def run_bench(
         "example1": ex1,
         "scaling": scaling,
         "realistic": real,
+        "builds": builds,
         "targets": {k: _judge(k, v, arms_duration if "n1000" in k else duration) for k, v in checks.items()},
     }
 
@@ -497,6 +538,11 @@ def format_table(res: dict) -> str:
                 f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}"
                 f"{s['peak_torque']:>10.4g}{s['build_s']:>9.2f}"
             )
+    if res.get("builds"):
+        lines.append("Building 1000 arms (build and compile, s):")
+        for name, b in res["builds"].items():
+            verdict = f" <= {b['max_s']:g}: {'met' if b['met'] else 'NOT met'}" if "max_s" in b else ""
+            lines.append(f"  {name:<24}{b['build_s']:>8.2f}{verdict}")
     lines.append("Targets (ratio to raw physics):")
     for k, t in res["targets"].items():
         verdict = f"not judged: {t['not_judged']}" if t["met"] is None else ("met" if t["met"] else "NOT met")

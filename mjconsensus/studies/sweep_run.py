@@ -98,7 +98,7 @@ _RESULT_FIELDS = [
 
 _LOCK = threading.Lock()  # MuJoCo's control callback is process-global: one case at a time per process
 _DOCS: dict[str, dict] = {}  # parsed base scenarios by text
-_WORLDS: OrderedDict[tuple[int, bool], Any] = OrderedDict()  # by (arms, observers), most recent last
+_WORLDS: OrderedDict[tuple, Any] = OrderedDict()  # by (arms, observers, model files), most recent last
 MAX_WORLD_ARMS = 4000  # arms kept compiled per worker process
 
 
@@ -158,10 +158,10 @@ def _world(sc):
     not); the engine writes the case's arms, plant, dt and integrator into it."""
     from mjconsensus.simulation.arms_world import ArmsWorld
 
-    key = (sc.n_agents, sc.observer)
+    key = (sc.n_agents, sc.observer, sc.model_files)  # arms from other model files: another world
     world = _WORLDS.pop(key, None)
     if world is None:
-        while _WORLDS and sum(n for n, _ in _WORLDS) + sc.n_agents > MAX_WORLD_ARMS:
+        while _WORLDS and sum(k[0] for k in _WORLDS) + sc.n_agents > MAX_WORLD_ARMS:
             _WORLDS.popitem(last=False)
         world = ArmsWorld.for_scenario(sc)
     _WORLDS[key] = world
