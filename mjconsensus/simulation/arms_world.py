@@ -159,6 +159,9 @@ class ArmsWorld:
         cls, scenario: RobotScenario, *, dt: float | None = None, integrator: str | None = None
     ) -> ArmsWorld:
         """The world a robot scenario runs in: its simulated arms, ``[plant]``, and observers if any."""
+        for arm in scenario.models or ():
+            if arm_base(arm.path).digest != arm.digest:
+                raise ValueError(f"{arm.path}: the model file changed since the scenario was loaded: load it again")
         return cls.create(
             scenario.simulated_arms,
             scenario.n_agents,

@@ -18,8 +18,8 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
    docs/robots.md on: 1 kHz sampling, delays, loss, noise, quantisation, damping, friction,
    armature, saturation, mismatch), at 5 arms (Example 1) and N arms (random schedule): raw
    physics of that same model (damping, friction constraints and all) and the controlled run.
-8. ``builds``: seconds to build and compile 1000 arms: equal, mismatched (``[plant] mismatch``),
-   and from three model files (targets: 2 s and 3 s).
+8. ``builds``: seconds to build and compile N arms (the largest N of the scaling rows): equal,
+   mismatched (``[plant] mismatch``), and from three model files (targets for N = 1000: 2 s, 3 s).
 
 Each figure is the median over ``repeat`` repetitions; a ratio is the median over
 repetitions of (row time / raw-physics time of the same repetition), so slow drifts of the
@@ -372,11 +372,11 @@ def _bench_realistic(n: int, duration: float, repeat: int, controller: str, log)
 BUILD_TARGETS_S = {"mismatched_1000": 2.0, "three_files_1000": 3.0}
 
 
-def _bench_builds(repeat: int, log) -> dict:
-    """Seconds to build and compile 1000 arms: each drawn apart by ``[plant] mismatch = 0.1``
-    (Example 1's arm), and a third each from the three shipped arm files (``models/``); the
-    median of ``repeat``, each after one untimed build (the arm files are read and compiled alone
-    once per process), beside 1000 equal arms."""
+def _bench_builds(n: int, repeat: int, log) -> dict:
+    """Seconds to build and compile ``n`` arms: equal (Example 1's), each drawn apart by
+    ``[plant] mismatch = 0.1``, and a third each from the three shipped arm files (``models/``);
+    the median of ``repeat``, each after one untimed build (an arm file is read and compiled
+    alone once per process). The targets are judged for ``n = 1000``."""
     from dataclasses import replace
 
     from mjconsensus.scenarios.robot_effects import Plant, plant_arms
@@ -386,22 +386,23 @@ def _bench_builds(repeat: int, log) -> dict:
 
     p = RobotParams()
     files = [model_path(f) for f in ("flexible_joint_arm.xml", "desk_arm.xml", "arm_template.xml")]
-    models = [files[i % 3] for i in range(1000)]
+    models = [files[i % 3] for i in range(n)]
     cases = {
-        "equal_1000": lambda: ArmsWorld.create(p, 1000),
-        "mismatched_1000": lambda: ArmsWorld.create(plant_arms((p,) * 1000, Plant(mismatch=0.1, seed=1)), 1000),
-        "three_files_1000": lambda: ArmsWorld.create(
-            [replace(arm_base(f).params, gravity=p.gravity) for f in models], 1000, models=models
+        "equal": lambda: ArmsWorld.create(p, n),
+        "mismatched": lambda: ArmsWorld.create(plant_arms((p,) * n, Plant(mismatch=0.1, seed=1)), n),
+        "three_files": lambda: ArmsWorld.create(
+            [replace(arm_base(f).params, gravity=p.gravity) for f in models], n, models=models
         ),
     }
     out: dict = {}
     for name, build in cases.items():
         build()
         times = [_timed(build)[0] for _ in range(repeat)]
-        log(f"build {name}: {', '.join(f'{t:.2f} s' for t in times)}")
-        out[name] = {"build_s": float(np.median(times))}
-        if name in BUILD_TARGETS_S:
-            out[name] |= {"max_s": BUILD_TARGETS_S[name], "met": bool(out[name]["build_s"] <= BUILD_TARGETS_S[name])}
+        log(f"build {n} {name} arms: {', '.join(f'{t:.2f} s' for t in times)}")
+        key = f"{name}_{n}"
+        out[key] = {"n_arms": n, "build_s": float(np.median(times))}
+        if key in BUILD_TARGETS_S:
+            out[key] |= {"max_s": BUILD_TARGETS_S[key], "met": bool(out[key]["build_s"] <= BUILD_TARGETS_S[key])}
     return out
 
 
@@ -440,7 +441,7 @@ def run_bench(
     ex1 = _bench_example1(duration, repeat, controller, log)
     scaling = [_bench_arms(int(n), arms_duration, repeat, controller, log) for n in arms]
     real = [_bench_realistic(int(n), duration if n == 5 else arms_duration, repeat, controller, log) for n in realistic]
-    builds = _bench_builds(repeat, log)
+    builds = _bench_builds(int(max(arms, default=1000)), repeat, log)
     checks = {
         "example1_controlled": ex1["rows"]["controlled"]["ratio"],
         "example1_controlled_recording": ex1["rows"]["controlled_recording"].get("ratio"),
@@ -539,7 +540,7 @@ def format_table(res: dict) -> str:
                 f"{s['peak_torque']:>10.4g}{s['build_s']:>9.2f}"
             )
     if res.get("builds"):
-        lines.append("Building 1000 arms (build and compile, s):")
+        lines.append("Building arms (build and compile, s):")
         for name, b in res["builds"].items():
             verdict = f" <= {b['max_s']:g}: {'met' if b['met'] else 'NOT met'}" if "max_s" in b else ""
             lines.append(f"  {name:<24}{b['build_s']:>8.2f}{verdict}")

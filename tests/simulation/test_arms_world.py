@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from mjconsensus.scenarios.examples import example1
-from mjconsensus.scenarios.robot_effects import Plant
+from mjconsensus.scenarios.robot_effects import Plant, plant_arms
 from mjconsensus.simulation.arms_world import ArmsWorld, build_spec, pymjcf_model
 from mjconsensus.simulation.mujoco_engine import simulate_mujoco
 from mjconsensus.theory.robot import RobotParams
@@ -87,6 +87,19 @@ def test_fast_world_is_the_pymjcf_world_with_observers_a_plant_and_unequal_arms(
     plant = Plant(damping=0.2, frictionloss=0.05, armature=0.1, torque_saturation=40.0)
     kw = dict(dt=1e-3, integrator="RK4", plant=plant, observer=True)
     assert _differences(build_spec(arms, 4, **kw).compile(), pymjcf_model(arms, 4, **kw)) == []
+
+
+def test_fast_world_of_mismatched_arms_is_the_pymjcf_world():
+    """What the bench's 1000 mismatched arms are, at 40 arms (two groups): each arm written into the
+    spec just before it is attached is the arm PyMJCF writes element by element."""
+    sc = example1()
+    plant = Plant(mismatch=0.2, seed=7, damping=0.01, torque_saturation=500.0)
+    arms = plant_arms((sc.params,) * 40, plant)
+    assert len(set(arms)) == 40
+    kw = dict(dt=1e-3, integrator="RK4", plant=plant)
+    fast, slow = build_spec(arms, 40, **kw).compile(), pymjcf_model(arms, 40, **kw)
+    assert _differences(fast, slow) == []
+    assert ArmsWorld.from_model(fast, 40).differences(arms, plant) == []
 
 
 def test_fast_world_runs_the_pymjcf_trajectory():
