@@ -212,7 +212,7 @@ def _mj_message(e: Exception) -> str:
     return "; ".join(line.strip() for line in str(e).splitlines() if line.strip())
 
 
-def _check(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel) -> None:
+def _check(path: Path, m: mujoco.MjModel) -> None:
     """Refuse, in one line, what is not a single-link flexible-joint arm as the controller models it."""
     obj, ids = mujoco.mjtObj, _ids(m, "")
     for role, what in (("link", "hinge joint"), ("rotor", "hinge joint"), ("spring", "fixed tendon")):
@@ -231,7 +231,7 @@ def _check(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel) -> None:
         for j in range(m.njnt)
         if j not in (ids["link"], ids["rotor"])
     ]
-    if extra or m.nv != 2:
+    if extra:
         raise _fail(
             path, f"extra degrees of freedom (joint {extra[0]!r}): the controller models the link and the rotor only"
         )
@@ -275,7 +275,8 @@ def _check(path: Path, spec: mujoco.MjSpec, m: mujoco.MjModel) -> None:
     adr, num = int(m.tendon_adr[t]), int(m.tendon_num[t])
     joints = {int(m.wrap_objid[a]): float(m.wrap_prm[a]) for a in range(adr, adr + num)}
     if (
-        any(m.wrap_type[a] != mujoco.mjtWrap.mjWRAP_JOINT for a in range(adr, adr + num))
+        num != 2
+        or any(m.wrap_type[a] != mujoco.mjtWrap.mjWRAP_JOINT for a in range(adr, adr + num))
         or sorted(joints) != sorted((ids["link"], ids["rotor"]))
         or joints[ids["link"]] != -joints[ids["rotor"]]
         or joints[ids["link"]] == 0
@@ -349,25 +350,21 @@ def _vec(v) -> str:
     return "(" + ", ".join(f"{float(x):.6g}" for x in v) + ")"
 
 
-def _parse(path: Path) -> tuple[mujoco.MjSpec, bytes]:
+def _parse(path: Path) -> mujoco.MjSpec:
     try:
-        data = path.read_bytes()
-    except OSError as e:
-        raise _fail(path, f"cannot read the model file ({e.strerror or e})") from None
-    try:
-        return mujoco.MjSpec.from_file(str(path)), data
+        return mujoco.MjSpec.from_file(str(path))
     except ValueError as e:
         raise _fail(path, f"MuJoCo cannot parse it: {_mj_message(e)}") from None
 
 
 @functools.lru_cache(maxsize=64)
 def _base(path: Path, digest: str) -> ArmBase:
-    spec, _ = _parse(path)
+    spec = _parse(path)
     try:
         m = spec.compile()
     except ValueError as e:
         raise _fail(path, f"MuJoCo cannot compile it: {_mj_message(e)}") from None
-    _check(path, spec, m)
+    _check(path, m)
     ids = _ids(m, "")
     try:
         params, sources = read_params(m)
@@ -430,11 +427,10 @@ class PreparedArm:
 
     def __init__(self, base: ArmBase, observer: bool):
         self.base, self.observer = base, observer
-        spec, _ = _parse(base.path)
+        spec = _parse(base.path)
         for key in list(spec.keys):
             spec.delete(key)
-        self.link_body = spec.body(_body_name(spec, "link"))
-        self.rotor_body = spec.body(_body_name(spec, "rotor"))
+        self.link_body, self.rotor_body = spec.joint("link").parent, spec.joint("rotor").parent
         for body in (self.link_body, self.rotor_body):
             spec.adopt_inertial(body)
             body.fullinertia[0] = math.nan  # the principal inertia and iquat hold it
@@ -518,10 +514,6 @@ def _same_arm(p: RobotParams, q: RobotParams) -> bool:
     return all(
         getattr(p, f) == getattr(q, f) for f in ("mass", "com_length", "link_inertia", "rotor_inertia", "stiffness")
     )
-
-
-def _body_name(spec: mujoco.MjSpec, joint: str) -> str:
-    return spec.joint(joint).parent.name
 
 
 @functools.lru_cache(maxsize=64)

@@ -249,6 +249,14 @@ REFUSALS = {
         ARM_GEOMS.replace('<joint name="link" pos', '<joint name="link" axis="1 0 0" pos'),
         "the axes of 'link' (1, 0, 0) and 'rotor' (0, 1, 0) are not parallel",
     ),
+    "vertical axes": (
+        ARM_GEOMS.replace('axis="0 1 0"/></default>', 'axis="0 0 1"/></default>'),
+        "the link axis (0, 0, 1) is not horizontal",
+    ),
+    "com aside": (
+        ARM_GEOMS.replace(f'pos="0 {BOX_Y} {BOX_Z}"', f'pos="0.2 {BOX_Y} {BOX_Z}"'),
+        "the link's centre of mass must hang straight below its axis at q = 0",
+    ),
     "zero stiffness": (ARM_GEOMS.replace(f'stiffness="{K}"', 'stiffness="0"'), "must have a positive stiffness"),
     "extra dof": (
         ARM_GEOMS.replace(
