@@ -34,7 +34,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from mjconsensus.scenarios.arm_models import ArmModel, ArmModelError
+from mjconsensus.scenarios.arm_models import MODEL_FIELDS, ArmModel, ArmModelError
 from mjconsensus.scenarios.robot_effects import Plant
 from mjconsensus.theory.robot import MIN_INERTIA, RobotParams
 
@@ -458,6 +458,14 @@ class PreparedArm:
                 )
         self.spec = spec
         self.root = spec.worldbody.first_body()
+        # What write() scales, once per file: the link's centre of mass as a point along the axis
+        # plus a unit vector across it, and the inertias about the axes through the centres of mass.
+        r = base.link_ipos - base.link_jpos
+        self._on_axis = base.link_jpos + np.dot(r, base.link_axis) * base.link_axis
+        perp = base.link_ipos - self._on_axis
+        self._across = perp / np.linalg.norm(perp)
+        self._link_ic = _about_axis(base.link_inertia, base.link_iquat, base.link_axis)
+        self._rotor_ic = _about_axis(base.rotor_inertia, base.rotor_iquat, base.link_axis)  # parallel (checked)
 
     def write(self, p: RobotParams, plant: Plant | None, *, always: bool) -> None:
         """Set one arm's M, L, I, J, k (``always``, or when they are not the file's) and its ``[plant]``."""
@@ -467,19 +475,14 @@ class PreparedArm:
             mass, ipos, link_i, rotor_i, k = b.link_mass, b.link_ipos, b.link_inertia, b.rotor_inertia, None
         else:
             mass = p.mass
-            r = b.link_ipos - b.link_jpos
-            along = np.dot(r, b.link_axis) * b.link_axis
-            perp = r - along
-            ipos = b.link_jpos + along + perp / np.linalg.norm(perp) * p.com_length
-            # The centre-of-mass inertia scaled so that its axis component is I - M L^2 - armature
-            # (a point mass gets a negligible positive one, which MuJoCo requires).
-            ic0 = _about_axis(b.link_inertia, b.link_iquat, b.link_axis)
+            ipos = self._on_axis + self._across * p.com_length
+            # The inertias about the centres of mass scaled, principal axes kept, so that their
+            # axis components are I - M L^2 and J less the joints' armature (exact for an isotropic
+            # inertia, the shipped arm's; a point-mass link gets a negligible positive one, as
+            # MuJoCo requires).
             ic = max(p.link_inertia - p.mass * p.com_length**2 - b.link_armature, 1e-9)
-            link_i = b.link_inertia / ic0 * ic  # exact for an isotropic inertia (the shipped arm)
-            rotor_axis = b.link_axis  # parallel (checked)
-            j0 = _about_axis(b.rotor_inertia, b.rotor_iquat, rotor_axis)
-            j = p.rotor_inertia - b.rotor_armature
-            rotor_i = b.rotor_inertia / j0 * j
+            link_i = b.link_inertia / self._link_ic * ic
+            rotor_i = b.rotor_inertia / self._rotor_ic * (p.rotor_inertia - b.rotor_armature)
             k = p.stiffness / (b.coef * b.coef)
         self.link_body.mass = mass
         self.link_body.ipos = ipos
@@ -492,7 +495,7 @@ class PreparedArm:
         self.spring.stiffness[0] = b.params.stiffness / (b.coef * b.coef) if k is None else k
         if self.bob is not None and self.bob_pos is not None:
             self.bob.pos = self.bob_pos if own else ipos
-        plant = Plant() if plant is None else plant
+        plant = _IDEAL if plant is None else plant
         for field, kind, role, attr, _array in PLANT_MJCF:
             v = getattr(plant, field)
             if kind == "joint":
@@ -511,9 +514,10 @@ class PreparedArm:
 
 
 def _same_arm(p: RobotParams, q: RobotParams) -> bool:
-    return all(
-        getattr(p, f) == getattr(q, f) for f in ("mass", "com_length", "link_inertia", "rotor_inertia", "stiffness")
-    )
+    return all(getattr(p, f) == getattr(q, f) for f in MODEL_FIELDS)
+
+
+_IDEAL = Plant()
 
 
 @functools.lru_cache(maxsize=64)
