@@ -20,13 +20,13 @@ import threading
 
 from mjconsensus._util.signals import EXIT_STATUS, signal_name
 from mjconsensus._util.streams import guarded_streams
-from mjconsensus.cli import bench, catalog, compare, run, sweep, topology
+from mjconsensus.cli import bench, catalog, compare, run, sweep, topology, view
 from mjconsensus.cli.common import Parser, UsageError
 from mjconsensus.scenarios.fields import ScenarioError
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
-COMMANDS = ("run", "scenarios", "show", "topology", "bench", "compare", "sweep", "sweep-report")
+COMMANDS = ("run", "scenarios", "show", "topology", "bench", "compare", "sweep", "sweep-report", "view")
 
 
 def version() -> str:
@@ -49,6 +49,7 @@ def build_parser() -> Parser:
     compare.add_parser(sub)
     sweep.add_parsers(sub)
     catalog.add_parsers(sub)
+    view.add_parser(sub)
     return p
 
 
