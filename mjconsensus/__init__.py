@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 from mjconsensus._util.gl import ensure_headless_gl as _ensure_headless_gl
 from mjconsensus._util.quiet import quiet_rerun_log as _quiet_rerun_log
+from mjconsensus.env.registration import register_when_gymnasium_is_imported as _register_when_gymnasium_is_imported
 
 # Headless by default (EGL, or OSMesa where EGL is missing). mujoco and dm_control choose
 # their OpenGL backend when first imported, so this runs before any submodule imports them;
@@ -35,6 +36,8 @@ from mjconsensus._util.quiet import quiet_rerun_log as _quiet_rerun_log
 _ensure_headless_gl()
 # rerun's log lines off stderr (the package says in one line what went wrong); RUST_LOG=warn shows them.
 _quiet_rerun_log()
+# Gymnasium's ids (mjconsensus/Example1-v0, ...) once Gymnasium is imported; Gymnasium is not imported here.
+_register_when_gymnasium_is_imported()
 
 __version__ = "0.2.0"
 
@@ -96,6 +99,7 @@ _EXPORTS = {
 __all__ = [
     "__version__",
     "topology",
+    "env",
     "load",
     "loads",
     "dumps",
@@ -170,6 +174,8 @@ def topology(scenario: Scenario | str | Path) -> UJQSCReport:
 
 
 def __getattr__(name: str) -> Any:
+    if name == "env":  # the environments' package (mc.env.load, ...), itself lazy
+        return importlib.import_module("mjconsensus.env")
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'mjconsensus' has no attribute {name!r}")
@@ -183,6 +189,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
+    from mjconsensus import env
     from mjconsensus.outputs.summary import summary
     from mjconsensus.outputs.writers import render_video, write_figure, write_recording, write_summary, write_video
     from mjconsensus.scenarios.conditions import ConditionFailure, check_conditions, theorem_for
