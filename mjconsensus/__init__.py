@@ -15,6 +15,7 @@ The package is layered (docs/architecture.md); each folder imports only those be
 ``theory`` (graphs, schedules, gains, protocols, theorem conditions: numpy and scipy only),
 ``scenarios`` (dataclasses, the scenario-file loader and writer, the shipped files),
 ``simulation`` (the exact reference, the MuJoCo world and controllers, the runner),
+``env`` (the arms as dm_env, Gymnasium and PettingZoo environments: ``mc.env.load``),
 ``outputs`` (summary, recording, figures, video, output paths), ``studies`` (benchmarks) and
 ``cli`` (the ``mjconsensus`` command). Names are imported on first use, so ``import
 mjconsensus`` does not import MuJoCo, rerun or matplotlib.

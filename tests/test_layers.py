@@ -17,15 +17,17 @@ import mjconsensus
 PACKAGE = Path(mjconsensus.__file__).resolve().parent
 
 # Low to high; a module may import its own layer (without cycles) and the layers below.
-LAYERS = ["_util", "theory", "scenarios", "simulation", "outputs", "studies", "cli"]
+LAYERS = ["_util", "theory", "scenarios", "simulation", "env", "outputs", "studies", "cli"]
 TOP = len(LAYERS)  # mjconsensus/__init__.py and __main__.py: the public API and `python -m`
 # What each layer may import from outside the standard library and numpy/scipy (besides its own package).
 HEAVY = {"mujoco", "dm_control", "rerun", "matplotlib", "dask", "distributed", "pyarrow"}
+HEAVY |= {"dm_env", "gymnasium", "pettingzoo", "shimmy"}  # the environments' libraries
 ALLOWED_HEAVY = {
     "_util": set(),
     "theory": set(),
     "scenarios": set(),
     "simulation": {"mujoco", "dm_control"},
+    "env": {"mujoco", "dm_control", "dm_env", "gymnasium", "pettingzoo", "shimmy"},  # mc.env
     "outputs": {"mujoco", "rerun", "matplotlib"},  # rendering frames, the recording, the figures
     "studies": {"mujoco", "matplotlib", "dask", "distributed", "pyarrow"},  # sweeps: Dask, Parquet, figures
     "cli": set(),

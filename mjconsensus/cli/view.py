@@ -40,7 +40,7 @@ def display_problem() -> str | None:
     errors: list[str] = []
     glfw.set_error_callback(lambda code, text: errors.append(text.decode() if isinstance(text, bytes) else str(text)))
     ok = glfw.init()
-    glfw.set_error_callback(None)
+    glfw.set_error_callback(None)  # type: ignore[arg-type]  # None removes it (GLFW's API)
     if not ok:
         where = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
         return f"no display: GLFW could not connect to {where!r}" + (f" ({errors[-1]})" if errors else "")
@@ -53,12 +53,17 @@ def cmd_view(args: argparse.Namespace) -> int:
     if problem is not None:
         print(f"mjconsensus: error: view needs a window: {problem}", file=sys.stderr)
         return 2
+    from mjconsensus.scenarios.types import RobotScenario
+
     sc = load_scenario(args.scenario)
-    if sc.kind != "robot":
+    if not isinstance(sc, RobotScenario):
         raise UsageError(f"view shows robot arms in MuJoCo; scenario {sc.name!r} is of kind {sc.kind!r}")
     from mjconsensus.outputs.interactive import watch
 
-    res = watch(sc, duration=args.duration, speed=args.speed)
+    def ready() -> None:
+        print(f"{sc.name}: viewer open (Space pauses, Right arrow steps, closing the window stops)", flush=True)
+
+    res = watch(sc, duration=args.duration, speed=args.speed, on_ready=ready)
     print(f"{sc.name}: viewer {res.status} at t = {res.t:.6g} s")
     if res.status == "diverged":
         print(f"mjconsensus: error: {res.message}", file=sys.stderr)

@@ -29,6 +29,7 @@ multiplies by ``K2`` itself (:class:`~mjconsensus.env.policies.PaperProtocol`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import mujoco
@@ -41,7 +42,7 @@ from mjconsensus.simulation.mujoco_engine import _FATAL_WARNINGS, control_callba
 from mjconsensus.theory.protocols import observer_derivative
 from mjconsensus.theory.robot import joints_from_state, linearising_torque, state_from_joints, torque_limit_reason
 from mjconsensus.theory.schedules import n_steps as schedule_steps
-from mjconsensus.theory.schedules import step_segments
+from mjconsensus.theory.schedules import graph_at_step, step_segments
 
 __all__ = ["ArmsCore", "LEVELS", "MESSAGE_SIZE", "Outcome", "core_for"]
 
@@ -72,7 +73,9 @@ def core_for(
     if not (reward in REWARDS or callable(reward)):
         raise ValueError(f"reward must be one of {', '.join(REWARDS)} or a function (q_link, action) -> float")
     if level == "torque" and scenario.observer:
-        raise ValueError("level='torque' with an [observer]: the observer needs the u a torque realises; use 'protocol'")
+        raise ValueError(
+            "level='torque' with an [observer]: the observer needs the u a torque realises; use 'protocol'"
+        )
     return ArmsCore(scenario, level=level, control_rate_hz=float(control_rate_hz), duration=duration, reward=reward)
 
 
@@ -102,7 +105,9 @@ class ArmsCore:
         if duration is not None:
             sc = replace(sc, duration=float(duration))
         self.scenario, self.level, self.dt = sc, level, sc.dt
-        self.reward_fn = REWARDS[reward] if isinstance(reward, str) else reward
+        self.reward_fn: Callable[[np.ndarray, np.ndarray], float] = (
+            REWARDS[reward] if isinstance(reward, str) else reward  # type: ignore[assignment]
+        )
         n_steps = schedule_steps(sc.duration, sc.dt)
         self.plan = plan = ControlPlan.from_scenario(sc, sc.dt, steps=n_steps)
         self.n, self.period = plan.n, plan.period
@@ -113,14 +118,14 @@ class ArmsCore:
         graph_of_step = np.empty(n_steps + 1, dtype=int)
         for a, b, g in step_segments(sc.schedule, n_steps, sc.dt):
             graph_of_step[a:b] = g
-        graph_of_step[n_steps] = graph_of_step[n_steps - 1] if n_steps else 0
+        graph_of_step[n_steps] = graph_at_step(sc.schedule, n_steps, sc.dt)  # the one after the last step
         self.sample_graph = graph_of_step[:: plan.period][: self.n_samples + 1].copy()
-        self.weights = []
+        self.weights: list[np.ndarray] = []
         for L in plan.laplacians:
-            w = -np.array(L, float)
-            np.fill_diagonal(w, 0.0)
-            w.setflags(write=False)
-            self.weights.append(w)
+            adjacency = -np.array(L, float)
+            np.fill_diagonal(adjacency, 0.0)
+            adjacency.setflags(write=False)
+            self.weights.append(adjacency)
         self._flat_edge = plan.edges[:, 0] * self.n + plan.edges[:, 1]  # union edge -> i * N + j
         w = self.world
         self._act = None if w.observer_act is None else w.observer_act[:, None] + np.arange(4)
@@ -170,6 +175,7 @@ class ArmsCore:
 
     @property
     def done(self) -> bool:
+        """The episode's last sample is reached."""
         return self.sample >= self.n_samples
 
     # --- one sample ------------------------------------------------------------------------
@@ -198,7 +204,7 @@ class ArmsCore:
         if self._act is not None:
             self.y = self._measure_angle(d.qpos[w.link_qpos], noise)
             x = d.act[self._act].copy()
-            self.joints = joints_from_state(x, plan.nominal).T
+            self.joints = list(joints_from_state(x, plan.nominal).T)
             self.measured = {"q_link": self.y}
         else:
             q = [d.qpos[w.link_qpos], d.qvel[w.link_dof], d.qpos[w.rotor_qpos], d.qvel[w.rotor_dof]]
@@ -233,7 +239,9 @@ class ArmsCore:
     def _observer_callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
         assert self._act is not None and self._obs_ctrl is not None
         A, B, C = self._chain
-        d.ctrl[self._obs_ctrl] = observer_derivative(d.act[self._act], self.u_applied, self.y, self.plan.K3, A, B, C)
+        K3 = self.plan.K3
+        assert K3 is not None  # observers run
+        d.ctrl[self._obs_ctrl] = observer_derivative(d.act[self._act], self.u_applied, self.y, K3, A, B, C)
 
     def step(self, action: np.ndarray) -> Outcome:
         """Apply ``action`` ((N,) u or torques) at the current sample, hold it for ``period`` steps,
@@ -306,4 +314,5 @@ class ArmsCore:
         return out
 
     def true_link_angles(self) -> np.ndarray:
+        """The arms' true link angles now (N,) [rad] (what the reward is computed from, not what is measured)."""
         return self.world.data.qpos[self.world.link_qpos].copy()

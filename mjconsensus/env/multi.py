@@ -36,7 +36,7 @@ class ArmsParallelEnv(ParallelEnv):
         self._measured = list(core.measured)
         inf = np.inf
         box = lambda *shape, lo=-inf, hi=inf: spaces.Box(lo, hi, shape=shape, dtype=np.float64)
-        obs = {"x": box(MESSAGE_SIZE), **{name: box(1) for name in self._measured}}
+        obs: dict[str, spaces.Space] = {"x": box(MESSAGE_SIZE), **{name: box(1) for name in self._measured}}
         obs.update(inbox=box(n, MESSAGE_SIZE), weights=box(n), mask=box(n, lo=0.0, hi=1.0))
         self._obs_space = spaces.Dict(obs)
         sat = core.plan.saturation

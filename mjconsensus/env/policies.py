@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -26,17 +27,19 @@ class PaperProtocol:
             raise ValueError(f"K1 and K2 must have 4 entries each, got {self.K1.shape} and {self.K2.shape}")
 
     @classmethod
-    def of(cls, scenario) -> PaperProtocol:
+    def of(cls, scenario: Any) -> PaperProtocol:
         """The protocol with a scenario's gains (``scenario.gains.K1``, ``K2``)."""
         return cls(scenario.gains.K1, scenario.gains.K2)
 
     def __call__(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The team's ``u`` (N,) from the team observation (``mc.env.load``)."""
         x, received = obs["x"], obs["inbox"] @ self.K2
         w = obs["graph"] * obs["inbox_valid"]
         xbar = x @ self.K2
         return x @ self.K1 - (w * (xbar[:, None] - received)).sum(axis=1)
 
     def agent(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        """One agent's ``u_i`` (1,) from its own observation (``mc.env.parallel_env``)."""
         x = obs["x"]
         w = obs["weights"] * obs["mask"]
         xbar = x @ self.K2

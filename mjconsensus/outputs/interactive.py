@@ -64,6 +64,14 @@ class WatchResult:
     message: str = ""
 
 
+@dataclass
+class _Pause:
+    """What the keys set: paused or running, and the Right-arrow presses not yet stepped."""
+
+    paused: bool = False
+    steps: int = 0
+
+
 class _Run:
     """The scenario stepping forward in segments of one graph (the machinery of ``mc.run``)."""
 
@@ -136,9 +144,9 @@ def graph_geoms(scn: mujoco.MjvScene, laplacian: np.ndarray, bases: np.ndarray, 
             g.pos[:] = base + [0.0, 0.0, height]
             g.label = f"arm {i + 1}"
     receivers, senders = np.nonzero((np.asarray(laplacian) != 0) & ~np.eye(len(bases), dtype=bool))
-    for i, j in zip(receivers, senders):
+    for i, j in zip(receivers.tolist(), senders.tolist()):
         side = 0.12 if i > j else -0.12  # i <- j and j <- i side by side
-        lift = height + 0.25 + 0.18 * abs(int(i) - int(j))
+        lift = height + 0.25 + 0.18 * abs(i - j)
         top_j = bases[j] + [0.0, side, height + 0.1]
         top_i = bases[i] + [0.0, side, height + 0.1]
         up_j, up_i = top_j + [0, 0, lift - height], top_i + [0, 0, lift - height]
@@ -195,13 +203,13 @@ def watch(
     w = run.world
     bases = w.base_positions()
     height = w.link_reach() + 0.3
-    pause = {"paused": False, "steps": 0}
+    pause = _Pause()
 
     def on_key(key: int) -> None:
         if key == KEY_PAUSE:
-            pause["paused"] = not pause["paused"]
-        elif key == KEY_STEP and pause["paused"]:
-            pause["steps"] += 1
+            pause.paused = not pause.paused
+        elif key == KEY_STEP and pause.paused:
+            pause.steps += 1
 
     before = set(threading.enumerate())
     status, message = "completed", ""
@@ -219,9 +227,9 @@ def watch(
             with active(run.ctrl) if isinstance(run.ctrl, NativeController) else contextlib.nullcontext():
                 while handle.is_running() and run.step < run.n_steps:
                     now = time.perf_counter()
-                    if pause["paused"]:
-                        target = run.step + per_frame * pause["steps"]
-                        pause["steps"] = 0
+                    if pause.paused:
+                        target = run.step + per_frame * pause.steps
+                        pause.steps = 0
                     else:
                         sim_t += (now - wall) * speed
                         target = max(run.step, int(sim_t / run.dt))
@@ -230,7 +238,7 @@ def watch(
                         run.advance(target)
                         q = w.data.qpos[w.link_qpos]
                         graph_geoms(handle.user_scn, run.plan.laplacians[run.graph], bases, height)
-                    handle.set_texts(_overlay(run.step * run.dt, run.graph, q, pause["paused"], speed))
+                    handle.set_texts(_overlay(run.step * run.dt, run.graph, q, pause.paused, speed))
                     handle.sync()
                     time.sleep(max(0.0, FRAME_S - (time.perf_counter() - now)))
             if run.step < run.n_steps:
