@@ -29,6 +29,8 @@ multiplies by ``K2`` itself (:class:`~mjconsensus.env.policies.PaperProtocol`).
 
 from __future__ import annotations
 
+import math
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -41,8 +43,8 @@ from mjconsensus.simulation.control_plan import CHANNELS, ControlPlan, Draws, qu
 from mjconsensus.simulation.mujoco_engine import _FATAL_WARNINGS, control_callback
 from mjconsensus.theory.protocols import observer_derivative
 from mjconsensus.theory.robot import joints_from_state, linearising_torque, state_from_joints, torque_limit_reason
-from mjconsensus.theory.schedules import n_steps as schedule_steps
 from mjconsensus.theory.schedules import graph_at_step, step_segments
+from mjconsensus.theory.schedules import n_steps as schedule_steps
 
 __all__ = ["ArmsCore", "LEVELS", "MESSAGE_SIZE", "Outcome", "core_for"]
 
@@ -131,6 +133,10 @@ class ArmsCore:
         self._act = None if w.observer_act is None else w.observer_act[:, None] + np.arange(4)
         self._obs_ctrl = None if w.observer_ctrl is None else w.observer_ctrl[:, None] + np.arange(4)
         self._chain = plan.chain
+        self._fatal = np.array([i for i, _ in _FATAL_WARNINGS])
+        d = w.data  # views of its arrays, taken once (each attribute access makes a new one)
+        self._qpos, self._qvel, self._actv, self._ctrl, self._warnings = d.qpos, d.qvel, d.act, d.ctrl, d.warning.number
+        self._link_q, self._link_v, self._rotor_q, self._rotor_v = w.link_qpos, w.link_dof, w.rotor_qpos, w.rotor_dof
         self.seeds = (plan.noise_seed, plan.loss_seed)
         self.reset()
 
@@ -153,12 +159,13 @@ class ArmsCore:
         self.peak_requested = 0.0
         self._sent = np.full((ring, n, MESSAGE_SIZE), np.nan)
         self._sent_graph = np.zeros(ring, dtype=int)
-        self._last = np.full((len(plan.edges), MESSAGE_SIZE), np.nan)
         self._fifo = np.zeros((plan.actuation_delay + 1, 2, n))
         self.tau_applied = np.zeros(n)
         self.u_applied = np.zeros(n)
-        self.inbox = np.zeros((n, n, MESSAGE_SIZE))
-        self.inbox_valid = np.zeros((n, n))
+        self.inbox = np.zeros((n, n, MESSAGE_SIZE))  # inbox[i, j]: the last message i received from j
+        self.inbox_valid = np.zeros((n, n))  # 1 once a message has arrived on i <- j
+        self._inbox_flat = self.inbox.reshape(n * n, MESSAGE_SIZE)
+        self._valid_flat = self.inbox_valid.reshape(n * n)
         if self._act is not None:
             s0 = plan.s0
             if s0 is None:  # each arm's first measured link angle, then zeros (as mc.run)
@@ -207,7 +214,8 @@ class ArmsCore:
             self.joints = list(joints_from_state(x, plan.nominal).T)
             self.measured = {"q_link": self.y}
         else:
-            q = [d.qpos[w.link_qpos], d.qvel[w.link_dof], d.qpos[w.rotor_qpos], d.qvel[w.rotor_dof]]
+            qpos, qvel = self._qpos, self._qvel
+            q = [qpos[self._link_q], qvel[self._link_v], qpos[self._rotor_q], qvel[self._rotor_v]]
             if noise is not None:
                 q = [q[c] + plan.noise_std * noise[:, c] for c in range(4)]
             q[0], q[2] = quantise(q[0], plan.angle_step), quantise(q[2], plan.angle_step)
@@ -218,23 +226,23 @@ class ArmsCore:
         self._exchange(x, s)
 
     def _exchange(self, x: np.ndarray, s: int) -> None:
-        """As the built-in controller's exchange, for messages of ``MESSAGE_SIZE`` numbers."""
+        """As the built-in controller's exchange, for messages of ``MESSAGE_SIZE`` numbers; the inbox
+        is written where a message arrives."""
         plan = self.plan
         ring = plan.network_delay + 1
         self._sent[s % ring], self._sent_graph[s % ring] = x, self.sample_graph[s]
         sent_at = s - plan.network_delay
-        if sent_at >= 0:
-            e = plan.graph_edges[self._sent_graph[sent_at % ring]]
-            message = self._sent[sent_at % ring][e.senders]
-            if self._lost is not None:
-                lost = self._lost[self._draw_rows(s)][e.edge]
-                message = np.where(lost[:, None], self._last[e.edge], message)
-                self.messages_lost += int(lost.sum())
-            self._last[e.edge] = message
-            self.messages_sent += len(e.edge)
-            flat = self.inbox.reshape(self.n * self.n, MESSAGE_SIZE)
-            flat[self._flat_edge] = np.nan_to_num(self._last)
-            self.inbox_valid.reshape(-1)[self._flat_edge] = ~np.isnan(self._last[:, 0])
+        if sent_at < 0:
+            return
+        e = plan.graph_edges[self._sent_graph[sent_at % ring]]  # the edges that were on when it was sent
+        message, where = self._sent[sent_at % ring][e.senders], self._flat_edge[e.edge]
+        self.messages_sent += len(e.edge)
+        if self._lost is not None:
+            arrived = ~self._lost[self._draw_rows(s)][e.edge]
+            self.messages_lost += len(arrived) - int(arrived.sum())
+            message, where = message[arrived], where[arrived]
+        self._inbox_flat[where] = message
+        self._valid_flat[where] = 1.0
 
     def _observer_callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
         assert self._act is not None and self._obs_ctrl is not None
@@ -251,14 +259,14 @@ class ArmsCore:
         a = np.asarray(action, dtype=float)
         if a.shape != (self.n,):
             raise ValueError(f"action must have shape ({self.n},) (one per arm), got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a}")
         if self.level == "protocol":
             q = self.joints
             u, tau = a, linearising_torque(q[0], q[1], q[2], q[3], a, plan.nominal)
         else:
             u, tau = np.full(self.n, np.nan), a
-        peak = float(np.max(np.abs(tau)))
+        peak = float(np.abs(tau).max())
         if not peak <= self.peak_requested:
             self.peak_requested = peak
         limit = self.scenario.torque_limit
@@ -266,12 +274,13 @@ class ArmsCore:
             return self._stopped(a, "the torque became non-finite")
         if limit is not None and peak > limit:
             return self._stopped(a, torque_limit_reason(peak, limit))
-        before = d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.time
+        qpos, qvel, act = self._qpos, self._qvel, self._actv
+        before = qpos.copy(), qvel.copy(), act.copy(), d.time
         s, delay = self.sample, plan.actuation_delay
         self._fifo[s % (delay + 1), 0], self._fifo[s % (delay + 1), 1] = tau, u
         if s >= delay:
             self.tau_applied, self.u_applied = self._fifo[(s - delay) % (delay + 1)]
-        d.ctrl[w.actuator] = self.tau_applied
+        self._ctrl[w.actuator] = self.tau_applied
         if self._act is None:
             mujoco.mj_step(m, d, self.period)
         else:
@@ -280,9 +289,9 @@ class ArmsCore:
         stop = self._divergence(d)
         if stop is not None:  # the step is not kept (as in mc.run): back to the state before it
             why = f"diverged at t = {d.time:.6g} s: {stop}"
-            d.qpos[:], d.qvel[:], d.act[:], d.time = before
+            qpos[:], qvel[:], act[:], d.time = before
             return self._stopped(a, why)
-        reward = self.reward_fn(d.qpos[w.link_qpos], a)
+        reward = self.reward_fn(qpos[self._link_q], a)
         self.sample += 1
         self._observe()
         return Outcome(reward)
@@ -293,19 +302,17 @@ class ArmsCore:
         left = self.n_samples - self.sample
         return Outcome(left * self.reward_fn(self.world.data.qpos[self.world.link_qpos], action), why)
 
-    @staticmethod
-    def _divergence(d: mujoco.MjData) -> str | None:
-        bad = [name for i, name in _FATAL_WARNINGS if d.warning[i].number]
-        if bad:
-            return "MuJoCo warned " + ", ".join(bad)
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all() and np.isfinite(d.act).all()):
+    def _divergence(self, d: mujoco.MjData) -> str | None:
+        if self._warnings[self._fatal].any():
+            return "MuJoCo warned " + ", ".join(name for i, name in _FATAL_WARNINGS if d.warning[i].number)
+        if not math.isfinite(self._qpos.sum() + self._qvel.sum() + self._actv.sum()):  # a sum overflows only past 1e308
             return "the state became non-finite"
         return None
 
     # --- what the arms know ------------------------------------------------------------------
-    def observation(self) -> dict[str, np.ndarray]:
+    def observation(self) -> OrderedDict[str, np.ndarray]:
         """The whole team's observation at the current sample (arrays are copies)."""
-        out = {"x": self.x.copy()}
+        out = OrderedDict(x=self.x.copy())
         for name, v in self.measured.items():
             out[name] = np.array(v, dtype=float)
         out["graph"] = self.weights[self.graph].copy()

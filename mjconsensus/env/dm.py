@@ -66,7 +66,7 @@ class ArmsTask(control.Task):
         return observation_spec(self.core)
 
     def get_observation(self, physics: Physics) -> OrderedDict[str, np.ndarray]:
-        return OrderedDict(self.core.observation())
+        return self.core.observation()
 
     def get_reward(self, physics: Physics) -> float:
         return self._reward
@@ -101,14 +101,14 @@ class ArmsEnvironment(control.Environment):
         self._reset_next_step = False
         self._step_count = 0
         self._task.initialize_episode(self._physics)
-        return dm_env.restart(OrderedDict(self.core.observation()))
+        return dm_env.restart(self.core.observation())
 
     def step(self, action: Any) -> dm_env.TimeStep:
         if self._reset_next_step:
             return self.reset()
         task = self._task
         task.before_step(action, self._physics)
-        obs = OrderedDict(self.core.observation())
+        obs = self.core.observation()
         self._step_count += 1
         if task.stop is not None:
             self._reset_next_step = True

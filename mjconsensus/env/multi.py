@@ -51,18 +51,20 @@ class ArmsParallelEnv(ParallelEnv):
         return self._act_space
 
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
+        """Each agent's observation: views into arrays made fresh for this sample (so nothing an
+        agent holds changes later), its own row of each."""
         c = self.core
-        w = c.weights[c.graph]
-        mask = (w != 0) * c.inbox_valid
+        mask = (c.weights[c.graph] != 0) * c.inbox_valid
         inbox = c.inbox * mask[:, :, None]
-        weights = w * mask
-        x = c.x
-        measured = [np.asarray(c.measured[name]) for name in self._measured]
+        weights = c.weights[c.graph] * mask
+        x = c.x.copy()
+        measured = np.stack([c.measured[name] for name in self._measured], axis=1)  # (N, channels)
+        names = self._measured
         out = {}
         for i, agent in enumerate(self.agents):
-            o = {"x": x[i].copy()}
-            for name, v in zip(self._measured, measured):
-                o[name] = v[i : i + 1].copy()
+            o = {"x": x[i]}
+            for k, name in enumerate(names):
+                o[name] = measured[i, k : k + 1]
             o["inbox"], o["weights"], o["mask"] = inbox[i], weights[i], mask[i]
             out[agent] = o
         return out

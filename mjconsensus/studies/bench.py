@@ -18,6 +18,8 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
    docs/robots.md on: 1 kHz sampling, delays, loss, noise, quantisation, damping, friction,
    armature, saturation, mismatch), at 5 arms (Example 1) and N arms (random schedule): raw
    physics of that same model (damping, friction constraints and all) and the controlled run.
+8. ``environments``: one step of ``mc.env`` at 100 Hz on Example 1 (dm_env, Gymnasium,
+   PettingZoo) beside raw physics of its 10 steps (:mod:`mjconsensus.studies.env_bench`).
 
 Each figure is the median over ``repeat`` repetitions; a ratio is the median over
 repetitions of (row time / raw-physics time of the same repetition), so slow drifts of the
@@ -65,6 +67,8 @@ TARGETS = {
     "n1000_controlled": 1.3,
     "realistic_n5_controlled": 1.5,
     "realistic_n1000_controlled": 1.2,
+    "env_dm_env_step": 1.5,  # mc.env (issue 21): one env step at 100 Hz beside raw physics of its 10 steps
+    "env_pettingzoo_step": 2.0,
 }
 # The run length (simulated s) each target is meant for: the defaults of `mjconsensus bench`. A shorter
 # run spends a larger share on fixed costs (building the trajectory, the recording's file), so its
@@ -76,6 +80,8 @@ TARGET_MIN_DURATION_S = {
     "n1000_controlled": 1.0,
     "realistic_n5_controlled": 60.0,
     "realistic_n1000_controlled": 1.0,
+    "env_dm_env_step": 10.0,
+    "env_pettingzoo_step": 10.0,
 }
 ACCURACY_TOL_RAD = 1e-5
 
@@ -401,6 +407,9 @@ def run_bench(
     ex1 = _bench_example1(duration, repeat, controller, log)
     scaling = [_bench_arms(int(n), arms_duration, repeat, controller, log) for n in arms]
     real = [_bench_realistic(int(n), duration if n == 5 else arms_duration, repeat, controller, log) for n in realistic]
+    from mjconsensus.studies.env_bench import bench_env
+
+    env = bench_env(duration, repeat, log)
     checks = {
         "example1_controlled": ex1["rows"]["controlled"]["ratio"],
         "example1_controlled_recording": ex1["rows"]["controlled_recording"].get("ratio"),
@@ -412,6 +421,8 @@ def run_bench(
     for s in real:
         if s["n_arms"] in (5, 1000):
             checks[f"realistic_n{s['n_arms']}_controlled"] = s["rows"]["controlled"]["ratio"]
+    checks["env_dm_env_step"] = env["rows"]["dm_env_step"]["ratio"]
+    checks["env_pettingzoo_step"] = env["rows"]["pettingzoo_step"]["ratio"]
     return {
         "machine": machine_info(),
         "settings": {
@@ -425,6 +436,7 @@ def run_bench(
         "example1": ex1,
         "scaling": scaling,
         "realistic": real,
+        "environments": env,
         "targets": {k: _judge(k, v, arms_duration if "n1000" in k else duration) for k, v in checks.items()},
     }
 
@@ -497,6 +509,10 @@ def format_table(res: dict) -> str:
                 f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}"
                 f"{s['peak_torque']:>10.4g}{s['build_s']:>9.2f}"
             )
+    if res.get("environments"):
+        from mjconsensus.studies.env_bench import format_env
+
+        lines.extend(format_env(res["environments"]))
     lines.append("Targets (ratio to raw physics):")
     for k, t in res["targets"].items():
         verdict = f"not judged: {t['not_judged']}" if t["met"] is None else ("met" if t["met"] else "NOT met")

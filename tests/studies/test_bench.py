@@ -14,6 +14,8 @@ def test_a_short_bench_reports_ratios_without_judging_them(capsys):
         "example1_controlled_recording",
         "example1_controlled_live",
         "realistic_n5_controlled",
+        "env_dm_env_step",
+        "env_pettingzoo_step",
     }
     live = res["example1"]["rows"]["controlled_live"]
     assert live.get("status") is None and live["us_per_step"] > 0, live  # measured, not unavailable or failed
@@ -26,6 +28,8 @@ def test_a_short_bench_reports_ratios_without_judging_them(capsys):
         )
     table = format_table(res)
     assert "NOT met" not in table and table.count("not judged: the target is for runs of at least 60 s") == 4
+    assert table.count("not judged: the target is for runs of at least 10 s") == 2  # the environments' rows
+    assert res["environments"]["rows"]["dm_env_step"]["us_per_env_step"] > 0
     assert res["example1"]["accuracy"]["ok"]
 
 
