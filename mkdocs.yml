@@ -16,6 +16,7 @@ nav:
   - MuJoCo model and controllers: mujoco.md
   - MuJoCo against the reference: mujoco-vs-reference.md
   - "Robots: sensors, observers, networks, physics": robots.md
+  - Environments and the interactive viewer: environments.md
   - How we read the paper: paper.md
   - Performance: performance.md
   - Sweeps: sweeps.md
@@ -27,6 +28,7 @@ nav:
       - theory: reference/theory.md
       - scenarios: reference/scenarios.md
       - simulation: reference/simulation.md
+      - env: reference/env.md
       - outputs: reference/outputs.md
       - studies: reference/studies.md
 validation:

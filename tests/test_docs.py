@@ -65,7 +65,9 @@ def test_the_mkdocs_nav_has_every_page():
         assert str(page.relative_to(DOCS)) in nav, f"mkdocs.yml's nav lacks {page.relative_to(DOCS)}"
 
 
-@pytest.mark.parametrize("page", [README, DOCS / "python-api.md", DOCS / "scenario-files.md"], ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "page", [README, DOCS / "python-api.md", DOCS / "scenario-files.md", DOCS / "environments.md"], ids=lambda p: p.name
+)
 def test_the_python_examples_run_as_written(page, tmp_path, monkeypatch):
     """Each ```python block, in order, in a fresh folder (the scenario-files page loads a file
     called my_arms.toml: there it is that page's complete example)."""
