@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import mujoco
 import numpy as np
@@ -42,7 +42,14 @@ from mjconsensus.simulation.arms_world import ArmsWorld
 from mjconsensus.simulation.control_plan import CHANNELS, ControlPlan, Draws, quantise
 from mjconsensus.simulation.mujoco_engine import _FATAL_WARNINGS, control_callback
 from mjconsensus.theory.protocols import observer_derivative
-from mjconsensus.theory.robot import joints_from_state, linearising_torque, state_from_joints, torque_limit_reason
+from mjconsensus.theory.robot import (
+    ArmParams,
+    RobotParams,
+    joints_from_state,
+    linearising_torque,
+    state_from_joints,
+    torque_limit_reason,
+)
 from mjconsensus.theory.schedules import graph_at_step, step_segments
 from mjconsensus.theory.schedules import n_steps as schedule_steps
 
@@ -133,6 +140,11 @@ class ArmsCore:
         self._act = None if w.observer_act is None else w.observer_act[:, None] + np.arange(4)
         self._obs_ctrl = None if w.observer_ctrl is None else w.observer_ctrl[:, None] + np.arange(4)
         self._chain = plan.chain
+        # The controller's model of the arms: one RobotParams when every arm's is the same (the
+        # formulas then broadcast scalars, the same numbers with fewer array operations).
+        nominal = plan.nominal
+        same = all(np.all(getattr(nominal, f.name) == getattr(nominal, f.name)[0]) for f in fields(RobotParams))
+        self._nominal: RobotParams | ArmParams = nominal.arm(0) if same and self.n else nominal
         self._fatal = np.array([i for i, _ in _FATAL_WARNINGS])
         d = w.data  # views of its arrays, taken once (each attribute access makes a new one)
         self._qpos, self._qvel, self._actv, self._ctrl, self._warnings = d.qpos, d.qvel, d.act, d.ctrl, d.warning.number
@@ -211,7 +223,7 @@ class ArmsCore:
         if self._act is not None:
             self.y = self._measure_angle(d.qpos[w.link_qpos], noise)
             x = d.act[self._act].copy()
-            self.joints = list(joints_from_state(x, plan.nominal).T)
+            self.joints = list(joints_from_state(x, self._nominal).T)
             self.measured = {"q_link": self.y}
         else:
             qpos, qvel = self._qpos, self._qvel
@@ -219,7 +231,7 @@ class ArmsCore:
             if noise is not None:
                 q = [q[c] + plan.noise_std * noise[:, c] for c in range(4)]
             q[0], q[2] = quantise(q[0], plan.angle_step), quantise(q[2], plan.angle_step)
-            x = state_from_joints(q[0], q[1], q[2], q[3], plan.nominal)
+            x = state_from_joints(q[0], q[1], q[2], q[3], self._nominal)
             self.y, self.joints = q[0], q
             self.measured = dict(zip(CHANNELS, q)) if self.measure_joints else {"q_link": q[0]}
         self.x = x
@@ -263,7 +275,7 @@ class ArmsCore:
             raise ValueError(f"action must be finite, got {a}")
         if self.level == "protocol":
             q = self.joints
-            u, tau = a, linearising_torque(q[0], q[1], q[2], q[3], a, plan.nominal)
+            u, tau = a, linearising_torque(q[0], q[1], q[2], q[3], a, self._nominal)
         else:
             u, tau = np.full(self.n, np.nan), a
         peak = float(np.abs(tau).max())
@@ -305,16 +317,18 @@ class ArmsCore:
     def _divergence(self, d: mujoco.MjData) -> str | None:
         if self._warnings[self._fatal].any():
             return "MuJoCo warned " + ", ".join(name for i, name in _FATAL_WARNINGS if d.warning[i].number)
-        if not math.isfinite(self._qpos.sum() + self._qvel.sum() + self._actv.sum()):  # a sum overflows only past 1e308
+        # A non-finite qpos or qvel is a BADQPOS/BADQVEL warning already (MuJoCo checks them every step);
+        # the observers' states are not checked by MuJoCo (a sum overflows only past 1e308).
+        if self._act is not None and not math.isfinite(self._actv.sum()):
             return "the state became non-finite"
         return None
 
     # --- what the arms know ------------------------------------------------------------------
     def observation(self) -> OrderedDict[str, np.ndarray]:
-        """The whole team's observation at the current sample (arrays are copies)."""
-        out = OrderedDict(x=self.x.copy())
-        for name, v in self.measured.items():
-            out[name] = np.array(v, dtype=float)
+        """The whole team's observation at the current sample (arrays of its own: ``x`` is made anew
+        at each sample, the rest copied)."""
+        out = OrderedDict(x=self.x)
+        out.update((name, v.copy()) for name, v in self.measured.items())  # the torque uses these arrays
         out["graph"] = self.weights[self.graph].copy()
         out["inbox"] = self.inbox.copy()
         out["inbox_valid"] = self.inbox_valid.copy()
