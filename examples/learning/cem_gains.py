@@ -101,7 +101,7 @@ def figure(history: dict, path: str) -> None:
     ax.axhline(history["paper"]["score"], color="C3", ls="--", label="the paper's gains a = (1, 3, 3)")
     ax.set_xlabel("CEM iteration")
     ax.set_ylabel("time to agreement [s]\n(above the episode length: not agreed)")
-    ax.set_title("Example 1 at 100 Hz through mc.env.load: the protocol's gains by CEM")
+    ax.set_title("CEM over the protocol's gains (Example 1, mc.env.load, 100 Hz)")
     ax.legend()
     fig.savefig(path, dpi=110)
 

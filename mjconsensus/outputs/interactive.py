@@ -19,7 +19,6 @@ render thread (which then destroys its window itself) before it returns.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import threading
 import time
@@ -32,14 +31,9 @@ import numpy as np
 from mjconsensus.scenarios.types import RobotScenario
 from mjconsensus.simulation.arms_world import ArmsWorld
 from mjconsensus.simulation.control_plan import ControlPlan
-from mjconsensus.simulation.mujoco_engine import (
-    Divergence,
-    _divergence_reason,
-    _initial_estimates,
-    control_callback,
-    make_controller,
-)
-from mjconsensus.simulation.native import NativeController, active
+from mjconsensus.simulation.controller import ControllerRecords
+from mjconsensus.simulation.mujoco_engine import Divergence
+from mjconsensus.simulation.stepper import Rows, make_stepper
 from mjconsensus.simulation.trajectory import spread
 from mjconsensus.theory.schedules import n_steps as schedule_steps
 from mjconsensus.theory.schedules import step_segments
@@ -73,49 +67,35 @@ class _Pause:
 
 
 class _Run:
-    """The scenario stepping forward in segments of one graph (the machinery of ``mc.run``)."""
+    """The scenario stepping forward in segments of one graph: the stepper ``mc.run`` uses."""
 
     def __init__(self, scenario: RobotScenario, duration: float):
         self.scenario, self.dt = scenario, scenario.dt
         self.n_steps = schedule_steps(duration, self.dt)
         self.segments = step_segments(scenario.schedule, self.n_steps, self.dt)
-        self.world = ArmsWorld.for_scenario(scenario)
-        self.world.set_joints(scenario.q0)
+        self.world = w = ArmsWorld.for_scenario(scenario)
+        w.set_joints(scenario.q0)
         self.plan = ControlPlan.from_scenario(scenario, self.dt, steps=self.n_steps)
-        self.ctrl, self.kind = make_controller("auto", self.world, self.plan)
-        w = self.world
+        rows, records = Rows.empty(w.model, self.n_steps), ControllerRecords(self.n_steps + 1, scenario.n_agents)
+        self.stepper = make_stepper("auto", w, self.plan, rows, scenario.torque_limit, records)
         if w.observer_act is not None:
-            w.data.act[w.observer_act[:, None] + np.arange(4)] = _initial_estimates(self.ctrl, w, self.plan)
+            w.data.act[w.observer_act[:, None] + np.arange(4)] = self.stepper.initial_estimates()
+        rows.keep(0, w.data)
         self.step = 0
         self.graph = self.segments[0][2] if self.segments else 0
 
-    @property
-    def callback(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
-        return self.ctrl.callback if isinstance(self.ctrl, NativeController) else self.ctrl
-
     def advance(self, target: int) -> None:
         """Step up to step ``target`` (at most the run's last); raises :class:`Divergence`."""
-        m, d, ctrl, limit = self.world.model, self.world.data, self.ctrl, self.scenario.torque_limit
         target = min(target, self.n_steps)
         for a, b, g in self.segments:
             if b <= self.step or a >= target:
                 continue
-            ctrl.graph = self.graph = g
-            k, stop = max(a, self.step), min(b, target)
-            ctrl.prepare(k, stop)
-            if isinstance(ctrl, NativeController):
-                got, code = ctrl.run(m, d, k, stop - k, None, None, None, limit)
-                self.step = k + got
-                if code:
-                    raise Divergence(f"diverged at t = {d.time:.6g} s: {_divergence_reason(ctrl, d, limit)}")
-                continue
-            for kk in range(k, stop):
-                ctrl.begin_step(kk)
-                mujoco.mj_step(m, d)
-                why = _divergence_reason(ctrl, d, limit)
-                if why is not None:
-                    raise Divergence(f"diverged at t = {d.time:.6g} s: {why}")
-                self.step = kk + 1
+            self.graph = g
+            k = max(a, self.step)
+            out = self.stepper.advance(k, min(b, target) - k, g)
+            self.step = out.done
+            if out.reason is not None:
+                raise Divergence(f"diverged at t = {self.step * self.dt:.6g} s: {out.reason}")
 
 
 def graph_geoms(scn: mujoco.MjvScene, laplacian: np.ndarray, bases: np.ndarray, height: float) -> None:
@@ -213,40 +193,37 @@ def watch(
 
     before = set(threading.enumerate())
     status, message = "completed", ""
-    with control_callback(run.callback):
-        handle = mujoco.viewer.launch_passive(
-            w.model, w.data, key_callback=on_key, show_left_ui=False, show_right_ui=False
-        )
-        threads = _render_threads(before)
-        try:
-            _frame_row(handle.cam, bases, height)
-            if on_ready is not None:
-                on_ready()
-            sim_t, wall = 0.0, time.perf_counter()
-            per_frame = max(1, math.ceil(STEP_S / run.dt))
-            with active(run.ctrl) if isinstance(run.ctrl, NativeController) else contextlib.nullcontext():
-                while handle.is_running() and run.step < run.n_steps:
-                    now = time.perf_counter()
-                    if pause.paused:
-                        target = run.step + per_frame * pause.steps
-                        pause.steps = 0
-                    else:
-                        sim_t += (now - wall) * speed
-                        target = max(run.step, int(sim_t / run.dt))
-                    wall = now
-                    with handle.lock():
-                        run.advance(target)
-                        q = w.data.qpos[w.link_qpos]
-                        graph_geoms(handle.user_scn, run.plan.laplacians[run.graph], bases, height)
-                    handle.set_texts(_overlay(run.step * run.dt, run.graph, q, pause.paused, speed))
-                    handle.sync()
-                    time.sleep(max(0.0, FRAME_S - (time.perf_counter() - now)))
-            if run.step < run.n_steps:
-                status = "closed"
-        except Divergence as e:
-            status, message = "diverged", str(e)
-        finally:
-            handle.close()
-            for t in threads:  # the render loop leaves at its next frame and destroys its window
-                t.join(_JOIN_S)
+    handle = mujoco.viewer.launch_passive(w.model, w.data, key_callback=on_key, show_left_ui=False, show_right_ui=False)
+    threads = _render_threads(before)
+    try:
+        _frame_row(handle.cam, bases, height)
+        if on_ready is not None:
+            on_ready()
+        sim_t, wall = 0.0, time.perf_counter()
+        per_frame = max(1, math.ceil(STEP_S / run.dt))
+        with run.stepper.installed():  # the control callback, only while the loop steps
+            while handle.is_running() and run.step < run.n_steps:
+                now = time.perf_counter()
+                if pause.paused:
+                    target = run.step + per_frame * pause.steps
+                    pause.steps = 0
+                else:
+                    sim_t += (now - wall) * speed
+                    target = max(run.step, int(sim_t / run.dt))
+                wall = now
+                with handle.lock():
+                    run.advance(target)
+                    q = w.data.qpos[w.link_qpos]
+                    graph_geoms(handle.user_scn, run.plan.laplacians[run.graph], bases, height)
+                handle.set_texts(_overlay(run.step * run.dt, run.graph, q, pause.paused, speed))
+                handle.sync()
+                time.sleep(max(0.0, FRAME_S - (time.perf_counter() - now)))
+        if run.step < run.n_steps:
+            status = "closed"
+    except Divergence as e:
+        status, message = "diverged", str(e)
+    finally:
+        handle.close()
+        for t in threads:  # the render loop leaves at its next frame and destroys its window
+            t.join(_JOIN_S)
     return WatchResult(run.step * run.dt, status, message)

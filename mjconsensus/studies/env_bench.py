@@ -3,7 +3,9 @@
 Each row is the time of one environment step (one controller sample: ``period`` MuJoCo steps
 with the torque held, the measurement, the messages, the observation) beside raw physics of the
 same MuJoCo steps (``mj_step`` on the same world, zero control, in one call). The policy is
-the paper's protocol; its own time is not counted (it is the user's). Rows: ``dm_env_step``
+the paper's protocol; its own time is not counted (it is the user's). Times are the process's
+CPU time (``time.process_time``), not wall time: on a machine shared with other jobs the wall
+time of a step holds the time others had the core, which the ratio is not about. Rows: ``dm_env_step``
 (:func:`mjconsensus.env.load`), ``gymnasium_step`` (the registered id through shimmy's
 adapter, Gymnasium's wrappers included; no target), ``pettingzoo_step``
 (:func:`mjconsensus.env.parallel_env`, one dict entry per agent).
@@ -27,18 +29,18 @@ def _raw(core) -> float:
     core.reset()
     m, d = core.world.model, core.world.data
     d.ctrl[:] = 0.0
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     mujoco.mj_step(m, d, core.n_samples * core.period)
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
 def _dm_episode(env, policy) -> float:
     ts, spent = env.reset(), 0.0
     while not ts.last():
         u = policy(ts.observation)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         ts = env.step(u)
-        spent += time.perf_counter() - t0
+        spent += time.process_time() - t0
     return spent
 
 
@@ -47,9 +49,9 @@ def _gym_episode(env, policy) -> float:
     spent, done = 0.0, False
     while not done:
         u = policy(obs)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         obs, _, terminated, truncated, _ = env.step(u)
-        spent += time.perf_counter() - t0
+        spent += time.process_time() - t0
         done = terminated or truncated
     return spent
 
@@ -59,9 +61,9 @@ def _pz_episode(env, policy) -> float:
     spent = 0.0
     while env.agents:
         actions = {a: policy.agent(o) for a, o in obs.items()}
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         obs, *_ = env.step(actions)
-        spent += time.perf_counter() - t0
+        spent += time.process_time() - t0
     return spent
 
 
