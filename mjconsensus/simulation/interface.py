@@ -20,13 +20,17 @@ does not import MuJoCo.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from mjconsensus.theory.robot import ArmParams
+
 __all__ = ["Controller", "Observation", "Inbox", "RunInfo", "ControllerError", "LEVELS", "check_controller"]
 
 LEVELS = ("protocol", "torque")
+_add = np.add.reduce  # without ndarray.sum's Python wrapper: this runs at every controller sample
 
 
 class ControllerError(ValueError):
@@ -91,7 +95,7 @@ class RunInfo:
     K1: np.ndarray
     K2: np.ndarray
     K3: np.ndarray | None
-    arms: object
+    arms: ArmParams
     laplacians: tuple[np.ndarray, ...]
     observer: bool
 
@@ -136,6 +140,17 @@ def check_controller(ctrl: object) -> Controller:
     return ctrl  # type: ignore[return-value]
 
 
+def start_controller(ctrl: Controller, run: RunInfo) -> None:
+    """``ctrl.start(run)``, its failure a one-line :class:`ControllerError`."""
+    try:
+        ctrl.start(run)
+    except Exception as e:
+        text = " ".join(str(e).split())
+        raise ControllerError(
+            f"controller {type(ctrl).__name__}.start raised {type(e).__name__}{': ' + text if text else ''}"
+        ) from None
+
+
 def controller_name(ctrl: object) -> str:
     """How a run names a user controller (``python:ClassName``)."""
     return f"python:{type(ctrl).__name__}"
@@ -146,7 +161,7 @@ def checked_action(who: str, action: object, n: int, t: float, *, finite: bool =
     unless ``finite=False``: the built-in protocol's blow-up is MuJoCo's to report). ``who``
     returned it (``"controller MyProtocol.act"``)."""
     if type(action) is np.ndarray and action.dtype == np.float64 and action.shape == (n,):
-        if not finite or np.isfinite(action.sum()):  # a finite sum: every entry is finite
+        if not finite or math.isfinite(_add(action)):  # a finite sum: every entry is finite
             return action
     try:
         a = np.asarray(action, dtype=float)
@@ -173,5 +188,6 @@ def checked_messages(who: str, messages: object, n: int, t: float) -> np.ndarray
     if m.ndim == 1 and m.shape == (n,):
         m = m[:, None]
     if m.ndim != 2 or m.shape[0] != n:
-        raise ControllerError(f"{who} returned shape {np.shape(messages)} at t = {t:.6g} s; expected ({n}, M)")
+        found = f"shape {m.shape}" if m.size or m.ndim > 1 else type(messages).__name__
+        raise ControllerError(f"{who} returned {found} at t = {t:.6g} s; expected shape ({n}, M)")
     return m
