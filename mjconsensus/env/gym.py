@@ -17,7 +17,7 @@ from shimmy.utils.dm_env import dm_env_step2gym_step
 
 from mjconsensus.env.dm import ArmsEnvironment, load
 
-__all__ = ["ArmsGymEnv", "make"]
+__all__ = ["ArmsGymEnv", "make", "make_registered"]
 
 
 class ArmsGymEnv(DmControlCompatibilityV0):
@@ -36,3 +36,11 @@ class ArmsGymEnv(DmControlCompatibilityV0):
 def make(scenario: Any = "example1", *, render_mode: str | None = None, **kwargs: Any) -> ArmsGymEnv:
     """The Gymnasium environment of ``scenario``; ``kwargs`` as :func:`mjconsensus.env.load`."""
     return ArmsGymEnv(load(scenario, **kwargs), render_mode=render_mode)
+
+
+def make_registered(env_id: str = "mjconsensus/Example1-v0", **kwargs: Any) -> gymnasium.Env:
+    """``gymnasium.make(env_id, **kwargs)`` once the ids are registered: Gymnasium's wrappers included."""
+    from mjconsensus.env.registration import register_envs
+
+    register_envs()
+    return gymnasium.make(env_id, **kwargs)

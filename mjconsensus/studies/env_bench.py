@@ -69,13 +69,12 @@ def _pz_episode(env, policy) -> float:
 
 def bench_env(duration: float = 10.0, repeat: int = 5, log: Callable[[str], None] | None = None) -> dict:
     """The rows (see the module docstring), each the median over ``repeat`` episodes of ``duration`` s."""
-    import gymnasium
-
     import mjconsensus.env as mce
+    from mjconsensus.env.gym import make_registered
 
     log = log or (lambda s: None)
     dm = mce.load("example1", duration=duration)
-    gym = gymnasium.make("mjconsensus/Example1-v0", duration=duration)
+    gym = make_registered("mjconsensus/Example1-v0", duration=duration)
     pz = mce.parallel_env("example1", duration=duration)
     policy = mce.PaperProtocol.of(dm.core.scenario)
     steps = dm.core.n_samples
