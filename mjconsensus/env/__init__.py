@@ -1,8 +1,9 @@
 """The arms as environments: dm_env (dm_control), Gymnasium and PettingZoo (docs/environments.md).
 
 The layer above ``simulation``: one controller sample per step, on the simulation layer's
-``SampleSession`` (the stepper, stages and draws of ``mc.run``; :mod:`~mjconsensus.env.core`). Names are imported on first use, so
-``import mjconsensus`` (and ``mjconsensus.env``) imports neither MuJoCo nor the RL libraries::
+``SampleSession`` (the stepper, stages and draws of ``mc.run``; :mod:`~mjconsensus.env.core`).
+Names are imported on first use, so ``import mjconsensus`` (and ``mjconsensus.env``) imports
+neither MuJoCo nor the RL libraries::
 
     env = mc.env.load("example1")                  # dm_env.Environment (dm_control rl.control)
     gym_env = gymnasium.make("mjconsensus/Example1-v0")
