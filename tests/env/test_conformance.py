@@ -91,3 +91,25 @@ def test_bad_keywords_are_one_line_errors(make):
         make("example1", control_rate_hz=0)
     with pytest.raises(ValueError, match="the environments need robot arms"):
         make("example2")
+
+
+def test_a_torque_over_the_limit_ends_the_episode_with_discount_0_and_a_reason():
+    """Example 1's protocol asks for up to 2230 N m in its first seconds: with agent.torque_limit =
+    100 N m the episode terminates (discount 0, the reason in one line) long before its end, and
+    the last reward counts the spread then for every sample left."""
+    env = mc.env.load("example1", duration=5.0, **{"agent.torque_limit": 100.0})
+    policy = mc.env.PaperProtocol.of(env.core.scenario)
+    ts, steps = env.reset(), 0
+    while not ts.last():
+        ts, steps = env.step(policy(ts.observation)), steps + 1
+    assert ts.discount == 0.0 and steps < env.core.n_samples
+    assert "exceeded the limit of 100 N m" in env.task.stop and "\n" not in env.task.stop
+    left = env.core.n_samples - steps + 1
+    spread = np.ptp(env.core.session.rows.qpos[env.core.session.steps_done][env.core.world.link_qpos])
+    assert ts.reward == pytest.approx(-left * spread, rel=1e-12)
+    # without the limit the same episode runs to its end (a truncation: discount 1)
+    env = mc.env.load("example1", duration=5.0)
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(policy(ts.observation))
+    assert ts.discount == 1.0 and env.task.stop is None
