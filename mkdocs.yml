@@ -17,6 +17,7 @@ nav:
   - Your own controller: controllers.md
   - MuJoCo against the reference: mujoco-vs-reference.md
   - "Robots: sensors, observers, networks, physics": robots.md
+  - Environments and the interactive viewer: environments.md
   - How we read the paper: paper.md
   - Performance: performance.md
   - Sweeps: sweeps.md
@@ -28,6 +29,7 @@ nav:
       - theory: reference/theory.md
       - scenarios: reference/scenarios.md
       - simulation: reference/simulation.md
+      - env: reference/env.md
       - outputs: reference/outputs.md
       - studies: reference/studies.md
 validation:

@@ -16,6 +16,7 @@ The package is layered (docs/architecture.md); each folder imports only those be
 ``theory`` (graphs, schedules, gains, protocols, theorem conditions: numpy and scipy only),
 ``scenarios`` (dataclasses, the scenario-file loader and writer, the shipped files),
 ``simulation`` (the exact reference, the MuJoCo world and controllers, the runner),
+``env`` (the arms as dm_env, Gymnasium and PettingZoo environments: ``mc.env.load``),
 ``outputs`` (summary, recording, figures, video, output paths), ``studies`` (benchmarks) and
 ``cli`` (the ``mjconsensus`` command). Names are imported on first use, so ``import
 mjconsensus`` does not import MuJoCo, rerun or matplotlib.
@@ -29,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 from mjconsensus._util.gl import ensure_headless_gl as _ensure_headless_gl
 from mjconsensus._util.quiet import quiet_rerun_log as _quiet_rerun_log
+from mjconsensus.env.registration import register_when_gymnasium_is_imported as _register_when_gymnasium_is_imported
 from mjconsensus.scenarios import arm_models as _arm_models
 
 # Headless by default (EGL, or OSMesa where EGL is missing). mujoco and dm_control choose
@@ -37,6 +39,8 @@ from mjconsensus.scenarios import arm_models as _arm_models
 _ensure_headless_gl()
 # rerun's log lines off stderr (the package says in one line what went wrong); RUST_LOG=warn shows them.
 _quiet_rerun_log()
+# Gymnasium's ids (mjconsensus/Example1-v0, ...) once Gymnasium is imported; Gymnasium is not imported here.
+_register_when_gymnasium_is_imported()
 
 __version__ = "0.2.0"
 
@@ -118,6 +122,7 @@ _MODULES = {"controllers"}  # public names that are modules
 __all__ = [
     "__version__",
     "topology",
+    "env",
     "load",
     "loads",
     "dumps",
@@ -199,6 +204,8 @@ def topology(scenario: Scenario | str | Path) -> UJQSCReport:
 
 
 def __getattr__(name: str) -> Any:
+    if name == "env":  # the environments' package (mc.env.load, ...), itself lazy
+        return importlib.import_module("mjconsensus.env")
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'mjconsensus' has no attribute {name!r}")
@@ -214,6 +221,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
+    from mjconsensus import env
     from mjconsensus.outputs.summary import RunSummary, summary
     from mjconsensus.outputs.writers import (
         render_video,

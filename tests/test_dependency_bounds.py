@@ -32,12 +32,16 @@ def _release(version: str) -> tuple[int, ...]:
 
 
 def _declared() -> dict[str, dict[str, str]]:
-    """name -> {operator: version} for every runtime and test dependency."""
+    """name -> {operator: version} for every runtime, ``env`` and ``test`` dependency (``test``
+    includes ``env`` by naming the project itself, which is no dependency of its own)."""
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    extras = project["optional-dependencies"]
     found = {}
-    for line in project["dependencies"] + project["optional-dependencies"]["test"]:
+    for line in project["dependencies"] + extras["env"] + extras["test"]:
         m = REQUIREMENT.match(line)
         assert m, line
+        if _name(m.group(1)) == project["name"]:
+            continue
         clauses = {}
         for clause in filter(None, (c.strip() for c in m.group(2).split(";")[0].split(","))):
             op, version = re.fullmatch(r"(>=|<|==|!=|~=|<=|>)\s*([0-9][0-9.]*)", clause).groups()

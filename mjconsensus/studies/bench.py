@@ -22,6 +22,8 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
    physics of that same model (damping, friction constraints and all) and the controlled run.
 8. ``builds``: seconds to build and compile N arms (the largest N of the scaling rows): equal,
    mismatched (``[plant] mismatch``), and from three model files (targets for N = 1000: 2 s, 3 s).
+9. ``environments``: one step of ``mc.env`` at 100 Hz on Example 1 (dm_env, Gymnasium,
+   PettingZoo) beside raw physics of its 10 steps (:mod:`mjconsensus.studies.env_bench`).
 
 Each figure is the median over ``repeat`` repetitions; a ratio is the median over
 repetitions of (row time / raw-physics time of the same repetition), so slow drifts of the
@@ -69,6 +71,8 @@ TARGETS = {
     "n1000_controlled": 1.3,
     "realistic_n5_controlled": 1.5,
     "realistic_n1000_controlled": 1.2,
+    "env_dm_env_step": 1.5,  # mc.env (issue 21): one env step at 100 Hz beside raw physics of its 10 steps
+    "env_pettingzoo_step": 2.0,
 }
 # The run length (simulated s) each target is meant for: the defaults of `mjconsensus bench`. A shorter
 # run spends a larger share on fixed costs (building the trajectory, the recording's file), so its
@@ -80,6 +84,8 @@ TARGET_MIN_DURATION_S = {
     "n1000_controlled": 1.0,
     "realistic_n5_controlled": 60.0,
     "realistic_n1000_controlled": 1.0,
+    "env_dm_env_step": 10.0,
+    "env_pettingzoo_step": 10.0,
 }
 ACCURACY_TOL_RAD = 1e-5
 
@@ -486,6 +492,9 @@ def run_bench(
     real = [_bench_realistic(int(n), duration if n == 5 else arms_duration, repeat, controller, log) for n in realistic]
     python_controller = _bench_python_controller(duration, repeat, log)
     builds = _bench_builds(int(max(arms, default=1000)), repeat, log)
+    from mjconsensus.studies.env_bench import bench_env
+
+    env = bench_env(duration, repeat, log)
     checks = {
         "example1_controlled": ex1["rows"]["controlled"]["ratio"],
         "example1_controlled_recording": ex1["rows"]["controlled_recording"].get("ratio"),
@@ -497,6 +506,8 @@ def run_bench(
     for s in real:
         if s["n_arms"] in (5, 1000):
             checks[f"realistic_n{s['n_arms']}_controlled"] = s["rows"]["controlled"]["ratio"]
+    checks["env_dm_env_step"] = env["rows"]["dm_env_step"]["ratio"]
+    checks["env_pettingzoo_step"] = env["rows"]["pettingzoo_step"]["ratio"]
     return {
         "machine": machine_info(),
         "settings": {
@@ -512,6 +523,7 @@ def run_bench(
         "realistic": real,
         "python_controller": python_controller,
         "builds": builds,
+        "environments": env,
         "targets": {k: _judge(k, v, arms_duration if "n1000" in k else duration) for k, v in checks.items()},
     }
 
@@ -598,6 +610,10 @@ def format_table(res: dict) -> str:
         for name, b in res["builds"].items():
             verdict = f" <= {b['max_s']:g}: {'met' if b['met'] else 'NOT met'}" if "max_s" in b else ""
             lines.append(f"  {name:<24}{b['build_s']:>8.2f}{verdict}")
+    if res.get("environments"):
+        from mjconsensus.studies.env_bench import format_env
+
+        lines.extend(format_env(res["environments"]))
     lines.append("Targets (ratio to raw physics):")
     for k, t in res["targets"].items():
         verdict = f"not judged: {t['not_judged']}" if t["met"] is None else ("met" if t["met"] else "NOT met")
