@@ -23,6 +23,31 @@ def _arms_list(text: str) -> tuple[int, ...]:
     return out
 
 
+def _non_negative_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return n
+
+
+def _section_names() -> list[str]:
+    from mjconsensus.studies.bench import SECTIONS
+
+    return [s.name for s in SECTIONS]
+
+
+def _sections(text: str) -> tuple[str, ...]:
+    names = tuple(x.strip() for x in text.split(",") if x.strip())
+    known = _section_names()
+    bad = [n for n in names if n not in known]
+    if not names or bad:
+        raise argparse.ArgumentTypeError(f"expected some of {', '.join(known)}, comma-separated, got {text!r}")
+    return names
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add the subcommand of this module to ``sub``."""
     p = sub.add_parser("bench", help="time the MuJoCo demo against raw physics (--json PATH for the results)")
@@ -42,6 +67,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="N for the realistic-arm rows, every effect of docs/robots.md on (default 5,1000)",
     )
     p.add_argument("--controller", default="auto", choices=("auto", "native", "python"), help="default auto")
+    p.add_argument(
+        "--sweep-cases",
+        type=_non_negative_int,
+        default=24,
+        metavar="K",
+        help="cases of the sweep rows, on 1 and 2 Dask workers (default 24; 0: no sweep rows)",
+    )
+    p.add_argument(
+        "--sweep-duration", type=positive(float), metavar="S", help="simulated s per sweep case (default 10)"
+    )
+    p.add_argument(
+        "--only",
+        type=_sections,
+        metavar="NAMES",
+        help="run only these blocks of rows, comma-separated: " + ", ".join(_section_names()),
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=cmd_bench)
 
@@ -71,6 +112,9 @@ def _bench(args) -> int:
         arms_duration=args.arms_duration,
         realistic=args.realistic,
         controller=args.controller,
+        sweep_cases=args.sweep_cases,
+        sweep_duration=args.sweep_duration,
+        only=args.only,
         log=log,
     )
     print(format_table(res))
@@ -83,4 +127,4 @@ def _bench(args) -> int:
             print(f"mjconsensus: error: could not write the results to {args.json}: {e.strerror or e}", file=sys.stderr)
             return 1
         print(f"results written to {args.json}")
-    return 0 if res["example1"]["accuracy"]["ok"] else 1
+    return 0 if "example1" not in res or res["example1"]["accuracy"]["ok"] else 1

@@ -18,10 +18,21 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
    docs/robots.md on: 1 kHz sampling, delays, loss, noise, quantisation, damping, friction,
    armature, saturation, mismatch), at 5 arms (Example 1) and N arms (random schedule): raw
    physics of that same model (damping, friction constraints and all) and the controlled run.
+8. ``whole_command``: ``mjconsensus run example1 --duration 40 --summary s.json`` in a new
+   process, timed from its start to its exit, less the same command for 0.1 s (the start-up
+   every run pays), against raw physics of 40 s.
+9. ``sweep``: :func:`~mjconsensus.studies.sweep_bench.sweep_rows`, 24 cases of 10 s of Example
+   1 on 1 and then 2 Dask workers: everything but stepping per case (one worker) and the
+   2-worker efficiency (cases/s with 2 workers over twice that with 1) of the whole sweep.
 
 Each figure is the median over ``repeat`` repetitions; a ratio is the median over
 repetitions of (row time / raw-physics time of the same repetition), so slow drifts of the
 machine cancel. Model compilation is timed separately and not counted.
+
+The rows are a registry: :data:`SECTIONS`, in the order they run and print. A new block of
+rows is one :func:`add_section` call with a :class:`Section` (its run function, its lines of
+the table, its :class:`Target` s); each row may say where its time goes (``parts``, in units of
+raw physics: :data:`PARTS`), which ``scripts/performance_figure.py`` draws as a stacked bar.
 """
 
 from __future__ import annotations
@@ -32,8 +43,9 @@ import platform
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -54,29 +66,15 @@ __all__ = [
     "random_scenario",
     "realistic_scenario",
     "realistic_effects",
-    "TARGETS",
+    "targets",
+    "add_section",
+    "Section",
+    "Target",
+    "BenchSettings",
+    "SECTIONS",
+    "PARTS",
 ]
 
-# The issues' targets: ratio to raw physics of the same N (RK4, dt = 1 ms, 2-core machine).
-TARGETS = {
-    "example1_controlled": 1.5,
-    "example1_controlled_recording": 1.7,
-    "example1_controlled_live": 1.7,
-    "n1000_controlled": 1.3,
-    "realistic_n5_controlled": 1.5,
-    "realistic_n1000_controlled": 1.2,
-}
-# The run length (simulated s) each target is meant for: the defaults of `mjconsensus bench`. A shorter
-# run spends a larger share on fixed costs (building the trajectory, the recording's file), so its
-# ratio is reported but not judged against the target.
-TARGET_MIN_DURATION_S = {
-    "example1_controlled": 60.0,
-    "example1_controlled_recording": 60.0,
-    "example1_controlled_live": 60.0,
-    "n1000_controlled": 1.0,
-    "realistic_n5_controlled": 60.0,
-    "realistic_n1000_controlled": 1.0,
-}
 ACCURACY_TOL_RAD = 1e-5
 
 
@@ -366,6 +364,330 @@ def _bench_realistic(n: int, duration: float, repeat: int, controller: str, log)
     }
 
 
+# --- the rows: a registry of sections, each with its targets -------------------------------------
+
+
+@dataclass(frozen=True)
+class BenchSettings:
+    """What one ``mjconsensus bench`` runs (the arguments of :func:`run_bench`)."""
+
+    duration: float = 60.0
+    repeat: int = 5
+    arms: tuple[int, ...] = (5, 50, 500, 1000)
+    arms_duration: float = 1.0
+    realistic: tuple[int, ...] = (5, 1000)
+    controller: str = "auto"
+    sweep_cases: int = 24
+    sweep_duration: float | None = None  # None: min(10, duration)
+
+    @property
+    def command_duration(self) -> float:
+        """Simulated seconds of the whole-command row: 40 (the issue's command), less for a short bench."""
+        return min(COMMAND_DURATION_S, self.duration)
+
+    @property
+    def case_duration(self) -> float:
+        return min(10.0, self.duration) if self.sweep_duration is None else self.sweep_duration
+
+
+def _always(result: Any) -> bool:
+    return True
+
+
+@dataclass(frozen=True)
+class Target:
+    """A limit on one figure of a section's result.
+
+    ``value(result)`` is the figure (None if its row did not run); ``present(result)`` whether the
+    target applies at all to this run (e.g. a 1000-arm target only when 1000 arms ran); the target
+    is judged only when ``duration(settings) >= min_duration_s`` (a shorter run weighs fixed costs
+    more). ``at_least``: the figure must reach the limit (an efficiency), else stay under it (a ratio).
+    """
+
+    name: str
+    limit: float
+    value: Callable[[Any], float | None]
+    min_duration_s: float = 0.0
+    duration: Callable[[BenchSettings], float] = lambda s: s.duration
+    at_least: bool = False
+    present: Callable[[Any], bool] = _always
+
+
+@dataclass(frozen=True)
+class Section:
+    """A block of rows: ``run(settings, log)`` returns the section's result (JSON-able), stored
+    under ``name``; ``format(result, settings)`` its lines of the table; ``enabled(settings)``
+    whether this run includes it. Each row's dict may carry ``parts``: where its time goes, in
+    units of raw physics (:data:`PARTS`), for the stacked bars of docs/performance.md."""
+
+    name: str
+    run: Callable[[BenchSettings, Callable[[str], None]], Any]
+    format: Callable[[Any, BenchSettings], list[str]]
+    targets: tuple[Target, ...] = ()
+    enabled: Callable[[BenchSettings], bool] = lambda s: True
+
+
+PARTS = ("physics", "controller", "recording", "start-up", "other")  # the stacked bars' parts, in this order
+COMMAND_DURATION_S = 40.0
+SECTIONS: list[Section] = []  # in the order they run and print; add rows with add_section
+
+
+def add_section(section: Section) -> Section:
+    """Register a block of rows (replacing one of the same name); returns it."""
+    SECTIONS[:] = [s for s in SECTIONS if s.name != section.name]
+    SECTIONS.append(section)
+    return section
+
+
+def _target(name: str) -> Target:
+    for s in SECTIONS:
+        for t in s.targets:
+            if t.name == name:
+                return t
+    raise KeyError(name)
+
+
+def _ratio_of(row: str) -> Callable[[dict], float | None]:
+    return lambda res: res["rows"][row].get("ratio")
+
+
+def _n_arms_ratio(n: int) -> Callable[[list], float | None]:
+    return lambda res: next(s["rows"]["controlled"]["ratio"] for s in res if s["n_arms"] == n)
+
+
+def _has_n(n: int) -> Callable[[list], bool]:
+    return lambda res: any(s["n_arms"] == n for s in res)
+
+
+def _parts(**parts: float) -> dict:
+    return {k: float(max(parts.get(k.replace("-", "_"), 0.0), 0.0)) for k in PARTS}
+
+
+def _example1_parts(rows: dict) -> None:
+    """Where each MuJoCo row of Example 1 spends its time, in units of raw physics."""
+    ctrl = rows["controlled"]["ratio"]
+    rows["raw_physics"]["parts"] = _parts(physics=1.0)
+    rows["controlled"]["parts"] = _parts(physics=1.0, controller=ctrl - 1)
+    for name in ("controlled_recording", "controlled_live"):
+        if "ratio" in rows[name]:
+            rows[name]["parts"] = _parts(physics=1.0, controller=ctrl - 1, recording=rows[name]["ratio"] - ctrl)
+
+
+def _section_example1(st: BenchSettings, log) -> dict:
+    res = _bench_example1(st.duration, st.repeat, st.controller, log)
+    _example1_parts(res["rows"])
+    return res
+
+
+def _format_example1(ex: dict, st: BenchSettings) -> list[str]:
+    lines = [
+        f"Example 1: {ex['n_arms']} arms, {ex['integrator']}, dt = {ex['dt'] * 1e3:g} ms, {ex['steps']} steps, "
+        f"controller {ex['controller']} (median of {st.repeat})",
+        f"  {'row':<24}{'us/step':>10}{'ratio':>8}",
+    ]
+    for name, row in ex["rows"].items():
+        if "us_per_step" in row:
+            lines.append(f"  {name:<24}{row['us_per_step']:>10.2f}{row['ratio']:>8.3f}")
+        else:
+            lines.append(f"  {name:<24}{row['status']:>18}  ({row['reason']})")
+    acc = ex["accuracy"]
+    lines.append(
+        f"  MuJoCo vs reference: max |link angle diff| {acc['max_abs_link_angle_diff_rad']:.2e} rad, "
+        f"rotor {acc['max_abs_rotor_angle_diff_rad']:.2e} rad (tolerance {acc['tolerance_rad']:g}: "
+        f"{'ok' if acc['ok'] else 'FAILED'})"
+    )
+    return lines
+
+
+def _format_scaling(scaling: list, st: BenchSettings) -> list[str]:
+    lines = [
+        f"Scaling: random UJQSC schedule, {st.arms_duration:g} s simulated per run",
+        f"  {'N':>6}{'raw us/step':>13}{'ctrl us/step':>14}{'ratio':>8}"
+        f"{'raw us/arm':>12}{'ctrl us/arm':>13}{'build s':>9}",
+    ]
+    for s in scaling:
+        r, c = s["rows"]["raw_physics"], s["rows"]["controlled"]
+        lines.append(
+            f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}"
+            f"{r['us_per_arm_step']:>12.3f}{c['us_per_arm_step']:>13.3f}{s['build_s']:>9.2f}"
+        )
+    return lines
+
+
+def _format_realistic(real: list, st: BenchSettings) -> list[str]:
+    lines = [
+        "Realistic arm (examples/robots/realistic_arm.toml: every effect on), same model for raw physics",
+        f"  {'N':>6}{'raw us/step':>13}{'ctrl us/step':>14}{'ratio':>8}{'peak N m':>10}{'build s':>9}",
+    ]
+    for s in real:
+        r, c = s["rows"]["raw_physics"], s["rows"]["controlled"]
+        lines.append(
+            f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}"
+            f"{s['peak_torque']:>10.4g}{s['build_s']:>9.2f}"
+        )
+    return lines
+
+
+def _command(args: list[str], cwd: str) -> float:
+    """Wall seconds of ``python -m mjconsensus ARGS`` in a new process, from its start to its exit."""
+    import subprocess
+    import sys
+
+    import mjconsensus
+
+    root = str(Path(mjconsensus.__file__).resolve().parent.parent)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
+    t0 = time.perf_counter()
+    done = subprocess.run(
+        [sys.executable, "-m", "mjconsensus", *args], cwd=cwd, env=env, capture_output=True, text=True
+    )
+    t = time.perf_counter() - t0
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["no message"])[-1]
+        raise RuntimeError(f"mjconsensus {' '.join(args)} exited {done.returncode}: {last}")
+    return t
+
+
+def _section_command(st: BenchSettings, log) -> dict:
+    """``mjconsensus run example1 --duration D --summary s.json`` timed from process start to exit."""
+    from mjconsensus.scenarios.examples import example1
+    from mjconsensus.simulation import reference
+    from mjconsensus.simulation.arms_world import ArmsWorld
+    from mjconsensus.simulation.mujoco_engine import simulate_mujoco
+
+    d = st.command_duration
+    sc = example1(duration=d)
+    n_steps = reference.n_steps_for(d, sc.dt)
+    world = ArmsWorld.create(sc.params, sc.n_agents, dt=sc.dt, integrator=sc.integrator)
+    raw, ctrl, whole, start = [], [], [], []
+    with tempfile.TemporaryDirectory(prefix="mjconsensus-bench-") as tmp:
+        for r in range(st.repeat):
+            raw.append(_raw_physics(world, sc.q0, n_steps))
+            ctrl.append(_timed(lambda: simulate_mujoco(sc, world=world))[0])
+            whole.append(_command(["run", "example1", "--duration", f"{d:g}", "--summary", "s.json"], tmp))
+            start.append(_command(["run", "example1", "--duration", "0.1", "--summary", "s0.json"], tmp))
+            log(
+                f"whole command repetition {r + 1}/{st.repeat}: {whole[-1]:.3f} s for {d:g} s, "
+                f"{start[-1]:.3f} s for 0.1 s; raw physics {raw[-1]:.3f} s, controlled in-process {ctrl[-1]:.3f} s"
+            )
+    row = _row([w - s for w, s in zip(whole, start)], raw, n_steps, sc.n_agents)
+    c = float(np.median([t / r for t, r in zip(ctrl, raw)]))
+    su = float(np.median([s / r for s, r in zip(start, raw)]))
+    w = float(np.median([t / r for t, r in zip(whole, raw)]))
+    row.update(
+        whole_s=float(np.median(whole)),
+        startup_s=float(np.median(start)),
+        raw_physics_s=float(np.median(raw)),
+        controlled_s=float(np.median(ctrl)),
+        parts=_parts(physics=1.0, controller=c - 1, start_up=su, other=w - su - c),
+    )
+    return {
+        "duration_s": d,
+        "steps": n_steps,
+        "command": f"run example1 --duration {d:g} --summary s.json",
+        "rows": {"whole_command": row},
+    }
+
+
+def _format_command(res: dict, st: BenchSettings) -> list[str]:
+    r = res["rows"]["whole_command"]
+    return [
+        f"Whole command: mjconsensus {res['command']}, process start to exit (median of {st.repeat})",
+        f"  {r['whole_s']:.3f} s in all, {r['startup_s']:.3f} s for a 0.1 s run, "
+        f"raw physics {r['raw_physics_s']:.3f} s: "
+        f"(whole - 0.1 s run) / raw physics = {r['ratio']:.3f}",
+    ]
+
+
+def _section_sweep(st: BenchSettings, log) -> dict:
+    from mjconsensus.studies.sweep_bench import sweep_rows
+
+    return sweep_rows(cases=st.sweep_cases, duration=st.case_duration, log=log)
+
+
+def _format_sweep(res: dict, st: BenchSettings) -> list[str]:
+    from mjconsensus.studies.sweep_bench import format_throughput
+
+    return [
+        f"Sweep: {res['cases']} cases of {res['duration_s']:g} s of Example 1 on MuJoCo, 1 then 2 workers",
+        *format_throughput(res["throughput"]),
+        f"  2 workers against 1: {res['speedup_2_vs_1']:.2f}x, efficiency {res['efficiency_2']:.3f}",
+    ]
+
+
+def _sweep_duration(st: BenchSettings) -> float:
+    return st.case_duration
+
+
+add_section(
+    Section(
+        "example1",
+        _section_example1,
+        _format_example1,
+        (
+            Target("example1_controlled", 1.2, _ratio_of("controlled"), 60.0),
+            Target("example1_controlled_recording", 1.4, _ratio_of("controlled_recording"), 60.0),
+            Target("example1_controlled_live", 1.3, _ratio_of("controlled_live"), 60.0),
+        ),
+    )
+)
+add_section(
+    Section(
+        "scaling",
+        lambda st, log: [_bench_arms(int(n), st.arms_duration, st.repeat, st.controller, log) for n in st.arms],
+        _format_scaling,
+        (Target("n1000_controlled", 1.3, _n_arms_ratio(1000), 1.0, lambda s: s.arms_duration, present=_has_n(1000)),),
+    )
+)
+add_section(
+    Section(
+        "realistic",
+        lambda st, log: [
+            _bench_realistic(int(n), st.duration if n == 5 else st.arms_duration, st.repeat, st.controller, log)
+            for n in st.realistic
+        ],
+        _format_realistic,
+        (
+            Target("realistic_n5_controlled", 1.5, _n_arms_ratio(5), 60.0, present=_has_n(5)),
+            Target(
+                "realistic_n1000_controlled",
+                1.15,
+                _n_arms_ratio(1000),
+                1.0,
+                lambda s: s.arms_duration,
+                present=_has_n(1000),
+            ),
+        ),
+        enabled=lambda st: bool(st.realistic),
+    )
+)
+add_section(
+    Section(
+        "whole_command",
+        _section_command,
+        _format_command,
+        (Target("whole_command", 1.3, _ratio_of("whole_command"), COMMAND_DURATION_S, lambda s: s.command_duration),),
+    )
+)
+add_section(
+    Section(
+        "sweep",
+        _section_sweep,
+        _format_sweep,
+        (
+            Target("sweep_non_stepping_fraction", 0.03, lambda r: r["non_stepping_fraction"], 10.0, _sweep_duration),
+            Target("sweep_efficiency_2", 0.9, lambda r: r["efficiency_2"], 10.0, _sweep_duration, at_least=True),
+        ),
+        enabled=lambda st: st.sweep_cases > 0,
+    )
+)
+
+
+def targets() -> dict[str, float]:
+    """Every registered target's limit by name."""
+    return {t.name: t.limit for s in SECTIONS for t in s.targets}
+
+
 def run_bench(
     *,
     duration: float = 60.0,
@@ -374,16 +696,20 @@ def run_bench(
     arms_duration: float = 1.0,
     realistic: tuple[int, ...] = (5, 1000),
     controller: str = "auto",
+    sweep_cases: int = 24,
+    sweep_duration: float | None = None,
+    only: tuple[str, ...] | None = None,
     log: Callable[[str], None] | None = None,
 ) -> dict:
-    """Run every row once per repetition and return the results (see the module docstring).
+    """Run every registered section (:data:`SECTIONS`; ``only``: these by name) and return the results.
 
-    ``duration``: simulated seconds of Example 1 (and of the 5-arm realistic run); ``arms``: the
-    N of the scaling rows, each run for ``arms_duration`` simulated seconds; ``realistic``: the N
-    of the realistic-arm rows (5: ``duration``, others: ``arms_duration``); ``controller``: as in
-    :func:`simulate_mujoco`. ``log(str)`` gets a line per repetition.
+    ``duration``: simulated seconds of Example 1 (and of the 5-arm realistic run; the whole
+    command runs ``min(40, duration)``); ``arms``: the N of the scaling rows, each run for
+    ``arms_duration`` simulated seconds; ``realistic``: the N of the realistic-arm rows (5:
+    ``duration``, others: ``arms_duration``); ``controller``: as in :func:`simulate_mujoco`;
+    ``sweep_cases`` cases of ``sweep_duration`` (default ``min(10, duration)``) s for the sweep
+    rows (0: none). ``log(str)`` gets a line per repetition.
     """
-
     from mjconsensus.simulation.mujoco_engine import CONTROLLERS
 
     if repeat < 1:
@@ -397,50 +723,51 @@ def run_bench(
             raise ValueError(
                 f"--{name}: at most {MAX_AGENTS} arms per run (as for a scenario's agent.count), got {max(values)}"
             )
+    if sweep_cases < 0:
+        raise ValueError(f"sweep_cases must be >= 0, got {sweep_cases}")
+    known = [s.name for s in SECTIONS]
+    if only is not None and (unknown := [n for n in only if n not in known]):
+        raise ValueError(f"--only: unknown section {unknown[0]!r}; expected some of {', '.join(known)}")
+    st = BenchSettings(
+        duration, repeat, tuple(arms), arms_duration, tuple(realistic), controller, sweep_cases, sweep_duration
+    )
     log = log or (lambda s: None)
-    ex1 = _bench_example1(duration, repeat, controller, log)
-    scaling = [_bench_arms(int(n), arms_duration, repeat, controller, log) for n in arms]
-    real = [_bench_realistic(int(n), duration if n == 5 else arms_duration, repeat, controller, log) for n in realistic]
-    checks = {
-        "example1_controlled": ex1["rows"]["controlled"]["ratio"],
-        "example1_controlled_recording": ex1["rows"]["controlled_recording"].get("ratio"),
-        "example1_controlled_live": ex1["rows"]["controlled_live"].get("ratio"),
-    }
-    for s in scaling:
-        if s["n_arms"] == 1000:
-            checks["n1000_controlled"] = s["rows"]["controlled"]["ratio"]
-    for s in real:
-        if s["n_arms"] in (5, 1000):
-            checks[f"realistic_n{s['n_arms']}_controlled"] = s["rows"]["controlled"]["ratio"]
-    return {
-        "machine": machine_info(),
-        "settings": {
-            "duration_s": duration,
-            "repeat": repeat,
-            "arms": list(arms),
-            "arms_duration_s": arms_duration,
-            "realistic": list(realistic),
-            "controller": controller,
-        },
-        "example1": ex1,
-        "scaling": scaling,
-        "realistic": real,
-        "targets": {k: _judge(k, v, arms_duration if "n1000" in k else duration) for k, v in checks.items()},
-    }
+    out: dict = {"machine": machine_info(load_average_before=list(os.getloadavg())), "settings": asdict(st)}
+    verdicts: dict = {}
+    for section in SECTIONS:
+        if (only is not None and section.name not in only) or not section.enabled(st):
+            continue
+        res = out[section.name] = section.run(st, log)
+        for t in section.targets:
+            if t.present(res):
+                verdicts[t.name] = _judge(t.name, t.value(res), t.duration(st))
+    out["machine"]["load_average_after"] = list(os.getloadavg())
+    out["targets"] = verdicts
+    return out
 
 
 def _judge(name: str, ratio: float | None, duration: float) -> dict:
-    """A target's verdict: ``met`` is None when the ratio is missing or the run too short to judge."""
-    out: dict = {"ratio": ratio, "max_ratio": TARGETS[name], "met": None, "min_duration_s": TARGET_MIN_DURATION_S[name]}
+    """A target's verdict: ``met`` is None when the figure is missing or the run too short to judge."""
+    t = _target(name)
+    out: dict = {"ratio": ratio, "max_ratio": t.limit, "met": None, "min_duration_s": t.min_duration_s}
+    if t.at_least:
+        out["at_least"] = True
     if ratio is None:
         out["not_judged"] = "no ratio (the row did not run)"
-    elif duration < TARGET_MIN_DURATION_S[name]:
-        out["not_judged"] = (
-            f"the target is for runs of at least {TARGET_MIN_DURATION_S[name]:g} s; this one is {duration:g} s"
-        )
+    elif duration < t.min_duration_s:
+        out["not_judged"] = f"the target is for runs of at least {t.min_duration_s:g} s; this one is {duration:g} s"
     else:
-        out["met"] = bool(ratio <= TARGETS[name])
+        out["met"] = bool(ratio >= t.limit if t.at_least else ratio <= t.limit)
     return out
+
+
+def __getattr__(name: str) -> dict:
+    """``TARGETS`` (limit by target name) and ``TARGET_MIN_DURATION_S``, from the registry as it is now."""
+    if name == "TARGETS":
+        return targets()
+    if name == "TARGET_MIN_DURATION_S":
+        return {t.name: t.min_duration_s for s in SECTIONS for t in s.targets}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def machine_info(**extra: object) -> dict:
@@ -458,48 +785,16 @@ def machine_info(**extra: object) -> dict:
 
 
 def format_table(res: dict) -> str:
-    """The results as a plain-text table."""
+    """The results as a plain-text table: each section that ran, then every target's verdict."""
+    given: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in res["settings"].items()}
+    st = BenchSettings(**given)
     lines = []
-    ex = res["example1"]
-    lines.append(
-        f"Example 1: {ex['n_arms']} arms, {ex['integrator']}, dt = {ex['dt'] * 1e3:g} ms, {ex['steps']} steps, "
-        f"controller {ex['controller']} (median of {res['settings']['repeat']})"
-    )
-    lines.append(f"  {'row':<24}{'us/step':>10}{'ratio':>8}")
-    for name, row in ex["rows"].items():
-        if "us_per_step" in row:
-            lines.append(f"  {name:<24}{row['us_per_step']:>10.2f}{row['ratio']:>8.3f}")
-        else:
-            lines.append(f"  {name:<24}{row['status']:>18}  ({row['reason']})")
-    acc = ex["accuracy"]
-    lines.append(
-        f"  MuJoCo vs reference: max |link angle diff| {acc['max_abs_link_angle_diff_rad']:.2e} rad, "
-        f"rotor {acc['max_abs_rotor_angle_diff_rad']:.2e} rad (tolerance {acc['tolerance_rad']:g}: "
-        f"{'ok' if acc['ok'] else 'FAILED'})"
-    )
-    lines.append(f"Scaling: random UJQSC schedule, {res['settings']['arms_duration_s']:g} s simulated per run")
-    lines.append(
-        f"  {'N':>6}{'raw us/step':>13}{'ctrl us/step':>14}{'ratio':>8}"
-        f"{'raw us/arm':>12}{'ctrl us/arm':>13}{'build s':>9}"
-    )
-    for s in res["scaling"]:
-        r, c = s["rows"]["raw_physics"], s["rows"]["controlled"]
-        lines.append(
-            f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}"
-            f"{r['us_per_arm_step']:>12.3f}{c['us_per_arm_step']:>13.3f}{s['build_s']:>9.2f}"
-        )
-    if res.get("realistic"):
-        lines.append("Realistic arm (examples/robots/realistic_arm.toml: every effect on), same model for raw physics")
-        lines.append(f"  {'N':>6}{'raw us/step':>13}{'ctrl us/step':>14}{'ratio':>8}{'peak N m':>10}{'build s':>9}")
-        for s in res["realistic"]:
-            r, c = s["rows"]["raw_physics"], s["rows"]["controlled"]
-            lines.append(
-                f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}"
-                f"{s['peak_torque']:>10.4g}{s['build_s']:>9.2f}"
-            )
-    lines.append("Targets (ratio to raw physics):")
+    for section in SECTIONS:
+        if section.name in res:
+            lines += section.format(res[section.name], st)
+    lines.append("Targets (ratio to raw physics, or as named):")
     for k, t in res["targets"].items():
         verdict = f"not judged: {t['not_judged']}" if t["met"] is None else ("met" if t["met"] else "NOT met")
         ratio = "n/a" if t["ratio"] is None else f"{t['ratio']:.3f}"
-        lines.append(f"  {k:<32}{ratio:>8} <= {t['max_ratio']:g}: {verdict}")
+        lines.append(f"  {k:<32}{ratio:>8} {'>=' if t.get('at_least') else '<='} {t['max_ratio']:g}: {verdict}")
     return "\n".join(lines)

@@ -7,8 +7,8 @@
    single-threaded workers. Each cluster first runs a warm-up sweep of two cases per worker
    (imports, the compiled controller, the world), then the timed one; cases/s is cases over
    the timed sweep's whole wall time (connecting, submitting, gathering, writing the table).
-3. Per-case overhead, as a fraction of the time. The target (issue 11: "everything but
-   stepping, at most 5 % of the case's wall time") is ``non_stepping_fraction``,
+3. Per-case overhead, as a fraction of the time. The target (issue 23: "everything but
+   stepping, at most 3 % of the case's wall time"; 5 % in issue 11) is ``non_stepping_fraction``,
    ``1 - sum(step_time_s) / sum(wall_time_s)`` with one worker: all a case costs on its worker
    beyond MuJoCo's stepping loop (building the scenario, assembling the trajectory from what
    the loop recorded, the summary). Also shown: the same end to end,
@@ -17,6 +17,10 @@
    whole run end to end, ``1 - sum(sim_time_s) / (workers x wall time)``, where ``sim_time_s``
    is ``simulate_mujoco`` on the worker's warm world (stepping and the trajectory); and that on
    the worker alone (``1 - sum(sim_time_s) / sum(wall_time_s)``).
+
+The 2-worker efficiency is cases/s with 2 workers over twice that with 1 (target 0.9, the
+speedup's 1.8 halved). ``mjconsensus bench`` shows 2. and 3. (:func:`sweep_rows`) beside its
+other rows, with 24 cases.
 
 The machine's load average is recorded before and after: on a shared machine the other
 processes take cores from the 2-worker run first.
@@ -30,9 +34,10 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["run_sweep_bench", "format_report", "TARGETS"]
+__all__ = ["run_sweep_bench", "format_report", "sweep_rows", "format_throughput", "TARGETS"]
 
-TARGETS = {"speedup_2_vs_1": 1.8, "non_stepping_fraction": 0.05, "build_1000_s": 2.0}
+TARGETS = {"speedup_2_vs_1": 1.8, "efficiency_2": 0.9, "non_stepping_fraction": 0.03, "build_1000_s": 2.0}
+AT_LEAST = ("speedup_2_vs_1", "efficiency_2")
 
 
 def _sweep_text(cases: int, duration: float, first_dwell: float = 0.05) -> str:
@@ -93,6 +98,33 @@ def _throughput(workers: int, cases: int, duration: float, folder: Path, log: Ca
     return res
 
 
+def sweep_rows(*, cases: int, duration: float, log: Callable[[str], None] | None = None) -> dict:
+    """The throughput measurement (module docstring, 2. and 3.) on 1 and then 2 workers: the rows
+    ``mjconsensus bench`` shows, with where a case's time goes (``parts``, per unit of stepping)."""
+    log = log or (lambda s: None)
+    with tempfile.TemporaryDirectory(prefix="mjconsensus-sweep-bench-") as tmp:
+        one = _throughput(1, cases, duration, Path(tmp), log)
+        two = _throughput(2, cases, duration, Path(tmp), log)
+    speedup = two["cases_per_s"] / one["cases_per_s"]
+    for r in (one, two):  # per unit of the stepping loop (MuJoCo and the controller's callback)
+        stepping = r["mean_case_stepping_s"]
+        r["parts"] = {
+            "physics": 1.0,
+            "controller": 0.0,
+            "recording": 0.0,
+            "start-up": 0.0,
+            "other": r["mean_case_wall_s"] / stepping - 1.0,
+        }
+    return {
+        "cases": cases,
+        "duration_s": duration,
+        "throughput": [one, two],
+        "speedup_2_vs_1": speedup,
+        "efficiency_2": speedup / 2,
+        "non_stepping_fraction": one["non_stepping_fraction"],
+    }
+
+
 def run_sweep_bench(*, cases: int = 48, duration: float = 10.0, log: Callable[[str], None] | None = None) -> dict:
     """Run the three measurements (module docstring) and return them with the machine's description."""
     from mjconsensus.studies.bench import machine_info
@@ -100,26 +132,42 @@ def run_sweep_bench(*, cases: int = 48, duration: float = 10.0, log: Callable[[s
     log = log or (lambda s: None)
     load_before = os.getloadavg()
     build = _build_times(log)
-    with tempfile.TemporaryDirectory(prefix="mjconsensus-sweep-bench-") as tmp:
-        one = _throughput(1, cases, duration, Path(tmp), log)
-        two = _throughput(2, cases, duration, Path(tmp), log)
-    speedup = two["cases_per_s"] / one["cases_per_s"]
-    checks = {
-        "speedup_2_vs_1": (speedup, speedup >= TARGETS["speedup_2_vs_1"]),
-        "non_stepping_fraction": (
-            one["non_stepping_fraction"],
-            one["non_stepping_fraction"] <= TARGETS["non_stepping_fraction"],
-        ),
-        "build_1000_s": (build["mjspec_s"], build["mjspec_s"] <= TARGETS["build_1000_s"]),
+    rows = sweep_rows(cases=cases, duration=duration, log=log)
+    one = rows["throughput"][0]
+    values = {
+        "speedup_2_vs_1": rows["speedup_2_vs_1"],
+        "efficiency_2": rows["efficiency_2"],
+        "non_stepping_fraction": one["non_stepping_fraction"],
+        "build_1000_s": build["mjspec_s"],
     }
     return {
         "machine": machine_info(load_average_before=list(load_before), load_average_after=list(os.getloadavg())),
         "settings": {"cases": cases, "duration_s": duration, "scenario": "example1", "engine": "mujoco"},
         "build_1000_arms": build,
-        "throughput": [one, two],
-        "speedup_2_vs_1": speedup,
-        "targets": {k: {"value": v, "target": TARGETS[k], "met": bool(ok)} for k, (v, ok) in checks.items()},
+        "throughput": rows["throughput"],
+        "speedup_2_vs_1": rows["speedup_2_vs_1"],
+        "efficiency_2": rows["efficiency_2"],
+        "targets": {
+            k: {"value": v, "target": TARGETS[k], "met": bool(v >= TARGETS[k] if k in AT_LEAST else v <= TARGETS[k])}
+            for k, v in values.items()
+        },
     }
+
+
+def format_throughput(throughput: list[dict]) -> list[str]:
+    """The per-worker-count lines of the throughput measurement."""
+    lines = [
+        f"  {'workers':>8}{'cases/s':>9}{'case ms':>9}{'sim ms':>8}{'step ms':>9}"
+        f"{'not stepping, on worker / end to end':>39}{'not simulating, on worker / end to end':>41}",
+    ]
+    for r in throughput:
+        stepping = f"{r['non_stepping_fraction']:.1%} / {r['non_stepping_end_to_end_fraction']:.1%}"
+        simulating = f"{r['worker_overhead_fraction']:.1%} / {r['overhead_fraction']:.1%}"
+        lines.append(
+            f"  {r['workers']:>8}{r['cases_per_s']:>9.2f}{r['mean_case_wall_s'] * 1e3:>9.1f}"
+            f"{r['mean_case_sim_s'] * 1e3:>8.1f}{r['mean_case_stepping_s'] * 1e3:>9.1f}{stepping:>39}{simulating:>41}"
+        )
+    return lines
 
 
 def format_report(res: dict) -> str:
@@ -129,20 +177,12 @@ def format_report(res: dict) -> str:
         f"Sweep benchmark: {s['cases']} cases of {s['duration_s']:g} s of Example 1 on MuJoCo; "
         f"{m['cpu_count']} cores, load average {m['load_average_before'][0]:.2f} before, "
         f"{m['load_average_after'][0]:.2f} after",
-        f"  {'workers':>8}{'cases/s':>9}{'case ms':>9}{'sim ms':>8}{'step ms':>9}"
-        f"{'not stepping, on worker / end to end':>39}{'not simulating, on worker / end to end':>41}",
+        *format_throughput(res["throughput"]),
     ]
-    for r in res["throughput"]:
-        stepping = f"{r['non_stepping_fraction']:.1%} / {r['non_stepping_end_to_end_fraction']:.1%}"
-        simulating = f"{r['worker_overhead_fraction']:.1%} / {r['overhead_fraction']:.1%}"
-        lines.append(
-            f"  {r['workers']:>8}{r['cases_per_s']:>9.2f}{r['mean_case_wall_s'] * 1e3:>9.1f}"
-            f"{r['mean_case_sim_s'] * 1e3:>8.1f}{r['mean_case_stepping_s'] * 1e3:>9.1f}{stepping:>39}{simulating:>41}"
-        )
     b = res["build_1000_arms"]
     lines.append(f"  1000-arm world: {b['mjspec_s']:.2f} s with MjSpec, {b['pymjcf_s']:.2f} s with PyMJCF")
     lines.append("Targets:")
     for k, t in res["targets"].items():
-        cmp = ">=" if k == "speedup_2_vs_1" else "<="
+        cmp = ">=" if k in AT_LEAST else "<="
         lines.append(f"  {k:<22}{t['value']:>8.3f} {cmp} {t['target']:g}: {'met' if t['met'] else 'NOT met'}")
     return "\n".join(lines)
