@@ -25,34 +25,84 @@ def robot_run(tmp_path_factory):
     return sc, tr, Recording(path), path
 
 
+ROBOT_LEAVES = ("q_link", "dq_link", "q_rotor", "dq_rotor", "torque", "xbar", "u")
+
+
 def test_robot_entity_paths(robot_run):
+    """One entity per quantity, the five arms as one batch per sample; all spreads in one entity."""
     _, tr, rec, _ = robot_run
-    for i in range(1, 6):
-        for leaf in ("q_link", "dq_link", "q_rotor", "dq_rotor", "torque", "xbar", "u"):
-            assert f"arms/arm_{i}/{leaf}" in rec.entities
-    assert {"consensus/spread_q_link", "consensus/spread_q_rotor", "topology/graph", "topology/sigma"} <= rec.entities
-    assert "arms/arm_6/q_link" not in rec.entities and not any(e.startswith("world") for e in rec.entities)
+    quantities = {f"arms/{leaf}" for leaf in ROBOT_LEAVES}
+    assert rec.stored - {"__properties", "__properties/mjconsensus"} == quantities | {
+        "consensus/spread",
+        "consensus/log10_spread",
+        "topology/graph",
+        "topology/sigma",
+    }
+    for path in quantities:
+        assert rec.series_names(path) == [f"arm {i}" for i in range(1, 6)]
+        assert len(rec.static[path]["SeriesLines:colors"]) == 5
+        assert [rb.num_rows for rb in rec.temporal[path]] == [len(tr.times)]  # one chunk: one time column
 
 
 def test_robot_series_rows_and_values(robot_run):
     sc, tr, rec, _ = robot_run
     T = len(tr.times)
-    idx, q3 = rec.scalars("arms/arm_3/q_link")
-    assert len(idx) == T
+    idx, q = rec.batches("arms/q_link")
+    assert q.shape == (T, 5)
     np.testing.assert_array_equal(idx, seconds_ns(tr.times))
-    assert q3[-1] == tr.joints[-1, 2, 0]
+    np.testing.assert_array_equal(q, tr.joints[:, :, 0])  # float64 both ways: equal, not close
+    np.testing.assert_array_equal(rec.batches("arms/dq_rotor")[1], tr.joints[:, :, 3])
+    np.testing.assert_array_equal(rec.batches("arms/torque")[1], tr.torques)
+    np.testing.assert_array_equal(rec.batches("arms/u")[1], tr.inputs)
+    _, xbar = rec.batches("arms/xbar")
+    np.testing.assert_allclose(xbar, tr.states @ sc.gains.K2, rtol=1e-12, atol=1e-12)
+    idx_s, spread = rec.batches("consensus/spread")
+    np.testing.assert_array_equal(idx_s, idx)
+    for k, (leaf, label) in enumerate((("q_link", "link angle [rad]"), ("q_rotor", "rotor angle [rad]"))):
+        values = tr.joints[:, :, 0 if leaf == "q_link" else 2]
+        np.testing.assert_allclose(spread[:, k], values.max(axis=1) - values.min(axis=1), rtol=0, atol=1e-12)
+        assert rec.series_names("consensus/spread")[k] == f"spread of {label}"
+    xb = tr.states @ sc.gains.K2
+    np.testing.assert_allclose(spread[:, 2], xb.max(axis=1) - xb.min(axis=1), rtol=1e-12, atol=1e-12)
+
+
+def test_series_of_the_previous_layout_are_read_from_both_layouts(robot_run, tmp_path):
+    """The reader answers the previous layout's per-arm paths from a batched recording, and reads a
+    recording written in the previous layout (one entity per arm and quantity) as it was written."""
+    import rerun as rr
+    from rrd_reader import row_counts
+
+    _, tr, rec, path = robot_run
+    _, q3 = rec.scalars("arms/arm_3/q_link")
     np.testing.assert_array_equal(q3, tr.joints[:, 2, 0])
-    _, dq_rotor5 = rec.scalars("arms/arm_5/dq_rotor")
-    np.testing.assert_array_equal(dq_rotor5, tr.joints[:, 4, 3])
-    _, tau1 = rec.scalars("arms/arm_1/torque")
-    np.testing.assert_array_equal(tau1, tr.torques[:, 0])
-    _, xbar2 = rec.scalars("arms/arm_2/xbar")
-    np.testing.assert_allclose(xbar2, tr.states[:, 1] @ sc.gains.K2, rtol=1e-12, atol=1e-12)
-    _, spread = rec.scalars("consensus/spread_q_link")
-    np.testing.assert_allclose(
-        spread, tr.joints[:, :, 0].max(axis=1) - tr.joints[:, :, 0].min(axis=1), rtol=0, atol=1e-12
+    np.testing.assert_array_equal(rec.scalars("arms/arm_1/torque")[1], tr.torques[:, 0])
+    np.testing.assert_array_equal(
+        rec.scalars("consensus/log10_spread_q_rotor")[1], rec.batches("consensus/log10_spread")[1][:, 1]
     )
-    assert rec.static["arms/arm_4/q_link"]["SeriesLines:names"] == ["arm 4"]
+    assert "arms/arm_5/xbar" in rec.entities and "arms/arm_6/q_link" not in rec.entities
+    assert row_counts(path)["arms/arm_2/q_link"] == row_counts(path)["arms/q_link"] == len(tr.times) + 1
+    old = tmp_path / "old.rrd"  # the previous layout, written with rerun directly
+    stream = rr.RecordingStream("mjconsensus")
+    stream.save(old)
+    times = rr.TimeColumn("time", duration=tr.times)
+    for i in range(5):
+        stream.log(f"arms/arm_{i + 1}/q_link", rr.SeriesLines(names=f"arm {i + 1}"), static=True)
+        stream.send_columns(
+            f"arms/arm_{i + 1}/q_link", indexes=[times], columns=rr.Scalars.columns(scalars=tr.joints[:, i, 0])
+        )
+    stream.send_columns(
+        "consensus/spread_q_link",
+        indexes=[times],
+        columns=rr.Scalars.columns(scalars=np.ptp(tr.joints[:, :, 0], axis=1)),
+    )
+    stream.flush()
+    stream.disconnect()
+    before = Recording(old)
+    assert before.aliases == {} and before.entities == before.stored
+    np.testing.assert_array_equal(before.scalars("arms/arm_3/q_link")[1], tr.joints[:, 2, 0])
+    np.testing.assert_allclose(
+        before.scalars("consensus/spread_q_link")[1], rec.scalars("consensus/spread_q_link")[1], atol=1e-12
+    )
 
 
 def test_graph_logged_exactly_at_switches(robot_run):
@@ -92,17 +142,19 @@ def test_observer_scenario_series(tmp_path):
     tr = simulate(sc)
     rec = Recording(write_rrd(tmp_path / "ex2.rrd", sc, tr))
     T = len(tr.times)
-    for i in range(1, 5):
-        for leaf in ("y", "u", "state/x1", "state/x4", "estimate/x3"):
-            assert f"agents/agent_{i}/{leaf}" in rec.entities
+    for leaf in ("y", "u", "state/x1", "state/x4", "estimate/x3"):
+        assert f"agents/{leaf}" in rec.stored
+        assert len(rec.series_names(f"agents/{leaf}")) == 4
+    assert rec.series_names("agents/estimate/x3")[3] == "agent 4 estimate"
     assert not any(e.startswith(("arms", "world")) for e in rec.entities)
-    idx, y2 = rec.scalars("agents/agent_2/y")
+    idx, y = rec.batches("agents/y")
     assert len(idx) == T
-    np.testing.assert_array_equal(y2, tr.states[:, 1, 2])  # C = (0, 0, 1, 0): the altitude
-    _, s4 = rec.scalars("agents/agent_4/estimate/x3")
-    np.testing.assert_array_equal(s4, tr.estimates[:, 3, 2])
-    _, spread = rec.scalars("consensus/spread_x3")
-    np.testing.assert_allclose(spread[0], 8000 - 5000)
+    np.testing.assert_array_equal(y, tr.states[:, :, 2])  # C = (0, 0, 1, 0): the altitude
+    np.testing.assert_array_equal(rec.batches("agents/estimate/x3")[1], tr.estimates[:, :, 2])
+    np.testing.assert_array_equal(rec.batches("agents/state/x1")[1], tr.states[:, :, 0])
+    _, spread = rec.batches("consensus/spread")
+    assert rec.series_names("consensus/spread") == [f"spread of x_{k}" for k in range(1, 5)]
+    np.testing.assert_allclose(spread[0, 2], 8000 - 5000)
     idx, _ = rec.column("topology/graph", "GraphEdges:edges")
     np.testing.assert_array_equal(idx, np.arange(6) * 100_000_000)  # the end, 0.5 s, is a switch too
 
@@ -111,10 +163,10 @@ def test_discrete_uses_step_sequence(tmp_path):
     sc = example3(duration=12)
     tr = simulate(sc)
     rec = Recording(write_rrd(tmp_path / "ex3.rrd", sc, tr))
-    idx, x = rec.scalars("agents/agent_3/state/x1", timeline="step")
+    idx, x = rec.batches("agents/state/x1", timeline="step")
     np.testing.assert_array_equal(idx, np.arange(13))
-    np.testing.assert_array_equal(x, tr.states[:, 2, 0])
-    assert "time" not in rec.temporal["agents/agent_3/state/x1"][0].schema.names
+    np.testing.assert_array_equal(x, tr.states[:, :, 0])
+    assert "time" not in rec.temporal["agents/state/x1"][0].schema.names
     steps, _ = rec.column("topology/graph", "GraphEdges:edges", timeline="step")
     np.testing.assert_array_equal(steps, np.arange(13))  # sigma[k] = mod(k, 4) + 1 changes every step
     assert "Step" in rec.blueprint_text or "step" in rec.blueprint_text
@@ -124,9 +176,10 @@ def test_max_rate_decimates_series_not_switches(tmp_path):
     sc = example1(duration=1.0)
     tr = simulate(sc)
     rec = Recording(write_rrd(tmp_path / "dec.rrd", sc, tr, max_rate_hz=50))
-    idx, q = rec.scalars("arms/arm_1/q_link")
+    idx, q = rec.batches("arms/q_link")
     np.testing.assert_array_equal(idx, np.arange(51) * 20_000_000)  # 0, 20 ms, ..., 1 s
-    np.testing.assert_array_equal(q, tr.joints[::20, 0, 0])
+    np.testing.assert_array_equal(q, tr.joints[::20, :, 0])
+    np.testing.assert_array_equal(rec.batches("consensus/spread")[0], idx)
     idx, _ = rec.column("topology/graph", "GraphEdges:edges")
     np.testing.assert_array_equal(idx, np.arange(11) * 100_000_000)  # every switch, at full time resolution
 
@@ -326,11 +379,11 @@ def test_unit_weights_get_no_labels(tmp_path):
 
 def test_log10_spread_is_logged_beside_the_spread(robot_run):
     _, tr, rec, _ = robot_run
-    _, spread = rec.scalars("consensus/spread_q_rotor")
-    _, log_spread = rec.scalars("consensus/log10_spread_q_rotor")
+    _, spread = rec.batches("consensus/spread")
+    _, log_spread = rec.batches("consensus/log10_spread")
     np.testing.assert_allclose(log_spread, np.log10(spread), rtol=1e-12)
     assert "log10 of spread max_i - min_i" in rec.blueprint_text
-    assert rec.static["consensus/log10_spread_q_link"]["SeriesLines:names"] == ["log10 spread of link angle [rad]"]
+    assert rec.series_names("consensus/log10_spread")[0] == "log10 spread of link angle [rad]"
 
 
 def test_an_exact_agreement_has_no_logarithm(tmp_path):
@@ -338,8 +391,8 @@ def test_an_exact_agreement_has_no_logarithm(tmp_path):
     sc = example3(duration=8)
     tr = simulate(sc)
     rec = Recording(write_rrd(tmp_path / "ex3.rrd", sc, tr))
-    _, spread = rec.scalars("consensus/spread_x4", timeline="step")
-    _, log_spread = rec.scalars("consensus/log10_spread_x4", timeline="step")
+    _, spread = rec.batches("consensus/spread", timeline="step")
+    _, log_spread = rec.batches("consensus/log10_spread", timeline="step")
     assert np.any(spread == 0)
     np.testing.assert_array_equal(np.isnan(log_spread), spread == 0)
     np.testing.assert_allclose(log_spread[spread > 0], np.log10(spread[spread > 0]), rtol=1e-12)
@@ -354,12 +407,35 @@ def test_robot_recording_has_what_the_controllers_measured_and_estimated(tmp_pat
     sc = mc.load("example1", duration=0.3, fields=fields)
     tr, _ = simulate_mujoco(sc)
     rec = Recording(write_rrd(tmp_path / "arms.rrd", sc, tr))
-    _, measured = rec.scalars("arms/arm_2/q_link_measured")
-    np.testing.assert_array_equal(measured, tr.measured[:, 1])
-    _, estimate = rec.scalars("arms/arm_2/q_link_estimate")
-    np.testing.assert_array_equal(estimate, tr.estimates[:, 1, 0])
-    _, tau = rec.scalars("arms/arm_2/torque")
-    np.testing.assert_array_equal(tau, tr.torques[:, 1])  # as applied
-    assert np.abs(measured - tr.joints[:, 1, 0]).max() > 0
+    _, measured = rec.batches("arms/q_link_measured")
+    np.testing.assert_array_equal(measured, tr.measured)
+    _, estimate = rec.batches("arms/q_link_estimate")
+    np.testing.assert_array_equal(estimate, tr.estimates[:, :, 0])
+    _, tau = rec.batches("arms/torque")
+    np.testing.assert_array_equal(tau, tr.torques)  # as applied
+    assert np.abs(measured - tr.joints[:, :, 0]).max() > 0
+    assert rec.series_names("arms/q_link_measured")[1] == "arm 2 measured"
+    assert "arms/q_link_measured" in rec.blueprint_text and "arms/q_link_estimate" in rec.blueprint_text
     ideal = Recording(write_rrd(tmp_path / "ideal.rrd", example1(duration=0.1), simulate(example1(duration=0.1))))
     assert not any(e.endswith(("_measured", "_estimate")) for e in ideal.entities)
+
+
+def test_a_mujoco_recording_read_back_matches_its_trajectory(mujoco_run):
+    """Angles, torques and the active graph of a MuJoCo run, read back, against its trajectory:
+    the scalars are float64 both ways (equal); the graph's edges at each switch are the schedule's."""
+    sc, tr, rec = mujoco_run
+    t, q_link = rec.batches("arms/q_link")
+    np.testing.assert_array_equal(t, seconds_ns(tr.times))
+    np.testing.assert_array_equal(q_link, tr.joints[:, :, 0])
+    np.testing.assert_array_equal(rec.batches("arms/q_rotor")[1], tr.joints[:, :, 2])
+    np.testing.assert_array_equal(rec.batches("arms/torque")[1], tr.torques)
+    idx, edges = rec.column("topology/graph", "GraphEdges:edges")
+    rows = switch_rows(tr.graph_index)
+    np.testing.assert_array_equal(idx, seconds_ns(tr.times[rows]))
+    for row, got in zip(rows, edges):
+        want = {(str(j), str(i)) for i, j, _ in sc.schedule.graphs[tr.graph_index[row]].edges()}
+        assert {(e["first"], e["second"]) for e in got} == want
+    for title in ("Link angles", "Motor torques", "Active communication graph", "Arms (MuJoCo)"):
+        assert title in rec.blueprint_text
+    for path in ("arms/q_link", "arms/torque", "consensus/spread", "topology/graph", "topology/sigma"):
+        assert path in rec.blueprint_text  # every time series view shows its entity
