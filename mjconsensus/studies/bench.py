@@ -42,7 +42,7 @@ import os
 import platform
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -155,37 +155,56 @@ def realistic_scenario(n: int, *, duration: float, dt: float = 1e-3, seed: int =
     return replace(base, name=f"realistic{n}", **realistic_effects())
 
 
-def _raw_physics(world, q0: np.ndarray, n_steps: int) -> float:
+class Seconds(float):
+    """Wall seconds, with the CPU seconds of the same span (``cpu``: every thread of this process,
+    or of a child process): on a shared machine the CPU time is not inflated by waiting for a core."""
+
+    cpu: float  # NaN: not measured
+
+    def __new__(cls, wall: float, cpu: float = float("nan")) -> Seconds:
+        out = super().__new__(cls, wall)
+        out.cpu = cpu
+        return out
+
+
+def _raw_physics(world, q0: np.ndarray, n_steps: int) -> Seconds:
     import mujoco
 
     m, d = world.model, world.data
     mujoco.mj_resetData(m, d)
     world.set_joints(q0)
     d.ctrl[:] = 0.0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     mujoco.mj_step(m, d, n_steps)
-    return time.perf_counter() - t0
+    return Seconds(time.perf_counter() - t0, time.process_time() - c0)
 
 
 def _timed(fn):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = fn()
-    return time.perf_counter() - t0, out
+    return Seconds(time.perf_counter() - t0, time.process_time() - c0), out
 
 
-def _row(times: list[float], raw: list[float], n_steps: int, n_arms: int) -> dict:
+def _row(times: Sequence[float], raw: Sequence[float], n_steps: int, n_arms: int) -> dict:
+    """A row's figures; ``cpu_ratio`` too where both timings carry their CPU seconds (:class:`Seconds`)."""
     us = [t / n_steps * 1e6 for t in times]
     med = float(np.median(us))
-    return {
+    out = {
         "us_per_step": med,
         "min_us_per_step": float(min(us)),
         "us_per_arm_step": med / n_arms,
         "ratio": float(np.median([t / r for t, r in zip(times, raw)])),
         "samples_us_per_step": us,
     }
+    cpu = [(getattr(t, "cpu", np.nan), getattr(r, "cpu", np.nan)) for t, r in zip(times, raw)]
+    if cpu and all(np.isfinite(c) and r > 0 for c, r in cpu):
+        out["cpu_ratio"] = float(np.median([c / r for c, r in cpu]))
+    return out
 
 
-def _optional_row(times: list[float], raw: list[float], n_steps: int, n_arms: int, missing: str, error: str) -> dict:
+def _optional_row(
+    times: Sequence[float], raw: Sequence[float], n_steps: int, n_arms: int, missing: str, error: str
+) -> dict:
     """A row that may not have run: ``missing`` says why it could not (unavailable), ``error`` why it failed."""
     if missing or error:
         return {"status": "unavailable" if missing else "failed", "reason": missing or error}
@@ -464,13 +483,17 @@ def _parts(**parts: float) -> dict:
 
 
 def _example1_parts(rows: dict) -> None:
-    """Where each MuJoCo row of Example 1 spends its time, in units of raw physics."""
-    ctrl = rows["controlled"]["ratio"]
-    rows["raw_physics"]["parts"] = _parts(physics=1.0)
-    rows["controlled"]["parts"] = _parts(physics=1.0, controller=ctrl - 1)
-    for name in ("controlled_recording", "controlled_live"):
-        if "ratio" in rows[name]:
-            rows[name]["parts"] = _parts(physics=1.0, controller=ctrl - 1, recording=rows[name]["ratio"] - ctrl)
+    """Where each MuJoCo row of Example 1 spends its time, in units of raw physics: ``parts`` from
+    the wall-clock ratios, ``cpu_parts`` from the CPU-time ones."""
+    for key, ratio in (("parts", "ratio"), ("cpu_parts", "cpu_ratio")):
+        if ratio not in rows["controlled"]:
+            continue
+        ctrl = rows["controlled"][ratio]
+        rows["raw_physics"][key] = _parts(physics=1.0)
+        rows["controlled"][key] = _parts(physics=1.0, controller=ctrl - 1)
+        for name in ("controlled_recording", "controlled_live"):
+            if ratio in rows[name]:
+                rows[name][key] = _parts(physics=1.0, controller=ctrl - 1, recording=rows[name][ratio] - ctrl)
 
 
 def _section_example1(st: BenchSettings, log) -> dict:
@@ -483,11 +506,12 @@ def _format_example1(ex: dict, st: BenchSettings) -> list[str]:
     lines = [
         f"Example 1: {ex['n_arms']} arms, {ex['integrator']}, dt = {ex['dt'] * 1e3:g} ms, {ex['steps']} steps, "
         f"controller {ex['controller']} (median of {st.repeat})",
-        f"  {'row':<24}{'us/step':>10}{'ratio':>8}",
+        f"  {'row':<24}{'us/step':>10}{'ratio':>8}{'CPU-time ratio':>16}",
     ]
     for name, row in ex["rows"].items():
         if "us_per_step" in row:
-            lines.append(f"  {name:<24}{row['us_per_step']:>10.2f}{row['ratio']:>8.3f}")
+            cpu = f"{row['cpu_ratio']:>16.3f}" if "cpu_ratio" in row else ""
+            lines.append(f"  {name:<24}{row['us_per_step']:>10.2f}{row['ratio']:>8.3f}{cpu}")
         else:
             lines.append(f"  {name:<24}{row['status']:>18}  ({row['reason']})")
     acc = ex["accuracy"]
@@ -528,8 +552,9 @@ def _format_realistic(real: list, st: BenchSettings) -> list[str]:
     return lines
 
 
-def _command(args: list[str], cwd: str) -> float:
-    """Wall seconds of ``python -m mjconsensus ARGS`` in a new process, from its start to its exit."""
+def _command(args: list[str], cwd: str) -> Seconds:
+    """Wall (and CPU) seconds of ``python -m mjconsensus ARGS`` in a new process, from its start to its exit."""
+    import resource
     import subprocess
     import sys
 
@@ -537,11 +562,14 @@ def _command(args: list[str], cwd: str) -> float:
 
     root = str(Path(mjconsensus.__file__).resolve().parent.parent)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     done = subprocess.run(
         [sys.executable, "-m", "mjconsensus", *args], cwd=cwd, env=env, capture_output=True, text=True
     )
-    t = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    t = Seconds(time.perf_counter() - t0, cpu)
     if done.returncode != 0:
         last = (done.stderr.strip().splitlines() or ["no message"])[-1]
         raise RuntimeError(f"mjconsensus {' '.join(args)} exited {done.returncode}: {last}")
@@ -559,7 +587,10 @@ def _section_command(st: BenchSettings, log) -> dict:
     sc = example1(duration=d)
     n_steps = reference.n_steps_for(d, sc.dt)
     world = ArmsWorld.create(sc.params, sc.n_agents, dt=sc.dt, integrator=sc.integrator)
-    raw, ctrl, whole, start = [], [], [], []
+    raw: list[Seconds] = []
+    ctrl: list[Seconds] = []
+    whole: list[Seconds] = []
+    start: list[Seconds] = []
     with tempfile.TemporaryDirectory(prefix="mjconsensus-bench-") as tmp:
         for r in range(st.repeat):
             raw.append(_raw_physics(world, sc.q0, n_steps))
@@ -570,17 +601,20 @@ def _section_command(st: BenchSettings, log) -> dict:
                 f"whole command repetition {r + 1}/{st.repeat}: {whole[-1]:.3f} s for {d:g} s, "
                 f"{start[-1]:.3f} s for 0.1 s; raw physics {raw[-1]:.3f} s, controlled in-process {ctrl[-1]:.3f} s"
             )
-    row = _row([w - s for w, s in zip(whole, start)], raw, n_steps, sc.n_agents)
-    c = float(np.median([t / r for t, r in zip(ctrl, raw)]))
-    su = float(np.median([s / r for s, r in zip(start, raw)]))
-    w = float(np.median([t / r for t, r in zip(whole, raw)]))
+    row = _row([Seconds(w - s, w.cpu - s.cpu) for w, s in zip(whole, start)], raw, n_steps, sc.n_agents)
     row.update(
         whole_s=float(np.median(whole)),
         startup_s=float(np.median(start)),
         raw_physics_s=float(np.median(raw)),
         controlled_s=float(np.median(ctrl)),
-        parts=_parts(physics=1.0, controller=c - 1, start_up=su, other=w - su - c),
+        whole_cpu_s=float(np.median([w.cpu for w in whole])),
+        startup_cpu_s=float(np.median([s.cpu for s in start])),
     )
+    for key, of in (("parts", float), ("cpu_parts", lambda t: t.cpu)):
+        c = float(np.median([of(t) / of(r) for t, r in zip(ctrl, raw)]))
+        su = float(np.median([of(s) / of(r) for s, r in zip(start, raw)]))
+        w = float(np.median([of(t) / of(r) for t, r in zip(whole, raw)]))
+        row[key] = _parts(physics=1.0, controller=c - 1, start_up=su, other=w - su - c)
     return {
         "duration_s": d,
         "steps": n_steps,
@@ -595,7 +629,7 @@ def _format_command(res: dict, st: BenchSettings) -> list[str]:
         f"Whole command: mjconsensus {res['command']}, process start to exit (median of {st.repeat})",
         f"  {r['whole_s']:.3f} s in all, {r['startup_s']:.3f} s for a 0.1 s run, "
         f"raw physics {r['raw_physics_s']:.3f} s: "
-        f"(whole - 0.1 s run) / raw physics = {r['ratio']:.3f}",
+        f"(whole - 0.1 s run) / raw physics = {r['ratio']:.3f} (CPU time: {r.get('cpu_ratio', float('nan')):.3f})",
     ]
 
 
