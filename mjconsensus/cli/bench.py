@@ -81,7 +81,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--only",
         type=_sections,
         metavar="NAMES",
-        help="run only these blocks of rows, comma-separated: " + ", ".join(_section_names()),
+        help="run only these blocks of rows, comma-separated (example1, scaling, realistic, whole_command, sweep)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=cmd_bench)

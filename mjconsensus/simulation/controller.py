@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from scipy import sparse
 
 from mjconsensus.simulation.arms_world import ArmsWorld
 from mjconsensus.simulation.control_plan import ControlPlan, Draws, Tally, first_sample, quantise
@@ -54,7 +53,12 @@ class ConsensusController:
         self.K1, self.K2 = plan.K1, plan.K2
         n = plan.n
         # Sparse for many arms, so a step costs O(edges), not O(N^2); dense is quicker for a few.
-        self.laplacians = [sparse.csr_matrix(L) if n > 64 else L for L in plan.laplacians]
+        if n > 64:
+            from scipy import sparse  # here, not at the top: a run with the compiled controller does not import scipy
+
+            self.laplacians = [sparse.csr_matrix(L) for L in plan.laplacians]
+        else:
+            self.laplacians = list(plan.laplacians)
         self.records = records
         self.draws = Draws(plan)
         self.graph = 0

@@ -35,7 +35,6 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import sparse
 
 from mjconsensus._util.files import write_atomic
 from mjconsensus.simulation.control_plan import ControlPlan, Draws, Tally, first_sample, quantise
@@ -280,6 +279,25 @@ def _ptr(a: np.ndarray, kind):
     return a.ctypes.data_as(kind)
 
 
+class _CSR:
+    """A dense ``(n, n)`` matrix in compressed sparse rows, column indices sorted: what the C loop
+    takes (built with numpy, so that a run does not import scipy.sparse for it)."""
+
+    def __init__(self, L: np.ndarray) -> None:
+        self.shape = L.shape
+        rows, self.indices = np.nonzero(L)  # row-major: columns sorted within each row
+        self.data = L[rows, self.indices]
+        self.indptr = np.searchsorted(rows, np.arange(L.shape[0] + 1))
+        self.nnz = len(self.data)
+
+    @classmethod
+    def of(cls, L) -> _CSR:
+        L = np.asarray(L, dtype=float)
+        if L.ndim != 2:
+            raise ValueError(f"a Laplacian must be a matrix, got shape {L.shape}")
+        return cls(L)
+
+
 class NativeController:
     """Same torques as :class:`~mjconsensus.simulation.controller.ConsensusController`, in C.
 
@@ -300,13 +318,12 @@ class NativeController:
         n = plan.n
         if plan.observer and not world.has_observers:
             raise ValueError("the plan runs observers, the world has no observer actuators")
-        csr = [sparse.csr_matrix(L, dtype=float) for L in plan.laplacians]
+        csr = [_CSR.of(L) for L in plan.laplacians]
         edge_id = -np.ones((n, n), dtype=np.int32)
         edge_id[plan.edges[:, 0], plan.edges[:, 1]] = np.arange(plan.n_edges)
         for g, L in enumerate(csr):
             if L.shape != (n, n):
                 raise ValueError(f"Laplacian {g} must be ({n}, {n}), got {L.shape}")
-            L.sort_indices()
         offsets = np.cumsum([0] + [L.nnz for L in csr])
         keep: list[np.ndarray] = []  # every array the context points into lives as long as this controller
         self._keep = keep

@@ -26,7 +26,6 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
-from scipy.linalg import expm
 
 from mjconsensus._util.signals import ctrl_c_flag
 from mjconsensus.scenarios.robot_effects import reference_refusal
@@ -64,6 +63,12 @@ __all__ = [
 n_steps_for = n_steps  # the step count of a run: schedules.n_steps
 
 
+def _expm(a: np.ndarray) -> np.ndarray:
+    from scipy.linalg import expm  # only the exact reference needs it: a MuJoCo run does not import scipy.linalg
+
+    return expm(a)
+
+
 def closed_loop_matrix(rhs: Callable[[np.ndarray, np.ndarray], np.ndarray], dim: int, L: np.ndarray) -> np.ndarray:
     """Matrix ``M`` with ``rhs(v, L) = M v`` for a linear ``rhs`` (columns from unit vectors)."""
     return np.column_stack([rhs(e, L) for e in np.eye(dim)])
@@ -89,7 +94,7 @@ def simulate_linear(
         try:
             for a, b, g in step_segments(schedule, n_steps, dt):
                 if g not in step_maps:
-                    step_maps[g] = expm(closed_loop_matrix(rhs, v0.size, laps[g]) * dt)
+                    step_maps[g] = _expm(closed_loop_matrix(rhs, v0.size, laps[g]) * dt)
                 P = step_maps[g]
                 gidx[a:b] = g
                 for k in range(a, b):

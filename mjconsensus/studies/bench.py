@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import platform
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -51,6 +50,7 @@ import numpy as np
 
 from mjconsensus.scenarios.fields import MAX_AGENTS  # the cap on a scenario's agents applies to the scaling rows too
 from mjconsensus.scenarios.types import RobotScenario
+from mjconsensus.studies.sweep_bench import machine_info  # one way: sweep_bench does not import this module
 
 if TYPE_CHECKING:
     from mjconsensus.scenarios.types import RobotScenario
@@ -558,9 +558,7 @@ def _command(args: list[str], cwd: str) -> Seconds:
     import subprocess
     import sys
 
-    import mjconsensus
-
-    root = str(Path(mjconsensus.__file__).resolve().parent.parent)
+    root = str(Path(__file__).resolve().parents[2])  # the folder that holds the package
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
@@ -802,20 +800,6 @@ def __getattr__(name: str) -> dict:
     if name == "TARGET_MIN_DURATION_S":
         return {t.name: t.min_duration_s for s in SECTIONS for t in s.targets}
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def machine_info(**extra: object) -> dict:
-    """The machine a benchmark ran on (cores, platform, versions), with ``extra`` entries."""
-    import mujoco
-
-    return {
-        "cpu_count": os.cpu_count(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "mujoco": mujoco.__version__,
-        "numpy": np.__version__,
-        **extra,
-    }
 
 
 def format_table(res: dict) -> str:

@@ -29,12 +29,15 @@ processes take cores from the 2-worker run first.
 from __future__ import annotations
 
 import os
+import platform
 import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["run_sweep_bench", "format_report", "sweep_rows", "format_throughput", "TARGETS"]
+import numpy as np
+
+__all__ = ["run_sweep_bench", "format_report", "sweep_rows", "format_throughput", "machine_info", "TARGETS"]
 
 TARGETS = {"speedup_2_vs_1": 1.8, "efficiency_2": 0.9, "non_stepping_fraction": 0.03, "build_1000_s": 2.0}
 AT_LEAST = ("speedup_2_vs_1", "efficiency_2")
@@ -98,6 +101,20 @@ def _throughput(workers: int, cases: int, duration: float, folder: Path, log: Ca
     return res
 
 
+def machine_info(**extra: object) -> dict:
+    """The machine a benchmark ran on (cores, platform, versions), with ``extra`` entries."""
+    import mujoco
+
+    return {
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        **extra,
+    }
+
+
 def sweep_rows(*, cases: int, duration: float, log: Callable[[str], None] | None = None) -> dict:
     """The throughput measurement (module docstring, 2. and 3.) on 1 and then 2 workers: the rows
     ``mjconsensus bench`` shows, with where a case's time goes (``parts``, per unit of stepping)."""
@@ -127,8 +144,6 @@ def sweep_rows(*, cases: int, duration: float, log: Callable[[str], None] | None
 
 def run_sweep_bench(*, cases: int = 48, duration: float = 10.0, log: Callable[[str], None] | None = None) -> dict:
     """Run the three measurements (module docstring) and return them with the machine's description."""
-    from mjconsensus.studies.bench import machine_info
-
     log = log or (lambda s: None)
     load_before = os.getloadavg()
     build = _build_times(log)

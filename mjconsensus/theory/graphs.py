@@ -11,8 +11,6 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import sparse
-from scipy.sparse import csgraph
 
 __all__ = [
     "Digraph",
@@ -142,6 +140,59 @@ def reachable_from(weights: np.ndarray, source: int) -> np.ndarray:
     return seen
 
 
+def _strong_components(n: int, tail: np.ndarray, head: np.ndarray) -> np.ndarray:
+    """Strongly connected component of each of ``n`` nodes (labels 0..), edges ``tail -> head``.
+
+    Tarjan's algorithm without recursion, ``O(N + E)``; numpy and plain Python only, so that a
+    run does not import scipy's sparse graphs (a third of the command's start-up) for this.
+    """
+    order = np.argsort(tail, kind="stable")
+    succ = np.asarray(head)[order].tolist()
+    start = np.searchsorted(np.asarray(tail)[order], np.arange(n + 1)).tolist()
+    index = [-1] * n
+    low = [0] * n
+    label = [-1] * n
+    on_stack = [False] * n
+    stack: list[int] = []
+    counter = components = 0
+    for root in range(n):
+        if index[root] >= 0:
+            continue
+        work = [(root, start[root])]  # (node, next edge to look at)
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on_stack[root] = True
+        while work:
+            v, k = work[-1]
+            if k < start[v + 1]:
+                work[-1] = (v, k + 1)
+                w = succ[k]
+                if index[w] < 0:
+                    index[w] = low[w] = counter
+                    counter += 1
+                    stack.append(w)
+                    on_stack[w] = True
+                    work.append((w, start[w]))
+                elif on_stack[w] and index[w] < low[v]:
+                    low[v] = index[w]
+                continue
+            work.pop()
+            if work:
+                u = work[-1][0]
+                if low[v] < low[u]:
+                    low[u] = low[v]
+            if low[v] == index[v]:
+                while True:
+                    w = stack.pop()
+                    on_stack[w] = False
+                    label[w] = components
+                    if w == v:
+                        break
+                components += 1
+    return np.array(label, dtype=np.int64)
+
+
 def source_groups(graph: Digraph | np.ndarray) -> list[list[int]]:
     """Strongly connected groups of agents (0-based) that no agent outside them reaches.
 
@@ -151,8 +202,7 @@ def source_groups(graph: Digraph | np.ndarray) -> list[list[int]]:
     w = graph.weights if isinstance(graph, Digraph) else np.asarray(graph)
     n = w.shape[0]
     receiver, sender = np.nonzero(w > 0)
-    adj = sparse.csr_matrix((np.ones(len(sender)), (sender, receiver)), shape=(n, n))  # j -> i
-    _, label = csgraph.connected_components(adj, directed=True, connection="strong")
+    label = _strong_components(n, sender, receiver)  # edges j -> i
     has_incoming = np.zeros(label.max() + 1, dtype=bool)
     cross = label[sender] != label[receiver]
     has_incoming[label[receiver[cross]]] = True

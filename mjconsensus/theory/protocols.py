@@ -8,11 +8,11 @@ scipy.sparse); ``y`` is ``(N,)`` or ``(T, N)``.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
 Laplacian = Any  # an (N, N) Laplacian: a dense numpy array or a scipy.sparse matrix
@@ -117,7 +117,8 @@ def normalized_laplacian(L: Laplacian) -> Laplacian:
     ``L`` is ``(N, N)``, a dense array or a scipy.sparse matrix; the result is of the same kind
     (sparse in CSR format).
     """
-    if sp.issparse(L):
+    sp = sys.modules.get("scipy.sparse")  # a sparse L exists only once scipy.sparse is imported: no import here
+    if sp is not None and sp.issparse(L):
         scale = 1.0 / (1.0 + L.diagonal().astype(float))
         return sp.csr_matrix(sp.diags(scale) @ L.astype(float))
     L = np.asarray(L, float)
