@@ -7,6 +7,8 @@ scenario built in Python is judged exactly as one loaded from a file.
 
 from __future__ import annotations
 
+from collections import OrderedDict
+from dataclasses import fields
 from typing import NamedTuple
 
 import numpy as np
@@ -97,8 +99,36 @@ def _beyond_the_paper(scenario: RobotScenario) -> list[ConditionFailure]:
     return out
 
 
+_VERDICTS: OrderedDict[tuple, tuple[tuple, list[ConditionFailure]]] = OrderedDict()
+_VERDICTS_KEPT = 16
+
+
+def _inputs(scenario: Scenario) -> tuple:
+    """The scenario's given field values but ``unproven`` (which the verdict sets, never reads);
+    arrays (which a scenario copies when it is made) as copies, compared by value."""
+    values = (getattr(scenario, f.name) for f in fields(scenario) if f.init and f.name != "unproven")
+    return tuple(np.array(v) if isinstance(v, np.ndarray) else v for v in values)
+
+
+def _key_part(v) -> object:
+    return ("array", v.shape, v.dtype.str, hash(v.tobytes())) if isinstance(v, np.ndarray) else id(v)
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and a.shape == b.shape and bool(np.array_equal(a, b, equal_nan=True))
+    return a is b
+
+
 def check_conditions(scenario: Scenario) -> list[ConditionFailure]:
     """Every theorem condition that does not hold for ``scenario`` (empty: all hold).
+
+    Judged once per scenario: the verdict is kept (for the last few scenarios) and given again
+    for the same scenario, or one that differs only in ``unproven`` (what loading it and
+    running it set), as long as every other field holds the very same objects (arrays: equal
+    values). A scenario
+    changed with ``dataclasses.replace`` holds a new object where it changed, and is judged
+    afresh (scenarios are frozen; their arrays are not changed in place).
 
     In this order: controllability of ``(A, B)`` (general LTI agents, required), detectability
     of ``(A, C)`` and the observer matrix ``A + K C`` (observer protocols; a scenario that is not
@@ -108,6 +138,20 @@ def check_conditions(scenario: Scenario) -> list[ConditionFailure]:
     """
     if not isinstance(scenario, (RobotScenario, ChainScenario, LTIScenario, DiscreteScenario)):
         raise TypeError(f"expected a scenario, got {type(scenario).__name__}")
+    inputs = _inputs(scenario)
+    key = (type(scenario), *map(_key_part, inputs))
+    kept = _VERDICTS.get(key)
+    if kept is not None and all(map(_same, kept[0], inputs)):  # the very objects (not reused ids), equal arrays
+        _VERDICTS.move_to_end(key)
+        return list(kept[1])
+    out = _judge(scenario)
+    _VERDICTS[key] = (inputs, out)  # the inputs are kept alive with it, so their ids cannot be reused
+    while len(_VERDICTS) > _VERDICTS_KEPT:
+        _VERDICTS.popitem(last=False)
+    return list(out)
+
+
+def _judge(scenario: Scenario) -> list[ConditionFailure]:
     theorem = theorem_for(scenario)
     discrete = isinstance(scenario, DiscreteScenario)
     out: list[ConditionFailure] = []
