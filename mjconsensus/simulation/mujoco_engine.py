@@ -236,6 +236,7 @@ def simulate_mujoco(
     controller: str = "auto",
     world: ArmsWorld | None = None,
     on_chunk: Callable[[int, Callable[[int, int], Trajectory]], None] | None = None,
+    keep_samples: bool = True,
 ) -> tuple[Trajectory, dict[str, int]]:
     """Run a :class:`RobotScenario` in MuJoCo (Example 1, or arms with the effects of docs/robots.md).
 
@@ -268,6 +269,10 @@ def simulate_mujoco(
     returns samples ``a..b-1`` (``b <= done``) as the final trajectory will have them (``extra``
     holds ``world`` and their ``qpos``): a live view takes the new samples when it wants them,
     at no cost when it does not.
+
+    ``keep_samples=False`` (a sweep's case, whose outputs are summary rows): the trajectory is
+    assembled at the first and last samples only (``extra["steps"]`` the steps taken), with the
+    link angles of every sample in ``extra["link_angles"]`` (``(T, N)``, for the time to agreement).
     """
     duration = scenario.duration if duration is None else duration
     dt = scenario.dt if dt is None else dt
@@ -370,7 +375,7 @@ def simulate_mujoco(
         if text not in message:
             warnings.warn(f"MuJoCo: {text}", RuntimeWarning, stacklevel=2)
     n = done + 1
-    rows: slice | np.ndarray = slice(0, n)
+    rows: slice | np.ndarray = slice(0, n) if keep_samples else np.unique([0, n - 1])
     try:
         traj = _trajectory(world, scenario, plan, records, rows, qpos, qvel, act, gidx, dt)
     except MemoryError as e:  # the stepping is done: keep what the summary needs, the first and last samples
@@ -381,6 +386,8 @@ def simulate_mujoco(
             f"out of memory assembling the results of {n - 1:,} steps ({' '.join(str(e).split()) or 'MemoryError'}); "
             "the summary has the final state only (no time to agreement), the other outputs need every sample"
         )
+    if not keep_samples:
+        traj.extra.update(steps=n - 1, link_angles=np.asfortranarray(qpos[:n, world.link_qpos]))
     if status != "completed":
         traj = traj.truncated(len(traj.times), status=status, message=message)
     tally = ctrl.tally()

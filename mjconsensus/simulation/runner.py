@@ -81,7 +81,7 @@ def default_engine(scenario: Scenario) -> str:
 
 
 # simulate_mujoco's keywords that run() passes on (tests/test_public_api.py checks them against it)
-MUJOCO_OPTIONS = ("controller", "world", "integrator", "on_chunk")
+MUJOCO_OPTIONS = ("controller", "world", "integrator", "on_chunk", "keep_samples")
 RUN_KEYWORDS = ("engine", "duration", "dt", "allow_unproven", "progress")
 
 

@@ -410,6 +410,17 @@ class BenchSettings:
 
 
 def _always(result: Any) -> bool:
+    """Every run: a target that applies whatever ran."""
+    return True
+
+
+def _bench_duration(st: BenchSettings) -> float:
+    """The run length a target is judged by: Example 1's simulated seconds."""
+    return st.duration
+
+
+def _every_run(st: BenchSettings) -> bool:
+    """A section that every run includes."""
     return True
 
 
@@ -427,7 +438,7 @@ class Target:
     limit: float
     value: Callable[[Any], float | None]
     min_duration_s: float = 0.0
-    duration: Callable[[BenchSettings], float] = lambda s: s.duration
+    duration: Callable[[BenchSettings], float] = _bench_duration
     at_least: bool = False
     present: Callable[[Any], bool] = _always
 
@@ -443,7 +454,7 @@ class Section:
     run: Callable[[BenchSettings, Callable[[str], None]], Any]
     format: Callable[[Any, BenchSettings], list[str]]
     targets: tuple[Target, ...] = ()
-    enabled: Callable[[BenchSettings], bool] = lambda s: True
+    enabled: Callable[[BenchSettings], bool] = _every_run
 
 
 PARTS = ("physics", "controller", "recording", "start-up", "other")  # the stacked bars' parts, in this order

@@ -128,6 +128,7 @@ def _simulate(task: dict) -> dict:
     from mjconsensus.outputs.summary import AGREEMENT_TOL_RAD, summary
     from mjconsensus.simulation.memory import check_fits, estimate_run_memory
     from mjconsensus.simulation.runner import default_engine, run
+    from mjconsensus.simulation.trajectory import time_to_agreement
 
     doc = _DOCS.get(task["base_text"])
     if doc is None:
@@ -135,9 +136,13 @@ def _simulate(task: dict) -> dict:
     sc = case_scenario(doc, task["base_label"], task["fields"], allow_unproven=task["allow_unproven"])
     engine = default_engine(sc)
     check_fits(estimate_run_memory(sc, engine), available=_memory_limit(), discrete=sc.kind == "discrete")
-    options = {"world": _world(sc)} if engine == "mujoco" else {}
+    # MuJoCo: the trajectory at its ends only (the rows are summaries), the link angles of every sample
+    options = {"world": _world(sc), "keep_samples": False} if engine == "mujoco" else {}
     res = run(sc, engine=engine, **options)
     s = summary(res)
+    links = res.trajectory.extra.get("link_angles")
+    if links is not None and "out_of_memory" not in res.trajectory.extra:
+        s["time_to_agreement_s"] = time_to_agreement(np.arange(len(links)) * res.dt, links, AGREEMENT_TOL_RAD)
     tta = s.get("time_to_agreement_s")
     completed = s["status"] == "completed"
     agreed = completed and (tta is not None if "time_to_agreement_s" in s else bool(s["spread"] < AGREEMENT_TOL_RAD))
