@@ -534,33 +534,36 @@ def _format_example1(ex: dict, st: BenchSettings) -> list[str]:
     return lines
 
 
-def _format_scaling(scaling: list, st: BenchSettings) -> list[str]:
-    lines = [
-        f"Scaling: random UJQSC schedule, {st.arms_duration:g} s simulated per run",
-        f"  {'N':>6}{'raw us/step':>13}{'ctrl us/step':>14}{'ratio':>8}"
-        f"{'raw us/arm':>12}{'ctrl us/arm':>13}{'build s':>9}",
-    ]
-    for s in scaling:
+def _format_arm_runs(title: str, runs: list, extra: tuple[tuple[str, int, Callable[[dict], str]], ...]) -> list[str]:
+    """A table of N-arm runs: raw and controlled us/step and their ratio, then ``extra`` columns
+    (header, width, cell of a run)."""
+    head = "".join(f"{h:>{w}}" for h, w, _ in extra)
+    lines = [title, f"  {'N':>6}{'raw us/step':>13}{'ctrl us/step':>14}{'ratio':>8}{head}"]
+    for s in runs:
         r, c = s["rows"]["raw_physics"], s["rows"]["controlled"]
-        lines.append(
-            f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}"
-            f"{r['us_per_arm_step']:>12.3f}{c['us_per_arm_step']:>13.3f}{s['build_s']:>9.2f}"
-        )
+        cells = "".join(f"{cell(s):>{w}}" for _, w, cell in extra)
+        lines.append(f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}{cells}")
     return lines
+
+
+def _format_scaling(scaling: list, st: BenchSettings) -> list[str]:
+    return _format_arm_runs(
+        f"Scaling: random UJQSC schedule, {st.arms_duration:g} s simulated per run",
+        scaling,
+        (
+            ("raw us/arm", 12, lambda s: f"{s['rows']['raw_physics']['us_per_arm_step']:.3f}"),
+            ("ctrl us/arm", 13, lambda s: f"{s['rows']['controlled']['us_per_arm_step']:.3f}"),
+            ("build s", 9, lambda s: f"{s['build_s']:.2f}"),
+        ),
+    )
 
 
 def _format_realistic(real: list, st: BenchSettings) -> list[str]:
-    lines = [
+    return _format_arm_runs(
         "Realistic arm (examples/robots/realistic_arm.toml: every effect on), same model for raw physics",
-        f"  {'N':>6}{'raw us/step':>13}{'ctrl us/step':>14}{'ratio':>8}{'peak N m':>10}{'build s':>9}",
-    ]
-    for s in real:
-        r, c = s["rows"]["raw_physics"], s["rows"]["controlled"]
-        lines.append(
-            f"  {s['n_arms']:>6}{r['us_per_step']:>13.2f}{c['us_per_step']:>14.2f}{c['ratio']:>8.3f}"
-            f"{s['peak_torque']:>10.4g}{s['build_s']:>9.2f}"
-        )
-    return lines
+        real,
+        (("peak N m", 10, lambda s: f"{s['peak_torque']:.4g}"), ("build s", 9, lambda s: f"{s['build_s']:.2f}")),
+    )
 
 
 def _command(args: list[str], cwd: str) -> Seconds:
