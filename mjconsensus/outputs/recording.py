@@ -527,8 +527,8 @@ class Recorder:
                 leaf = f"{leaf}_{k}"
             leaves[g.body].add(leaf)
             path = f"{entity[g.body]}/{leaf}"
-            rec.log(path, rr.Transform3D(translation=g.pos, quaternion=rr.Quaternion(xyzw=_xyzw(g.quat))), static=True)
-            rec.log(path, _geom_archetype(g, 0.75 * extent + 1.0), static=True)
+            pose = rr.Transform3D(translation=g.pos, quaternion=rr.Quaternion(xyzw=_xyzw(g.quat)))
+            rec.log(path, pose, _geom_archetype(g, 0.75 * extent + 1.0), static=True)  # one message a geom
         self._bodies = {}
         self._moving = []
         for name in used:
@@ -580,7 +580,8 @@ class Recorder:
         index = self._index(piece.times[rows])
         drawn = [self._graph(int(k)) for k in active]
         counts = [len(d.senders) for d in drawn]
-        edges = [e for d in drawn for e in d.edge_ids]
+        # (E, 2) strings: rerun converts a numpy array at once, a list pair by pair (100x slower)
+        edges = np.array([e for d in drawn for e in d.edge_ids], dtype=str).reshape(-1, 2)
         self.rec.send_columns(
             "topology/graph", indexes=[index], columns=rr.GraphEdges.columns(edges=edges).partition(counts)
         )
