@@ -86,6 +86,10 @@ SCRIPT_ARGS = {
         "--quiet",
     ],
     "robot_effects.py": ["--duration", "0.05", "--out", "figs", "--json", "effects.json"],
+    "performance_figure.py": [
+        *("bench.json", "--out", "figs/performance.png", "--run-bench", "--duration", "0.1", "--repeat", "1"),
+        *("--arms", "5", "--arms-duration", "0.1", "--realistic", "5", "--quiet"),
+    ],
     "sweep_figures.py": [
         "--only",
         "gains_dwell",
@@ -122,6 +126,9 @@ def test_every_script_runs(name, tmp_path):
     if name == "sweep_figures.py":  # 30 cases of 0.2 s on one local worker
         assert (tmp_path / "figs" / "sweeps-gains-dwell.png").stat().st_size > 10_000
         assert "| schedule.dwell | cases | agreed |" in done.stdout
+    if name == "performance_figure.py":  # a stacked bar per row of a short bench
+        assert (tmp_path / "figs" / "performance.png").stat().st_size > 10_000
+        assert "example1" in json.loads((tmp_path / "bench.json").read_text())
     if name == "robot_effects.py":
         rows = json.loads((tmp_path / "effects.json").read_text())
         assert len(rows) == 1 + 11 + 3 + 5  # ideal, each effect alone, the shipped files, five observer speeds

@@ -70,9 +70,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--sweep-cases",
         type=_non_negative_int,
-        default=24,
         metavar="K",
-        help="cases of the sweep rows, on 1 and 2 Dask workers (default 24; 0: no sweep rows)",
+        help="cases of the sweep rows, on 1 and 2 Dask workers (default 24, 2 for --duration under 10; 0: none)",
     )
     p.add_argument(
         "--sweep-duration", type=positive(float), metavar="S", help="simulated s per sweep case (default 10)"

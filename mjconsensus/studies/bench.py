@@ -742,7 +742,7 @@ def run_bench(
     arms_duration: float = 1.0,
     realistic: tuple[int, ...] = (5, 1000),
     controller: str = "auto",
-    sweep_cases: int = 24,
+    sweep_cases: int | None = None,
     sweep_duration: float | None = None,
     only: tuple[str, ...] | None = None,
     log: Callable[[str], None] | None = None,
@@ -753,7 +753,8 @@ def run_bench(
     command runs ``min(40, duration)``); ``arms``: the N of the scaling rows, each run for
     ``arms_duration`` simulated seconds; ``realistic``: the N of the realistic-arm rows (5:
     ``duration``, others: ``arms_duration``); ``controller``: as in :func:`simulate_mujoco`;
-    ``sweep_cases`` cases of ``sweep_duration`` (default ``min(10, duration)``) s for the sweep
+    ``sweep_cases`` (default 24, or 2 for a bench shorter than 10 s) cases of ``sweep_duration``
+    (default ``min(10, duration)``) s for the sweep
     rows (0: none). ``log(str)`` gets a line per repetition.
     """
     from mjconsensus.simulation.mujoco_engine import CONTROLLERS
@@ -769,6 +770,8 @@ def run_bench(
             raise ValueError(
                 f"--{name}: at most {MAX_AGENTS} arms per run (as for a scenario's agent.count), got {max(values)}"
             )
+    if sweep_cases is None:
+        sweep_cases = 24 if duration >= 10 else 2  # a short bench is a quick check
     if sweep_cases < 0:
         raise ValueError(f"sweep_cases must be >= 0, got {sweep_cases}")
     known = [s.name for s in SECTIONS]
