@@ -176,6 +176,7 @@ def simulate_mujoco(
     controller: str | Controller = "auto",
     world: ArmsWorld | None = None,
     on_chunk: Callable[[int, Callable[[int, int], Trajectory]], None] | None = None,
+    keep_samples: bool = True,
 ) -> tuple[Trajectory, dict[str, int]]:
     """Run a :class:`RobotScenario` in MuJoCo (Example 1, or arms with the effects of docs/robots.md).
 
@@ -209,6 +210,10 @@ def simulate_mujoco(
     returns samples ``a..b-1`` (``b <= done``) as the final trajectory will have them (its
     ``mujoco`` holds ``world`` and their ``qpos``): a live view takes the new samples when it
     wants them, at no cost when it does not.
+
+    ``keep_samples=False`` (a sweep's case, whose outputs are summary rows): the trajectory is
+    assembled at the first and last samples only (``mujoco.steps`` the steps taken), with the
+    link angles of every sample in ``mujoco.link_angles`` (``(T, N)``, for the time to agreement).
     """
     run = prepare_run(scenario, controller, duration=duration, dt=dt, integrator=integrator, world=world)
     scenario, world, plan, records, rows, stepper, n_steps = run
@@ -250,7 +255,7 @@ def simulate_mujoco(
         text = in_arm_numbering(text, world)
         if text not in message:
             warnings.warn(f"MuJoCo: {text}", RuntimeWarning, stacklevel=2)
-    traj, kept, oom = _assembled(world, scenario, plan, records, rows, gidx, done, dt)
+    traj, kept, oom = _assembled(world, scenario, plan, records, rows, gidx, done, dt, keep_samples)
     if status != "completed":
         traj = traj.truncated(len(traj.times), status=status, message=message)
     tally, counts = stepper.tally(), warning_counts(d)
@@ -266,6 +271,7 @@ def simulate_mujoco(
         warnings=counts,
         steps=done,
         out_of_memory=oom,
+        link_angles=None if keep_samples else np.asfortranarray(rows.qpos[: done + 1, world.link_qpos]),
     )
     return replace(traj, mujoco=report), counts
 
@@ -323,10 +329,11 @@ def prepare_run(
     return RunSetup(scenario, world, plan, records, rows, stepper, n_steps)
 
 
-def _assembled(world, scenario, plan, records, rows: Rows, gidx, done: int, dt: float):
-    """``(trajectory, rows kept, out-of-memory reason)``: every sample ``0..done``, or, if that does
-    not fit in memory (the stepping is done), the first and last only, which the summary needs."""
-    kept: slice | np.ndarray = slice(0, done + 1)
+def _assembled(world, scenario, plan, records, rows: Rows, gidx, done: int, dt: float, keep_samples: bool = True):
+    """``(trajectory, rows kept, out-of-memory reason)``: every sample ``0..done`` (with
+    ``keep_samples``), or the first and last only, which the summary needs: without
+    ``keep_samples``, or if every sample does not fit in memory (the stepping is done)."""
+    kept: slice | np.ndarray = slice(0, done + 1) if keep_samples else np.unique([0, done])
     try:
         return _trajectory(world, scenario, plan, records, kept, rows.qpos, rows.qvel, rows.act, gidx, dt), kept, None
     except MemoryError as e:

@@ -53,7 +53,7 @@ __all__ = [
 ]
 
 # simulate_mujoco's keywords that run() passes on (tests/test_public_api.py checks them against it)
-MUJOCO_OPTIONS = ("controller", "world", "integrator", "on_chunk")
+MUJOCO_OPTIONS = ("controller", "world", "integrator", "on_chunk", "keep_samples")
 RUN_KEYWORDS = ("engine", "duration", "dt", "allow_unproven", "progress")
 CONTROLLERS = ("auto", "native", "python")  # the named controllers; the engine takes these by name
 

@@ -28,6 +28,8 @@ class MujocoResult:
       warnings: MuJoCo's warning counts by name (``BADQACC``, ...).
       steps: the steps taken.
       out_of_memory: why only the first and last samples were kept, or None.
+      link_angles: ``(T, N)`` the link angles of every sample, where the trajectory keeps only its
+        first and last (``simulate_mujoco(keep_samples=False)``: a sweep's case), else None.
     """
 
     world: Any
@@ -41,6 +43,7 @@ class MujocoResult:
     warnings: dict[str, int] = field(default_factory=dict)
     steps: int = 0
     out_of_memory: str | None = None
+    link_angles: np.ndarray | None = None
 
     @property
     def model(self):

@@ -128,6 +128,7 @@ def _simulate(task: dict) -> dict:
     from mjconsensus.outputs.summary import AGREEMENT_TOL_RAD, summary
     from mjconsensus.simulation.memory import check_fits, estimate_run_memory
     from mjconsensus.simulation.runner import default_engine, run
+    from mjconsensus.simulation.trajectory import time_to_agreement
 
     doc = _DOCS.get(task["base_text"])
     if doc is None:
@@ -135,10 +136,15 @@ def _simulate(task: dict) -> dict:
     sc = case_scenario(doc, task["base_label"], task["fields"], allow_unproven=task["allow_unproven"])
     engine = default_engine(sc)
     check_fits(estimate_run_memory(sc, engine), available=_memory_limit(), discrete=sc.kind == "discrete")
-    options = {"world": _world(sc)} if engine == "mujoco" else {}
+    # MuJoCo: the trajectory at its ends only (the rows are summaries), the link angles of every sample
+    options = {"world": _world(sc), "keep_samples": False} if engine == "mujoco" else {}
     res = run(sc, engine=engine, **options)
     s = summary(res)
+    report = res.trajectory.mujoco
     tta = s.get("time_to_agreement_s")
+    if report is not None and report.link_angles is not None and report.out_of_memory is None:
+        links = report.link_angles  # the trajectory kept its ends only: the time to agreement from every sample
+        tta = time_to_agreement(np.arange(len(links)) * res.dt, links, AGREEMENT_TOL_RAD)
     completed = s["status"] == "completed"
     agreed = completed and (tta is not None if "time_to_agreement_s" in s else bool(s["spread"] < AGREEMENT_TOL_RAD))
     return {
@@ -146,7 +152,7 @@ def _simulate(task: dict) -> dict:
         "message": s.get("message", ""),
         "engine": engine,
         "agreed": agreed,
-        **{name: _number(s.get(name)) for name in METRICS},
+        **{name: _number(tta if name == "time_to_agreement_s" else s.get(name)) for name in METRICS},
         "steps": s["steps"],
         "sim_time_s": res.wall_time_s,
         "step_time_s": None if res.trajectory.mujoco is None else res.trajectory.mujoco.stepping_s,

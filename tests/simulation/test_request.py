@@ -19,13 +19,13 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 def judgements(monkeypatch):
     """How many times the theorem conditions are judged (each judgement is a list of failures)."""
     calls = []
-    real = conditions._failures
+    real = conditions._judge
 
     def counted(sc):
         calls.append(sc.name)
         return real(sc)
 
-    monkeypatch.setattr(conditions, "_failures", counted)
+    monkeypatch.setattr(conditions, "_judge", counted)
     return calls
 
 
