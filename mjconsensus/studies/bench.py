@@ -281,7 +281,7 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
             raw.append(_raw_physics(world, sc.q0, n_steps))
             t, (traj, _) = _timed(lambda: simulate_mujoco(sc, controller=controller, world=world))
             ctrl.append(t)
-            used = traj.extra["controller"]
+            used = traj.mujoco.controller
             if write_recording is not None and not rec_error:
                 path = Path(tmp) / f"example1-{r}.rrd"
 
@@ -363,7 +363,7 @@ def _bench_arms(n: int, duration: float, repeat: int, controller: str, log) -> d
         "build_s": build_s,
         "graphs": len(nnz),
         "edges_per_graph": nnz,
-        "controller": traj.extra["controller"],
+        "controller": traj.mujoco.controller,
         "status": traj.status,
         "rows": {"raw_physics": _row(raw, raw, n_steps, n), "controlled": _row(ctrl, raw, n_steps, n)},
     }
@@ -382,9 +382,9 @@ def _bench_realistic(n: int, duration: float, repeat: int, controller: str, log)
         "steps": n_steps,
         "duration_s": duration,
         "build_s": build_s,
-        "controller": traj.extra["controller"],
+        "controller": traj.mujoco.controller,
         "status": traj.status,
-        "peak_torque": traj.extra["peak_torque"],
+        "peak_torque": traj.mujoco.peak_torque,
         "final_link_spread_rad": float(np.ptp(traj.joints[-1, :, 0])),
         "rows": {"raw_physics": _row(raw, raw, n_steps, n), "controlled": _row(ctrl, raw, n_steps, n)},
     }
