@@ -286,6 +286,14 @@ def _dwell_grid(schedule: Schedule) -> tuple[str, list[float]]:
     return "schedule", []
 
 
+MAX_STEPS_PER_SAMPLE = 2**31 - 1
+
+
+def _whole_multiple(x: float, unit: float) -> bool:
+    """``x`` is 0 or ``k unit`` for a whole ``k >= 1`` (a positive ``x`` shorter than ``unit`` is not)."""
+    return x == 0 or (x >= unit * (1 - 1e-9) and is_multiple_of(x, unit))
+
+
 def timing_problem(timing: ControllerTiming, network: Network, dt: float, schedule: Schedule) -> EffectError | None:
     """Why the sample period or a delay does not fit the step grid or the switching, or None.
 
@@ -301,6 +309,13 @@ def timing_problem(timing: ControllerTiming, network: Network, dt: float, schedu
                 f"expected a sample period 1 / rate_hz that is a whole number of time steps of dt = {dt:g} s, "
                 f"found {timing.rate_hz:g} Hz (period {period:g} s)",
             )
+        if period / dt > MAX_STEPS_PER_SAMPLE:
+            # the compiled controller counts steps per sample in a C int
+            return EffectError(
+                "controller.rate_hz",
+                f"expected a sample period of at most {MAX_STEPS_PER_SAMPLE} time steps of dt = {dt:g} s, "
+                f"found {timing.rate_hz:g} Hz (period {period:g} s, {period / dt:.3g} steps)",
+            )
         unit, unit_text = steps_per_sample(timing, dt) * dt, f"controller samples of {period:g} s"
         field, times = _dwell_grid(schedule)
         if isinstance(schedule, RandomSchedule) and schedule.quantum == 0:
@@ -309,14 +324,14 @@ def timing_problem(timing: ControllerTiming, network: Network, dt: float, schedu
                 "expected dwell times on a grid the sample period divides, found a random schedule with no quantum",
             )
         for t in times:
-            if not is_multiple_of(t, unit):
+            if not _whole_multiple(t, unit):
                 return EffectError(
                     "controller.rate_hz",
                     f"expected a sample period 1 / rate_hz that divides every dwell time, found period {period:g} s "
                     f"and {field} with {t:g} s",
                 )
     for field, value in (("controller.delay_s", timing.delay_s), ("network.delay_s", network.delay_s)):
-        if not is_multiple_of(value, unit):
+        if not _whole_multiple(value, unit):
             return EffectError(field, f"expected a whole number of {unit_text}, found {value:g} s")
     return None
 

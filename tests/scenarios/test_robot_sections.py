@@ -54,6 +54,18 @@ REJECTIONS = {
         {"controller.rate_hz": 100 / 3},
         r"controller\.rate_hz \(overridden\): expected a sample period 1 / rate_hz that divides every dwell time, found period 0\.03 s and schedule\.dwell with 0\.1 s",
     ),
+    "rate whose period overflows": (
+        {"controller.rate_hz": 1e-300},
+        r"controller\.rate_hz \(overridden\): expected a sample period of at most 2147483647 time steps of dt = 0\.001 s, found 1e-300 Hz",
+    ),
+    "period longer than the dwell": (
+        {"controller.rate_hz": 1e-6},
+        r"controller\.rate_hz \(overridden\): expected a sample period 1 / rate_hz that divides every dwell time, found period 1e\+06 s and schedule\.dwell with 0\.1 s",
+    ),
+    "delay shorter than a sample": (
+        {"controller.rate_hz": 0.5, "schedule.dwell": 2.0, "controller.delay_s": 0.001},
+        r"controller\.delay_s \(overridden\): expected a whole number of controller samples of 2 s, found 0\.001 s",
+    ),
     "delay not samples": (
         {"controller.rate_hz": 100.0, "network.delay_s": 0.015},
         r"network\.delay_s \(overridden\): expected a whole number of controller samples of 0\.01 s, found 0\.015 s",
