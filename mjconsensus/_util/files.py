@@ -42,6 +42,8 @@ __all__ = [
     "TooLarge",
     "temporary_name_pattern",
     "clear_stale_temporaries",
+    "same_file",
+    "check_not_inputs",
 ]
 
 STREAM_WAIT_S = 10.0  # longest wait for a pipe's reader or writer to appear or make progress [s]
@@ -341,3 +343,40 @@ def read_bounded(path: str | os.PathLike, *, limit: int, wait: float | None = No
                 time.sleep(min(remaining, 0.05))
     finally:
         os.close(fd)
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """``a`` and ``b`` name one file: the same file (hard links too) or, if not both exist, the same
+    resolved path (after ``..`` and symbolic links)."""
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):
+        return os.path.realpath(a) == os.path.realpath(b)  # realpath: no error on a symbolic-link loop
+
+
+def check_not_inputs(
+    outputs: list[tuple[str, str | os.PathLike | None]], inputs: list[tuple[str, str | os.PathLike | None]]
+) -> None:
+    """Refuse (``ValueError``, one line) an output that would be written over an input of the same
+    command, or two outputs that name one file; every command calls this before it reads much.
+
+    ``outputs`` and ``inputs``: ``(what, path)`` pairs, ``path`` None where not given. Streams
+    (``/dev/stdout``, a pipe) are not compared: two outputs may go to one stream. An input that is
+    a folder (a sweep's parts folder) also refuses any output inside it.
+    """
+    given = [(k, p) for k, p in outputs if p is not None and not is_stream(p)]
+    sources = [(k, p) for k, p in inputs if p is not None and not is_stream(p)]
+    for i, (kind, path) in enumerate(given):
+        for other, other_path in given[:i]:
+            if same_file(path, other_path):
+                raise ValueError(
+                    f"the {other} ({other_path}) and the {kind} ({path}) would be written to the "
+                    "same file; give each output its own path"
+                )
+        for source_kind, source in sources:
+            inside = os.path.isdir(source) and os.path.realpath(path).startswith(os.path.realpath(source) + os.sep)
+            if same_file(path, source) or inside:
+                raise ValueError(
+                    f"the {kind} path {path} is {'inside ' if inside else ''}the {source_kind} ({source}), an input "
+                    f"of this command; writing it would overwrite {'it' if not inside else 'what it holds'}"
+                )

@@ -67,6 +67,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     for dt in dict.fromkeys(args.dt):  # each time step checked as `run` checks it, naming the option
         load_scenario(args.scenario, overrides={"duration": args.duration, "dt": dt}, options=options)
     try:
+        from mjconsensus._util.files import check_not_inputs
+        from mjconsensus.scenarios.loader import scenario_file
+
+        check_not_inputs(
+            [("--plot", args.plot), ("--json", args.json)], [("scenario file", scenario_file(args.scenario))]
+        )
         if args.plot is not None:
             from mjconsensus.outputs.figures import plot_format
 

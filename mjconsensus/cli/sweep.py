@@ -8,9 +8,9 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from mjconsensus._util.files import write_atomic
+from mjconsensus._util.files import check_not_inputs, write_atomic
 from mjconsensus._util.signals import EXIT_STATUS, StopNow, signal_name, stop_requests
-from mjconsensus.cli.common import Parser, UsageError, positive, positive_float
+from mjconsensus.cli.common import Parser, UsageError, output_path, positive, positive_float
 
 __all__ = ["add_parsers", "cmd_sweep", "cmd_sweep_report"]
 
@@ -24,7 +24,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "process per core) or an existing one (--scheduler), one row per case in --out as cases finish.",
     )
     s.add_argument("sweep", nargs="?", type=Path, help="the sweep file (.toml)")
-    s.add_argument("--out", type=Path, metavar="PATH", help="the results table (.parquet)")
+    s.add_argument("--out", type=output_path, metavar="PATH", help="the results table (.parquet)")
     s.add_argument("--workers", type=positive(int), metavar="N", help="local worker processes (default: one per core)")
     s.add_argument(
         "--scheduler",
@@ -44,7 +44,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--bench-duration", type=positive_float, default=10.0, metavar="S", help="--bench: simulated s per case (10)"
     )
-    s.add_argument("--json", type=Path, metavar="PATH", help="--bench: also write the figures as JSON")
+    s.add_argument("--json", type=output_path, metavar="PATH", help="--bench: also write the figures as JSON")
     s.set_defaults(handler=cmd_sweep, usage_line=s.short_usage() if isinstance(s, Parser) else None)
 
     r = sub.add_parser(
@@ -59,8 +59,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--metric", metavar="NAME", help="the column to plot (default: time_to_agreement_s, else spread)")
     r.add_argument("--kind", choices=("lines", "heatmap"), help="default: heatmap with --y, lines without")
     r.add_argument("--log", action="store_true", help="the metric on a logarithmic scale")
-    r.add_argument("--out", type=Path, metavar="FIG", help="write the figure here (.png, .pdf or .svg)")
-    r.add_argument("--table", type=Path, metavar="PATH", help="also write the Markdown table here")
+    r.add_argument("--out", type=output_path, metavar="FIG", help="write the figure here (.png, .pdf or .svg)")
+    r.add_argument("--table", type=output_path, metavar="PATH", help="also write the Markdown table here")
     r.set_defaults(handler=cmd_sweep_report)
 
 
@@ -86,10 +86,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError(f"--out {args.out}: expected a file name ending in .parquet (the table is Parquet)")
     from mjconsensus.outputs.paths import check_output_file
     from mjconsensus.studies.sweep import load_sweep
-    from mjconsensus.studies.sweep_run import ClusterLost, WriteFailed, local_workers, run_sweep
+    from mjconsensus.studies.sweep_run import ClusterLost, WriteFailed, check_results_out, local_workers, run_sweep
 
     try:
         n_local = None if args.scheduler else local_workers(args.workers)
+        # before the cases are validated (minutes for a large sweep): the table must not be an input
+        # and, without --resume, must not exist yet
+        check_not_inputs([("results table", args.out)], [("sweep file", args.sweep)])
+        check_results_out(args.out, resume=args.resume)
     except ValueError as e:
         raise UsageError(str(e)) from None
     progress = False if args.no_progress else None
@@ -100,8 +104,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             raise StopNow(stop.signum or signal.SIGINT)
         stop.immediate = False  # from here on it is recorded, and the cases finished are kept
         try:
-            if args.out.resolve() in (Path(sweep.file).resolve(), Path(sweep.base_file).resolve()):
-                raise ValueError(f"--out {args.out} is an input of the sweep; writing it would overwrite it")
+            check_not_inputs([("results table", args.out)], [("base scenario", sweep.base_file)])
             check_output_file(args.out, "results table")
             if n_local is None:
                 where = args.scheduler
@@ -147,8 +150,13 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
         sweep_figure,
         write_figure,
     )
+    from mjconsensus.studies.sweep_run import parts_folder
 
     try:
+        check_not_inputs(
+            [("figure", args.out), ("table", args.table)],
+            [("results table", args.results), ("results' parts folder", parts_folder(args.results))],
+        )
         if args.out is not None:
             from mjconsensus.outputs.figures import plot_format
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjconsensus._util.files import is_stream
+from mjconsensus._util.files import check_not_inputs, is_stream
 from mjconsensus.scenarios.fields import OUTPUT_KEYS
 
 __all__ = ["OutputPaths", "check_output_file"]
@@ -72,29 +72,9 @@ class OutputPaths:
         given = [(kind, getattr(self, kind)) for kind in OUTPUT_KEYS if getattr(self, kind) is not None]
         for kind, path in given:
             _no_nul(path, kind)
-        files = [(kind, path) for kind, path in given if not is_stream(path)]
-        for i, (kind, path) in enumerate(files):
-            for other, other_path in files[:i]:
-                if _same_file(path, other_path):
-                    raise ValueError(
-                        f"the {other} ({other_path}) and the {kind} ({path}) would be written to the "
-                        "same file; give each output its own path"
-                    )
-            for source in inputs:
-                if _same_file(path, source):
-                    raise ValueError(
-                        f"the {kind} path {path} is the scenario file; writing it would overwrite the scenario"
-                    )
+        check_not_inputs(given, [("scenario file", source) for source in inputs])
         for kind, path in given:
             check_output_file(path, kind)
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    """``a`` and ``b`` name one file: the same file (hard links too) or, if not both exist, the same resolved path."""
-    try:
-        return os.path.samefile(a, b)
-    except (OSError, ValueError):
-        return os.path.realpath(a) == os.path.realpath(b)  # realpath: no error on a symbolic-link loop
 
 
 def check_output_file(path: Path, kind: str) -> None:

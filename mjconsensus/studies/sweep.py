@@ -47,6 +47,7 @@ from mjconsensus.scenarios.fields import Ctx, ScenarioError, Table
 from mjconsensus.scenarios.loader import from_document, read_input, scenario_file, shipped, with_overrides
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.scenarios.writer import dumps
+from mjconsensus.simulation.limits import MAX_CASES, LimitExceeded, check_axis_size, check_case_count
 from mjconsensus.simulation.runner import default_engine
 
 __all__ = [
@@ -63,7 +64,6 @@ __all__ = [
 ]
 
 DISTRIBUTIONS = ("integers", "uniform", "loguniform", "choice")
-MAX_CASES = 1_000_000  # beyond this a sweep file is surely a typo
 
 
 class SweepError(ScenarioError):
@@ -199,8 +199,10 @@ def loads_sweep(
             )
     n_points = math.prod(len(v) for v in grid.values())
     total = n_points * (count if dists else 1)
-    if total > MAX_CASES:
-        ctx.error("grid" if not dists else "random.count", f"expected at most {MAX_CASES} cases, found {total}")
+    try:
+        check_case_count("grid" if not dists else "random.count", total)
+    except LimitExceeded as e:
+        ctx.error(e.field, e.reason)
 
     base_path = _base_file(ctx, base, Path(folder))
     base_label = base if shipped().get(base) == base_path else str(base_path)  # as the loader names it
@@ -285,9 +287,16 @@ def _flat(ctx: Ctx, section: str, raw: Any, prefix: str = "") -> dict[str, Any]:
     for key, value in raw.items():
         name = f"{prefix}.{key}" if prefix else key
         if isinstance(value, dict) and not (section == "random" and _is_distribution(value)):
-            out.update(_flat(ctx, section, value, name))
+            inner = _flat(ctx, section, value, name)
         else:
-            out[name] = value
+            inner = {name: value}
+        for field, v in inner.items():
+            if field in out:  # a quoted key "a.b" and a dotted key a.b (or a sub-table [grid.a]) name one field
+                ctx.error(
+                    f'{section}["{field}"]',
+                    "expected each field once, found it twice (as a quoted key and as a dotted key or sub-table)",
+                )
+            out[field] = v
     return out
 
 
@@ -301,10 +310,26 @@ def _read_grid(ctx: Ctx, raw: Any) -> dict[str, list]:
         path = f'grid["{name}"]'
         if not isinstance(values, list) or not values:
             ctx.expect(path, "a non-empty list of values for this field", values)
-        for k, v in enumerate(values):
-            if canonical(v) in (canonical(w) for w in values[:k]):
-                ctx.error(path, f"expected distinct values, found {canonical(v)} twice")
+        try:
+            check_axis_size(path, len(values))  # before anything else looks at every value
+        except LimitExceeded as e:
+            ctx.error(e.field, e.reason)
+        seen: set[str] = set()
+        for v in values:
+            text = _finite_text(ctx, path, v)
+            if text in seen:
+                ctx.error(path, f"expected distinct values, found {text} twice")
+            seen.add(text)
     return grid
+
+
+def _finite_text(ctx: Ctx, path: str, value: Any) -> str:
+    """:func:`canonical` of a value; a one-line error for ``inf`` or ``nan`` (also inside a list or table)."""
+    try:
+        return canonical(value)
+    except ValueError:
+        ctx.error(path, f"expected finite values, found {value!r}")
+        raise AssertionError("unreachable") from None
 
 
 def _read_random(ctx: Ctx, raw: Any) -> tuple[int, int, dict[str, tuple[str, list]]]:
@@ -328,6 +353,8 @@ def _read_random(ctx: Ctx, raw: Any) -> tuple[int, int, dict[str, tuple[str, lis
         if kind == "choice":
             if not isinstance(args, list) or not args:
                 ctx.expect(path, "a non-empty list of values", args)
+            for v in args:
+                _finite_text(ctx, path, v)
         else:
             if not (isinstance(args, list) and len(args) == 2):
                 ctx.expect(path, "a pair [lo, hi]", args)
@@ -335,10 +362,16 @@ def _read_random(ctx: Ctx, raw: Any) -> tuple[int, int, dict[str, tuple[str, lis
                 first, last = (ctx.integer(f"{path}[{i}]", args[i], "an integer") for i in (0, 1))
                 if first > last:
                     ctx.error(path, f"expected lo <= hi, found [{first}, {last}]")
+                if first < -(2**63) or last >= 2**63 - 1:  # numpy draws int64
+                    ctx.error(path, f"expected bounds within [-2**63, 2**63 - 2], found [{first}, {last}]")
             else:
                 lo, hi = (ctx.number(f"{path}[{i}]", args[i]) for i in (0, 1))
+                if not (math.isfinite(lo) and math.isfinite(hi)):
+                    ctx.error(path, f"expected finite bounds, found [{lo:g}, {hi:g}]")
                 if not lo < hi:
                     ctx.error(path, f"expected lo < hi, found [{lo:g}, {hi:g}]")
+                if kind == "uniform" and not math.isfinite(hi - lo):
+                    ctx.error(path, f"expected a range hi - lo that is a finite number, found [{lo:g}, {hi:g}]")
                 if kind == "loguniform" and lo <= 0:
                     ctx.error(path, f"expected 0 < lo (a log-uniform draw), found lo = {lo:g}")
         dists[name] = (kind, args)
@@ -364,8 +397,9 @@ def _draws(count: int, seed: int, dists: dict[str, tuple[str, list]]) -> list[di
                 draw[name] = int(rng.integers(args[0], args[1], endpoint=True))
             elif kind == "uniform":
                 draw[name] = float(rng.uniform(args[0], args[1]))
-            elif kind == "loguniform":
-                draw[name] = float(math.exp(rng.uniform(math.log(args[0]), math.log(args[1]))))
+            elif kind == "loguniform":  # exp(log(hi)) may round above hi (or overflow at the largest floats)
+                e = rng.uniform(math.log(args[0]), math.log(args[1]))
+                draw[name] = float(min(max(math.exp(min(e, math.log(args[1]))), args[0]), args[1]))
             else:
                 draw[name] = args[int(rng.integers(len(args)))]
         out.append(draw)

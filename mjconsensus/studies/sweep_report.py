@@ -65,8 +65,22 @@ class SweepTable:
         meta = (table.schema.metadata or {}).get(METADATA_KEY)
         if meta is None:
             raise ValueError(f"{source}: not a table written by mjconsensus sweep (no sweep metadata)")
-        self.meta = json.loads(meta)
-        self.axes: list[str] = list(self.meta["axes"])
+        try:
+            self.meta = json.loads(meta)
+        except (ValueError, UnicodeDecodeError):
+            raise ValueError(
+                f"{source}: the sweep metadata is not valid JSON (the file was changed or damaged)"
+            ) from None
+        axes = self.meta.get("axes") if isinstance(self.meta, dict) else None
+        if not (isinstance(axes, list) and all(isinstance(a, str) and a in table.column_names for a in axes)):
+            raise ValueError(
+                f"{source}: the sweep metadata does not list the sweep's axes as columns of the table "
+                "(the file was changed or damaged)"
+            )
+        missing = [c for c in ("status", "agreed") if c not in table.column_names]
+        if missing:
+            raise ValueError(f"{source}: not a results table written by mjconsensus sweep (no {missing[0]} column)")
+        self.axes: list[str] = list(axes)
         self.columns = {name: table.column(name).to_pylist() for name in table.column_names}
         self.numeric = {
             name
@@ -100,8 +114,8 @@ def load_sweep_table(path: str | Path) -> SweepTable:
     path = Path(path)
     try:
         table = read_results(path)
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no such results file") from None
+    except FileNotFoundError as e:
+        raise ValueError(str(e) if path.exists() else f"{path}: no such results file") from None
     except (pa.ArrowInvalid, OSError) as e:
         raise ValueError(f"{path}: not a readable Parquet file ({' '.join(str(e).split())})") from None
     return SweepTable(table, source=str(path))

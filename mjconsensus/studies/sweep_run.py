@@ -241,18 +241,47 @@ def table_row(schema: pa.Schema, case: Case, result: dict) -> dict:
 def read_results(path: str | Path) -> pa.Table:
     """A results file with the parts a killed sweep left beside it, one row per case (by case id)."""
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path} is a directory; expected a results table (.parquet) written by mjconsensus sweep")
+    if path.exists() and not path.is_file():
+        raise ValueError(f"{path} is not a regular file (a pipe or a device); expected a results table (.parquet)")
     tables = [pq.read_table(path)] if path.is_file() else []
-    for part in _part_files(_parts_dir(path)):
+    parts = _part_files(_parts_dir(path))
+    sources = [path] if tables else []
+    for part in parts:
         with contextlib.suppress(pa.ArrowInvalid, OSError):  # written whole and renamed: only a disk fault breaks one
             tables.append(pq.read_table(part))
+            sources.append(part)
     if not tables:
+        if parts:
+            raise ValueError(
+                f"{path}: no results file, and none of the {len(parts)} parts in {_parts_dir(path)} is a readable "
+                "Parquet file"
+            )
         raise FileNotFoundError(f"{path}: no results file and no parts beside it")
-    return _merged(tables)
+    return _merged(tables, sources)
 
 
-def _merged(tables: list[pa.Table]) -> pa.Table:
+def _merged(tables: list[pa.Table], sources: list[Path] | None = None) -> pa.Table:
     schema = tables[0].schema
-    table = pa.concat_tables([t.cast(schema) if t.schema != schema else t for t in tables])
+    if "case_id" not in schema.names or "case" not in schema.names:
+        where = sources[0] if sources else "the table"
+        raise ValueError(f"{where}: not a results table written by mjconsensus sweep (no case and case_id columns)")
+    for k, t in enumerate(tables[1:], 1):
+        if t.schema.names != schema.names:
+            where = sources[k] if sources else f"table {k}"
+            raise ValueError(
+                f"{where}: a part of another sweep (its columns differ from {sources[0] if sources else 'the first'}"
+                "'s); move it out of the parts folder"
+            )
+    cast = []
+    for k, t in enumerate(tables):
+        try:
+            cast.append(t.cast(schema) if t.schema != schema else t)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError) as e:
+            where = sources[k] if sources else f"table {k}"
+            raise ValueError(f"{where}: a part of another sweep ({' '.join(str(e).split())})") from None
+    table = pa.concat_tables(cast)
     _, first = np.unique(np.asarray(table.column("case_id").to_pylist(), dtype=object), return_index=True)
     table = table.take(np.sort(first))  # the first copy of each case (the same row wherever it came from)
     return table.sort_by("case").replace_schema_metadata(schema.metadata)
@@ -260,6 +289,23 @@ def _merged(tables: list[pa.Table]) -> pa.Table:
 
 def _parts_dir(out: Path) -> Path:
     return out.with_name(out.name + ".parts")
+
+
+def parts_folder(out: str | Path) -> Path:
+    """The folder beside a results table where a sweep puts each finished case first."""
+    return _parts_dir(Path(out))
+
+
+def check_results_out(out: Path, *, resume: bool) -> None:
+    """``ValueError`` (one line) for a results table that cannot be started: a folder, or (without
+    ``resume``) one that exists or has parts beside it. Cheap: checked before the cases are."""
+    out = Path(out)
+    parts = _parts_dir(out)
+    if out.is_dir():
+        raise ValueError(f"--out {out} is a directory; expected a file name")
+    if not resume and (out.exists() or _part_files(parts)):
+        what = out if out.exists() else parts
+        raise ValueError(f"{what} exists: pass --resume to run only the cases not in it, or choose another --out")
 
 
 def _part_files(folder: Path) -> list[Path]:
@@ -297,11 +343,7 @@ class ResultsFile:
     def __init__(self, out: Path, schema: pa.Schema, *, resume: bool, case_ids: Collection[str] | None = None):
         self.out, self.schema = Path(out), schema
         self.parts = _parts_dir(self.out)
-        if not resume and (self.out.exists() or _part_files(self.parts)):
-            what = self.out if self.out.exists() else self.parts
-            raise ValueError(f"{what} exists: pass --resume to run only the cases not in it, or choose another --out")
-        if self.out.is_dir():
-            raise ValueError(f"--out {self.out} is a directory; expected a file name")
+        check_results_out(self.out, resume=resume)
         self._lock = self._take_lock()
         self.rows: dict[str, dict] = {}
         self._pending: list[Path] = []

@@ -84,3 +84,252 @@ def test_an_accepted_rate_samples_within_the_dwell_and_fits_the_counter(rate, dw
     period = steps_per_sample(sc.controller, sc.dt)
     assert 1 <= period <= MAX_STEPS_PER_SAMPLE
     assert period <= round(dwell / sc.dt) and round(dwell / sc.dt) % period == 0
+
+
+# --- (2) data destroyed: no output over an input of the same command ----------------------------
+
+
+def _results_table(path: Path, rows: int = 4) -> bytes:
+    import json
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from mjconsensus.studies.sweep_run import METADATA_KEY
+
+    table = pa.table(
+        {
+            "case": list(range(rows)),
+            "case_id": [f"{k:016x}" for k in range(rows)],
+            "x": [0.1 * (k + 1) for k in range(rows)],
+            "status": ["completed"] * rows,
+            "agreed": [k % 2 == 0 for k in range(rows)],
+            "time_to_agreement_s": [1.0 + k for k in range(rows)],
+        }
+    ).replace_schema_metadata({METADATA_KEY: json.dumps({"axes": ["x"], "sweep_file": "s.toml"})})
+    pq.write_table(table, path)
+    return path.read_bytes()
+
+
+SWEEP = 'base = "example1"\n[set]\nduration = 0.5\n[grid]\n"schedule.dwell" = [0.1, 0.2]\n'
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["sweep-report", "r.parquet", "--table", "r.parquet"],
+        ["sweep-report", "r.parquet", "--out", "r.parquet"],
+        ["sweep-report", "r.parquet", "--table", "link.md"],  # a symbolic link to the results
+        ["sweep-report", "r.parquet", "--table", "r.parquet.parts/t.md"],
+        ["sweep", "s.parquet", "--out", "s.parquet", "--resume"],
+        ["run", "sc.toml", "--summary", "sc.toml"],
+        ["compare", "sc.toml", "--json", "sc.toml"],
+    ],
+)
+def test_no_output_is_written_over_an_input(tmp_path, argv):
+    old = _results_table(tmp_path / "r.parquet")
+    (tmp_path / "r.parquet.parts").mkdir()
+    (tmp_path / "link.md").symlink_to("r.parquet")
+    scenario = (ROOT / "mjconsensus" / "scenarios" / "files" / "example1.toml").read_text()
+    (tmp_path / "sc.toml").write_text(scenario)
+    (tmp_path / "s.parquet").write_text(SWEEP)  # a sweep file of any name is read as TOML
+    res = _cli(tmp_path, *argv)
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    _one_line(res.stderr, "an input of this command")
+    assert (tmp_path / "r.parquet").read_bytes() == old
+    assert (tmp_path / "s.parquet").read_text() == SWEEP
+    assert (tmp_path / "sc.toml").read_text() == scenario
+    assert list((tmp_path / "r.parquet.parts").iterdir()) == []
+
+
+def test_report_outputs_may_not_share_a_file(tmp_path):
+    _results_table(tmp_path / "r.parquet")
+    res = _cli(tmp_path, "sweep-report", "r.parquet", "--table", "t.svg", "--out", "t.svg")
+    assert res.returncode == 2
+    _one_line(res.stderr, "would be written to the same file")
+    assert not (tmp_path / "t.svg").exists()
+
+
+# --- (3, 7) sweep-report on what is not a results table: one line naming it -----------------------
+
+
+def _parquet(path: Path, columns: dict, meta: bytes | None) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from mjconsensus.studies.sweep_run import METADATA_KEY
+
+    table = pa.table(columns)
+    pq.write_table(table if meta is None else table.replace_schema_metadata({METADATA_KEY: meta}), path)
+
+
+RESULT_COLUMNS = {"case": [0], "case_id": ["a"], "x": [0.1], "status": ["completed"], "agreed": [True]}
+
+
+@pytest.mark.parametrize(
+    "make, needle",
+    [
+        (lambda p: p.mkdir(), "is a directory"),
+        (lambda p: os.mkfifo(p), "is not a regular file"),
+        (
+            lambda p: _parquet(p, {**RESULT_COLUMNS}, None),
+            "not a table written by mjconsensus sweep (no sweep metadata)",
+        ),
+        (lambda p: _parquet(p, {"a": [1]}, b'{"axes": []}'), "no case and case_id columns"),
+        (lambda p: _parquet(p, RESULT_COLUMNS, b"{not json"), "metadata is not valid JSON"),
+        (lambda p: _parquet(p, RESULT_COLUMNS, b'{"axes": ["y"]}'), "does not list the sweep's axes"),
+        (lambda p: _parquet(p, RESULT_COLUMNS, b"[1, 2]"), "does not list the sweep's axes"),
+        (lambda p: p.write_bytes(b"PAR1 not really"), "not a readable Parquet file"),
+    ],
+)
+def test_sweep_report_names_what_is_wrong_with_its_input(tmp_path, make, needle):
+    make(tmp_path / "r.parquet")
+    res = _cli(tmp_path, "sweep-report", "r.parquet", timeout=60)
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    _one_line(res.stderr, "r.parquet", needle)
+
+
+def test_sweep_report_on_dev_zero_and_on_only_corrupt_parts(tmp_path):
+    res = _cli(tmp_path, "sweep-report", "/dev/zero", timeout=60)
+    assert res.returncode == 2
+    _one_line(res.stderr, "/dev/zero", "is not a regular file")
+    (tmp_path / "r.parquet.parts").mkdir()
+    (tmp_path / "r.parquet.parts" / "00000000-a.parquet").write_bytes(b"torn")
+    res = _cli(tmp_path, "sweep-report", "r.parquet", timeout=60)
+    assert res.returncode == 2
+    _one_line(res.stderr, "none of the 1 parts in r.parquet.parts is a readable Parquet file")
+
+
+def test_a_stray_part_of_another_sweep_is_named(tmp_path):
+    _results_table(tmp_path / "r.parquet")
+    (tmp_path / "r.parquet.parts").mkdir()
+    stray = tmp_path / "r.parquet.parts" / "00000009-b.parquet"
+    _parquet(stray, {"case": [9], "case_id": ["b"], "gains": ["[1]"]}, b'{"axes": ["gains"]}')
+    res = _cli(tmp_path, "sweep-report", "r.parquet", timeout=60)
+    assert res.returncode == 2
+    _one_line(res.stderr, str(Path("r.parquet.parts") / "00000009-b.parquet"), "a part of another sweep")
+
+
+# --- (3, 4, 5) sweep files: non-finite values, overflowing ranges, repeated axes, huge axes -------
+
+SWEEP_REFUSALS = {
+    "inf in the grid": ('[grid]\n"schedule.dwell" = [0.1, inf]\n', 'grid["schedule.dwell"]: expected finite values'),
+    "nan in the grid": ('[grid]\n"schedule.dwell" = [nan]\n', 'grid["schedule.dwell"]: expected finite values'),
+    "inf inside a value": (
+        "[grid]\ngains = [{roots = [-1.0, -1.0, -inf]}]\n",
+        'grid["gains"]: expected finite values',
+    ),
+    "integers beyond int64": (
+        '[random]\ncount = 2\nseed = 1\n"initial.seed" = { integers = [0, 100000000000000000000] }\n',
+        "expected bounds within",
+    ),
+    "uniform range overflows": (
+        '[random]\ncount = 2\nseed = 1\n"schedule.dwell" = { uniform = [-1.7e308, 1.7e308] }\n',
+        "expected a range hi - lo that is a finite number",
+    ),
+    "nan choice": ('[random]\ncount = 2\nseed = 1\n"schedule.dwell" = { choice = [0.1, nan] }\n', "finite values"),
+    "quoted and dotted": (
+        '[grid]\n"schedule.dwell" = [0.1]\nschedule.dwell = [0.2]\n',
+        'grid["schedule.dwell"]: expected each field once, found it twice',
+    ),
+    "quoted and sub-table": (
+        '[grid]\n"schedule.dwell" = [0.1]\n[grid.schedule]\ndwell = [0.2]\n',
+        'grid["schedule.dwell"]: expected each field once, found it twice',
+    ),
+    "set twice": ('[set]\n"duration" = 1.0\n"schedule.dwell" = 0.1\nschedule.dwell = 0.2\n', "found it twice"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SWEEP_REFUSALS))
+def test_sweep_file_refusals_are_one_line(tmp_path, case):
+    body, needle = SWEEP_REFUSALS[case]
+    (tmp_path / "s.toml").write_text('base = "example1"\n' + body)
+    res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", timeout=60)
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    _one_line(res.stderr, "s.toml", needle)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def _values(n: int) -> str:
+    return ", ".join(f"{0.001 * (k + 1):.3f}" for k in range(n))
+
+
+def test_a_huge_axis_is_refused_by_its_length_at_once(tmp_path):
+    """200 000 values: the old duplicate check compared each with all before it (minutes);
+    refused now by the count alone. Bound: the command's start-up, generously."""
+    (tmp_path / "s.toml").write_text(
+        f'base = "example1"\n[grid]\n"initial.seed" = [{", ".join(map(str, range(200_000)))}]\n'
+    )
+    res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", timeout=60)
+    assert res.returncode == 2
+    _one_line(res.stderr, 'grid["initial.seed"]: expected at most 100000 values')
+
+
+def test_a_million_cases_are_refused_before_any_is_built(tmp_path):
+    axes = "\n".join(f'"graphs[{k}].seed" = [{", ".join(map(str, range(10)))}]' for k in range(6))
+    (tmp_path / "s.toml").write_text(f'base = "example1"\n[grid]\n{axes}\n')
+    res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", timeout=60)
+    assert res.returncode == 2
+    _one_line(res.stderr, "grid: expected at most 100000 cases, found 1000000")
+
+
+def test_an_existing_out_is_refused_before_the_cases_are_validated(tmp_path):
+    """A sweep whose every case fails validation: --out is named first, so the check came first."""
+    (tmp_path / "s.toml").write_text('base = "example1"\n[grid]\n"schedule.dwell" = [-1.0, -2.0]\n')
+    (tmp_path / "r.parquet").write_bytes(b"old")
+    res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", timeout=60)
+    assert res.returncode == 2
+    _one_line(res.stderr, "r.parquet exists: pass --resume")
+    assert (tmp_path / "r.parquet").read_bytes() == b"old"
+
+
+_AXES = ["schedule.dwell", "duration", "initial.seed", "gains", "agent.count", "graphs[0].seed"]
+_TOML_VALUES = st.one_of(
+    st.integers(-(2**70), 2**70),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.booleans(),
+    st.text(max_size=5),
+    st.lists(st.floats(allow_nan=True), max_size=3),
+)
+
+
+def _toml(v) -> str:
+    import json
+    import math
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml(w) for w in v) + "]"
+    return json.dumps(v) if isinstance(v, str) else str(v)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    grid=st.dictionaries(st.sampled_from(_AXES), st.lists(_TOML_VALUES, max_size=4), max_size=2),
+    random=st.dictionaries(
+        st.sampled_from(_AXES),
+        st.tuples(st.sampled_from(["integers", "uniform", "loguniform", "choice"]), st.lists(_TOML_VALUES, max_size=3)),
+        max_size=2,
+    ),
+    count=st.integers(-1, 3),
+    dotted=st.booleans(),
+)
+def test_any_sweep_file_loads_or_is_one_sweep_error(grid, random, count, dotted):
+    from mjconsensus.studies.sweep import SweepError, loads_sweep
+
+    key = lambda k: k if dotted and "[" not in k else f'"{k}"'
+    lines = ['base = "example1"', "[set]", "duration = 0.2", "[grid]"]
+    lines += [f"{key(k)} = {_toml(v)}" for k, v in grid.items()]
+    if random:
+        lines += ["[random]", f"count = {count}", "seed = 3"]
+        lines += [f"{key(k)} = {{ {kind} = {_toml(v)} }}" for k, (kind, v) in random.items()]
+    try:
+        sweep = loads_sweep("\n".join(lines) + "\n", file="h.toml")
+    except SweepError as e:
+        assert "\n" not in str(e) and str(e).startswith("h.toml")
+        return
+    for case in sweep.cases:
+        assert set(case.values) == set(sweep.axes)

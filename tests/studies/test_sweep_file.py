@@ -168,7 +168,11 @@ def test_the_command_refuses_an_invalid_case_before_starting_anything(tmp_path, 
         (["sweep", "SWEEP", "--out", "SWEEP"], "sweep.toml: expected a file name ending in .parquet"),
         (["sweep", "SWEEP", "--out", "results.csv"], "--out results.csv: expected a file name ending in .parquet"),
         (["sweep", "SWEEP", "--out", "r.parquet", "--workers", "1000"], "--workers 1000: expected 1 to "),
-        (["sweep", "SWEEP", "--out", "."], "--out .: expected a file name ending in .parquet"),
+        (["sweep", "SWEEP", "--out", "."], "--out: expected a file name, got '.', which names a folder"),
+        (
+            ["sweep", "SWEEP", "--out", "x.parquet/"],
+            "--out: expected a file name, got 'x.parquet/', which names a folder",
+        ),
     ],
 )
 def test_command_line_refusals(argv, needle, tmp_path, capsys, monkeypatch):

@@ -1,0 +1,84 @@
+"""The limits every request is checked against before anything large is built: one place for the
+command line and the Python API alike.
+
+- **A run** (:func:`check_run`): at most :data:`MAX_STEPS` steps (``duration / dt``), and the
+  arrays it will allocate (:mod:`mjconsensus.simulation.memory`) within what this process may
+  use. ``mjconsensus run`` and :func:`mjconsensus.run` call it with the run's own duration and
+  dt, before the engine allocates anything; a sweep's workers call it for each case.
+- **A sweep** (:func:`check_axis_size`, :func:`check_case_count`): at most :data:`MAX_CASES`
+  cases in all, so no axis longer than that either; both are checked from the counts alone,
+  before any value is compared or any case built (validating a case takes milliseconds:
+  :data:`MAX_CASES` of them take minutes, with a progress bar).
+
+Each check raises :class:`LimitExceeded` (a ``ValueError``) with one line naming the field or
+option, the limit and what was found.
+"""
+
+from __future__ import annotations
+
+import math
+
+from mjconsensus.scenarios.fields import MAX_STEPS
+from mjconsensus.scenarios.types import Scenario
+from mjconsensus.simulation.memory import check_fits, estimate_run_memory
+
+__all__ = ["LimitExceeded", "MAX_STEPS", "MAX_CASES", "check_run", "check_axis_size", "check_case_count"]
+
+MAX_CASES = 100_000  # cases in one sweep: validated at ~100-1000 a second, run at seconds to minutes each
+
+
+class LimitExceeded(ValueError):
+    """A request beyond one of this module's limits; ``field`` names what to change."""
+
+    def __init__(self, field: str, reason: str, *, prefix: bool = True):
+        super().__init__(f"{field}: {reason}" if prefix else reason)
+        self.field, self.reason = field, reason
+
+
+def check_run(
+    scenario: Scenario,
+    engine: str,
+    *,
+    duration: float | None = None,
+    dt: float | None = None,
+    video_fps: float | None = None,
+    video_size: tuple[int, int] = (640, 360),
+    available: int | None = None,
+    names: tuple[str, str] = ("duration", "dt"),
+) -> None:
+    """Refuse a run beyond :data:`MAX_STEPS` steps or the memory this process may use.
+
+    ``duration``, ``dt``: the run's (default: the scenario's); ``names``: what messages call
+    them (``("--duration", "--dt")`` on the command line). ``video_fps``, ``video_size``: a video
+    rendered after the run. ``available``: bytes to fit in (default: the process's limit).
+    """
+    discrete = scenario.kind == "discrete"
+    duration = scenario.duration if duration is None else duration
+    dt = 1 if discrete else (scenario.dt if dt is None else dt)
+    steps = duration / dt
+    if not math.isfinite(steps) or steps > MAX_STEPS:
+        unit = "steps" if discrete else f"steps of dt = {dt:g} s"
+        raise LimitExceeded(
+            names[0], f"expected at most {MAX_STEPS:.0e} {unit}, found {duration:g} ({steps:.3g} steps)"
+        )
+    estimate = estimate_run_memory(
+        scenario, engine, duration=duration, dt=dt, video_fps=video_fps, video_size=video_size
+    )
+    try:
+        check_fits(estimate, available=available, discrete=discrete)
+    except ValueError as e:
+        raise LimitExceeded("memory", str(e), prefix=False) from None
+
+
+def check_axis_size(field: str, n_values: int) -> None:
+    """Refuse an axis of more than :data:`MAX_CASES` values (before its values are compared)."""
+    if n_values > MAX_CASES:
+        raise LimitExceeded(
+            field, f"expected at most {MAX_CASES} values (the cases a sweep may have), found {n_values}"
+        )
+
+
+def check_case_count(field: str, total: int) -> None:
+    """Refuse a sweep of more than :data:`MAX_CASES` cases (before any is built)."""
+    if total > MAX_CASES:
+        raise LimitExceeded(field, f"expected at most {MAX_CASES} cases, found {total}")
