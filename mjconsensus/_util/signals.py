@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import signal
 import threading
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
@@ -38,6 +39,8 @@ __all__ = [
     "signal_name",
     "raise_stop",
     "stop_at_once",
+    "stop_pending",
+    "bounded_call",
 ]
 
 STOP_SIGNALS: tuple[int, ...] = tuple(
@@ -199,3 +202,38 @@ def ctrl_c_flag() -> Iterator[Callable[[], bool]]:
     SIGINT only, from entering the block."""
     with stop_requests((signal.SIGINT,)) as req:
         yield req
+
+
+def stop_pending() -> int | None:
+    """The first stop signal received, if a :func:`stop_requests` block is active and one arrived."""
+    return _active[-1].signum if _active else None
+
+
+def bounded_call(fn: Callable[[], object], timeout_s: float, *, name: str = "mjconsensus-wait") -> bool:
+    """Call ``fn`` in a daemon thread and wait for it at most ``timeout_s`` seconds; True if it returned.
+
+    For a native call that can block for ever (rerun's ``disconnect`` from a peer that accepted
+    the connection and never answers): the wait is in slices, so signal handlers run in the main
+    thread meanwhile (a second stop signal raises :class:`StopNow` here), and a stop already
+    requested ends it at once. An exception from ``fn`` is raised here. A call given up on is left
+    running in its thread (it cannot be cancelled); the caller says so and exits without waiting.
+    """
+    done = threading.Event()
+    error: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            fn()
+        except BaseException as e:  # handed to the waiting thread
+            error.append(e)
+        finally:
+            done.set()
+
+    threading.Thread(target=target, name=name, daemon=True).start()
+    deadline = time.monotonic() + timeout_s
+    while not done.wait(min(0.05, max(0.0, deadline - time.monotonic()))):
+        if time.monotonic() >= deadline or stop_pending() is not None:
+            return False
+    if error:
+        raise error[0]
+    return True

@@ -369,12 +369,9 @@ def _beyond_paper(sc) -> set[str]:
 
 def _check_memory(sc, engine: str, paths) -> None:
     """``ValueError`` for a run whose arrays would not fit in this machine's physical memory."""
-    from mjconsensus.simulation.memory import check_fits, estimate_run_memory
+    from mjconsensus.simulation.limits import check_run
 
-    need = estimate_run_memory(
-        sc, engine, video_fps=paths.video_fps if paths.video is not None else None, video_size=paths.video_size
-    )
-    check_fits(need, discrete=sc.kind == "discrete")
+    check_run(sc, engine, video_fps=paths.video_fps if paths.video is not None else None, video_size=paths.video_size)
 
 
 SHOWN_AGENTS = 6  # rows of the final-state table; the summary JSON has them all

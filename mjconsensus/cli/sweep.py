@@ -86,10 +86,19 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError(f"--out {args.out}: expected a file name ending in .parquet (the table is Parquet)")
     from mjconsensus.outputs.paths import check_output_file
     from mjconsensus.studies.sweep import load_sweep
-    from mjconsensus.studies.sweep_run import ClusterLost, WriteFailed, check_results_out, local_workers, run_sweep
+    from mjconsensus.studies.sweep_run import (
+        ClusterLost,
+        WriteFailed,
+        check_results_out,
+        check_scheduler_address,
+        local_workers,
+        run_sweep,
+    )
 
     try:
-        n_local = None if args.scheduler else local_workers(args.workers)
+        n_local = None if args.scheduler is not None else local_workers(args.workers)
+        if args.scheduler is not None:
+            check_scheduler_address(args.scheduler)
         # before the cases are validated (minutes for a large sweep): the table must not be an input
         # and, without --resume, must not exist yet
         check_not_inputs([("results table", args.out)], [("sweep file", args.sweep)])

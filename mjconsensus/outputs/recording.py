@@ -39,6 +39,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from mjconsensus._util.files import write_atomic
+from mjconsensus._util.signals import bounded_call
 from mjconsensus.outputs.scene3d import AGENT_COLORS, WORLD, GraphArrows, Scene3D, VideoFrames, graph_arrows
 from mjconsensus.outputs.viewer import spawn_viewer
 from mjconsensus.scenarios.types import Scenario
@@ -58,6 +59,7 @@ _ROBOT_SERIES = (  # entity leaf, view title
 _ROBOT_SPREADS = (("q_link", "link angle [rad]"), ("q_rotor", "rotor angle [rad]"), ("xbar", "xbar"))
 SPREAD_VIEW = "Spread max_i - min_i"
 LOG_SPREAD_VIEW = "log10 of spread max_i - min_i"
+DISCONNECT_TIMEOUT_S = 5.0  # closing the sinks after the flush: a peer that accepted and never answers
 FLUSH_TIMEOUT_S = 10.0  # at the end: how long a viewer that stopped reading may hold the run up
 
 
@@ -403,8 +405,9 @@ class Recorder:
 
     def flush(self, timeout_s: float = FLUSH_TIMEOUT_S) -> str | None:
         """Push what was sent to every sink; ``None``, or why a sink did not take it all."""
-        try:
-            self.rec.flush(timeout_sec=timeout_s)
+        try:  # in a thread: rerun's flush waits in native code, where no signal handler runs
+            if not bounded_call(lambda: self.rec.flush(timeout_sec=timeout_s), timeout_s + 1, name="rerun-flush"):
+                return f"stopped waiting for the viewer or server to take the data (at most {timeout_s:g} s)"
         except RuntimeError as e:
             return str(e)
         return None
@@ -422,7 +425,9 @@ class Recorder:
                 self.save()
         finally:
             self._memory = None
-            self.rec.disconnect()
+            if not _disconnect(self.rec):
+                problem = problem or "the connection did not close"
+                problem += f" (a peer that never answered: given up after {DISCONNECT_TIMEOUT_S:g} s)"
         return problem
 
     def save(self) -> Path | None:
@@ -432,10 +437,17 @@ class Recorder:
         """
         if self._memory is None or self.rrd is None:
             return None
-        try:
-            data = self._memory.read(flush=True, flush_timeout_sec=FLUSH_TIMEOUT_S)
+        got: list = []
+        try:  # the flush waits on every sink: bounded, and a stop signal ends the wait (module docstring)
+            if not bounded_call(
+                lambda: got.append(self._memory.read(flush=True, flush_timeout_sec=FLUSH_TIMEOUT_S)),  # type: ignore[union-attr]
+                FLUSH_TIMEOUT_S + 1,
+                name="rerun-save",
+            ):
+                got = []
         except RuntimeError:  # a viewer or server that went away fails the flush of every sink: the memory has it all
-            data = self._memory.read(flush=False)
+            got = []
+        data = got[0] if got else self._memory.read(flush=False)
         self._saved = True
         return write_atomic(self.rrd, data or b"")
 
@@ -676,6 +688,19 @@ class Recorder:
 
 
 # --- layout ------------------------------------------------------------------------------------
+
+
+def _disconnect(rec: rr.RecordingStream) -> bool:
+    """Close every sink, waiting at most :data:`DISCONNECT_TIMEOUT_S` (and not past a stop signal).
+
+    rerun's ``disconnect`` blocks, in native code that no signal interrupts, as long as a gRPC
+    peer holds the connection open without answering. Given up on, it is left in a thread of its
+    own, and rerun's exit handler (which would wait on it again) is removed; False then.
+    """
+    if bounded_call(rec.disconnect, DISCONNECT_TIMEOUT_S, name="rerun-disconnect"):
+        return True
+    rr.unregister_shutdown()
+    return False
 
 
 def _blueprint(views: dict[str, list[str]], *, eye: dict | None, camera: str | None, discrete: bool) -> rrb.Blueprint:

@@ -21,6 +21,7 @@ from mjconsensus.scenarios.types import (
     Scenario,
 )
 from mjconsensus.simulation import reference
+from mjconsensus.simulation.limits import check_run
 from mjconsensus.simulation.trajectory import Trajectory
 from mjconsensus.theory.schedules import STEP_TOL
 
@@ -150,6 +151,7 @@ def run(
         raise ValueError(f"dt must be positive, got {dt}")
     if duration < dt * (1 - STEP_TOL):
         raise ValueError(f"duration {duration:g} is shorter than one step of dt = {dt:g}; expected at least one step")
+    check_run(scenario, engine, duration=duration, dt=dt)  # steps and memory, as the command line checks them
     t0 = time.perf_counter()
     warnings = None
     if engine == "mujoco":

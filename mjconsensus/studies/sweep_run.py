@@ -42,8 +42,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mjconsensus._util.files import atomic_output, temporary_name_pattern
-from mjconsensus._util.signals import shielded, stop_requests
+from mjconsensus._util.files import atomic_output, check_not_inputs, temporary_name_pattern
+from mjconsensus._util.signals import StopNow, bounded_call, shielded, stop_pending, stop_requests
 from mjconsensus.studies.sweep import Case, Sweep, canonical, case_scenario, package_version
 
 __all__ = [
@@ -126,7 +126,7 @@ def run_case(task: dict) -> dict:
 
 def _simulate(task: dict) -> dict:
     from mjconsensus.outputs.summary import AGREEMENT_TOL_RAD, summary
-    from mjconsensus.simulation.memory import check_fits, estimate_run_memory
+    from mjconsensus.simulation.limits import check_run
     from mjconsensus.simulation.runner import default_engine, run
 
     doc = _DOCS.get(task["base_text"])
@@ -134,7 +134,7 @@ def _simulate(task: dict) -> dict:
         doc = _DOCS[task["base_text"]] = tomllib.loads(task["base_text"])
     sc = case_scenario(doc, task["base_label"], task["fields"], allow_unproven=task["allow_unproven"])
     engine = default_engine(sc)
-    check_fits(estimate_run_memory(sc, engine), available=_memory_limit(), discrete=sc.kind == "discrete")
+    check_run(sc, engine, available=_memory_limit())
     options = {"world": _world(sc)} if engine == "mujoco" else {}
     res = run(sc, engine=engine, **options)
     s = summary(res)
@@ -559,6 +559,62 @@ def _one_line(e: BaseException) -> str:
     return " ".join(str(e).split()) or type(e).__name__
 
 
+SCHEDULER_TIMEOUT_S = 10.0  # connecting to --scheduler, its handshake included
+
+
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def check_scheduler_address(address: str) -> None:
+    """``ValueError`` (one line naming --scheduler) unless ``address`` is ``SCHEME://HOST:PORT``
+    (``tcp://10.0.0.5:8786``, ``tcp://[::1]:8786``) with a port in 1..65535: checked before anything
+    is connected to or validated."""
+    from urllib.parse import urlsplit
+
+    expected = f"expected SCHEME://HOST:PORT with SCHEME one of {', '.join(SCHEDULER_SCHEMES)} (tcp://host:8786)"
+    try:
+        parts = urlsplit(address)
+        port = parts.port
+    except ValueError as e:  # a port out of range or not a number, a malformed IPv6 address
+        raise ValueError(f"--scheduler {address!r}: {expected}; {e}") from None
+    if parts.scheme not in SCHEDULER_SCHEMES or not parts.hostname or port is None:
+        raise ValueError(f"--scheduler {address!r}: {expected}")
+    if not 1 <= port <= 65535 or parts.path not in ("", "/") or parts.query or parts.fragment:
+        raise ValueError(f"--scheduler {address!r}: {expected}, the port in 1..65535")
+
+
+def _connect_scheduler(client_class: Any, scheduler: str) -> Any:
+    """A client of the scheduler at ``scheduler``; ``ValueError`` (one line naming --scheduler) if it
+    cannot be reached, or does not answer as a Dask scheduler within :data:`SCHEDULER_TIMEOUT_S`.
+
+    Dask's own timeout does not cover a peer that accepts the connection and never answers (it
+    waited for ever); the connection is made in a thread, waited for at most that long, and a stop
+    signal ends the wait.
+    """
+    got: list = []
+    try:
+        done = bounded_call(
+            lambda: got.append(client_class(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s")),
+            SCHEDULER_TIMEOUT_S + 1,
+            name="dask-connect",
+        )
+    except (OSError, TimeoutError) as e:
+        raise ValueError(f"--scheduler {scheduler}: cannot connect ({_one_line(e)})") from None
+    except Exception as e:  # Dask's parsing of the address, a protocol error: its text, with the option's name
+        raise ValueError(
+            f"--scheduler {scheduler}: not a Dask scheduler address that answers ({_one_line(e)})"
+        ) from None
+    if not done:
+        signum = stop_pending()
+        if signum is not None:
+            raise StopNow(signum)
+        raise ValueError(
+            f"--scheduler {scheduler}: no Dask scheduler answered within {SCHEDULER_TIMEOUT_S:g} s (something "
+            "accepted the connection but did not speak Dask's protocol)"
+        )
+    return got[0]
+
+
 @contextlib.contextmanager
 def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
     """A client of the cluster at ``scheduler``, or of a new LocalCluster of ``workers`` processes
@@ -575,10 +631,7 @@ def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
 
     with _quiet_dask():
         if scheduler is not None:
-            try:
-                client = Client(scheduler, timeout="10s")
-            except (OSError, TimeoutError) as e:
-                raise ValueError(f"--scheduler {scheduler}: cannot connect ({e})") from None
+            client = _connect_scheduler(Client, scheduler)
             try:
                 yield client
             finally:
@@ -632,8 +685,11 @@ def run_sweep(
     local cluster is closed); with no case finished nothing is written.
     """
     out = Path(out)
+    check_not_inputs([("results table", out)], [("sweep file", sweep.file), ("base scenario", sweep.base_file)])
     if scheduler is None:
         local_workers(workers)
+    else:
+        check_scheduler_address(scheduler)
     with stop_requests() as stop:
         schema = result_schema(sweep)
         results = ResultsFile(out, schema, resume=resume, case_ids=[c.case_id for c in sweep.cases])

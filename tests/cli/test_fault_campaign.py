@@ -10,6 +10,7 @@ with generous slack, since the machine may be loaded.
 from __future__ import annotations
 
 import os
+import signal as signal_module
 import subprocess
 import sys
 from pathlib import Path
@@ -333,3 +334,154 @@ def test_any_sweep_file_loads_or_is_one_sweep_error(grid, random, count, dotted)
         return
     for case in sweep.cases:
         assert set(case.values) == set(sweep.axes)
+
+
+# --- (4, 6) limits on the API path: the same step and memory checks as the command line ----------
+
+
+def test_the_api_refuses_what_the_command_refuses(tmp_path):
+    cli = _cli(tmp_path, "run", "example1", "--duration", "1000000", timeout=60)
+    assert cli.returncode == 2
+    line = _one_line(cli.stderr, "needs about", "GiB of memory")
+    code = (
+        "import mjconsensus as mc\n"
+        "for d in (1e6, 1e300):\n"
+        "    try:\n"
+        "        mc.run(mc.load('example1'), duration=d)\n"
+        "    except ValueError as e:\n"
+        "        print(type(e).__name__, e)\n"
+    )
+    api = _py(tmp_path, code, timeout=60)  # under the CLI's own memory limit: it would allocate otherwise
+    assert api.returncode == 0, api.stderr
+    first, second = api.stdout.strip().splitlines()
+    assert first == "LimitExceeded " + line.removeprefix("mjconsensus: error: ")
+    assert second.startswith("LimitExceeded duration: expected at most 1e+09 steps")
+
+
+# --- (4) hangs: a peer that accepts and never answers is given up on; signals end every wait ------
+
+
+@pytest.fixture
+def silent_listener():
+    """A TCP listener on 127.0.0.1 that accepts every connection and never sends a byte."""
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(16)
+    held: list[socket.socket] = []
+    stop = threading.Event()
+
+    def accept() -> None:
+        server.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                held.append(server.accept()[0])
+            except OSError:
+                continue
+
+    thread = threading.Thread(target=accept, daemon=True)
+    thread.start()
+    yield server.getsockname()[1]
+    stop.set()
+    thread.join(5)
+    for c in held:
+        c.close()
+    server.close()
+
+
+def _popen(tmp_path: Path, *argv: str) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "mjconsensus", *argv]
+    return subprocess.Popen(cmd, cwd=tmp_path, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for(path: Path, proc: subprocess.Popen, timeout: float) -> None:
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not path.exists():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, f"{path} not written within {timeout} s"
+        time.sleep(0.05)
+
+
+# The promise (docs/promises.md): a viewer gets 10 s to take the data and 5 s to close; a run of 1 s
+# takes a few seconds more. Bound: 4 times that.
+CONNECT_BOUND_S = 4 * (10 + 5 + 10)
+
+
+def test_connect_to_a_silent_listener_ends_after_the_documented_wait(tmp_path, silent_listener):
+    url = f"rerun+http://127.0.0.1:{silent_listener}/proxy"
+    res = _cli(tmp_path, "run", "example1", "--duration", "1", "--connect", url, "--summary", "s.json",
+               "--no-progress", timeout=CONNECT_BOUND_S)  # fmt: skip
+    assert res.returncode in (0, 1), res.stderr  # it was a hang (killed by the timeout)
+    assert (tmp_path / "s.json").exists()
+    assert "Traceback" not in res.stderr
+    warnings = [line for line in res.stderr.splitlines() if "viewer" in line]
+    assert len(warnings) == 1, res.stderr
+
+
+@pytest.mark.parametrize("sig", [signal_module.SIGTERM, signal_module.SIGINT])
+def test_a_signal_while_waiting_for_a_silent_viewer_ends_the_command(tmp_path, silent_listener, sig):
+    url = f"rerun+http://127.0.0.1:{silent_listener}/proxy"
+    proc = _popen(tmp_path, "run", "example1", "--duration", "1", "--connect", url, "--summary", "s.json",
+                  "--no-progress")  # fmt: skip
+    try:
+        _wait_for(tmp_path / "s.json", proc, CONNECT_BOUND_S)  # the summary is written, then the wait begins
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=30)  # the promise: 2 s; under load, generously more
+    finally:
+        proc.kill()
+    assert proc.returncode == 128 + int(sig), err  # SIGTERM and SIGINT were ignored
+    assert "Traceback" not in err and f"stopped by {sig.name}" in err
+
+
+SCHEDULER_BOUND_S = 4 * (10 + 10)  # the scheduler's 10 s, and the command's start-up
+
+
+def test_a_scheduler_that_is_not_dask_is_given_up_on(tmp_path, silent_listener):
+    (tmp_path / "s.toml").write_text(SWEEP)
+    res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", "--scheduler", f"tcp://127.0.0.1:{silent_listener}",
+               timeout=SCHEDULER_BOUND_S)  # fmt: skip
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert "no Dask scheduler answered within 10 s" in lines[-1] and "Traceback" not in res.stderr
+    assert not (tmp_path / "r.parquet").exists() and not (tmp_path / "r.parquet.parts").exists()
+
+
+def test_a_signal_while_connecting_to_a_silent_scheduler_ends_the_sweep(tmp_path, silent_listener):
+    import time
+
+    (tmp_path / "s.toml").write_text(SWEEP)
+    proc = _popen(
+        tmp_path, "sweep", "s.toml", "--out", "r.parquet", "--scheduler", f"tcp://127.0.0.1:{silent_listener}"
+    )
+    try:
+        deadline = time.monotonic() + 60
+        line = proc.stderr.readline()  # "s.toml: 2 cases, on tcp://...": connecting now
+        assert "2 cases" in line and time.monotonic() < deadline, line
+        time.sleep(1)
+        proc.send_signal(signal_module.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 143, err  # the first SIGTERM was ignored
+    assert "stopped by SIGTERM" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "address, needle",
+    [
+        ("foo", "expected SCHEME://HOST:PORT"),
+        ("tcp://127.0.0.1:99999", "Port out of range"),
+        ("tcp://127.0.0.1:0", "the port in 1..65535"),
+        ("tcp://[::1", "Invalid IPv6 URL"),
+        ("http://127.0.0.1:8786", "expected SCHEME://HOST:PORT with SCHEME one of tcp"),
+    ],
+)
+def test_scheduler_addresses_are_checked_and_named(tmp_path, address, needle):
+    (tmp_path / "s.toml").write_text(SWEEP)
+    res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", "--scheduler", address, timeout=60)
+    assert res.returncode == 2
+    _one_line(res.stderr, f"--scheduler {address!r}", needle)
