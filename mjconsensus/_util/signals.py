@@ -196,7 +196,7 @@ def stop_requests(signals: tuple[int, ...] = STOP_SIGNALS) -> Iterator[StopReque
 
 
 @contextmanager
-def ctrl_c_flag() -> Iterator[Callable[[], bool]]:
+def ctrl_c_flag() -> Iterator[StopRequest]:
     """Yield a function that tells whether a stop was requested (Ctrl-C, or inside
     :func:`stop_requests` any of its signals). Outside any :func:`stop_requests` it records
     SIGINT only, from entering the block."""

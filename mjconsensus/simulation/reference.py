@@ -284,13 +284,24 @@ def _simulate_discrete(sc: DiscreteScenario, n_steps: int) -> Trajectory:
     est = np.empty_like(states)
     u_all = np.empty((n_steps + 1, N))
     gidx = np.empty(n_steps + 1, dtype=int)
-    for a, b, g in step_segments(sc.schedule, n_steps + 1, 1):  # sigma[k] for k = 0..n_steps
-        gidx[a:b] = g
     n = n_steps + 1
     with ctrl_c_flag() as pressed:
+        # sigma[k] for k = 0..n_steps: a long run's segments take a while to list (about 100 s for
+        # 1e8 steps), and a stop meanwhile ends that at once; sample 0 is still computed and kept
+        immediate, pressed.immediate = pressed.immediate, True
+        try:
+            if not pressed():
+                for a, b, g in step_segments(sc.schedule, n_steps + 1, 1):
+                    gidx[a:b] = g
+        except KeyboardInterrupt:
+            pass
+        finally:
+            pressed.immediate = immediate
+        if pressed():
+            gidx[0] = sc.schedule.index_at(0)
         try:
             for k in range(n_steps + 1):
-                if pressed():
+                if pressed() and k > 0:
                     raise KeyboardInterrupt
                 g = gidx[k]
                 u, z_next = discrete_observer_feedback(z, x @ C, laps[g], K4, K5, K6, A, B, C)
@@ -327,7 +338,8 @@ def simulate(scenario: Scenario, *, duration: float | None = None, dt: float | N
         tr = runner(scenario, n)
     if tr.status == "completed" and len(tr.times) < n + 1:
         unit = "steps" if tr.discrete else "s"
-        tr = tr.truncated(len(tr.times), status="interrupted", message=f"interrupted at {tr.times[-1]:g} {unit}")
+        where = f"at {tr.times[-1]:g} {unit}" if len(tr.times) else "before the first sample"
+        tr = tr.truncated(len(tr.times), status="interrupted", message=f"interrupted {where}")
     # Robot arms also run in MuJoCo: the reference stops them where MuJoCo would. A linear
     # agent's values have no scale of their own, so only a non-finite one stops it.
     return cut_at_blow_up(tr, MAX_VALUE if isinstance(scenario, RobotScenario) else np.inf)

@@ -485,3 +485,30 @@ def test_scheduler_addresses_are_checked_and_named(tmp_path, address, needle):
     res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", "--scheduler", address, timeout=60)
     assert res.returncode == 2
     _one_line(res.stderr, f"--scheduler {address!r}", needle)
+
+
+# --- (3, 4) a long discrete reference run stopped at several moments -----------------------------
+
+
+@pytest.mark.parametrize("sig, after_s", [("INT", 1.5), ("TERM", 1.5), ("TERM", 4.0), ("INT", 8.0)])
+def test_a_long_discrete_run_stops_within_the_promise(tmp_path, sig, after_s):
+    """5e7 steps: the schedule's segments take tens of seconds to list, then the steps. A signal
+    then: it kept computing ~100 s after Ctrl-C, and SIGTERM gave a traceback (empty trajectory)."""
+    import json
+    import time
+
+    proc = _popen(tmp_path, "run", str(ROOT / "examples" / "discrete.toml"), "--duration", "50000000",
+                  "--summary", "s.json", "--no-progress")  # fmt: skip
+    try:
+        time.sleep(after_s)
+        proc.send_signal(getattr(signal_module, f"SIG{sig}"))
+        _, err = proc.communicate(timeout=30)  # the promise: 2 s
+    finally:
+        proc.kill()
+    assert proc.returncode == {"INT": 130, "TERM": 143}[sig], err
+    assert "Traceback" not in err
+    if "before the run started" in err or "before the command started" in err:  # the signal came that early
+        return
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["status"] == "interrupted"
+    assert err.strip().splitlines()[-1].startswith(f"mjconsensus: stopped by SIG{sig} at step ")
