@@ -6,12 +6,18 @@ from typing import Any
 
 import numpy as np
 
+from mjconsensus._util.args import expect
 from mjconsensus.simulation.runner import RunResult
 from mjconsensus.simulation.trajectory import spread, time_to_agreement
 
 __all__ = ["summary", "json_safe", "AGREEMENT_TOL_RAD"]
 
 AGREEMENT_TOL_RAD = 1e-3  # time_to_agreement: link-angle spread that must hold from then on
+
+
+def check_result(func: str, result: Any) -> None:
+    """``TypeError`` unless ``result`` is a :class:`~mjconsensus.simulation.runner.RunResult`."""
+    expect(func, "result", result, RunResult, "the RunResult of mjconsensus.run(...)")
 
 
 def summary(res: RunResult) -> dict:
@@ -21,6 +27,7 @@ def summary(res: RunResult) -> dict:
     Python (lists, floats, strings); pass the dict through :func:`json_safe` before writing it as
     strict JSON (a non-finite number becomes null), as :func:`~mjconsensus.outputs.writers.write_summary` does.
     """
+    check_result("summary", res)
     tr = res.trajectory
     out = {
         "scenario": res.scenario.name,

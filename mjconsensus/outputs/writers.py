@@ -16,12 +16,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mjconsensus._util.args import expect_path
 from mjconsensus._util.files import write_atomic
 from mjconsensus._util.signals import stop_requests
 from mjconsensus.outputs.live import LiveRecording
 from mjconsensus.outputs.paths import OutputPaths
 from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, VideoFrames
-from mjconsensus.outputs.summary import json_safe, summary
+from mjconsensus.outputs.summary import check_result, json_safe, summary
 from mjconsensus.simulation.runner import RunResult
 from mjconsensus.simulation.trajectory import sample_rows
 
@@ -43,6 +44,8 @@ def write_summary(result: RunResult, path: str | Path, *, data: dict | None = No
     ``data``: the summary, if the caller has it already. Non-finite numbers are written as null.
     Written whole or not at all (:func:`~mjconsensus._util.files.write_atomic`).
     """
+    check_result("write_summary", result)
+    expect_path("write_summary", "path", path)
     data = summary(result) if data is None else data
     return write_atomic(path, (json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n").encode())
 
@@ -55,6 +58,8 @@ def write_recording(
     ``frames``: rendered camera images to include (:func:`render_video`); ``max_rate_hz``: at most
     this many time-series samples per simulated second (default: every sample).
     """
+    check_result("write_recording", result)
+    expect_path("write_recording", "path", path)
     from mjconsensus.outputs.recording import write_rrd
 
     tr = result.trajectory
@@ -71,6 +76,8 @@ def write_recording(
 
 def write_figure(result: RunResult, path: str | Path) -> Path:
     """Write the paper-style figure of the run; the extension (``.png``, ``.pdf``, ``.svg``) picks the format."""
+    check_result("write_figure", result)
+    expect_path("write_figure", "path", path)
     from mjconsensus.outputs.figures import plot_trajectory
 
     tr = result.trajectory
@@ -144,6 +151,8 @@ def write_video(
 ) -> Path:
     """Write an MP4 of the MuJoCo arms (H.264); ``frames`` from :func:`render_video`, else rendered here
     (with the text ``overlay`` or without)."""
+    check_result("write_video", result)
+    expect_path("write_video", "path", path)
     from mjconsensus.outputs.video import write_mp4
 
     frames = render_video(result, fps=fps, size=size, overlay=overlay) if frames is None else frames

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from mjconsensus._util.args import expect, expect_mapping
 from mjconsensus._util.files import is_stream
 from mjconsensus.scenarios.conditions import check_conditions
 from mjconsensus.scenarios.fields import (
@@ -311,6 +312,9 @@ def loads(text: str, *, file: str = "<string>", default_name: str = "scenario", 
     A leading byte-order mark is ignored. Nesting so deep that the parser or the checks would
     recurse without end is refused like a syntax error.
     """
+    if isinstance(text, (bytes, bytearray)):
+        raise TypeError("loads(): text must be str, the TOML text; got bytes (decode it first: data.decode('utf-8'))")
+    expect("loads", "text", text, str, "str, the TOML text of a scenario")
     text = text.removeprefix("\ufeff")
     try:
         doc = tomllib.loads(text)
@@ -465,6 +469,8 @@ def load(
 
         sc = mc.load("example1", duration=30, fields={"schedule.dwell": 0.2})
     """
+    expect("load", "spec", spec, (str, Path), "a shipped scenario name or the path of a scenario file (str or Path)")
+    expect_mapping("load", "fields", fields, "a mapping of dotted field names to values ({'schedule.dwell': 0.2})")
     bad = [k for k in overrides if k not in _NAMED_OVERRIDES]
     if bad:
         raise TypeError(

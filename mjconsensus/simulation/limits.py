@@ -17,12 +17,23 @@ option, the limit and what was found.
 from __future__ import annotations
 
 import math
+import numbers
 
+from mjconsensus._util.args import expect, expect_callable
 from mjconsensus.scenarios.fields import MAX_STEPS
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.memory import check_fits, estimate_run_memory
 
-__all__ = ["LimitExceeded", "MAX_STEPS", "MAX_CASES", "check_run", "check_axis_size", "check_case_count"]
+__all__ = [
+    "LimitExceeded",
+    "MAX_STEPS",
+    "MAX_CASES",
+    "check_run",
+    "check_run_types",
+    "check_option_types",
+    "check_axis_size",
+    "check_case_count",
+]
 
 MAX_CASES = 100_000  # cases in one sweep: validated at ~100-1000 a second, run at seconds to minutes each
 
@@ -82,3 +93,31 @@ def check_case_count(field: str, total: int) -> None:
     """Refuse a sweep of more than :data:`MAX_CASES` cases (before any is built)."""
     if total > MAX_CASES:
         raise LimitExceeded(field, f"expected at most {MAX_CASES} cases, found {total}")
+
+
+def check_run_types(*, engine, duration, dt, allow_unproven, progress) -> None:
+    """``TypeError`` naming the parameter of :func:`mjconsensus.run` whose value has the wrong type."""
+    if engine is not None:
+        expect("run", "engine", engine, str, "'reference', 'mujoco' or None")
+    for name, value in (("duration", duration), ("dt", dt)):
+        if value is not None:
+            expect("run", name, value, numbers.Real, "a number of seconds (steps in discrete time) or None")
+    expect("run", "allow_unproven", allow_unproven, bool, "True or False")
+    expect_callable("run", "progress", progress, "a function progress(done_steps, total_steps) or None")
+
+
+def check_option_types(options: dict) -> None:
+    """``TypeError`` for a MuJoCo option of :func:`mjconsensus.run` of the wrong type."""
+    if "controller" in options:
+        expect("run", "controller", options["controller"], str, "'auto', 'native' or 'python'")
+    if "integrator" in options and options["integrator"] is not None:
+        expect(
+            "run", "integrator", options["integrator"], str, "an integrator name ('RK4', 'implicitfast', ...) or None"
+        )
+    if "on_chunk" in options:
+        expect_callable("run", "on_chunk", options["on_chunk"], "a function on_chunk(done, samples) or None")
+    world = options.get("world")
+    if world is not None and type(world).__name__ != "ArmsWorld":  # not imported here: it brings MuJoCo
+        raise TypeError(
+            f"run(): world must be an ArmsWorld (mjconsensus.simulation.arms_world) or None; got {type(world).__name__}"
+        )

@@ -21,7 +21,7 @@ from mjconsensus.scenarios.types import (
     Scenario,
 )
 from mjconsensus.simulation import reference
-from mjconsensus.simulation.limits import check_run
+from mjconsensus.simulation.limits import check_option_types, check_run, check_run_types
 from mjconsensus.simulation.trajectory import Trajectory
 from mjconsensus.theory.schedules import STEP_TOL
 
@@ -93,6 +93,7 @@ def _check_run_arguments(scenario: object, engine_options: dict[str, Any]) -> No
             f"run(): scenario must be a scenario object (mc.load, mc.example1, ...), a shipped name or the path "
             f"of a scenario file; got {type(scenario).__name__}"
         )
+    check_option_types(engine_options)
     unknown = [k for k in engine_options if k not in MUJOCO_OPTIONS]
     if unknown:
         raise TypeError(
@@ -128,6 +129,7 @@ def run(
     result's ``scenario.unproven`` is in :func:`~mjconsensus.scenarios.conditions.check_conditions`.
     """
     _check_run_arguments(scenario, engine_options)
+    check_run_types(engine=engine, duration=duration, dt=dt, allow_unproven=allow_unproven, progress=progress)
     if isinstance(scenario, (str, Path)):
         from mjconsensus.scenarios.loader import load
 

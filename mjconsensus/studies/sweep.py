@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from mjconsensus._util.args import expect, expect_mapping, expect_path
 from mjconsensus._util.progress import count_bar
 from mjconsensus.scenarios.fields import Ctx, ScenarioError, Table
 from mjconsensus.scenarios.loader import from_document, read_input, scenario_file, shipped, with_overrides
@@ -154,6 +155,8 @@ def load_sweep(path: str | Path, *, fixed: Mapping[str, Any] | None = None, prog
     the cases checked, on a terminal (None: when stderr and stdout are terminals), shown once
     checking has taken a second (large agent counts take seconds a case).
     """
+    expect_path("load_sweep", "path", path, "the path of a sweep file (str or os.PathLike)")
+    expect_mapping("load_sweep", "fixed", fixed, "a mapping of dotted field names to values, or None")
     path = Path(path)
     text = read_input(path, str(path), kind="sweep", error=SweepError, missing=SweepError)
     return loads_sweep(text, file=str(path), folder=path.parent, fixed=fixed, progress=progress)
@@ -169,6 +172,8 @@ def loads_sweep(
 ) -> Sweep:
     """A sweep from TOML text; a relative ``base`` path is taken from ``folder``; ``fixed`` and
     ``progress`` as in :func:`load_sweep`."""
+    expect("loads_sweep", "text", text, str, "str, the TOML text of a sweep file")
+    expect_mapping("loads_sweep", "fixed", fixed, "a mapping of dotted field names to values, or None")
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:

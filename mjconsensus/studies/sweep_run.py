@@ -25,6 +25,7 @@ import contextlib
 import fcntl
 import json
 import logging
+import numbers
 import os
 import re
 import signal
@@ -42,6 +43,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from mjconsensus._util.args import expect, expect_path
 from mjconsensus._util.files import atomic_output, check_not_inputs, temporary_name_pattern
 from mjconsensus._util.signals import StopNow, bounded_call, shielded, stop_pending, stop_requests
 from mjconsensus.studies.sweep import Case, Sweep, canonical, case_scenario, package_version
@@ -663,6 +665,23 @@ def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
                         cluster.close()
 
 
+def _check_sweep_arguments(sweep, out, workers, scheduler, resume, progress, compact_every_s) -> None:
+    from mjconsensus.studies.sweep import Sweep
+
+    expect("run_sweep", "sweep", sweep, Sweep, "a Sweep (mjconsensus.load_sweep(path))")
+    expect_path("run_sweep", "out", out, "the path of the results table (str or os.PathLike, ending in .parquet)")
+    if workers is not None:
+        expect(
+            "run_sweep", "workers", workers, numbers.Integral, "a whole number of local worker processes >= 1, or None"
+        )
+    if scheduler is not None:
+        expect("run_sweep", "scheduler", scheduler, str, "a scheduler address 'tcp://HOST:PORT', or None")
+    expect("run_sweep", "resume", resume, bool, "True or False")
+    if progress is not None:
+        expect("run_sweep", "progress", progress, bool, "True, False or None (on a terminal)")
+    expect("run_sweep", "compact_every_s", compact_every_s, numbers.Real, "a number of seconds")
+
+
 def run_sweep(
     sweep: Sweep,
     out: str | Path,
@@ -684,6 +703,7 @@ def run_sweep(
     every finished case written (``interrupted=True``; the cases running are cancelled and a
     local cluster is closed); with no case finished nothing is written.
     """
+    _check_sweep_arguments(sweep, out, workers, scheduler, resume, progress, compact_every_s)
     out = Path(out)
     check_not_inputs([("results table", out)], [("sweep file", sweep.file), ("base scenario", sweep.base_file)])
     if scheduler is None:

@@ -512,3 +512,78 @@ def test_a_long_discrete_run_stops_within_the_promise(tmp_path, sig, after_s):
     summary = json.loads((tmp_path / "s.json").read_text())
     assert summary["status"] == "interrupted"
     assert err.strip().splitlines()[-1].startswith(f"mjconsensus: stopped by SIG{sig} at step ")
+
+
+# --- (7) the API's arguments: a wrong type names the parameter and what it takes ----------------
+
+API_CASES = {
+    "load fields list": (lambda: mc.load("example1", fields=["duration"]), "load(): fields must be a mapping"),
+    "load spec None": (lambda: mc.load(None), "load(): spec must be"),
+    "loads None": (lambda: mc.loads(None), "loads(): text must be str"),
+    "loads bytes": (lambda: mc.loads(b"x = 1"), "loads(): text must be str, the TOML text; got bytes"),
+    "run progress": (lambda: mc.run(_SC(), progress="yes"), "run(): progress must be a function"),
+    "run world": (lambda: mc.run(_SC(), world="x"), "run(): world must be an ArmsWorld"),
+    "run on_chunk": (lambda: mc.run(_SC(), on_chunk=5), "run(): on_chunk must be a function"),
+    "run duration": (lambda: mc.run(_SC(), duration="1"), "run(): duration must be a number"),
+    "run engine": (lambda: mc.run(_SC(), engine=5), "run(): engine must be"),
+    "run allow_unproven": (lambda: mc.run(_SC(), allow_unproven="no"), "run(): allow_unproven must be True or False"),
+    "summary None": (lambda: mc.summary(None), "summary(): result must be the RunResult"),
+    "write_figure None": (lambda: mc.write_figure(None, "x.png"), "write_figure(): result must be"),
+    "write_summary path": (lambda: mc.write_summary(_RES(), 5), "write_summary(): path must be a path"),
+    "run_sweep None": (lambda: mc.run_sweep(None, "o.parquet"), "run_sweep(): sweep must be a Sweep"),
+    "run_sweep workers": (lambda: mc.run_sweep(_SWEEP(), "o.parquet", workers="2"), "run_sweep(): workers must be"),
+    "run_sweep out": (lambda: mc.run_sweep(_SWEEP(), None), "run_sweep(): out must be"),
+    "load_sweep None": (lambda: mc.load_sweep(None), "load_sweep(): path must be"),
+}
+
+
+def _SC():
+    return mc.load("example2", duration=0.1)
+
+
+def _RES():
+    return mc.run(_SC())
+
+
+def _SWEEP():
+    from mjconsensus.studies.sweep import loads_sweep
+
+    return loads_sweep(SWEEP, file="s.toml")
+
+
+@pytest.mark.parametrize("case", sorted(API_CASES))
+def test_api_type_errors_name_the_parameter(case, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    call, needle = API_CASES[case]
+    with pytest.raises(TypeError) as info:
+        call()
+    assert str(info.value).startswith(needle), str(info.value)
+    assert list(tmp_path.iterdir()) == []  # refused before anything was written
+
+
+_ANY = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-5, 5),
+    st.floats(allow_nan=True),
+    st.text(max_size=4),
+    st.binary(max_size=4),
+    st.lists(st.integers(), max_size=2),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    name=st.sampled_from(["engine", "duration", "dt", "allow_unproven", "progress", "controller", "integrator",
+                          "on_chunk", "world"]),
+    value=_ANY,
+)  # fmt: skip
+def test_run_arguments_of_any_type_run_or_raise_one_named_error(name, value):
+    sc = mc.load("example2", duration=0.05)
+    try:
+        mc.run(sc, **{name: value})
+    except TypeError as e:
+        assert str(e).startswith(f"run(): {name} must be") or "applies to the mujoco engine" in str(e), str(e)
+    except ValueError as e:
+        assert "\n" not in str(e) and "Traceback" not in str(e)

@@ -91,7 +91,7 @@ def test_a_raising_case_is_an_error_row_and_the_sweep_goes_on(cluster, tmp_path)
     ok, bad = _table(out)
     assert outcome.counts == {"completed": 1, "error": 1}
     assert ok["status"] == "completed" and bad["duration"] == 100000.0
-    assert bad["status"] == "error" and bad["message"].startswith("ValueError: this run needs about")
+    assert bad["status"] == "error" and bad["message"].startswith("LimitExceeded: this run needs about")
     assert "\n" not in bad["message"] and bad["time_reached"] is None and bad["agreed"] is None
 
 
