@@ -369,9 +369,11 @@ def _beyond_paper(sc) -> set[str]:
 
 def _check_memory(sc, engine: str, paths) -> None:
     """``ValueError`` for a run whose arrays would not fit in this machine's physical memory."""
-    from mjconsensus.simulation.limits import check_run
+    from mjconsensus.simulation.limits import check_recording, check_run
 
     check_run(sc, engine, video_fps=paths.video_fps if paths.video is not None else None, video_size=paths.video_size)
+    if paths.rrd is not None:
+        check_recording(sc, option="--rrd")
 
 
 SHOWN_AGENTS = 6  # rows of the final-state table; the summary JSON has them all

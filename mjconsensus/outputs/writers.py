@@ -23,6 +23,7 @@ from mjconsensus.outputs.live import LiveRecording
 from mjconsensus.outputs.paths import OutputPaths
 from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, VideoFrames
 from mjconsensus.outputs.summary import check_result, json_safe, summary
+from mjconsensus.simulation.limits import check_recording
 from mjconsensus.simulation.runner import RunResult
 from mjconsensus.simulation.trajectory import sample_rows
 
@@ -60,6 +61,7 @@ def write_recording(
     """
     check_result("write_recording", result)
     expect_path("write_recording", "path", path)
+    check_recording(result.scenario, option="write_recording()")
     from mjconsensus.outputs.recording import write_rrd
 
     tr = result.trajectory

@@ -5,6 +5,12 @@ command line and the Python API alike.
   arrays it will allocate (:mod:`mjconsensus.simulation.memory`) within what this process may
   use. ``mjconsensus run`` and :func:`mjconsensus.run` call it with the run's own duration and
   dt, before the engine allocates anything; a sweep's workers call it for each case.
+- **A recording** (:func:`check_recording`): at most :data:`MAX_RECORDED_ENTITIES` entities.
+  rerun 0.47 writes one manifest (the file's footer) with tables for every chunk, and its reader
+  refuses a manifest of more than a million flatbuffer tables (``rerun rrd verify``: "Corrupt RRD
+  manifest ... TooManyTables"). Measured here with the entity layout of
+  :mod:`mjconsensus.outputs.recording` (15 entities an arm: 7 series and 8 bodies of the 3D
+  scene): 1500 arms (22 500 entities) verify, 1750 (26 250) do not; the limit keeps a margin.
 - **A sweep** (:func:`check_axis_size`, :func:`check_case_count`): at most :data:`MAX_CASES`
   cases in all, so no axis longer than that either; both are checked from the counts alone,
   before any value is compared or any case built (validating a case takes milliseconds:
@@ -33,6 +39,9 @@ __all__ = [
     "check_option_types",
     "check_axis_size",
     "check_case_count",
+    "MAX_RECORDED_ENTITIES",
+    "recorded_entities",
+    "check_recording",
 ]
 
 MAX_CASES = 100_000  # cases in one sweep: validated at ~100-1000 a second, run at seconds to minutes each
@@ -120,4 +129,31 @@ def check_option_types(options: dict) -> None:
     if world is not None and type(world).__name__ != "ArmsWorld":  # not imported here: it brings MuJoCo
         raise TypeError(
             f"run(): world must be an ArmsWorld (mjconsensus.simulation.arms_world) or None; got {type(world).__name__}"
+        )
+
+
+# Largest recording (entities) that `rerun rrd verify` accepts, with a margin: 22 500 verified, 26 250 did not
+# (rerun 0.47; see the module docstring). A change of outputs/recording.py's entity layout moves it.
+MAX_RECORDED_ENTITIES = 20_000
+_ARM_SERIES = 7  # q_link, dq_link, q_rotor, dq_rotor, torque, xbar, u
+_ARM_BODIES = 8  # the 3D scene's moving bodies and geoms of one arm (world/...)
+
+
+def recorded_entities(scenario: Scenario) -> int:
+    """The entities a recording of ``scenario`` holds (outputs/recording.py's layout), an upper bound."""
+    n = scenario.n_agents
+    if scenario.kind == "robot":
+        return n * (_ARM_SERIES + 2 + _ARM_BODIES) + 16  # + measured and estimated angles; + spreads, topology
+    m = len(scenario.x0[0])
+    return n * (2 * m + 2) + 2 * (2 * m + 2) + 8  # states, estimates, y, u per agent; their spreads; topology
+
+
+def check_recording(scenario: Scenario, *, option: str = "rrd") -> None:
+    """Refuse a recording with more entities than rerun can index in one file (before the run)."""
+    entities = recorded_entities(scenario)
+    if entities > MAX_RECORDED_ENTITIES:
+        raise LimitExceeded(
+            option,
+            f"a recording of {scenario.n_agents} agents has about {entities} entities, more than the "
+            f"{MAX_RECORDED_ENTITIES} a rerun file can index (rerun rrd verify refuses larger ones); record fewer agents",
         )

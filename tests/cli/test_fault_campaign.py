@@ -587,3 +587,40 @@ def test_run_arguments_of_any_type_run_or_raise_one_named_error(name, value):
         assert str(e).startswith(f"run(): {name} must be") or "applies to the mujoco engine" in str(e), str(e)
     except ValueError as e:
         assert "\n" not in str(e) and "Traceback" not in str(e)
+
+
+# --- (2) recordings: the largest accepted verifies with `rerun rrd verify`, a larger one is refused first
+
+
+def _arms_file(tmp_path: Path, n: int) -> Path:
+    text = (ROOT / "examples" / "sweeps" / "scenarios" / "arms_random.toml").read_text()
+    path = tmp_path / f"arms{n}.toml"
+    path.write_text(text.replace("count = 5", f"count = {n}", 1))
+    return path
+
+
+def _largest_recorded_arms() -> int:
+    """The most arms whose recording the limit accepts (recorded_entities grows linearly with N)."""
+    from mjconsensus.simulation.limits import MAX_RECORDED_ENTITIES, recorded_entities
+
+    base = str(ROOT / "examples" / "sweeps" / "scenarios" / "arms_random.toml")
+    e1, e2 = (recorded_entities(mc.load(base, fields={"agent.count": n})) for n in (3, 4))
+    per_arm = e2 - e1
+    return 3 + (MAX_RECORDED_ENTITIES - e1) // per_arm
+
+
+def test_the_largest_recording_accepted_verifies_and_one_arm_more_is_refused(tmp_path):
+    """rerun 0.47 rejected the manifest of a 2000-arm recording (too many tables) after the run."""
+    n = _largest_recorded_arms()
+    res = _cli(tmp_path, "run", str(_arms_file(tmp_path, n + 1)), "--duration", "0.01", "--rrd", "big.rrd",
+               "--no-progress", timeout=120)  # fmt: skip
+    assert res.returncode == 2, res.stderr
+    _one_line(res.stderr, "--rrd: a recording of", "record fewer agents")
+    assert not (tmp_path / "big.rrd").exists()
+    res = _cli(tmp_path, "run", str(_arms_file(tmp_path, n)), "--duration", "0.01", "--rrd", "ok.rrd",
+               "--no-progress", timeout=600)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    rerun = Path(sys.executable).with_name("rerun")
+    verify = subprocess.run([str(rerun), "rrd", "verify", "ok.rrd"], cwd=tmp_path, capture_output=True, text=True,
+                            timeout=600)  # fmt: skip
+    assert verify.returncode == 0, verify.stdout + verify.stderr
