@@ -155,5 +155,6 @@ def check_recording(scenario: Scenario, *, option: str = "rrd") -> None:
         raise LimitExceeded(
             option,
             f"a recording of {scenario.n_agents} agents has about {entities} entities, more than the "
-            f"{MAX_RECORDED_ENTITIES} a rerun file can index (rerun rrd verify refuses larger ones); record fewer agents",
+            f"{MAX_RECORDED_ENTITIES} a rerun file can index (rerun rrd verify refuses larger ones); "
+            "record fewer agents",
         )
