@@ -27,7 +27,7 @@ import numbers
 
 from mjconsensus._util.args import expect, expect_callable
 from mjconsensus.scenarios.fields import MAX_STEPS
-from mjconsensus.scenarios.types import Scenario
+from mjconsensus.scenarios.types import RobotScenario, Scenario
 from mjconsensus.simulation.memory import check_fits, estimate_run_memory
 
 __all__ = [
@@ -142,7 +142,7 @@ _ARM_BODIES = 8  # the 3D scene's moving bodies and geoms of one arm (world/...)
 def recorded_entities(scenario: Scenario) -> int:
     """The entities a recording of ``scenario`` holds (outputs/recording.py's layout), an upper bound."""
     n = scenario.n_agents
-    if scenario.kind == "robot":
+    if isinstance(scenario, RobotScenario):
         return n * (_ARM_SERIES + 2 + _ARM_BODIES) + 16  # + measured and estimated angles; + spreads, topology
     m = len(scenario.x0[0])
     return n * (2 * m + 2) + 2 * (2 * m + 2) + 8  # states, estimates, y, u per agent; their spreads; topology
