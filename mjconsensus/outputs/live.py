@@ -80,8 +80,12 @@ def _listening(host: str, port: int, timeout_s: float) -> bool:
 
 def check_url(url: str) -> tuple[str, int]:
     """``(host, port)`` of a rerun gRPC URL ``rerun+http://host:port/proxy``; ``ValueError`` otherwise."""
-    parts = urlsplit(url)
     expected = "expected rerun+http://HOST:PORT/proxy (or rerun:// or rerun+https://)"
+    try:  # a malformed IPv6 host ("[::1", "[zz::1]") raises here
+        parts = urlsplit(url)
+        parts.hostname  # noqa: B018
+    except ValueError as e:
+        raise ValueError(f"--connect {url!r}: {e}; {expected}") from None
     if parts.scheme not in SCHEMES or not parts.hostname or parts.path.rstrip("/") != "/proxy":
         raise ValueError(f"--connect {url!r}: {expected}")
     try:
@@ -91,6 +95,19 @@ def check_url(url: str) -> tuple[str, int]:
     if port is None:
         port = 443 if parts.scheme == "rerun+https" else DEFAULT_GRPC_PORT
     return parts.hostname, port
+
+
+def _check_bindable(address: str) -> None:
+    """``ValueError`` unless a server can listen on ``address``: one of this machine's own addresses."""
+    family = socket.AF_INET6 if ":" in address else socket.AF_INET
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as s:
+            s.bind((address, 0))
+    except OSError as e:
+        raise ValueError(
+            f"--grpc-bind {address!r}: cannot listen there ({e.strerror or e}): expected an address of this "
+            "machine (0.0.0.0 for every interface, 127.0.0.1 for this machine only)"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -150,6 +167,7 @@ class LiveTargets:
                 ipaddress.ip_address(self.grpc_bind)
             except ValueError:
                 raise ValueError(f"--grpc-bind {self.grpc_bind!r}: expected an IP address, e.g. 127.0.0.1") from None
+            _check_bindable(self.grpc_bind)
             for flag, given in (("--serve-web", web), ("--grpc-port", grpc)):
                 if given is not None and not (1 <= given <= 65535):
                     raise ValueError(f"{flag} {given}: expected a port number 1..65535")

@@ -624,3 +624,17 @@ def test_the_largest_recording_accepted_verifies_and_one_arm_more_is_refused(tmp
     verify = subprocess.run([str(rerun), "rrd", "verify", "ok.rrd"], cwd=tmp_path, capture_output=True, text=True,
                             timeout=600)  # fmt: skip
     assert verify.returncode == 0, verify.stdout + verify.stderr
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--connect", "rerun+http://[::1/proxy"], "--connect 'rerun+http://[::1/proxy': Invalid IPv6 URL"),
+        (["--connect", "rerun+http://[zz::1]:9876/proxy"], "does not appear to be an IPv4 or IPv6 address"),
+        (["--serve-web", "--grpc-bind", "192.0.2.1"], "--grpc-bind '192.0.2.1': cannot listen there"),
+    ],
+)
+def test_live_addresses_are_named_with_their_option(tmp_path, argv, needle):
+    res = _cli(tmp_path, "run", "example1", "--duration", "0.1", "--no-outputs", *argv, timeout=60)
+    assert res.returncode == 2, res.stderr
+    _one_line(res.stderr, needle)
