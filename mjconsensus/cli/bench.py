@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 
 from mjconsensus.cli.common import UsageError, output_path, positive
@@ -52,6 +53,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return _bench(args)
     except ValueError as e:
         raise UsageError(str(e)) from None
+    except KeyboardInterrupt as e:  # Ctrl-C while a world is built or a run steps: one whole line
+        from mjconsensus._util.signals import EXIT_STATUS, signal_name
+
+        signum = getattr(e, "signum", signal.SIGINT)
+        sys.stdout.flush()
+        start = "\n" if sys.stderr.isatty() else ""  # after a progress bar's unfinished line
+        print(
+            f"{start}mjconsensus: stopped by {signal_name(signum)} during the benchmark; nothing was written",
+            file=sys.stderr,
+        )
+        return EXIT_STATUS.get(signum, 130)
 
 
 def _bench(args) -> int:

@@ -638,3 +638,46 @@ def test_live_addresses_are_named_with_their_option(tmp_path, argv, needle):
     res = _cli(tmp_path, "run", "example1", "--duration", "0.1", "--no-outputs", *argv, timeout=60)
     assert res.returncode == 2, res.stderr
     _one_line(res.stderr, needle)
+
+
+def test_sweep_report_on_a_full_disk_keeps_what_it_could_write(tmp_path):
+    """A file size limit (ulimit -f): the figure fails with EFBIG in one line, exit 1; the old file stays."""
+    import resource
+
+    _results_table(tmp_path / "r.parquet")
+    (tmp_path / "f.png").write_bytes(b"old figure")
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
+
+    cmd = [sys.executable, "-m", "mjconsensus", "sweep-report", "r.parquet", "--out", "f.png", "--table", "t.md"]
+    res = subprocess.run(cmd, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120, preexec_fn=limit)
+    assert res.returncode == 1, res.stderr
+    _one_line(res.stderr, "could not write the figure to f.png", "File too large")
+    assert (tmp_path / "f.png").read_bytes() == b"old figure"
+    assert (tmp_path / "t.md").read_text().startswith("| x |")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.png", "r.parquet", "t.md"]  # no temporary left
+
+
+@pytest.mark.parametrize("after_s", [4.0, 9.0])
+def test_bench_stopped_while_building_prints_one_whole_stop_line(tmp_path, after_s):
+    import time
+
+    proc = _popen(tmp_path, "bench", "--duration", "2", "--repeat", "1", "--arms", "5,1000", "--realistic", "5",
+                  "--json", "b.json")  # fmt: skip
+    try:
+        time.sleep(after_s)
+        proc.send_signal(signal_module.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    if proc.returncode == 0:  # the machine was fast: it finished first
+        return
+    assert proc.returncode == 130, err
+    last = err.rstrip("\n").splitlines()[-1]
+    assert "Traceback" not in err
+    assert last in (
+        "mjconsensus: stopped by SIGINT during the benchmark; nothing was written",
+        "mjconsensus: stopped by SIGINT before the command started; nothing was done",
+    ), err
+    assert not (tmp_path / "b.json").exists()
