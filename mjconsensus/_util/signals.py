@@ -209,14 +209,17 @@ def stop_pending() -> int | None:
     return _active[-1].signum if _active else None
 
 
-def bounded_call(fn: Callable[[], object], timeout_s: float, *, name: str = "mjconsensus-wait") -> bool:
+def bounded_call(
+    fn: Callable[[], object], timeout_s: float, *, name: str = "mjconsensus-wait", interruptible: bool = True
+) -> bool:
     """Call ``fn`` in a daemon thread and wait for it at most ``timeout_s`` seconds; True if it returned.
 
     For a native call that can block for ever (rerun's ``disconnect`` from a peer that accepted
     the connection and never answers): the wait is in slices, so signal handlers run in the main
-    thread meanwhile (a second stop signal raises :class:`StopNow` here), and a stop already
-    requested ends it at once. An exception from ``fn`` is raised here. A call given up on is left
-    running in its thread (it cannot be cancelled); the caller says so and exits without waiting.
+    thread meanwhile (a second stop signal raises :class:`StopNow` here), and, if
+    ``interruptible``, a stop signal arriving during the wait ends it (one that came before does
+    not: the output being finished is finished). An exception from ``fn`` is raised here. A call
+    given up on is left running in its thread (it cannot be cancelled); the caller says so.
     """
     done = threading.Event()
     error: list[BaseException] = []
@@ -229,10 +232,13 @@ def bounded_call(fn: Callable[[], object], timeout_s: float, *, name: str = "mjc
         finally:
             done.set()
 
+    signals_before = _active[-1].count if _active else 0
     threading.Thread(target=target, name=name, daemon=True).start()
     deadline = time.monotonic() + timeout_s
     while not done.wait(min(0.05, max(0.0, deadline - time.monotonic()))):
-        if time.monotonic() >= deadline or stop_pending() is not None:
+        if time.monotonic() >= deadline:
+            return False
+        if interruptible and _active and _active[-1].count > signals_before:
             return False
     if error:
         raise error[0]

@@ -443,6 +443,7 @@ class Recorder:
                 lambda: got.append(self._memory.read(flush=True, flush_timeout_sec=FLUSH_TIMEOUT_S)),  # type: ignore[union-attr]
                 FLUSH_TIMEOUT_S + 1,
                 name="rerun-save",
+                interruptible=False,  # the output being written when a first signal comes is finished
             ):
                 got = []
         except RuntimeError:  # a viewer or server that went away fails the flush of every sink: the memory has it all
