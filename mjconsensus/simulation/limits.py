@@ -104,7 +104,7 @@ def check_case_count(field: str, total: int) -> None:
         raise LimitExceeded(field, f"expected at most {MAX_CASES} cases, found {total}")
 
 
-def check_run_types(*, engine, duration, dt, allow_unproven, progress) -> None:
+def check_run_types(*, engine: object, duration: object, dt: object, allow_unproven: object, progress: object) -> None:
     """``TypeError`` naming the parameter of :func:`mjconsensus.run` whose value has the wrong type."""
     if engine is not None:
         expect("run", "engine", engine, str, "'reference', 'mujoco' or None")
