@@ -90,13 +90,21 @@ def connect_url(url: str) -> tuple[str, str, int]:
         f"expected rerun+http://HOST:PORT{grpc_path()} (or rerun:// or rerun+https://; "
         f"{' or '.join(GRPC_PATHS)}), or a web viewer link http://HOST:PORT/?url=rerun+http://..."
     )
-    parts = urlsplit(url.strip())
+    try:  # a malformed IPv6 host ("[::1", "[zz::1]") raises here
+        parts = urlsplit(url.strip())
+        parts.hostname  # noqa: B018
+    except ValueError as e:
+        raise ValueError(f"--connect {url!r}: {e}; {expected}") from None
     if parts.scheme in ("http", "https"):
         # unquote, not parse_qs: a '+' in an unencoded link is rerun+http's, not a space
         inner = [unquote(q[4:]) for q in parts.query.split("&") if q.startswith("url=")]
         if len(inner) != 1 or urlsplit(inner[0]).scheme not in SCHEMES:
             raise ValueError(f"--connect {url!r}: a web link without ?url=rerun+http://...; {expected}")
-        parts = urlsplit(inner[0])
+        try:
+            parts = urlsplit(inner[0])
+            parts.hostname  # noqa: B018
+        except ValueError as e:
+            raise ValueError(f"--connect {url!r}: {e}; {expected}") from None
     if parts.scheme not in SCHEMES or not parts.hostname or (parts.path.rstrip("/") or "/") not in GRPC_PATHS:
         raise ValueError(f"--connect {url!r}: {expected}")
     try:
@@ -113,6 +121,19 @@ def check_url(url: str) -> tuple[str, int]:
     """``(host, port)`` of a URL :func:`connect_url` accepts; ``ValueError`` otherwise."""
     _, host, port = connect_url(url)
     return host, port
+
+
+def _check_bindable(address: str) -> None:
+    """``ValueError`` unless a server can listen on ``address``: one of this machine's own addresses."""
+    family = socket.AF_INET6 if ":" in address else socket.AF_INET
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as s:
+            s.bind((address, 0))
+    except OSError as e:
+        raise ValueError(
+            f"--grpc-bind {address!r}: cannot listen there ({e.strerror or e}): expected an address of this "
+            "machine (0.0.0.0 for every interface, 127.0.0.1 for this machine only)"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -174,6 +195,7 @@ class LiveTargets:
                 ipaddress.ip_address(self.grpc_bind)
             except ValueError:
                 raise ValueError(f"--grpc-bind {self.grpc_bind!r}: expected an IP address, e.g. 127.0.0.1") from None
+            _check_bindable(self.grpc_bind)
             for flag, given in (("--serve-web", web), ("--grpc-port", grpc)):
                 if given is not None and not (1 <= given <= 65535):
                     raise ValueError(f"{flag} {given}: expected a port number 1..65535")

@@ -7,7 +7,7 @@ import stat
 import tempfile
 from pathlib import Path
 
-from mjconsensus._util.files import is_stream
+from mjconsensus._util.files import check_not_inputs, is_stream
 
 __all__ = ["check_files", "check_output_file"]
 
@@ -24,29 +24,9 @@ def check_files(given: list[tuple[str, Path]], *, inputs: tuple[Path, ...] = ())
     """
     for kind, path in given:
         _no_nul(path, kind)
-    files = [(kind, path) for kind, path in given if not is_stream(path)]
-    for i, (kind, path) in enumerate(files):
-        for other, other_path in files[:i]:
-            if _same_file(path, other_path):
-                raise ValueError(
-                    f"the {other} ({other_path}) and the {kind} ({path}) would be written to the "
-                    "same file; give each output its own path"
-                )
-        for source in inputs:
-            if _same_file(path, source):
-                raise ValueError(
-                    f"the {kind} path {path} is the scenario file; writing it would overwrite the scenario"
-                )
+    check_not_inputs(given, [("scenario file", source) for source in inputs])
     for kind, path in given:
         check_output_file(path, kind)
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    """``a`` and ``b`` name one file: the same file (hard links too) or, if not both exist, the same resolved path."""
-    try:
-        return os.path.samefile(a, b)
-    except (OSError, ValueError):
-        return os.path.realpath(a) == os.path.realpath(b)  # realpath: no error on a symbolic-link loop
 
 
 def check_output_file(path: Path, kind: str) -> None:

@@ -156,6 +156,12 @@ def _check_video(plan: OutputPlan, request: RunRequest, path: Path) -> None:
         )
 
 
+def _check_recording(plan: OutputPlan, request: RunRequest, path: Path) -> None:
+    from mjconsensus.simulation.limits import check_recording
+
+    check_recording(request.scenario, option="its size")
+
+
 def _check_figure(plan: OutputPlan, request: RunRequest, path: Path) -> None:
     from mjconsensus.outputs.figures import plot_format
 
@@ -195,7 +201,7 @@ OUTPUTS: tuple[Output, ...] = (  # in the order they are written: the summary fi
         _trajectory_memory,
     ),
     Output("video", "video", "render the arms offscreen to MP4 (mujoco engine)", _video, _check_video, _video_memory),
-    Output("rrd", "recording", "write a rerun recording (open with: rerun PATH)", _recording),
+    Output("rrd", "recording", "write a rerun recording (open with: rerun PATH)", _recording, _check_recording),
     Output("plot", "plot", "write the paper-style figure (.png, .pdf or .svg)", _figure, _check_figure),
 )
 OUTPUT_NAMES = tuple(o.name for o in OUTPUTS)

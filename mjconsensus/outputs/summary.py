@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from mjconsensus._util.args import expect
 from mjconsensus.simulation.runner import RunResult
 from mjconsensus.simulation.trajectory import spread, time_to_agreement
 
@@ -165,6 +166,11 @@ def _table(label: str, columns: list[str], rows: list[list[float]]) -> list[str]
     return lines
 
 
+def check_result(func: str, result: Any) -> None:
+    """``TypeError`` unless ``result`` is a :class:`~mjconsensus.simulation.runner.RunResult`."""
+    expect(func, "result", result, RunResult, "the RunResult of mjconsensus.run(...)")
+
+
 def summary(res: RunResult) -> RunSummary:
     """The run's summary (:class:`RunSummary`), which ``mjconsensus run`` prints and writes as JSON.
 
@@ -172,6 +178,7 @@ def summary(res: RunResult) -> RunSummary:
     Python (lists, floats, strings); :meth:`RunSummary.to_json` writes them as strict JSON (a
     non-finite number becomes null), as :func:`~mjconsensus.outputs.writers.write_summary` does.
     """
+    check_result("summary", res)
     from mjconsensus.scenarios.conditions import check_conditions
 
     tr, sc = res.trajectory, res.scenario

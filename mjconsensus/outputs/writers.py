@@ -14,9 +14,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from mjconsensus._util.args import expect_path
 from mjconsensus._util.files import write_atomic
 from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, VideoFrames
-from mjconsensus.outputs.summary import RunSummary, summary
+from mjconsensus.outputs.summary import RunSummary, check_result, summary
+from mjconsensus.simulation.limits import check_recording
 from mjconsensus.simulation.runner import RunResult
 from mjconsensus.simulation.trajectory import sample_rows
 
@@ -39,6 +41,8 @@ def write_summary(result: RunResult, path: str | Path, *, data: RunSummary | Non
     ``data``: the summary, if the caller has it already. Non-finite numbers are written as null.
     Written whole or not at all (:func:`~mjconsensus._util.files.write_atomic`).
     """
+    check_result("write_summary", result)
+    expect_path("write_summary", "path", path)
     data = summary(result) if data is None else data
     return write_atomic(path, (data.to_json() + "\n").encode())
 
@@ -55,6 +59,8 @@ def write_trajectory(result: RunResult, path: str | Path) -> Path:
     """
     from mjconsensus.outputs.trajectory_file import write_trajectory as write_table
 
+    check_result("write_trajectory", result)
+    expect_path("write_trajectory", "path", path)
     tr = result.trajectory
     oom = None if tr.mujoco is None else tr.mujoco.out_of_memory
     if oom is not None:
@@ -70,6 +76,9 @@ def write_recording(
     ``frames``: rendered camera images to include (:func:`render_video`); ``max_rate_hz``: at most
     this many time-series samples per simulated second (default: every sample).
     """
+    check_result("write_recording", result)
+    expect_path("write_recording", "path", path)
+    check_recording(result.scenario, option="write_recording()")
     from mjconsensus.outputs.recording import write_rrd
 
     tr = result.trajectory
@@ -86,6 +95,8 @@ def write_recording(
 
 def write_figure(result: RunResult, path: str | Path) -> Path:
     """Write the paper-style figure of the run; the extension (``.png``, ``.pdf``, ``.svg``) picks the format."""
+    check_result("write_figure", result)
+    expect_path("write_figure", "path", path)
     from mjconsensus.outputs.figures import plot_trajectory
 
     tr = result.trajectory
@@ -159,6 +170,8 @@ def write_video(
 ) -> Path:
     """Write an MP4 of the MuJoCo arms (H.264); ``frames`` from :func:`render_video`, else rendered here
     (with the text ``overlay`` or without)."""
+    check_result("write_video", result)
+    expect_path("write_video", "path", path)
     from mjconsensus.outputs.video import write_mp4
 
     frames = render_video(result, fps=fps, size=size, overlay=overlay) if frames is None else frames

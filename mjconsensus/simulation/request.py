@@ -36,6 +36,7 @@ from mjconsensus.scenarios.types import (
     RobotScenario,
     Scenario,
 )
+from mjconsensus.simulation.limits import check_option_types, check_steps
 from mjconsensus.theory.schedules import STEP_TOL, n_steps
 
 __all__ = [
@@ -138,6 +139,7 @@ def _check_arguments(scenario: object, engine_options: Mapping[str, Any]) -> Non
             f"run(): scenario must be a scenario object (mc.load, mc.example1, ...), a shipped name or the path "
             f"of a scenario file; got {type(scenario).__name__}"
         )
+    check_option_types(dict(engine_options))
     unknown = [k for k in engine_options if k not in MUJOCO_OPTIONS]
     if unknown:
         raise TypeError(
@@ -283,11 +285,13 @@ def check_mujoco_options(
 def check_limits(request: RunRequest, *, extra_memory: Mapping[str, int] | None = None) -> None:
     """``ValueError`` for a run this machine cannot do: the one place where limits are checked.
 
+    Steps: at most :data:`~mjconsensus.simulation.limits.MAX_STEPS`, before anything is allocated.
     Memory: the run's arrays (:func:`~mjconsensus.simulation.memory.estimate_run_memory`) and
     ``extra_memory``, what its outputs need besides (the video's frames), must fit.
     """
     from mjconsensus.simulation.memory import check_fits, estimate_run_memory
 
+    check_steps(request.scenario, duration=request.duration, dt=request.dt)
     need = estimate_run_memory(request.scenario, request.engine, duration=request.duration, dt=request.dt)
     if extra_memory:
         need = replace(need, other={**need.other, **extra_memory})

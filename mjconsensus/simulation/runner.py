@@ -10,6 +10,7 @@ from typing import Any
 
 from mjconsensus.scenarios.types import ENGINES, RobotScenario, Scenario
 from mjconsensus.simulation import reference
+from mjconsensus.simulation.limits import check_run_types
 from mjconsensus.simulation.request import (
     MUJOCO_OPTIONS,
     RUN_KEYWORDS,
@@ -87,6 +88,7 @@ def run(
     too). The field behind each entry of the
     result's ``scenario.unproven`` is in :func:`~mjconsensus.scenarios.conditions.check_conditions`.
     """
+    check_run_types(engine=engine, duration=duration, dt=dt, allow_unproven=allow_unproven, progress=progress)
     request = make_request(
         scenario, engine=engine, duration=duration, dt=dt, allow_unproven=allow_unproven, **engine_options
     )

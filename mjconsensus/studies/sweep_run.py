@@ -25,6 +25,7 @@ import contextlib
 import fcntl
 import json
 import logging
+import numbers
 import os
 import re
 import signal
@@ -42,8 +43,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mjconsensus._util.files import atomic_output, temporary_name_pattern
-from mjconsensus._util.signals import shielded, stop_requests
+from mjconsensus._util.args import expect, expect_path
+from mjconsensus._util.files import atomic_output, check_not_inputs, temporary_name_pattern
+from mjconsensus._util.signals import StopNow, bounded_call, shielded, stop_pending, stop_requests
 from mjconsensus.studies.sweep import Case, Sweep, canonical, case_scenario, package_version
 
 __all__ = [
@@ -126,7 +128,7 @@ def run_case(task: dict) -> dict:
 
 def _simulate(task: dict) -> dict:
     from mjconsensus.outputs.summary import AGREEMENT_TOL_RAD, summary
-    from mjconsensus.simulation.memory import check_fits, estimate_run_memory
+    from mjconsensus.simulation.limits import check_run
     from mjconsensus.simulation.runner import default_engine, run
     from mjconsensus.simulation.trajectory import time_to_agreement
 
@@ -135,7 +137,7 @@ def _simulate(task: dict) -> dict:
         doc = _DOCS[task["base_text"]] = tomllib.loads(task["base_text"])
     sc = case_scenario(doc, task["base_label"], task["fields"], allow_unproven=task["allow_unproven"])
     engine = default_engine(sc)
-    check_fits(estimate_run_memory(sc, engine), available=_memory_limit(), discrete=sc.kind == "discrete")
+    check_run(sc, engine, available=_memory_limit())
     # MuJoCo: the trajectory at its ends only (the rows are summaries), the link angles of every sample
     options = {"world": _world(sc), "keep_samples": False} if engine == "mujoco" else {}
     res = run(sc, engine=engine, **options)
@@ -247,18 +249,47 @@ def table_row(schema: pa.Schema, case: Case, result: dict) -> dict:
 def read_results(path: str | Path) -> pa.Table:
     """A results file with the parts a killed sweep left beside it, one row per case (by case id)."""
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path} is a directory; expected a results table (.parquet) written by mjconsensus sweep")
+    if path.exists() and not path.is_file():
+        raise ValueError(f"{path} is not a regular file (a pipe or a device); expected a results table (.parquet)")
     tables = [pq.read_table(path)] if path.is_file() else []
-    for part in _part_files(_parts_dir(path)):
+    parts = _part_files(_parts_dir(path))
+    sources = [path] if tables else []
+    for part in parts:
         with contextlib.suppress(pa.ArrowInvalid, OSError):  # written whole and renamed: only a disk fault breaks one
             tables.append(pq.read_table(part))
+            sources.append(part)
     if not tables:
+        if parts:
+            raise ValueError(
+                f"{path}: no results file, and none of the {len(parts)} parts in {_parts_dir(path)} is a readable "
+                "Parquet file"
+            )
         raise FileNotFoundError(f"{path}: no results file and no parts beside it")
-    return _merged(tables)
+    return _merged(tables, sources)
 
 
-def _merged(tables: list[pa.Table]) -> pa.Table:
+def _merged(tables: list[pa.Table], sources: list[Path] | None = None) -> pa.Table:
     schema = tables[0].schema
-    table = pa.concat_tables([t.cast(schema) if t.schema != schema else t for t in tables])
+    if "case_id" not in schema.names or "case" not in schema.names:
+        where = sources[0] if sources else "the table"
+        raise ValueError(f"{where}: not a results table written by mjconsensus sweep (no case and case_id columns)")
+    for k, t in enumerate(tables[1:], 1):
+        if t.schema.names != schema.names:
+            where = sources[k] if sources else f"table {k}"
+            raise ValueError(
+                f"{where}: a part of another sweep (its columns differ from {sources[0] if sources else 'the first'}"
+                "'s); move it out of the parts folder"
+            )
+    cast = []
+    for k, t in enumerate(tables):
+        try:
+            cast.append(t.cast(schema) if t.schema != schema else t)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError) as e:
+            where = sources[k] if sources else f"table {k}"
+            raise ValueError(f"{where}: a part of another sweep ({' '.join(str(e).split())})") from None
+    table = pa.concat_tables(cast)
     _, first = np.unique(np.asarray(table.column("case_id").to_pylist(), dtype=object), return_index=True)
     table = table.take(np.sort(first))  # the first copy of each case (the same row wherever it came from)
     return table.sort_by("case").replace_schema_metadata(schema.metadata)
@@ -266,6 +297,23 @@ def _merged(tables: list[pa.Table]) -> pa.Table:
 
 def _parts_dir(out: Path) -> Path:
     return out.with_name(out.name + ".parts")
+
+
+def parts_folder(out: str | Path) -> Path:
+    """The folder beside a results table where a sweep puts each finished case first."""
+    return _parts_dir(Path(out))
+
+
+def check_results_out(out: Path, *, resume: bool) -> None:
+    """``ValueError`` (one line) for a results table that cannot be started: a folder, or (without
+    ``resume``) one that exists or has parts beside it. Cheap: checked before the cases are."""
+    out = Path(out)
+    parts = _parts_dir(out)
+    if out.is_dir():
+        raise ValueError(f"--out {out} is a directory; expected a file name")
+    if not resume and (out.exists() or _part_files(parts)):
+        what = out if out.exists() else parts
+        raise ValueError(f"{what} exists: pass --resume to run only the cases not in it, or choose another --out")
 
 
 def _part_files(folder: Path) -> list[Path]:
@@ -303,11 +351,7 @@ class ResultsFile:
     def __init__(self, out: Path, schema: pa.Schema, *, resume: bool, case_ids: Collection[str] | None = None):
         self.out, self.schema = Path(out), schema
         self.parts = _parts_dir(self.out)
-        if not resume and (self.out.exists() or _part_files(self.parts)):
-            what = self.out if self.out.exists() else self.parts
-            raise ValueError(f"{what} exists: pass --resume to run only the cases not in it, or choose another --out")
-        if self.out.is_dir():
-            raise ValueError(f"--out {self.out} is a directory; expected a file name")
+        check_results_out(self.out, resume=resume)
         self._lock = self._take_lock()
         self.rows: dict[str, dict] = {}
         self._pending: list[Path] = []
@@ -523,6 +567,62 @@ def _one_line(e: BaseException) -> str:
     return " ".join(str(e).split()) or type(e).__name__
 
 
+SCHEDULER_TIMEOUT_S = 10.0  # connecting to --scheduler, its handshake included
+
+
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def check_scheduler_address(address: str) -> None:
+    """``ValueError`` (one line naming --scheduler) unless ``address`` is ``SCHEME://HOST:PORT``
+    (``tcp://10.0.0.5:8786``, ``tcp://[::1]:8786``) with a port in 1..65535: checked before anything
+    is connected to or validated."""
+    from urllib.parse import urlsplit
+
+    expected = f"expected SCHEME://HOST:PORT with SCHEME one of {', '.join(SCHEDULER_SCHEMES)} (tcp://host:8786)"
+    try:
+        parts = urlsplit(address)
+        port = parts.port
+    except ValueError as e:  # a port out of range or not a number, a malformed IPv6 address
+        raise ValueError(f"--scheduler {address!r}: {expected}; {e}") from None
+    if parts.scheme not in SCHEDULER_SCHEMES or not parts.hostname or port is None:
+        raise ValueError(f"--scheduler {address!r}: {expected}")
+    if not 1 <= port <= 65535 or parts.path not in ("", "/") or parts.query or parts.fragment:
+        raise ValueError(f"--scheduler {address!r}: {expected}, the port in 1..65535")
+
+
+def _connect_scheduler(client_class: Any, scheduler: str) -> Any:
+    """A client of the scheduler at ``scheduler``; ``ValueError`` (one line naming --scheduler) if it
+    cannot be reached, or does not answer as a Dask scheduler within :data:`SCHEDULER_TIMEOUT_S`.
+
+    Dask's own timeout does not cover a peer that accepts the connection and never answers (it
+    waited for ever); the connection is made in a thread, waited for at most that long, and a stop
+    signal ends the wait.
+    """
+    got: list = []
+    try:
+        done = bounded_call(
+            lambda: got.append(client_class(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s")),
+            SCHEDULER_TIMEOUT_S + 1,
+            name="dask-connect",
+        )
+    except (OSError, TimeoutError) as e:
+        raise ValueError(f"--scheduler {scheduler}: cannot connect ({_one_line(e)})") from None
+    except Exception as e:  # Dask's parsing of the address, a protocol error: its text, with the option's name
+        raise ValueError(
+            f"--scheduler {scheduler}: not a Dask scheduler address that answers ({_one_line(e)})"
+        ) from None
+    if not done:
+        signum = stop_pending()
+        if signum is not None:
+            raise StopNow(signum)
+        raise ValueError(
+            f"--scheduler {scheduler}: no Dask scheduler answered within {SCHEDULER_TIMEOUT_S:g} s (something "
+            "accepted the connection but did not speak Dask's protocol)"
+        )
+    return got[0]
+
+
 @contextlib.contextmanager
 def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
     """A client of the cluster at ``scheduler``, or of a new LocalCluster of ``workers`` processes
@@ -539,10 +639,7 @@ def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
 
     with _quiet_dask():
         if scheduler is not None:
-            try:
-                client = Client(scheduler, timeout="10s")
-            except (OSError, TimeoutError) as e:
-                raise ValueError(f"--scheduler {scheduler}: cannot connect ({e})") from None
+            client = _connect_scheduler(Client, scheduler)
             try:
                 yield client
             finally:
@@ -574,6 +671,23 @@ def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
                         cluster.close()
 
 
+def _check_sweep_arguments(sweep, out, workers, scheduler, resume, progress, compact_every_s) -> None:
+    from mjconsensus.studies.sweep import Sweep
+
+    expect("run_sweep", "sweep", sweep, Sweep, "a Sweep (mjconsensus.load_sweep(path))")
+    expect_path("run_sweep", "out", out, "the path of the results table (str or os.PathLike, ending in .parquet)")
+    if workers is not None:
+        expect(
+            "run_sweep", "workers", workers, numbers.Integral, "a whole number of local worker processes >= 1, or None"
+        )
+    if scheduler is not None:
+        expect("run_sweep", "scheduler", scheduler, str, "a scheduler address 'tcp://HOST:PORT', or None")
+    expect("run_sweep", "resume", resume, bool, "True or False")
+    if progress is not None:
+        expect("run_sweep", "progress", progress, bool, "True, False or None (on a terminal)")
+    expect("run_sweep", "compact_every_s", compact_every_s, numbers.Real, "a number of seconds")
+
+
 def run_sweep(
     sweep: Sweep,
     out: str | Path,
@@ -595,9 +709,13 @@ def run_sweep(
     every finished case written (``interrupted=True``; the cases running are cancelled and a
     local cluster is closed); with no case finished nothing is written.
     """
+    _check_sweep_arguments(sweep, out, workers, scheduler, resume, progress, compact_every_s)
     out = Path(out)
+    check_not_inputs([("results table", out)], [("sweep file", sweep.file), ("base scenario", sweep.base_file)])
     if scheduler is None:
         local_workers(workers)
+    else:
+        check_scheduler_address(scheduler)
     with stop_requests() as stop:
         schema = result_schema(sweep)
         results = ResultsFile(out, schema, resume=resume, case_ids=[c.case_id for c in sweep.cases])

@@ -1,0 +1,163 @@
+"""The limits every request is checked against before anything large is built: one place for the
+command line and the Python API alike.
+
+- **A run** (:func:`check_run`): at most :data:`MAX_STEPS` steps (``duration / dt``), and the
+  arrays it will allocate (:mod:`mjconsensus.simulation.memory`) within what this process may
+  use. ``mjconsensus run`` and :func:`mjconsensus.run` call it with the run's own duration and
+  dt, before the engine allocates anything; a sweep's workers call it for each case.
+- **A recording** (:func:`check_recording`): at most :data:`MAX_RECORDED_ENTITIES` entities.
+  rerun 0.47 writes one manifest (the file's footer) with tables for every chunk, and its reader
+  refuses a manifest of more than a million flatbuffer tables (``rerun rrd verify``: "Corrupt RRD
+  manifest ... TooManyTables"). Measured here with the entity layout of
+  :mod:`mjconsensus.outputs.recording` (15 entities an arm: 7 series and 8 bodies of the 3D
+  scene): 1500 arms (22 500 entities) verify, 1750 (26 250) do not; the limit keeps a margin.
+- **A sweep** (:func:`check_axis_size`, :func:`check_case_count`): at most :data:`MAX_CASES`
+  cases in all, so no axis longer than that either; both are checked from the counts alone,
+  before any value is compared or any case built (validating a case takes milliseconds:
+  :data:`MAX_CASES` of them take minutes, with a progress bar).
+
+Each check raises :class:`LimitExceeded` (a ``ValueError``) with one line naming the field or
+option, the limit and what was found.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+from mjconsensus._util.args import expect, expect_callable
+from mjconsensus.scenarios.fields import MAX_STEPS
+from mjconsensus.scenarios.types import RobotScenario, Scenario
+from mjconsensus.simulation.memory import check_fits, estimate_run_memory
+
+__all__ = [
+    "LimitExceeded",
+    "MAX_STEPS",
+    "MAX_CASES",
+    "check_run",
+    "check_steps",
+    "check_run_types",
+    "check_option_types",
+    "check_axis_size",
+    "check_case_count",
+    "MAX_RECORDED_ENTITIES",
+    "recorded_entities",
+    "check_recording",
+]
+
+MAX_CASES = 100_000  # cases in one sweep: validated at ~100-1000 a second, run at seconds to minutes each
+
+
+class LimitExceeded(ValueError):
+    """A request beyond one of this module's limits; ``field`` names what to change."""
+
+    def __init__(self, field: str, reason: str, *, prefix: bool = True):
+        super().__init__(f"{field}: {reason}" if prefix else reason)
+        self.field, self.reason = field, reason
+
+
+def check_run(
+    scenario: Scenario,
+    engine: str,
+    *,
+    duration: float | None = None,
+    dt: float | None = None,
+    video_fps: float | None = None,
+    video_size: tuple[int, int] = (640, 360),
+    available: int | None = None,
+    names: tuple[str, str] = ("duration", "dt"),
+) -> None:
+    """Refuse a run beyond :data:`MAX_STEPS` steps or the memory this process may use.
+
+    ``duration``, ``dt``: the run's (default: the scenario's); ``names``: what messages call
+    them (``("--duration", "--dt")`` on the command line). ``video_fps``, ``video_size``: a video
+    rendered after the run. ``available``: bytes to fit in (default: the process's limit).
+    """
+    discrete = scenario.kind == "discrete"
+    duration = scenario.duration if duration is None else duration
+    dt = 1 if discrete else (scenario.dt if dt is None else dt)
+    check_steps(scenario, duration=duration, dt=dt, name=names[0])
+    estimate = estimate_run_memory(
+        scenario, engine, duration=duration, dt=dt, video_fps=video_fps, video_size=video_size
+    )
+    try:
+        check_fits(estimate, available=available, discrete=discrete)
+    except ValueError as e:
+        raise LimitExceeded("memory", str(e), prefix=False) from None
+
+
+def check_steps(scenario: Scenario, *, duration: float, dt: float, name: str = "duration") -> None:
+    """Refuse a run of more than :data:`MAX_STEPS` steps (before anything is allocated)."""
+    steps = duration / dt
+    if not math.isfinite(steps) or steps > MAX_STEPS:
+        unit = "steps" if scenario.kind == "discrete" else f"steps of dt = {dt:g} s"
+        raise LimitExceeded(name, f"expected at most {MAX_STEPS:.0e} {unit}, found {duration:g} ({steps:.3g} steps)")
+
+
+def check_axis_size(field: str, n_values: int) -> None:
+    """Refuse an axis of more than :data:`MAX_CASES` values (before its values are compared)."""
+    if n_values > MAX_CASES:
+        raise LimitExceeded(
+            field, f"expected at most {MAX_CASES} values (the cases a sweep may have), found {n_values}"
+        )
+
+
+def check_case_count(field: str, total: int) -> None:
+    """Refuse a sweep of more than :data:`MAX_CASES` cases (before any is built)."""
+    if total > MAX_CASES:
+        raise LimitExceeded(field, f"expected at most {MAX_CASES} cases, found {total}")
+
+
+def check_run_types(*, engine: object, duration: object, dt: object, allow_unproven: object, progress: object) -> None:
+    """``TypeError`` naming the parameter of :func:`mjconsensus.run` whose value has the wrong type."""
+    if engine is not None:
+        expect("run", "engine", engine, str, "'reference', 'mujoco' or None")
+    for name, value in (("duration", duration), ("dt", dt)):
+        if value is not None:
+            expect("run", name, value, numbers.Real, "a number of seconds (steps in discrete time) or None")
+    expect("run", "allow_unproven", allow_unproven, bool, "True or False")
+    expect_callable("run", "progress", progress, "a function progress(done_steps, total_steps) or None")
+
+
+def check_option_types(options: dict) -> None:
+    """``TypeError`` for a MuJoCo option of :func:`mjconsensus.run` of the wrong type."""
+    # controller: a name or an mc.Controller, which request.check_mujoco_options checks with the scenario
+    if "integrator" in options and options["integrator"] is not None:
+        expect(
+            "run", "integrator", options["integrator"], str, "an integrator name ('RK4', 'implicitfast', ...) or None"
+        )
+    if "on_chunk" in options:
+        expect_callable("run", "on_chunk", options["on_chunk"], "a function on_chunk(done, samples) or None")
+    world = options.get("world")
+    if world is not None and type(world).__name__ != "ArmsWorld":  # not imported here: it brings MuJoCo
+        raise TypeError(
+            f"run(): world must be an ArmsWorld (mjconsensus.simulation.arms_world) or None; got {type(world).__name__}"
+        )
+
+
+# Largest recording (entities) that `rerun rrd verify` accepts, with a margin: 22 500 verified, 26 250 did not
+# (rerun 0.47; see the module docstring). A change of outputs/recording.py's entity layout moves it.
+MAX_RECORDED_ENTITIES = 20_000
+_ARM_SERIES = 7  # q_link, dq_link, q_rotor, dq_rotor, torque, xbar, u
+_ARM_BODIES = 8  # the 3D scene's moving bodies and geoms of one arm (world/...)
+
+
+def recorded_entities(scenario: Scenario) -> int:
+    """The entities a recording of ``scenario`` holds (outputs/recording.py's layout), an upper bound."""
+    n = scenario.n_agents
+    if isinstance(scenario, RobotScenario):
+        return n * (_ARM_SERIES + 2 + _ARM_BODIES) + 16  # + measured and estimated angles; + spreads, topology
+    m = len(scenario.x0[0])
+    return n * (2 * m + 2) + 2 * (2 * m + 2) + 8  # states, estimates, y, u per agent; their spreads; topology
+
+
+def check_recording(scenario: Scenario, *, option: str = "rrd") -> None:
+    """Refuse a recording with more entities than rerun can index in one file (before the run)."""
+    entities = recorded_entities(scenario)
+    if entities > MAX_RECORDED_ENTITIES:
+        raise LimitExceeded(
+            option,
+            f"a recording of {scenario.n_agents} agents has about {entities} entities, more than the "
+            f"{MAX_RECORDED_ENTITIES} a rerun file can index (rerun rrd verify refuses larger ones); "
+            "record fewer agents",
+        )
