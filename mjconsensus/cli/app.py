@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import difflib
 import errno
+import re
 import signal
 import sys
 import threading
@@ -24,7 +26,7 @@ from mjconsensus.cli import bench, catalog, compare, run, sweep, topology
 from mjconsensus.cli.common import Parser, UsageError
 from mjconsensus.scenarios.fields import ScenarioError
 
-__all__ = ["main", "build_parser", "COMMANDS"]
+__all__ = ["main", "build_parser", "suggestion", "COMMANDS"]
 
 COMMANDS = ("run", "scenarios", "show", "topology", "bench", "compare", "sweep", "sweep-report")
 
@@ -49,19 +51,55 @@ def build_parser() -> Parser:
     compare.add_parser(sub)
     sweep.add_parsers(sub)
     catalog.add_parsers(sub)
+    for parser in _parsers(p):  # a prefix (--dur for --duration) is refused: scripts must not break when options are added
+        parser.allow_abbrev = False
     return p
+
+
+def _parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """``parser`` and every subcommand's parser below it."""
+    out = [parser]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in dict.fromkeys(action.choices.values()):
+                out += _parsers(sub)
+    return out
+
+
+def _subparser(parser: argparse.ArgumentParser, argv: list[str]) -> argparse.ArgumentParser | None:
+    """The parser of the subcommand ``argv`` names, if it names one."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for word in argv:
+                if word in action.choices:
+                    return action.choices[word]
+    return None
+
+
+def suggestion(parser: argparse.ArgumentParser, argv: list[str], message: str) -> str:
+    """``; did you mean 'run'?`` for argparse's ``message`` about a misspelt subcommand, choice or
+    option of the command line ``argv`` (the closest name by :mod:`difflib`), else ``""``."""
+    choice = re.search(r"invalid choice: '(.*?)' \(choose from (.*)\)$", message)
+    if choice:
+        close = difflib.get_close_matches(choice.group(1), re.findall(r"'(.*?)'", choice.group(2)), n=1)
+        return f"; did you mean {close[0]!r}?" if close else ""
+    if message.startswith("unrecognized arguments: "):
+        where = _subparser(parser, argv) or parser
+        options = [o for a in where._actions for o in a.option_strings if o.startswith("--")]
+        for word in message.removeprefix("unrecognized arguments: ").split():
+            if word.startswith("--"):
+                name = word.split("=", 1)[0]
+                close = difflib.get_close_matches(name, options, n=1)
+                if close:
+                    return f"; did you mean {close[0]}?"
+    return ""
 
 
 def _usage_of(parser: Parser, argv: list[str]) -> str | None:
     """The short usage line of the subcommand ``argv`` names (argparse reports some of its errors,
     such as unrecognized arguments, from the top-level parser)."""
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for word in argv:
-                if word in action.choices:
-                    sub = action.choices[word]
-                    return sub.short_usage() if isinstance(sub, Parser) else None
-    return None
+    sub = _subparser(parser, argv)
+    return sub.short_usage() if isinstance(sub, Parser) else None
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -117,8 +155,12 @@ def _main(argv: list[str] | None) -> int:
     try:
         try:
             args = parser.parse_args(argv)
-        except UsageError as e:  # the command line itself: say how it is used
-            e.usage = _usage_of(parser, sys.argv[1:] if argv is None else argv) or e.usage
+        except UsageError as e:  # the command line itself: say how it is used, and what was meant
+            words = sys.argv[1:] if argv is None else argv
+            e.usage = _usage_of(parser, words) or e.usage
+            hint = suggestion(parser, words, str(e))
+            if hint:
+                raise UsageError(f"{e}{hint}", usage=e.usage) from None
             raise
         if args.command is None:
             raise UsageError(f"a command is needed: {', '.join(COMMANDS)}", usage=parser.short_usage())
