@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from collections.abc import Callable
@@ -12,7 +13,7 @@ from mjconsensus._util.files import write_atomic
 from mjconsensus._util.signals import EXIT_STATUS, StopNow, signal_name, stop_requests
 from mjconsensus.cli.common import Parser, UsageError, positive, positive_float
 
-__all__ = ["add_parsers", "cmd_sweep", "cmd_sweep_report"]
+__all__ = ["add_parsers", "cmd_sweep", "cmd_sweep_report", "default_out"]
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
@@ -24,7 +25,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "process per core) or an existing one (--scheduler), one row per case in --out as cases finish.",
     )
     s.add_argument("sweep", nargs="?", type=Path, help="the sweep file (.toml)")
-    s.add_argument("--out", type=Path, metavar="PATH", help="the results table (.parquet)")
+    s.add_argument(
+        "--out",
+        type=Path,
+        metavar="PATH",
+        help="the results table (.parquet; default: the sweep file's name with .parquet, in the current folder)",
+    )
     s.add_argument("--workers", type=positive(int), metavar="N", help="local worker processes (default: one per core)")
     s.add_argument(
         "--scheduler",
@@ -64,6 +70,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     r.set_defaults(handler=cmd_sweep_report)
 
 
+def default_out(sweep: Path) -> Path:
+    """Where ``sweep`` writes without ``--out``: the sweep file's name with ``.parquet``, in the current folder."""
+    return Path(sweep.stem + ".parquet")
+
+
 def _plural(n: int, word: str) -> str:
     return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
@@ -75,8 +86,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return _bench(args)
     if args.sweep is None:
         raise UsageError("sweep: expected a sweep file (or --bench)", usage=args.usage_line)
-    if args.out is None:
-        raise UsageError("sweep: expected --out PATH, the results table (.parquet)", usage=args.usage_line)
+    if not os.path.lexists(args.sweep):  # the first problem first: no sweep, no table to name
+        raise UsageError(f"{args.sweep}: sweep file not found")
+    defaulted = args.out is None
+    if defaulted:
+        args.out = default_out(args.sweep)
     if args.workers is not None and args.scheduler is not None:
         raise UsageError(
             "--workers sets the size of the local cluster; with --scheduler the cluster has its own",
@@ -107,7 +121,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 where = args.scheduler
             else:
                 where = _plural(n_local, "local worker") + (" (one per core)" if args.workers is None else "")
-            print(f"{args.sweep}: {_plural(len(sweep.cases), 'case')}, on {where}", file=sys.stderr)
+            into = f"; results into {args.out.resolve()} (no --out given)" if defaulted else ""
+            print(f"{args.sweep}: {_plural(len(sweep.cases), 'case')}, on {where}{into}", file=sys.stderr)
             outcome = run_sweep(
                 sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume, progress=progress
             )

@@ -158,7 +158,9 @@ def test_the_command_refuses_an_invalid_case_before_starting_anything(tmp_path, 
     "argv, needle",
     [
         (["sweep", "--out", "r.parquet"], "expected a sweep file (or --bench)"),
-        (["sweep", "SWEEP"], "expected --out PATH"),
+        (["sweep", "none.toml"], "none.toml: sweep file not found"),  # before --out, which has a default
+        (["sweep", "none.toml", "--out", "r.csv", "--workers", "0"], "expected a positive int"),
+        (["sweep", "none.toml", "--out", "r.csv"], "none.toml: sweep file not found"),
         (
             ["sweep", "SWEEP", "--out", "r.parquet", "--workers", "2", "--scheduler", "tcp://x:1"],
             "--workers sets the size",
@@ -178,7 +180,7 @@ def test_command_line_refusals(argv, needle, tmp_path, capsys, monkeypatch):
     assert_one_line_error(capsys, main(argv), needle)
 
 
-@pytest.mark.parametrize("argv", [["sweep"], ["sweep", "SWEEP"], ["sweep", "--bench", "SWEEP"]])
+@pytest.mark.parametrize("argv", [["sweep"], ["sweep", "--bench", "SWEEP"]])
 def test_a_command_line_missing_its_parts_prints_the_usage_line(argv, tmp_path, capsys):
     path = write_sweep(tmp_path, 'base = "arms.toml"\n')
     err = assert_one_line_error(capsys, main([str(path) if a == "SWEEP" else a for a in argv]))

@@ -366,3 +366,16 @@ def test_a_local_cluster_that_does_not_start_is_one_line(tmp_path, capsys):
         "mjconsensus: error: the local Dask cluster did not start (Nanny failed to start.); no case had finished"
     ), err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arms.toml", "sweep.toml"]
+
+
+def test_without_out_the_table_is_named_after_the_sweep_in_the_current_folder(cluster, tmp_path, capsys, monkeypatch):
+    from mjconsensus.cli import main
+
+    (tmp_path / "in").mkdir()
+    path = write_sweep(tmp_path / "in", mujoco_cases(2, 0.2), name="dwells.toml")
+    monkeypatch.chdir(tmp_path)
+    assert main(["sweep", str(path), "--scheduler", cluster.scheduler.address, "--no-progress"]) == 0
+    out, err = capsys.readouterr()
+    assert f"results into {tmp_path / 'dwells.parquet'} (no --out given)" in err
+    assert out.startswith("dwells.parquet: 2 of 2 cases")
+    assert [r["case"] for r in _table(tmp_path / "dwells.parquet")] == [0, 1]
