@@ -6,7 +6,7 @@ import ctypes
 import os
 import sys
 
-__all__ = ["ensure_headless_gl", "check_gl_choice", "GL_CHOICES", "GLChoiceError"]
+__all__ = ["ensure_headless_gl", "check_gl_choice", "has_display", "GL_CHOICES", "GLChoiceError"]
 
 # What MUJOCO_GL may say: the values both dm_control (dm_control/_render/constants.py, exact
 # spelling) and mujoco (rendering/classic/gl_context.py, any case) accept; the first three are backends.
@@ -57,14 +57,23 @@ def _loadable(*names: str) -> bool:
     return False
 
 
+def has_display() -> bool:
+    """Whether a window system is there for GLFW (X11's ``DISPLAY`` or ``WAYLAND_DISPLAY``; always on macOS and Windows)."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
 def ensure_headless_gl() -> str:
     """Set ``MUJOCO_GL`` to a headless backend unless it is set already; return its value.
 
     EGL where ``libEGL`` loads, else OSMesa (software) where ``libOSMesa`` loads, else EGL
-    (whose error message then says what is missing). Too late once ``mujoco`` is imported
-    (it has read the variable): then nothing changes.
+    (whose error message then says what is missing). Once ``mujoco`` is imported it has read
+    the variable (and, unset, chosen GLFW for ``mujoco.Renderer``): then it is set only where
+    there is no display, for what reads it later, dm_control (which, unset, would initialise
+    GLFW when imported and warn "DISPLAY missing") and worker processes.
     """
-    if "MUJOCO_GL" not in os.environ and "mujoco" not in sys.modules:
+    if "MUJOCO_GL" not in os.environ and ("mujoco" not in sys.modules or not has_display()):
         if _loadable("libEGL.so.1", "libEGL.so"):
             os.environ["MUJOCO_GL"] = "egl"
         elif _loadable("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"):

@@ -50,6 +50,10 @@ class OutputPaths:
                 f"--video-fps {self.video_fps:g} is above the sample rate 1/dt = {1 / dt:g} Hz; a video "
                 "has at most one frame per sample (lower --video-fps, or lower --dt)"
             )
+        if self.video is not None:
+            from mjconsensus.outputs.video import check_offscreen_rendering
+
+            check_offscreen_rendering(f"--video / [outputs] video ({self.video})")
         if self.rrd_max_rate_hz is not None and discrete:
             raise ValueError("--rrd-max-rate is for continuous time; a discrete-time run records every step")
         if self.plot is not None:

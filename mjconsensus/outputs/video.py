@@ -11,6 +11,7 @@ If EGL is present but fails at run time, start Python with ``MUJOCO_GL=osmesa``.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import tempfile
 from collections.abc import Callable, Sequence
@@ -31,6 +32,7 @@ if TYPE_CHECKING:  # mujoco is imported inside the functions, after the GL backe
 
 __all__ = [
     "ensure_headless_gl",
+    "check_offscreen_rendering",
     "render_frames",
     "write_mp4",
     "encode_mp4",
@@ -38,6 +40,49 @@ __all__ = [
     "scene_poses",
     "graph_anchors",
 ]
+
+
+_RENDERING_CHECKED: set[str] = set()  # backends that made a context in this process
+
+
+def check_offscreen_rendering(what: str) -> None:
+    """Refuse (``ValueError``, one line naming ``what``) before a run if MuJoCo cannot render
+    offscreen in this process: a context and a renderer are made once, 16 x 16 pixels, and
+    closed (``MUJOCO_GL=glfw`` without a display fails here, not after the simulation)."""
+    import warnings
+
+    import mujoco
+
+    backend = _gl_backend()
+    if backend in _RENDERING_CHECKED:
+        return
+    problem = None
+    with warnings.catch_warnings(record=True) as said:  # GLFW says why as warnings
+        warnings.simplefilter("always")
+        try:
+            renderer = mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), height=16, width=16)
+        except Exception as e:
+            problem = " ".join(str(e).split()) or type(e).__name__
+        else:
+            renderer.close()
+    if problem is None:
+        _RENDERING_CHECKED.add(backend)
+        return
+    reason = [re.sub(r"^\(\d+\) b'(.*)'$", r"\1", str(w.message)) for w in said] + [problem]  # GLFW: (code) b'text'
+    env = os.environ.get("MUJOCO_GL", "")
+    how = f"MUJOCO_GL={env!r}" if env == backend else f"{backend} (mujoco was imported before MUJOCO_GL={env!r} was set)"
+    raise ValueError(
+        f"{what}: MuJoCo cannot render offscreen with {how} ({reason[0]}); start Python with MUJOCO_GL=egl, "
+        "or MUJOCO_GL=osmesa for software rendering (mujoco reads it once, when first imported)"
+    )
+
+
+def _gl_backend() -> str:
+    """The OpenGL backend ``mujoco.Renderer`` uses in this process (``egl``, ``osmesa``, ``glfw``; ``none``)."""
+    import mujoco
+
+    context = getattr(mujoco, "GLContext", None)
+    return context.__module__.rsplit(".", 1)[-1] if context is not None else "none"
 
 
 def render_frames(
