@@ -67,8 +67,16 @@ def test_backend_choice_leaves_a_users_setting_and_an_imported_mujoco_alone(monk
     monkeypatch.setenv("MUJOCO_GL", "glfw")
     assert _gl.ensure_headless_gl() == "glfw"
     monkeypatch.delenv("MUJOCO_GL")
+    monkeypatch.setenv("DISPLAY", ":0")
     assert "mujoco" in sys.modules and _gl.ensure_headless_gl() == ""  # too late to choose: unchanged
     assert "MUJOCO_GL" not in os.environ
+
+
+def test_without_a_display_an_imported_mujoco_still_gets_a_headless_choice_for_dm_control(monkeypatch):
+    monkeypatch.delenv("MUJOCO_GL")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert "mujoco" in sys.modules and _gl.ensure_headless_gl() in ("egl", "osmesa")  # GLFW would warn
 
 
 _RENDER_WITH_OSMESA = f"""
