@@ -17,6 +17,7 @@ data once. Entity tree, agents numbered 1..N as in the paper:
   ``topology/sigma``: the active graph's number ``sigma`` (1-based), at the same instants;
 - ``world/<body>/<geom>``: the 3D scene; ``world/graph/{tails,arrows}``: the active graph
   drawn between the arms (:func:`~mjconsensus.outputs.scene3d.graph_arrows`), at each switch;
+  ``world/labels``: each arm's number 1..N (:func:`~mjconsensus.outputs.scene3d.arm_labels`);
 - ``camera/<name>``: rendered video.
 
 Continuous time is the ``time`` timeline (seconds), discrete time the ``step`` timeline.
@@ -39,7 +40,19 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from mjconsensus._util.files import write_atomic
-from mjconsensus.outputs.scene3d import AGENT_COLORS, WORLD, GraphArrows, Scene3D, VideoFrames, graph_arrows
+from mjconsensus.outputs.scene3d import (
+    AGENT_COLORS,
+    GRAPH_NODE_RADIUS,
+    GRAPH_VIEW_BOUNDS,
+    WORLD,
+    ArmLabels,
+    GraphArrows,
+    Scene3D,
+    VideoFrames,
+    arm_labels,
+    graph_arrows,
+    graph_node_positions,
+)
 from mjconsensus.outputs.viewer import spawn_viewer
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
@@ -488,16 +501,15 @@ class Recorder:
         self.rec.send_blueprint(_blueprint(self._views, eye=self._eye, camera=self._camera, discrete=self._discrete))
 
     def _begin_topology(self, scenario, N: int) -> None:
-        angle = np.pi / 2 - 2 * np.pi * np.arange(N) / N  # agent 1 on top, then clockwise
         ids = [str(i + 1) for i in range(N)]
         self.rec.log(
             "topology/graph",
             rr.GraphNodes(
                 ids,
                 labels=ids,
-                positions=120 * np.c_[np.cos(angle), -np.sin(angle)],
+                positions=graph_node_positions(N),
                 colors=[_color(i) for i in range(N)],
-                radii=14,
+                radii=GRAPH_NODE_RADIUS,
             ),
             static=True,
         )
@@ -523,6 +535,7 @@ class Recorder:
                 self._anchors, [(i, j, 1.0) for i in range(len(anchors)) for j in range(len(anchors)) if i != j]
             )
             parts.append(everything.tails.reshape(-1, 3))
+            self._log_arm_labels(arm_labels(self._anchors))
         points = np.concatenate(parts)
         extent = float(max(np.ptp(points, axis=0).max(), 1.0))
         leaves: dict[str, set] = {}
@@ -551,6 +564,12 @@ class Recorder:
                 )
         self._scene_names = scene.body_names
         self._eye = _eye(points)
+
+    def _log_arm_labels(self, labels: ArmLabels) -> None:
+        """``world/labels``: each arm's number (1..N) at its label point, once."""
+        colors = [_color(i) for i in range(len(labels.texts))]
+        points = rr.Points3D(labels.positions, labels=list(labels.texts), colors=colors, radii=0.03, show_labels=True)
+        self.rec.log("world/labels", points, static=True)
 
     def send(self, piece: Trajectory, rows: np.ndarray | None = None, *, scene: Scene3D | None = None) -> None:
         """Samples ``rows`` of ``piece`` (default: all) as columns, the switches within it, and
@@ -678,6 +697,22 @@ class Recorder:
 # --- layout ------------------------------------------------------------------------------------
 
 
+def _graph_view() -> rrb.GraphView:
+    """The graph where it was put (no forces move the nodes), all of it in view (a short view clipped the bottom nodes)."""
+    bounds = rrb.VisualBounds2D(x_range=GRAPH_VIEW_BOUNDS, y_range=GRAPH_VIEW_BOUNDS)
+    off = {"enabled": False}
+    return rrb.GraphView(
+        name="Active communication graph (j -> i: i receives from j)",
+        origin="topology/graph",
+        visual_bounds=bounds,
+        force_link=rrb.archetypes.ForceLink(**off),
+        force_many_body=rrb.archetypes.ForceManyBody(**off),
+        force_position=rrb.archetypes.ForcePosition(**off),
+        force_collision_radius=rrb.archetypes.ForceCollisionRadius(**off),
+        force_center=rrb.archetypes.ForceCenter(**off),
+    )
+
+
 def _blueprint(views: dict[str, list[str]], *, eye: dict | None, camera: str | None, discrete: bool) -> rrb.Blueprint:
     link = rrb.TimeAxis(link="LinkToGlobal")
     panels = [
@@ -698,7 +733,7 @@ def _blueprint(views: dict[str, list[str]], *, eye: dict | None, camera: str | N
         )
     if camera is not None:
         left.append(rrb.Spatial2DView(name="Camera", origin=camera))
-    left.append(rrb.GraphView(name="Active communication graph (j -> i: i receives from j)", origin="topology/graph"))
+    left.append(_graph_view())
     left.append(
         rrb.TimeSeriesView(
             name="sigma: active graph",

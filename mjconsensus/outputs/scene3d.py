@@ -19,6 +19,11 @@ __all__ = [
     "VideoFrames",
     "GraphArrows",
     "graph_arrows",
+    "ArmLabels",
+    "arm_labels",
+    "graph_node_positions",
+    "GRAPH_VIEW_BOUNDS",
+    "GRAPH_NODE_RADIUS",
     "AGENT_COLORS",
     "GEOM_KINDS",
     "WORLD",
@@ -44,6 +49,11 @@ AGENT_COLORS = np.array(
     ],
     dtype=np.uint8,
 )
+# The graph view: agents on a circle, agent 1 on top, then clockwise (screen y points down);
+# the view is told to show the circle with room for the nodes and their labels, whatever its size.
+GRAPH_CIRCLE_RADIUS = 120.0
+GRAPH_NODE_RADIUS = 14.0
+GRAPH_VIEW_BOUNDS = (-GRAPH_CIRCLE_RADIUS - 3 * GRAPH_NODE_RADIUS, GRAPH_CIRCLE_RADIUS + 3 * GRAPH_NODE_RADIUS)
 _N_SIZE = {"capsule": 2, "cylinder": 2, "box": 3, "sphere": 1, "ellipsoid": 3, "plane": 2}
 
 
@@ -253,3 +263,33 @@ def graph_arrows(
     top_j, top_i = a[send] + lift, a[recv] + lift
     tails = np.stack([a[send], top_j, top_i], axis=1) if len(e) else np.zeros((0, 3, 3))
     return GraphArrows(send, recv, weights, tails, top_i, a[recv] - top_i)
+
+
+@dataclass(frozen=True, eq=False)
+class ArmLabels:
+    """Each arm's number where the 3D view and the video draw it.
+
+    Attributes:
+      positions: ``(N, 3)`` the label points, world frame [m].
+      texts: ``"1"`` .. ``"N"``: agents numbered from 1 as in the paper (and the command's ``arm i``).
+    """
+
+    positions: np.ndarray
+    texts: tuple[str, ...]
+
+
+def arm_labels(anchors: np.ndarray, *, drop: float = 0.12) -> ArmLabels:
+    """The :class:`ArmLabels` of arms whose graph anchors are ``anchors`` (``(N, 3)`` [m]): each
+    number ``drop`` below its arm's anchor, where that arm's incoming arrows point, above its reach."""
+    a = np.asarray(anchors, dtype=float)
+    if a.ndim != 2 or a.shape[1] != 3 or not np.all(np.isfinite(a)):
+        raise ValueError(f"anchors must be (N, 3) finite positions, got {a.shape}")
+    return ArmLabels(a - np.array([0.0, 0.0, drop]), tuple(str(i + 1) for i in range(len(a))))
+
+
+def graph_node_positions(n: int) -> np.ndarray:
+    """``(n, 2)`` the graph view's node centres: agent 1 on top, then clockwise, on a circle of
+    :data:`GRAPH_CIRCLE_RADIUS` (screen coordinates, y down); all within :data:`GRAPH_VIEW_BOUNDS`
+    by at least two node radii."""
+    angle = np.pi / 2 - 2 * np.pi * np.arange(n) / n
+    return GRAPH_CIRCLE_RADIUS * np.c_[np.cos(angle), -np.sin(angle)]

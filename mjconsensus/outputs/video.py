@@ -23,7 +23,7 @@ import numpy as np
 
 from mjconsensus._util.files import atomic_output
 from mjconsensus._util.gl import ensure_headless_gl  # re-exported; the package __init__ has run it already
-from mjconsensus.outputs.scene3d import AGENT_COLORS, WORLD, Geom, GraphArrows, Scene3D
+from mjconsensus.outputs.scene3d import AGENT_COLORS, WORLD, ArmLabels, Geom, GraphArrows, Scene3D
 
 if TYPE_CHECKING:  # mujoco is imported inside the functions, after the GL backend is chosen
     import mujoco
@@ -70,7 +70,9 @@ def check_offscreen_rendering(what: str) -> None:
         return
     reason = [re.sub(r"^\(\d+\) b'(.*)'$", r"\1", str(w.message)) for w in said] + [problem]  # GLFW: (code) b'text'
     env = os.environ.get("MUJOCO_GL", "")
-    how = f"MUJOCO_GL={env!r}" if env == backend else f"{backend} (mujoco was imported before MUJOCO_GL={env!r} was set)"
+    how = (
+        f"MUJOCO_GL={env!r}" if env == backend else f"{backend} (mujoco was imported before MUJOCO_GL={env!r} was set)"
+    )
     raise ValueError(
         f"{what}: MuJoCo cannot render offscreen with {how} ({reason[0]}); start Python with MUJOCO_GL=egl, "
         "or MUJOCO_GL=osmesa for software rendering (mujoco reads it once, when first imported)"
@@ -97,6 +99,7 @@ def render_frames(
     stop: Callable[[], bool] | None = None,
     arrows: Sequence[GraphArrows | None] | None = None,
     overlay: Sequence[Sequence[str]] | None = None,
+    labels: ArmLabels | None = None,
 ) -> np.ndarray:
     """Render one RGB image per row of ``qpos_seq``.
 
@@ -114,6 +117,7 @@ def render_frames(
       arrows: optional, per frame: the active graph's :class:`~mjconsensus.outputs.scene3d.GraphArrows`,
         drawn into the scene as connector geoms (capsules and an arrow per edge, in the sender's colour).
       overlay: optional, per frame: lines of text drawn in the bottom-left corner.
+      labels: optional: each arm's number, drawn in every frame at its point (MuJoCo geom labels).
 
     Returns ``(F, height, width, 3)`` uint8 (fewer rows if ``stop`` ended it).
     """
@@ -153,6 +157,8 @@ def render_frames(
             drawn = None if arrows is None else arrows[k]
             if drawn is not None:
                 _add_arrows(renderer.scene, drawn)
+            if labels is not None:
+                _add_labels(renderer.scene, labels)
             frames[k] = renderer.render()
             if text is not None and overlay is not None:
                 text.draw(frames[k], overlay[k])
@@ -181,6 +187,22 @@ def _add_arrows(scene, ga: GraphArrows, *, width: float = 0.035) -> None:
             mujoco.mjv_initGeom(g, kind, zero3, zero3, eye3, rgba)
             mujoco.mjv_connector(g, kind, w, np.asarray(a, float), np.asarray(b, float))
             scene.ngeom += 1
+
+
+def _add_labels(scene, labels: ArmLabels) -> None:
+    """Each label as a MuJoCo geom label on a speck of a sphere (mjr_render draws a geom's label text)."""
+    import mujoco
+
+    if scene.ngeom + len(labels.texts) > scene.maxgeom:
+        raise ValueError(
+            f"the scene has room for {scene.maxgeom - scene.ngeom} more geoms, the labels need {len(labels.texts)}"
+        )
+    size, eye3, white = np.array([0.005, 0.0, 0.0]), np.eye(3).ravel(), np.ones(4, dtype=np.float32)
+    for p, text in zip(labels.positions, labels.texts):
+        g = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, size, np.asarray(p, float), eye3, white)
+        g.label = text
+        scene.ngeom += 1
 
 
 class _Overlay:

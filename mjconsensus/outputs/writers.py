@@ -96,7 +96,7 @@ def render_video(
     early (the frames so far come back).
     """
     from mjconsensus._util.progress import progress_hook
-    from mjconsensus.outputs.scene3d import graph_arrows
+    from mjconsensus.outputs.scene3d import arm_labels, graph_arrows
     from mjconsensus.outputs.video import graph_anchors, render_frames
 
     tr = result.trajectory
@@ -129,6 +129,7 @@ def render_video(
             stop=stop,
             arrows=arrows,
             overlay=text,
+            labels=arm_labels(anchors),
         )
     return VideoFrames(tr.times[rows[: len(images)]], images, name="front")  # named after the MuJoCo camera
 
