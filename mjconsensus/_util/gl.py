@@ -58,7 +58,7 @@ def _loadable(*names: str) -> bool:
 
 
 def has_display() -> bool:
-    """Whether a window system is there for GLFW (X11's ``DISPLAY`` or ``WAYLAND_DISPLAY``; always on macOS and Windows)."""
+    """Whether GLFW has a window system: X11's ``DISPLAY`` or ``WAYLAND_DISPLAY`` (always on macOS, Windows)."""
     if sys.platform in ("darwin", "win32"):
         return True
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))

@@ -51,9 +51,7 @@ def build_parser() -> Parser:
     compare.add_parser(sub)
     sweep.add_parsers(sub)
     catalog.add_parsers(sub)
-    for parser in _parsers(
-        p
-    ):  # a prefix (--dur for --duration) is refused: scripts must not break when options are added
+    for parser in _parsers(p):  # no prefixes (--dur for --duration): a script must not break when options are added
         parser.allow_abbrev = False
     return p
 

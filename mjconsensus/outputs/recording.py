@@ -698,7 +698,7 @@ class Recorder:
 
 
 def _graph_view() -> rrb.GraphView:
-    """The graph where it was put (no forces move the nodes), all of it in view (a short view clipped the bottom nodes)."""
+    """The graph as it was put (no forces move the nodes), all in view (a short view clipped the bottom nodes)."""
     bounds = rrb.VisualBounds2D(x_range=GRAPH_VIEW_BOUNDS, y_range=GRAPH_VIEW_BOUNDS)
     off = {"enabled": False}
     return rrb.GraphView(
