@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from collections.abc import Mapping
 from typing import Any, NoReturn
 
@@ -28,6 +29,8 @@ __all__ = [
     "ENGINES",
     "OUTPUT_KEYS",
     "ROBOT_PARAMS",
+    "UNITS",
+    "field_unit",
     "STEP_TOL",
     "MAX_STEPS",
     "MAX_AGENTS",
@@ -44,6 +47,32 @@ ROBOT_PARAMS = {  # field -> what it is, for messages
     "com_length": "joint-to-centre-of-mass distance L [m]",
     "stiffness": "joint stiffness k [N m/rad]",
 }
+UNITS = {  # dotted field (indices left out) -> its unit, for axis labels; docs/scenario-files.md has the same
+    "duration": "s",
+    "dt": "s",
+    "schedule.dwell": "s",
+    "schedule.min_dwell": "s",
+    "schedule.max_dwell": "s",
+    **{f"agent.{k}": v[v.index("[") + 1 : -1] for k, v in ROBOT_PARAMS.items()},
+    "agent.torque_limit": "N m",
+    "initial.q_link": "rad",
+    "initial.q_rotor": "rad",
+    "sensing.noise_std": "rad, rad/s",
+    "controller.rate_hz": "Hz",
+    "controller.delay_s": "s",
+    "network.delay_s": "s",
+    "plant.damping": "N m s/rad",
+    "plant.frictionloss": "N m",
+    "plant.armature": "kg m^2",
+    "plant.torque_saturation": "N m",
+}
+
+
+def field_unit(path: str) -> str | None:
+    """The unit of the scenario field at dotted ``path`` (``"schedule.dwell"`` -> ``"s"``), None if it has none."""
+    return UNITS.get(re.sub(r"\[\d+\]", "", path))
+
+
 REQUIRED = {  # what a missing required field should hold, for messages
     **ROBOT_PARAMS,
     "agent": "a table [agent] with kind and count",

@@ -2,10 +2,19 @@
 
 - Over one axis: the metric against the axis, one line per value of a second axis (``y``)
   if one is given; the line is the median over the completed cases at each point (several
-  cases share a point when other axes or random draws vary), the band their range, and the
-  cases that did not agree are red crosses along the top.
+  cases share a point when other axes or random draws vary), the band their range. The cases
+  that did not agree are marked above the lines at their own x, in their line's colour, one
+  marker per reason (:func:`failure_reason`: the torque limit, another divergence, an error,
+  still apart at the end), with the number of cases beside it where several share a mark;
+  the legend names the reasons with their counts.
 - Over two axes (``kind="heatmap"``): the median over the completed cases of each cell, with
-  the fraction that agreed written in every cell where not all did; grey: no value.
+  the fraction that agreed and the commonest reason written in every cell where not all did;
+  grey: no value; the reasons with their counts below.
+
+Each figure says what it shows: a title with the sweep file, what was swept and the metric,
+axes with the field's unit (:func:`~mjconsensus.scenarios.fields.field_unit`: ``schedule.dwell
+[s]``), and values that are not numbers as short labels (:func:`value_label`: ``roots -1 (x3)``
+for ``{"roots": [-1.0, -1.0, -1.0]}``).
 
 A metric is null where a run has none (``time_to_agreement_s`` of a case that never agreed),
 and such cases count in the fractions only.
@@ -33,6 +42,7 @@ import pyarrow as pa
 from matplotlib.figure import Figure
 
 from mjconsensus._util.files import atomic_output
+from mjconsensus.scenarios.fields import field_unit
 from mjconsensus.studies.sweep_run import METADATA_KEY, read_results
 
 __all__ = [
@@ -42,6 +52,9 @@ __all__ = [
     "sweep_figure",
     "write_figure",
     "default_metric",
+    "value_label",
+    "axis_label",
+    "failure_reason",
     "KINDS",
     "TABLE_BINS",
 ]
@@ -123,7 +136,69 @@ def _positions(t: SweepTable, axis: str) -> tuple[dict, list[str] | None]:
     vals = t.values(axis)
     if axis in t.numeric:
         return {_key(v): float(v) for v in vals}, None
-    return {_key(v): float(k) for k, v in enumerate(vals)}, [str(v) for v in vals]
+    return {_key(v): float(k) for k, v in enumerate(vals)}, [value_label(v) for v in vals]
+
+
+def value_label(v) -> str:
+    """A short label of an axis value: numbers as ``%g``; a list or table (or its JSON text, as the
+    results file holds it) without quotes and brackets where it can, a repeated entry once with
+    its count: ``{"roots": [-1.0, -1.0, -1.0]}`` -> ``roots -1 (x3)``, ``[1.0, 3.0, 3.0]`` -> ``[1, 3, 3]``."""
+    if isinstance(v, str) and v[:1] in "[{":
+        try:
+            v = json.loads(v)
+        except json.JSONDecodeError:
+            return v
+    return _short(v, top=True)
+
+
+def _short(v, *, top: bool = False) -> str:
+    if isinstance(v, dict):
+        return ", ".join(f"{k} {_short(x)}" for k, x in v.items())
+    if isinstance(v, list):
+        if len(v) > 1 and all(_key(x) == _key(v[0]) for x in v):
+            return f"{_short(v[0])} (x{len(v)})"
+        return "[" + ", ".join(_short(x) for x in v) + "]"
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+def axis_label(axis: str) -> str:
+    """``axis`` with its unit from the field reference: ``schedule.dwell [s]``."""
+    unit = field_unit(axis)
+    return f"{axis} [{unit}]" if unit else axis
+
+
+def failure_reason(status: str | None, message: str | None, agreed: bool | None) -> str | None:
+    """Why a case did not agree, in a few words (None if it did): ``torque limit``, ``MuJoCo
+    warning``, ``non-finite state``, ``diverged`` (other), ``error`` (the case raised),
+    ``still apart`` (completed, but not within the agreement tolerance to the end), else its status."""
+    if agreed:
+        return None
+    message = message or ""
+    if status == "completed":
+        return "still apart"
+    if status == "diverged":
+        if "exceeded the limit" in message:
+            return "torque limit"
+        if "MuJoCo" in message and "warning" in message.lower():
+            return "MuJoCo warning"
+        if "finite" in message:
+            return "non-finite state"
+        return "diverged"
+    return status or "error"
+
+
+_REASON_MARKERS = {
+    "torque limit": "x",
+    "diverged": "v",
+    "non-finite state": "v",
+    "MuJoCo warning": "D",
+    "error": "s",
+    "still apart": "o",
+}
 
 
 def agreement_markdown(t: SweepTable, axes: list[str], *, metric: str) -> str:
@@ -146,7 +221,7 @@ def _table_rows(t: SweepTable, axis: str) -> list[tuple[str, list[int]]]:
     vals = t.values(axis)
     col = t.columns[axis]
     if axis not in t.numeric or len(vals) <= TABLE_BINS:
-        return [(_text(v), [i for i in range(t.n) if _key(col[i]) == _key(v)]) for v in vals]
+        return [(value_label(v), [i for i in range(t.n) if _key(col[i]) == _key(v)]) for v in vals]
     lo, hi = float(vals[0]), float(vals[-1])
     if lo > 0 and hi / lo > 100:
         edges = np.geomspace(lo, hi, TABLE_BINS + 1)
@@ -172,10 +247,6 @@ def _metric_values(t: SweepTable, metric: str, rows: list[int]) -> list[float]:
     return [t.columns[metric][i] for i in _completed(t, metric, rows)]
 
 
-def _text(v) -> str:
-    return f"{v:g}" if isinstance(v, float) else str(v)
-
-
 def sweep_figure(
     t: SweepTable, *, x: str, y: str | None = None, metric: str, kind: str = "lines", log: bool = False
 ) -> Figure:
@@ -191,73 +262,127 @@ def sweep_figure(
         raise ValueError(f"--kind {kind!r}: expected one of {', '.join(KINDS)}")
     if kind == "heatmap" and y is None:
         raise ValueError("--kind heatmap: expected --y, the second axis")
-    fig = Figure(figsize=(7.0, 4.6), layout="constrained")
-    ax = fig.subplots()
+    fig = Figure(figsize=(7.6, 4.9), layout="constrained")
     xpos, xticks = _positions(t, x)
     label = _LABELS.get(metric, metric)
-    agreed = t.columns["agreed"]
+    reasons = _reasons(t)
     if kind == "heatmap":
-        _heatmap(fig, ax, t, x, y, metric, xpos, xticks, label, log)
+        ax = fig.subplots()
+        _heatmap(fig, ax, t, x, y, metric, label, log, reasons)
     else:
         groups = t.values(y) if y is not None else [None]
-        top = _metric_values(t, metric, list(range(t.n)))
-        ceiling = max(top) * 1.08 if top and max(top) > 0 else 1.0
-        for k, g in enumerate(groups):
-            rows = [i for i in range(t.n) if y is None or _key(t.columns[y][i]) == _key(g)]
-            pts, lo, hi, med = [], [], [], []
-            for xv in t.values(x):
-                here = [i for i in rows if _key(t.columns[x][i]) == _key(xv)]
-                vals = _metric_values(t, metric, here)
-                if vals:
-                    pts.append(xpos[_key(xv)])
-                    lo.append(min(vals))
-                    hi.append(max(vals))
-                    med.append(float(np.median(vals)))
-            name = None if y is None else f"{y} = {_text(g)}"
-            ax.plot(pts, med, marker="o", markersize=4, color=f"C{k % 10}", label=name)
-            each = _completed(t, metric, rows)
-            ax.plot(
-                [xpos[_key(t.columns[x][i])] for i in each],
-                [t.columns[metric][i] for i in each],
-                ".",
-                color=f"C{k % 10}",
-                alpha=0.35,
-                markersize=4,
-            )  # every case, faint
-            if len(pts) and any(a != b for a, b in zip(lo, hi)):
-                ax.fill_between(pts, lo, hi, color=f"C{k % 10}", alpha=0.15, linewidth=0)
-        bad = [i for i in range(t.n) if not agreed[i]]
-        if bad:
-            ax.plot(
-                [xpos[_key(t.columns[x][i])] for i in bad],
-                [ceiling] * len(bad),
-                "x",
-                color="#c0392b",
-                markersize=7,
-                label=f"did not agree ({len(bad)} of {t.n})",
-            )
+        failed = any(r is not None for r in reasons)
+        grid = fig.add_gridspec(2, 1, height_ratios=[0.3 * min(len(groups), 10) + 0.4, 7] if failed else [0.001, 1])
+        ax = fig.add_subplot(grid[1])  # fig.axes[0]: the metric; above it, a strip of the cases that did not agree
+        strip = fig.add_subplot(grid[0], sharex=ax) if failed else None
+        _lines(ax, strip, t, x, y, groups, metric, xpos, reasons)
         ax.set_ylabel(label)
         if log:
             ax.set_yscale("log")
-        if y is not None or bad:
-            ax.legend(fontsize=8, frameon=False)
-    ax.set_xlabel(x)
-    if xticks is not None:
-        ax.set_xticks(sorted(xpos.values()), xticks, rotation=20, fontsize=8)
-    fig.suptitle(f"{Path(str(t.meta.get('sweep_file', ''))).name}: {t.n} cases", fontsize=10)
+        if xticks is not None:
+            ax.set_xticks(sorted(xpos.values()), xticks, rotation=20, fontsize=8)
+    ax.set_xlabel(axis_label(x))
+    fig.suptitle(_title(t, x, y, label, reasons), fontsize=9)
     return fig
 
 
-def _heatmap(fig, ax, t, x, y, metric, xpos, xticks, label, log: bool) -> None:
+def _reasons(t: SweepTable) -> list[str | None]:
+    """Each case's :func:`failure_reason` (None where it agreed)."""
+    message = t.columns.get("message", [None] * t.n)
+    return [failure_reason(t.columns["status"][i], message[i], t.columns["agreed"][i]) for i in range(t.n)]
+
+
+def _reason_counts(reasons: list[str | None]) -> dict[str, int]:
+    """How many cases failed for each reason, the commonest first."""
+    counts: dict[str, int] = {}
+    for r in reasons:
+        if r is not None:
+            counts[r] = counts.get(r, 0) + 1
+    return dict(sorted(counts.items(), key=lambda rc: -rc[1]))
+
+
+def _title(t: SweepTable, x: str, y: str | None, label: str, reasons: list[str | None]) -> str:
+    """``gains_dwell.toml: time to agreement [s] over schedule.dwell [s] and gains; 30 cases, 18 did not agree``."""
+    name = Path(str(t.meta.get("sweep_file", ""))).name or "sweep"
+    over = axis_label(x) + (f" and {axis_label(y)}" if y is not None else "")
+    bad = sum(r is not None for r in reasons)
+    agreed = f"{bad} did not agree" if bad else "all agreed"
+    return f"{name}: {label} over {over}\n{t.n} cases, {agreed}"
+
+
+def _lines(ax, strip, t: SweepTable, x: str, y: str | None, groups: list, metric: str, xpos: dict, reasons) -> None:
+    """The metric's lines on ``ax``; on ``strip`` (if any), a row per series of the cases that did not agree."""
+    for k, g in enumerate(groups):
+        color = f"C{k % 10}"
+        rows = [i for i in range(t.n) if y is None or _key(t.columns[y][i]) == _key(g)]
+        pts, lo, hi, med = [], [], [], []
+        for xv in t.values(x):
+            here = [i for i in rows if _key(t.columns[x][i]) == _key(xv)]
+            vals = _metric_values(t, metric, here)
+            if vals:
+                pts.append(xpos[_key(xv)])
+                lo.append(min(vals))
+                hi.append(max(vals))
+                med.append(float(np.median(vals)))
+        name = None if y is None else f"{y} = {value_label(g)}"
+        ax.plot(pts, med, marker="o", markersize=4, color=color, label=name)
+        each = _completed(t, metric, rows)
+        ax.plot(
+            [xpos[_key(t.columns[x][i])] for i in each],
+            [t.columns[metric][i] for i in each],
+            ".",
+            color=color,
+            alpha=0.35,
+            markersize=4,
+        )  # every case, faint
+        if len(pts) and any(a != b for a, b in zip(lo, hi)):
+            ax.fill_between(pts, lo, hi, color=color, alpha=0.15, linewidth=0)
+        if strip is not None:
+            _failure_row(strip, t, x, xpos, rows, reasons, level=-k, color=color)
+    counts = _reason_counts(reasons)
+    handles = []
+    for reason, count in counts.items():
+        marker = _REASON_MARKERS.get(reason, "*")
+        handles += ax.plot(
+            [], [], marker, color="0.25", mfc="none", mew=1.5, label=f"did not agree: {reason} ({count} of {t.n})"
+        )
+    if strip is not None:
+        strip.set_ylim(-len(groups) + 0.4, 0.6)
+        strip.set_yticks([])
+        strip.set_ylabel("did not\nagree", fontsize=7, rotation=0, ha="right", va="center", labelpad=4)
+        strip.tick_params(axis="x", labelbottom=False)
+        strip.set_facecolor("0.96")
+    if y is not None or counts:
+        ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1.0), title_fontsize=7)
+
+
+def _failure_row(strip, t: SweepTable, x: str, xpos: dict, rows: list[int], reasons, *, level: float, color) -> None:
+    """One series' cases that did not agree, at their x: a marker per reason, the count beside it if more than one."""
+    marks: dict[tuple, int] = {}
+    for i in rows:
+        if reasons[i] is not None:
+            spot = (xpos[_key(t.columns[x][i])], reasons[i])
+            marks[spot] = marks.get(spot, 0) + 1
+    for (xv, reason), count in marks.items():
+        strip.plot([xv], [level], _REASON_MARKERS.get(reason, "*"), color=color, markersize=7, mfc="none", mew=1.5)
+        if count > 1:
+            strip.annotate(f"{count}", (xv, level), xytext=(6, 0), textcoords="offset points", fontsize=7, color=color)
+
+
+def _heatmap(fig, ax, t, x, y, metric, label, log: bool, reasons: list[str | None]) -> None:
     xs, ys = t.values(x), t.values(y)
     med = np.full((len(ys), len(xs)), np.nan)
     frac = np.zeros((len(ys), len(xs)))
+    why: dict[tuple[int, int], str] = {}
     for a, yv in enumerate(ys):
         for b, xv in enumerate(xs):
             here = [i for i in range(t.n) if _key(t.columns[x][i]) == _key(xv) and _key(t.columns[y][i]) == _key(yv)]
             ok = [i for i in here if t.columns["agreed"][i]]
             vals = _metric_values(t, metric, here)
             frac[a, b] = len(ok) / len(here) if here else np.nan
+            failed = [reasons[i] for i in here if reasons[i] is not None]
+            if failed:
+                why[a, b] = max(set(failed), key=failed.count)  # the commonest
             if vals:
                 med[a, b] = np.median(vals)
     ax.set_facecolor("0.85")  # no case agreed: grey
@@ -269,19 +394,19 @@ def _heatmap(fig, ax, t, x, y, metric, xpos, xticks, label, log: bool) -> None:
     fig.colorbar(image, ax=ax, label=label)
     for a in range(len(ys)):
         for b in range(len(xs)):
-            if not frac[a, b] == 1:
-                ax.text(
-                    b,
-                    a,
-                    "x" if frac[a, b] == 0 else f"{frac[a, b]:.2f}",
-                    ha="center",
-                    va="center",
-                    color="#c0392b",
-                    fontsize=8,
-                )
-    ax.set_xticks(range(len(xs)), [_text(v) for v in xs], rotation=20, fontsize=8)
-    ax.set_yticks(range(len(ys)), [_text(v) for v in ys], fontsize=8)
-    ax.set_ylabel(y)
+            if (a, b) in why:  # not all agreed
+                lines = [] if frac[a, b] == 0 else [f"{frac[a, b]:.2f} agreed"]
+                text = "\n".join([*lines, why[a, b]])
+                ax.text(b, a, text, ha="center", va="center", color="#c0392b", fontsize=6.5)
+    ax.set_xticks(range(len(xs)), [value_label(v) for v in xs], rotation=20, fontsize=8)
+    ax.set_yticks(range(len(ys)), [value_label(v) for v in ys], fontsize=8)
+    ax.set_ylabel(axis_label(y))
+    counts = _reason_counts(reasons)
+    if counts:
+        said = ", ".join(f"{r} {n}" for r, n in counts.items())
+        ax.set_title(
+            f"did not agree ({sum(counts.values())} of {t.n}; grey: none): {said}", fontsize=8, color="#c0392b"
+        )
 
 
 def write_figure(fig: Figure, path: str | Path) -> Path:
