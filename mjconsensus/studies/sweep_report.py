@@ -340,12 +340,9 @@ def _lines(ax, strip, t: SweepTable, x: str, y: str | None, groups: list, metric
         if strip is not None:
             _failure_row(strip, t, x, xpos, rows, reasons, level=-k, color=color)
     counts = _reason_counts(reasons)
-    handles = []
     for reason, count in counts.items():
-        marker = _REASON_MARKERS.get(reason, "*")
-        handles += ax.plot(
-            [], [], marker, color="0.25", mfc="none", mew=1.5, label=f"did not agree: {reason} ({count} of {t.n})"
-        )
+        said = f"did not agree: {reason} ({count} of {t.n})"
+        ax.plot([], [], _REASON_MARKERS.get(reason, "*"), color="0.25", mfc="none", mew=1.5, label=said)
     if strip is not None:
         strip.set_ylim(-len(groups) + 0.4, 0.6)
         strip.set_yticks([])
@@ -353,7 +350,7 @@ def _lines(ax, strip, t: SweepTable, x: str, y: str | None, groups: list, metric
         strip.tick_params(axis="x", labelbottom=False)
         strip.set_facecolor("0.96")
     if y is not None or counts:
-        ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1.0), title_fontsize=7)
+        ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1.0))
 
 
 def _failure_row(strip, t: SweepTable, x: str, xpos: dict, rows: list[int], reasons, *, level: float, color) -> None:
