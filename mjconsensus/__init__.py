@@ -68,6 +68,7 @@ _EXPORTS = {
     "ExplicitSchedule": "mjconsensus.theory.schedules",
     "RandomSchedule": "mjconsensus.theory.schedules",
     "UJQSCReport": "mjconsensus.theory.schedules",
+    "TopologyReport": "mjconsensus.theory.topology",
     "check_ujqsc": "mjconsensus.theory.schedules",
     "ChainGains": "mjconsensus.theory.gains",
     "DiscreteGains": "mjconsensus.theory.gains",
@@ -122,6 +123,7 @@ __all__ = [
     "ExplicitSchedule",
     "RandomSchedule",
     "UJQSCReport",
+    "TopologyReport",
     "check_ujqsc",
     "ChainGains",
     "DiscreteGains",
@@ -145,17 +147,18 @@ __all__ = [
 ]
 
 
-def topology(scenario: Scenario | str | Path) -> UJQSCReport:
-    """The UJQSC verdict of a scenario's switching graphs (what ``mjconsensus topology`` prints).
+def topology(scenario: Scenario | str | Path) -> TopologyReport:
+    """The UJQSC verdict of a scenario's switching graphs; ``print()`` shows what ``mjconsensus topology`` prints.
 
     ``scenario``: a scenario object, a shipped name or the path of a scenario file (loaded as
     :func:`load` does, with ``allow_unproven=True``: the verdict is what is asked for). Exact for
     a periodic schedule; an explicit or random one is checked over the scenario's duration.
-    The report numbers agents and graphs from 0 (``union_roots``, ``used_graphs``): the command
-    line and the scenario files number them from 1, so agent ``r`` there is ``r - 1`` here.
+    Printed, the report numbers agents and graphs from 1, as the command line and the scenario
+    files do; its attributes ``union_roots`` and ``used_graphs`` number them from 0, as Python
+    does (agent ``r`` printed is ``r - 1`` there), and ``as_dict()`` gives them 1-based (``*_paper``).
     """
     from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario
-    from mjconsensus.theory.schedules import check_ujqsc
+    from mjconsensus.theory.topology import topology_report
 
     if isinstance(scenario, (str, Path)):
         from mjconsensus.scenarios.loader import load
@@ -166,7 +169,12 @@ def topology(scenario: Scenario | str | Path) -> UJQSCReport:
             "topology(): scenario must be a scenario object (mc.load, mc.example1, ...), a shipped name or the "
             f"path of a scenario file; got {type(scenario).__name__}"
         )
-    return check_ujqsc(scenario.schedule, horizon=float(scenario.duration))
+    return topology_report(
+        scenario.schedule,
+        horizon=float(scenario.duration),
+        scenario=scenario.name,
+        discrete=scenario.kind == "discrete",
+    )
 
 
 def __getattr__(name: str) -> Any:
@@ -207,3 +215,4 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
         UJQSCReport,
         check_ujqsc,
     )
+    from mjconsensus.theory.topology import TopologyReport

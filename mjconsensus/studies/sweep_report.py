@@ -139,7 +139,7 @@ def _positions(t: SweepTable, axis: str) -> tuple[dict, list[str] | None]:
     return {_key(v): float(k) for k, v in enumerate(vals)}, [value_label(v) for v in vals]
 
 
-def value_label(v) -> str:
+def value_label(v: object) -> str:
     """A short label of an axis value: numbers as ``%g``; a list or table (or its JSON text, as the
     results file holds it) without quotes and brackets where it can, a repeated entry once with
     its count: ``{"roots": [-1.0, -1.0, -1.0]}`` -> ``roots -1 (x3)``, ``[1.0, 3.0, 3.0]`` -> ``[1, 3, 3]``."""
