@@ -47,7 +47,7 @@ class TopologyReport(UJQSCReport):
         sch, unit = self.schedule, self.time_unit
         if sch is None:
             return [repr(self)]
-        name = lambda k: sch.graphs[k].name or f"G{k + 1}"  # noqa: E731
+        name = lambda k: sch.graphs[k].name or f"G{k + 1}"
         out = [f"{self.scenario}: {len(sch.graphs)} graphs on {sch.n_agents} agents (numbered 1..N)"]
         if isinstance(sch, PeriodicSchedule):
             how = " (exact, periodic schedule)"
