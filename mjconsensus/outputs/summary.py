@@ -27,7 +27,7 @@ def summary(res: RunResult) -> dict:
         "engine": res.engine,
         "status": tr.status,
         "duration": res.duration,
-        "time_reached": float(tr.times[-1]),
+        "time_reached": float(f"{tr.times[-1]:.12g}"),  # k dt, without the float noise of the product
         "dt": res.dt,
         "steps": res.steps,
         "wall_time_s": res.wall_time_s,
