@@ -1,6 +1,8 @@
-# The documentation site: the pages in docs/ and an API reference generated from the docstrings.
-# Build it with `pip install -e '.[docs]' && mkdocs build --strict` (.ci/run does, so a broken
-# reference or link fails CI); `mkdocs serve` shows it at http://127.0.0.1:8000.
+# The documentation site: the pages in docs/, the API reference among them (docs/reference/*.md,
+# Markdown written from the docstrings by `python scripts/api_reference.py`, so that it reads on
+# GitHub too; tests/test_api_reference.py checks it is up to date). Build the site with
+# `pip install -e '.[docs]' && mkdocs build --strict` (.ci/run does, so a broken link fails CI);
+# `mkdocs serve` shows it at http://127.0.0.1:8000.
 site_name: mjconsensus
 site_description: Consensus of high-order integrator agents under switching directed topology, with a MuJoCo demo
 docs_dir: docs
@@ -42,15 +44,3 @@ validation:
     unrecognized_links: info
 plugins:
   - search
-  - mkdocstrings:
-      handlers:
-        python:
-          paths: [.]
-          options:
-            docstring_style: google
-            show_source: false
-            show_root_heading: true
-            members_order: source
-            filters: ["!^_"]
-            show_signature_annotations: true
-            separate_signature: true

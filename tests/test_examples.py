@@ -78,6 +78,7 @@ def _script(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 
 SCRIPT_ARGS = {
+    "api_reference.py": ["--out", "ref"],
     "run_demo.py": ["example2", "--duration", "2", "--out", "out", "--rrd"],
     "compare_reference.py": ["--duration", "0.5", "--dt", "0.002", "0.001", "--json", "cmp.json"],
     "make_docs_figures.py": ["--out", "figs", "--duration", "0.5"],
@@ -116,6 +117,10 @@ def test_every_script_runs(name, tmp_path):
         rows = json.loads((tmp_path / "cmp.json").read_text())
         # RK4 is fourth order: halving dt divides the difference by 2^4 = 16 (between 8 and 32 here)
         assert 8 < rows[0]["max_err_q_rotor_rad"] / rows[1]["max_err_q_rotor_rad"] < 32
+    if name == "api_reference.py":
+        assert sorted(p.name for p in (tmp_path / "ref").iterdir()) == sorted(
+            p.name for p in (ROOT / "docs" / "reference").glob("*.md")
+        )
     if name == "make_docs_figures.py":
         for fig in ("example1.png", "mujoco-vs-reference.png", "video-frame.png"):
             assert (tmp_path / "figs" / fig).stat().st_size > 10_000, fig

@@ -5,7 +5,7 @@ them from N. The edges of a family are dealt into ``split`` graphs, which a sche
 among: none of them need be rooted alone, their union is (for every family here), so a
 periodic or random schedule over them is uniformly jointly quasi-strongly connected.
 
-Edges are ``(receiver, sender)`` pairs in the paper's numbering 1..N (SPEC.md: agent i
+Edges are ``(receiver, sender)`` pairs in the paper's numbering 1..N (``(i, j)``: agent i
 receives from agent j).
 
 - ring: ``i+1 <- i`` for i = 1..N-1 and ``1 <- N`` (a directed cycle); edge k goes to graph
