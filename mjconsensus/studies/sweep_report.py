@@ -143,15 +143,15 @@ def value_label(v: object) -> str:
     """A short label of an axis value: numbers as ``%g``; a list or table (or its JSON text, as the
     results file holds it) without quotes and brackets where it can, a repeated entry once with
     its count: ``{"roots": [-1.0, -1.0, -1.0]}`` -> ``roots -1 (x3)``, ``[1.0, 3.0, 3.0]`` -> ``[1, 3, 3]``."""
-    if isinstance(v, str) and v[:1] in "[{":
+    if isinstance(v, str) and v.startswith(("[", "{")):
         try:
-            v = json.loads(v)
+            return _short(json.loads(v))
         except json.JSONDecodeError:
             return v
-    return _short(v, top=True)
+    return _short(v)
 
 
-def _short(v, *, top: bool = False) -> str:
+def _short(v) -> str:
     if isinstance(v, dict):
         return ", ".join(f"{k} {_short(x)}" for k, x in v.items())
     if isinstance(v, list):
@@ -377,7 +377,7 @@ def _heatmap(fig, ax, t, x, y, metric, label, log: bool, reasons: list[str | Non
             ok = [i for i in here if t.columns["agreed"][i]]
             vals = _metric_values(t, metric, here)
             frac[a, b] = len(ok) / len(here) if here else np.nan
-            failed = [reasons[i] for i in here if reasons[i] is not None]
+            failed = [r for i in here if (r := reasons[i]) is not None]
             if failed:
                 why[a, b] = max(set(failed), key=failed.count)  # the commonest
             if vals:
