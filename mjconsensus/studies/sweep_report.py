@@ -344,7 +344,7 @@ def _lines(ax, strip, t: SweepTable, x: str, y: str | None, groups: list, metric
         said = f"did not agree: {reason} ({count} of {t.n})"
         ax.plot([], [], _REASON_MARKERS.get(reason, "*"), color="0.25", mfc="none", mew=1.5, label=said)
     if strip is not None:
-        strip.set_ylim(-len(groups) + 0.4, 0.6)
+        strip.set_ylim(-len(groups) + 0.4, 0.9)
         strip.set_yticks([])
         strip.set_ylabel("did not\nagree", fontsize=7, rotation=0, ha="right", va="center", labelpad=4)
         strip.tick_params(axis="x", labelbottom=False)
@@ -363,7 +363,9 @@ def _failure_row(strip, t: SweepTable, x: str, xpos: dict, rows: list[int], reas
     for (xv, reason), count in marks.items():
         strip.plot([xv], [level], _REASON_MARKERS.get(reason, "*"), color=color, markersize=7, mfc="none", mew=1.5)
         if count > 1:
-            strip.annotate(f"{count}", (xv, level), xytext=(6, 0), textcoords="offset points", fontsize=7, color=color)
+            strip.annotate(
+                f"{count}", (xv, level), xytext=(0, 5), textcoords="offset points", fontsize=6, color=color, ha="center"
+            )  # above its marker: neighbouring x values stay clear
 
 
 def _heatmap(fig, ax, t, x, y, metric, label, log: bool, reasons: list[str | None]) -> None:
