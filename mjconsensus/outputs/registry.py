@@ -154,6 +154,9 @@ def _check_video(plan: OutputPlan, request: RunRequest, path: Path) -> None:
             f"--video-fps {fps:g} is above the sample rate 1/dt = {1 / request.dt:g} Hz; a video "
             "has at most one frame per sample (lower --video-fps, or lower --dt)"
         )
+    from mjconsensus.outputs.video import check_offscreen_rendering
+
+    check_offscreen_rendering("the video")
 
 
 def _check_recording(plan: OutputPlan, request: RunRequest, path: Path) -> None:
