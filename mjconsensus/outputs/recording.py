@@ -73,11 +73,12 @@ def _lighter(c: np.ndarray, amount: float = 0.5) -> np.ndarray:
     return (c + (255 - c.astype(float)) * amount).astype(np.uint8)
 
 
-def _spread(values: np.ndarray) -> np.ndarray:
-    """``max_i - min_i`` of ``(T, N)`` values at each sample (NaN where one is NaN)."""
+def _spread(values: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``max_i - min_i`` of ``(T, N)`` values at each sample (NaN where one is NaN), into ``out``."""
     if values.shape[1] > 64 or values.shape[1] == 0:
-        return values.max(axis=1) - values.min(axis=1)
-    hi = values[:, 0].astype(float)  # column by column: 6x faster than a reduction along short rows
+        return np.subtract(values.max(axis=1), values.min(axis=1), out=out)
+    hi = np.empty(len(values)) if out is None else out  # column by column: 6x faster than a
+    hi[:] = values[:, 0]  # reduction along short rows
     lo = hi.copy()
     for k in range(1, values.shape[1]):
         np.maximum(hi, values[:, k], out=hi)
@@ -111,26 +112,33 @@ def _per_agent(path: str, quantity: str, names: list[str], colors: list[np.ndarr
     return _Series(path, quantity, "value", names, np.array(colors, np.uint8).reshape(len(names), 3), width)
 
 
-def _quantities(scenario, tr: Trajectory) -> dict[str, np.ndarray]:
-    """``(T, N)`` arrays by name, for a whole trajectory or a piece of one."""
+def _quantities(scenario, tr: Trajectory) -> dict[str, Callable[[], np.ndarray]]:
+    """``(T, N)`` arrays by name, for a whole trajectory or a piece of one: views of it at once,
+    the products (``xbar``, ``y``) when asked for (the layout needs only the names)."""
+
+    def view(a: np.ndarray) -> Callable[[], np.ndarray]:
+        return lambda: a
+
+    states = tr.states
+    q: dict[str, Callable[[], np.ndarray]]
     if tr.joints is not None:
-        q = {leaf: tr.joints[:, :, k] for k, leaf in enumerate(("q_link", "dq_link", "q_rotor", "dq_rotor"))}
-        q["xbar"] = tr.states @ np.asarray(scenario.gains.K2, float)
-        q["u"] = tr.inputs
+        q = {leaf: view(tr.joints[:, :, k]) for k, leaf in enumerate(("q_link", "dq_link", "q_rotor", "dq_rotor"))}
+        q["xbar"] = lambda: states @ np.asarray(scenario.gains.K2, float)
+        q["u"] = view(tr.inputs)
         if tr.torques is not None:
-            q["torque"] = tr.torques
+            q["torque"] = view(tr.torques)
         if tr.measured is not None:  # what the controllers saw beside the truth: measured and estimated angles
-            q["q_link_measured"] = tr.measured if tr.measured.ndim == 2 else tr.measured[:, :, 0]
+            q["q_link_measured"] = view(tr.measured if tr.measured.ndim == 2 else tr.measured[:, :, 0])
         if tr.estimates is not None:
-            q["q_link_estimate"] = tr.estimates if tr.estimates.ndim == 2 else tr.estimates[:, :, 0]
+            q["q_link_estimate"] = view(tr.estimates if tr.estimates.ndim == 2 else tr.estimates[:, :, 0])
         return q
-    q = {f"x{k + 1}": tr.states[:, :, k] for k in range(tr.states.shape[2])}
+    q = {f"x{k + 1}": view(states[:, :, k]) for k in range(states.shape[2])}
     if tr.estimates is not None:
-        q.update({f"s{k + 1}": tr.estimates[:, :, k] for k in range(tr.estimates.shape[2])})
+        q.update({f"s{k + 1}": view(tr.estimates[:, :, k]) for k in range(tr.estimates.shape[2])})
     C = getattr(scenario, "C", None)
     if C is not None:
-        q["y"] = tr.states @ np.ravel(np.asarray(C, float))
-    q["u"] = tr.inputs
+        q["y"] = lambda: states @ np.ravel(np.asarray(C, float))
+    q["u"] = view(tr.inputs)
     return q
 
 
@@ -188,24 +196,35 @@ def _layout(scenario, tr: Trajectory) -> tuple[list[_Series], dict[str, list[str
 
 class _Columns:
     """The values of every entity at some rows, ``(rows, k)``: the N agents of a quantity, or the
-    spreads of k quantities (kind "spread"; their log10: "log10", each spread taken once)."""
+    spreads of k quantities (kind "spread"; their log10: "log10"). Each quantity is taken at the
+    rows once (one contiguous float64 copy, what rerun sends), for its series and its spread."""
 
-    def __init__(self, q: dict[str, np.ndarray], rows: np.ndarray) -> None:
-        self._q, self._rows = q, rows
+    def __init__(self, q: dict[str, Callable[[], np.ndarray]], rows: np.ndarray) -> None:
+        self._q = q
+        every = len(rows) and rows[0] == 0 and rows[-1] == len(rows) - 1 and np.all(np.diff(rows) == 1)
+        self._rows: slice | np.ndarray = slice(None, len(rows)) if every else rows  # a slice: no index array
+        self._at: dict[str, np.ndarray] = {}
         self._spread: dict[str, np.ndarray] = {}
+
+    def _values(self, key: str) -> np.ndarray:
+        if key not in self._at:
+            self._at[key] = np.ascontiguousarray(np.asarray(self._q[key]())[self._rows], dtype=np.float64)
+        return self._at[key]
 
     def __call__(self, s: _Series) -> np.ndarray:
         if s.kind == "value":  # one batch of N scalars per sample
-            return np.ascontiguousarray(self._q[s.quantity][self._rows], dtype=np.float64)
+            return self._values(s.quantity)
+        keys = s.quantity.split(",")
         if s.quantity not in self._spread:
-            self._spread[s.quantity] = np.stack(
-                [_spread(self._q[key][self._rows]) for key in s.quantity.split(",")], axis=1
-            )
+            spread = np.empty((len(self._values(keys[0])), len(keys)))
+            for k, key in enumerate(keys):
+                _spread(self._values(key), out=spread[:, k])
+            self._spread[s.quantity] = spread
         spread = self._spread[s.quantity]
         if s.kind != "log10":
             return spread
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(spread > 0, np.log10(np.where(spread > 0, spread, 1.0)), np.nan)
+        out = np.full_like(spread, np.nan)  # a spread of exactly 0 (or NaN) has no logarithm: left out
+        return np.log10(spread, out=out, where=spread > 0)
 
 
 # --- 3D scene ---------------------------------------------------------------------------------

@@ -297,11 +297,12 @@ def scene_from_qpos(
     if qpos_seq.ndim != 2 or qpos_seq.shape[1] != model.nq:
         raise ValueError(f"qpos_seq must be (T, nq) = (T, {model.nq}), got {qpos_seq.shape}")
     geoms, body_ids = [], []
+    texture_means: dict[int, np.ndarray] = {}
     for g in range(model.ngeom):
         kind = _KINDS.get(mujoco.mjtGeom(model.geom_type[g]).name.removeprefix("mjGEOM_").lower())
         if kind is None or model.geom_group[g] > max_group:
             continue
-        rgba = _geom_rgba(model, g)
+        rgba = _geom_rgba(model, g, texture_means)
         if rgba[3] == 0:
             continue
         b = int(model.geom_bodyid[g])
@@ -341,18 +342,106 @@ def scene_poses(
 
 
 def _body_poses(model, body_ids: list[int], qpos_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(T, B, 3)`` positions and ``(T, B, 4)`` orientations of the bodies, by forward kinematics."""
+    """``(T, B, 3)`` positions and ``(T, B, 4)`` orientations of the bodies, by forward kinematics.
+
+    A tree of hinge and slide joints (every arm shipped) is posed for all samples at once, with
+    ``mj_kinematics``'s own steps and their order (so equal to it to rounding, tested); a
+    model with ball or free joints or mocap bodies is posed sample by sample by ``mj_kinematics``.
+    """
     import mujoco
 
+    if _poses_at_once(model):
+        xpos, xquat = _tree_poses(model, qpos_seq)
+        return xpos[:, body_ids], xquat[:, body_ids]
     data = mujoco.MjData(model)
-    xpos = np.empty((len(qpos_seq), len(body_ids), 3))
-    xquat = np.empty((len(qpos_seq), len(body_ids), 4))
+    ids = np.asarray(body_ids, dtype=int)
+    xpos = np.empty((len(qpos_seq), len(ids), 3))
+    xquat = np.empty((len(qpos_seq), len(ids), 4))
+    qpos_v, xpos_v, xquat_v = data.qpos, data.xpos, data.xquat  # views, taken once
     for k, qpos in enumerate(qpos_seq):
-        data.qpos[:] = qpos
+        qpos_v[:] = qpos
         mujoco.mj_kinematics(model, data)
-        xpos[k] = data.xpos[body_ids]
-        xquat[k] = data.xquat[body_ids]
+        xpos[k] = xpos_v[ids]
+        xquat[k] = xquat_v[ids]
     return xpos, xquat
+
+
+# Quaternions (w, x, y, z) and vectors component first: (4, ...) and (3, ...), each component contiguous.
+
+
+def _poses_at_once(model) -> bool:
+    """Whether :func:`_tree_poses` poses the model: hinge and slide joints only, no mocap bodies."""
+    import mujoco
+
+    at_once = {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
+    return model.nmocap == 0 and set(model.jnt_type.tolist()) <= at_once
+
+
+def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Quaternion products ``a b``, as ``mju_mulQuat``."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _qrot(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Vectors ``v`` rotated by unit quaternions ``q``, as ``mju_rotVecQuat`` (``v + 2 w (u x v) + 2 u x (u x v)``)."""
+    t = _cross(q[1:], v)
+    t = t + t
+    return v + q[0] * t + _cross(q[1:], t)
+
+
+def _tree_poses(model, qpos_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(T, nbody, 3)``, ``(T, nbody, 4)``: ``mj_kinematics`` for hinge and slide joints,
+    vectorised over the T samples and over the bodies at the same depth of the tree."""
+    T, nbody = len(qpos_seq), model.nbody
+    parent, jntadr, jntnum = model.body_parentid, model.body_jntadr, model.body_jntnum
+    depth = np.zeros(nbody, dtype=int)
+    for b in range(1, nbody):  # a parent's number is below its child's
+        depth[b] = depth[parent[b]] + 1
+    xpos = np.zeros((3, T, nbody))
+    xquat = np.zeros((4, T, nbody))
+    xquat[0, :, 0] = 1.0
+    qpos_t = np.ascontiguousarray(qpos_seq.T)  # (nq, T)
+    for d in range(1, int(depth.max(initial=0)) + 1):
+        bodies = np.flatnonzero(depth == d)
+        up = parent[bodies]
+        pos = xpos[:, :, up] + _qrot(xquat[:, :, up], model.body_pos[bodies].T[:, None])
+        quat = _qmul(xquat[:, :, up], model.body_quat[bodies].T[:, None])
+        for r in range(int(jntnum[bodies].max(initial=0))):  # each body's r-th joint, in MuJoCo's order
+            sel = np.flatnonzero(jntnum[bodies] > r)
+            j = jntadr[bodies[sel]] + r
+            adr = model.jnt_qposadr[j]
+            q = (qpos_t[adr] - model.qpos0[adr][:, None]).T  # (T, S)
+            p0, q0 = pos[:, :, sel], quat[:, :, sel]
+            axis, at = model.jnt_axis[j].T[:, None], model.jnt_pos[j].T[:, None]  # (3, 1, S)
+            half = q / 2  # hinge: mju_axisAngle2Quat, then the rotation about the anchor
+            local = np.concatenate([np.cos(half)[None], np.sin(half) * axis])
+            local[:, q == 0] = np.array([1.0, 0.0, 0.0, 0.0])[:, None]
+            hinged = _qmul(q0, local)
+            # the anchor stays where it was: pos = anchor - R' at, with anchor = p0 + R at
+            moved = p0 if not at.any() else _qrot(q0, at) + p0 - _qrot(hinged, at)
+            slide = model.jnt_type[j] == 2  # mjJNT_SLIDE
+            if slide.any():
+                moved = np.where(slide, p0 + _qrot(q0, axis) * q, moved)
+                hinged = np.where(slide, q0, hinged)
+            pos[:, :, sel], quat[:, :, sel] = moved, hinged
+        xpos[:, :, bodies] = pos
+        xquat[:, :, bodies] = quat / np.sqrt((quat * quat).sum(axis=0))  # mju_normalize4
+    return xpos.transpose(1, 2, 0), xquat.transpose(1, 2, 0)
 
 
 def graph_anchors(world: ArmsWorld) -> np.ndarray:
@@ -363,19 +452,32 @@ def graph_anchors(world: ArmsWorld) -> np.ndarray:
     return world.base_positions() + np.array([0.0, 0.0, world.link_reach() + 0.15])
 
 
-def _geom_rgba(model, g: int) -> np.ndarray:
-    """The geom's colour; a textured material counts as its texture's mean colour."""
+def _geom_rgba(model, g: int, texture_means: dict[int, np.ndarray] | None = None) -> np.ndarray:
+    """The geom's colour; a textured material counts as its texture's mean colour.
+
+    ``texture_means``: the mean colours found so far, by texture (geoms share textures).
+    """
     mat = model.geom_matid[g]
     if mat < 0:
         return model.geom_rgba[g]
     rgba = model.mat_rgba[mat].copy()
     tex = [t for t in np.ravel(model.mat_texid[mat]) if t >= 0]
     if tex:
-        t, nc = tex[0], model.tex_nchannel[tex[0]]
-        n = model.tex_width[t] * model.tex_height[t] * nc
-        texels = model.tex_data[model.tex_adr[t] : model.tex_adr[t] + n].reshape(-1, nc)
-        rgba[:3] *= texels[:, :3].mean(axis=0) / 255.0 if nc >= 3 else texels[:, 0].mean() / 255.0
+        t = int(tex[0])
+        means = {} if texture_means is None else texture_means
+        if t not in means:
+            means[t] = _texture_mean(model, t)
+        rgba[:3] *= means[t]
     return rgba
+
+
+def _texture_mean(model, t: int) -> np.ndarray:
+    """Texture ``t``'s mean colour in [0, 1]: ``(3,)``, or ``(1,)`` for a grey texture."""
+    nc = int(model.tex_nchannel[t])
+    n = int(model.tex_width[t] * model.tex_height[t])
+    texels = model.tex_data[model.tex_adr[t] : model.tex_adr[t] + n * nc]
+    channels = range(3) if nc >= 3 else range(1)  # each channel a strided sum in integers (5x a float mean)
+    return np.array([np.add.reduce(texels[c::nc], dtype=np.uint64) for c in channels]) / (n * 255.0)
 
 
 def _body_name(model, b: int) -> str:

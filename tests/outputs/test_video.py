@@ -154,6 +154,73 @@ def test_scene_poses_match_scene_from_qpos(model):
     assert again.body_names == full.body_names and again.fixed == full.fixed == ()
 
 
+CHAIN = """
+<mujoco>
+  <worldbody>
+    <body name="cart" pos="0.1 -0.2 0.5" quat="0.9 0.1 -0.3 0.2">
+      <joint name="rail" type="slide" axis="1 0.5 0"/>
+      <geom type="box" size="0.1 0.1 0.05"/>
+      <body name="upper" pos="0 0.1 0.2" euler="10 20 30">
+        <joint name="shoulder" type="hinge" axis="0 1 0" pos="0.05 0 -0.1"/>
+        <joint name="twist" type="hinge" axis="1 1 1" pos="0 0.02 0"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.4" size="0.03"/>
+        <body name="lower" pos="0 0 -0.4">
+          <joint name="elbow" type="hinge" axis="0 0 1"/>
+          <joint name="extend" type="slide" axis="0 0 -1" pos="0 0.3 0"/>
+          <geom type="sphere" size="0.05"/>
+        </body>
+      </body>
+    </body>
+    <body name="ball" pos="1 0 1">
+      <joint type="ball"/>
+      <geom type="sphere" size="0.05"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def _poses_by_mj_kinematics(model, qpos_seq):
+    data = mujoco.MjData(model)
+    xpos, xquat = [], []
+    for qpos in qpos_seq:
+        data.qpos[:] = qpos
+        mujoco.mj_kinematics(model, data)
+        xpos.append(data.xpos[1:].copy())
+        xquat.append(data.xquat[1:].copy())
+    return np.array(xpos), np.array(xquat)
+
+
+@pytest.mark.parametrize("which", ["example1 arms", "hinge and slide chain", "with a ball joint"])
+def test_poses_equal_mj_kinematics(which):
+    """The poses of every body, vectorised over the samples for hinge and slide joints (sample by
+    sample otherwise), equal MuJoCo's forward kinematics to rounding: the same steps in the same order."""
+    rng = np.random.default_rng(3)
+    if which == "example1 arms":
+        from mjconsensus.scenarios.examples import example1
+        from mjconsensus.simulation.arms_world import ArmsWorld
+
+        sc = example1(duration=0.1)
+        model = ArmsWorld.create(sc.params, sc.n_agents, dt=sc.dt).model
+    else:
+        xml = (
+            CHAIN
+            if which == "with a ball joint"
+            else CHAIN[: CHAIN.index('    <body name="ball"')] + "  </worldbody>\n</mujoco>"
+        )
+        model = mujoco.MjModel.from_xml_string(xml)
+    qpos = rng.normal(scale=2.0, size=(200, model.nq))
+    qpos[:3] = model.qpos0  # joints at their reference: MuJoCo's unit quaternion shortcut
+    if which == "with a ball joint":
+        qpos[:, -4:] /= np.linalg.norm(qpos[:, -4:], axis=1, keepdims=True)
+    want_pos, want_quat = _poses_by_mj_kinematics(model, qpos)
+    assert video._poses_at_once(model) == (which != "with a ball joint")
+    got_pos, got_quat = video._body_poses(model, list(range(1, model.nbody)), qpos)
+    scale = max(1.0, float(np.abs(want_pos).max()))
+    np.testing.assert_allclose(got_pos, want_pos, rtol=0, atol=1e-14 * scale * model.nbody)
+    np.testing.assert_allclose(got_quat, want_quat, rtol=0, atol=1e-14 * model.nbody)
+
+
 @pytest.fixture(scope="module")
 def arms_run():
     from mjconsensus.scenarios.examples import example1
