@@ -341,6 +341,9 @@ def scene_poses(
     return Scene3D(scene.body_names, xpos, xquat, scene.geoms, times=times, fixed=scene.fixed)
 
 
+_POSE_BLOCK = 2**20  # body poses posed at once (bounds the temporaries for many arms: about 100 MB)
+
+
 def _body_poses(model, body_ids: list[int], qpos_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(T, B, 3)`` positions and ``(T, B, 4)`` orientations of the bodies, by forward kinematics.
 
@@ -350,13 +353,16 @@ def _body_poses(model, body_ids: list[int], qpos_seq: np.ndarray) -> tuple[np.nd
     """
     import mujoco
 
-    if _poses_at_once(model):
-        xpos, xquat = _tree_poses(model, qpos_seq)
-        return xpos[:, body_ids], xquat[:, body_ids]
-    data = mujoco.MjData(model)
     ids = np.asarray(body_ids, dtype=int)
     xpos = np.empty((len(qpos_seq), len(ids), 3))
     xquat = np.empty((len(qpos_seq), len(ids), 4))
+    if _poses_at_once(model):
+        block = max(1, _POSE_BLOCK // model.nbody)  # samples at a time
+        for a in range(0, len(qpos_seq), block):
+            pos, quat = _tree_poses(model, qpos_seq[a : a + block])
+            xpos[a : a + block], xquat[a : a + block] = pos[:, ids], quat[:, ids]
+        return xpos, xquat
+    data = mujoco.MjData(model)
     qpos_v, xpos_v, xquat_v = data.qpos, data.xpos, data.xquat  # views, taken once
     for k, qpos in enumerate(qpos_seq):
         qpos_v[:] = qpos

@@ -192,9 +192,10 @@ def _poses_by_mj_kinematics(model, qpos_seq):
 
 
 @pytest.mark.parametrize("which", ["example1 arms", "hinge and slide chain", "with a ball joint"])
-def test_poses_equal_mj_kinematics(which):
+def test_poses_equal_mj_kinematics(which, monkeypatch):
     """The poses of every body, vectorised over the samples for hinge and slide joints (sample by
-    sample otherwise), equal MuJoCo's forward kinematics to rounding: the same steps in the same order."""
+    sample otherwise), equal MuJoCo's forward kinematics to rounding: the same steps in the same
+    order. The samples are posed in blocks of 37 here (the last one shorter)."""
     rng = np.random.default_rng(3)
     if which == "example1 arms":
         from mjconsensus.scenarios.examples import example1
@@ -213,6 +214,7 @@ def test_poses_equal_mj_kinematics(which):
     qpos[:3] = model.qpos0  # joints at their reference: MuJoCo's unit quaternion shortcut
     if which == "with a ball joint":
         qpos[:, -4:] /= np.linalg.norm(qpos[:, -4:], axis=1, keepdims=True)
+    monkeypatch.setattr(video, "_POSE_BLOCK", 37 * model.nbody)
     want_pos, want_quat = _poses_by_mj_kinematics(model, qpos)
     assert video._poses_at_once(model) == (which != "with a ball joint")
     got_pos, got_quat = video._body_poses(model, list(range(1, model.nbody)), qpos)
