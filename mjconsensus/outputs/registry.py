@@ -160,9 +160,12 @@ def _check_video(plan: OutputPlan, request: RunRequest, path: Path) -> None:
 
 
 def _check_recording(plan: OutputPlan, request: RunRequest, path: Path) -> None:
-    from mjconsensus.simulation.limits import check_recording
+    from mjconsensus.simulation.limits import LimitExceeded, check_recording
 
-    check_recording(request.scenario, option="its size")
+    try:
+        check_recording(request.scenario)
+    except LimitExceeded as e:  # named by the entry's source and path, as every output's refusal is
+        raise ValueError(e.reason) from None
 
 
 def _check_figure(plan: OutputPlan, request: RunRequest, path: Path) -> None:

@@ -36,7 +36,7 @@ from mjconsensus.scenarios.types import (
     RobotScenario,
     Scenario,
 )
-from mjconsensus.simulation.limits import check_option_types, check_steps
+from mjconsensus.simulation.limits import LimitExceeded, check_option_types, check_steps
 from mjconsensus.theory.schedules import STEP_TOL, n_steps
 
 __all__ = [
@@ -295,7 +295,10 @@ def check_limits(request: RunRequest, *, extra_memory: Mapping[str, int] | None 
     need = estimate_run_memory(request.scenario, request.engine, duration=request.duration, dt=request.dt)
     if extra_memory:
         need = replace(need, other={**need.other, **extra_memory})
-    check_fits(need, discrete=request.discrete)
+    try:
+        check_fits(need, discrete=request.discrete)
+    except ValueError as e:
+        raise LimitExceeded("memory", str(e), prefix=False) from None
 
 
 def with_options(request: RunRequest, **options: Callable[..., Any] | None) -> RunRequest:

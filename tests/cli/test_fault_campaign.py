@@ -615,7 +615,7 @@ def test_the_largest_recording_accepted_verifies_and_one_arm_more_is_refused(tmp
     res = _cli(tmp_path, "run", str(_arms_file(tmp_path, n + 1)), "--duration", "0.01", "--rrd", "big.rrd",
                "--no-progress", timeout=120)  # fmt: skip
     assert res.returncode == 2, res.stderr
-    _one_line(res.stderr, "--rrd: a recording of", "record fewer agents")
+    _one_line(res.stderr, f"--rrd (big.rrd): a recording of {n + 1} agents", "record fewer agents")
     assert not (tmp_path / "big.rrd").exists()
     res = _cli(tmp_path, "run", str(_arms_file(tmp_path, n)), "--duration", "0.01", "--rrd", "ok.rrd",
                "--no-progress", timeout=600)  # fmt: skip
