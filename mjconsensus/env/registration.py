@@ -1,13 +1,13 @@
 """Gymnasium ids of the shipped robot scenarios, registered without importing MuJoCo.
 
 ``mjconsensus/Example1-v0`` and one ``mjconsensus/<Name>-v0`` per shipped scenario of robot arms
-(the name in CamelCase). :func:`register_envs` is Gymnasium's plugin entry point
-(``[project.entry-points."gymnasium.envs"]`` in pyproject.toml), so an installed mjconsensus
-registers them when Gymnasium is imported. :func:`register_when_gymnasium_is_imported`,
-called by ``import mjconsensus``, does the same where the package is used from a source tree:
-at once if Gymnasium is imported already, else when it is (a finder on ``sys.meta_path`` that
-runs :func:`register_envs` right after Gymnasium's own import, then steps aside), so that
-``import mjconsensus`` itself never imports Gymnasium.
+(the name in CamelCase). Gymnasium 1.x loads no plugin entry points, so they are registered by
+``import mjconsensus`` (:func:`register_when_gymnasium_is_imported`): at once if Gymnasium is
+imported already, else when it is (a finder on ``sys.meta_path`` that runs
+:func:`register_envs` right after Gymnasium's own import, then steps aside), so that
+``import mjconsensus`` itself never imports Gymnasium. Without importing it yourself:
+``gymnasium.make("mjconsensus:mjconsensus/Example1-v0")`` (Gymnasium imports the module
+named before the colon first).
 """
 
 from __future__ import annotations

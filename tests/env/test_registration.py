@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -9,14 +10,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _probe(code: str) -> list[str]:
+def _probe(code: str, env: dict[str, str] | None = None) -> list[str]:
     done = subprocess.run(
         [sys.executable, "-c", code],
         capture_output=True,
         text=True,
         check=True,
         cwd=ROOT,
-        env={"PYTHONPATH": str(ROOT)},
+        env={"PYTHONPATH": str(ROOT)} if env is None else env,
     )
     return done.stdout.split()
 
@@ -37,11 +38,14 @@ def test_gymnasium_imported_first_then_mjconsensus_registers_at_once():
     assert _probe(code) == ["True"]
 
 
-def test_gymnasium_alone_knows_the_ids_only_through_the_installed_plugin_entry_point():
-    """The probe can fail: from a source tree that is not installed, Gymnasium alone does not know
-    the ids; installed (as .ci/run installs it), the ``gymnasium.envs`` entry point registers them."""
-    from importlib.metadata import entry_points
-
-    installed = any(ep.value.startswith("mjconsensus.") for ep in entry_points(group="gymnasium.envs"))
-    found = _probe("import gymnasium\nprint('mjconsensus/Example1-v0' in gymnasium.registry)\n")
-    assert found == [str(installed)]
+def test_gymnasium_alone_knows_no_id_and_makes_one_named_with_its_module():
+    """Gymnasium 1.x loads no plugins: alone it does not know the ids (the probe can fail: an
+    entry point or a registration at Gymnasium's import would show here), and
+    ``make("mjconsensus:<id>")`` imports mjconsensus first, which registers them."""
+    code = (
+        "import sys, gymnasium\nprint('mjconsensus/Example1-v0' in gymnasium.registry)\n"
+        "env = gymnasium.make('mjconsensus:mjconsensus/Example1-v0', duration=0.05)\n"
+        "obs, info = env.reset(seed=1)\nprint(sorted(obs)[0], 'mjconsensus/Example1-v0' in gymnasium.registry)\n"
+    )
+    found = _probe(code, dict(os.environ, PYTHONPATH=str(ROOT)))  # PATH and all: the episode compiles the controller
+    assert found[0] == "False" and found[2] == "True", found
