@@ -66,7 +66,17 @@ def core_for(
 
 
 def _spread_reward(q_link: np.ndarray, action: np.ndarray) -> float:
-    return -float(q_link.max() - q_link.min())
+    q = q_link.tolist()  # a few arms: Python's max/min beat numpy's call overhead
+    return -float(max(q) - min(q))
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as a slice when it is an arithmetic progression (a view instead of a fancy-index copy)."""
+    if len(index) > 1:
+        step = int(index[1] - index[0])
+        if step > 0 and np.array_equal(index, np.arange(index[0], index[0] + step * len(index), step)):
+            return slice(int(index[0]), int(index[0]) + step * (len(index) - 1) + 1, step)
+    return index
 
 
 def _squared_reward(q_link: np.ndarray, action: np.ndarray) -> float:
@@ -109,7 +119,7 @@ class ArmsCore:
         self.sample_graph = graph_of_step[:: self.period].copy()
         self.weights: list[np.ndarray] = list(self.plan.adjacency)
         w = self.world
-        self._qpos, self._link = w.data.qpos, w.link_qpos  # a view of MjData's array, taken once
+        self._qpos, self._link = w.data.qpos, _as_slice(w.link_qpos)  # a view of MjData's array, taken once
         self._seed: int | None = None
         self._observe()
 
@@ -165,21 +175,22 @@ class ArmsCore:
         obs = sess.observation
         self._take(obs)
         inbox = sess.transmit(obs.x)
-        self.inbox_valid = inbox.valid.astype(float)
-        self.inbox = inbox.value * self.inbox_valid[:, :, None]  # zero where nothing has arrived
+        self.inbox_valid = valid = inbox.valid.astype(float)
+        self.inbox = inbox.value * valid[:, :, None]  # zero where nothing has arrived
 
     def _take(self, obs: Observation) -> None:
         self.x = obs.x
-        self.measured = {
-            name: v for name, v in zip(_CHANNELS, (obs.q_link, obs.dq_link, obs.q_rotor, obs.dq_rotor)) if v is not None
-        }
+        if obs.dq_link is None:  # [observer]: only the link angle is measured
+            self.measured = {"q_link": obs.q_link}
+        else:
+            self.measured = dict(zip(_CHANNELS, (obs.q_link, obs.dq_link, obs.q_rotor, obs.dq_rotor)))
         if not hasattr(self, "inbox"):
             self.inbox, self.inbox_valid = np.zeros((self.n, self.n, MESSAGE_SIZE)), np.zeros((self.n, self.n))
 
     def step(self, action: np.ndarray) -> Outcome:
         """Apply ``action`` ((N,) u or torques) at the current sample, hold it to the next sample,
         and observe it. A bad action (shape, not finite) raises ``ValueError`` in one line."""
-        a = np.asarray(action, dtype=float)
+        a = action if type(action) is np.ndarray and action.dtype == np.float64 else np.asarray(action, dtype=float)
         out = self.session.step(a)
         if out.reason is not None:
             # The episode ends early: the reward counts the last kept state once for every sample
@@ -195,9 +206,8 @@ class ArmsCore:
     def observation(self) -> OrderedDict[str, np.ndarray]:
         """The whole team's observation at the current sample (arrays of its own, made anew at each
         sample; ``graph`` a copy)."""
-        out = OrderedDict(x=self.x)
-        out.update(self.measured)
-        out["graph"] = self.weights[self.graph].copy()
+        out = OrderedDict(x=self.x, **self.measured)
+        out["graph"] = self.weights[self.sample_graph[self.session.sample]].copy()
         out["inbox"], out["inbox_valid"] = self.inbox, self.inbox_valid
         return out
 

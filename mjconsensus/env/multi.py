@@ -11,6 +11,7 @@ an arm that is not an in-neighbour now reaches it. It acts for itself: ``u_i`` (
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any
 
 import numpy as np
@@ -54,20 +55,31 @@ class ArmsParallelEnv(ParallelEnv):
         """Each agent's observation: views into arrays made fresh for this sample (so nothing an
         agent holds changes later), its own row of each."""
         c = self.core
-        mask = (c.weights[c.graph] != 0) * c.inbox_valid
-        inbox = c.inbox * mask[:, :, None]
-        weights = c.weights[c.graph] * mask
-        x = c.x.copy()
-        measured = np.stack([c.measured[name] for name in self._measured], axis=1)  # (N, channels)
+        a = c.weights[c.graph]
+        mask = (a != 0) * c.inbox_valid
+        # Rows by iteration (views made in C), one list per array: x (4,), each measured channel
+        # (1,), inbox (N, 4), weights and mask (N,).
+        x = list(c.x.copy())
+        measured = [list(ch) for ch in np.stack([c.measured[name] for name in self._measured])[:, :, None]]
+        inbox, weights, masks = list(c.inbox * mask[:, :, None]), list(a * mask), list(mask)
         names = self._measured
         out = {}
         for i, agent in enumerate(self.agents):
             o = {"x": x[i]}
-            for k, name in enumerate(names):
-                o[name] = measured[i, k : k + 1]
-            o["inbox"], o["weights"], o["mask"] = inbox[i], weights[i], mask[i]
+            for name, ch in zip(names, measured):
+                o[name] = ch[i]
+            o["inbox"], o["weights"], o["mask"] = inbox[i], weights[i], masks[i]
             out[agent] = o
         return out
+
+    def _set_actions(self, actions: dict[str, Any]) -> None:
+        """Each agent's action (its first number; 0 for an agent that is done) into the team's (N,)."""
+        if len(actions) == len(self.possible_agents):  # every agent acts, one number each (the common case)
+            with contextlib.suppress(TypeError, ValueError, KeyError):
+                self._action[:] = np.array([actions[a] for a in self.possible_agents], dtype=float).reshape(-1)
+                return
+        for i, agent in enumerate(self.possible_agents):
+            self._action[i] = np.asarray(actions[agent], dtype=float).reshape(-1)[0] if agent in actions else 0.0
 
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """Back to the scenario's start; ``seed`` seeds the episode's noise and loss draws."""
@@ -79,18 +91,17 @@ class ArmsParallelEnv(ParallelEnv):
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"an action is needed for every agent; missing {', '.join(missing)}")
-        for i, agent in enumerate(self.possible_agents):
-            self._action[i] = np.asarray(actions[agent], dtype=float).reshape(-1)[0] if agent in actions else 0.0
+        self._set_actions(actions)
         out = self.core.step(self._action)
         terminated = out.stop is not None
         truncated = not terminated and self.core.done
         obs = self._observations()
         agents = self.agents
-        rewards = {a: out.reward for a in agents}
+        rewards = dict.fromkeys(agents, out.reward)
         info = {"stop": out.stop} if terminated else {}
-        terms = {a: terminated for a in agents}
-        truncs = {a: truncated for a in agents}
-        infos = {a: info for a in agents}
+        terms = dict.fromkeys(agents, terminated)
+        truncs = dict.fromkeys(agents, truncated)
+        infos = dict.fromkeys(agents, info)
         if terminated or truncated:
             self.agents = []
         return obs, rewards, terms, truncs, infos

@@ -35,8 +35,27 @@ class Consensus(Controller):
 
     def __init__(self, K1: ArrayLike | None = None, K2: ArrayLike | None = None):
         self._given = (K1, K2)
-        self.K1: np.ndarray = np.zeros(4) if K1 is None else np.asarray(K1, float)
-        self.K2: np.ndarray = np.zeros(4) if K2 is None else np.asarray(K2, float)
+        self._K = np.zeros((4, 2))  # columns K1, K2: x @ _K gives K1 x_i and K2 x_i in one product
+        self.K1 = np.zeros(4) if K1 is None else K1
+        self.K2 = np.zeros(4) if K2 is None else K2
+
+    @property
+    def K1(self) -> np.ndarray:
+        """``(4,)`` gain (a copy; assign to change it)."""
+        return self._K[:, 0].copy()
+
+    @K1.setter
+    def K1(self, value: ArrayLike) -> None:
+        self._K[:, 0] = value
+
+    @property
+    def K2(self) -> np.ndarray:
+        """``(4,)`` gain (a copy; assign to change it)."""
+        return self._K[:, 1].copy()
+
+    @K2.setter
+    def K2(self, value: ArrayLike) -> None:
+        self._K[:, 1] = value
 
     def start(self, run: RunInfo) -> None:
         """Take the scenario's gains where none were given."""
@@ -47,13 +66,18 @@ class Consensus(Controller):
 
     def message(self, obs: Observation) -> np.ndarray:
         """``K2 x_i``, ``(N, 1)``."""
-        return obs.x.dot(self.K2)[:, None]
+        return obs.x.dot(self._K[:, 1:])
 
     def act(self, obs: Observation, inbox: Inbox) -> np.ndarray:
         """``u``, ``(N,)``."""
-        xbar = obs.x.dot(self.K2)
-        w = obs.graph * inbox.valid
-        return obs.x.dot(self.K1) - (w * (xbar[:, None] - inbox.value[:, :, 0])).sum(axis=1)
+        xk = obs.x.dot(self._K)  # (N, 2): K1 x_i, K2 x_i
+        e = xk[:, 1:] - inbox.value[:, :, 0]  # (N, N): K2 x_i - m_ij
+        e *= obs.graph
+        e *= inbox.valid  # an edge with no message yet contributes nothing
+        return xk[:, 0] - _sum(e, 1)
+
+
+_sum = np.add.reduce  # without ndarray.sum's Python wrapper
 
 
 class ConsensusTorque(Consensus):

@@ -53,6 +53,7 @@ __all__ = [
 
 SOURCE = Path(__file__).with_name("native_controller.c")
 CFLAGS = ("-O2", "-std=c11", "-fPIC", "-shared", "-fno-strict-aliasing")
+DRAW_BLOCK = 64  # samples of draws a per-sample caller prepares at once (prepare_sample)
 
 # mjc_run's return codes.
 STOP_OK, STOP_WARNING, STOP_NONFINITE_STATE, STOP_NONFINITE_TORQUE, STOP_TORQUE_LIMIT = range(5)
@@ -359,6 +360,7 @@ class NativeController:
         self.n_graphs = len(csr)
         self.draws = Draws(plan)
         self._draws: tuple = (None, None)
+        self._window = (0, 0)  # the samples whose draws the C code has: _window[0] .. _window[1] - 1
 
     @property
     def callback(self):
@@ -412,13 +414,21 @@ class NativeController:
 
     def prepare(self, first_step: int, stop_step: int) -> None:
         """Hand the C code the draws of the samples taken on steps ``first_step .. stop_step - 1``."""
-        a = first_sample(first_step, self.plan.period)
-        noise, lost = self.draws.take(a, first_sample(stop_step, self.plan.period))
+        a, b = first_sample(first_step, self.plan.period), first_sample(stop_step, self.plan.period)
+        noise, lost = self.draws.take(a, b)
         self._draws = (noise, lost)  # kept alive while the C code reads them
+        self._window = (a, b)
         c = self._ctx
         c.noise = None if noise is None else _ptr(noise, _DBL_P)
         c.lost = None if lost is None else lost.view(np.uint8).ctypes.data_as(ctypes.POINTER(ctypes.c_ubyte))
         c.noise_base = c.lost_base = a
+
+    def prepare_sample(self, k: int, stop_step: int) -> None:
+        """:meth:`prepare` for the sample at step ``k`` (a multiple of the period), unless its draws
+        are at hand already: else draws ahead, up to :data:`DRAW_BLOCK` samples (to ``stop_step``)."""
+        s = k // self.plan.period
+        if not self._window[0] <= s < self._window[1]:
+            self.prepare(k, min(stop_step, k + DRAW_BLOCK * self.plan.period))
 
     def begin_step(self, k: int) -> None:
         """Step ``k`` is next: its first forward pass is its first integrator stage."""

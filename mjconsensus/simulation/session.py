@@ -12,9 +12,15 @@ For environments (dm_env, Gymnasium, PettingZoo) and any loop that decides the a
 Every effect of the scenario applies as in :func:`~mjconsensus.simulation.mujoco_engine.simulate_mujoco`
 with a user ``mc.Controller`` (the same :class:`~mjconsensus.simulation.stepper.SampledStepper`,
 the same draws): ``[sensing]`` in the observation, ``[network]`` in the inbox, the linearising
-torque (protocol level), actuation delay, zero-order hold and saturation in the step. The
-control callback is installed only during :meth:`step`, so several sessions can live in one
-process and be stepped in turn.
+torque (protocol level), actuation delay, zero-order hold and saturation in the step.
+
+The compiled control callback is installed at the first :meth:`step` and left installed after
+it (installing it at every sample would cost more than the sample's Python); the session's
+controller is active only during :meth:`step`, and the callback does nothing while none is, so
+MuJoCo steps of other models are left alone. Anything that installs a callback the project's
+way (``control_callback``: ``mc.run``, another stepper) removes it first; :meth:`reset`,
+:meth:`close`, leaving a ``with`` block and the interpreter's exit remove it too. Several
+sessions can live in one process and be stepped in turn (not from threads at once).
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ from mjconsensus.simulation.arms_world import ArmsWorld
 from mjconsensus.simulation.controller import run_info
 from mjconsensus.simulation.interface import LEVELS, Inbox, Observation, RunInfo, checked_action, checked_messages
 from mjconsensus.simulation.mujoco_engine import prepare_run
-from mjconsensus.simulation.stepper import Outcome, SampledStepper
+from mjconsensus.simulation.stepper import Outcome, SampledStepper, keep_callback, release_callback
 from mjconsensus.simulation.trajectory import Trajectory
 from mjconsensus.theory.schedules import step_segments
 
@@ -71,6 +77,7 @@ class SampleSession:
 
     def reset(self) -> Observation:
         """Back to ``q0`` (and the initial estimates), sample 0, fresh draws; the first observation."""
+        release_callback()
         run = prepare_run(
             self._scenario,
             duration=self._duration,
@@ -91,8 +98,19 @@ class SampleSession:
         self._graphs[self.n_steps] = self._graphs[self.n_steps - 1]
         self.steps_done, self.status, self.message = 0, "running", ""
         self._sent = False
+        self._n, self._period = self.plan.n, self.plan.period
         self._observe()
         return self.observation
+
+    def close(self) -> None:
+        """Remove the MuJoCo control callback :meth:`step` left installed (the session stays usable)."""
+        release_callback()
+
+    def __enter__(self) -> SampleSession:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     @property
     def sample(self) -> int:
@@ -108,7 +126,7 @@ class SampleSession:
 
     def _observe(self) -> None:
         k = self.steps_done
-        self.stepper.fast.prepare(k, min(self.n_steps, k + self.plan.period))
+        self.stepper.fast.prepare_sample(k, self.n_steps)
         self.observation: Observation = self.stepper.observe(k, int(self._graphs[k]))
 
     def transmit(self, messages: np.ndarray) -> Inbox:
@@ -117,7 +135,7 @@ class SampleSession:
         self._running()
         if self._sent:
             raise RuntimeError("transmit() was already called at this sample")
-        m = checked_messages("transmit(messages): messages", messages, self.plan.n, self.t)
+        m = checked_messages("transmit(messages): messages", messages, self._n, self.t)
         self._sent = True
         return self.stepper.transmit(self.observation, m)
 
@@ -128,15 +146,18 @@ class SampleSession:
     def step(self, action: np.ndarray) -> Outcome:
         """Apply ``action`` (``(N,)``: ``u``, or torques at torque level) from this sample, step to
         the next one (or the end); :attr:`observation` is then the next sample's."""
-        from mjconsensus.simulation.stepper import control_callback
-
-        self._running()
-        a = checked_action("step(action): action", action, self.plan.n, self.t)
-        self.stepper.set_action(a)
-        k = self.steps_done
-        stop = min(self.n_steps, (k // self.plan.period + 1) * self.plan.period)
-        with control_callback(self.stepper.fast.callback), _active(self.stepper):
-            out = self.stepper.steps(k, stop - k)
+        if self.status != "running":
+            self._running()
+        k, period, stepper = self.steps_done, self._period, self.stepper
+        fast = stepper.fast
+        fast.action[:] = checked_action("step(action): action", action, self._n, k * self.plan.dt)
+        stop = min(self.n_steps, k - k % period + period)
+        keep_callback(fast.callback)
+        fast.activate()
+        try:
+            out = stepper.steps(k, stop - k)
+        finally:
+            fast.deactivate()
         self.steps_done, self._sent = out.done, False
         if out.reason is not None:
             self.status, self.message = "diverged", f"diverged at t = {self.world.data.time:.6g} s: {out.reason}"
@@ -182,9 +203,3 @@ class SampleSession:
             steps=n - 1,
         )
         return replace(traj, mujoco=report)
-
-
-def _active(stepper: SampledStepper):
-    from mjconsensus.simulation.native import active
-
-    return active(stepper.fast)

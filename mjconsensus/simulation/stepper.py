@@ -20,6 +20,7 @@ each sample's action from outside (:class:`~mjconsensus.simulation.session.Sampl
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
@@ -56,6 +57,8 @@ __all__ = [
     "make_stepper",
     "CONTROLLERS",
     "control_callback",
+    "keep_callback",
+    "release_callback",
     "divergence_reason",
 ]
 
@@ -68,9 +71,42 @@ FATAL_WARNINGS = [
 ]
 
 
+_kept: list[object] = []  # the native callback keep_callback left installed (at most one)
+
+
+def keep_callback(fn: object) -> None:
+    """Install ``fn``, the compiled controller's callback, and leave it installed after (for a run
+    stepped one sample at a time: installing it at every sample costs more than the sample).
+
+    Only the compiled callback may be kept: it does nothing while no controller is active
+    (:func:`~mjconsensus.simulation.native.active`), so MuJoCo steps of anything else are left
+    alone. :func:`control_callback` and :func:`release_callback` remove it (and so at exit).
+    """
+    cur = mujoco.get_mjcb_control()
+    if cur is fn and _kept:
+        return
+    release_callback()
+    if mujoco.get_mjcb_control() is not None:
+        raise RuntimeError("a MuJoCo control callback is already installed in this process")
+    mujoco.set_mjcb_control(fn)
+    _kept.append(fn)
+
+
+def release_callback() -> None:
+    """Remove the callback :func:`keep_callback` left installed (if it still is)."""
+    if _kept:
+        fn = _kept.pop()
+        if mujoco.get_mjcb_control() is fn:
+            mujoco.set_mjcb_control(None)
+
+
+atexit.register(release_callback)
+
+
 @contextlib.contextmanager
 def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None] | object) -> Iterator[None]:
     """Install ``fn`` as MuJoCo's process-global control callback; always remove it after."""
+    release_callback()
     if mujoco.get_mjcb_control() is not None:
         raise RuntimeError("a MuJoCo control callback is already installed in this process")
     mujoco.set_mjcb_control(fn)
@@ -264,6 +300,11 @@ class SampledStepper(NativeStepper):
         self._addr = (r.qpos.ctypes.data, r.qvel.ctypes.data, r.act.ctypes.data if world.model.na else None)
         self._row_bytes = (r.qpos.strides[0], r.qvel.strides[0], r.act.strides[0])
         self._limit = -1.0 if torque_limit is None else float(torque_limit)
+        # What the per-sample path reads, looked up once (the model and data live as long as the world).
+        self._m, self._d = world.model._address, world.data._address
+        self._period, self._dt, self._n = plan.period, plan.dt, plan.n
+        self._observer, self._ideal = plan.observer, plan.ideal_network
+        self._measure, self._run = self.fast._lib.mjc_measure, self.fast._lib.mjc_run
         if controller is not None:
             start_controller(controller, run_info(plan))
 
@@ -274,19 +315,20 @@ class SampledStepper(NativeStepper):
     def observe(self, k: int, graph: int) -> Observation:
         """What the controllers know at step ``k`` (a sample's step), before it is taken: measured
         by the C code (the same arithmetic the callback then applies at the step's first stage)."""
-        plan = self.plan
         self._graph = graph
-        s = k // plan.period
-        w = self.fast.measure(self.world.model, self.world.data, s).copy()  # (N, WORK_COLUMNS)
-        if plan.observer:
-            return Observation(k * plan.dt, w[:, :4], w[:, _Y], None, None, None, self.adjacency[graph], s)
+        s = k // self._period
+        fast = self.fast
+        self._measure(self._m, self._d, fast._ctx_p, s)
+        w = fast.work.copy()  # (N, WORK_COLUMNS): fresh arrays, the caller may keep them
+        if self._observer:
+            return Observation(k * self._dt, w[:, :4], w[:, _Y], None, None, None, self.adjacency[graph], s)
         return Observation(
-            k * plan.dt, w[:, :4], w[:, 0], w[:, 1], w[:, _Q_ROTOR], w[:, _DQ_ROTOR], self.adjacency[graph], s
+            k * self._dt, w[:, :4], w[:, 0], w[:, 1], w[:, _Q_ROTOR], w[:, _DQ_ROTOR], self.adjacency[graph], s
         )
 
     def transmit(self, obs: Observation, messages: np.ndarray) -> Inbox:
         """This sample's ``(N, M)`` messages over ``[network]``; the inbox the arms then hold."""
-        if self.plan.ideal_network:
+        if self._ideal:
             self.network.transmit_ideal(messages)
         else:
             self.network.transmit_delay(obs.sample, self._graph, messages, self._lost(obs.sample))
@@ -297,25 +339,33 @@ class SampledStepper(NativeStepper):
         np.copyto(self.fast.action, action)
 
     def _decide(self, k: int, graph: int) -> None:
-        ctrl, n = self.controller, self.plan.n
+        ctrl, n = self.controller, self._n
         assert ctrl is not None
         obs = self.observe(k, graph)
         inbox = self.transmit(obs, checked_messages(self._who_message, ctrl.message(obs), n, obs.t))
-        np.copyto(self.fast.action, checked_action(self._who_act, ctrl.act(obs, inbox), n, obs.t))
+        self.fast.action[:] = checked_action(self._who_act, ctrl.act(obs, inbox), n, obs.t)
 
     def steps(self, k: int, n: int) -> Outcome:
         """Take steps ``k .. k + n - 1`` (within one sample) with the action set."""
-        (qpos, qvel, act), (bq, bv, ba) = self._addr, self._row_bytes
-        got, code = self.fast.run_unchecked(
-            self.world.model,
-            self.world.data,
-            k,
+        (qpos, qvel, act), (bq, bv, ba), fast = self._addr, self._row_bytes, self.fast
+        ctx = fast._ctx
+        ctx.step, calls, row = k, ctx.ncall, k + 1
+        code = self._run(
+            self._m,
+            self._d,
+            fast._ctx_p,
             n,
-            qpos + (k + 1) * bq,
-            qvel + (k + 1) * bv,
-            None if act is None else act + (k + 1) * ba,
+            qpos + row * bq,
+            qvel + row * bv,
+            None if act is None else act + row * ba,
             self._limit,
+            fast._done_p,
         )
+        got = fast._done.value
+        if fast.records is not None:
+            fast.records.recorded = ctx.recorded
+        if n and ctx.ncall == calls:  # e.g. a second copy of libmujoco: its steps are not controlled
+            raise RuntimeError("MuJoCo stepped without calling the native controller: is its callback installed?")
         if code:
             return Outcome(k + got, divergence_reason(self, self.world.data, self.torque_limit) or STOP_REASONS[code])
         return Outcome(k + got)
