@@ -36,6 +36,7 @@ class Consensus(Controller):
     def __init__(self, K1: ArrayLike | None = None, K2: ArrayLike | None = None):
         self._given = (K1, K2)
         self._K = np.zeros((4, 2))  # columns K1, K2: x @ _K gives K1 x_i and K2 x_i in one product
+        self._seen: tuple[np.ndarray | None, np.ndarray]  # message's (obs.x, obs.x @ _K), for act
         self.K1 = np.zeros(4) if K1 is None else K1
         self.K2 = np.zeros(4) if K2 is None else K2
 
@@ -47,6 +48,7 @@ class Consensus(Controller):
     @K1.setter
     def K1(self, value: ArrayLike) -> None:
         self._K[:, 0] = value
+        self._seen = (None, self._K[:0])
 
     @property
     def K2(self) -> np.ndarray:
@@ -56,6 +58,7 @@ class Consensus(Controller):
     @K2.setter
     def K2(self, value: ArrayLike) -> None:
         self._K[:, 1] = value
+        self._seen = (None, self._K[:0])
 
     def start(self, run: RunInfo) -> None:
         """Take the scenario's gains where none were given."""
@@ -66,18 +69,17 @@ class Consensus(Controller):
 
     def message(self, obs: Observation) -> np.ndarray:
         """``K2 x_i``, ``(N, 1)``."""
-        return obs.x.dot(self._K[:, 1:])
+        xk = obs.x.dot(self._K)  # (N, 2): K1 x_i, K2 x_i; act of the same observation reuses it
+        self._seen = (obs.x, xk)
+        return xk[:, 1:].copy()  # the caller's to change
 
     def act(self, obs: Observation, inbox: Inbox) -> np.ndarray:
         """``u``, ``(N,)``."""
-        xk = obs.x.dot(self._K)  # (N, 2): K1 x_i, K2 x_i
-        e = xk[:, 1:] - inbox.value[:, :, 0]  # (N, N): K2 x_i - m_ij
-        e *= obs.graph
-        e *= inbox.valid  # an edge with no message yet contributes nothing
-        return xk[:, 0] - _sum(e, 1)
-
-
-_sum = np.add.reduce  # without ndarray.sum's Python wrapper
+        x, (seen, xk) = obs.x, self._seen
+        if seen is not x:
+            xk = x.dot(self._K)
+        # sum_j w_ij (K2 x_i - m_ij), w = alpha_ij where a message has arrived (else nothing), as one row-wise dot
+        return xk[:, 0] - np.vecdot(obs.graph * inbox.valid, xk[:, 1:] - inbox.value[:, :, 0])
 
 
 class ConsensusTorque(Consensus):

@@ -31,6 +31,7 @@ __all__ = ["Controller", "Observation", "Inbox", "RunInfo", "ControllerError", "
 
 LEVELS = ("protocol", "torque")
 _add = np.add.reduce  # without ndarray.sum's Python wrapper: this runs at every controller sample
+_F64 = np.dtype(np.float64)  # a singleton: ``is`` is the cheap test (another byte order takes the slow path)
 
 
 class ControllerError(ValueError):
@@ -160,7 +161,7 @@ def checked_action(who: str, action: object, n: int, t: float, *, finite: bool =
     """``action`` as a ``(n,)`` float array, else :class:`ControllerError` (shape, type, non-finite
     unless ``finite=False``: the built-in protocol's blow-up is MuJoCo's to report). ``who``
     returned it (``"controller MyProtocol.act"``)."""
-    if type(action) is np.ndarray and action.dtype == np.float64 and action.shape == (n,):
+    if type(action) is np.ndarray and action.dtype is _F64 and action.shape == (n,):
         if not finite or math.isfinite(_add(action)):  # a finite sum: every entry is finite
             return action
     try:
@@ -179,7 +180,7 @@ def checked_action(who: str, action: object, n: int, t: float, *, finite: bool =
 
 def checked_messages(who: str, messages: object, n: int, t: float) -> np.ndarray:
     """``messages`` as an ``(n, M)`` float array (a ``(n,)`` one is ``(n, 1)``), else :class:`ControllerError`."""
-    if type(messages) is np.ndarray and messages.ndim == 2 and messages.shape[0] == n and messages.dtype == np.float64:
+    if type(messages) is np.ndarray and messages.dtype is _F64 and messages.ndim == 2 and messages.shape[0] == n:
         return messages
     try:
         m = np.asarray(messages, dtype=float)

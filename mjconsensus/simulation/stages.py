@@ -114,10 +114,11 @@ class Network:
 
     def transmit_ideal(self, messages: np.ndarray) -> None:
         """Every edge holds its sender's current message (a NaN row: the last one stays)."""
-        self._width(messages)
+        if self._ring is None or self._ring.shape[2] != messages.shape[1]:
+            self._width(messages)
         r, s = self._receivers, self._senders
         if not math.isnan(np.add.reduce(messages, axis=None)):  # every arm sends (the common case)
-            np.copyto(self._box.value, messages[None])  # also off the edges, where valid stays False
+            self._box.value[:] = messages  # row j to every receiver i; also off the edges, where valid stays False
             if not self._all_valid:
                 self._box.valid[r, s] = self._all_valid = True
             return

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import ctypes
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from typing import Any
@@ -301,7 +302,7 @@ class SampledStepper(NativeStepper):
         self._row_bytes = (r.qpos.strides[0], r.qvel.strides[0], r.act.strides[0])
         self._limit = -1.0 if torque_limit is None else float(torque_limit)
         # What the per-sample path reads, looked up once (the model and data live as long as the world).
-        self._m, self._d = world.model._address, world.data._address
+        self._m, self._d = (ctypes.c_void_p(a) for a in (world.model._address, world.data._address))
         self._period, self._dt, self._n = plan.period, plan.dt, plan.n
         self._observer, self._ideal = plan.observer, plan.ideal_network
         self._measure, self._run = self.fast._lib.mjc_measure, self.fast._lib.mjc_run
@@ -388,13 +389,8 @@ class SampledStepper(NativeStepper):
         fast.prepare(k, end)
         fast._ctx.step = k
         calls = fast._ctx.ncall
-        run, m, d, ctx_p, done_p = (
-            fast._lib.mjc_run,
-            self.world.model._address,
-            self.world.data._address,
-            fast._ctx_p,
-            fast._done_p,
-        )
+        run, m, d, ctx_p, done_p, done = self._run, self._m, self._d, fast._ctx_p, fast._done_p, fast._done
+        decide = self._decide
         (qpos, qvel, act), (bq, bv, ba), limit = self._addr, self._row_bytes, self._limit
         out: Outcome | None = None
         before, stepped = (net.messages_sent, net.messages_lost), False
@@ -403,7 +399,7 @@ class SampledStepper(NativeStepper):
             if sample:
                 before = net.messages_sent, net.messages_lost  # a sample that is not kept is taken back
                 try:
-                    self._decide(k, graph)
+                    decide(k, graph)
                 except KeyboardInterrupt:
                     net.messages_sent, net.messages_lost = before
                     out = Outcome(k, interrupted=True)
@@ -427,7 +423,7 @@ class SampledStepper(NativeStepper):
                 done_p,
             )
             stepped = True
-            got = fast._done.value
+            got = done.value
             k += got
             if code:
                 if sample and got == 0:  # the sample's first step failed: its messages are not kept
