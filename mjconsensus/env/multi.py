@@ -60,7 +60,7 @@ class ArmsParallelEnv(ParallelEnv):
         # Rows by iteration (views made in C), one list per array: x (4,), each measured channel
         # (1,), inbox (N, 4), weights and mask (N,).
         x = list(c.x.copy())
-        measured = [list(ch) for ch in np.stack([c.measured[name] for name in self._measured])[:, :, None]]
+        measured = [list(ch) for ch in np.array([c.measured[name] for name in self._measured])[:, :, None]]
         inbox, weights, masks = list(c.inbox * mask[:, :, None]), list(a * mask), list(mask)
         names = self._measured
         out = {}

@@ -302,10 +302,17 @@ class SampledStepper(NativeStepper):
         self._row_bytes = (r.qpos.strides[0], r.qvel.strides[0], r.act.strides[0])
         self._limit = -1.0 if torque_limit is None else float(torque_limit)
         # What the per-sample path reads, looked up once (the model and data live as long as the world).
+        # The two C calls of a sample through prototypes without argtypes, every argument a ctypes
+        # object made here (the rows' addresses and the sample set in place): half the call's cost.
         self._m, self._d = (ctypes.c_void_p(a) for a in (world.model._address, world.data._address))
         self._period, self._dt, self._n = plan.period, plan.dt, plan.n
         self._observer, self._ideal = plan.observer, plan.ideal_network
-        self._measure, self._run = self.fast._lib.mjc_measure, self.fast._lib.mjc_run
+        lib = self.fast._lib
+        self._measure = ctypes.CFUNCTYPE(None)(ctypes.cast(lib.mjc_measure, ctypes.c_void_p).value)
+        self._run = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(lib.mjc_run, ctypes.c_void_p).value)
+        self._sample = ctypes.c_longlong(0)
+        self._rows = (ctypes.c_void_p(), ctypes.c_void_p(), None if world.model.na == 0 else ctypes.c_void_p())
+        self._c_limit = ctypes.c_double(self._limit)
         if controller is not None:
             start_controller(controller, run_info(plan))
 
@@ -319,7 +326,8 @@ class SampledStepper(NativeStepper):
         self._graph = graph
         s = k // self._period
         fast = self.fast
-        self._measure(self._m, self._d, fast._ctx_p, s)
+        self._sample.value = s
+        self._measure(self._m, self._d, fast._ctx_p, self._sample)
         w = fast.work.copy()  # (N, WORK_COLUMNS): fresh arrays, the caller may keep them
         if self._observer:
             return Observation(k * self._dt, w[:, :4], w[:, _Y], None, None, None, self.adjacency[graph], s)
@@ -346,22 +354,20 @@ class SampledStepper(NativeStepper):
         inbox = self.transmit(obs, checked_messages(self._who_message, ctrl.message(obs), n, obs.t))
         self.fast.action[:] = checked_action(self._who_act, ctrl.act(obs, inbox), n, obs.t)
 
+    def _rows_at(self, row: int) -> tuple[ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p | None]:
+        """The C pointers to row ``row`` of qpos, qvel, act (None: no act)."""
+        (qpos, qvel, act), (bq, bv, ba), (pq, pv, pa) = self._addr, self._row_bytes, self._rows
+        pq.value, pv.value = qpos + row * bq, qvel + row * bv
+        if pa is not None:
+            pa.value = act + row * ba
+        return pq, pv, pa
+
     def steps(self, k: int, n: int) -> Outcome:
         """Take steps ``k .. k + n - 1`` (within one sample) with the action set."""
-        (qpos, qvel, act), (bq, bv, ba), fast = self._addr, self._row_bytes, self.fast
+        fast = self.fast
         ctx = fast._ctx
-        ctx.step, calls, row = k, ctx.ncall, k + 1
-        code = self._run(
-            self._m,
-            self._d,
-            fast._ctx_p,
-            n,
-            qpos + row * bq,
-            qvel + row * bv,
-            None if act is None else act + row * ba,
-            self._limit,
-            fast._done_p,
-        )
+        ctx.step, calls = k, ctx.ncall
+        code = self._run(self._m, self._d, fast._ctx_p, int(n), *self._rows_at(k + 1), self._c_limit, fast._done_p)
         got = fast._done.value
         if fast.records is not None:
             fast.records.recorded = ctx.recorded
@@ -390,8 +396,7 @@ class SampledStepper(NativeStepper):
         fast._ctx.step = k
         calls = fast._ctx.ncall
         run, m, d, ctx_p, done_p, done = self._run, self._m, self._d, fast._ctx_p, fast._done_p, fast._done
-        decide = self._decide
-        (qpos, qvel, act), (bq, bv, ba), limit = self._addr, self._row_bytes, self._limit
+        decide, rows_at, limit = self._decide, self._rows_at, self._c_limit
         out: Outcome | None = None
         before, stepped = (net.messages_sent, net.messages_lost), False
         while k < end:
@@ -410,18 +415,7 @@ class SampledStepper(NativeStepper):
                     out = Outcome(k, divergence_reason(self, self.world.data, self.torque_limit))
                     break
             stop = min(end, (k // period + 1) * period)
-            row = k + 1
-            code = run(
-                m,
-                d,
-                ctx_p,
-                stop - k,
-                qpos + row * bq,
-                qvel + row * bv,
-                None if act is None else act + row * ba,
-                limit,
-                done_p,
-            )
+            code = run(m, d, ctx_p, stop - k, *rows_at(k + 1), limit, done_p)
             stepped = True
             got = done.value
             k += got
