@@ -35,30 +35,28 @@ class Consensus(Controller):
 
     def __init__(self, K1: ArrayLike | None = None, K2: ArrayLike | None = None):
         self._given = (K1, K2)
-        self._K = np.zeros((4, 2))  # columns K1, K2: x @ _K gives K1 x_i and K2 x_i in one product
-        self._seen: tuple[np.ndarray | None, np.ndarray]  # message's (obs.x, obs.x @ _K), for act
+        self._seen: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros(0))  # message's (obs.x, K2 x), for act
         self.K1 = np.zeros(4) if K1 is None else K1
         self.K2 = np.zeros(4) if K2 is None else K2
 
     @property
     def K1(self) -> np.ndarray:
-        """``(4,)`` gain (a copy; assign to change it)."""
-        return self._K[:, 0].copy()
+        """``(4,)`` gain."""
+        return self._K1
 
     @K1.setter
     def K1(self, value: ArrayLike) -> None:
-        self._K[:, 0] = value
-        self._seen = (None, self._K[:0])
+        self._K1 = np.asarray(value, float)
 
     @property
     def K2(self) -> np.ndarray:
-        """``(4,)`` gain (a copy; assign to change it)."""
-        return self._K[:, 1].copy()
+        """``(4,)`` gain."""
+        return self._K2
 
     @K2.setter
     def K2(self, value: ArrayLike) -> None:
-        self._K[:, 1] = value
-        self._seen = (None, self._K[:0])
+        self._K2 = np.asarray(value, float)
+        self._seen = (None, self._seen[1])
 
     def start(self, run: RunInfo) -> None:
         """Take the scenario's gains where none were given."""
@@ -69,17 +67,24 @@ class Consensus(Controller):
 
     def message(self, obs: Observation) -> np.ndarray:
         """``K2 x_i``, ``(N, 1)``."""
-        xk = obs.x.dot(self._K)  # (N, 2): K1 x_i, K2 x_i; act of the same observation reuses it
-        self._seen = (obs.x, xk)
-        return xk[:, 1:].copy()  # the caller's to change
+        xbar = obs.x.dot(self._K2)
+        self._seen = (obs.x, xbar)  # act of the same observation reuses it
+        return xbar[:, None].copy()  # the caller's to change
 
     def act(self, obs: Observation, inbox: Inbox) -> np.ndarray:
         """``u``, ``(N,)``."""
-        x, (seen, xk) = obs.x, self._seen
+        x, (seen, xbar) = obs.x, self._seen
         if seen is not x:
-            xk = x.dot(self._K)
-        # sum_j w_ij (K2 x_i - m_ij), w = alpha_ij where a message has arrived (else nothing), as one row-wise dot
-        return xk[:, 0] - np.vecdot(obs.graph * inbox.valid, xk[:, 1:] - inbox.value[:, :, 0])
+            xbar = x.dot(self._K2)
+        # sum_j w_ij (K2 x_i - m_ij), w = alpha_ij where a message has arrived (else nothing), in
+        # place and summed in order: the compiled controller's arithmetic, bit for bit
+        e = xbar[:, None] - inbox.value[:, :, 0]
+        e *= obs.graph
+        e *= inbox.valid
+        return x.dot(self._K1) - _sum(e, 1)
+
+
+_sum = np.add.reduce  # without ndarray.sum's Python wrapper
 
 
 class ConsensusTorque(Consensus):

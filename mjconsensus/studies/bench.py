@@ -15,7 +15,7 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
 5. ``reference``: the exact reference simulation of the same scenario at the same ``dt``.
 6. ``scaling``: raw physics and the controlled run for N arms on a random UJQSC schedule.
 8. ``python_controller``: Example 1 sampled at 100 Hz and 1 kHz, a Python ``mc.Controller``
-   (the paper's protocol in numpy) against the compiled controller at the same rate.
+   (the paper's protocol in numpy) against the compiled controller at the same rate, in CPU time.
 7. ``realistic``: the realistic arm of ``examples/robots/realistic_arm.toml`` (every effect of
    docs/robots.md on: 1 kHz sampling, delays, loss, noise, quantisation, damping, friction,
    armature, saturation, mismatch), at 5 arms (Example 1) and N arms (random schedule): raw
@@ -177,10 +177,10 @@ def _raw_physics(world, q0: np.ndarray, n_steps: int) -> float:
     return time.perf_counter() - t0
 
 
-def _timed(fn):
-    t0 = time.perf_counter()
+def _timed(fn, clock=time.perf_counter):
+    t0 = clock()
     out = fn()
-    return time.perf_counter() - t0, out
+    return clock() - t0, out
 
 
 def _row(times: list[float], raw: list[float], n_steps: int, n_arms: int) -> dict:
@@ -395,8 +395,12 @@ def _bench_python_controller(duration: float, repeat: int, log) -> dict:
         world = ArmsWorld.for_scenario(sc)
         compiled, python = [], []
         for r in range(repeat):
-            compiled.append(_timed(lambda sc=sc, world=world: simulate_mujoco(sc, world=world))[0])
-            t, (traj, _) = _timed(lambda sc=sc, world=world: simulate_mujoco(sc, world=world, controller=Consensus()))
+            # CPU time of the process: on a shared machine wall time holds the other jobs' turns.
+            cpu = time.process_time
+            compiled.append(_timed(lambda sc=sc, world=world: simulate_mujoco(sc, world=world), cpu)[0])
+            t, (traj, _) = _timed(
+                lambda sc=sc, world=world: simulate_mujoco(sc, world=world, controller=Consensus()), cpu
+            )
             python.append(t)
             log(
                 f"Python controller at {rate:g} Hz repetition {r + 1}/{repeat}: compiled {compiled[-1]:.3f} s, "

@@ -141,6 +141,47 @@ def test_a_run_stepped_from_outside_is_the_run_of_the_same_controller():
         sess.step(np.zeros(3))
 
 
+@needs_native
+def test_sessions_stepped_in_turn_with_runs_between_are_each_their_run_and_leave_other_models_alone():
+    """Step leaves the compiled callback installed: two sessions in turn, an mc.run and raw MuJoCo
+    steps of another world between their samples change none of them; close() removes it."""
+    import mujoco
+
+    from mjconsensus.simulation.arms_world import ArmsWorld
+
+    sc = replace(_at_1khz(NETWORKS["delay-and-loss"], 0.3), sensing=Sensing(noise_std=1e-3, seed=3))
+    ref = mc.run(sc, controller=mc.controllers.Consensus()).trajectory
+    short = mc.example1(duration=0.01)
+    other = ArmsWorld.for_scenario(short)  # raw physics, zero torque: with no callback, and under the kept one
+    mujoco.mj_step(other.model, other.data, 5)
+    alone = other.data.qpos.copy()
+    mujoco.mj_resetData(other.model, other.data)
+    sessions = [SampleSession(sc), SampleSession(sc)]
+    ctrls = [mc.controllers.Consensus(), mc.controllers.Consensus()]
+    for sess, ctrl in zip(sessions, ctrls):
+        ctrl.start(sess.info)
+    while not sessions[0].done:
+        for sess, ctrl in zip(sessions, ctrls):
+            obs = sess.observation
+            sess.step(ctrl.act(obs, sess.transmit(ctrl.message(obs))))
+        if sessions[0].sample == 100:
+            assert mujoco.get_mjcb_control() is not None  # kept between samples
+            mujoco.mj_step(other.model, other.data, 5)
+            np.testing.assert_array_equal(other.data.qpos, alone)  # the idle callback did nothing to it
+            mc.run(short)  # removes it, runs with its own, removes that
+            assert mujoco.get_mjcb_control() is None
+    for sess in sessions:
+        assert sess.status == "completed"
+        np.testing.assert_array_equal(sess.trajectory().joints, ref.joints)
+    assert mujoco.get_mjcb_control() is not None
+    sessions[0].close()
+    assert mujoco.get_mjcb_control() is None
+    with SampleSession(sc) as sess:
+        sess.step(np.zeros(5))
+        assert mujoco.get_mjcb_control() is not None
+    assert mujoco.get_mjcb_control() is None
+
+
 def _write(tmp_path: Path, code: str, *, cls: str = "Bad", rate_hz: float = 100.0, params: str = "") -> Path:
     (tmp_path / "bad.py").write_text(code)
     text = (ROOT / "mjconsensus/scenarios/files/example1.toml").read_text().replace("duration = 60.0", "duration = 0.5")
