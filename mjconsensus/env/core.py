@@ -38,7 +38,6 @@ __all__ = ["ArmsCore", "LEVELS", "MESSAGE_SIZE", "Outcome", "core_for", "REWARDS
 
 LEVELS = ("protocol", "torque")
 MESSAGE_SIZE = 4  # a message is the sender's state x_j
-_CHANNELS = ("q_link", "dq_link", "q_rotor", "dq_rotor")
 
 
 @dataclass(frozen=True)
@@ -183,7 +182,13 @@ class ArmsCore:
         if obs.dq_link is None:  # [observer]: only the link angle is measured
             self.measured = {"q_link": obs.q_link}
         else:
-            self.measured = dict(zip(_CHANNELS, (obs.q_link, obs.dq_link, obs.q_rotor, obs.dq_rotor)))
+            assert obs.q_rotor is not None and obs.dq_rotor is not None  # measured with dq_link
+            self.measured = {
+                "q_link": obs.q_link,
+                "dq_link": obs.dq_link,
+                "q_rotor": obs.q_rotor,
+                "dq_rotor": obs.dq_rotor,
+            }
         if not hasattr(self, "inbox"):
             self.inbox, self.inbox_valid = np.zeros((self.n, self.n, MESSAGE_SIZE)), np.zeros((self.n, self.n))
 

@@ -308,8 +308,8 @@ class SampledStepper(NativeStepper):
         self._period, self._dt, self._n = plan.period, plan.dt, plan.n
         self._observer, self._ideal = plan.observer, plan.ideal_network
         lib = self.fast._lib
-        self._measure = ctypes.CFUNCTYPE(None)(ctypes.cast(lib.mjc_measure, ctypes.c_void_p).value)
-        self._run = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(lib.mjc_run, ctypes.c_void_p).value)
+        self._measure = ctypes.CFUNCTYPE(None)(_address(lib.mjc_measure))
+        self._run = ctypes.CFUNCTYPE(ctypes.c_int)(_address(lib.mjc_run))
         self._sample = ctypes.c_longlong(0)
         self._rows = (ctypes.c_void_p(), ctypes.c_void_p(), None if world.model.na == 0 else ctypes.c_void_p())
         self._c_limit = ctypes.c_double(self._limit)
@@ -437,6 +437,13 @@ class SampledStepper(NativeStepper):
         if self.controller is not None and k % self.plan.period == 0:
             with contextlib.suppress(Exception):
                 self._decide(k, graph)
+
+
+def _address(fn: Any) -> int:
+    """The C address of a ctypes function."""
+    address = ctypes.cast(fn, ctypes.c_void_p).value
+    assert address is not None
+    return address
 
 
 def make_stepper(
