@@ -35,8 +35,28 @@ class Consensus(Controller):
 
     def __init__(self, K1: ArrayLike | None = None, K2: ArrayLike | None = None):
         self._given = (K1, K2)
-        self.K1: np.ndarray = np.zeros(4) if K1 is None else np.asarray(K1, float)
-        self.K2: np.ndarray = np.zeros(4) if K2 is None else np.asarray(K2, float)
+        self._seen: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros(0))  # message's (obs.x, K2 x), for act
+        self.K1 = np.zeros(4) if K1 is None else K1
+        self.K2 = np.zeros(4) if K2 is None else K2
+
+    @property
+    def K1(self) -> np.ndarray:
+        """``(4,)`` gain."""
+        return self._K1
+
+    @K1.setter
+    def K1(self, value: ArrayLike) -> None:
+        self._K1 = np.asarray(value, float)
+
+    @property
+    def K2(self) -> np.ndarray:
+        """``(4,)`` gain."""
+        return self._K2
+
+    @K2.setter
+    def K2(self, value: ArrayLike) -> None:
+        self._K2 = np.asarray(value, float)
+        self._seen = (None, self._seen[1])
 
     def start(self, run: RunInfo) -> None:
         """Take the scenario's gains where none were given."""
@@ -47,16 +67,24 @@ class Consensus(Controller):
 
     def message(self, obs: Observation) -> np.ndarray:
         """``K2 x_i``, ``(N, 1)``."""
-        self._sent = obs, obs.x.dot(self.K2)  # act() at the same sample reuses it
-        return self._sent[1][:, None]
+        xbar = obs.x.dot(self._K2)
+        self._seen = (obs.x, xbar)  # act of the same observation reuses it
+        return xbar[:, None].copy()  # the caller's to change
 
     def act(self, obs: Observation, inbox: Inbox) -> np.ndarray:
         """``u``, ``(N,)``."""
-        seen, xbar = getattr(self, "_sent", (None, None))
-        if seen is not obs or xbar is None:
-            xbar = obs.x.dot(self.K2)
-        w = obs.graph * inbox.valid
-        return obs.x.dot(self.K1) - np.add.reduce(w * (xbar[:, None] - inbox.value[:, :, 0]), axis=1)
+        x, (seen, xbar) = obs.x, self._seen
+        if seen is not x:
+            xbar = x.dot(self._K2)
+        # sum_j w_ij (K2 x_i - m_ij), w = alpha_ij where a message has arrived (else nothing), in
+        # place and summed in order: the compiled controller's arithmetic, bit for bit
+        e = xbar[:, None] - inbox.value[:, :, 0]
+        e *= obs.graph
+        e *= inbox.valid
+        return x.dot(self._K1) - _sum(e, 1)
+
+
+_sum = np.add.reduce  # without ndarray.sum's Python wrapper
 
 
 class ConsensusTorque(Consensus):

@@ -21,7 +21,9 @@ for a caller that supplies each sample's action from outside
 
 from __future__ import annotations
 
+import atexit
 import contextlib
+import ctypes
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from typing import Any
@@ -57,6 +59,8 @@ __all__ = [
     "SampledStepper",
     "make_stepper",
     "control_callback",
+    "keep_callback",
+    "release_callback",
     "divergence_reason",
 ]
 
@@ -68,9 +72,42 @@ FATAL_WARNINGS = [
 ]
 
 
+_kept: list[object] = []  # the native callback keep_callback left installed (at most one)
+
+
+def keep_callback(fn: object) -> None:
+    """Install ``fn``, the compiled controller's callback, and leave it installed after (for a run
+    stepped one sample at a time: installing it at every sample costs more than the sample).
+
+    Only the compiled callback may be kept: it does nothing while no controller is active
+    (:func:`~mjconsensus.simulation.native.active`), so MuJoCo steps of anything else are left
+    alone. :func:`control_callback` and :func:`release_callback` remove it (and so at exit).
+    """
+    cur = mujoco.get_mjcb_control()
+    if cur is fn and _kept:
+        return
+    release_callback()
+    if mujoco.get_mjcb_control() is not None:
+        raise RuntimeError("a MuJoCo control callback is already installed in this process")
+    mujoco.set_mjcb_control(fn)
+    _kept.append(fn)
+
+
+def release_callback() -> None:
+    """Remove the callback :func:`keep_callback` left installed (if it still is)."""
+    if _kept:
+        fn = _kept.pop()
+        if mujoco.get_mjcb_control() is fn:
+            mujoco.set_mjcb_control(None)
+
+
+atexit.register(release_callback)
+
+
 @contextlib.contextmanager
 def control_callback(fn: Callable[[mujoco.MjModel, mujoco.MjData], None] | object) -> Iterator[None]:
     """Install ``fn`` as MuJoCo's process-global control callback; always remove it after."""
+    release_callback()
     if mujoco.get_mjcb_control() is not None:
         raise RuntimeError("a MuJoCo control callback is already installed in this process")
     mujoco.set_mjcb_control(fn)
@@ -264,6 +301,18 @@ class SampledStepper(NativeStepper):
         self._addr = (r.qpos.ctypes.data, r.qvel.ctypes.data, r.act.ctypes.data if world.model.na else None)
         self._row_bytes = (r.qpos.strides[0], r.qvel.strides[0], r.act.strides[0])
         self._limit = -1.0 if torque_limit is None else float(torque_limit)
+        # What the per-sample path reads, looked up once (the model and data live as long as the world).
+        # The two C calls of a sample through prototypes without argtypes, every argument a ctypes
+        # object made here (the rows' addresses and the sample set in place): half the call's cost.
+        self._m, self._d = (ctypes.c_void_p(a) for a in (world.model._address, world.data._address))
+        self._period, self._dt, self._n = plan.period, plan.dt, plan.n
+        self._observer, self._ideal = plan.observer, plan.ideal_network
+        lib = self.fast._lib
+        self._measure = ctypes.CFUNCTYPE(None)(_address(lib.mjc_measure))
+        self._run = ctypes.CFUNCTYPE(ctypes.c_int)(_address(lib.mjc_run))
+        self._sample = ctypes.c_longlong(0)
+        self._rows = (ctypes.c_void_p(), ctypes.c_void_p(), None if world.model.na == 0 else ctypes.c_void_p())
+        self._c_limit = ctypes.c_double(self._limit)
         if controller is not None:
             start_controller(controller, run_info(plan))
 
@@ -274,17 +323,19 @@ class SampledStepper(NativeStepper):
     def observe(self, k: int, graph: int) -> Observation:
         """What the controllers know at step ``k`` (a sample's step), before it is taken: measured
         by the C code (the same arithmetic the callback then applies at the step's first stage)."""
-        plan = self.plan
         self._graph = graph
-        s = k // plan.period
-        w = self.fast.measure(self.world.model, self.world.data, s).copy()  # (WORK_COLUMNS, N)
-        if plan.observer:
-            return Observation(k * plan.dt, w[:4].T, w[_Y], None, None, None, self.adjacency[graph], s)
-        return Observation(k * plan.dt, w[:4].T, w[0], w[1], w[_Q_ROTOR], w[_DQ_ROTOR], self.adjacency[graph], s)
+        s = k // self._period
+        fast = self.fast
+        self._sample.value = s
+        self._measure(self._m, self._d, fast._ctx_p, self._sample)
+        w = fast.observed.copy()  # (WORK_COLUMNS, N), one row per quantity: fresh arrays, the caller may keep them
+        if self._observer:
+            return Observation(k * self._dt, w[:4].T, w[_Y], None, None, None, self.adjacency[graph], s)
+        return Observation(k * self._dt, w[:4].T, w[0], w[1], w[_Q_ROTOR], w[_DQ_ROTOR], self.adjacency[graph], s)
 
     def transmit(self, obs: Observation, messages: np.ndarray) -> Inbox:
         """This sample's ``(N, M)`` messages over ``[network]``; the inbox the arms then hold."""
-        if self.plan.ideal_network:
+        if self._ideal:
             self.network.transmit_ideal(messages)
         else:
             self.network.transmit_delay(obs.sample, self._graph, messages, self._lost(obs.sample))
@@ -295,25 +346,31 @@ class SampledStepper(NativeStepper):
         np.copyto(self.fast.action, action)
 
     def _decide(self, k: int, graph: int) -> None:
-        ctrl, n = self.controller, self.plan.n
+        ctrl, n = self.controller, self._n
         assert ctrl is not None
         obs = self.observe(k, graph)
         inbox = self.transmit(obs, checked_messages(self._who_message, ctrl.message(obs), n, obs.t))
-        np.copyto(self.fast.action, checked_action(self._who_act, ctrl.act(obs, inbox), n, obs.t))
+        self.fast.action[:] = checked_action(self._who_act, ctrl.act(obs, inbox), n, obs.t)
+
+    def _rows_at(self, row: int) -> tuple[ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p | None]:
+        """The C pointers to row ``row`` of qpos, qvel, act (None: no act)."""
+        (qpos, qvel, act), (bq, bv, ba), (pq, pv, pa) = self._addr, self._row_bytes, self._rows
+        pq.value, pv.value = qpos + row * bq, qvel + row * bv
+        if pa is not None:
+            pa.value = act + row * ba
+        return pq, pv, pa
 
     def steps(self, k: int, n: int) -> Outcome:
         """Take steps ``k .. k + n - 1`` (within one sample) with the action set."""
-        (qpos, qvel, act), (bq, bv, ba) = self._addr, self._row_bytes
-        got, code = self.fast.run_unchecked(
-            self.world.model,
-            self.world.data,
-            k,
-            n,
-            qpos + (k + 1) * bq,
-            qvel + (k + 1) * bv,
-            None if act is None else act + (k + 1) * ba,
-            self._limit,
-        )
+        fast = self.fast
+        ctx = fast._ctx
+        ctx.step, calls = k, ctx.ncall
+        code = self._run(self._m, self._d, fast._ctx_p, int(n), *self._rows_at(k + 1), self._c_limit, fast._done_p)
+        got = fast._done.value
+        if fast.records is not None:
+            fast.records.recorded = ctx.recorded
+        if n and ctx.ncall == calls:  # e.g. a second copy of libmujoco: its steps are not controlled
+            raise RuntimeError("MuJoCo stepped without calling the native controller: is its callback installed?")
         if code:
             return Outcome(k + got, divergence_reason(self, self.world.data, self.torque_limit) or STOP_REASONS[code])
         return Outcome(k + got)
@@ -336,14 +393,8 @@ class SampledStepper(NativeStepper):
         fast.prepare(k, end)
         fast._ctx.step = k
         calls = fast._ctx.ncall
-        run, m, d, ctx_p, done_p = (
-            fast._lib.mjc_run,
-            self.world.model._address,
-            self.world.data._address,
-            fast._ctx_p,
-            fast._done_p,
-        )
-        (qpos, qvel, act), (bq, bv, ba), limit = self._addr, self._row_bytes, self._limit
+        run, m, d, ctx_p, done_p, done = self._run, self._m, self._d, fast._ctx_p, fast._done_p, fast._done
+        decide, rows_at, limit = self._decide, self._rows_at, self._c_limit
         out: Outcome | None = None
         before, stepped = (net.messages_sent, net.messages_lost), False
         while k < end:
@@ -351,7 +402,7 @@ class SampledStepper(NativeStepper):
             if sample:
                 before = net.messages_sent, net.messages_lost  # a sample that is not kept is taken back
                 try:
-                    self._decide(k, graph)
+                    decide(k, graph)
                 except KeyboardInterrupt:
                     net.messages_sent, net.messages_lost = before
                     out = Outcome(k, interrupted=True)
@@ -362,20 +413,9 @@ class SampledStepper(NativeStepper):
                     out = Outcome(k, divergence_reason(self, self.world.data, self.torque_limit))
                     break
             stop = min(end, (k // period + 1) * period)
-            row = k + 1
-            code = run(
-                m,
-                d,
-                ctx_p,
-                stop - k,
-                qpos + row * bq,
-                qvel + row * bv,
-                None if act is None else act + row * ba,
-                limit,
-                done_p,
-            )
+            code = run(m, d, ctx_p, stop - k, *rows_at(k + 1), limit, done_p)
             stepped = True
-            got = fast._done.value
+            got = done.value
             k += got
             if code:
                 if sample and got == 0:  # the sample's first step failed: its messages are not kept
@@ -395,6 +435,13 @@ class SampledStepper(NativeStepper):
         if self.controller is not None and k % self.plan.period == 0:
             with contextlib.suppress(Exception):
                 self._decide(k, graph)
+
+
+def _address(fn: Any) -> int:
+    """The C address of a ctypes function."""
+    address = ctypes.cast(fn, ctypes.c_void_p).value
+    assert address is not None
+    return address
 
 
 def make_stepper(

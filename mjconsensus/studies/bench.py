@@ -25,7 +25,8 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
    1 on 1 and then 2 Dask workers: everything but stepping per case (one worker) and the
    2-worker efficiency (cases/s with 2 workers over twice that with 1) of the whole sweep.
 10. ``python_controller``: a user's Python ``mc.Controller`` (``mc.controllers.Consensus``)
-    against the compiled controller at the same sample rate, Example 1 at 100 Hz and 1 kHz.
+    against the compiled controller at the same sample rate, Example 1 at 100 Hz and 1 kHz, in
+    CPU time.
 11. ``builds``: seconds to build and compile N arms (the largest N of the scaling rows): equal,
     mismatched (``[plant] mismatch``), and from three model files (targets for N = 1000: 2 s, 3 s).
 12. ``environments``: one step of ``mc.env`` at 100 Hz on Example 1 (dm_env, Gymnasium,
@@ -757,9 +758,10 @@ def _bench_python_controller(duration: float, repeat: int, log) -> dict:
         world = ArmsWorld.for_scenario(sc)
         compiled, python = [], []
         for r in range(repeat):
-            compiled.append(_timed(lambda sc=sc, world=world: simulate_mujoco(sc, world=world))[0])
+            # CPU time of the process: on a shared machine wall time holds the other jobs' turns.
+            compiled.append(_timed(lambda sc=sc, world=world: simulate_mujoco(sc, world=world))[0].cpu)
             t, (traj, _) = _timed(lambda sc=sc, world=world: simulate_mujoco(sc, world=world, controller=Consensus()))
-            python.append(t)
+            python.append(t.cpu)
             log(
                 f"Python controller at {rate:g} Hz repetition {r + 1}/{repeat}: compiled {compiled[-1]:.3f} s, "
                 f"Python {python[-1]:.3f} s"
