@@ -33,6 +33,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 import sys
 import tomllib
 from collections.abc import Mapping
@@ -221,24 +222,8 @@ def loads_sweep(
         raise SweepError(f"{base_label}: TOML syntax error: {e}", file=file, field="base") from None
 
     draws = _draws(count, seed, dists) if dists else [{}]
-    cases: list[Case] = []
-    seen: dict[str, int] = {}
-    version = package_version()
     with count_bar(total, enabled=progress, desc="checking cases", delay=1.0) as tick:
-        for point in itertools.product(*grid.values()):
-            for draw in draws:
-                values = {**dict(zip(grid, point)), **draw}
-                case = _build_case(file, len(cases), values, {**fields, **values}, base_doc, base_label, allow, version)
-                if case.case_id in seen:
-                    raise SweepError(
-                        f"case {case.index} ({case.describe()}) repeats case {seen[case.case_id]}: expected every "
-                        "case to differ (random draws that coincide: widen the range, draw fewer, or list the values "
-                        "in [grid])",
-                        file=file,
-                    )
-                seen[case.case_id] = case.index
-                cases.append(case)
-                tick(0)
+        cases = _expand(file, grid, draws, fields, base_doc, base_label, allow, tick)
     return Sweep(file, text, base, str(base_path), base_text, allow, tuple(grid), tuple(dists), tuple(cases))
 
 
@@ -257,7 +242,112 @@ def package_version() -> str:
     return sys.modules["mjconsensus"].__version__
 
 
+# The loader's rules (and mc.check_conditions) as groups of scenario sections: no rule reads
+# fields of two groups, except the sections in _READ_BY_INITIAL, which [initial] reads too (the
+# agents' number and order, whether an observer runs): an axis there puts [initial] in "model".
+_LABELS = ("name", "description", "outputs")
+_READ_BY_INITIAL = ("agent", "observer", "sensing")
+_GROUPS = ("model", "initial", "labels")
+
+
+def _section(field: str) -> str:
+    """The top-level section of a dotted field name: ``graphs[0].seed`` -> ``graphs``."""
+    return re.split(r"[.\[]", field, maxsplit=1)[0]
+
+
+def _group_of(axes: tuple[str, ...]) -> dict[str, str]:
+    """Each axis's group (see _GROUPS): a case's fields are valid when each group's are."""
+    joined = any(_section(a) in _READ_BY_INITIAL for a in axes)
+    out = {}
+    for a in axes:
+        section = _section(a)
+        out[a] = "labels" if section in _LABELS else "initial" if section == "initial" and not joined else "model"
+    return out
+
+
+@dataclass(frozen=True)
+class _Judged:
+    """One load of the base with some fields set: its verdict, and what case ids and seeds take from it."""
+
+    ok: bool
+    text: str = ""  # dumps() of the scenario
+    engine: str = ""
+    seeds: tuple = (None, None, ())  # initial, schedule, graphs
+
+
+def _expand(file, grid, draws, fields, base_doc, base_label, allow, tick) -> list[Case]:
+    """Every case of the grid crossed with the draws, validated, in order (SweepError at the first bad one).
+
+    The loader (with mc.check_conditions, its judge of the theorem conditions) runs once per
+    distinct value of each group of axes (:func:`_group_of`), on the first case with that
+    group's values swapped in, not once per case: a case is valid when each of its groups'
+    loads is. A case that is not is loaded alone, so its message is the loader's for it.
+    A case's id hashes the version, each varying group's resolved scenario (with one group,
+    the case's own) and the case's fields.
+    """
+    axes = (*grid, *(draws[0] if draws else {}))
+    group_of = _group_of(axes)
+    groups = [g for g in _GROUPS if g in group_of.values()]
+    members = {g: tuple(a for a in axes if group_of[a] == g) for g in groups}
+    version = package_version()
+    grid_texts = [[canonical(v) for v in values] for values in grid.values()]
+    first = {**{a: vs[0] for a, vs in grid.items()}, **(draws[0] if draws else {})}
+    judged: dict[tuple, _Judged] = {}
+
+    def judge(values: dict[str, Any]) -> _Judged:
+        try:
+            sc = case_scenario(base_doc, base_label, {**fields, **values}, allow_unproven=allow)
+        except ScenarioError:
+            return _Judged(False)
+        doc = with_overrides(base_doc, {**fields, **values}, file=base_label)
+        graph_seeds = tuple(
+            g["seed"] for g in doc.get("graphs", []) if isinstance(g, dict) and g.get("generate") == "random"
+        )
+        seeds = (sc.seed, getattr(sc.schedule, "seed", None), graph_seeds)
+        return _Judged(True, dumps(sc), default_engine(sc), seeds)
+
+    base_case = judge(first)
+    cases: list[Case] = []
+    seen: dict[str, int] = {}
+    names = list(grid)
+    for point in itertools.product(*(range(len(vs)) for vs in grid.values())):
+        point_values = {a: grid[a][i] for a, i in zip(names, point)}
+        point_texts = {a: grid_texts[k][i] for k, (a, i) in enumerate(zip(names, point))}
+        for draw in draws:
+            values = {**point_values, **draw}
+            index = len(cases)
+            verdicts = []
+            for g in groups:
+                key = (g, *(point_texts[a] if a in point_texts else canonical(values[a]) for a in members[g]))
+                verdict = judged.get(key)
+                if verdict is None:
+                    verdict = judged[key] = judge({a: values[a] if group_of[a] == g else first[a] for a in axes})
+                verdicts.append(verdict)
+            case_fields = {**fields, **values}
+            if base_case.ok and all(v.ok for v in verdicts):
+                model = verdicts[groups.index("model")] if "model" in groups else base_case
+                initial = verdicts[groups.index("initial")] if "initial" in groups else model
+                texts = [v.text for v in verdicts] or [base_case.text]
+                digest = hashlib.sha256("\n".join((version, *texts, canonical(case_fields))).encode()).hexdigest()[:16]
+                seeds = {"initial": initial.seeds[0], "schedule": model.seeds[1], "graphs": list(model.seeds[2])}
+                case = Case(index, values, case_fields, digest, model.engine, seeds)
+            else:
+                case = _build_case(file, index, values, case_fields, base_doc, base_label, allow, version)
+            if case.case_id in seen:
+                raise SweepError(
+                    f"case {case.index} ({case.describe()}) repeats case {seen[case.case_id]}: expected every "
+                    "case to differ (random draws that coincide: widen the range, draw fewer, or list the values "
+                    "in [grid])",
+                    file=file,
+                )
+            seen[case.case_id] = case.index
+            cases.append(case)
+            tick(0)
+    return cases
+
+
 def _build_case(file, index, values, fields, base_doc, base_label, allow, version) -> Case:
+    """One case loaded alone: the loader's message for it if it fails (a SweepError naming the case)."""
     describe = ", ".join(f"{k} = {canonical(v)}" for k, v in values.items()) or "no axes"
     try:
         sc = case_scenario(base_doc, base_label, fields, allow_unproven=allow)
