@@ -285,13 +285,22 @@ def _expand(file, grid, draws, fields, base_doc, base_label, allow, tick) -> lis
     A case's id hashes the version, each varying group's resolved scenario (with one group,
     the case's own) and the case's fields.
     """
-    axes = (*grid, *(draws[0] if draws else {}))
+    axes = (*grid, *draws[0])
     group_of = _group_of(axes)
     groups = [g for g in _GROUPS if g in group_of.values()]
-    members = {g: tuple(a for a in axes if group_of[a] == g) for g in groups}
+    names = list(grid)
+    # A group's key: the indices of its grid values, and the draw's number if it has random axes.
+    grid_at = {g: [k for k, a in enumerate(names) if group_of[a] == g] for g in groups}
+    drawn = {g: any(group_of[a] == g for a in draws[0]) for g in groups}
+    first = {**{a: vs[0] for a, vs in grid.items()}, **draws[0]}
+    # canonical(case fields) from the pieces of each field's text, in sorted order (as json.dumps sorts).
+    order = sorted({*fields, *axes})
+    slot = {name: k for k, name in enumerate(order)}
+    template = [f"{json.dumps(n)}:{canonical(fields[n])}" if n in fields else "" for n in order]
+    grid_pieces = [[f"{json.dumps(a)}:{canonical(v)}" for v in grid[a]] for a in names]
+    grid_slots = [slot[a] for a in names]
+    draw_pieces = [[(slot[a], f"{json.dumps(a)}:{canonical(v)}") for a, v in draw.items()] for draw in draws]
     version = package_version()
-    grid_texts = [[canonical(v) for v in values] for values in grid.values()]
-    first = {**{a: vs[0] for a, vs in grid.items()}, **(draws[0] if draws else {})}
     judged: dict[tuple, _Judged] = {}
 
     def judge(values: dict[str, Any]) -> _Judged:
@@ -309,26 +318,30 @@ def _expand(file, grid, draws, fields, base_doc, base_label, allow, tick) -> lis
     base_case = judge(first)
     cases: list[Case] = []
     seen: dict[str, int] = {}
-    names = list(grid)
     for point in itertools.product(*(range(len(vs)) for vs in grid.values())):
         point_values = {a: grid[a][i] for a, i in zip(names, point)}
-        point_texts = {a: grid_texts[k][i] for k, (a, i) in enumerate(zip(names, point))}
-        for draw in draws:
+        pieces = template.copy()
+        for k, i in enumerate(point):
+            pieces[grid_slots[k]] = grid_pieces[k][i]
+        for d, draw in enumerate(draws):
             values = {**point_values, **draw}
             index = len(cases)
             verdicts = []
             for g in groups:
-                key = (g, *(point_texts[a] if a in point_texts else canonical(values[a]) for a in members[g]))
+                key = (g, *(point[k] for k in grid_at[g]), d if drawn[g] else -1)
                 verdict = judged.get(key)
                 if verdict is None:
                     verdict = judged[key] = judge({a: values[a] if group_of[a] == g else first[a] for a in axes})
                 verdicts.append(verdict)
             case_fields = {**fields, **values}
             if base_case.ok and all(v.ok for v in verdicts):
+                for k, piece in draw_pieces[d]:
+                    pieces[k] = piece
                 model = verdicts[groups.index("model")] if "model" in groups else base_case
                 initial = verdicts[groups.index("initial")] if "initial" in groups else model
                 texts = [v.text for v in verdicts] or [base_case.text]
-                digest = hashlib.sha256("\n".join((version, *texts, canonical(case_fields))).encode()).hexdigest()[:16]
+                fields_text = "{" + ",".join(pieces) + "}"
+                digest = hashlib.sha256("\n".join((version, *texts, fields_text)).encode()).hexdigest()[:16]
                 seeds = {"initial": initial.seeds[0], "schedule": model.seeds[1], "graphs": list(model.seeds[2])}
                 case = Case(index, values, case_fields, digest, model.engine, seeds)
             else:

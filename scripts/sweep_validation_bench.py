@@ -1,0 +1,65 @@
+"""How long validating a sweep of 1e5 cases takes (issue 22: "1e5 cases validated in seconds").
+
+Usage: ``PYTHONPATH=$PWD python scripts/sweep_validation_bench.py [--cases 100000] [--sample 200]``
+
+The sweep is Example 1 over three axes, one of each group of fields that the loader's rules
+read apart (docs/sweeps.md, "Validation"): ``schedule.dwell`` (the model: 20 values),
+``initial.q_link`` (the start: 50 values) and ``description`` (a label: ``cases / 1000``
+values). It prints the time :func:`mjconsensus.load_sweep` takes for all of them, and, for
+comparison, the time of loading ``--sample`` of its cases one by one as every case was
+before (the loader, its theorem conditions and the resolved scenario, each case alone),
+scaled to all cases. No assertion: the numbers go in docs/sweeps.md. The machine's load
+average is printed with them (it is shared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import time
+import tomllib
+
+from mjconsensus.scenarios.loader import shipped
+from mjconsensus.studies.sweep import _build_case, canonical, loads_sweep, package_version
+
+
+def sweep_text(cases: int) -> str:
+    dwells = [round(0.05 * (k + 1), 2) for k in range(20)]
+    starts = [[2.5, 1.9, -2.4, 1.57, round(-3.0 + 0.1 * k, 1)] for k in range(50)]
+    labels = [f"variant {k}" for k in range(max(1, cases // 1000))]
+    return (
+        'base = "example1"\n[grid]\n'
+        f'"schedule.dwell" = {canonical(dwells)}\n"initial.q_link" = {canonical(starts)}\n'
+        f'"description" = {canonical(labels)}\n'
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--cases", type=int, default=100_000, help="cases in the sweep (a multiple of 1000)")
+    parser.add_argument("--sample", type=int, default=200, help="cases loaded one by one for the comparison")
+    args = parser.parse_args()
+    text = sweep_text(args.cases)
+    print(f"load average before: {os.getloadavg()[0]:.1f}")
+    t0 = time.perf_counter()
+    sweep = loads_sweep(text, progress=False)
+    grouped = time.perf_counter() - t0
+    n = len(sweep.cases)
+    print(f"load_sweep: {n} cases validated in {grouped:.2f} s ({grouped / n * 1e6:.0f} us a case)")
+    base_doc = tomllib.loads(shipped()["example1"].read_text())
+    sample = random.Random(0).sample(sweep.cases, min(args.sample, n))
+    version = package_version()
+    t0 = time.perf_counter()
+    for c in sample:
+        _build_case("<sweep>", c.index, c.values, c.fields, base_doc, "example1", False, version)
+    alone = (time.perf_counter() - t0) / len(sample)
+    print(
+        f"each case alone: {alone * 1e3:.2f} ms a case, {alone * n:.0f} s for {n} cases "
+        f"({alone * n / grouped:.0f} x the grouped validation)"
+    )
+    print(f"load average after: {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()

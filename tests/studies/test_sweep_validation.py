@@ -1,0 +1,171 @@
+"""Validating many cases: the loader runs once per distinct value of each group of axes, yet
+every case is judged as if it were loaded alone (same verdicts, seeds, engines; the same
+message for a bad case wherever it lies in the grid)."""
+
+from __future__ import annotations
+
+import itertools
+import random
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from mjconsensus.scenarios.fields import ScenarioError
+from mjconsensus.scenarios.loader import shipped, with_overrides
+from mjconsensus.simulation.runner import default_engine
+from mjconsensus.studies.sweep import SweepError, canonical, case_scenario, loads_sweep
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "sweeps"
+Q_LINK = [2.5, 1.9, -2.4, 1.57, -3.14]
+RANDOM_START = {k: "random" for k in ("q_link", "q_rotor", "dq_link", "dq_rotor")} | {"seed": 1, "range": [-1.0, 1.0]}
+EXPLICIT_START = {"q_link": Q_LINK, "q_rotor": Q_LINK, "dq_link": [0.0] * 5, "dq_rotor": [0.0] * 5}
+
+
+def _toml(value) -> str:
+    """A TOML value (inline tables for dicts): JSON's text for strings and numbers."""
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + " }"
+    if isinstance(value, list):
+        return "[" + ", ".join(map(_toml, value)) + "]"
+    return canonical(value)
+
+
+def _grid(dwells, q_links, descriptions) -> str:
+    """A sweep of example1 over a model axis, an [initial] axis and a label axis (three groups)."""
+    return (
+        'base = "example1"\n[grid]\n'
+        f'"schedule.dwell" = {canonical(dwells)}\n'
+        f'"initial.q_link" = {canonical(q_links)}\n'
+        f'"description" = {canonical(descriptions)}\n'
+    )
+
+
+def _alone(sweep, base_doc, label, case):
+    """What one case gives loaded alone: its scenario (or ScenarioError) and seeds."""
+    sc = case_scenario(base_doc, label, case.fields, allow_unproven=sweep.allow_unproven)
+    doc = with_overrides(base_doc, case.fields)
+    graphs = [g["seed"] for g in doc.get("graphs", []) if g.get("generate") == "random"]
+    return sc, {"initial": sc.seed, "schedule": getattr(sc.schedule, "seed", None), "graphs": graphs}
+
+
+def test_a_grid_of_1e5_cases_matches_each_case_validated_alone():
+    dwells = [0.05 * (k + 1) for k in range(20)]
+    q_links = [[*Q_LINK[:4], -3.0 + 0.1 * k] for k in range(50)]
+    descriptions = [f"variant {k}" for k in range(100)]
+    sweep = loads_sweep(_grid(dwells, q_links, descriptions), progress=False)
+    assert len(sweep.cases) == 100_000
+    assert len({c.case_id for c in sweep.cases}) == 100_000
+    base_doc = tomllib.loads(shipped()["example1"].read_text())
+    for case in random.Random(22).sample(sweep.cases, 200):
+        sc, seeds = _alone(sweep, base_doc, "example1", case)
+        assert case.engine == default_engine(sc) and case.seeds == seeds
+        point, rest = divmod(case.index, 50 * 100)
+        assert case.values == {
+            "schedule.dwell": dwells[point],
+            "initial.q_link": q_links[rest // 100],
+            "description": descriptions[rest % 100],
+        }
+
+
+@pytest.mark.parametrize(
+    ("axis", "bad", "where"),
+    [
+        ("schedule.dwell", -0.1, 3),  # a model rule (a positive dwell)
+        ("schedule.dwell", 0.0123, 4),  # a model rule across fields: the dwell is a whole number of dt steps
+        ("initial.q_link", [1.0, 2.0], 7),  # an [initial] rule: one angle per agent
+        ("description", 42, 9),  # a label rule: a string
+    ],
+)
+def test_a_bad_value_anywhere_in_the_grid_gives_the_message_of_that_case_loaded_alone(axis, bad, where):
+    axes = {
+        "schedule.dwell": [0.05, 0.1, 0.2, 0.4, 0.8],
+        "initial.q_link": [[*Q_LINK[:4], float(k)] for k in range(8)],
+        "description": [f"variant {k}" for k in range(10)],
+    }
+    axes[axis].insert(where, bad)
+    text = _grid(axes["schedule.dwell"], axes["initial.q_link"], axes["description"])
+    with pytest.raises(SweepError) as refused:
+        loads_sweep(text, progress=False)
+    # The first case in order with the bad value, loaded alone with the loader's own rules:
+    names = list(axes)
+    k = names.index(axis)
+    later = 1
+    for name in names[k + 1 :]:
+        later *= len(axes[name])
+    index = where * later
+    values = {name: axes[name][0] for name in names} | {axis: bad}
+    base_doc = tomllib.loads(shipped()["example1"].read_text())
+    with pytest.raises(ScenarioError) as alone:
+        case_scenario(base_doc, "example1", values, allow_unproven=False)
+    describe = ", ".join(f"{n} = {canonical(v)}" for n, v in values.items())
+    assert str(refused.value) == f"<sweep>: case {index} ({describe}): {alone.value}"
+
+
+def test_random_draws_crossed_with_a_grid_match_each_case_alone():
+    """[random] draws of the start and the graphs with a grid of gains: seeds and ids from the groups' loads."""
+    folder = EXAMPLES / "scenarios"
+    text = (
+        'base = "arms_random.toml"\n[set]\nduration = 1.0\n[grid]\n'
+        "gains = [{ roots = [-1.0, -1.0, -1.0] }, { roots = [-2.0, -2.0, -2.0] }]\n"
+        '[random]\ncount = 6\nseed = 5\n"initial.seed" = { integers = [0, 1000000] }\n'
+        '"graphs[0].seed" = { integers = [0, 1000000] }\n'
+    )
+    sweep = loads_sweep(text, folder=folder, progress=False)
+    base_doc = tomllib.loads((folder / "arms_random.toml").read_text())
+    label = str(folder / "arms_random.toml")
+    assert len(sweep.cases) == 12
+    for case in sweep.cases:
+        sc, seeds = _alone(sweep, base_doc, label, case)
+        assert case.seeds == seeds and case.engine == default_engine(sc)
+        assert seeds["initial"] == case.values["initial.seed"] and seeds["graphs"] == [case.values["graphs[0].seed"]]
+
+
+def test_a_sweep_of_one_group_keeps_the_case_ids_of_cases_loaded_alone():
+    """With the axes in one group every case's load is its own, so ids are what they always were."""
+    import hashlib
+
+    from mjconsensus.scenarios.writer import dumps
+    from mjconsensus.studies.sweep import package_version
+
+    sweep = loads_sweep(
+        'base = "example1"\n[grid]\n"schedule.dwell" = [0.05, 0.1]\ngains = [{ roots = [-1.0, -1.0, -1.0] }]\n',
+        progress=False,
+    )
+    base_doc = tomllib.loads(shipped()["example1"].read_text())
+    for case in sweep.cases:
+        sc = case_scenario(base_doc, "example1", case.fields, allow_unproven=False)
+        text = "\n".join((package_version(), dumps(sc), canonical(case.fields)))
+        assert case.case_id == hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@pytest.mark.parametrize(
+    ("base", "grid"),
+    [
+        # each rule holds with the first case's other values, and not for the last case: (3, a start of 5 arms)
+        (
+            "arms_random.toml",
+            {"agent.count": [5, 3], "initial": [RANDOM_START, EXPLICIT_START]},
+        ),  # [initial] reads the agents' count
+        ("example1", {"dt": [0.0025, 0.001], "schedule.dwell": [0.1, 0.0125]}),  # the dwell in whole steps of dt
+    ],
+)
+def test_axes_that_a_rule_reads_together_are_judged_together(base, grid):
+    """Every case loaded alone, in order, the first that fails: the sweep's refusal is its message."""
+    path = EXAMPLES / "scenarios" / base if base.endswith(".toml") else shipped()[base]
+    label = str(path) if base.endswith(".toml") else base
+    base_doc = tomllib.loads(path.read_text())
+    expected = None
+    for index, point in enumerate(itertools.product(*grid.values())):
+        values = dict(zip(grid, point))
+        try:
+            case_scenario(base_doc, label, values, allow_unproven=False)
+        except ScenarioError as e:
+            describe = ", ".join(f"{n} = {canonical(v)}" for n, v in values.items())
+            expected = f"<sweep>: case {index} ({describe}): {e}"
+            break
+    text = f'base = "{base}"\n[grid]\n' + "".join(f'"{a}" = {_toml(vs)}\n' for a, vs in grid.items())
+    assert expected is not None and expected.startswith("<sweep>: case 3 ")
+    with pytest.raises(SweepError) as refused:
+        loads_sweep(text, folder=EXAMPLES / "scenarios", progress=False)
+    assert str(refused.value) == expected
