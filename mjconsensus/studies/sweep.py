@@ -20,11 +20,13 @@ axes draw from ``integers = [lo, hi]`` (both ends included), ``uniform = [lo, hi
 draw, and every grid point runs the same draws. Cases are numbered from 0: grid points in
 order (the last axis fastest), the draws within each.
 
-Every case is built and validated here, before anything runs; one that fails refuses the
-whole sweep with a one-line :class:`SweepError` naming the sweep file, the case, its values
-and the scenario field. A case's id is a hash of the mjconsensus version, the resolved
-scenario (:func:`~mjconsensus.scenarios.writer.dumps`) and its field values: the same file
-gives the same ids on any machine, and ``--resume`` finds what is done by them.
+Every case is validated here, before anything runs (the loader once per distinct value of
+each group of axes, :func:`_expand`); one that fails refuses the whole sweep with a one-line
+:class:`SweepError` naming the sweep file, the case, its values and the scenario field. A
+case's id is a hash of the mjconsensus version, the resolved scenario
+(:func:`~mjconsensus.scenarios.writer.dumps`; each varying group's, when the axes span several)
+and its field values: the same file gives the same ids on any machine, and ``--resume`` finds
+what is done by them.
 """
 
 from __future__ import annotations
