@@ -27,7 +27,7 @@ import numpy as np
 
 from mjconsensus._util.args import expect, expect_mapping
 from mjconsensus._util.files import is_stream
-from mjconsensus.scenarios.conditions import check_conditions
+from mjconsensus.scenarios.conditions import ConditionFailure, check_conditions
 from mjconsensus.scenarios.fields import (
     ENGINES,
     INTEGRATORS,
@@ -91,21 +91,23 @@ def from_document(
     allow_unproven: bool = False,
     overrides: Mapping[str, Any] | None = None,
     options: Mapping[str, str] | None = None,
+    judge: Callable[[Scenario], list[ConditionFailure]] = check_conditions,
 ) -> Scenario:
     """Validate a parsed TOML document and build the scenario (see the module docstring).
 
     ``overrides`` maps dotted paths (``"duration"``, ``"dt"``, ``"initial.seed"``) to values
     that replace the document's before validation. ``options`` names the command-line option
     that set an override (``{"dt": "--dt"}``), so that an error it causes names the option.
+    ``judge``: :func:`check_conditions`, or a cache of it that returns what it would (the sweeps').
     """
     try:
         with np.errstate(all="ignore"):  # overflow shows up as non-finite values, checked where it matters
-            return _from_document(doc, file, default_name, allow_unproven, overrides, options)
+            return _from_document(doc, file, default_name, allow_unproven, overrides, options, judge)
     except (np.linalg.LinAlgError, ArithmeticError) as e:  # a last resort: extreme numbers defeat a check
         raise ScenarioError(f"a numerical check failed ({e}); are some numbers extremely large?", file=file) from None
 
 
-def _from_document(doc, file, default_name, allow_unproven, overrides, options) -> Scenario:
+def _from_document(doc, file, default_name, allow_unproven, overrides, options, judge) -> Scenario:
     doc = copy.deepcopy(doc)
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     # The file's own dt, before --dt: a random schedule's default quantum, so that --dt changes
@@ -224,7 +226,7 @@ def _from_document(doc, file, default_name, allow_unproven, overrides, options) 
         assert obs is not None  # and for kind discrete
         sc = DiscreteScenario(gains=gains, K6=obs[1], C=obs[0], x0=init["x"], z0=init["z"], **common)
 
-    failures = check_conditions(sc)
+    failures = judge(sc)
     for f in failures:
         if f.required:
             ctx.error(f.field, f.reason)

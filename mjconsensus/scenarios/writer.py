@@ -6,7 +6,7 @@ from dataclasses import fields
 
 import numpy as np
 
-from mjconsensus.scenarios.conditions import check_conditions, theorem_for
+from mjconsensus.scenarios.conditions import ConditionFailure, check_conditions, theorem_for
 from mjconsensus.scenarios.fields import ROBOT_PARAMS
 from mjconsensus.scenarios.sections import EFFECT_SECTIONS
 from mjconsensus.scenarios.types import ChainScenario, DiscreteScenario, LTIScenario, RobotScenario, Scenario
@@ -65,15 +65,16 @@ def _effect_sections(sc: RobotScenario) -> list[str]:
     return lines
 
 
-def dumps(sc: Scenario) -> str:
+def dumps(sc: Scenario, *, failures: list[ConditionFailure] | None = None) -> str:
     """The scenario as a TOML scenario file, fully resolved (random draws written out).
 
-    ``loads(dumps(sc))`` rebuilds an equal scenario.
+    ``loads(dumps(sc))`` rebuilds an equal scenario. ``failures``: ``check_conditions(sc)``, if
+    already judged.
     """
     discrete = isinstance(sc, DiscreteScenario)
     unit = "steps" if discrete else "s"
     lines = ["# mjconsensus scenario (resolved; format: docs/scenario-files.md)"]
-    failures = check_conditions(sc)
+    failures = check_conditions(sc) if failures is None else failures
     lines += [f"# UNPROVEN (loads only with --allow-unproven): {f.reason}" for f in failures if not f.advisory]
     if not any(not f.advisory for f in failures):
         lines.append(f"# the conditions of {theorem_for(sc)} hold")

@@ -38,7 +38,7 @@ import math
 import re
 import sys
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,7 +47,8 @@ import numpy as np
 
 from mjconsensus._util.args import expect, expect_mapping, expect_path
 from mjconsensus._util.progress import count_bar
-from mjconsensus.scenarios.fields import Ctx, ScenarioError, Table
+from mjconsensus.scenarios.conditions import ConditionFailure, check_conditions
+from mjconsensus.scenarios.fields import ROBOT_PARAMS, Ctx, ScenarioError, Table
 from mjconsensus.scenarios.loader import from_document, read_input, scenario_file, shipped, with_overrides
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.scenarios.writer import dumps
@@ -229,13 +230,26 @@ def loads_sweep(
     return Sweep(file, text, base, str(base_path), base_text, allow, tuple(grid), tuple(dists), tuple(cases))
 
 
-def case_scenario(base_doc: dict, base_label: str, fields: Mapping[str, Any], *, allow_unproven: bool) -> Scenario:
+def case_scenario(
+    base_doc: dict,
+    base_label: str,
+    fields: Mapping[str, Any],
+    *,
+    allow_unproven: bool,
+    judge: Callable[[Scenario], list[ConditionFailure]] = check_conditions,
+) -> Scenario:
     """The scenario of one case: the base document with ``fields`` set, validated (ScenarioError).
 
-    ``base_label``: the base's name in messages (:attr:`Sweep.base_label`); its stem names the scenario.
+    ``base_label``: the base's name in messages (:attr:`Sweep.base_label`); its stem names the
+    scenario. ``judge``: as in :func:`~mjconsensus.scenarios.loader.from_document`.
     """
     return from_document(
-        base_doc, file=base_label, default_name=Path(base_label).stem, allow_unproven=allow_unproven, overrides=fields
+        base_doc,
+        file=base_label,
+        default_name=Path(base_label).stem,
+        allow_unproven=allow_unproven,
+        overrides=fields,
+        judge=judge,
     )
 
 
@@ -265,6 +279,19 @@ def _group_of(axes: tuple[str, ...]) -> dict[str, str]:
         section = _section(a)
         out[a] = "labels" if section in _LABELS else "initial" if section == "initial" and not joined else "model"
     return out
+
+
+# Fields that mc.check_conditions does not read (directly or through what they build): the
+# start, the labels, the engine, the integrator and the arms' physical parameters.
+_UNJUDGED_AGENT = (*ROBOT_PARAMS, "torque_limit")
+
+
+def _conditions_read(field: str) -> bool:
+    """Whether the theorem conditions may depend on ``field`` (the key of their cache holds those that may)."""
+    section = _section(field)
+    if section in ("initial", "engine", "integrator", *_LABELS):
+        return False
+    return not (section == "agent" and field.removeprefix("agent.") in _UNJUDGED_AGENT)
 
 
 @dataclass(frozen=True)
@@ -305,17 +332,27 @@ def _expand(file, grid, draws, fields, base_doc, base_label, allow, tick) -> lis
     version = package_version()
     judged: dict[tuple, _Judged] = {}
 
+    conditions: dict[str, list[ConditionFailure]] = {}
+
     def judge(values: dict[str, Any]) -> _Judged:
+        every = {**fields, **values}
+        key = canonical({f: v for f, v in every.items() if _conditions_read(f)})
+
+        def judged_once(sc: Scenario) -> list[ConditionFailure]:  # what mc.check_conditions says, once a key
+            if key not in conditions:
+                conditions[key] = check_conditions(sc)
+            return list(conditions[key])
+
         try:
-            sc = case_scenario(base_doc, base_label, {**fields, **values}, allow_unproven=allow)
+            sc = case_scenario(base_doc, base_label, every, allow_unproven=allow, judge=judged_once)
         except ScenarioError:
             return _Judged(False)
-        doc = with_overrides(base_doc, {**fields, **values}, file=base_label)
+        doc = with_overrides(base_doc, every, file=base_label)
         graph_seeds = tuple(
             g["seed"] for g in doc.get("graphs", []) if isinstance(g, dict) and g.get("generate") == "random"
         )
         seeds = (sc.seed, getattr(sc.schedule, "seed", None), graph_seeds)
-        return _Judged(True, dumps(sc), default_engine(sc), seeds)
+        return _Judged(True, dumps(sc, failures=conditions[key]), default_engine(sc), seeds)
 
     base_case = judge(first)
     cases: list[Case] = []

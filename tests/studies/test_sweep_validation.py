@@ -19,6 +19,8 @@ from mjconsensus.studies.sweep import SweepError, canonical, case_scenario, load
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "sweeps"
 Q_LINK = [2.5, 1.9, -2.4, 1.57, -3.14]
 RANDOM_START = {k: "random" for k in ("q_link", "q_rotor", "dq_link", "dq_rotor")} | {"seed": 1, "range": [-1.0, 1.0]}
+GOOD_GAINS = {"roots": [-1.0, -1.0, -1.0]}
+BAD_GAINS = {"a": [1.0, -3.0, 3.0]}  # s^3 + 3 s^2 - 3 s + 1: not Hurwitz
 EXPLICIT_START = {"q_link": Q_LINK, "q_rotor": Q_LINK, "dq_link": [0.0] * 5, "dq_rotor": [0.0] * 5}
 
 
@@ -128,29 +130,38 @@ def test_a_sweep_of_one_group_keeps_the_case_ids_of_cases_loaded_alone():
     from mjconsensus.scenarios.writer import dumps
     from mjconsensus.studies.sweep import package_version
 
+    # The theorem conditions, judged once per gains and dwell (the mass is not theirs), written
+    # into each resolved scenario: an unproven gain's comment in the cases that have it.
     sweep = loads_sweep(
-        'base = "example1"\n[grid]\n"schedule.dwell" = [0.05, 0.1]\ngains = [{ roots = [-1.0, -1.0, -1.0] }]\n',
+        'base = "example1"\nallow_unproven = true\n[grid]\n"schedule.dwell" = [0.05, 0.1]\n'
+        f"gains = {_toml([GOOD_GAINS, BAD_GAINS])}\n" + '"agent.mass" = [1.2, 1.4, 1.5]\n',
         progress=False,
     )
     base_doc = tomllib.loads(shipped()["example1"].read_text())
+    unproven = 0
     for case in sweep.cases:
-        sc = case_scenario(base_doc, "example1", case.fields, allow_unproven=False)
+        sc = case_scenario(base_doc, "example1", case.fields, allow_unproven=True)
         text = "\n".join((package_version(), dumps(sc), canonical(case.fields)))
         assert case.case_id == hashlib.sha256(text.encode()).hexdigest()[:16]
+        unproven += "# UNPROVEN" in dumps(sc)
+    assert unproven == 6
 
 
 @pytest.mark.parametrize(
-    ("base", "grid"),
+    ("base", "grid", "first_bad"),
     [
         # each rule holds with the first case's other values, and not for the last case: (3, a start of 5 arms)
         (
             "arms_random.toml",
             {"agent.count": [5, 3], "initial": [RANDOM_START, EXPLICIT_START]},
+            3,
         ),  # [initial] reads the agents' count
-        ("example1", {"dt": [0.0025, 0.001], "schedule.dwell": [0.1, 0.0125]}),  # the dwell in whole steps of dt
+        ("example1", {"dt": [0.0025, 0.001], "schedule.dwell": [0.1, 0.0125]}, 3),  # the dwell in whole steps of dt
+        # the theorem conditions, judged once per gains (the mass is not theirs): refused at the bad gains
+        ("example1", {"agent.mass": [1.2, 1.5], "gains": [GOOD_GAINS, BAD_GAINS]}, 1),
     ],
 )
-def test_axes_that_a_rule_reads_together_are_judged_together(base, grid):
+def test_axes_that_a_rule_reads_together_are_judged_together(base, grid, first_bad):
     """Every case loaded alone, in order, the first that fails: the sweep's refusal is its message."""
     path = EXAMPLES / "scenarios" / base if base.endswith(".toml") else shipped()[base]
     label = str(path) if base.endswith(".toml") else base
@@ -165,7 +176,7 @@ def test_axes_that_a_rule_reads_together_are_judged_together(base, grid):
             expected = f"<sweep>: case {index} ({describe}): {e}"
             break
     text = f'base = "{base}"\n[grid]\n' + "".join(f'"{a}" = {_toml(vs)}\n' for a, vs in grid.items())
-    assert expected is not None and expected.startswith("<sweep>: case 3 ")
+    assert expected is not None and expected.startswith(f"<sweep>: case {first_bad} ")
     with pytest.raises(SweepError) as refused:
         loads_sweep(text, folder=EXAMPLES / "scenarios", progress=False)
     assert str(refused.value) == expected
