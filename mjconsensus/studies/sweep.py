@@ -347,11 +347,7 @@ def _expand(file, grid, draws, fields, base_doc, base_label, allow, tick) -> lis
             sc = case_scenario(base_doc, base_label, every, allow_unproven=allow, judge=judged_once)
         except ScenarioError:
             return _Judged(False)
-        doc = with_overrides(base_doc, every, file=base_label)
-        graph_seeds = tuple(
-            g["seed"] for g in doc.get("graphs", []) if isinstance(g, dict) and g.get("generate") == "random"
-        )
-        seeds = (sc.seed, getattr(sc.schedule, "seed", None), graph_seeds)
+        seeds = (sc.seed, getattr(sc.schedule, "seed", None), tuple(_graph_seeds(base_doc, every, base_label)))
         return _Judged(True, dumps(sc, failures=conditions[key]), default_engine(sc), seeds)
 
     base_case = judge(first)
@@ -406,10 +402,18 @@ def _build_case(file, index, values, fields, base_doc, base_label, allow, versio
     except ScenarioError as e:
         raise SweepError(f"case {index} ({describe}): {e}", file=file) from None
     digest = hashlib.sha256("\n".join((version, dumps(sc), canonical(fields))).encode()).hexdigest()[:16]
-    doc = with_overrides(base_doc, fields, file=base_label)
-    graph_seeds = [g["seed"] for g in doc.get("graphs", []) if isinstance(g, dict) and g.get("generate") == "random"]
-    seeds = {"initial": sc.seed, "schedule": getattr(sc.schedule, "seed", None), "graphs": graph_seeds}
+    seeds = {
+        "initial": sc.seed,
+        "schedule": getattr(sc.schedule, "seed", None),
+        "graphs": _graph_seeds(base_doc, fields, base_label),
+    }
     return Case(index, values, fields, digest, default_engine(sc), seeds)
+
+
+def _graph_seeds(base_doc: dict, fields: Mapping[str, Any], base_label: str) -> list:
+    """The seeds of the random graph families of the base with ``fields`` set, in order."""
+    doc = with_overrides(base_doc, fields, file=base_label)
+    return [g["seed"] for g in doc.get("graphs", []) if isinstance(g, dict) and g.get("generate") == "random"]
 
 
 def _base_file(ctx: Ctx, base: str, folder: Path) -> Path:
