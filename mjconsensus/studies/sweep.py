@@ -20,11 +20,13 @@ axes draw from ``integers = [lo, hi]`` (both ends included), ``uniform = [lo, hi
 draw, and every grid point runs the same draws. Cases are numbered from 0: grid points in
 order (the last axis fastest), the draws within each.
 
-Every case is built and validated here, before anything runs; one that fails refuses the
-whole sweep with a one-line :class:`SweepError` naming the sweep file, the case, its values
-and the scenario field. A case's id is a hash of the mjconsensus version, the resolved
-scenario (:func:`~mjconsensus.scenarios.writer.dumps`) and its field values: the same file
-gives the same ids on any machine, and ``--resume`` finds what is done by them.
+Every case is validated here, before anything runs (the loader once per distinct value of
+each group of axes, :func:`_expand`); one that fails refuses the whole sweep with a one-line
+:class:`SweepError` naming the sweep file, the case, its values and the scenario field. A
+case's id is a hash of the mjconsensus version, the resolved scenario
+(:func:`~mjconsensus.scenarios.writer.dumps`; each varying group's, when the axes span several)
+and its field values: the same file gives the same ids on any machine, and ``--resume`` finds
+what is done by them.
 """
 
 from __future__ import annotations
@@ -33,9 +35,10 @@ import hashlib
 import itertools
 import json
 import math
+import re
 import sys
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,7 +47,8 @@ import numpy as np
 
 from mjconsensus._util.args import expect, expect_mapping, expect_path
 from mjconsensus._util.progress import count_bar
-from mjconsensus.scenarios.fields import Ctx, ScenarioError, Table
+from mjconsensus.scenarios.conditions import ConditionFailure, check_conditions
+from mjconsensus.scenarios.fields import ROBOT_PARAMS, Ctx, ScenarioError, Table
 from mjconsensus.scenarios.loader import from_document, read_input, scenario_file, shipped, with_overrides
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.scenarios.writer import dumps
@@ -221,34 +225,31 @@ def loads_sweep(
         raise SweepError(f"{base_label}: TOML syntax error: {e}", file=file, field="base") from None
 
     draws = _draws(count, seed, dists) if dists else [{}]
-    cases: list[Case] = []
-    seen: dict[str, int] = {}
-    version = package_version()
     with count_bar(total, enabled=progress, desc="checking cases", delay=1.0) as tick:
-        for point in itertools.product(*grid.values()):
-            for draw in draws:
-                values = {**dict(zip(grid, point)), **draw}
-                case = _build_case(file, len(cases), values, {**fields, **values}, base_doc, base_label, allow, version)
-                if case.case_id in seen:
-                    raise SweepError(
-                        f"case {case.index} ({case.describe()}) repeats case {seen[case.case_id]}: expected every "
-                        "case to differ (random draws that coincide: widen the range, draw fewer, or list the values "
-                        "in [grid])",
-                        file=file,
-                    )
-                seen[case.case_id] = case.index
-                cases.append(case)
-                tick(0)
+        cases = _expand(file, grid, draws, fields, base_doc, base_label, allow, tick)
     return Sweep(file, text, base, str(base_path), base_text, allow, tuple(grid), tuple(dists), tuple(cases))
 
 
-def case_scenario(base_doc: dict, base_label: str, fields: Mapping[str, Any], *, allow_unproven: bool) -> Scenario:
+def case_scenario(
+    base_doc: dict,
+    base_label: str,
+    fields: Mapping[str, Any],
+    *,
+    allow_unproven: bool,
+    judge: Callable[[Scenario], list[ConditionFailure]] = check_conditions,
+) -> Scenario:
     """The scenario of one case: the base document with ``fields`` set, validated (ScenarioError).
 
-    ``base_label``: the base's name in messages (:attr:`Sweep.base_label`); its stem names the scenario.
+    ``base_label``: the base's name in messages (:attr:`Sweep.base_label`); its stem names the
+    scenario. ``judge``: as in :func:`~mjconsensus.scenarios.loader.from_document`.
     """
     return from_document(
-        base_doc, file=base_label, default_name=Path(base_label).stem, allow_unproven=allow_unproven, overrides=fields
+        base_doc,
+        file=base_label,
+        default_name=Path(base_label).stem,
+        allow_unproven=allow_unproven,
+        overrides=fields,
+        judge=judge,
     )
 
 
@@ -257,17 +258,162 @@ def package_version() -> str:
     return sys.modules["mjconsensus"].__version__
 
 
+# The loader's rules (and mc.check_conditions) as groups of scenario sections: no rule reads
+# fields of two groups, except the sections in _READ_BY_INITIAL, which [initial] reads too (the
+# agents' number and order, whether an observer runs): an axis there puts [initial] in "model".
+_LABELS = ("name", "description", "outputs")
+_READ_BY_INITIAL = ("agent", "observer", "sensing")
+_GROUPS = ("model", "initial", "labels")
+
+
+def _section(field: str) -> str:
+    """The top-level section of a dotted field name: ``graphs[0].seed`` -> ``graphs``."""
+    return re.split(r"[.\[]", field, maxsplit=1)[0]
+
+
+def _group_of(axes: tuple[str, ...]) -> dict[str, str]:
+    """Each axis's group (see _GROUPS): a case's fields are valid when each group's are."""
+    joined = any(_section(a) in _READ_BY_INITIAL for a in axes)
+    out = {}
+    for a in axes:
+        section = _section(a)
+        out[a] = "labels" if section in _LABELS else "initial" if section == "initial" and not joined else "model"
+    return out
+
+
+# Fields that mc.check_conditions does not read (directly or through what they build): the
+# start, the labels, the engine, the integrator and the arms' physical parameters.
+_UNJUDGED_AGENT = (*ROBOT_PARAMS, "torque_limit")
+
+
+def _conditions_read(field: str) -> bool:
+    """Whether the theorem conditions may depend on ``field`` (the key of their cache holds those that may)."""
+    section = _section(field)
+    if section in ("initial", "engine", "integrator", *_LABELS):
+        return False
+    return not (section == "agent" and field.removeprefix("agent.") in _UNJUDGED_AGENT)
+
+
+@dataclass(frozen=True)
+class _Judged:
+    """One load of the base with some fields set: its verdict, and what case ids and seeds take from it."""
+
+    ok: bool
+    text: str = ""  # dumps() of the scenario
+    engine: str = ""
+    seeds: tuple = (None, None, ())  # initial, schedule, graphs
+
+
+def _expand(file, grid, draws, fields, base_doc, base_label, allow, tick) -> list[Case]:
+    """Every case of the grid crossed with the draws, validated, in order (SweepError at the first bad one).
+
+    The loader (with mc.check_conditions, its judge of the theorem conditions) runs once per
+    distinct value of each group of axes (:func:`_group_of`), on the first case with that
+    group's values swapped in, not once per case: a case is valid when each of its groups'
+    loads is. A case that is not is loaded alone, so its message is the loader's for it.
+    A case's id hashes the version, each varying group's resolved scenario (with one group,
+    the case's own) and the case's fields.
+    """
+    axes = (*grid, *draws[0])
+    group_of = _group_of(axes)
+    groups = [g for g in _GROUPS if g in group_of.values()]
+    names = list(grid)
+    # A group's key: the indices of its grid values, and the draw's number if it has random axes.
+    grid_at = {g: [k for k, a in enumerate(names) if group_of[a] == g] for g in groups}
+    drawn = {g: any(group_of[a] == g for a in draws[0]) for g in groups}
+    first = {**{a: vs[0] for a, vs in grid.items()}, **draws[0]}
+    # canonical(case fields) from the pieces of each field's text, in sorted order (as json.dumps sorts).
+    order = sorted({*fields, *axes})
+    slot = {name: k for k, name in enumerate(order)}
+    template = [f"{json.dumps(n)}:{canonical(fields[n])}" if n in fields else "" for n in order]
+    grid_pieces = [[f"{json.dumps(a)}:{canonical(v)}" for v in grid[a]] for a in names]
+    grid_slots = [slot[a] for a in names]
+    draw_pieces = [[(slot[a], f"{json.dumps(a)}:{canonical(v)}") for a, v in draw.items()] for draw in draws]
+    version = package_version()
+    judged: dict[tuple, _Judged] = {}
+
+    conditions: dict[str, list[ConditionFailure]] = {}
+
+    def judge(values: dict[str, Any]) -> _Judged:
+        every = {**fields, **values}
+        key = canonical({f: v for f, v in every.items() if _conditions_read(f)})
+
+        def judged_once(sc: Scenario) -> list[ConditionFailure]:  # what mc.check_conditions says, once a key
+            if key not in conditions:
+                conditions[key] = check_conditions(sc)
+            return list(conditions[key])
+
+        try:
+            sc = case_scenario(base_doc, base_label, every, allow_unproven=allow, judge=judged_once)
+        except ScenarioError:
+            return _Judged(False)
+        seeds = (sc.seed, getattr(sc.schedule, "seed", None), tuple(_graph_seeds(base_doc, every, base_label)))
+        return _Judged(True, dumps(sc, failures=conditions[key]), default_engine(sc), seeds)
+
+    base_case = judge(first)
+    cases: list[Case] = []
+    seen: dict[str, int] = {}
+    for point in itertools.product(*(range(len(vs)) for vs in grid.values())):
+        point_values = {a: grid[a][i] for a, i in zip(names, point)}
+        pieces = template.copy()
+        for k, i in enumerate(point):
+            pieces[grid_slots[k]] = grid_pieces[k][i]
+        for d, draw in enumerate(draws):
+            values = {**point_values, **draw}
+            index = len(cases)
+            verdicts = []
+            for g in groups:
+                key = (g, *(point[k] for k in grid_at[g]), d if drawn[g] else -1)
+                verdict = judged.get(key)
+                if verdict is None:
+                    verdict = judged[key] = judge({a: values[a] if group_of[a] == g else first[a] for a in axes})
+                verdicts.append(verdict)
+            case_fields = {**fields, **values}
+            if base_case.ok and all(v.ok for v in verdicts):
+                for k, piece in draw_pieces[d]:
+                    pieces[k] = piece
+                model = verdicts[groups.index("model")] if "model" in groups else base_case
+                initial = verdicts[groups.index("initial")] if "initial" in groups else model
+                texts = [v.text for v in verdicts] or [base_case.text]
+                fields_text = "{" + ",".join(pieces) + "}"
+                digest = hashlib.sha256("\n".join((version, *texts, fields_text)).encode()).hexdigest()[:16]
+                seeds = {"initial": initial.seeds[0], "schedule": model.seeds[1], "graphs": list(model.seeds[2])}
+                case = Case(index, values, case_fields, digest, model.engine, seeds)
+            else:
+                case = _build_case(file, index, values, case_fields, base_doc, base_label, allow, version)
+            if case.case_id in seen:
+                raise SweepError(
+                    f"case {case.index} ({case.describe()}) repeats case {seen[case.case_id]}: expected every "
+                    "case to differ (random draws that coincide: widen the range, draw fewer, or list the values "
+                    "in [grid])",
+                    file=file,
+                )
+            seen[case.case_id] = case.index
+            cases.append(case)
+            tick(0)
+    return cases
+
+
 def _build_case(file, index, values, fields, base_doc, base_label, allow, version) -> Case:
+    """One case loaded alone: the loader's message for it if it fails (a SweepError naming the case)."""
     describe = ", ".join(f"{k} = {canonical(v)}" for k, v in values.items()) or "no axes"
     try:
         sc = case_scenario(base_doc, base_label, fields, allow_unproven=allow)
     except ScenarioError as e:
         raise SweepError(f"case {index} ({describe}): {e}", file=file) from None
     digest = hashlib.sha256("\n".join((version, dumps(sc), canonical(fields))).encode()).hexdigest()[:16]
-    doc = with_overrides(base_doc, fields, file=base_label)
-    graph_seeds = [g["seed"] for g in doc.get("graphs", []) if isinstance(g, dict) and g.get("generate") == "random"]
-    seeds = {"initial": sc.seed, "schedule": getattr(sc.schedule, "seed", None), "graphs": graph_seeds}
+    seeds = {
+        "initial": sc.seed,
+        "schedule": getattr(sc.schedule, "seed", None),
+        "graphs": _graph_seeds(base_doc, fields, base_label),
+    }
     return Case(index, values, fields, digest, default_engine(sc), seeds)
+
+
+def _graph_seeds(base_doc: dict, fields: Mapping[str, Any], base_label: str) -> list:
+    """The seeds of the random graph families of the base with ``fields`` set, in order."""
+    doc = with_overrides(base_doc, fields, file=base_label)
+    return [g["seed"] for g in doc.get("graphs", []) if isinstance(g, dict) and g.get("generate") == "random"]
 
 
 def _base_file(ctx: Ctx, base: str, folder: Path) -> Path:
