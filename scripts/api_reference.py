@@ -133,6 +133,7 @@ PAGES = {  # page: (title, introduction, modules)
             "mjconsensus.studies.sweep_run",
             "mjconsensus.studies.sweep_report",
             "mjconsensus.studies.sweep_bench",
+            "mjconsensus.studies.validation_bench",
             "mjconsensus.studies.env_bench",
         ],
     ),

@@ -138,7 +138,8 @@ def test_every_script_runs(name, tmp_path):
         assert "example1" in json.loads((tmp_path / "bench.json").read_text())
     if name == "robot_effects.py":
         rows = json.loads((tmp_path / "effects.json").read_text())
-        assert len(rows) == 1 + 11 + 3 + 5  # ideal, each effect alone, the shipped files, five observer speeds
+        shipped = len(list((ROOT / "examples" / "robots").glob("*.toml")))
+        assert len(rows) == 1 + 11 + shipped + 5  # ideal, each effect alone, the shipped files, five observer speeds
         assert all(r["status"] == "completed" for r in rows)
         for figure in ("robots-effects.png", "robots-observer.png", "robots-slow-observer.png"):
             assert (tmp_path / "figs" / figure).stat().st_size > 10_000

@@ -156,7 +156,7 @@ def _check_video(plan: OutputPlan, request: RunRequest, path: Path) -> None:
         )
     from mjconsensus.outputs.video import check_offscreen_rendering
 
-    check_offscreen_rendering("the video")
+    check_offscreen_rendering("")  # the refusal is named by the entry's source and path
 
 
 def _check_recording(plan: OutputPlan, request: RunRequest, path: Path) -> None:

@@ -46,7 +46,7 @@ _RENDERING_CHECKED: set[str] = set()  # backends that made a context in this pro
 
 
 def check_offscreen_rendering(what: str) -> None:
-    """Refuse (``ValueError``, one line naming ``what``) before a run if MuJoCo cannot render
+    """Refuse (``ValueError``, one line naming ``what``, if given) before a run if MuJoCo cannot render
     offscreen in this process: a context and a renderer are made once, 16 x 16 pixels, and
     closed (``MUJOCO_GL=glfw`` without a display fails here, not after the simulation)."""
     import warnings
@@ -74,8 +74,9 @@ def check_offscreen_rendering(what: str) -> None:
         f"MUJOCO_GL={env!r}" if env == backend else f"{backend} (mujoco was imported before MUJOCO_GL={env!r} was set)"
     )
     raise ValueError(
-        f"{what}: MuJoCo cannot render offscreen with {how} ({reason[0]}); start Python with MUJOCO_GL=egl, "
-        "or MUJOCO_GL=osmesa for software rendering (mujoco reads it once, when first imported)"
+        f"{what + ': ' if what else ''}MuJoCo cannot render offscreen with {how} ({reason[0]}); "
+        "start Python with MUJOCO_GL=egl, or MUJOCO_GL=osmesa for software rendering "
+        "(mujoco reads it once, when first imported)"
     )
 
 

@@ -25,12 +25,12 @@ def arms_run():
 
 def _frame(res, labels) -> np.ndarray:
     tr = res.trajectory
-    world, qpos = tr.extra["world"], tr.extra["qpos"]
+    world, qpos = tr.mujoco.world, tr.mujoco.qpos
     return render_frames(world.model, qpos[-1:], width=640, height=360, camera="front", labels=labels)[0]
 
 
 def test_each_arm_s_number_is_drawn_in_the_frame_left_to_right(arms_run):
-    world = arms_run.trajectory.extra["world"]
+    world = arms_run.trajectory.mujoco.world
     labels = arm_labels(graph_anchors(world))
     assert labels.texts == ("1", "2", "3", "4", "5")  # the paper's numbering, as the command prints "arm i"
     plain, numbered = _frame(arms_run, None), _frame(arms_run, labels)
@@ -66,7 +66,7 @@ def test_the_recording_has_a_label_per_arm_in_the_3d_view(arms_run, tmp_path):
     rec = Recording(write_recording(arms_run, tmp_path / "a.rrd"))
     labels = rec.static["world/labels"]
     assert labels["Points3D:labels"] == ["1", "2", "3", "4", "5"]
-    expected = arm_labels(graph_anchors(arms_run.trajectory.extra["world"])).positions
+    expected = arm_labels(graph_anchors(arms_run.trajectory.mujoco.world)).positions
     np.testing.assert_allclose(np.array(labels["Points3D:positions"]), expected, atol=1e-6)
     assert labels["Points3D:show_labels"] in (True, [True])
 

@@ -28,7 +28,7 @@ def test_a_video_glfw_cannot_render_is_refused_before_the_simulation(tmp_path):
     assert p.returncode == 2, p.stderr
     assert p.stdout == ""  # no run: its summary would be printed here
     assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr, p.stderr
-    assert p.stderr.startswith(f"mjconsensus: error: --video / [outputs] video ({video}): MuJoCo cannot render")
+    assert p.stderr.startswith(f"mjconsensus: error: --video ({video}): MuJoCo cannot render")
     assert "MUJOCO_GL='glfw' (X11: The DISPLAY environment variable is missing)" in p.stderr
     assert list(tmp_path.iterdir()) == []
 

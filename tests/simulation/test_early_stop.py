@@ -132,7 +132,7 @@ def test_reference_stops_on_ctrl_c_with_what_it_has(monkeypatch):
     from mjconsensus.scenarios import examples as scenarios
     from mjconsensus.simulation import reference
 
-    real = reference.expm
+    real = reference._expm
     calls = []
 
     def expm_then_interrupt(M):
@@ -141,7 +141,7 @@ def test_reference_stops_on_ctrl_c_with_what_it_has(monkeypatch):
             raise KeyboardInterrupt
         return real(M)
 
-    monkeypatch.setattr(reference, "expm", expm_then_interrupt)
+    monkeypatch.setattr(reference, "_expm", expm_then_interrupt)
     tr = reference.simulate(scenarios.example2(duration=10.0))
     assert tr.status == "interrupted"
     # G1, G2, G3 ran for 0.1 s each at dt = 10 ms before G4 needed its step map.

@@ -81,7 +81,7 @@ def test_mujoco_run_stops_on_a_press_python_would_swallow(controller):
 
 
 def test_reference_stops_on_a_press_python_would_swallow(monkeypatch):
-    real = reference.expm
+    real = reference._expm
     calls = []
 
     def expm_then_press(M):
@@ -90,7 +90,7 @@ def test_reference_stops_on_a_press_python_would_swallow(monkeypatch):
             _press_inside_del()
         return real(M)
 
-    monkeypatch.setattr(reference, "expm", expm_then_press)
+    monkeypatch.setattr(reference, "_expm", expm_then_press)
     tr = reference.simulate(replace(example1(), duration=5.0))
     assert tr.status == "interrupted"
     assert len(tr.times) == 101  # the first dwell interval, 100 steps, and no step of G2

@@ -180,3 +180,12 @@ def test_axes_that_a_rule_reads_together_are_judged_together(base, grid, first_b
     with pytest.raises(SweepError) as refused:
         loads_sweep(text, folder=EXAMPLES / "scenarios", progress=False)
     assert str(refused.value) == expected
+
+
+def test_the_validation_bench_reports_both_timings(capsys):
+    """The figures docs/sweeps.md quotes come from this module: it validates the grid and times a sample alone."""
+    from mjconsensus.studies.validation_bench import main
+
+    main(["--cases", "1000", "--sample", "3"])
+    out = capsys.readouterr().out
+    assert "load_sweep: 1000 cases validated in" in out and "each case alone:" in out

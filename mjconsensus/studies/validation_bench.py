@@ -1,6 +1,6 @@
 """How long validating a sweep of 1e5 cases takes (issue 22: "1e5 cases validated in seconds").
 
-Usage: ``PYTHONPATH=$PWD python scripts/sweep_validation_bench.py [--cases 100000] [--sample 200]``
+Usage: ``python -m mjconsensus.studies.validation_bench [--cases 100000] [--sample 200]``
 
 The sweep is Example 1 over three axes, one of each group of fields that the loader's rules
 read apart (docs/sweeps.md, "Validation"): ``schedule.dwell`` (the model: 20 values),
@@ -35,11 +35,11 @@ def sweep_text(cases: int) -> str:
     )
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--cases", type=int, default=100_000, help="cases in the sweep (a multiple of 1000)")
     parser.add_argument("--sample", type=int, default=200, help="cases loaded one by one for the comparison")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     text = sweep_text(args.cases)
     print(f"load average before: {os.getloadavg()[0]:.1f}")
     t0 = time.perf_counter()
