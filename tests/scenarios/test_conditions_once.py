@@ -5,32 +5,22 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from judgements import counting_judgements
+
 import mjconsensus.scenarios.conditions as conditions
 from mjconsensus.cli import main
 from mjconsensus.scenarios.examples import example1
 from mjconsensus.theory.gains import ChainGains
 
 
-def _counting(monkeypatch) -> list:
-    judged: list = []
-    real = conditions._judge
-
-    def judge(sc):
-        judged.append(sc.name)
-        return real(sc)
-
-    monkeypatch.setattr(conditions, "_judge", judge)
-    return judged
-
-
 def test_a_command_judges_its_scenario_once(monkeypatch, tmp_path, capsys):
-    judged = _counting(monkeypatch)
+    judged = counting_judgements(monkeypatch)
     assert main(["run", "example1", "--duration", "0.05", "--summary", str(tmp_path / "s.json")]) == 0
     assert judged == ["example1"]  # loader, runner and the command's report: one verdict
 
 
 def test_a_changed_scenario_is_judged_again_and_unproven_does_not_count(monkeypatch):
-    judged = _counting(monkeypatch)
+    judged = counting_judgements(monkeypatch)
     sc = example1(duration=1.0)
     first = conditions.check_conditions(sc)
     assert conditions.check_conditions(replace(sc, unproven=("anything",))) == first

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 from cli_checks import assert_one_line_error
+from judgements import counting_judgements
 
 import mjconsensus as mc
 from mjconsensus.cli import main
-from mjconsensus.scenarios import conditions
 from mjconsensus.simulation.request import make_request
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -18,15 +18,7 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 @pytest.fixture
 def judgements(monkeypatch):
     """How many times the theorem conditions are judged (each judgement is a list of failures)."""
-    calls = []
-    real = conditions._judge
-
-    def counted(sc):
-        calls.append(sc.name)
-        return real(sc)
-
-    monkeypatch.setattr(conditions, "_judge", counted)
-    return calls
+    return counting_judgements(monkeypatch)
 
 
 def test_the_conditions_are_judged_once_per_command_line_run(judgements, capsys):
