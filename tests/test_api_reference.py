@@ -7,10 +7,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "api_reference.py"
 
 
+@pytest.mark.slow
 def test_the_reference_pages_are_up_to_date_with_the_docstrings():
     done = subprocess.run([sys.executable, str(SCRIPT), "--check"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
@@ -30,6 +33,7 @@ def test_the_pages_hold_the_docstrings_not_build_directives():
         assert f"| `{name}` |" in public, name
 
 
+@pytest.mark.slow
 def test_a_stale_page_is_named(tmp_path):
     done = subprocess.run([sys.executable, str(SCRIPT), "--out", str(tmp_path)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr

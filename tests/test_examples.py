@@ -158,6 +158,7 @@ def test_the_scripts_use_the_public_api_only():
                     assert a.name == "mjconsensus" or not a.name.startswith("mjconsensus."), f"{path.name}: {a.name}"
 
 
+@pytest.mark.slow
 def test_every_scripts_help_has_its_whole_first_paragraph(tmp_path):
     """--help's description is the docstring's first paragraph, not its first line cut mid-sentence."""
     import ast

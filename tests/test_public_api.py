@@ -24,6 +24,7 @@ def _modules_after(code: str) -> list[str]:
     return done.stdout.split()
 
 
+@pytest.mark.slow
 def test_import_is_lazy():
     """``import mjconsensus`` imports neither MuJoCo, rerun nor matplotlib; a reference run and
     its summary need none of them either."""

@@ -8,6 +8,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from mjconsensus._util.processes import stop_group
 
 # A child that starts a grandchild (in its process group), reports both ids, then waits.
@@ -30,6 +32,7 @@ def _gone(pid: int) -> bool:
         return f.read().split(")")[-1].split()[0] == "Z"
 
 
+@pytest.mark.slow
 def test_the_group_stops_and_a_stubborn_child_is_killed():
     for mode, expected in (("obey", -signal.SIGTERM), ("ignore", -signal.SIGKILL)):
         proc = subprocess.Popen(

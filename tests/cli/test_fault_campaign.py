@@ -61,6 +61,7 @@ def _robot_file(tmp_path: Path, rate_hz: str) -> Path:
 
 
 @pytest.mark.parametrize("rate", ["1e-300", "1e-12", "1e-6"])
+@pytest.mark.slow
 def test_tiny_controller_rate_is_refused_not_a_sigfpe(tmp_path, rate):
     path = _robot_file(tmp_path, rate)
     res = _cli(tmp_path, "run", str(path), "--duration", "1", "--summary", "s.json")
@@ -127,6 +128,7 @@ SWEEP = 'base = "example1"\n[set]\nduration = 0.5\n[grid]\n"schedule.dwell" = [0
         ["compare", "sc.toml", "--json", "sc.toml"],
     ],
 )
+@pytest.mark.slow
 def test_no_output_is_written_over_an_input(tmp_path, argv):
     old = _results_table(tmp_path / "r.parquet")
     (tmp_path / "r.parquet.parts").mkdir()
@@ -183,6 +185,7 @@ RESULT_COLUMNS = {"case": [0], "case_id": ["a"], "x": [0.1], "status": ["complet
         (lambda p: p.write_bytes(b"PAR1 not really"), "not a readable Parquet file"),
     ],
 )
+@pytest.mark.slow
 def test_sweep_report_names_what_is_wrong_with_its_input(tmp_path, make, needle):
     make(tmp_path / "r.parquet")
     res = _cli(tmp_path, "sweep-report", "r.parquet", timeout=60)
@@ -190,6 +193,7 @@ def test_sweep_report_names_what_is_wrong_with_its_input(tmp_path, make, needle)
     _one_line(res.stderr, "r.parquet", needle)
 
 
+@pytest.mark.slow
 def test_sweep_report_on_dev_zero_and_on_only_corrupt_parts(tmp_path):
     res = _cli(tmp_path, "sweep-report", "/dev/zero", timeout=60)
     assert res.returncode == 2
@@ -201,6 +205,7 @@ def test_sweep_report_on_dev_zero_and_on_only_corrupt_parts(tmp_path):
     _one_line(res.stderr, "none of the 1 parts in r.parquet.parts is a readable Parquet file")
 
 
+@pytest.mark.slow
 def test_a_stray_part_of_another_sweep_is_named(tmp_path):
     _results_table(tmp_path / "r.parquet")
     (tmp_path / "r.parquet.parts").mkdir()
@@ -242,6 +247,7 @@ SWEEP_REFUSALS = {
 
 
 @pytest.mark.parametrize("case", sorted(SWEEP_REFUSALS))
+@pytest.mark.slow
 def test_sweep_file_refusals_are_one_line(tmp_path, case):
     body, needle = SWEEP_REFUSALS[case]
     (tmp_path / "s.toml").write_text('base = "example1"\n' + body)
@@ -411,6 +417,7 @@ def _wait_for(path: Path, proc: subprocess.Popen, timeout: float) -> None:
 CONNECT_BOUND_S = 4 * (10 + 5 + 10)
 
 
+@pytest.mark.slow
 def test_connect_to_a_silent_listener_ends_after_the_documented_wait(tmp_path, silent_listener):
     url = f"rerun+http://127.0.0.1:{silent_listener}/proxy"
     res = _cli(tmp_path, "run", "example1", "--duration", "1", "--connect", url, "--summary", "s.json",
@@ -423,6 +430,7 @@ def test_connect_to_a_silent_listener_ends_after_the_documented_wait(tmp_path, s
 
 
 @pytest.mark.parametrize("sig", [signal_module.SIGTERM, signal_module.SIGINT])
+@pytest.mark.slow
 def test_a_signal_while_waiting_for_a_silent_viewer_ends_the_command(tmp_path, silent_listener, sig):
     url = f"rerun+http://127.0.0.1:{silent_listener}/proxy"
     proc = _popen(tmp_path, "run", "example1", "--duration", "1", "--connect", url, "--summary", "s.json",
@@ -440,6 +448,7 @@ def test_a_signal_while_waiting_for_a_silent_viewer_ends_the_command(tmp_path, s
 SCHEDULER_BOUND_S = 4 * (10 + 10)  # the scheduler's 10 s, and the command's start-up
 
 
+@pytest.mark.slow
 def test_a_scheduler_that_is_not_dask_is_given_up_on(tmp_path, silent_listener):
     (tmp_path / "s.toml").write_text(SWEEP)
     res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", "--scheduler", f"tcp://127.0.0.1:{silent_listener}",
@@ -450,6 +459,7 @@ def test_a_scheduler_that_is_not_dask_is_given_up_on(tmp_path, silent_listener):
     assert not (tmp_path / "r.parquet").exists() and not (tmp_path / "r.parquet.parts").exists()
 
 
+@pytest.mark.slow
 def test_a_signal_while_connecting_to_a_silent_scheduler_ends_the_sweep(tmp_path, silent_listener):
     import time
 
@@ -480,6 +490,7 @@ def test_a_signal_while_connecting_to_a_silent_scheduler_ends_the_sweep(tmp_path
         ("http://127.0.0.1:8786", "expected SCHEME://HOST:PORT with SCHEME one of tcp"),
     ],
 )
+@pytest.mark.slow
 def test_scheduler_addresses_are_checked_and_named(tmp_path, address, needle):
     (tmp_path / "s.toml").write_text(SWEEP)
     res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", "--scheduler", address, timeout=60)
@@ -491,6 +502,7 @@ def test_scheduler_addresses_are_checked_and_named(tmp_path, address, needle):
 
 
 @pytest.mark.parametrize("sig, after_s", [("INT", 1.5), ("TERM", 1.5), ("TERM", 4.0), ("INT", 8.0)])
+@pytest.mark.slow
 def test_a_long_discrete_run_stops_within_the_promise(tmp_path, sig, after_s):
     """5e7 steps: the schedule's segments take tens of seconds to list, then the steps. A signal
     then: it kept computing ~100 s after Ctrl-C, and SIGTERM gave a traceback (empty trajectory)."""
@@ -579,6 +591,7 @@ _ANY = st.one_of(
                           "on_chunk", "world"]),
     value=_ANY,
 )  # fmt: skip
+@pytest.mark.slow
 def test_run_arguments_of_any_type_run_or_raise_one_named_error(name, value):
     sc = mc.load("example2", duration=0.05)
     try:
@@ -609,6 +622,7 @@ def _largest_recorded_arms() -> int:
     return 3 + (MAX_RECORDED_ENTITIES - e1) // per_arm
 
 
+@pytest.mark.slow
 def test_the_largest_recording_accepted_verifies_and_one_arm_more_is_refused(tmp_path):
     """rerun 0.47 rejected the manifest of a 2000-arm recording (too many tables) after the run."""
     n = _largest_recorded_arms()
@@ -660,6 +674,7 @@ def test_sweep_report_on_a_full_disk_keeps_what_it_could_write(tmp_path):
 
 
 @pytest.mark.parametrize("after_s", [4.0, 9.0])
+@pytest.mark.slow
 def test_bench_stopped_while_building_prints_one_whole_stop_line(tmp_path, after_s):
     import time
 

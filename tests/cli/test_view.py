@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from xvfb import screenshot, xvfb_display
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -57,6 +58,7 @@ def test_without_a_display_it_says_so_in_one_line_before_building_anything(tmp_p
     )
 
 
+@pytest.mark.slow
 def test_the_viewer_shows_the_arms_and_exits_0_at_the_duration(tmp_path):
     with xvfb_display() as display:
         blank = screenshot(display, tmp_path / "before.xwd")

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -38,6 +40,7 @@ def test_gymnasium_imported_first_then_mjconsensus_registers_at_once():
     assert _probe(code) == ["True"]
 
 
+@pytest.mark.slow
 def test_gymnasium_alone_knows_no_id_and_makes_one_named_with_its_module():
     """Gymnasium 1.x loads no plugins: alone it does not know the ids (the probe can fail: an
     entry point or a registration at Gymnasium's import would show here), and

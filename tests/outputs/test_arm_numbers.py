@@ -29,6 +29,7 @@ def _frame(res, labels) -> np.ndarray:
     return render_frames(world.model, qpos[-1:], width=640, height=360, camera="front", labels=labels)[0]
 
 
+@pytest.mark.slow
 def test_each_arm_s_number_is_drawn_in_the_frame_left_to_right(arms_run):
     world = arms_run.trajectory.mujoco.world
     labels = arm_labels(graph_anchors(world))
@@ -51,6 +52,7 @@ def test_each_arm_s_number_is_drawn_in_the_frame_left_to_right(arms_run):
     assert min(range(5), key=lambda k: glyphs[k].sum()) == 0
 
 
+@pytest.mark.slow
 def test_the_video_of_a_run_has_the_numbers(arms_run):
     from mjconsensus.outputs.writers import render_video
 

@@ -94,6 +94,7 @@ np.save(sys.argv[1], frames)
     and not os.environ.get("MJCONSENSUS_REQUIRE_OSMESA"),  # set by .ci/run once it has installed libosmesa6
     reason="libOSMesa is not installed",
 )
+@pytest.mark.slow
 def test_osmesa_renders_the_same_scene(frames, tmp_path):
     """The software fallback, in a fresh process (MUJOCO_GL is read once, at mujoco's import)."""
     out = tmp_path / "osmesa.npy"

@@ -90,6 +90,7 @@ def test_fast_world_is_the_pymjcf_world_with_observers_a_plant_and_unequal_arms(
     assert _differences(build_spec(arms, 4, **kw).compile(), pymjcf_model(arms, 4, **kw)) == []
 
 
+@pytest.mark.slow
 def test_fast_world_of_mismatched_arms_is_the_pymjcf_world():
     """What the bench's 1000 mismatched arms are, at 40 arms (two groups): each arm written into the
     spec just before it is attached is the arm PyMJCF writes element by element."""

@@ -40,6 +40,7 @@ def _flat(path: Path) -> str:
 
 
 @pytest.mark.parametrize("path", [FILE, ROOT / "docs" / "robots.md"], ids=lambda p: p.name)
+@pytest.mark.slow
 def test_the_text_says_what_the_run_does(figures, path):
     text = _flat(path)
     assert figures["still moving"] == "True"  # "nor comes to rest": every arm still moves at 60 s

@@ -97,6 +97,7 @@ MODES = {
 @needs_native
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("rate_hz", [500.0, 0.0], ids=["sampled", "every-stage"])
+@pytest.mark.slow
 def test_the_python_twin_of_the_built_in_protocol_in_each_compiled_mode(mode, rate_hz):
     """mc.controllers.Consensus per sample (C stepping between) and at every stage (a Python callback)."""
     effects = dict(MODES[mode])
@@ -251,6 +252,7 @@ def test_a_controller_that_fails_mid_run_stops_it_with_the_summary_kept(case, ra
 
 
 @needs_native
+@pytest.mark.slow
 def test_the_event_triggered_example_sends_fewer_messages_and_the_summary_counts_them(tmp_path):
     sc = mc.load(EXAMPLES / "event_triggered.toml")  # 60 s at 100 Hz, one sample of network delay
     s = mc.summary(mc.run(sc))
@@ -282,6 +284,7 @@ def test_a_built_in_controller_choice_contradicting_the_file_is_refused():
 
 
 @needs_native
+@pytest.mark.slow
 def test_a_sweep_runs_the_scenario_s_own_controller_on_every_dask_worker(tmp_path):
     """Two worker processes of a real LocalCluster each import the controller's file by its path."""
     pytest.importorskip("distributed")

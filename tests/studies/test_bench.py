@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from mjconsensus.cli import main
 from mjconsensus.studies.bench import (
     PARTS,
@@ -17,6 +19,7 @@ from mjconsensus.studies.bench import (
 )
 
 
+@pytest.mark.slow
 def test_a_short_bench_reports_ratios_without_judging_them(capsys):
     res = run_bench(duration=0.2, repeat=1, arms=(5,), arms_duration=0.2, realistic=(5,), sweep_cases=2)
     targets = res["targets"]
@@ -88,6 +91,7 @@ def test_a_section_added_to_the_registry_runs_prints_and_is_judged():
         SECTIONS.remove(row)
 
 
+@pytest.mark.slow
 def test_the_command_prints_the_verdicts(capsys):
     assert (
         main(

@@ -33,6 +33,7 @@ def _sweep(tmp_path, text: str):
         '"network.loss" = [0.2]\n',
     ],
 )
+@pytest.mark.slow
 def test_a_case_row_has_the_full_runs_metrics(tmp_path, text):
     sweep = _sweep(tmp_path, text)
     (case,) = sweep.cases

@@ -51,6 +51,7 @@ def _alone(sweep, base_doc, label, case):
     return sc, {"initial": sc.seed, "schedule": getattr(sc.schedule, "seed", None), "graphs": graphs}
 
 
+@pytest.mark.slow
 def test_a_grid_of_1e5_cases_matches_each_case_validated_alone():
     dwells = [0.05 * (k + 1) for k in range(20)]
     q_links = [[*Q_LINK[:4], -3.0 + 0.1 * k] for k in range(50)]
