@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Mapping
+from dataclasses import replace
 
 from mjconsensus._util.args import expect, expect_callable
 from mjconsensus.scenarios.fields import MAX_STEPS
@@ -62,24 +64,24 @@ def check_run(
     *,
     duration: float | None = None,
     dt: float | None = None,
-    video_fps: float | None = None,
-    video_size: tuple[int, int] = (640, 360),
+    extra_memory: Mapping[str, int] | None = None,
     available: int | None = None,
     names: tuple[str, str] = ("duration", "dt"),
 ) -> None:
     """Refuse a run beyond :data:`MAX_STEPS` steps or the memory this process may use.
 
     ``duration``, ``dt``: the run's (default: the scenario's); ``names``: what messages call
-    them (``("--duration", "--dt")`` on the command line). ``video_fps``, ``video_size``: a video
-    rendered after the run. ``available``: bytes to fit in (default: the process's limit).
+    them (``("--duration", "--dt")`` on the command line). ``extra_memory``: what the run's
+    outputs need besides its arrays (the video's frames), by name. ``available``: bytes to fit in
+    (default: the process's limit).
     """
     discrete = scenario.kind == "discrete"
     duration = scenario.duration if duration is None else duration
     dt = 1 if discrete else (scenario.dt if dt is None else dt)
     check_steps(scenario, duration=duration, dt=dt, name=names[0])
-    estimate = estimate_run_memory(
-        scenario, engine, duration=duration, dt=dt, video_fps=video_fps, video_size=video_size
-    )
+    estimate = estimate_run_memory(scenario, engine, duration=duration, dt=dt)
+    if extra_memory:
+        estimate = replace(estimate, other={**estimate.other, **extra_memory})
     try:
         check_fits(estimate, available=available, discrete=discrete)
     except ValueError as e:

@@ -36,7 +36,7 @@ from mjconsensus.scenarios.types import (
     RobotScenario,
     Scenario,
 )
-from mjconsensus.simulation.limits import LimitExceeded, check_option_types, check_steps
+from mjconsensus.simulation.limits import check_option_types, check_run
 from mjconsensus.theory.schedules import STEP_TOL, n_steps
 
 __all__ = [
@@ -289,16 +289,7 @@ def check_limits(request: RunRequest, *, extra_memory: Mapping[str, int] | None 
     Memory: the run's arrays (:func:`~mjconsensus.simulation.memory.estimate_run_memory`) and
     ``extra_memory``, what its outputs need besides (the video's frames), must fit.
     """
-    from mjconsensus.simulation.memory import check_fits, estimate_run_memory
-
-    check_steps(request.scenario, duration=request.duration, dt=request.dt)
-    need = estimate_run_memory(request.scenario, request.engine, duration=request.duration, dt=request.dt)
-    if extra_memory:
-        need = replace(need, other={**need.other, **extra_memory})
-    try:
-        check_fits(need, discrete=request.discrete)
-    except ValueError as e:
-        raise LimitExceeded("memory", str(e), prefix=False) from None
+    check_run(request.scenario, request.engine, duration=request.duration, dt=request.dt, extra_memory=extra_memory)
 
 
 def with_options(request: RunRequest, **options: Callable[..., Any] | None) -> RunRequest:
