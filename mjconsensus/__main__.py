@@ -1,6 +1,4 @@
-import sys
-
-from mjconsensus.cli import main
+from mjconsensus.cli import entry
 
 if __name__ == "__main__":  # also when multiprocessing spawns a worker from `python -m mjconsensus`
-    sys.exit(main())
+    entry()

@@ -210,7 +210,12 @@ def stop_pending() -> int | None:
 
 
 def bounded_call(
-    fn: Callable[[], object], timeout_s: float, *, name: str = "mjconsensus-wait", interruptible: bool = True
+    fn: Callable[[], object],
+    timeout_s: float,
+    *,
+    name: str = "mjconsensus-wait",
+    interruptible: bool = True,
+    peer: bool = False,
 ) -> bool:
     """Call ``fn`` in a daemon thread and wait for it at most ``timeout_s`` seconds; True if it returned.
 
@@ -218,8 +223,11 @@ def bounded_call(
     the connection and never answers): the wait is in slices, so signal handlers run in the main
     thread meanwhile (a second stop signal raises :class:`StopNow` here), and, if
     ``interruptible``, a stop signal arriving during the wait ends it (one that came before does
-    not: the output being finished is finished). An exception from ``fn`` is raised here. A call
-    given up on is left running in its thread (it cannot be cancelled); the caller says so.
+    not: the output being finished is finished). ``peer``: the wait is for another program (a
+    viewer taking the data, a connection closing), which a stop ends whenever it came: after a
+    stop signal the call gets one slice of the wait (50 ms), not ``timeout_s``. An exception from
+    ``fn`` is raised here. A call given up on is left running in its thread (it cannot be
+    cancelled); the caller says so.
     """
     done = threading.Event()
     error: list[BaseException] = []
@@ -233,6 +241,9 @@ def bounded_call(
             done.set()
 
     signals_before = _active[-1].count if _active else 0
+    if peer:
+        signals_before = 0  # a stop that came before the call ends this wait too
+        interruptible = True
     threading.Thread(target=target, name=name, daemon=True).start()
     deadline = time.monotonic() + timeout_s
     while not done.wait(min(0.05, max(0.0, deadline - time.monotonic()))):

@@ -11,12 +11,13 @@ middle of an import or a silent death.
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 
 from mjconsensus._util.signals import signal_name, stop_at_once
 
-__all__ = ["main"]
+__all__ = ["entry", "main"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -31,6 +32,23 @@ def main(argv: list[str] | None = None) -> int:
             return command(argv)
         except KeyboardInterrupt as e:  # in the moments before or after the command's own handlers
             return _interrupted(getattr(e, "signum", signal.SIGINT), "")
+
+
+def entry() -> None:
+    """The console script and ``python -m mjconsensus``: :func:`main`, then exit with its status.
+
+    A viewer or server that never answered leaves rerun objects whose finalisers would wait for
+    it for ever (:data:`mjconsensus.outputs.recording.ABANDONED`); then, every output being
+    written and the standard streams flushed, the process ends without finalising them.
+    """
+    code = main()
+    recording = sys.modules.get("mjconsensus.outputs.recording")
+    if recording is not None and recording.ABANDONED:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(OSError, ValueError, AttributeError):
+                stream.flush()
+        os._exit(code)
+    sys.exit(code)
 
 
 def _interrupted(signum: int, when: str) -> int:

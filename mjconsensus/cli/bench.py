@@ -88,9 +88,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    """Run ``mjconsensus bench``; the exit status."""
+    """Run ``mjconsensus bench``; the exit status.
+
+    A stop signal stops it at once, wherever it is: the sections' own stop handling (a sweep keeps
+    its finished cases, a run stops early and keeps what it computed) would let the bench go on
+    with a shortened row.
+    """
+    from mjconsensus._util.signals import stop_requests
+
     try:
-        return _bench(args)
+        with stop_requests() as stop:
+            stop.immediate = True
+            return _bench(args)
     except ValueError as e:
         raise UsageError(str(e)) from None
     except KeyboardInterrupt as e:  # Ctrl-C while a world is built or a run steps: one whole line

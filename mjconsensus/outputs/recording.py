@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import math
 import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -77,6 +78,10 @@ ROBOT_SPREADS = (  # quantity, label: the spreads of a robot run
 )
 SPREAD_VIEW = "Spread max_i - min_i"
 LOG_SPREAD_VIEW = "log10 of spread max_i - min_i"
+# rerun objects that a peer holds up: dropping them (at the latest as the interpreter finalises)
+# would block for ever, so the command's process ends without finalising them
+# (mjconsensus.cli.entry, os._exit after its outputs are written and its streams flushed)
+ABANDONED: list[object] = []
 DISCONNECT_TIMEOUT_S = 5.0  # closing the sinks after the flush: a peer that accepted and never answers
 FLUSH_TIMEOUT_S = 10.0  # at the end: how long a viewer that stopped reading may hold the run up
 
@@ -351,6 +356,7 @@ class Recorder:
         self.rrd = rrd
         self._memory = memory  # the .rrd's bytes, written whole by save() or close()
         self._saved = False
+        self._peer_problem: str | None = None  # why a viewer or server did not take the data: not waited for again
         self.urls = urls  # what a viewer connects to: {"grpc": ..., "web": ...} for a served recording
         # called after each series is sent: a live stream sent from a thread of its own lets
         # the simulation's thread have the GIL there (else it waits a switch interval, 5 ms)
@@ -437,13 +443,24 @@ class Recorder:
         return cls(rec, rrd=path, urls=urls, memory=memory)
 
     def flush(self, timeout_s: float = FLUSH_TIMEOUT_S) -> str | None:
-        """Push what was sent to every sink; ``None``, or why a sink did not take it all."""
+        """Push what was sent to every sink; ``None``, or why a sink did not take it all.
+
+        A viewer or server that did not take the data once is not waited for again (by a later
+        flush, :meth:`save` or :meth:`close`): the command is held up by it once, at most
+        ``timeout_s``, and a stop signal ends that wait (docs/promises.md).
+        """
+        if self._peer_problem is not None:
+            return self._peer_problem
         try:  # in a thread: rerun's flush waits in native code, where no signal handler runs
-            if not bounded_call(lambda: self.rec.flush(timeout_sec=timeout_s), timeout_s + 1, name="rerun-flush"):
-                return f"stopped waiting for the viewer or server to take the data (at most {timeout_s:g} s)"
-        except RuntimeError as e:
-            return str(e)
-        return None
+            if not bounded_call(
+                lambda: self.rec.flush(timeout_sec=timeout_s), timeout_s + 1, name="rerun-flush", peer=True
+            ):
+                self._peer_problem = (
+                    f"stopped waiting for the viewer or server to take the data (at most {timeout_s:g} s)"
+                )
+        except RuntimeError as e:  # rerun's "Flush timed out", or a peer that went away
+            self._peer_problem = str(e)
+        return self._peer_problem
 
     def close(self, *, keep_file: bool = True) -> str | None:
         """Flush and close every sink (a hosted server stops) and write the ``.rrd`` file, whole
@@ -457,6 +474,10 @@ class Recorder:
             if keep_file and not self._saved:
                 self.save()
         finally:
+            if self._peer_problem is not None and self._memory is not None:
+                # rerun's memory sink, when dropped, waits (holding the GIL) for every sink to take
+                # the data: for ever, from a peer that never answers. It is kept till the process ends.
+                ABANDONED.append(self._memory)
             self._memory = None
             if not _disconnect(self.rec):
                 problem = problem or "the connection did not close"
@@ -470,20 +491,27 @@ class Recorder:
         """
         if self._memory is None or self.rrd is None:
             return None
+        # A file alone waits for rerun's encoding however long it takes (a second stop signal ends
+        # it); with a viewer or server, the flush waits on it too: bounded, as the flush is.
+        wait = FLUSH_TIMEOUT_S if self.urls else math.inf
         got: list = []
-        try:  # the flush waits on every sink: bounded, and a stop signal ends the wait (module docstring)
-            if not bounded_call(
-                lambda: got.append(self._memory.read(flush=True, flush_timeout_sec=FLUSH_TIMEOUT_S)),  # type: ignore[union-attr]
-                FLUSH_TIMEOUT_S + 1,
+        try:
+            if self._peer_problem is None and not bounded_call(
+                lambda: got.append(self._memory.read(flush=True, flush_timeout_sec=wait)),  # type: ignore[union-attr]
+                wait + 1,
                 name="rerun-save",
                 interruptible=False,  # the output being written when a first signal comes is finished
             ):
                 got = []
         except RuntimeError:  # a viewer or server that went away fails the flush of every sink: the memory has it all
             got = []
+        # after a flush that a peer held up, the memory sink has every row: rerun's batcher
+        # hands each chunk to all sinks before it waits for any of them to take it
         data = got[0] if got else self._memory.read(flush=False)
         self._saved = True
-        return write_atomic(self.rrd, data or b"")
+        if not data:  # never an empty file in place of a recording
+            raise OSError(f"rerun handed over no data for the recording (its flush did not end within {wait:g} s)")
+        return write_atomic(self.rrd, data)
 
     # helpers
 
@@ -740,9 +768,10 @@ def _disconnect(rec: rr.RecordingStream) -> bool:
     peer holds the connection open without answering. Given up on, it is left in a thread of its
     own, and rerun's exit handler (which would wait on it again) is removed; False then.
     """
-    if bounded_call(rec.disconnect, DISCONNECT_TIMEOUT_S, name="rerun-disconnect"):
+    if bounded_call(rec.disconnect, DISCONNECT_TIMEOUT_S, name="rerun-disconnect", peer=True):
         return True
     rr.unregister_shutdown()
+    ABANDONED.append(rec)  # its finaliser would wait on the peer again
     return False
 
 

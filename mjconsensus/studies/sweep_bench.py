@@ -75,6 +75,10 @@ def _throughput(workers: int, cases: int, duration: float, folder: Path, log: Ca
         address = client.scheduler.address
         run_sweep(load_sweep(warm), folder / f"warm{workers}.parquet", scheduler=address, progress=False)
         outcome = run_sweep(load_sweep(timed), folder / f"timed{workers}.parquet", scheduler=address, progress=False)
+    if outcome.stopped_by is not None:  # a stop signal: the bench stops, it does not time part of a sweep
+        from mjconsensus._util.signals import StopNow
+
+        raise StopNow(outcome.stopped_by)
     rows = outcome.rows
     if any(r["status"] != "completed" for r in rows):
         raise RuntimeError(f"a benchmark case did not complete: {[r['message'] for r in rows if r['message']]}")

@@ -412,37 +412,63 @@ def _wait_for(path: Path, proc: subprocess.Popen, timeout: float) -> None:
         time.sleep(0.05)
 
 
-# The promise (docs/promises.md): a viewer gets 10 s to take the data and 5 s to close; a run of 1 s
-# takes a few seconds more. Bound: 4 times that.
-CONNECT_BOUND_S = 4 * (10 + 5 + 10)
+# The promise (docs/promises.md): a viewer gets 10 s to take the data and 5 s to close, once; a run
+# of 1 s takes a few seconds more. Before, with a recording file as well, the flush was waited for
+# again by the file's save and by the close (about 38 s), and a stop signal in that wait left a
+# process that never exited. Bound: the promised waits and generous slack for start-up under load.
+PROMISED_WAITS_S = 10 + 5
+CONNECT_BOUND_S = PROMISED_WAITS_S + 20
+
+
+def _complete_recording(path: Path) -> None:
+    from rrd_reader import row_counts
+
+    rows = row_counts(path)  # rerun reads it back: every quantity of the 1 s run is in it
+    assert rows and min(rows.values()) > 0, rows
 
 
 @pytest.mark.slow
 def test_connect_to_a_silent_listener_ends_after_the_documented_wait(tmp_path, silent_listener):
+    import time
+
     url = f"rerun+http://127.0.0.1:{silent_listener}/proxy"
-    res = _cli(tmp_path, "run", "example1", "--duration", "1", "--connect", url, "--summary", "s.json",
-               "--no-progress", timeout=CONNECT_BOUND_S)  # fmt: skip
+    t0 = time.monotonic()
+    res = _cli(tmp_path, "run", "example1", "--duration", "1", "--connect", url, "--summary", "s.json", "--rrd",
+               "r.rrd", "--no-progress", timeout=4 * CONNECT_BOUND_S)  # fmt: skip
+    took = time.monotonic() - t0
     assert res.returncode in (0, 1), res.stderr  # it was a hang (killed by the timeout)
+    assert took < CONNECT_BOUND_S, f"{took:.1f} s: the viewer was waited for more than once"
     assert (tmp_path / "s.json").exists()
+    _complete_recording(tmp_path / "r.rrd")
     assert "Traceback" not in res.stderr
     warnings = [line for line in res.stderr.splitlines() if "viewer" in line]
     assert len(warnings) == 1, res.stderr
 
 
+@pytest.mark.parametrize("rrd", [False, True], ids=["summary", "summary and recording"])
 @pytest.mark.parametrize("sig", [signal_module.SIGTERM, signal_module.SIGINT])
 @pytest.mark.slow
-def test_a_signal_while_waiting_for_a_silent_viewer_ends_the_command(tmp_path, silent_listener, sig):
+def test_a_signal_while_waiting_for_a_silent_viewer_ends_the_command(tmp_path, silent_listener, sig, rrd):
+    import time
+
     url = f"rerun+http://127.0.0.1:{silent_listener}/proxy"
+    files = ["--rrd", "r.rrd"] if rrd else []
     proc = _popen(tmp_path, "run", "example1", "--duration", "1", "--connect", url, "--summary", "s.json",
-                  "--no-progress")  # fmt: skip
+                  "--no-progress", *files)  # fmt: skip
     try:
-        _wait_for(tmp_path / "s.json", proc, CONNECT_BOUND_S)  # the summary is written, then the wait begins
+        _wait_for(tmp_path / "s.json", proc, 4 * CONNECT_BOUND_S)  # the summary is written, then the waits begin
         proc.send_signal(sig)
-        _, err = proc.communicate(timeout=30)  # the promise: 2 s; under load, generously more
+        t0 = time.monotonic()
+        _, err = proc.communicate(timeout=4 * CONNECT_BOUND_S)
+        took = time.monotonic() - t0
     finally:
         proc.kill()
     assert proc.returncode == 128 + int(sig), err  # SIGTERM and SIGINT were ignored
     assert "Traceback" not in err and f"stopped by {sig.name}" in err
+    # the promise is 2 s; a wait for the viewer it did (10 s at least) fails this under any load
+    assert took < 10, f"{took:.1f} s from the signal to the exit (it was 25 s, and for ever with a recording)"
+    if rrd:
+        _complete_recording(tmp_path / "r.rrd")
 
 
 SCHEDULER_BOUND_S = 4 * (10 + 10)  # the scheduler's 10 s, and the command's start-up
@@ -673,26 +699,34 @@ def test_sweep_report_on_a_full_disk_keeps_what_it_could_write(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.png", "r.parquet", "t.md"]  # no temporary left
 
 
-@pytest.mark.parametrize("after_s", [4.0, 9.0])
+@pytest.mark.parametrize(
+    "only, after",
+    [
+        ("scaling", "N = 5 repetition"),  # while the 1000-arm world is built and run
+        ("sweep", "1 worker(s):"),  # while the sweep on 2 Dask workers runs (its own stop handling kept the cases)
+    ],
+)
 @pytest.mark.slow
-def test_bench_stopped_while_building_prints_one_whole_stop_line(tmp_path, after_s):
+def test_a_stopped_bench_stops_in_any_section_with_one_whole_line(tmp_path, only, after):
     import time
 
-    proc = _popen(tmp_path, "bench", "--duration", "2", "--repeat", "1", "--arms", "5,1000", "--realistic", "5",
-                  "--json", "b.json")  # fmt: skip
+    proc = _popen(tmp_path, "bench", "--duration", "2", "--repeat", "1", "--arms", "5,1000", "--sweep-cases", "4",
+                  "--sweep-duration", "2", "--only", only, "--json", "b.json")  # fmt: skip
     try:
-        time.sleep(after_s)
+        seen = []
+        deadline = time.monotonic() + 120
+        while not seen or after not in seen[-1]:  # the bench's progress lines, on stderr
+            line = proc.stderr.readline()
+            assert line and time.monotonic() < deadline, (seen, proc.communicate())
+            seen.append(line)
         proc.send_signal(signal_module.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    if proc.returncode == 0:  # the machine was fast: it finished first
-        return
-    assert proc.returncode == 130, err
-    last = err.rstrip("\n").splitlines()[-1]
+    # it was exit 0 after the whole bench: the sweep took the signal as its own stop request
+    assert proc.returncode == 130, "".join(seen) + err
     assert "Traceback" not in err
-    assert last in (
-        "mjconsensus: stopped by SIGINT during the benchmark; nothing was written",
-        "mjconsensus: stopped by SIGINT before the command started; nothing was done",
-    ), err
+    assert (
+        err.rstrip("\n").splitlines()[-1] == "mjconsensus: stopped by SIGINT during the benchmark; nothing was written"
+    )
     assert not (tmp_path / "b.json").exists()

@@ -441,3 +441,28 @@ def test_a_mujoco_recording_read_back_matches_its_trajectory(mujoco_run):
         assert title in rec.blueprint_text
     for path in ("arms/q_link", "arms/torque", "consensus/spread", "topology/graph", "topology/sigma"):
         assert path in rec.blueprint_text  # every time series view shows its entity
+
+
+def test_no_empty_file_stands_in_for_a_recording(tmp_path, monkeypatch, capsys):
+    """When rerun hands over no bytes (its flush did not end: seen at 2750 arms under load), the
+    recording is an error of its own and no file is put in place; it was an empty .rrd, "rrd
+    written" and exit 0. The other outputs are written."""
+    import rerun as rr
+
+    from mjconsensus.cli import main
+
+    monkeypatch.setattr(rr.BinaryStream, "read", lambda self, **kwargs: b"")
+    argv = [
+        "run",
+        "example1",
+        "--duration",
+        "0.1",
+        "--rrd",
+        str(tmp_path / "r.rrd"),
+        "--summary",
+        str(tmp_path / "s.json"),
+    ]
+    assert main([*argv, "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "no data for the recording" in err and "Traceback" not in err
+    assert not (tmp_path / "r.rrd").exists() and (tmp_path / "s.json").exists()
