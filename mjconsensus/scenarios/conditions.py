@@ -7,8 +7,9 @@ scenario built in Python is judged exactly as one loaded from a file.
 
 from __future__ import annotations
 
+import hashlib
 from collections import OrderedDict
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import fields, replace
 from typing import NamedTuple
 
@@ -25,6 +26,8 @@ from mjconsensus.theory.conditions import (
     ujqsc_failure,
 )
 from mjconsensus.theory.gains import chain_matrices
+from mjconsensus.theory.graphs import Digraph
+from mjconsensus.theory.schedules import ExplicitSchedule, PeriodicSchedule
 
 __all__ = ["ConditionFailure", "check_conditions", "with_unproven", "theorem_for"]
 
@@ -179,14 +182,59 @@ def _judge(scenario: Scenario) -> list[ConditionFailure]:
                 if why:
                     out.append(ConditionFailure(f"observer.{gain}", why))
         if isinstance(scenario, DiscreteScenario):
-            why = schur_gain_failure(scenario.gains.b, theorem)
+            b = np.array(scenario.gains.b, dtype=float)
+            why = _once(("schur", theorem, b.shape, b.tobytes()), lambda: schur_gain_failure(b, theorem))
         else:
-            why = hurwitz_gain_failure(scenario.gains.a, theorem)
+            a = np.array(scenario.gains.a, dtype=float)
+            why = _once(("hurwitz", theorem, a.shape, a.tobytes()), lambda: hurwitz_gain_failure(a, theorem))
         if why:
             out.append(ConditionFailure("gains", why))
-        why = ujqsc_failure(scenario.schedule, scenario.duration, theorem, unit="steps" if discrete else "s")
+        unit = "steps" if discrete else "s"
+        why = _once(
+            _ujqsc_key(scenario.schedule, scenario.duration, theorem, unit),
+            lambda: ujqsc_failure(scenario.schedule, scenario.duration, theorem, unit=unit),
+        )
         if why:
             out.append(ConditionFailure("schedule", why))
     if isinstance(scenario, RobotScenario):
         out += _beyond_the_paper(scenario)
     return out
+
+
+# The gain polynomial's and the graphs' judgements, kept by the values they read (a sweep of many
+# models judges each distinct gains once, each distinct schedule once): the last few thousand.
+_PARTS: OrderedDict[tuple, str | None] = OrderedDict()
+_PARTS_KEPT = 4096
+
+
+def _once(key: tuple | None, judge: Callable[[], str | None]) -> str | None:
+    """``judge()``, or what it gave for the same ``key`` (None: not kept)."""
+    if key is None:
+        return judge()
+    if key in _PARTS:
+        _PARTS.move_to_end(key)
+        return _PARTS[key]
+    why = _PARTS[key] = judge()
+    while len(_PARTS) > _PARTS_KEPT:
+        _PARTS.popitem(last=False)
+    return why
+
+
+def _graph_key(g: Digraph) -> tuple:
+    """A graph by value: its name and a digest of its weights (a key holds no copy of them)."""
+    digest = hashlib.blake2b(np.ascontiguousarray(g.weights).data, digest_size=20).digest()
+    return (g.name, g.weights.shape, g.weights.dtype.str, digest)
+
+
+def _ujqsc_key(schedule: object, duration: float, theorem: str, unit: str) -> tuple | None:
+    """What :func:`~mjconsensus.theory.conditions.ujqsc_failure` reads: a periodic schedule's graphs
+    and order (one period decides; neither the dwell nor the duration enters its verdict or
+    message), an explicit one's graphs, switches and the duration; None for any other (a random
+    schedule is judged without work)."""
+    if type(schedule) is PeriodicSchedule:
+        return ("periodic", theorem, unit, tuple(map(_graph_key, schedule.graphs)), schedule.order)
+    if type(schedule) is ExplicitSchedule:
+        times = tuple(repr(float(t)) for t in schedule.switch_times)
+        graphs = tuple(map(_graph_key, schedule.graphs))
+        return ("explicit", theorem, unit, graphs, times, schedule.indices, repr(schedule.min_dwell), repr(duration))
+    return None

@@ -106,8 +106,23 @@ def from_document(
         raise ScenarioError(f"a numerical check failed ({e}); are some numbers extremely large?", file=file) from None
 
 
+def _copy_doc(doc: Any) -> Any:
+    """A deep copy of a parsed document: its tables and lists copied, TOML's scalars (immutable)
+    shared; anything else through :func:`copy.deepcopy` (ten times faster than it on TOML)."""
+    if isinstance(doc, dict):
+        return {k: _copy_doc(v) for k, v in doc.items()}
+    if isinstance(doc, list):
+        return [_copy_doc(v) for v in doc]
+    if type(doc) in _SCALARS:
+        return doc
+    return copy.deepcopy(doc)
+
+
+_SCALARS = frozenset((str, int, float, bool, type(None)))
+
+
 def _from_document(doc, file, default_name, allow_unproven, overrides, options, judge) -> Scenario:
-    doc = copy.deepcopy(doc)
+    doc = _copy_doc(doc)
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     # The file's own dt, before --dt: a random schedule's default quantum, so that --dt changes
     # the sampling only and not the switching signal.
@@ -243,7 +258,7 @@ _PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")
 
 def with_overrides(doc: dict, overrides: Mapping[str, Any], *, file: str = "<scenario>") -> dict:
     """A copy of the parsed document ``doc`` with ``overrides`` (dotted field names) set, unvalidated."""
-    doc = copy.deepcopy(doc)
+    doc = _copy_doc(doc)
     for key, value in overrides.items():
         if value is not None:
             _set_field(doc, key, value, file)

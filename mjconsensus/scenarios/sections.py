@@ -367,6 +367,9 @@ def graphs_memory(n: int, count: int) -> int:
     return (count + DENSE_WORK_MATRICES) * n * n * 8
 
 
+_SURELY_FITS = 16 << 20  # bytes: less than the process that runs this already holds (Python and numpy)
+
+
 def read_graphs(ctx: Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
     """The graphs in ``sigma``'s numbering, as :class:`~mjconsensus.theory.graphs.Digraph` objects:
     each table is one graph, or a generated family of ``split`` (:mod:`mjconsensus.theory.families`).
@@ -382,7 +385,8 @@ def read_graphs(ctx: Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
             raw,
         )
     count = sum(_tables_graphs(g) for g in raw)
-    need, limit = graphs_memory(n, count), memory_limit()
+    need = graphs_memory(n, count)
+    limit = memory_limit() if need > _SURELY_FITS else None  # reading the limit costs more than small graphs
     if limit is not None and need > limit:
         ctx.error(
             "graphs",

@@ -13,8 +13,10 @@ command line and the Python API alike.
   scene): 1500 arms (22 500 entities) verify, 1750 (26 250) do not; the limit keeps a margin.
 - **A sweep** (:func:`check_axis_size`, :func:`check_case_count`): at most :data:`MAX_CASES`
   cases in all, so no axis longer than that either; both are checked from the counts alone,
-  before any value is compared or any case built (validating a case takes milliseconds:
-  :data:`MAX_CASES` of them take minutes, with a progress bar).
+  before any value is compared or any case built; and at most :data:`MAX_SCENARIO_LOADS`
+  scenarios loaded to validate them (:func:`check_scenario_loads`: a sweep loads one per
+  distinct value of each group of its axes, a millisecond or two each, and checks each case
+  from its groups' loads in microseconds), counted from the axes' sizes before any is loaded.
 
 Each check raises :class:`LimitExceeded` (a ``ValueError``) with one line naming the field or
 option, the limit and what was found.
@@ -42,12 +44,18 @@ __all__ = [
     "check_option_types",
     "check_axis_size",
     "check_case_count",
+    "MAX_SCENARIO_LOADS",
+    "check_scenario_loads",
     "MAX_RECORDED_ENTITIES",
     "recorded_entities",
     "check_recording",
 ]
 
-MAX_CASES = 100_000  # cases in one sweep: validated at ~100-1000 a second, run at seconds to minutes each
+MAX_CASES = 100_000  # cases in one sweep: run at seconds to minutes each
+# Scenarios a sweep's validation loads: one per distinct value of each group of its axes (the model,
+# the start, the labels; studies/sweep.py), each a millisecond or two (the loader's rules, the
+# resolved scenario's text): 20 000 of them take 20-40 s. The cases themselves cost microseconds.
+MAX_SCENARIO_LOADS = 20_000
 
 
 class LimitExceeded(ValueError):
@@ -108,6 +116,19 @@ def check_case_count(field: str, total: int) -> None:
     """Refuse a sweep of more than :data:`MAX_CASES` cases (before any is built)."""
     if total > MAX_CASES:
         raise LimitExceeded(field, f"expected at most {MAX_CASES} cases, found {total}")
+
+
+def check_scenario_loads(field: str, loads: int, what: str) -> None:
+    """Refuse a sweep whose validation would load more than :data:`MAX_SCENARIO_LOADS` scenarios
+    (before any is loaded). ``what``: the axes that make them, for the message."""
+    if loads > MAX_SCENARIO_LOADS:
+        raise LimitExceeded(
+            field,
+            f"expected at most {MAX_SCENARIO_LOADS} distinct scenarios to validate (MAX_SCENARIO_LOADS: each "
+            f"is loaded and judged on its own, a millisecond or two), found {loads} ({what}); split the sweep "
+            "into several files, or vary the start and the labels, which are validated once per value of "
+            "each, not once per combination with the model",
+        )
 
 
 def check_run_types(*, engine: object, duration: object, dt: object, allow_unproven: object, progress: object) -> None:

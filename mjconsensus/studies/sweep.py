@@ -52,7 +52,13 @@ from mjconsensus.scenarios.fields import ROBOT_PARAMS, Ctx, ScenarioError, Table
 from mjconsensus.scenarios.loader import from_document, read_input, scenario_file, shipped, with_overrides
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.scenarios.writer import dumps
-from mjconsensus.simulation.limits import MAX_CASES, LimitExceeded, check_axis_size, check_case_count
+from mjconsensus.simulation.limits import (
+    MAX_CASES,
+    LimitExceeded,
+    check_axis_size,
+    check_case_count,
+    check_scenario_loads,
+)
 from mjconsensus.simulation.runner import default_engine
 
 __all__ = [
@@ -210,6 +216,7 @@ def loads_sweep(
     total = n_points * (count if dists else 1)
     try:
         check_case_count("grid" if not dists else "random.count", total)
+        check_scenario_loads("grid" if not dists else "random.count", *_loads(grid, dists, count))
     except LimitExceeded as e:
         ctx.error(e.field, e.reason)
 
@@ -292,6 +299,24 @@ def _conditions_read(field: str) -> bool:
     if section in ("initial", "engine", "integrator", *_LABELS):
         return False
     return not (section == "agent" and field.removeprefix("agent.") in _UNJUDGED_AGENT)
+
+
+def _loads(grid: dict[str, list], dists: Mapping[str, Any], count: int) -> tuple[int, str]:
+    """How many scenarios :func:`_expand` loads (the first case, then one per distinct value of each
+    group of axes), and the largest group's axes with their sizes, for a message."""
+    group_of = _group_of((*grid, *dists))
+    loads, largest, what = 1, 0, ""
+    for g in _GROUPS:
+        sizes = [(a, len(vs)) for a, vs in grid.items() if group_of[a] == g]
+        sizes += [("random.count", count)] if any(group_of[a] == g for a in dists) else []
+        if not sizes:
+            continue
+        n = math.prod(k for _, k in sizes)
+        loads += n
+        if n > largest:
+            names = " x ".join(a for a, _ in sizes)
+            largest, what = n, f"{n} of the {g}: {names} = {' x '.join(str(k) for _, k in sizes)}"
+    return loads, what
 
 
 @dataclass(frozen=True)
@@ -412,7 +437,8 @@ def _build_case(file, index, values, fields, base_doc, base_label, allow, versio
 
 def _graph_seeds(base_doc: dict, fields: Mapping[str, Any], base_label: str) -> list:
     """The seeds of the random graph families of the base with ``fields`` set, in order."""
-    doc = with_overrides(base_doc, fields, file=base_label)
+    graphs = {"graphs": base_doc.get("graphs", [])}  # the section alone: the rest is not read
+    doc = with_overrides(graphs, {f: v for f, v in fields.items() if _section(f) == "graphs"}, file=base_label)
     return [g["seed"] for g in doc.get("graphs", []) if isinstance(g, dict) and g.get("generate") == "random"]
 
 

@@ -1,6 +1,6 @@
 """How long validating a sweep of 1e5 cases takes (issue 22: "1e5 cases validated in seconds").
 
-Usage: ``python -m mjconsensus.studies.validation_bench [--cases 100000] [--sample 200]``
+Usage: ``python -m mjconsensus.studies.validation_bench [--cases 100000] [--sample 200] [--distinct 19600]``
 
 The sweep is Example 1 over three axes, one of each group of fields that the loader's rules
 read apart (docs/sweeps.md, "Validation"): ``schedule.dwell`` (the model: 20 values),
@@ -8,13 +8,20 @@ read apart (docs/sweeps.md, "Validation"): ``schedule.dwell`` (the model: 20 val
 values). It prints the time :func:`mjconsensus.load_sweep` takes for all of them, and, for
 comparison, the time of loading ``--sample`` of its cases one by one as every case was
 before (the loader, its theorem conditions and the resolved scenario, each case alone),
-scaled to all cases. No assertion: the numbers go in docs/sweeps.md. The machine's load
-average is printed with them (it is shared).
+scaled to all cases.
+
+Then a sweep in which every case is a model of its own, ``--distinct`` cases of Example 1 over
+``gains`` (10 values) x ``schedule.dwell`` (40) x ``graphs`` (``distinct / 400`` lists of three
+graphs): validation loads each case (the largest such sweep the limit ``MAX_SCENARIO_LOADS``
+accepts is the default), with the theorem conditions judged once per gains and once per graphs.
+No assertion: the numbers go in docs/sweeps.md. The machine's load average is printed with them
+(it is shared).
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import random
 import time
@@ -35,10 +42,28 @@ def sweep_text(cases: int) -> str:
     )
 
 
+def distinct_sweep_text(cases: int) -> str:
+    """``cases`` (a multiple of 400) distinct models: gains x schedule.dwell x graphs."""
+    gains = [{"roots": [round(-1.0 - 0.1 * k, 1), -1.0, -1.0]} for k in range(10)]
+    dwells = [round(0.05 * (k + 1), 2) for k in range(40)]
+    g1, g2, g3 = [[2, 1], [4, 1], [5, 3]], [[1, 5], [2, 3], [2, 4]], [[3, 2], [3, 4], [4, 5]]
+    extra = [[r, s] for r in range(1, 6) for s in range(1, 6) if r != s and [r, s] not in g1]
+    pairs = itertools.islice(itertools.combinations(extra, 2), max(1, cases // 400))
+    graphs = [[{"edges": g1 + list(more)}, {"edges": g2}, {"edges": g3}] for more in pairs]
+
+    def toml(v) -> str:  # inline tables: JSON's text for the rest
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {toml(x)}" for k, x in v.items()) + " }"
+        return "[" + ", ".join(map(toml, v)) + "]" if isinstance(v, list) else canonical(v)
+
+    return f'base = "example1"\n[grid]\ngains = {toml(gains)}\n"schedule.dwell" = {toml(dwells)}\ngraphs = {toml(graphs)}\n'
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--cases", type=int, default=100_000, help="cases in the sweep (a multiple of 1000)")
     parser.add_argument("--sample", type=int, default=200, help="cases loaded one by one for the comparison")
+    parser.add_argument("--distinct", type=int, default=19_600, help="cases of distinct models (a multiple of 400)")
     args = parser.parse_args(argv)
     text = sweep_text(args.cases)
     print(f"load average before: {os.getloadavg()[0]:.1f}")
@@ -58,6 +83,11 @@ def main(argv: list[str] | None = None) -> None:
         f"each case alone: {alone * 1e3:.2f} ms a case, {alone * n:.0f} s for {n} cases "
         f"({alone * n / grouped:.0f} x the grouped validation)"
     )
+    t0 = time.perf_counter()
+    distinct = loads_sweep(distinct_sweep_text(args.distinct), progress=False)
+    took = time.perf_counter() - t0
+    k = len(distinct.cases)
+    print(f"distinct models: {k} cases validated in {took:.2f} s ({took / k * 1e3:.2f} ms a case)")
     print(f"load average after: {os.getloadavg()[0]:.1f}")
 
 

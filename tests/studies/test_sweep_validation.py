@@ -187,6 +187,120 @@ def test_the_validation_bench_reports_both_timings(capsys):
     """The figures docs/sweeps.md quotes come from this module: it validates the grid and times a sample alone."""
     from mjconsensus.studies.validation_bench import main
 
-    main(["--cases", "1000", "--sample", "3"])
+    main(["--cases", "1000", "--sample", "3", "--distinct", "400"])
     out = capsys.readouterr().out
     assert "load_sweep: 1000 cases validated in" in out and "each case alone:" in out
+    assert "distinct models: 400 cases validated in" in out
+
+
+# A grid in which every case is a model of its own (one group): gains x dwell x graphs, with a
+# gain that is not Hurwitz and graphs whose union has no root among the values.
+ROOTLESS = [{"edges": [[2, 1]]}, {"edges": [[3, 4]]}, {"edges": [[5, 4]]}]  # 1 -> 2, 4 -> 3, 4 -> 5: two roots
+
+
+def _distinct_models(allow_unproven: bool, gains: list, graphs: list) -> str:
+    dwells = [0.05, 0.1, 0.2, 0.3, 0.5]
+    return (
+        f'base = "example1"\nallow_unproven = {str(allow_unproven).lower()}\n[grid]\n'
+        f"gains = {_toml(gains)}\n"
+        f'"schedule.dwell" = {canonical(dwells)}\n'
+        f"graphs = {_toml(graphs)}\n"
+    )
+
+
+def _graph_lists(k: int) -> list:
+    """``k`` distinct lists of three graphs of example1 (G1 with one edge more or less), all rooted."""
+    base = [[[2, 1], [4, 1], [5, 3]], [[1, 5], [2, 3], [2, 4]], [[3, 2], [3, 4], [4, 5]]]
+    extra = [[r, s] for r in range(1, 6) for s in range(1, 6) if r != s and [r, s] not in base[0]]
+    out = [[{"edges": base[0] + [e]}, {"edges": base[1]}, {"edges": base[2]}] for e in extra]
+    return out[:k]
+
+
+def _judged_afresh(monkeypatch) -> None:
+    """From now on no judgement of the gains or the graphs is kept: each case alone is judged anew."""
+    import mjconsensus.scenarios.conditions as conditions
+
+    monkeypatch.setattr(conditions, "_PARTS_KEPT", 0)
+    conditions._PARTS.clear()
+
+
+def test_a_grid_of_distinct_models_matches_each_case_loaded_alone(monkeypatch):
+    """200 cases, each a model of its own (unproven ones included): the ids, seeds and engines of each
+    case loaded alone (with nothing of the sweep's judgements kept)."""
+    import hashlib
+
+    from mjconsensus.scenarios.writer import dumps
+    from mjconsensus.studies.sweep import package_version
+
+    gains = [GOOD_GAINS, BAD_GAINS, {"roots": [-2.0, -1.0, -1.0]}, {"a": [2.0, 4.0, 3.0]}]
+    graphs = [*_graph_lists(9), ROOTLESS]
+    sweep = loads_sweep(_distinct_models(True, gains, graphs), progress=False)
+    assert len(sweep.cases) == 4 * 5 * 10
+    _judged_afresh(monkeypatch)
+    base_doc = tomllib.loads(shipped()["example1"].read_text())
+    unproven = 0
+    for case in sweep.cases:
+        sc, seeds = _alone(sweep, base_doc, "example1", case)
+        text = "\n".join((package_version(), dumps(sc), canonical(case.fields)))
+        assert case.case_id == hashlib.sha256(text.encode()).hexdigest()[:16]
+        assert case.engine == default_engine(sc) and case.seeds == seeds
+        unproven += bool(sc.unproven)
+    assert unproven == 5 * 10 + 3 * 5  # the bad gain's 50 cases, and the rootless graphs' 15 others
+
+
+@pytest.mark.parametrize(
+    ("bad_gain_at", "rootless_at", "first"),
+    [(0, 4, "Hurwitz"), (1, 4, "UJQSC"), (None, 10, "UJQSC"), (2, None, "Hurwitz")],
+)
+def test_a_distinct_model_that_fails_a_condition_gives_its_message_loaded_alone(
+    monkeypatch, bad_gain_at, rootless_at, first
+):
+    gains = [GOOD_GAINS, {"roots": [-2.0, -1.0, -1.0]}, {"roots": [-3.0, -1.0, -1.0]}]
+    graphs = _graph_lists(10)
+    if bad_gain_at is not None:
+        gains.insert(bad_gain_at, BAD_GAINS)
+    if rootless_at is not None:
+        graphs.insert(rootless_at, ROOTLESS)
+    text = _distinct_models(False, gains, graphs)
+    base_doc = tomllib.loads(shipped()["example1"].read_text())
+    grid = {"gains": gains, "schedule.dwell": [0.05, 0.1, 0.2, 0.3, 0.5], "graphs": graphs}
+    with pytest.raises(SweepError) as refused:
+        loads_sweep(text, progress=False)
+    _judged_afresh(monkeypatch)
+    expected = None
+    for index, point in enumerate(itertools.product(*grid.values())):
+        values = dict(zip(grid, point))
+        try:
+            case_scenario(base_doc, "example1", values, allow_unproven=False)
+        except ScenarioError as e:
+            describe = ", ".join(f"{n} = {canonical(v)}" for n, v in values.items())
+            expected = f"<sweep>: case {index} ({describe}): {e}"
+            break
+    assert expected is not None and first in expected
+    assert str(refused.value) == expected
+
+
+def test_a_sweep_of_more_distinct_models_than_the_limit_is_refused_before_any_is_loaded(monkeypatch):
+    """150 x 150 models (every dwell negative: each case would fail) refused by MAX_SCENARIO_LOADS, not a case."""
+    from mjconsensus.simulation.limits import MAX_SCENARIO_LOADS
+    from tests.support.judgements import counting_judgements
+
+    judged = counting_judgements(monkeypatch)
+    gains = [{"roots": [-1.0 - k / 100, -1.0, -1.0]} for k in range(150)]
+    dwells = [-0.001 * (k + 1) for k in range(150)]
+    assert 150 * 150 > MAX_SCENARIO_LOADS
+    text = f'base = "example1"\n[grid]\ngains = {_toml(gains)}\n"schedule.dwell" = {canonical(dwells)}\n'
+    with pytest.raises(SweepError) as refused:
+        loads_sweep(text, progress=False)
+    assert str(refused.value) == (
+        f"<sweep>: grid: expected at most {MAX_SCENARIO_LOADS} distinct scenarios to validate (MAX_SCENARIO_LOADS: "
+        "each is loaded and judged on its own, a millisecond or two), found 22501 (22500 of the model: gains x "
+        "schedule.dwell = 150 x 150); split the sweep into several files, or vary the start and the labels, which "
+        "are validated once per value of each, not once per combination with the model"
+    )
+    assert judged == []
+    # The start and the labels are loaded once per value: 150 x 150 cases of them are 301 loads, accepted.
+    starts = [[*Q_LINK[:4], -3.0 + k / 100] for k in range(150)]
+    labels = [f"variant {k}" for k in range(150)]
+    text = f'base = "example1"\n[grid]\n"initial.q_link" = {canonical(starts)}\ndescription = {canonical(labels)}\n'
+    assert len(loads_sweep(text, progress=False).cases) == 150 * 150
