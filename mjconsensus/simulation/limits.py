@@ -158,20 +158,25 @@ def check_option_types(options: dict) -> None:
         )
 
 
-# Largest recording (entities) that `rerun rrd verify` accepts, with a margin: 22 500 verified, 26 250 did not
-# (rerun 0.47; see the module docstring). A change of outputs/recording.py's entity layout moves it.
+# Largest recording (entities) that `rerun rrd verify` accepts, with a margin (rerun 0.47; see the module docstring).
+# A change of outputs/recording.py's entity layout moves it: measure again (docs/promises.md says how).
 MAX_RECORDED_ENTITIES = 20_000
-_ARM_SERIES = 7  # q_link, dq_link, q_rotor, dq_rotor, torque, xbar, u
-_ARM_BODIES = 8  # the 3D scene's moving bodies and geoms of one arm (world/...)
+_ARM_ENTITIES = 8  # the 3D scene's moving bodies and geoms of one arm (world/arm_<i>/...): all that grows with N
+_FIXED_ENTITIES = (
+    80  # the rest of a robot recording: 76 measured (series, spreads, topology, world, blueprint) + extras
+)
 
 
 def recorded_entities(scenario: Scenario) -> int:
-    """The entities a recording of ``scenario`` holds (outputs/recording.py's layout), an upper bound."""
-    n = scenario.n_agents
+    """The entities a recording of ``scenario`` holds (outputs/recording.py's layout), an upper bound.
+
+    Each quantity is one entity holding all N agents (``arms/q_link``, ``agents/state/x1``); only
+    the arms' 3D bodies are entities of their own, :data:`_ARM_ENTITIES` an arm (MuJoCo runs).
+    """
     if isinstance(scenario, RobotScenario):
-        return n * (_ARM_SERIES + 2 + _ARM_BODIES) + 16  # + measured and estimated angles; + spreads, topology
+        return scenario.n_agents * _ARM_ENTITIES + _FIXED_ENTITIES  # + measured and estimated angles, a camera
     m = len(scenario.x0[0])
-    return n * (2 * m + 2) + 2 * (2 * m + 2) + 8  # states, estimates, y, u per agent; their spreads; topology
+    return 3 * (2 * m + 2) + _FIXED_ENTITIES  # states, estimates, y, u; their spreads and logs; 67 measured at m = 4
 
 
 def check_recording(scenario: Scenario, *, option: str = "rrd") -> None:

@@ -740,7 +740,8 @@ def run_sweep(
                 if stop.signum is None:  # Ctrl-C where no handler of ours is installed (not the main thread)
                     stop.signum = signal.SIGINT
             except (ClusterLost, WriteFailed) as e:
-                raise type(e)(f"{e}; {_keep(results, str(e))}") from None
+                if not (isinstance(e, ClusterLost) and stop.signum is not None):  # else the signal reached the
+                    raise type(e)(f"{e}; {_keep(results, str(e))}") from None  # workers too: kill -TERM -PGID
             if results.rows:
                 try:
                     with shielded():

@@ -56,7 +56,8 @@ def distinct_sweep_text(cases: int) -> str:
             return "{ " + ", ".join(f"{k} = {toml(x)}" for k, x in v.items()) + " }"
         return "[" + ", ".join(map(toml, v)) + "]" if isinstance(v, list) else canonical(v)
 
-    return f'base = "example1"\n[grid]\ngains = {toml(gains)}\n"schedule.dwell" = {toml(dwells)}\ngraphs = {toml(graphs)}\n'
+    grid = f'gains = {toml(gains)}\n"schedule.dwell" = {toml(dwells)}\ngraphs = {toml(graphs)}\n'
+    return f'base = "example1"\n[grid]\n{grid}'
 
 
 def main(argv: list[str] | None = None) -> None:

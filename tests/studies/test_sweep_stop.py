@@ -124,3 +124,27 @@ def test_a_signal_while_the_cases_are_checked(tmp_path):
     err = seen.decode(errors="replace").replace("\r", "\n")
     _assert_stopped(tmp_path, proc, err, signal.SIGTERM)
     assert "local worker" not in err  # stopped before the cluster was started
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("nannies", [1, 2], ids=["first-nanny-starting", "nannies-started"])
+def test_sigterm_to_the_whole_process_group_while_the_cluster_starts(tmp_path, nannies):
+    """``kill -TERM -PGID`` (a supervisor stopping the job) reaches the nannies as they start:
+    the cluster fails to start because of the signal, and the command says it was stopped (143),
+    not that the cluster did not start (it said so, exit 1, before)."""
+    import psutil
+
+    argv = [*_command(tmp_path, mujoco_cases(8, 10.0)), "--workers", "2", "--no-progress"]
+    proc = subprocess.Popen(argv, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = proc.stderr.readline()
+    assert "cases, on 2 local workers" in first, first
+    me = psutil.Process(proc.pid)
+    deadline = time.monotonic() + 60
+    while proc.poll() is None:  # the resource tracker, then a process per nanny
+        assert time.monotonic() < deadline, "the cluster's processes did not start in 60 s"
+        if len(me.children()) >= 1 + nannies:
+            break
+        time.sleep(0.005)
+    os.killpg(proc.pid, signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    _assert_stopped(tmp_path, proc, first + err, signal.SIGTERM)
