@@ -211,12 +211,18 @@ def _once(key: tuple | None, judge: Callable[[], str | None]) -> str | None:
     """``judge()``, or what it gave for the same ``key`` (None: not kept)."""
     if key is None:
         return judge()
-    if key in _PARTS:
+    try:  # (another thread may drop the key meanwhile: then it is judged again)
+        why = _PARTS[key]
         _PARTS.move_to_end(key)
-        return _PARTS[key]
+        return why
+    except KeyError:
+        pass
     why = _PARTS[key] = judge()
     while len(_PARTS) > _PARTS_KEPT:
-        _PARTS.popitem(last=False)
+        try:
+            _PARTS.popitem(last=False)
+        except KeyError:
+            break
     return why
 
 

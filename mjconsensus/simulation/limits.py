@@ -9,8 +9,11 @@ command line and the Python API alike.
   rerun 0.47 writes one manifest (the file's footer) with tables for every chunk, and its reader
   refuses a manifest of more than a million flatbuffer tables (``rerun rrd verify``: "Corrupt RRD
   manifest ... TooManyTables"). Measured here with the entity layout of
-  :mod:`mjconsensus.outputs.recording` (15 entities an arm: 7 series and 8 bodies of the 3D
-  scene): 1500 arms (22 500 entities) verify, 1750 (26 250) do not; the limit keeps a margin.
+  :mod:`mjconsensus.outputs.recording` (each quantity one entity for all N agents; an arm adds
+  the 8 bodies and geoms of its 3D scene, and nothing else grows with N), counted by ``rerun rrd
+  stats`` (``num_entity_paths``, one chunk each) on ``arms_random.toml`` runs of 0.01 s: 2000,
+  2500, 2600 and 2675 arms (21 476 entities) verify, 2750 (22 076) and 3000 do not; 50 arms have
+  as many entities and chunks at 0.01 s, 5 s and 60 s. The limit (2490 arms) keeps a margin.
 - **A sweep** (:func:`check_axis_size`, :func:`check_case_count`): at most :data:`MAX_CASES`
   cases in all, so no axis longer than that either; both are checked from the counts alone,
   before any value is compared or any case built; and at most :data:`MAX_SCENARIO_LOADS`
