@@ -129,8 +129,8 @@ def check_scenario_loads(field: str, loads: int, what: str) -> None:
             field,
             f"expected at most {MAX_SCENARIO_LOADS} distinct scenarios to validate (MAX_SCENARIO_LOADS: each "
             f"is loaded and judged on its own, a millisecond or two), found {loads} ({what}); split the sweep "
-            "into several files, or vary the start and the labels, which are validated once per value of "
-            "each, not once per combination with the model",
+            "into several files (the gains, the start and the labels are loaded once per value each, the rest "
+            "of the model once per combination: docs/sweeps.md)",
         )
 
 

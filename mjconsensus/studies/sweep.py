@@ -266,11 +266,13 @@ def package_version() -> str:
 
 
 # The loader's rules (and mc.check_conditions) as groups of scenario sections: no rule reads
-# fields of two groups, except the sections in _READ_BY_INITIAL, which [initial] reads too (the
-# agents' number and order, whether an observer runs): an axis there puts [initial] in "model".
+# fields of two groups, except the sections in _READ_BY_INITIAL, which [initial] and [gains] read
+# too (the agents' kind, number and order, whether an observer runs: the gains' size and the
+# theorem that judges them): an axis there puts [initial] and [gains] in "model". Besides those,
+# the gains are read by their own rules and the Hurwitz (Schur) judgement alone.
 _LABELS = ("name", "description", "outputs")
 _READ_BY_INITIAL = ("agent", "observer", "sensing")
-_GROUPS = ("model", "initial", "labels")
+_GROUPS = ("model", "gains", "initial", "labels")
 
 
 def _section(field: str) -> str:
@@ -284,7 +286,12 @@ def _group_of(axes: tuple[str, ...]) -> dict[str, str]:
     out = {}
     for a in axes:
         section = _section(a)
-        out[a] = "labels" if section in _LABELS else "initial" if section == "initial" and not joined else "model"
+        if section in _LABELS:
+            out[a] = "labels"
+        elif section in ("initial", "gains") and not joined:
+            out[a] = section
+        else:
+            out[a] = "model"
     return out
 
 

@@ -1,6 +1,6 @@
 """How long validating a sweep of 1e5 cases takes (issue 22: "1e5 cases validated in seconds").
 
-Usage: ``python -m mjconsensus.studies.validation_bench [--cases 100000] [--sample 200] [--distinct 19600]``
+Usage: ``python -m mjconsensus.studies.validation_bench [--cases 100000] [--sample 200] [--distinct 19960]``
 
 The sweep is Example 1 over three axes, one of each group of fields that the loader's rules
 read apart (docs/sweeps.md, "Validation"): ``schedule.dwell`` (the model: 20 values),
@@ -10,10 +10,11 @@ comparison, the time of loading ``--sample`` of its cases one by one as every ca
 before (the loader, its theorem conditions and the resolved scenario, each case alone),
 scaled to all cases.
 
-Then a sweep in which every case is a model of its own, ``--distinct`` cases of Example 1 over
-``gains`` (10 values) x ``schedule.dwell`` (40) x ``graphs`` (``distinct / 400`` lists of three
-graphs): validation loads each case (the largest such sweep the limit ``MAX_SCENARIO_LOADS``
-accepts is the default), with the theorem conditions judged once per gains and once per graphs.
+Then two sweeps in which every case is a model of its own: ``--cases`` cases over ``gains`` (10
+values) x ``schedule.dwell`` (100) x ``graphs`` (``cases / 1000`` lists of three graphs), where
+the gains are loaded apart from the rest of the model (10 + 100 x ``cases / 1000`` loads); and
+``--distinct`` cases over ``schedule.dwell`` (40) x ``graphs``, one load a case (the default is
+the largest such sweep that ``MAX_SCENARIO_LOADS`` accepts).
 No assertion: the numbers go in docs/sweeps.md. The machine's load average is printed with them
 (it is shared).
 """
@@ -42,29 +43,40 @@ def sweep_text(cases: int) -> str:
     )
 
 
-def distinct_sweep_text(cases: int) -> str:
-    """``cases`` (a multiple of 400) distinct models: gains x schedule.dwell x graphs."""
-    gains = [{"roots": [round(-1.0 - 0.1 * k, 1), -1.0, -1.0]} for k in range(10)]
-    dwells = [round(0.05 * (k + 1), 2) for k in range(40)]
+def distinct_sweep_text(gains: int, dwells: int, graphs: int) -> str:
+    """A grid of Example 1 over ``gains`` x ``schedule.dwell`` x ``graphs`` (lists of three graphs, G1
+    with one to three edges more): every case a model of its own (``gains = 0``: no gains axis)."""
     g1, g2, g3 = [[2, 1], [4, 1], [5, 3]], [[1, 5], [2, 3], [2, 4]], [[3, 2], [3, 4], [4, 5]]
     extra = [[r, s] for r in range(1, 6) for s in range(1, 6) if r != s and [r, s] not in g1]
-    pairs = itertools.islice(itertools.combinations(extra, 2), max(1, cases // 400))
-    graphs = [[{"edges": g1 + list(more)}, {"edges": g2}, {"edges": g3}] for more in pairs]
+    more = itertools.chain.from_iterable(itertools.combinations(extra, k) for k in (1, 2, 3))
+    axes = {
+        "gains": [{"roots": [round(-1.0 - 0.1 * k, 1), -1.0, -1.0]} for k in range(gains)],
+        "schedule.dwell": [round(0.001 * (k + 1), 3) for k in range(dwells)],
+        "graphs": [[{"edges": g1 + list(e)}, {"edges": g2}, {"edges": g3}] for e in itertools.islice(more, graphs)],
+    }
 
     def toml(v) -> str:  # inline tables: JSON's text for the rest
         if isinstance(v, dict):
             return "{ " + ", ".join(f"{k} = {toml(x)}" for k, x in v.items()) + " }"
         return "[" + ", ".join(map(toml, v)) + "]" if isinstance(v, list) else canonical(v)
 
-    grid = f'gains = {toml(gains)}\n"schedule.dwell" = {toml(dwells)}\ngraphs = {toml(graphs)}\n'
+    grid = "".join(f"{canonical(a)} = {toml(vs)}\n" for a, vs in axes.items() if vs)
     return f'base = "example1"\n[grid]\n{grid}'
+
+
+def _timed(label: str, text: str) -> None:
+    t0 = time.perf_counter()
+    sweep = loads_sweep(text, progress=False)
+    took = time.perf_counter() - t0
+    k = len(sweep.cases)
+    print(f"{label}: {k} cases validated in {took:.2f} s ({took / k * 1e6:.0f} us a case)")
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--cases", type=int, default=100_000, help="cases in the sweep (a multiple of 1000)")
     parser.add_argument("--sample", type=int, default=200, help="cases loaded one by one for the comparison")
-    parser.add_argument("--distinct", type=int, default=19_600, help="cases of distinct models (a multiple of 400)")
+    parser.add_argument("--distinct", type=int, default=19_960, help="cases of the one-group sweep (a multiple of 40)")
     args = parser.parse_args(argv)
     text = sweep_text(args.cases)
     print(f"load average before: {os.getloadavg()[0]:.1f}")
@@ -84,11 +96,8 @@ def main(argv: list[str] | None = None) -> None:
         f"each case alone: {alone * 1e3:.2f} ms a case, {alone * n:.0f} s for {n} cases "
         f"({alone * n / grouped:.0f} x the grouped validation)"
     )
-    t0 = time.perf_counter()
-    distinct = loads_sweep(distinct_sweep_text(args.distinct), progress=False)
-    took = time.perf_counter() - t0
-    k = len(distinct.cases)
-    print(f"distinct models: {k} cases validated in {took:.2f} s ({took / k * 1e3:.2f} ms a case)")
+    _timed("distinct models, gains apart", distinct_sweep_text(10, 100, max(1, args.cases // 1000)))
+    _timed("distinct models, one group", distinct_sweep_text(0, 40, max(1, args.distinct // 40)))
     print(f"load average after: {os.getloadavg()[0]:.1f}")
 
 

@@ -187,10 +187,11 @@ def test_the_validation_bench_reports_both_timings(capsys):
     """The figures docs/sweeps.md quotes come from this module: it validates the grid and times a sample alone."""
     from mjconsensus.studies.validation_bench import main
 
-    main(["--cases", "1000", "--sample", "3", "--distinct", "400"])
+    main(["--cases", "1000", "--sample", "3", "--distinct", "80"])
     out = capsys.readouterr().out
     assert "load_sweep: 1000 cases validated in" in out and "each case alone:" in out
-    assert "distinct models: 400 cases validated in" in out
+    assert "distinct models, gains apart: 1000 cases validated in" in out
+    assert "distinct models, one group: 80 cases validated in" in out
 
 
 # A grid in which every case is a model of its own (one group): gains x dwell x graphs, with a
@@ -198,13 +199,15 @@ def test_the_validation_bench_reports_both_timings(capsys):
 ROOTLESS = [{"edges": [[2, 1]]}, {"edges": [[3, 4]]}, {"edges": [[5, 4]]}]  # 1 -> 2, 4 -> 3, 4 -> 5: two roots
 
 
-def _distinct_models(allow_unproven: bool, gains: list, graphs: list) -> str:
-    dwells = [0.05, 0.1, 0.2, 0.3, 0.5]
+DWELLS = [0.05, 0.1, 0.2, 0.3, 0.5]
+
+
+def _distinct_models(allow_unproven: bool, gains: list, graphs: list, masses: list | None = None) -> str:
     return (
         f'base = "example1"\nallow_unproven = {str(allow_unproven).lower()}\n[grid]\n'
         f"gains = {_toml(gains)}\n"
-        f'"schedule.dwell" = {canonical(dwells)}\n'
-        f"graphs = {_toml(graphs)}\n"
+        f'"schedule.dwell" = {canonical(DWELLS)}\n'
+        f"graphs = {_toml(graphs)}\n" + (f'"agent.mass" = {canonical(masses)}\n' if masses else "")
     )
 
 
@@ -224,9 +227,11 @@ def _judged_afresh(monkeypatch) -> None:
     conditions._PARTS.clear()
 
 
-def test_a_grid_of_distinct_models_matches_each_case_loaded_alone(monkeypatch):
-    """200 cases, each a model of its own (unproven ones included): the ids, seeds and engines of each
-    case loaded alone (with nothing of the sweep's judgements kept)."""
+@pytest.mark.parametrize("masses", [None, [1.5, 1.2]], ids=["gains-apart", "one-group"])
+def test_a_grid_of_distinct_models_matches_each_case_loaded_alone(monkeypatch, masses):
+    """200 (400) cases of distinct models, unproven ones included: the seeds and engines of each case
+    loaded alone (with nothing of the sweep's judgements kept), and ids from the groups' loads: the
+    gains apart from the rest of the model, unless an [agent] axis joins them (then each case's own)."""
     import hashlib
 
     from mjconsensus.scenarios.writer import dumps
@@ -234,18 +239,27 @@ def test_a_grid_of_distinct_models_matches_each_case_loaded_alone(monkeypatch):
 
     gains = [GOOD_GAINS, BAD_GAINS, {"roots": [-2.0, -1.0, -1.0]}, {"a": [2.0, 4.0, 3.0]}]
     graphs = [*_graph_lists(9), ROOTLESS]
-    sweep = loads_sweep(_distinct_models(True, gains, graphs), progress=False)
-    assert len(sweep.cases) == 4 * 5 * 10
+    sweep = loads_sweep(_distinct_models(True, gains, graphs, masses), progress=False)
+    assert len(sweep.cases) == 4 * 5 * 10 * (2 if masses else 1)
     _judged_afresh(monkeypatch)
     base_doc = tomllib.loads(shipped()["example1"].read_text())
+
+    def text(fields) -> str:
+        return dumps(case_scenario(base_doc, "example1", fields, allow_unproven=True))
+
     unproven = 0
     for case in sweep.cases:
         sc, seeds = _alone(sweep, base_doc, "example1", case)
-        text = "\n".join((package_version(), dumps(sc), canonical(case.fields)))
-        assert case.case_id == hashlib.sha256(text.encode()).hexdigest()[:16]
         assert case.engine == default_engine(sc) and case.seeds == seeds
+        if masses:
+            texts = [dumps(sc)]
+        else:  # the model's load (the case's dwell and graphs, the first gains), then the gains' (the first dwell, graphs)
+            first = {"schedule.dwell": DWELLS[0], "graphs": graphs[0]}
+            texts = [text(case.fields | {"gains": gains[0]}), text(first | {"gains": case.fields["gains"]})]
+        digest = hashlib.sha256("\n".join((package_version(), *texts, canonical(case.fields))).encode())
+        assert case.case_id == digest.hexdigest()[:16]
         unproven += bool(sc.unproven)
-    assert unproven == 5 * 10 + 3 * 5  # the bad gain's 50 cases, and the rootless graphs' 15 others
+    assert unproven == (5 * 10 + 3 * 5) * (2 if masses else 1)  # the bad gain's 50 cases, the rootless graphs' 15
 
 
 @pytest.mark.parametrize(
@@ -263,7 +277,7 @@ def test_a_distinct_model_that_fails_a_condition_gives_its_message_loaded_alone(
         graphs.insert(rootless_at, ROOTLESS)
     text = _distinct_models(False, gains, graphs)
     base_doc = tomllib.loads(shipped()["example1"].read_text())
-    grid = {"gains": gains, "schedule.dwell": [0.05, 0.1, 0.2, 0.3, 0.5], "graphs": graphs}
+    grid = {"gains": gains, "schedule.dwell": DWELLS, "graphs": graphs}
     with pytest.raises(SweepError) as refused:
         loads_sweep(text, progress=False)
     _judged_afresh(monkeypatch)
@@ -286,21 +300,21 @@ def test_a_sweep_of_more_distinct_models_than_the_limit_is_refused_before_any_is
     from tests.support.judgements import counting_judgements
 
     judged = counting_judgements(monkeypatch)
-    gains = [{"roots": [-1.0 - k / 100, -1.0, -1.0]} for k in range(150)]
+    durations = [round(1.0 + 0.01 * k, 2) for k in range(150)]
     dwells = [-0.001 * (k + 1) for k in range(150)]
     assert 150 * 150 > MAX_SCENARIO_LOADS
-    text = f'base = "example1"\n[grid]\ngains = {_toml(gains)}\n"schedule.dwell" = {canonical(dwells)}\n'
+    text = f'base = "example1"\n[grid]\nduration = {canonical(durations)}\n"schedule.dwell" = {canonical(dwells)}\n'
     with pytest.raises(SweepError) as refused:
         loads_sweep(text, progress=False)
     assert str(refused.value) == (
         f"<sweep>: grid: expected at most {MAX_SCENARIO_LOADS} distinct scenarios to validate (MAX_SCENARIO_LOADS: "
-        "each is loaded and judged on its own, a millisecond or two), found 22501 (22500 of the model: gains x "
-        "schedule.dwell = 150 x 150); split the sweep into several files, or vary the start and the labels, which "
-        "are validated once per value of each, not once per combination with the model"
+        "each is loaded and judged on its own, a millisecond or two), found 22501 (22500 of the model: duration x "
+        "schedule.dwell = 150 x 150); split the sweep into several files (the gains, the start and the labels are "
+        "loaded once per value each, the rest of the model once per combination: docs/sweeps.md)"
     )
     assert judged == []
-    # The start and the labels are loaded once per value: 150 x 150 cases of them are 301 loads, accepted.
-    starts = [[*Q_LINK[:4], -3.0 + k / 100] for k in range(150)]
-    labels = [f"variant {k}" for k in range(150)]
-    text = f'base = "example1"\n[grid]\n"initial.q_link" = {canonical(starts)}\ndescription = {canonical(labels)}\n'
+    # The gains are loaded once per value, apart from the rest of the model: 150 x 150 cases are 301 loads.
+    gains = [{"roots": [-1.0 - k / 100, -1.0, -1.0]} for k in range(150)]
+    text = f'base = "example1"\n[grid]\ngains = {_toml(gains)}\n"schedule.dwell" = {canonical([-d for d in dwells])}\n'
     assert len(loads_sweep(text, progress=False).cases) == 150 * 150
+    assert len(judged) == 150 + 150 - 1  # judged once per distinct load: the first case is each group's first
