@@ -296,8 +296,9 @@ def test_a_distinct_model_that_fails_a_condition_gives_its_message_loaded_alone(
 
 def test_a_sweep_of_more_distinct_models_than_the_limit_is_refused_before_any_is_loaded(monkeypatch):
     """150 x 150 models (every dwell negative: each case would fail) refused by MAX_SCENARIO_LOADS, not a case."""
+    from judgements import counting_judgements
+
     from mjconsensus.simulation.limits import MAX_SCENARIO_LOADS
-    from tests.support.judgements import counting_judgements
 
     judged = counting_judgements(monkeypatch)
     durations = [round(1.0 + 0.01 * k, 2) for k in range(150)]
