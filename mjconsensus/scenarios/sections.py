@@ -367,7 +367,7 @@ def graphs_memory(n: int, count: int) -> int:
     return (count + DENSE_WORK_MATRICES) * n * n * 8
 
 
-_SURELY_FITS = 16 << 20  # bytes: less than the process that runs this already holds (Python and numpy)
+_SURELY_FITS = 1 << 20  # bytes: a sliver of what Python and numpy already hold here (tens of MiB)
 
 
 def read_graphs(ctx: Ctx, raw: Any, n: int) -> tuple[Digraph, ...]:
