@@ -9,12 +9,17 @@ command line and the Python API alike.
   rerun 0.47 writes one manifest (the file's footer) with tables for every chunk, and its reader
   refuses a manifest of more than a million flatbuffer tables (``rerun rrd verify``: "Corrupt RRD
   manifest ... TooManyTables"). Measured here with the entity layout of
-  :mod:`mjconsensus.outputs.recording` (15 entities an arm: 7 series and 8 bodies of the 3D
-  scene): 1500 arms (22 500 entities) verify, 1750 (26 250) do not; the limit keeps a margin.
+  :mod:`mjconsensus.outputs.recording` (each quantity one entity for all N agents; an arm adds
+  the 8 bodies and geoms of its 3D scene, and nothing else grows with N), counted by ``rerun rrd
+  stats`` (``num_entity_paths``, one chunk each) on ``arms_random.toml`` runs of 0.01 s: 2000,
+  2500, 2600 and 2675 arms (21 476 entities) verify, 2750 (22 076) and 3000 do not; 50 arms have
+  as many entities and chunks at 0.01 s, 5 s and 60 s. The limit (2490 arms) keeps a margin.
 - **A sweep** (:func:`check_axis_size`, :func:`check_case_count`): at most :data:`MAX_CASES`
   cases in all, so no axis longer than that either; both are checked from the counts alone,
-  before any value is compared or any case built (validating a case takes milliseconds:
-  :data:`MAX_CASES` of them take minutes, with a progress bar).
+  before any value is compared or any case built; and at most :data:`MAX_SCENARIO_LOADS`
+  scenarios loaded to validate them (:func:`check_scenario_loads`: a sweep loads one per
+  distinct value of each group of its axes, a millisecond or two each, and checks each case
+  from its groups' loads in microseconds), counted from the axes' sizes before any is loaded.
 
 Each check raises :class:`LimitExceeded` (a ``ValueError``) with one line naming the field or
 option, the limit and what was found.
@@ -42,12 +47,18 @@ __all__ = [
     "check_option_types",
     "check_axis_size",
     "check_case_count",
+    "MAX_SCENARIO_LOADS",
+    "check_scenario_loads",
     "MAX_RECORDED_ENTITIES",
     "recorded_entities",
     "check_recording",
 ]
 
-MAX_CASES = 100_000  # cases in one sweep: validated at ~100-1000 a second, run at seconds to minutes each
+MAX_CASES = 100_000  # cases in one sweep: run at seconds to minutes each
+# Scenarios a sweep's validation loads: one per distinct value of each group of its axes (the model,
+# the start, the labels; studies/sweep.py), each a millisecond or two (the loader's rules, the
+# resolved scenario's text): 20 000 of them take 20-40 s. The cases themselves cost microseconds.
+MAX_SCENARIO_LOADS = 20_000
 
 
 class LimitExceeded(ValueError):
@@ -110,6 +121,19 @@ def check_case_count(field: str, total: int) -> None:
         raise LimitExceeded(field, f"expected at most {MAX_CASES} cases, found {total}")
 
 
+def check_scenario_loads(field: str, loads: int, what: str) -> None:
+    """Refuse a sweep whose validation would load more than :data:`MAX_SCENARIO_LOADS` scenarios
+    (before any is loaded). ``what``: the axes that make them, for the message."""
+    if loads > MAX_SCENARIO_LOADS:
+        raise LimitExceeded(
+            field,
+            f"expected at most {MAX_SCENARIO_LOADS} distinct scenarios to validate (MAX_SCENARIO_LOADS: each "
+            f"is loaded and judged on its own, a millisecond or two), found {loads} ({what}); split the sweep "
+            "into several files (the gains, the start and the labels are loaded once per value each, the rest "
+            "of the model once per combination: docs/sweeps.md)",
+        )
+
+
 def check_run_types(*, engine: object, duration: object, dt: object, allow_unproven: object, progress: object) -> None:
     """``TypeError`` naming the parameter of :func:`mjconsensus.run` whose value has the wrong type."""
     if engine is not None:
@@ -137,20 +161,25 @@ def check_option_types(options: dict) -> None:
         )
 
 
-# Largest recording (entities) that `rerun rrd verify` accepts, with a margin: 22 500 verified, 26 250 did not
-# (rerun 0.47; see the module docstring). A change of outputs/recording.py's entity layout moves it.
+# Largest recording (entities) that `rerun rrd verify` accepts, with a margin (rerun 0.47; see the module docstring).
+# A change of outputs/recording.py's entity layout moves it: measure again (docs/promises.md says how).
 MAX_RECORDED_ENTITIES = 20_000
-_ARM_SERIES = 7  # q_link, dq_link, q_rotor, dq_rotor, torque, xbar, u
-_ARM_BODIES = 8  # the 3D scene's moving bodies and geoms of one arm (world/...)
+_ARM_ENTITIES = 8  # the 3D scene's moving bodies and geoms of one arm (world/arm_<i>/...): all that grows with N
+_FIXED_ENTITIES = (
+    80  # the rest of a robot recording: 76 measured (series, spreads, topology, world, blueprint) + extras
+)
 
 
 def recorded_entities(scenario: Scenario) -> int:
-    """The entities a recording of ``scenario`` holds (outputs/recording.py's layout), an upper bound."""
-    n = scenario.n_agents
+    """The entities a recording of ``scenario`` holds (outputs/recording.py's layout), an upper bound.
+
+    Each quantity is one entity holding all N agents (``arms/q_link``, ``agents/state/x1``); only
+    the arms' 3D bodies are entities of their own, :data:`_ARM_ENTITIES` an arm (MuJoCo runs).
+    """
     if isinstance(scenario, RobotScenario):
-        return n * (_ARM_SERIES + 2 + _ARM_BODIES) + 16  # + measured and estimated angles; + spreads, topology
+        return scenario.n_agents * _ARM_ENTITIES + _FIXED_ENTITIES  # + measured and estimated angles, a camera
     m = len(scenario.x0[0])
-    return n * (2 * m + 2) + 2 * (2 * m + 2) + 8  # states, estimates, y, u per agent; their spreads; topology
+    return 3 * (2 * m + 2) + _FIXED_ENTITIES  # states, estimates, y, u; their spreads and logs; 67 measured at m = 4
 
 
 def check_recording(scenario: Scenario, *, option: str = "rrd") -> None:

@@ -52,7 +52,13 @@ from mjconsensus.scenarios.fields import ROBOT_PARAMS, Ctx, ScenarioError, Table
 from mjconsensus.scenarios.loader import from_document, read_input, scenario_file, shipped, with_overrides
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.scenarios.writer import dumps
-from mjconsensus.simulation.limits import MAX_CASES, LimitExceeded, check_axis_size, check_case_count
+from mjconsensus.simulation.limits import (
+    MAX_CASES,
+    LimitExceeded,
+    check_axis_size,
+    check_case_count,
+    check_scenario_loads,
+)
 from mjconsensus.simulation.runner import default_engine
 
 __all__ = [
@@ -210,6 +216,7 @@ def loads_sweep(
     total = n_points * (count if dists else 1)
     try:
         check_case_count("grid" if not dists else "random.count", total)
+        check_scenario_loads("grid" if not dists else "random.count", *_loads(grid, dists, count))
     except LimitExceeded as e:
         ctx.error(e.field, e.reason)
 
@@ -259,11 +266,13 @@ def package_version() -> str:
 
 
 # The loader's rules (and mc.check_conditions) as groups of scenario sections: no rule reads
-# fields of two groups, except the sections in _READ_BY_INITIAL, which [initial] reads too (the
-# agents' number and order, whether an observer runs): an axis there puts [initial] in "model".
+# fields of two groups, except the sections in _READ_BY_INITIAL, which [initial] and [gains] read
+# too (the agents' kind, number and order, whether an observer runs: the gains' size and the
+# theorem that judges them): an axis there puts [initial] and [gains] in "model". Besides those,
+# the gains are read by their own rules and the Hurwitz (Schur) judgement alone.
 _LABELS = ("name", "description", "outputs")
 _READ_BY_INITIAL = ("agent", "observer", "sensing")
-_GROUPS = ("model", "initial", "labels")
+_GROUPS = ("model", "gains", "initial", "labels")
 
 
 def _section(field: str) -> str:
@@ -277,7 +286,12 @@ def _group_of(axes: tuple[str, ...]) -> dict[str, str]:
     out = {}
     for a in axes:
         section = _section(a)
-        out[a] = "labels" if section in _LABELS else "initial" if section == "initial" and not joined else "model"
+        if section in _LABELS:
+            out[a] = "labels"
+        elif section in ("initial", "gains") and not joined:
+            out[a] = section
+        else:
+            out[a] = "model"
     return out
 
 
@@ -292,6 +306,24 @@ def _conditions_read(field: str) -> bool:
     if section in ("initial", "engine", "integrator", *_LABELS):
         return False
     return not (section == "agent" and field.removeprefix("agent.") in _UNJUDGED_AGENT)
+
+
+def _loads(grid: dict[str, list], dists: Mapping[str, Any], count: int) -> tuple[int, str]:
+    """How many scenarios :func:`_expand` loads (the first case, then one per distinct value of each
+    group of axes), and the largest group's axes with their sizes, for a message."""
+    group_of = _group_of((*grid, *dists))
+    loads, largest, what = 1, 0, ""
+    for g in _GROUPS:
+        sizes = [(a, len(vs)) for a, vs in grid.items() if group_of[a] == g]
+        sizes += [("random.count", count)] if any(group_of[a] == g for a in dists) else []
+        if not sizes:
+            continue
+        n = math.prod(k for _, k in sizes)
+        loads += n
+        if n > largest:
+            names = " x ".join(a for a, _ in sizes)
+            largest, what = n, f"{n} of the {g}: {names} = {' x '.join(str(k) for _, k in sizes)}"
+    return loads, what
 
 
 @dataclass(frozen=True)
@@ -412,7 +444,8 @@ def _build_case(file, index, values, fields, base_doc, base_label, allow, versio
 
 def _graph_seeds(base_doc: dict, fields: Mapping[str, Any], base_label: str) -> list:
     """The seeds of the random graph families of the base with ``fields`` set, in order."""
-    doc = with_overrides(base_doc, fields, file=base_label)
+    graphs = {"graphs": base_doc.get("graphs", [])}  # the section alone: the rest is not read
+    doc = with_overrides(graphs, {f: v for f, v in fields.items() if _section(f) == "graphs"}, file=base_label)
     return [g["seed"] for g in doc.get("graphs", []) if isinstance(g, dict) and g.get("generate") == "random"]
 
 
