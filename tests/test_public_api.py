@@ -37,6 +37,25 @@ def test_import_is_lazy():
     assert "matplotlib" in _modules_after("import mjconsensus.outputs.figures")
 
 
+def test_a_plain_mujoco_run_imports_only_what_it_uses():
+    """``mjconsensus run`` on MuJoCo with no outputs and no viewer imports MuJoCo, but not dm_control
+    (the PyMJCF world is the tests' reference, not built by a run), rerun, matplotlib or the live stream."""
+    unused = (
+        "dm_control",
+        "rerun",
+        "matplotlib",
+        "mjconsensus.outputs.live",
+        "mjconsensus.simulation.pymjcf_reference",
+    )
+    probe = (
+        "import sys\nfrom mjconsensus.cli import main\n"
+        "code = main(['run', 'example1', '--duration', '0.05', '--no-progress'])\n"
+        f"print('\\nimported:', code, 'mujoco' in sys.modules, *(m for m in {unused!r} if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert done.stdout.splitlines()[-1].split() == ["imported:", "0", "True"]
+
+
 def test_all_names_are_documented_and_typed():
     for name in mc.__all__:
         if name == "__version__":

@@ -8,8 +8,8 @@ import sys
 from pathlib import Path
 
 from mjconsensus.cli.common import UsageError, load_scenario, output_path, positive_float
-from mjconsensus.outputs.live import DEFAULT_SPAWN_PORT, DEFAULT_WEB_PORT
 from mjconsensus.outputs.registry import OUTPUTS, output  # the output options, and the keys of a file's [outputs]
+from mjconsensus.outputs.viewer import DEFAULT_SPAWN_PORT, DEFAULT_WEB_PORT
 
 __all__ = ["add_parser", "cmd_run"]
 
@@ -191,7 +191,8 @@ def _run(args: argparse.Namespace, stop) -> int:
             from mjconsensus._util.gl import check_gl_choice
 
             check_gl_choice()
-        targets = targets.check()  # the viewer or server is there, the ports are free
+        if targets is not None:
+            targets = targets.check()  # the viewer or server is there, the ports are free
     except ValueError as e:
         raise UsageError(str(e)) from None
     if stop():
@@ -262,11 +263,14 @@ def _run_live(args: argparse.Namespace, stop, request, plan, live) -> int:
 
 
 def _live_targets(args):
-    from mjconsensus.outputs.live import LiveTargets
-
+    """Where the live stream goes, or None when no viewer is asked for (the live module is then not imported)."""
     for flag, given in (("--grpc-port", args.grpc_port), ("--grpc-bind", args.grpc_bind)):
         if given is not None and args.serve_web is None:
             raise UsageError(f"{flag} sets the gRPC server that --serve-web hosts; it needs --serve-web")
+    if args.spawn is None and args.connect is None and args.serve_web is None:
+        return None
+    from mjconsensus.outputs.live import LiveTargets
+
     return LiveTargets(
         spawn=args.spawn is not None,
         spawn_port=args.spawn or DEFAULT_SPAWN_PORT,
@@ -280,10 +284,10 @@ def _live_targets(args):
 
 def _open_live(targets, sc, plan, total: int):
     """The run's live stream (which also writes the .rrd), or None when no viewer was asked for."""
+    if targets is None or not targets.any:
+        return None
     from mjconsensus.outputs.live import LiveRecording
 
-    if not targets.any:
-        return None
     try:
         live = LiveRecording(
             sc,

@@ -35,7 +35,15 @@ import numpy as np
 
 from mjconsensus._util.processes import stop_group
 from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, Scene3D, VideoFrames
-from mjconsensus.outputs.viewer import GRPC_PATHS, grpc_path, grpc_url, rerun_binary
+from mjconsensus.outputs.viewer import (
+    DEFAULT_GRPC_PORT,
+    DEFAULT_SPAWN_PORT,
+    DEFAULT_WEB_PORT,
+    GRPC_PATHS,
+    grpc_path,
+    grpc_url,
+    rerun_binary,
+)
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
@@ -49,9 +57,6 @@ __all__ = [
     "DEFAULT_SPAWN_PORT",
 ]
 
-DEFAULT_WEB_PORT = 9090  # rerun's own defaults
-DEFAULT_GRPC_PORT = 9876
-DEFAULT_SPAWN_PORT = 9876
 SCHEMES = ("rerun", "rerun+http", "rerun+https")
 
 

@@ -19,7 +19,23 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["rerun_binary", "spawn_viewer", "grpc_path", "grpc_url", "GRPC_PATHS", "ViewerError"]
+__all__ = [
+    "rerun_binary",
+    "spawn_viewer",
+    "grpc_path",
+    "grpc_url",
+    "GRPC_PATHS",
+    "ViewerError",
+    "DEFAULT_WEB_PORT",
+    "DEFAULT_GRPC_PORT",
+    "DEFAULT_SPAWN_PORT",
+]
+
+# rerun's own default ports (here, not in the live module, so that the command's parser does not
+# import the live stream's machinery to print them in --help)
+DEFAULT_WEB_PORT = 9090
+DEFAULT_GRPC_PORT = 9876
+DEFAULT_SPAWN_PORT = 9876
 
 # The path of rerun's gRPC endpoint, as each rerun-sdk minor prints it: ``/proxy`` up to 0.46,
 # ``/relay`` from 0.47 (which still accepts ``/proxy``). A URL with either is accepted

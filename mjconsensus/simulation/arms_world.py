@@ -11,7 +11,9 @@ The world is built in three concerns, one module each:
 - :mod:`~mjconsensus.simulation.world_rewrite`: a compiled world rewritten for other arms.
 
 :class:`ArmsWorld` (here) binds a compiled world by element names (``arm_<i>/link``, ...) and
-is what the engines step. The names below are re-exported so that callers import them from here.
+is what the engines step. The names below are re-exported so that callers import them from here;
+the PyMJCF ones (``arm_model``, ``build_world``, ``pymjcf_model``) on first use, so that a run,
+which never builds the reference, does not import dm_control (about 0.15 s).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -34,7 +37,6 @@ from mjconsensus.simulation.arm_files import (
     plant_values,
     read_params,
 )
-from mjconsensus.simulation.pymjcf_reference import arm_model, build_world, pymjcf_model
 from mjconsensus.simulation.world_rewrite import arm_rows, arm_template, int_signature, mean_statistics, write_arms
 from mjconsensus.simulation.world_spec import (
     ARM_SPACING_M,
@@ -47,6 +49,9 @@ from mjconsensus.simulation.world_spec import (
     scene_options,
 )
 from mjconsensus.theory.robot import RobotParams
+
+if TYPE_CHECKING:
+    from mjconsensus.simulation.pymjcf_reference import arm_model, build_world, pymjcf_model
 
 __all__ = [
     "model_path",
@@ -63,6 +68,17 @@ __all__ = [
     "OBSERVER_STATES",
     "PLANT_MJCF",
 ]
+
+# the PyMJCF reference's names, re-exported on first use (dm_control is imported by that module)
+_PYMJCF_NAMES = ("arm_model", "build_world", "pymjcf_model")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _PYMJCF_NAMES:
+        from mjconsensus.simulation import pymjcf_reference
+
+        return getattr(pymjcf_reference, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 _PLANT_UNITS = {"damping": "N m s/rad", "frictionloss": "N m", "armature": "kg m^2", "torque_saturation": "N m"}
