@@ -58,6 +58,10 @@ __all__ = [
 ]
 
 SCHEMES = ("rerun", "rerun+http", "rerun+https")
+# Wall time between two sends while a run goes: 4 updates a second in the viewer. Each send costs
+# its pieces' per-column overhead (rerun's time column, row ids, a chunk per entity) whatever its
+# size: at 0.1 s the stream cost Example 1 about 0.1 s more CPU per 60 s run (1.2 s of raw physics).
+SEND_INTERVAL_S = 0.25
 
 
 def _port_free(port: int) -> bool:
@@ -241,7 +245,7 @@ class LiveRecording:
         max_rate_hz: float | None = None,
         scene_rate_hz: float = SCENE_RATE_HZ,
         camera: str | None = None,
-        interval_s: float = 0.1,
+        interval_s: float = SEND_INTERVAL_S,
     ) -> None:
         from mjconsensus.outputs.recording import Recorder
 
