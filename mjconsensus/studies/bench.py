@@ -206,7 +206,9 @@ def _row(times: Sequence[float], raw: Sequence[float], n_steps: int, n_arms: int
     }
     cpu = [(getattr(t, "cpu", np.nan), getattr(r, "cpu", np.nan)) for t, r in zip(times, raw)]
     if cpu and all(np.isfinite(c) and r > 0 for c, r in cpu):
-        out["cpu_ratio"] = float(np.median([c / r for c, r in cpu]))
+        each = [float(c / r) for c, r in cpu]  # each repetition's: the spread about the median
+        out["samples_cpu_ratio"] = each
+        out["cpu_ratio"] = float(np.median(each))
     return out
 
 
@@ -525,11 +527,14 @@ def _format_example1(ex: dict, st: BenchSettings) -> list[str]:
     lines = [
         f"Example 1: {ex['n_arms']} arms, {ex['integrator']}, dt = {ex['dt'] * 1e3:g} ms, {ex['steps']} steps, "
         f"controller {ex['controller']} (median of {st.repeat})",
-        f"  {'row':<24}{'us/step':>10}{'ratio':>8}{'CPU-time ratio':>16}",
+        f"  {'row':<24}{'us/step':>10}{'ratio':>8}{'CPU-time ratio':>16}  (its repetitions: min-max)",
     ]
     for name, row in ex["rows"].items():
         if "us_per_step" in row:
-            cpu = f"{row['cpu_ratio']:>16.3f}" if "cpu_ratio" in row else ""
+            cpu = ""
+            if "cpu_ratio" in row:
+                each = row["samples_cpu_ratio"]
+                cpu = f"{row['cpu_ratio']:>16.3f}  ({min(each):.3f}-{max(each):.3f})"
             lines.append(f"  {name:<24}{row['us_per_step']:>10.2f}{row['ratio']:>8.3f}{cpu}")
         else:
             lines.append(f"  {name:<24}{row['status']:>18}  ({row['reason']})")
