@@ -35,7 +35,15 @@ import numpy as np
 
 from mjconsensus._util.processes import stop_group
 from mjconsensus.outputs.scene3d import SCENE_RATE_HZ, Scene3D, VideoFrames
-from mjconsensus.outputs.viewer import GRPC_PATHS, grpc_path, grpc_url, rerun_binary
+from mjconsensus.outputs.viewer import (
+    DEFAULT_GRPC_PORT,
+    DEFAULT_SPAWN_PORT,
+    DEFAULT_WEB_PORT,
+    GRPC_PATHS,
+    grpc_path,
+    grpc_url,
+    rerun_binary,
+)
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
@@ -49,10 +57,11 @@ __all__ = [
     "DEFAULT_SPAWN_PORT",
 ]
 
-DEFAULT_WEB_PORT = 9090  # rerun's own defaults
-DEFAULT_GRPC_PORT = 9876
-DEFAULT_SPAWN_PORT = 9876
 SCHEMES = ("rerun", "rerun+http", "rerun+https")
+# Wall time between two sends while a run goes: 4 updates a second in the viewer. Each send costs
+# its pieces' per-column overhead (rerun's time column, row ids, a chunk per entity) whatever its
+# size: at 0.1 s the stream cost Example 1 about 0.1 s more CPU per 60 s run (1.2 s of raw physics).
+SEND_INTERVAL_S = 0.25
 
 
 def _port_free(port: int) -> bool:
@@ -236,7 +245,7 @@ class LiveRecording:
         max_rate_hz: float | None = None,
         scene_rate_hz: float = SCENE_RATE_HZ,
         camera: str | None = None,
-        interval_s: float = 0.1,
+        interval_s: float = SEND_INTERVAL_S,
     ) -> None:
         from mjconsensus.outputs.recording import Recorder
 
