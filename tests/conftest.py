@@ -1,3 +1,11 @@
+# The commands the tests start (a few hundred processes) import the package from this tree. Where
+# the environment forbids writing bytecode (PYTHONDONTWRITEBYTECODE, as on this project's CI machine)
+# each of them would compile every module of it again, about 0.2 s of CPU a process: the first
+# writes the tree's __pycache__ (ignored by git), as Python does by default, and the rest read it.
+import os
+
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+
 # Choose a headless OpenGL backend (EGL, else OSMesa) before any test module imports mujoco.
 from mjconsensus._util.gl import ensure_headless_gl
 

@@ -84,13 +84,13 @@ SCRIPT_ARGS = {
     "compare_reference.py": ["--duration", "0.5", "--dt", "0.002", "0.001", "--json", "cmp.json"],
     "make_docs_figures.py": ["--out", "figs", "--duration", "0.5"],
     "bench.py": [
-        *("--duration", "0.1", "--repeat", "1", "--arms", "5", "--arms-duration", "0.1", "--realistic", "5"),
+        *("--duration", "0.1", "--repeat", "1", "--only", "example1"),  # every section: tests/studies/test_bench.py
         "--quiet",
     ],
     "robot_effects.py": ["--duration", "0.05", "--out", "figs", "--json", "effects.json"],
     "performance_figure.py": [
         *("bench.json", "--out", "figs/performance.png", "--run-bench", "--duration", "0.1", "--repeat", "1"),
-        *("--arms", "5", "--arms-duration", "0.1", "--realistic", "5", "--quiet"),
+        *("--only", "example1,whole_command", "--quiet"),  # the rows with parts but the sweep's
     ],
     "sweep_figures.py": [
         "--only",

@@ -54,6 +54,7 @@ from mjconsensus.outputs.scene3d import (
     VideoFrames,
     arm_labels,
     graph_arrows,
+    graph_arrows_bounds,
     graph_node_positions,
 )
 from mjconsensus.outputs.viewer import spawn_viewer
@@ -289,9 +290,10 @@ def _geom_archetype(g, plane_half: float):
     return rr.Boxes3D(half_sizes=[[sx, sy, 1e-3]], centers=[[0, 0, -1e-3]], colors=color, fill_mode=solid)
 
 
-def _moves(scene: Scene3D, b: int) -> bool:
+def _moves(scene: Scene3D, b: int, fixed: frozenset[str] | None = None) -> bool:
+    """Whether body ``b`` moves; ``fixed``: ``scene.fixed`` as a set, for many bodies."""
     if scene.fixed is not None:
-        return scene.body_names[b] not in scene.fixed
+        return scene.body_names[b] not in (fixed if fixed is not None else scene.fixed)
     pos, quat = scene.xpos[:, b], scene.xquat[:, b]
     return bool(np.ptp(pos, axis=0).max() >= 1e-12 or np.ptp(quat, axis=0).max() >= 1e-12)
 
@@ -588,16 +590,16 @@ class Recorder:
     def _begin_scene(self, scene: Scene3D, anchors: np.ndarray | None) -> None:
         rec = self.rec
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        used = [n for n in scene.body_names if any(g.body == n for g in scene.geoms)]
+        with_geoms = {g.body for g in scene.geoms}
+        used = [n for n in scene.body_names if n in with_geoms]
         entity = _body_entities(used)
         entity[WORLD] = "world/fixed"
         parts = [scene.xpos.reshape(-1, 3)]
         if anchors is not None:
             self._anchors = np.asarray(anchors, float)
-            everything = graph_arrows(
-                self._anchors, [(i, j, 1.0) for i in range(len(anchors)) for j in range(len(anchors)) if i != j]
-            )
-            parts.append(everything.tails.reshape(-1, 3))
+            lo, hi = graph_arrows_bounds(self._anchors)  # where the arrows of any graph can reach
+            if np.all(lo <= hi):
+                parts.append(np.stack([lo, hi]))
             self._log_arm_labels(arm_labels(self._anchors))
         points = np.concatenate(parts)
         extent = float(max(np.ptp(points, axis=0).max(), 1.0))
@@ -612,10 +614,12 @@ class Recorder:
             rec.log(path, pose, _geom_archetype(g, 0.75 * extent + 1.0), static=True)  # one message a geom
         self._bodies = {}
         self._moving = []
+        index = {name: b for b, name in reversed(list(enumerate(scene.body_names)))}  # the first of a name
+        fixed = frozenset(scene.fixed) if scene.fixed is not None else None
         for name in used:
-            b = scene.body_names.index(name)
+            b = index[name]
             self._bodies[name] = entity[name]
-            if _moves(scene, b):
+            if _moves(scene, b, fixed):
                 self._moving.append(b)
             else:
                 rec.log(

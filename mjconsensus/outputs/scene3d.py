@@ -19,6 +19,7 @@ __all__ = [
     "VideoFrames",
     "GraphArrows",
     "graph_arrows",
+    "graph_arrows_bounds",
     "ArmLabels",
     "arm_labels",
     "graph_node_positions",
@@ -256,13 +257,41 @@ def graph_arrows(
     span = np.abs(recv - send)
     forward = send < recv
     level = 2 * span - forward
-    step = min(level_step, 2.0 / max(1, 2 * (len(a) - 1)))
+    step = _level_step(len(a), level_step)
     lift = np.zeros((len(e), 3))
     lift[:, 2] = rise + step * level
     lift[:, 1] = np.where(forward, -offset, offset)
     top_j, top_i = a[send] + lift, a[recv] + lift
     tails = np.stack([a[send], top_j, top_i], axis=1) if len(e) else np.zeros((0, 3, 3))
     return GraphArrows(send, recv, weights, tails, top_i, a[recv] - top_i)
+
+
+def _level_step(n: int, level_step: float) -> float:
+    return min(level_step, 2.0 / max(1, 2 * (n - 1)))
+
+
+def graph_arrows_bounds(
+    anchors: np.ndarray, *, rise: float = 0.25, level_step: float = 0.15, offset: float = 0.2
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)``: the corners of the box that holds every point of the arrows of *every* edge
+    between ``anchors`` (the :attr:`GraphArrows.tails` of :func:`graph_arrows` over all ``N (N -
+    1)`` ordered pairs), in O(N) instead of building the N^2 arrows. No arrows (one agent): the box
+    is empty, ``lo > hi``.
+
+    Agent k meets every other m in both directions, at levels ``2 |k - m| - 1`` and ``2 |k - m|``:
+    its arrows' tops lie between ``rise + step`` and ``rise + step * 2 max(k, N - 1 - k)`` above it,
+    at ``-offset`` and ``+offset`` along y.
+    """
+    a = np.asarray(anchors, dtype=float)
+    n = len(a)
+    if n < 2:
+        return np.full(3, np.inf), np.full(3, -np.inf)
+    step = _level_step(n, level_step)
+    k = np.arange(n)
+    top = rise + step * 2 * np.maximum(k, n - 1 - k)
+    lo = np.array([a[:, 0].min(), a[:, 1].min() - offset, min(a[:, 2].min(), (a[:, 2] + (rise + step)).min())])
+    hi = np.array([a[:, 0].max(), a[:, 1].max() + offset, max(a[:, 2].max(), (a[:, 2] + top).max())])
+    return lo, hi
 
 
 @dataclass(frozen=True, eq=False)

@@ -365,6 +365,7 @@ def scene_from_qpos(
     if qpos_seq.ndim != 2 or qpos_seq.shape[1] != model.nq:
         raise ValueError(f"qpos_seq must be (T, nq) = (T, {model.nq}), got {qpos_seq.shape}")
     geoms, body_ids = [], []
+    seen: set[int] = set()
     texture_means: dict[int, np.ndarray] = {}
     for g in range(model.ngeom):
         kind = _KINDS.get(mujoco.mjtGeom(model.geom_type[g]).name.removeprefix("mjGEOM_").lower())
@@ -375,8 +376,9 @@ def scene_from_qpos(
             continue
         b = int(model.geom_bodyid[g])
         body = WORLD if b == 0 else _body_name(model, b)
-        if b != 0 and b not in body_ids:
+        if b != 0 and b not in seen:
             body_ids.append(b)
+            seen.add(b)
         geoms.append(
             Geom(
                 body,

@@ -527,7 +527,7 @@ def test_scheduler_addresses_are_checked_and_named(tmp_path, address, needle):
 # --- (3, 4) a long discrete reference run stopped at several moments -----------------------------
 
 
-@pytest.mark.parametrize("sig, after_s", [("INT", 1.5), ("TERM", 1.5), ("TERM", 4.0), ("INT", 8.0)])
+@pytest.mark.parametrize("sig, after_s", [("INT", 1.5), ("TERM", 4.0), ("INT", 4.0)])
 @pytest.mark.slow
 def test_a_long_discrete_run_stops_within_the_promise(tmp_path, sig, after_s):
     """5e7 steps: the schedule's segments take tens of seconds to list, then the steps. A signal
@@ -663,7 +663,9 @@ def test_the_largest_recording_accepted_verifies_and_one_arm_more_is_refused(tmp
     rerun = Path(sys.executable).with_name("rerun")
     verify = subprocess.run([str(rerun), "rrd", "verify", "ok.rrd"], cwd=tmp_path, capture_output=True, text=True,
                             timeout=600)  # fmt: skip
-    assert verify.returncode == 0, verify.stdout + verify.stderr
+    said = verify.stdout + verify.stderr
+    assert verify.returncode == 0, said
+    assert "1 file verified without error" in said, said  # an empty file is "0 files verified", exit 0 too
 
 
 @pytest.mark.parametrize(

@@ -466,3 +466,22 @@ def test_no_empty_file_stands_in_for_a_recording(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert "no data for the recording" in err and "Traceback" not in err
     assert not (tmp_path / "r.rrd").exists() and (tmp_path / "s.json").exists()
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 6, 11])
+def test_the_arrows_box_is_the_box_of_every_arrow_between_the_arms(n):
+    """The O(N) box the 3D view is sized by equals the box of the N (N - 1) arrows drawn one by one
+    (which took 9 s and a quadratic scan at 2490 arms)."""
+    from mjconsensus.outputs.scene3d import graph_arrows, graph_arrows_bounds
+
+    rng = np.random.default_rng(n)
+    anchors = rng.normal(size=(n, 3))
+    for kwargs in ({}, {"rise": 0.4, "level_step": 0.05, "offset": 0.3}):
+        every = graph_arrows(anchors, [(i, j, 1.0) for i in range(n) for j in range(n) if i != j], **kwargs)
+        lo, hi = graph_arrows_bounds(anchors, **kwargs)
+        if n == 1:
+            assert np.all(lo > hi)
+            continue
+        points = every.tails.reshape(-1, 3)
+        np.testing.assert_array_equal(lo, points.min(axis=0))
+        np.testing.assert_array_equal(hi, points.max(axis=0))

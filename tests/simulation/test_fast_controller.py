@@ -202,6 +202,8 @@ def test_bench_runs_with_tiny_settings_and_reports_ratios(tmp_path, capsys):
             "0.02",
             "--realistic",
             "5,12",
+            "--only",
+            "example1,scaling,realistic",  # what this test reads; every section: tests/studies/test_bench.py
             "--quiet",
         ]
     )
