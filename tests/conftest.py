@@ -19,3 +19,14 @@ from ci_requirements import require_native  # noqa: E402
 def native_controller_required() -> None:
     """For ``ci_requirements.needs_native``: skip without the compiled controller, or fail where CI requires it."""
     require_native()
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The modules with the most slow tests first, each module's tests kept together and in order:
+    the workers start on the long tests and finish on the short ones, instead of one worker
+    running a 20 s test at the end while the other waits."""
+    slow: dict[str, int] = {}
+    for item in items:
+        slow[item.module.__name__] = slow.get(item.module.__name__, 0) + (item.get_closest_marker("slow") is not None)
+    first_seen = {name: k for k, name in reversed(list(enumerate(item.module.__name__ for item in items)))}
+    items.sort(key=lambda item: (-slow[item.module.__name__], first_seen[item.module.__name__]))

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from mjconsensus.cli.common import UsageError, load_scenario, output_path, positive_float
 from mjconsensus.outputs.registry import OUTPUTS, output  # the output options, and the keys of a file's [outputs]
-from mjconsensus.outputs.viewer import DEFAULT_SPAWN_PORT, DEFAULT_WEB_PORT
+from mjconsensus.outputs.viewer import DEFAULT_SPAWN_PORT, DEFAULT_WEB_PORT, VIEWER_TIMEOUT_S
 
 __all__ = ["add_parser", "cmd_run"]
 
@@ -71,6 +71,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=_port,
         metavar="PORT",
         help="with --serve-web: the port of the gRPC server that holds the recording (default 9876, or a free port)",
+    )
+    live.add_argument(
+        "--viewer-timeout",
+        type=positive_float,
+        metavar="S",
+        help=f"at the end of the run, how long a viewer or server may take to receive the data (default "
+        f"{VIEWER_TIMEOUT_S:g} s), then to close the connection (at most 5 s); one that takes longer is given up "
+        "on with a warning",
     )
     live.add_argument(
         "--grpc-bind",
@@ -268,6 +276,10 @@ def _live_targets(args):
         if given is not None and args.serve_web is None:
             raise UsageError(f"{flag} sets the gRPC server that --serve-web hosts; it needs --serve-web")
     if args.spawn is None and args.connect is None and args.serve_web is None:
+        if args.viewer_timeout is not None:
+            raise UsageError(
+                "--viewer-timeout sets how long a live viewer is waited for; it needs --spawn, --connect or --serve-web"
+            )
         return None
     from mjconsensus.outputs.live import LiveTargets
 
@@ -279,6 +291,7 @@ def _live_targets(args):
         web_port=args.serve_web or None,
         grpc_port=args.grpc_port,
         grpc_bind=args.grpc_bind or "0.0.0.0",
+        viewer_timeout_s=VIEWER_TIMEOUT_S if args.viewer_timeout is None else args.viewer_timeout,
     )
 
 

@@ -37,6 +37,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         metavar="ADDRESS",
         help="send the cases to the Dask cluster at this scheduler (tcp://HOST:PORT) instead of a local one",
     )
+    s.add_argument(
+        "--scheduler-timeout",
+        type=positive(float),
+        metavar="S",
+        help="with --scheduler: how long it may take to answer as a Dask scheduler (default 10 s)",
+    )
     s.add_argument("--resume", action="store_true", help="run only the cases not yet in --out (and its parts)")
     s.add_argument(
         "--no-progress", action="store_true", help="no progress bar (it is off anyway when not on a terminal)"
@@ -91,6 +97,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     defaulted = args.out is None
     if defaulted:
         args.out = default_out(args.sweep)
+    if args.scheduler_timeout is not None and args.scheduler is None:
+        raise UsageError("--scheduler-timeout sets how long --scheduler may take to answer; it needs --scheduler")
     if args.workers is not None and args.scheduler is not None:
         raise UsageError(
             "--workers sets the size of the local cluster; with --scheduler the cluster has its own",
@@ -135,8 +143,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 where = _plural(n_local, "local worker") + (" (one per core)" if args.workers is None else "")
             into = f"; results into {args.out.resolve()} (no --out given)" if defaulted else ""
             print(f"{args.sweep}: {_plural(len(sweep.cases), 'case')}, on {where}{into}", file=sys.stderr)
+            waits = {} if args.scheduler_timeout is None else {"scheduler_timeout_s": args.scheduler_timeout}
             outcome = run_sweep(
-                sweep, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume, progress=progress
+                sweep,
+                args.out,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                resume=args.resume,
+                progress=progress,
+                **waits,
             )
         except ValueError as e:
             raise UsageError(str(e)) from None

@@ -40,6 +40,7 @@ from mjconsensus.outputs.viewer import (
     DEFAULT_SPAWN_PORT,
     DEFAULT_WEB_PORT,
     GRPC_PATHS,
+    VIEWER_TIMEOUT_S,
     grpc_path,
     grpc_url,
     rerun_binary,
@@ -160,6 +161,9 @@ class LiveTargets:
       grpc_bind: the address the hosted gRPC server (which holds the recording) listens on:
         every interface by default, ``127.0.0.1`` for this machine only. rerun's web viewer
         (its page and code, no data) always listens on every interface: rerun has no option.
+      viewer_timeout_s: at the end of the run, how long a viewer or server may take to receive
+        the data, and then (no longer than this, at most 5 s) to close the connection; a peer
+        that takes longer is given up on with a warning (docs/promises.md).
     """
 
     spawn: bool = False
@@ -170,6 +174,7 @@ class LiveTargets:
     spawn_port: int = DEFAULT_SPAWN_PORT
     connect_timeout_s: float = 3.0
     grpc_bind: str = "0.0.0.0"
+    viewer_timeout_s: float = VIEWER_TIMEOUT_S
 
     @property
     def any(self) -> bool:
@@ -265,6 +270,7 @@ class LiveRecording:
             serve_grpc_port=targets.grpc_port if targets.serve_web else None,
             serve_grpc_bind=targets.grpc_bind,
             web_port=targets.web_port if targets.serve_web else None,
+            viewer_timeout_s=targets.viewer_timeout_s,
         )
         self.recorder.between_sends = lambda: time.sleep(0)  # releases the GIL for the engine's thread
         self.sent = 0  # samples 0..sent-1 are out

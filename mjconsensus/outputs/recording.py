@@ -57,7 +57,7 @@ from mjconsensus.outputs.scene3d import (
     graph_arrows_bounds,
     graph_node_positions,
 )
-from mjconsensus.outputs.viewer import spawn_viewer
+from mjconsensus.outputs.viewer import VIEWER_TIMEOUT_S, spawn_viewer
 from mjconsensus.scenarios.types import Scenario
 from mjconsensus.simulation.trajectory import Trajectory, sample_rows
 
@@ -83,8 +83,8 @@ LOG_SPREAD_VIEW = "log10 of spread max_i - min_i"
 # would block for ever, so the command's process ends without finalising them
 # (mjconsensus.cli.entry, os._exit after its outputs are written and its streams flushed)
 ABANDONED: list[object] = []
-DISCONNECT_TIMEOUT_S = 5.0  # closing the sinks after the flush: a peer that accepted and never answers
-FLUSH_TIMEOUT_S = 10.0  # at the end: how long a viewer that stopped reading may hold the run up
+DISCONNECT_TIMEOUT_S = 5.0  # closing the sinks after the flush, at most: a peer that accepted and never answers
+FLUSH_TIMEOUT_S = VIEWER_TIMEOUT_S  # at the end: how long a viewer that stopped reading may hold the run up
 
 
 def _color(i: int) -> np.ndarray:
@@ -359,6 +359,7 @@ class Recorder:
         self._memory = memory  # the .rrd's bytes, written whole by save() or close()
         self._saved = False
         self._peer_problem: str | None = None  # why a viewer or server did not take the data: not waited for again
+        self.viewer_timeout_s: float | None = None  # None: FLUSH_TIMEOUT_S, read when the wait begins
         self.urls = urls  # what a viewer connects to: {"grpc": ..., "web": ...} for a served recording
         # called after each series is sent: a live stream sent from a thread of its own lets
         # the simulation's thread have the GIL there (else it waits a switch interval, 5 ms)
@@ -392,6 +393,7 @@ class Recorder:
         serve_grpc_bind: str = "0.0.0.0",
         web_port: int | None = None,
         server_memory_limit: str = "25%",
+        viewer_timeout_s: float | None = None,
     ) -> Recorder:
         """A recording sent to every sink asked for (any combination, at least one).
 
@@ -442,9 +444,15 @@ class Recorder:
             every = {"bind_ip": "0.0.0.0"} if "bind_ip" in inspect.signature(rr.serve_web_viewer).parameters else {}
             rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=urls["grpc"], **every)
             urls["web"] = f"http://localhost:{web_port}/?url={_local(urls['grpc'])}"
-        return cls(rec, rrd=path, urls=urls, memory=memory)
+        recorder = cls(rec, rrd=path, urls=urls, memory=memory)
+        if viewer_timeout_s is not None:
+            recorder.viewer_timeout_s = viewer_timeout_s
+        return recorder
 
-    def flush(self, timeout_s: float = FLUSH_TIMEOUT_S) -> str | None:
+    def _viewer_wait(self) -> float:
+        return FLUSH_TIMEOUT_S if self.viewer_timeout_s is None else self.viewer_timeout_s
+
+    def flush(self, timeout_s: float | None = None) -> str | None:
         """Push what was sent to every sink; ``None``, or why a sink did not take it all.
 
         A viewer or server that did not take the data once is not waited for again (by a later
@@ -453,6 +461,7 @@ class Recorder:
         """
         if self._peer_problem is not None:
             return self._peer_problem
+        timeout_s = self._viewer_wait() if timeout_s is None else timeout_s
         try:  # in a thread: rerun's flush waits in native code, where no signal handler runs
             if not bounded_call(
                 lambda: self.rec.flush(timeout_sec=timeout_s), timeout_s + 1, name="rerun-flush", peer=True
@@ -481,9 +490,10 @@ class Recorder:
                 # the data: for ever, from a peer that never answers. It is kept till the process ends.
                 ABANDONED.append(self._memory)
             self._memory = None
-            if not _disconnect(self.rec):
+            closing = min(DISCONNECT_TIMEOUT_S, self._viewer_wait())
+            if not _disconnect(self.rec, closing):
                 problem = problem or "the connection did not close"
-                problem += f" (a peer that never answered: given up after {DISCONNECT_TIMEOUT_S:g} s)"
+                problem += f" (a peer that never answered: given up after {closing:g} s)"
         return problem
 
     def save(self) -> Path | None:
@@ -495,7 +505,7 @@ class Recorder:
             return None
         # A file alone waits for rerun's encoding however long it takes (a second stop signal ends
         # it); with a viewer or server, the flush waits on it too: bounded, as the flush is.
-        wait = FLUSH_TIMEOUT_S if self.urls else math.inf
+        wait = self._viewer_wait() if self.urls else math.inf
         got: list = []
         try:
             if self._peer_problem is None and not bounded_call(
@@ -765,14 +775,14 @@ class Recorder:
 # --- layout ------------------------------------------------------------------------------------
 
 
-def _disconnect(rec: rr.RecordingStream) -> bool:
-    """Close every sink, waiting at most :data:`DISCONNECT_TIMEOUT_S` (and not past a stop signal).
+def _disconnect(rec: rr.RecordingStream, timeout_s: float = DISCONNECT_TIMEOUT_S) -> bool:
+    """Close every sink, waiting at most ``timeout_s`` (and not past a stop signal).
 
     rerun's ``disconnect`` blocks, in native code that no signal interrupts, as long as a gRPC
     peer holds the connection open without answering. Given up on, it is left in a thread of its
     own, and rerun's exit handler (which would wait on it again) is removed; False then.
     """
-    if bounded_call(rec.disconnect, DISCONNECT_TIMEOUT_S, name="rerun-disconnect", peer=True):
+    if bounded_call(rec.disconnect, timeout_s, name="rerun-disconnect", peer=True):
         return True
     rr.unregister_shutdown()
     ABANDONED.append(rec)  # its finaliser would wait on the peer again

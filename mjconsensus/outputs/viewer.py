@@ -29,6 +29,7 @@ __all__ = [
     "DEFAULT_WEB_PORT",
     "DEFAULT_GRPC_PORT",
     "DEFAULT_SPAWN_PORT",
+    "VIEWER_TIMEOUT_S",
 ]
 
 # rerun's own default ports (here, not in the live module, so that the command's parser does not
@@ -36,6 +37,8 @@ __all__ = [
 DEFAULT_WEB_PORT = 9090
 DEFAULT_GRPC_PORT = 9876
 DEFAULT_SPAWN_PORT = 9876
+# at the end of a run: how long a viewer or server may take to receive the data (run --viewer-timeout)
+VIEWER_TIMEOUT_S = 10.0
 
 # The path of rerun's gRPC endpoint, as each rerun-sdk minor prints it: ``/proxy`` up to 0.46,
 # ``/relay`` from 0.47 (which still accepts ``/proxy``). A URL with either is accepted

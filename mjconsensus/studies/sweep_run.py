@@ -25,6 +25,7 @@ import contextlib
 import fcntl
 import json
 import logging
+import math
 import numbers
 import os
 import re
@@ -591,9 +592,10 @@ def check_scheduler_address(address: str) -> None:
         raise ValueError(f"--scheduler {address!r}: {expected}, the port in 1..65535")
 
 
-def _connect_scheduler(client_class: Any, scheduler: str) -> Any:
+def _connect_scheduler(client_class: Any, scheduler: str, timeout_s: float = SCHEDULER_TIMEOUT_S) -> Any:
     """A client of the scheduler at ``scheduler``; ``ValueError`` (one line naming --scheduler) if it
-    cannot be reached, or does not answer as a Dask scheduler within :data:`SCHEDULER_TIMEOUT_S`.
+    cannot be reached, or does not answer as a Dask scheduler within ``timeout_s`` (default
+    :data:`SCHEDULER_TIMEOUT_S`).
 
     Dask's own timeout does not cover a peer that accepts the connection and never answers (it
     waited for ever); the connection is made in a thread, waited for at most that long, and a stop
@@ -602,8 +604,8 @@ def _connect_scheduler(client_class: Any, scheduler: str) -> Any:
     got: list = []
     try:
         done = bounded_call(
-            lambda: got.append(client_class(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s")),
-            SCHEDULER_TIMEOUT_S + 1,
+            lambda: got.append(client_class(scheduler, timeout=f"{timeout_s:g}s")),
+            timeout_s + 1,
             name="dask-connect",
         )
     except (OSError, TimeoutError) as e:
@@ -617,14 +619,16 @@ def _connect_scheduler(client_class: Any, scheduler: str) -> Any:
         if signum is not None:
             raise StopNow(signum)
         raise ValueError(
-            f"--scheduler {scheduler}: no Dask scheduler answered within {SCHEDULER_TIMEOUT_S:g} s (something "
+            f"--scheduler {scheduler}: no Dask scheduler answered within {timeout_s:g} s (something "
             "accepted the connection but did not speak Dask's protocol)"
         )
     return got[0]
 
 
 @contextlib.contextmanager
-def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
+def dask_client(
+    *, scheduler: str | None, workers: int | None, scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S
+) -> Iterator[Any]:
     """A client of the cluster at ``scheduler``, or of a new LocalCluster of ``workers`` processes
     (:func:`local_workers`), closed however the block ends.
 
@@ -639,7 +643,7 @@ def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
 
     with _quiet_dask():
         if scheduler is not None:
-            client = _connect_scheduler(Client, scheduler)
+            client = _connect_scheduler(Client, scheduler, scheduler_timeout_s)
             try:
                 yield client
             finally:
@@ -671,7 +675,9 @@ def dask_client(*, scheduler: str | None, workers: int | None) -> Iterator[Any]:
                         cluster.close()
 
 
-def _check_sweep_arguments(sweep, out, workers, scheduler, resume, progress, compact_every_s) -> None:
+def _check_sweep_arguments(
+    sweep, out, workers, scheduler, resume, progress, compact_every_s, scheduler_timeout_s=SCHEDULER_TIMEOUT_S
+) -> None:
     from mjconsensus.studies.sweep import Sweep
 
     expect("run_sweep", "sweep", sweep, Sweep, "a Sweep (mjconsensus.load_sweep(path))")
@@ -686,6 +692,11 @@ def _check_sweep_arguments(sweep, out, workers, scheduler, resume, progress, com
     if progress is not None:
         expect("run_sweep", "progress", progress, bool, "True, False or None (on a terminal)")
     expect("run_sweep", "compact_every_s", compact_every_s, numbers.Real, "a number of seconds")
+    expect("run_sweep", "scheduler_timeout_s", scheduler_timeout_s, numbers.Real, "a number of seconds > 0")
+    if not scheduler_timeout_s > 0 or not math.isfinite(scheduler_timeout_s):
+        raise ValueError(
+            f"run_sweep(): scheduler_timeout_s must be a finite number of seconds > 0, got {scheduler_timeout_s!r}"
+        )
 
 
 def run_sweep(
@@ -697,6 +708,7 @@ def run_sweep(
     resume: bool = False,
     progress: bool | None = None,
     compact_every_s: float = 10.0,
+    scheduler_timeout_s: float = SCHEDULER_TIMEOUT_S,
 ) -> SweepOutcome:
     """Run the cases of ``sweep`` not yet in ``out`` and write the table (module docstring).
 
@@ -707,9 +719,10 @@ def run_sweep(
     did not start or failed (:class:`ClusterLost`), a part file or the table could not be
     written (:class:`WriteFailed`). Ctrl-C, SIGTERM or SIGHUP, at any moment, stop it with
     every finished case written (``interrupted=True``; the cases running are cancelled and a
-    local cluster is closed); with no case finished nothing is written.
+    local cluster is closed); with no case finished nothing is written. ``scheduler_timeout_s``:
+    how long the ``scheduler`` may take to answer as a Dask scheduler.
     """
-    _check_sweep_arguments(sweep, out, workers, scheduler, resume, progress, compact_every_s)
+    _check_sweep_arguments(sweep, out, workers, scheduler, resume, progress, compact_every_s, scheduler_timeout_s)
     out = Path(out)
     check_not_inputs([("results table", out)], [("sweep file", sweep.file), ("base scenario", sweep.base_file)])
     if scheduler is None:
@@ -726,7 +739,9 @@ def run_sweep(
         try:
             try:
                 if todo and not stop():
-                    with dask_client(scheduler=scheduler, workers=workers) as client:
+                    with dask_client(
+                        scheduler=scheduler, workers=workers, scheduler_timeout_s=scheduler_timeout_s
+                    ) as client:
                         n_workers = len(client.scheduler_info().get("workers", {}))
                         if not n_workers:
                             warnings.warn(

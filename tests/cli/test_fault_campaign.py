@@ -471,18 +471,58 @@ def test_a_signal_while_waiting_for_a_silent_viewer_ends_the_command(tmp_path, s
         _complete_recording(tmp_path / "r.rrd")
 
 
-SCHEDULER_BOUND_S = 4 * (10 + 10)  # the scheduler's 10 s, and the command's start-up
+SCHEDULER_BOUND_S = 4 * (2 + 10)  # the scheduler's 2 s given here, and the command's start-up
 
 
 @pytest.mark.slow
 def test_a_scheduler_that_is_not_dask_is_given_up_on(tmp_path, silent_listener):
     (tmp_path / "s.toml").write_text(SWEEP)
     res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", "--scheduler", f"tcp://127.0.0.1:{silent_listener}",
-               timeout=SCHEDULER_BOUND_S)  # fmt: skip
+               "--scheduler-timeout", "2", timeout=SCHEDULER_BOUND_S)  # fmt: skip
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()
-    assert "no Dask scheduler answered within 10 s" in lines[-1] and "Traceback" not in res.stderr
+    assert "no Dask scheduler answered within 2 s" in lines[-1] and "Traceback" not in res.stderr
     assert not (tmp_path / "r.parquet").exists() and not (tmp_path / "r.parquet.parts").exists()
+
+
+def test_the_waits_on_peers_are_the_documented_ones_and_need_their_peer(tmp_path, capsys):
+    """The defaults docs/promises.md gives (10 s for a viewer to take the data, 5 s to close, 10 s for
+    a scheduler), and each option that changes one refused, in one line, without its peer."""
+    from mjconsensus.cli import main
+    from mjconsensus.outputs import recording
+    from mjconsensus.studies import sweep_run
+
+    assert (recording.FLUSH_TIMEOUT_S, recording.DISCONNECT_TIMEOUT_S, sweep_run.SCHEDULER_TIMEOUT_S) == (10, 5, 10)
+    promises = (ROOT / "docs" / "promises.md").read_text()
+    for row in ("(flush), once | 10 s (`run --viewer-timeout S`)", "| 5 s (no longer than `--viewer-timeout`)",
+                "handshake included | 10 s (`--scheduler-timeout S`"):  # fmt: skip
+        assert row in promises, row
+    (tmp_path / "s.toml").write_text(SWEEP)
+    for argv, needle in (
+        (["run", "example1", "--viewer-timeout", "2"], "--viewer-timeout sets how long a live viewer is waited for"),
+        (["sweep", str(tmp_path / "s.toml"), "--scheduler-timeout", "2"], "--scheduler-timeout sets how long"),
+        (
+            ["run", "example1", "--connect", "rerun+http://127.0.0.1:1/proxy", "--viewer-timeout", "0"],
+            "--viewer-timeout",
+        ),
+    ):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert needle in err.splitlines()[0] and "Traceback" not in err, err  # (and argparse's usage line)
+
+
+@pytest.mark.slow
+def test_a_viewer_timeout_shortens_the_wait_on_a_silent_viewer(tmp_path, silent_listener):
+    import time
+
+    url = f"rerun+http://127.0.0.1:{silent_listener}/proxy"
+    t0 = time.monotonic()
+    res = _cli(tmp_path, "run", "example1", "--duration", "1", "--connect", url, "--summary", "s.json", "--rrd",
+               "r.rrd", "--no-progress", "--viewer-timeout", "1", timeout=4 * CONNECT_BOUND_S)  # fmt: skip
+    took = time.monotonic() - t0
+    assert res.returncode in (0, 1) and "Traceback" not in res.stderr, res.stderr
+    assert took < PROMISED_WAITS_S, f"{took:.1f} s: the default waits, not the 1 s asked for"
+    _complete_recording(tmp_path / "r.rrd")
 
 
 @pytest.mark.slow

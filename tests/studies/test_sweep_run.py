@@ -38,6 +38,15 @@ def cluster():
         yield client
 
 
+@pytest.fixture
+def own_cluster():
+    """A LocalCluster of two worker processes for one test that kills workers: a nanny that fails
+    to restart its worker (dask's business, seen under load) then degrades no other test's cluster."""
+    with dask_client(scheduler=None, workers=2) as client:
+        client.wait_for_workers(2, timeout=240)
+        yield client
+
+
 def _table(path) -> list[dict]:
     return read_results(path).to_pylist()
 
@@ -117,7 +126,8 @@ def _key(row: dict) -> str:
     return f"case-{row['case']:07d}-{row['case_id']}"
 
 
-def test_a_worker_killed_mid_sweep_loses_no_case(cluster, tmp_path):
+def test_a_worker_killed_mid_sweep_loses_no_case(own_cluster, tmp_path):
+    cluster = own_cluster
     sweep = load_sweep(write_sweep(tmp_path, mujoco_cases(8, 40.0)))  # about 0.8 s a case
     out = tmp_path / "r.parquet"
     result = {}
@@ -143,11 +153,10 @@ def test_a_worker_killed_mid_sweep_loses_no_case(cluster, tmp_path):
     # case it was running, or if that one had just finished, the next one it had been given).
     rerun = [r for r in rows if _key(r) in held and r["worker"] != address]
     assert rerun, (held, address, [(r["case"], r["worker"]) for r in rows])
-    cluster.wait_for_workers(2, timeout=240)  # the nanny restarted it, for the tests after this one
-    assert victim not in cluster.run(os.getpid).values()
 
 
-def test_a_case_that_keeps_killing_its_worker_becomes_an_error_row(cluster, tmp_path):
+def test_a_case_that_keeps_killing_its_worker_becomes_an_error_row(own_cluster, tmp_path):
+    cluster = own_cluster
     from mjconsensus.studies.sweep_run import ALLOWED_FAILURES
 
     # Case 0 runs for many seconds; every worker that holds it is killed, until the scheduler gives
@@ -176,7 +185,6 @@ def test_a_case_that_keeps_killing_its_worker_becomes_an_error_row(cluster, tmp_
         f"KilledWorker: the worker process running this case died {ALLOWED_FAILURES + 1} times (killed, or out of memory)"
     )
     assert result["o"].counts == {"completed": 1, "error": 1} and len(set(victims)) == ALLOWED_FAILURES + 1
-    cluster.wait_for_workers(2, timeout=240)
 
 
 def test_resume_after_a_killed_sweep_runs_only_what_is_missing(cluster, tmp_path):
