@@ -209,6 +209,9 @@ def stop_pending() -> int | None:
     return _active[-1].signum if _active else None
 
 
+PEER_GRACE_S = 0.5  # after a stop signal: how long a wait on another program may still take
+
+
 def bounded_call(
     fn: Callable[[], object],
     timeout_s: float,
@@ -224,8 +227,9 @@ def bounded_call(
     thread meanwhile (a second stop signal raises :class:`StopNow` here), and, if
     ``interruptible``, a stop signal arriving during the wait ends it (one that came before does
     not: the output being finished is finished). ``peer``: the wait is for another program (a
-    viewer taking the data, a connection closing), which a stop ends whenever it came: after a
-    stop signal the call gets one slice of the wait (50 ms), not ``timeout_s``. An exception from
+    viewer taking the data, a connection closing): after a stop signal the call gets at most
+    :data:`PEER_GRACE_S` (a viewer that answers takes the rest of the run in that time; one that
+    does not holds the command no longer), and a stop arriving during the wait ends it. An exception from
     ``fn`` is raised here. A call given up on is left running in its thread (it cannot be
     cancelled); the caller says so.
     """
@@ -242,8 +246,9 @@ def bounded_call(
 
     signals_before = _active[-1].count if _active else 0
     if peer:
-        signals_before = 0  # a stop that came before the call ends this wait too
         interruptible = True
+        if signals_before:  # a stop came before the call: a short grace, not the whole wait
+            timeout_s = min(timeout_s, PEER_GRACE_S)
     threading.Thread(target=target, name=name, daemon=True).start()
     deadline = time.monotonic() + timeout_s
     while not done.wait(min(0.05, max(0.0, deadline - time.monotonic()))):

@@ -42,7 +42,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from mjconsensus._util.files import write_atomic
-from mjconsensus._util.signals import bounded_call
+from mjconsensus._util.signals import bounded_call, stop_pending
 from mjconsensus.outputs.scene3d import (
     AGENT_COLORS,
     GRAPH_NODE_RADIUS,
@@ -466,9 +466,8 @@ class Recorder:
             if not bounded_call(
                 lambda: self.rec.flush(timeout_sec=timeout_s), timeout_s + 1, name="rerun-flush", peer=True
             ):
-                self._peer_problem = (
-                    f"stopped waiting for the viewer or server to take the data (at most {timeout_s:g} s)"
-                )
+                why = "the command was stopped" if stop_pending() is not None else f"at most {timeout_s:g} s"
+                self._peer_problem = f"stopped waiting for the viewer or server to take the data ({why})"
         except RuntimeError as e:  # rerun's "Flush timed out", or a peer that went away
             self._peer_problem = str(e)
         return self._peer_problem

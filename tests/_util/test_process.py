@@ -104,3 +104,21 @@ def test_memory_limit_sees_ulimit_v():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert 0 < int(out) < 3 * 2**30
     assert memory_limit() <= physical_memory()
+
+
+def test_a_wait_on_a_peer_after_a_stop_is_a_short_grace_and_a_wait_on_an_output_is_not():
+    """After a stop signal a viewer that answers still takes the data (a short call returns), one
+    that does not holds the command at most PEER_GRACE_S (it was the whole 10 s wait, three times
+    over, and with a recording file for ever); a wait on an output being finished is not cut."""
+    import time
+
+    from mjconsensus._util.signals import PEER_GRACE_S, bounded_call
+
+    with stop_requests():
+        os.kill(os.getpid(), signal.SIGTERM)  # the first signal: a request, recorded
+        assert bounded_call(lambda: time.sleep(0.01), 60, peer=True)  # an answering peer: done
+        t0 = time.monotonic()
+        assert not bounded_call(lambda: time.sleep(30), 60, peer=True)  # a silent one: given up
+        assert time.monotonic() - t0 < 30  # well before the call's end (the grace, PEER_GRACE_S)
+        assert PEER_GRACE_S <= 1
+        assert bounded_call(lambda: time.sleep(0.3), 60, interruptible=False)  # an output: finished
