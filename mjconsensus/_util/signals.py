@@ -41,6 +41,8 @@ __all__ = [
     "stop_at_once",
     "stop_pending",
     "bounded_call",
+    "ABANDONED",
+    "PEER_GRACE_S",
 ]
 
 STOP_SIGNALS: tuple[int, ...] = tuple(
@@ -210,6 +212,12 @@ def stop_pending() -> int | None:
 
 
 PEER_GRACE_S = 0.5  # after a stop signal: how long a wait on another program may still take
+
+# Objects that another program holds up (a rerun stream a silent viewer never answers, a Dask
+# cluster whose start never ends): dropping or closing them, at the latest as the interpreter
+# finalises, would block for ever, so the command's process ends without finalising them
+# (mjconsensus.cli.entry: os._exit, after its outputs are written and its streams flushed).
+ABANDONED: list[object] = []
 
 
 def bounded_call(

@@ -37,16 +37,22 @@ def main(argv: list[str] | None = None) -> int:
 def entry() -> None:
     """The console script and ``python -m mjconsensus``: :func:`main`, then exit with its status.
 
-    A viewer or server that never answered leaves rerun objects whose finalisers would wait for
-    it for ever (:data:`mjconsensus.outputs.recording.ABANDONED`); then, every output being
-    written and the standard streams flushed, the process ends without finalising them.
+    A viewer or server that never answered, or a Dask cluster whose start never ended, leaves
+    objects whose finalisers would wait for ever (:data:`mjconsensus._util.signals.ABANDONED`);
+    then, every output being written and the standard streams flushed, the process ends without
+    finalising them.
     """
+    from mjconsensus._util.signals import ABANDONED
+
     code = main()
-    recording = sys.modules.get("mjconsensus.outputs.recording")
-    if recording is not None and recording.ABANDONED:
+    if ABANDONED:
         for stream in (sys.stdout, sys.stderr):
             with contextlib.suppress(OSError, ValueError, AttributeError):
                 stream.flush()
+        util = sys.modules.get("multiprocessing.util")
+        if util is not None:  # what a normal exit does first: the semaphores of multiprocessing unlinked
+            with contextlib.suppress(Exception):  # (else its resource tracker warns of leaked ones)
+                util._run_finalizers(0)
         os._exit(code)
     sys.exit(code)
 

@@ -42,7 +42,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from mjconsensus._util.files import write_atomic
-from mjconsensus._util.signals import bounded_call, stop_pending
+from mjconsensus._util.signals import ABANDONED, bounded_call, stop_pending
 from mjconsensus.outputs.scene3d import (
     AGENT_COLORS,
     GRAPH_NODE_RADIUS,
@@ -79,10 +79,6 @@ ROBOT_SPREADS = (  # quantity, label: the spreads of a robot run
 )
 SPREAD_VIEW = "Spread max_i - min_i"
 LOG_SPREAD_VIEW = "log10 of spread max_i - min_i"
-# rerun objects that a peer holds up: dropping them (at the latest as the interpreter finalises)
-# would block for ever, so the command's process ends without finalising them
-# (mjconsensus.cli.entry, os._exit after its outputs are written and its streams flushed)
-ABANDONED: list[object] = []
 DISCONNECT_TIMEOUT_S = 5.0  # closing the sinks after the flush, at most: a peer that accepted and never answers
 FLUSH_TIMEOUT_S = VIEWER_TIMEOUT_S  # at the end: how long a viewer that stopped reading may hold the run up
 

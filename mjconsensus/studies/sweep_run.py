@@ -35,7 +35,7 @@ import time
 import tomllib
 import warnings
 from collections import OrderedDict
-from collections.abc import Collection, Iterator
+from collections.abc import Callable, Collection, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -46,7 +46,7 @@ import pyarrow.parquet as pq
 
 from mjconsensus._util.args import expect, expect_path
 from mjconsensus._util.files import atomic_output, check_not_inputs, temporary_name_pattern
-from mjconsensus._util.signals import StopNow, bounded_call, shielded, stop_pending, stop_requests
+from mjconsensus._util.signals import ABANDONED, StopNow, bounded_call, shielded, stop_pending, stop_requests
 from mjconsensus.studies.sweep import Case, Sweep, canonical, case_scenario, package_version
 
 __all__ = [
@@ -657,13 +657,17 @@ def dask_client(
             try:
                 with shielded(), _workers_deaf_to_ctrl_c():
                     try:
-                        cluster = LocalCluster(
-                            n_workers=n,
-                            threads_per_worker=1,
-                            processes=True,
-                            dashboard_address=":0",
-                            silence_logs=logging.CRITICAL,
+                        cluster = _start_local_cluster(
+                            lambda: LocalCluster(
+                                n_workers=n,
+                                threads_per_worker=1,
+                                processes=True,
+                                dashboard_address=":0",
+                                silence_logs=logging.CRITICAL,
+                            )
                         )
+                    except StopNow:
+                        raise
                     except Exception as e:  # Dask's own: RuntimeError("Nanny failed to start"), a timeout, ...
                         reason = _one_line(e)
                         raise ClusterLost(f"the local Dask cluster did not start ({reason})") from None
@@ -673,6 +677,51 @@ def dask_client(
                 if cluster is not None:
                     with shielded():
                         cluster.close()
+
+
+CLUSTER_STOP_WAIT_S = 5.0  # after a stop signal: how long a local cluster's start may still take
+
+
+def _start_local_cluster(make: Callable[[], Any]) -> Any:
+    """``make()`` (a LocalCluster) in a thread, waited for as long as it takes unless a stop signal
+    comes: then at most :data:`CLUSTER_STOP_WAIT_S` more, so that a cluster that starts is closed
+    whole; one whose start never ends (distributed 2024.8 when a group SIGTERM killed its nannies
+    as they started: it waited for ever) is given up on: the processes it started are terminated,
+    it is left to :data:`~mjconsensus._util.signals.ABANDONED` and :class:`StopNow` is raised.
+    """
+    import multiprocessing
+
+    got: list = []
+    error: list[BaseException] = []
+    done = threading.Event()
+
+    def target() -> None:
+        try:
+            got.append(make())
+        except BaseException as e:  # handed to the waiting thread
+            error.append(e)
+        finally:
+            done.set()
+
+    threading.Thread(target=target, name="dask-start", daemon=True).start()
+    stopped_at = None
+    while not done.wait(0.05):
+        if stopped_at is None and stop_pending() is not None:
+            stopped_at = time.monotonic()
+        since = None if stopped_at is None else time.monotonic() - stopped_at
+        # given up after the wait, or at once (after a second) when the signal ended every worker
+        # process the start began: then it can only wait for ever
+        if since is not None and (
+            since > CLUSTER_STOP_WAIT_S or (since > 1.0 and not multiprocessing.active_children())
+        ):
+            for child in multiprocessing.active_children():  # the worker processes its nannies started
+                with contextlib.suppress(OSError, ValueError):
+                    child.terminate()
+            ABANDONED.append(got)
+            raise StopNow(stop_pending() or signal.SIGTERM)
+    if error:
+        raise error[0]
+    return got[0]
 
 
 def _check_sweep_arguments(
