@@ -4,6 +4,7 @@ of the signal, one line saying so, no library text, nothing left beside the tabl
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import pty
@@ -146,5 +147,9 @@ def test_sigterm_to_the_whole_process_group_while_the_cluster_starts(tmp_path, n
             break
         time.sleep(0.005)
     os.killpg(proc.pid, signal.SIGTERM)
-    out, err = proc.communicate(timeout=60)
+    try:
+        out, err = proc.communicate(timeout=60)
+    finally:  # a command that hangs (distributed 2024.8 waited for ever here) is not left running
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
     _assert_stopped(tmp_path, proc, first + err, signal.SIGTERM)
