@@ -40,6 +40,7 @@ from mjconsensus.simulation.arm_files import (
 from mjconsensus.simulation.world_rewrite import arm_rows, arm_template, int_signature, mean_statistics, write_arms
 from mjconsensus.simulation.world_spec import (
     ARM_SPACING_M,
+    BLOCK,
     GROUP,
     MOUNT_HEIGHT_M,
     ModelFile,
@@ -64,6 +65,7 @@ __all__ = [
     "ArmsWorld",
     "ARM_SPACING_M",
     "MOUNT_HEIGHT_M",
+    "BLOCK",
     "GROUP",
     "OBSERVER_STATES",
     "PLANT_MJCF",

@@ -7,8 +7,9 @@ holds it, with the arm's own values (:class:`RobotParams`, ``[plant]``) written 
 attached: distinct arms cost no more than equal ones (no PyMJCF, no XML per arm).
 
 An attach into a spec costs time in proportion to what the spec holds already, so N attaches into
-the world take O(N^2); the arms are attached in groups of :data:`GROUP` into small specs and the
-groups into the world (under a second for 1000 arms).
+the world take O(N^2); the arms are attached in groups of :data:`GROUP` into small specs, the
+groups in blocks of :data:`BLOCK` groups into larger ones and the blocks into the world (1000 arms
+in about half a second, 2490 in about a second).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ __all__ = [
     "ARM_SPACING_M",
     "MOUNT_HEIGHT_M",
     "GROUP",
+    "BLOCK",
     "ModelFile",
     "scene_options",
     "per_arm",
@@ -39,7 +41,8 @@ __all__ = [
 
 ARM_SPACING_M = 2.4  # arms in a row along x; each link sweeps a circle of radius 1 m
 MOUNT_HEIGHT_M = 1.3
-GROUP = 32  # arms per intermediate spec in build_spec (about the square root of a large N)
+GROUP = 32  # arms per small intermediate spec in build_spec
+BLOCK = 16  # groups per larger intermediate spec: 512 arms
 
 ModelFile = str | Path | None  # an arm's MJCF file; None: the shipped arm, its values written from RobotParams
 
@@ -100,6 +103,12 @@ def _set_options(spec: mujoco.MjSpec, options: dict) -> None:
     spec.option.gravity = list(options["gravity"])
 
 
+def _spec() -> mujoco.MjSpec:
+    spec = mujoco.MjSpec()
+    spec.copy_during_attach = True  # every attach copies what it attaches
+    return spec
+
+
 def build_spec(
     params: RobotParams | Sequence[RobotParams],
     n_arms: int,
@@ -127,14 +136,19 @@ def build_spec(
         site = spec.worldbody.add_site(name=f"mount_{i}", pos=list(mount(i, n_arms)))
         site.size[0] = 0.01  # the other two entries keep MuJoCo's defaults, as in PyMJCF
     prepared = {f: prepared_arm(f, observer) for f in set(files)}
-    for first in range(1, n_arms + 1, GROUP):
-        group = mujoco.MjSpec()
-        group.copy_during_attach = True
-        for i in range(first, min(n_arms, first + GROUP - 1) + 1):
-            arm = prepared[files[i - 1]]
-            arm.write(arms[i - 1], plant, always=files[i - 1] is None)
-            attach_arm(group, arm, f"{i}/", mount(i, n_arms))
-        spec.attach(group, prefix="arm_", frame=spec.worldbody.add_frame())  # "3/link" becomes "arm_3/link"
+    firsts = range(1, n_arms + 1, GROUP)
+    for b in range(0, len(firsts), BLOCK):
+        block = _spec()
+        for first in firsts[b : b + BLOCK]:
+            group = _spec()
+            for i in range(first, min(n_arms, first + GROUP - 1) + 1):
+                arm = prepared[files[i - 1]]
+                arm.write(arms[i - 1], plant, always=files[i - 1] is None)
+                attach_arm(group, arm, f"{i}/", mount(i, n_arms))
+            block.attach(group, prefix="_", frame=block.worldbody.add_frame())
+        # each attach puts its prefix in front: "arm" + "_" + "3/link" is "arm_3/link" (an empty
+        # prefix for the inner one would do, but MuJoCo warns that such a spec may not save)
+        spec.attach(block, prefix="arm", frame=spec.worldbody.add_frame())
     camera = camera_pos(n_arms)
     if camera is not None:
         spec.camera("front").pos = list(camera)

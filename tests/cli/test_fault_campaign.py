@@ -3,8 +3,10 @@ live viewing, the Python API), one class after another: no crash, nothing destro
 no hang, bad input refused, memory checked before work, clear messages (docs/promises.md).
 
 Each case runs the real command (or a real Python process using the API) and checks the
-documented exit status and its one line; a hang case is bounded by the time the promise allows,
-with generous slack, since the machine may be loaded.
+documented exit status and its one line; a refusal before anything runs calls the command in this
+process (``here``: the same ``main`` the console script runs, without an interpreter's start-up),
+crashes, signals and hangs get a process of their own. A hang case is bounded by the time the
+promise allows, with generous slack, since the machine may be loaded.
 """
 
 from __future__ import annotations
@@ -33,6 +35,23 @@ def _env(**extra: str) -> dict[str, str]:
 def _cli(tmp_path: Path, *argv: str, timeout: float = 120, **kwargs) -> subprocess.CompletedProcess:
     cmd = [sys.executable, "-m", "mjconsensus", *argv]
     return subprocess.run(cmd, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=timeout, **kwargs)
+
+
+@pytest.fixture
+def here(tmp_path, monkeypatch, capsys):
+    """The command in this process, in ``tmp_path``: for a refusal before anything runs, what
+    :func:`_cli` gives (exit status, stdout, stderr) without starting an interpreter."""
+    from mjconsensus.cli import main
+
+    monkeypatch.chdir(tmp_path)
+
+    def run(*argv: str) -> subprocess.CompletedProcess:
+        capsys.readouterr()
+        code = main(list(argv))
+        out, err = capsys.readouterr()
+        return subprocess.CompletedProcess(["mjconsensus", *argv], code, out, err)
+
+    return run
 
 
 def _py(tmp_path: Path, code: str, timeout: float = 120) -> subprocess.CompletedProcess:
@@ -128,15 +147,14 @@ SWEEP = 'base = "example1"\n[set]\nduration = 0.5\n[grid]\n"schedule.dwell" = [0
         ["compare", "sc.toml", "--json", "sc.toml"],
     ],
 )
-@pytest.mark.slow
-def test_no_output_is_written_over_an_input(tmp_path, argv):
+def test_no_output_is_written_over_an_input(tmp_path, here, argv):
     old = _results_table(tmp_path / "r.parquet")
     (tmp_path / "r.parquet.parts").mkdir()
     (tmp_path / "link.md").symlink_to("r.parquet")
     scenario = (ROOT / "mjconsensus" / "scenarios" / "files" / "example1.toml").read_text()
     (tmp_path / "sc.toml").write_text(scenario)
     (tmp_path / "s.parquet").write_text(SWEEP)  # a sweep file of any name is read as TOML
-    res = _cli(tmp_path, *argv)
+    res = here(*argv)
     assert res.returncode == 2, (res.returncode, res.stderr)
     _one_line(res.stderr, "an input of this command")
     assert (tmp_path / "r.parquet").read_bytes() == old
@@ -145,9 +163,9 @@ def test_no_output_is_written_over_an_input(tmp_path, argv):
     assert list((tmp_path / "r.parquet.parts").iterdir()) == []
 
 
-def test_report_outputs_may_not_share_a_file(tmp_path):
+def test_report_outputs_may_not_share_a_file(tmp_path, here):
     _results_table(tmp_path / "r.parquet")
-    res = _cli(tmp_path, "sweep-report", "r.parquet", "--table", "t.svg", "--out", "t.svg")
+    res = here("sweep-report", "r.parquet", "--table", "t.svg", "--out", "t.svg")
     assert res.returncode == 2
     _one_line(res.stderr, "would be written to the same file")
     assert not (tmp_path / "t.svg").exists()
@@ -185,33 +203,30 @@ RESULT_COLUMNS = {"case": [0], "case_id": ["a"], "x": [0.1], "status": ["complet
         (lambda p: p.write_bytes(b"PAR1 not really"), "not a readable Parquet file"),
     ],
 )
-@pytest.mark.slow
-def test_sweep_report_names_what_is_wrong_with_its_input(tmp_path, make, needle):
+def test_sweep_report_names_what_is_wrong_with_its_input(tmp_path, here, make, needle):
     make(tmp_path / "r.parquet")
-    res = _cli(tmp_path, "sweep-report", "r.parquet", timeout=60)
+    res = here("sweep-report", "r.parquet")
     assert res.returncode == 2, (res.returncode, res.stderr)
     _one_line(res.stderr, "r.parquet", needle)
 
 
-@pytest.mark.slow
-def test_sweep_report_on_dev_zero_and_on_only_corrupt_parts(tmp_path):
-    res = _cli(tmp_path, "sweep-report", "/dev/zero", timeout=60)
+def test_sweep_report_on_dev_zero_and_on_only_corrupt_parts(tmp_path, here):
+    res = here("sweep-report", "/dev/zero")
     assert res.returncode == 2
     _one_line(res.stderr, "/dev/zero", "is not a regular file")
     (tmp_path / "r.parquet.parts").mkdir()
     (tmp_path / "r.parquet.parts" / "00000000-a.parquet").write_bytes(b"torn")
-    res = _cli(tmp_path, "sweep-report", "r.parquet", timeout=60)
+    res = here("sweep-report", "r.parquet")
     assert res.returncode == 2
     _one_line(res.stderr, "none of the 1 parts in r.parquet.parts is a readable Parquet file")
 
 
-@pytest.mark.slow
-def test_a_stray_part_of_another_sweep_is_named(tmp_path):
+def test_a_stray_part_of_another_sweep_is_named(tmp_path, here):
     _results_table(tmp_path / "r.parquet")
     (tmp_path / "r.parquet.parts").mkdir()
     stray = tmp_path / "r.parquet.parts" / "00000009-b.parquet"
     _parquet(stray, {"case": [9], "case_id": ["b"], "gains": ["[1]"]}, b'{"axes": ["gains"]}')
-    res = _cli(tmp_path, "sweep-report", "r.parquet", timeout=60)
+    res = here("sweep-report", "r.parquet")
     assert res.returncode == 2
     _one_line(res.stderr, str(Path("r.parquet.parts") / "00000009-b.parquet"), "a part of another sweep")
 
@@ -247,11 +262,10 @@ SWEEP_REFUSALS = {
 
 
 @pytest.mark.parametrize("case", sorted(SWEEP_REFUSALS))
-@pytest.mark.slow
-def test_sweep_file_refusals_are_one_line(tmp_path, case):
+def test_sweep_file_refusals_are_one_line(tmp_path, here, case):
     body, needle = SWEEP_REFUSALS[case]
     (tmp_path / "s.toml").write_text('base = "example1"\n' + body)
-    res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", timeout=60)
+    res = here("sweep", "s.toml", "--out", "r.parquet")
     assert res.returncode == 2, (res.returncode, res.stderr)
     _one_line(res.stderr, "s.toml", needle)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
@@ -261,30 +275,30 @@ def _values(n: int) -> str:
     return ", ".join(f"{0.001 * (k + 1):.3f}" for k in range(n))
 
 
-def test_a_huge_axis_is_refused_by_its_length_at_once(tmp_path):
+def test_a_huge_axis_is_refused_by_its_length_at_once(tmp_path, here):
     """200 000 values: the old duplicate check compared each with all before it (minutes);
     refused now by the count alone. Bound: the command's start-up, generously."""
     (tmp_path / "s.toml").write_text(
         f'base = "example1"\n[grid]\n"initial.seed" = [{", ".join(map(str, range(200_000)))}]\n'
     )
-    res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", timeout=60)
+    res = here("sweep", "s.toml", "--out", "r.parquet")
     assert res.returncode == 2
     _one_line(res.stderr, 'grid["initial.seed"]: expected at most 100000 values')
 
 
-def test_a_million_cases_are_refused_before_any_is_built(tmp_path):
+def test_a_million_cases_are_refused_before_any_is_built(tmp_path, here):
     axes = "\n".join(f'"graphs[{k}].seed" = [{", ".join(map(str, range(10)))}]' for k in range(6))
     (tmp_path / "s.toml").write_text(f'base = "example1"\n[grid]\n{axes}\n')
-    res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", timeout=60)
+    res = here("sweep", "s.toml", "--out", "r.parquet")
     assert res.returncode == 2
     _one_line(res.stderr, "grid: expected at most 100000 cases, found 1000000")
 
 
-def test_an_existing_out_is_refused_before_the_cases_are_validated(tmp_path):
+def test_an_existing_out_is_refused_before_the_cases_are_validated(tmp_path, here):
     """A sweep whose every case fails validation: --out is named first, so the check came first."""
     (tmp_path / "s.toml").write_text('base = "example1"\n[grid]\n"schedule.dwell" = [-1.0, -2.0]\n')
     (tmp_path / "r.parquet").write_bytes(b"old")
-    res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", timeout=60)
+    res = here("sweep", "s.toml", "--out", "r.parquet")
     assert res.returncode == 2
     _one_line(res.stderr, "r.parquet exists: pass --resume")
     assert (tmp_path / "r.parquet").read_bytes() == b"old"
@@ -427,48 +441,86 @@ def _complete_recording(path: Path) -> None:
     assert rows and min(rows.values()) > 0, rows
 
 
-@pytest.mark.slow
-def test_connect_to_a_silent_listener_ends_after_the_documented_wait(tmp_path, silent_listener):
+def _viewer_run(tmp_path: Path, port: int, *extra: str) -> subprocess.Popen:
+    """``run example1`` for 1 s streamed to the silent listener on ``port``, a summary written first."""
+    tmp_path.mkdir(exist_ok=True)
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    return _popen(tmp_path, "run", "example1", "--duration", "1", "--connect", url, "--summary", "s.json",
+                  "--no-progress", *extra)  # fmt: skip
+
+
+def _seconds_to_exit(procs: dict, t0: float, timeout: float) -> dict:
+    """How long after ``t0`` each of the processes ``procs`` (name -> Popen) ended (their output
+    is small: it waits in the pipes). One still running after ``timeout`` fails the test."""
     import time
 
-    url = f"rerun+http://127.0.0.1:{silent_listener}/proxy"
+    ended: dict = {}
+    while len(ended) < len(procs):
+        for name, proc in procs.items():
+            if name not in ended and proc.poll() is not None:
+                ended[name] = time.monotonic() - t0
+        assert time.monotonic() - t0 < timeout, f"still running after {timeout} s: {set(procs) - set(ended)}"
+        time.sleep(0.02)
+    return ended
+
+
+@pytest.mark.slow
+def test_a_silent_viewer_is_waited_for_once_the_documented_time_or_the_time_asked(tmp_path, silent_listener):
+    """The default wait (10 + 5 s) and ``--viewer-timeout 1``: two commands side by side."""
+    import time
+
     t0 = time.monotonic()
-    res = _cli(tmp_path, "run", "example1", "--duration", "1", "--connect", url, "--summary", "s.json", "--rrd",
-               "r.rrd", "--no-progress", timeout=4 * CONNECT_BOUND_S)  # fmt: skip
-    took = time.monotonic() - t0
-    assert res.returncode in (0, 1), res.stderr  # it was a hang (killed by the timeout)
-    assert took < CONNECT_BOUND_S, f"{took:.1f} s: the viewer was waited for more than once"
-    assert (tmp_path / "s.json").exists()
-    _complete_recording(tmp_path / "r.rrd")
-    assert "Traceback" not in res.stderr
-    warnings = [line for line in res.stderr.splitlines() if "viewer" in line]
-    assert len(warnings) == 1, res.stderr
+    procs = {
+        "default": _viewer_run(tmp_path / "default", silent_listener, "--rrd", "r.rrd"),
+        "asked": _viewer_run(tmp_path / "asked", silent_listener, "--rrd", "r.rrd", "--viewer-timeout", "1"),
+    }
+    try:
+        took = _seconds_to_exit(procs, t0, 4 * CONNECT_BOUND_S)
+        errs = {name: proc.communicate()[1] for name, proc in procs.items()}
+    finally:
+        for proc in procs.values():
+            proc.kill()
+    for name, proc in procs.items():
+        assert proc.returncode in (0, 1), (name, errs[name])
+        assert "Traceback" not in errs[name], errs[name]
+        assert (tmp_path / name / "s.json").exists()
+        _complete_recording(tmp_path / name / "r.rrd")
+        warnings = [line for line in errs[name].splitlines() if "viewer" in line]
+        assert len(warnings) == 1, errs[name]
+    assert took["default"] < CONNECT_BOUND_S, f"{took['default']:.1f} s: the viewer was waited for more than once"
+    assert took["asked"] < PROMISED_WAITS_S, f"{took['asked']:.1f} s: the default waits, not the 1 s asked for"
 
 
-@pytest.mark.parametrize("rrd", [False, True], ids=["summary", "summary and recording"])
-@pytest.mark.parametrize("sig", [signal_module.SIGTERM, signal_module.SIGINT])
 @pytest.mark.slow
-def test_a_signal_while_waiting_for_a_silent_viewer_ends_the_command(tmp_path, silent_listener, sig, rrd):
+def test_a_signal_while_waiting_for_a_silent_viewer_ends_the_command(tmp_path, silent_listener):
+    """SIGTERM and SIGINT, with and without a recording file: four commands side by side, each
+    signalled once its summary is written (the waits on the viewer begin then)."""
     import time
 
-    url = f"rerun+http://127.0.0.1:{silent_listener}/proxy"
-    files = ["--rrd", "r.rrd"] if rrd else []
-    proc = _popen(tmp_path, "run", "example1", "--duration", "1", "--connect", url, "--summary", "s.json",
-                  "--no-progress", *files)  # fmt: skip
+    procs, folders = {}, {}
+    for sig in (signal_module.SIGTERM, signal_module.SIGINT):
+        for rrd in (False, True):
+            folders[sig, rrd] = tmp_path / f"{sig.name}-{'recording' if rrd else 'summary'}"
+            procs[sig, rrd] = _viewer_run(folders[sig, rrd], silent_listener, *(["--rrd", "r.rrd"] if rrd else []))
     try:
-        _wait_for(tmp_path / "s.json", proc, 4 * CONNECT_BOUND_S)  # the summary is written, then the waits begin
-        proc.send_signal(sig)
+        for key, proc in procs.items():
+            _wait_for(folders[key] / "s.json", proc, 4 * CONNECT_BOUND_S)
         t0 = time.monotonic()
-        _, err = proc.communicate(timeout=4 * CONNECT_BOUND_S)
-        took = time.monotonic() - t0
+        for (sig, _), proc in procs.items():
+            proc.send_signal(sig)
+        took = _seconds_to_exit(procs, t0, 4 * CONNECT_BOUND_S)
+        errs = {key: proc.communicate()[1] for key, proc in procs.items()}
     finally:
-        proc.kill()
-    assert proc.returncode == 128 + int(sig), err  # SIGTERM and SIGINT were ignored
-    assert "Traceback" not in err and f"stopped by {sig.name}" in err
-    # the promise is 2 s; a wait for the viewer it did (10 s at least) fails this under any load
-    assert took < 10, f"{took:.1f} s from the signal to the exit (it was 25 s, and for ever with a recording)"
-    if rrd:
-        _complete_recording(tmp_path / "r.rrd")
+        for proc in procs.values():
+            proc.kill()
+    for (sig, rrd), proc in procs.items():
+        err, case = errs[sig, rrd], f"{sig.name}, {'with' if rrd else 'without'} a recording"
+        assert proc.returncode == 128 + int(sig), (case, err)  # SIGTERM and SIGINT were ignored
+        assert "Traceback" not in err and f"stopped by {sig.name}" in err, (case, err)
+        # the promise is 2 s; a wait for the viewer it did (10 s at least) fails this under any load
+        assert took[sig, rrd] < 10, f"{case}: {took[sig, rrd]:.1f} s from the signal to the exit"
+        if rrd:
+            _complete_recording(folders[sig, rrd] / "r.rrd")
 
 
 SCHEDULER_BOUND_S = 4 * (2 + 10)  # the scheduler's 2 s given here, and the command's start-up
@@ -512,20 +564,6 @@ def test_the_waits_on_peers_are_the_documented_ones_and_need_their_peer(tmp_path
 
 
 @pytest.mark.slow
-def test_a_viewer_timeout_shortens_the_wait_on_a_silent_viewer(tmp_path, silent_listener):
-    import time
-
-    url = f"rerun+http://127.0.0.1:{silent_listener}/proxy"
-    t0 = time.monotonic()
-    res = _cli(tmp_path, "run", "example1", "--duration", "1", "--connect", url, "--summary", "s.json", "--rrd",
-               "r.rrd", "--no-progress", "--viewer-timeout", "1", timeout=4 * CONNECT_BOUND_S)  # fmt: skip
-    took = time.monotonic() - t0
-    assert res.returncode in (0, 1) and "Traceback" not in res.stderr, res.stderr
-    assert took < PROMISED_WAITS_S, f"{took:.1f} s: the default waits, not the 1 s asked for"
-    _complete_recording(tmp_path / "r.rrd")
-
-
-@pytest.mark.slow
 def test_a_signal_while_connecting_to_a_silent_scheduler_ends_the_sweep(tmp_path, silent_listener):
     import time
 
@@ -556,10 +594,9 @@ def test_a_signal_while_connecting_to_a_silent_scheduler_ends_the_sweep(tmp_path
         ("http://127.0.0.1:8786", "expected SCHEME://HOST:PORT with SCHEME one of tcp"),
     ],
 )
-@pytest.mark.slow
-def test_scheduler_addresses_are_checked_and_named(tmp_path, address, needle):
+def test_scheduler_addresses_are_checked_and_named(tmp_path, here, address, needle):
     (tmp_path / "s.toml").write_text(SWEEP)
-    res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", "--scheduler", address, timeout=60)
+    res = here("sweep", "s.toml", "--out", "r.parquet", "--scheduler", address)
     assert res.returncode == 2
     _one_line(res.stderr, f"--scheduler {address!r}", needle)
 
