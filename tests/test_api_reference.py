@@ -35,8 +35,10 @@ def test_the_pages_hold_the_docstrings_not_build_directives():
 
 @pytest.mark.slow
 def test_a_stale_page_is_named(tmp_path):
-    done = subprocess.run([sys.executable, str(SCRIPT), "--out", str(tmp_path)], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
+    """The pages as written (up to date: the test above; the script writing them: test_examples),
+    one of them changed."""
+    for page in (ROOT / "docs" / "reference").glob("*.md"):
+        (tmp_path / page.name).write_text(page.read_text())
     (tmp_path / "theory.md").write_text("old\n")
     done = subprocess.run(
         [sys.executable, str(SCRIPT), "--out", str(tmp_path), "--check"], capture_output=True, text=True

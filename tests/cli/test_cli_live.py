@@ -273,17 +273,17 @@ def test_the_web_viewer_shows_the_recording_in_a_real_browser(served, tmp_path):
     proc, url, _, _ = served
     imageio = pytest.importorskip("imageio.v2")
     shot = tmp_path / "viewer.png"
-    colours = np.array([(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189)], float)
+    colours = np.array([(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189)])
     counts = np.zeros(len(colours))
     with chromium(width=1200, height=750) as page:  # small: Chromium draws in software here
         page.goto(url, width=1200, height=750)
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
-            time.sleep(2)
+            time.sleep(1)  # a screenshot makes Chromium draw the page: seconds of CPU here
             shot.write_bytes(page.screenshot())
-            img = imageio.imread(shot)[..., :3].astype(float)
-            dist = np.linalg.norm(img[:, :, None, :] - colours[None, None], axis=-1)
-            counts = (dist < 40).sum(axis=(0, 1))
+            img = imageio.imread(shot)[..., :3].astype(np.int32)
+            # the pixels within 40 (RGB distance) of each arm's colour
+            counts = np.array([np.count_nonzero(((img - c) ** 2).sum(axis=-1) < 40**2) for c in colours])
             if counts.min() > 1000:  # every arm's colour, in lines across the plots
                 break
         title = page.title()
