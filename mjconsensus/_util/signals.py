@@ -27,6 +27,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import Any
 
 __all__ = [
     "STOP_SIGNALS",
@@ -41,6 +42,7 @@ __all__ = [
     "stop_at_once",
     "stop_pending",
     "bounded_call",
+    "ThreadCall",
     "ABANDONED",
     "PEER_GRACE_S",
 ]
@@ -220,6 +222,31 @@ PEER_GRACE_S = 0.5  # after a stop signal: how long a wait on another program ma
 ABANDONED: list[object] = []
 
 
+class ThreadCall:
+    """``fn()`` running in a daemon thread: :attr:`done` is set when it has returned or raised;
+    :meth:`result` gives what it returned, or raises what it raised (once done)."""
+
+    def __init__(self, fn: Callable[[], object], name: str) -> None:
+        self.done = threading.Event()
+        self._got: list[object] = []
+        self._error: list[BaseException] = []
+
+        def target() -> None:
+            try:
+                self._got.append(fn())
+            except BaseException as e:  # handed to the waiting thread
+                self._error.append(e)
+            finally:
+                self.done.set()
+
+        threading.Thread(target=target, name=name, daemon=True).start()
+
+    def result(self) -> Any:
+        if self._error:
+            raise self._error[0]
+        return self._got[0]
+
+
 def bounded_call(
     fn: Callable[[], object],
     timeout_s: float,
@@ -241,29 +268,17 @@ def bounded_call(
     ``fn`` is raised here. A call given up on is left running in its thread (it cannot be
     cancelled); the caller says so.
     """
-    done = threading.Event()
-    error: list[BaseException] = []
-
-    def target() -> None:
-        try:
-            fn()
-        except BaseException as e:  # handed to the waiting thread
-            error.append(e)
-        finally:
-            done.set()
-
     signals_before = _active[-1].count if _active else 0
     if peer:
         interruptible = True
         if signals_before:  # a stop came before the call: a short grace, not the whole wait
             timeout_s = min(timeout_s, PEER_GRACE_S)
-    threading.Thread(target=target, name=name, daemon=True).start()
+    call = ThreadCall(fn, name)
     deadline = time.monotonic() + timeout_s
-    while not done.wait(min(0.05, max(0.0, deadline - time.monotonic()))):
+    while not call.done.wait(min(0.05, max(0.0, deadline - time.monotonic()))):
         if time.monotonic() >= deadline:
             return False
         if interruptible and _active and _active[-1].count > signals_before:
             return False
-    if error:
-        raise error[0]
+    call.result()
     return True

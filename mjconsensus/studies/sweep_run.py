@@ -46,7 +46,15 @@ import pyarrow.parquet as pq
 
 from mjconsensus._util.args import expect, expect_path
 from mjconsensus._util.files import atomic_output, check_not_inputs, temporary_name_pattern
-from mjconsensus._util.signals import ABANDONED, StopNow, bounded_call, shielded, stop_pending, stop_requests
+from mjconsensus._util.signals import (
+    ABANDONED,
+    StopNow,
+    ThreadCall,
+    bounded_call,
+    shielded,
+    stop_pending,
+    stop_requests,
+)
 from mjconsensus.studies.sweep import Case, Sweep, canonical, case_scenario, package_version
 
 __all__ = [
@@ -691,21 +699,9 @@ def _start_local_cluster(make: Callable[[], Any]) -> Any:
     """
     import multiprocessing
 
-    got: list = []
-    error: list[BaseException] = []
-    done = threading.Event()
-
-    def target() -> None:
-        try:
-            got.append(make())
-        except BaseException as e:  # handed to the waiting thread
-            error.append(e)
-        finally:
-            done.set()
-
-    threading.Thread(target=target, name="dask-start", daemon=True).start()
+    call = ThreadCall(make, "dask-start")
     stopped_at = None
-    while not done.wait(0.05):
+    while not call.done.wait(0.05):
         if stopped_at is None and stop_pending() is not None:
             stopped_at = time.monotonic()
         since = None if stopped_at is None else time.monotonic() - stopped_at
@@ -717,11 +713,9 @@ def _start_local_cluster(make: Callable[[], Any]) -> Any:
             for child in multiprocessing.active_children():  # the worker processes its nannies started
                 with contextlib.suppress(OSError, ValueError):
                     child.terminate()
-            ABANDONED.append(got)
+            ABANDONED.append(call)  # the cluster, if its start ends after all, is never finalised
             raise StopNow(stop_pending() or signal.SIGTERM)
-    if error:
-        raise error[0]
-    return got[0]
+    return call.result()
 
 
 def _check_sweep_arguments(
