@@ -242,6 +242,7 @@ class ThreadCall:
         threading.Thread(target=target, name=name, daemon=True).start()
 
     def result(self) -> Any:
+        """What ``fn`` returned; what it raised is raised here."""
         if self._error:
             raise self._error[0]
         return self._got[0]
