@@ -43,6 +43,7 @@ from mjconsensus.outputs.viewer import (
     VIEWER_TIMEOUT_S,
     grpc_path,
     grpc_url,
+    relay_flag,
     rerun_binary,
 )
 from mjconsensus.scenarios.types import Scenario
@@ -388,7 +389,8 @@ class LiveRecording:
 def local_grpc_server(
     *, port: int | None = None, save: str | Path | None = None, timeout_s: float = 20.0
 ) -> Iterator[str]:
-    """A ``rerun --serve-grpc`` server in another process on this machine; yields its URL.
+    """A ``rerun --serve-relay`` (``--serve-grpc`` before rerun 0.47) server in another process on
+    this machine; yields its URL.
 
     ``port``: None picks a free one; ``save``: the server writes all it receives to this
     ``.rrd`` file (complete once the block ends: the file has stopped growing before the
@@ -397,7 +399,7 @@ def local_grpc_server(
     """
     exe = rerun_binary()
     port = _free_port() if port is None else port
-    cmd = [exe, "--serve-grpc", "--port", str(port)] + ([] if save is None else ["--save", str(save)])
+    cmd = [exe, relay_flag(), "--port", str(port)] + ([] if save is None else ["--save", str(save)])
     env = dict(os.environ, RUST_LOG="off", RERUN_APP_ONLY="true")  # no analytics notice either
     proc = subprocess.Popen(
         cmd,
@@ -411,7 +413,7 @@ def local_grpc_server(
         deadline = time.monotonic() + timeout_s
         while not _listening("127.0.0.1", port, 0.5):
             if proc.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f"rerun --serve-grpc did not start on port {port}")
+                raise RuntimeError(f"rerun {relay_flag()} did not start on port {port}")
             time.sleep(0.05)
         yield grpc_url("127.0.0.1", port)
         if save is not None:

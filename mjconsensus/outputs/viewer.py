@@ -8,6 +8,7 @@ waits its whole timeout for a viewer that exited at once (no X server, say).
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import os
 import re
@@ -24,6 +25,7 @@ __all__ = [
     "spawn_viewer",
     "grpc_path",
     "grpc_url",
+    "relay_flag",
     "GRPC_PATHS",
     "ViewerError",
     "DEFAULT_WEB_PORT",
@@ -86,6 +88,17 @@ def grpc_path() -> str:
         return GRPC_PATHS[-1]
     numbers = tuple(int(m) for m in re.findall(r"\d+", found)[:2])
     return "/relay" if numbers >= _RELAY_SINCE else "/proxy"
+
+
+@functools.cache
+def relay_flag() -> str:
+    """The installed ``rerun``'s option for a gRPC server without a viewer: ``--serve-relay``
+    where its help lists it (rerun 0.47 deprecated ``--serve-grpc`` for it), else ``--serve-grpc``."""
+    try:
+        shown = subprocess.run([rerun_binary(), "--help"], capture_output=True, text=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        shown = ""
+    return "--serve-relay" if "--serve-relay" in shown else "--serve-grpc"
 
 
 def grpc_url(host: str, port: int, scheme: str = "rerun+http") -> str:

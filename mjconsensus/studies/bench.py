@@ -10,7 +10,7 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
    ``mjconsensus.recording`` is installed, else reported as unavailable), the same file
    ``mjconsensus run --rrd`` writes: time series, graph and the 3D arms.
 4. ``controlled_live``: the same run streamed live (as ``mjconsensus run --connect URL``) to
-   a ``rerun --serve-grpc`` server in another process on this machine: samples go out as
+   a ``rerun --serve-relay`` server in another process on this machine: samples go out as
    columns about every 0.1 s of wall time while the run goes, the rest at the end, flushed.
 5. ``reference``: the exact reference simulation of the same scenario at the same ``dt``.
 6. ``scaling``: raw physics and the controlled run for N arms on a random UJQSC schedule.

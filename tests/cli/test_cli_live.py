@@ -27,7 +27,7 @@ from rrd_reader import Recording, row_counts
 from mjconsensus._util.processes import stop_group
 from mjconsensus.cli import main
 from mjconsensus.outputs.live import _free_port, _settle, local_grpc_server, rerun_binary
-from mjconsensus.outputs.viewer import grpc_path
+from mjconsensus.outputs.viewer import grpc_path, relay_flag
 
 # One xdist worker for the whole module: the served process is one: its tests run in order on one worker.
 pytestmark = pytest.mark.xdist_group("served_web_viewer")
@@ -56,7 +56,7 @@ _PRINTED_URL = re.compile(r"(?:rerun(?:\+https?)?|https?)://[^\s`'\"]+")
 
 
 def _printed_urls(mode: str, tmp_path: Path) -> tuple[int, set[str]]:
-    """Start the installed ``rerun MODE`` (``--serve-web``, ``--serve-grpc``) on free ports and
+    """Start the installed ``rerun MODE`` (``--serve-web``, ``--serve-relay``) on free ports and
     collect the URLs it prints for connecting to it: its rerun gRPC URLs and its web viewer links
     with ``?url=`` (not the bare page address, which names no gRPC server). Returns (gRPC port, URLs)."""
     grpc, web = _free_port(), _free_port()
@@ -81,6 +81,7 @@ def _printed_urls(mode: str, tmp_path: Path) -> tuple[int, set[str]]:
                 break
             time.sleep(0.1)
         assert len(urls) >= want, f"rerun {mode} printed no URL to connect to:\n{text}"
+        assert "deprecated" not in text, text  # the option the installed rerun has (relay_flag)
         for url in urls:
             code = main(["run", "example1", "--duration", "0.2", "--no-progress", "--connect", url])
             assert code == 0, f"--connect {url} (printed by rerun {mode}) was refused"
@@ -89,11 +90,14 @@ def _printed_urls(mode: str, tmp_path: Path) -> tuple[int, set[str]]:
     return grpc, urls
 
 
-@pytest.mark.parametrize("mode", ["--serve-web", "--serve-grpc"])
+@pytest.mark.parametrize("mode", ["--serve-web", "relay"])
 def test_every_url_the_installed_rerun_prints_is_accepted_by_connect(mode, tmp_path, capsys):
     """The installed ``rerun``'s own output, scraped: each URL it prints for connecting to it is
     accepted by ``run --connect``, the run streams to it, and the URL this command prints has the
-    endpoint path that rerun prints (``/proxy`` up to rerun 0.46, ``/relay`` from 0.47)."""
+    endpoint path that rerun prints (``/proxy`` up to rerun 0.46, ``/relay`` from 0.47). "relay":
+    its server without a viewer, under the option it has for it (``--serve-relay`` from 0.47,
+    which deprecated ``--serve-grpc``)."""
+    mode = relay_flag() if mode == "relay" else mode
     grpc, urls = _printed_urls(mode, tmp_path)
     out, err = capsys.readouterr()
     assert err == ""
@@ -171,7 +175,7 @@ def test_spawn_starts_a_viewer_and_streams_into_it(tmp_path):
         'port=9876\nfor a in "$@"; do case "$a" in --port=*) port="${a#--port=}";; esac; done\n'
         'echo $$ > "$MJC_PIDFILE"\n'
         # no window (there is no screen) and none of the command's output pipes: it outlives the command
-        f'exec "{rerun_binary()}" --serve-grpc --port "$port" --save "$MJC_SAVE" </dev/null >/dev/null 2>&1\n'
+        f'exec "{rerun_binary()}" {relay_flag()} --port "$port" --save "$MJC_SAVE" </dev/null >/dev/null 2>&1\n'
     )
     fake.chmod(0o755)
     env = dict(

@@ -1,4 +1,4 @@
-"""Live streaming to a real rerun gRPC server in another process (``rerun --serve-grpc --save``).
+"""Live streaming to a real rerun gRPC server in another process (``rerun --serve-relay --save``).
 
 The server saves everything it receives; what it saved is read back with rerun's own reader
 and compared with the ``.rrd`` of the same run. No mock anywhere: the run is the MuJoCo
