@@ -10,10 +10,11 @@ command line and the Python API alike.
   refuses a manifest of more than a million flatbuffer tables (``rerun rrd verify``: "Corrupt RRD
   manifest ... TooManyTables"). Measured here with the entity layout of
   :mod:`mjconsensus.outputs.recording` (each quantity one entity for all N agents; an arm adds
-  the 8 bodies and geoms of its 3D scene, and nothing else grows with N), counted by ``rerun rrd
-  stats`` (``num_entity_paths``, one chunk each) on ``arms_random.toml`` runs of 0.01 s: 2000,
-  2500, 2600 and 2675 arms (21 476 entities) verify, 2750 (22 076) and 3000 do not; 50 arms have
-  as many entities and chunks at 0.01 s, 5 s and 60 s. The limit (2490 arms) keeps a margin.
+  the 8 bodies and geoms of its 3D scene, an arm from a file its own, and nothing else grows
+  with N), counted by ``rerun rrd stats`` (``num_entity_paths``, one chunk each) on
+  ``arms_random.toml`` runs of 0.01 s: 2000, 2500, 2600 and 2675 arms (21 476 entities) verify,
+  2750 (22 076) and 3000 do not; 50 arms have as many entities and chunks at 0.01 s, 5 s and
+  60 s. The limit (2490 arms) keeps a margin.
 - **A sweep** (:func:`check_axis_size`, :func:`check_case_count`): at most :data:`MAX_CASES`
   cases in all, so no axis longer than that either; both are checked from the counts alone,
   before any value is compared or any case built; and at most :data:`MAX_SCENARIO_LOADS`
@@ -27,6 +28,7 @@ option, the limit and what was found.
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from collections.abc import Mapping
@@ -51,6 +53,7 @@ __all__ = [
     "check_scenario_loads",
     "MAX_RECORDED_ENTITIES",
     "recorded_entities",
+    "arm_file_entities",
     "check_recording",
 ]
 
@@ -170,14 +173,36 @@ _FIXED_ENTITIES = (
 )
 
 
+_PRIMITIVE_GEOMS = ("PLANE", "SPHERE", "CAPSULE", "ELLIPSOID", "CYLINDER", "BOX")  # what the 3D scene draws
+
+
+@functools.cache
+def arm_file_entities(path: str, digest: str) -> int:
+    """The 3D scene's entities of one arm from the MJCF file ``path`` (``digest``: its contents, so
+    that an edited file is counted again): each of its primitive geoms and each body carrying one
+    (outputs/video.py's ``scene_from_qpos`` draws no more: it also leaves out hidden groups and
+    transparent geoms), the file's world body aside (only the arm's own body is attached)."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_path(path)
+    kinds = {int(getattr(mujoco.mjtGeom, f"mjGEOM_{k}")) for k in _PRIMITIVE_GEOMS}
+    drawn = [g for g in range(model.ngeom) if int(model.geom_type[g]) in kinds and model.geom_bodyid[g] != 0]
+    return len(drawn) + len({int(model.geom_bodyid[g]) for g in drawn})
+
+
 def recorded_entities(scenario: Scenario) -> int:
     """The entities a recording of ``scenario`` holds (outputs/recording.py's layout), an upper bound.
 
     Each quantity is one entity holding all N agents (``arms/q_link``, ``agents/state/x1``); only
-    the arms' 3D bodies are entities of their own, :data:`_ARM_ENTITIES` an arm (MuJoCo runs).
+    the arms' 3D bodies and geoms are entities of their own: :data:`_ARM_ENTITIES` a shipped arm,
+    :func:`arm_file_entities` an arm from a model file (MuJoCo runs).
     """
     if isinstance(scenario, RobotScenario):
-        return scenario.n_agents * _ARM_ENTITIES + _FIXED_ENTITIES  # + measured and estimated angles, a camera
+        if scenario.models is None:
+            arms = scenario.n_agents * _ARM_ENTITIES
+        else:
+            arms = sum(arm_file_entities(m.path, m.digest) for m in scenario.models)
+        return arms + _FIXED_ENTITIES  # + measured and estimated angles, a camera
     m = len(scenario.x0[0])
     return 3 * (2 * m + 2) + _FIXED_ENTITIES  # states, estimates, y, u; their spreads and logs; 67 measured at m = 4
 

@@ -309,3 +309,27 @@ def test_parameters_with_a_model_are_an_error_naming_both(tmp_path):
         mc.load(tmp_path / "sc2.toml")
     with pytest.raises(mc.ScenarioError, match=r"agent.model: .*missing.xml: cannot read the model file"):
         mc.load(_write(tmp_path, "sc3.toml", _scenario_text('"missing.xml"')))
+
+
+def test_a_recording_of_user_arms_is_limited_by_the_entities_their_geoms_make(tmp_path):
+    """The recording's entity limit counts a user arm's own geoms (the shipped arm's 8 would let
+    an arm of many geoms through to a file rerun cannot read): the count from the file is what the
+    written recording holds under ``world/arm_<i>``; for the shipped arm's file it is the 8."""
+    from rrd_reader import Recording
+
+    from mjconsensus.simulation.limits import _ARM_ENTITIES, arm_file_entities, recorded_entities
+
+    shipped = ROOT / "models" / "flexible_joint_arm.xml"
+    assert arm_file_entities(str(shipped), "shipped") == _ARM_ENTITIES
+    beads = "".join(f'<geom type="sphere" size="0.01" pos="0 0 {-0.05 * k:.2f}" mass="1e-6"/>' for k in range(12))
+    arm = ARM_GEOMS.replace('<body name="link" pos="0 0.03 0">', f'<body name="link" pos="0 0.03 0">{beads}', 1)
+    sc = _scenario(tmp_path, arm, duration=0.02)
+    per_arm = arm_file_entities(sc.models[0].path, sc.models[0].digest)
+    assert per_arm == 3 + 12 + 2  # the box, the sphere, the rotor, the beads; the link and rotor bodies
+    desk = mc.load(ROOT / "examples" / "robots" / "desk_arm.toml")  # 7 entities an arm
+    per_desk = arm_file_entities(str(ROOT / "models" / "desk_arm.xml"), "desk")
+    assert recorded_entities(sc) - recorded_entities(desk) == sc.n_agents * per_arm - desk.n_agents * per_desk
+    res = mc.run(sc, engine="mujoco")
+    rrd = mc.write_recording(res, tmp_path / "r.rrd")
+    drawn = {e for e in Recording(rrd).stored if e.startswith("world/arm_")}
+    assert len(drawn) == sc.n_agents * per_arm, sorted(drawn)
