@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from process_limits import NO_BYTECODE
 
 import mjconsensus as mc
 from mjconsensus.scenarios.fields import ScenarioError
@@ -770,7 +771,8 @@ def test_sweep_report_on_a_full_disk_keeps_what_it_could_write(tmp_path):
         resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
 
     cmd = [sys.executable, "-m", "mjconsensus", "sweep-report", "r.parquet", "--out", "f.png", "--table", "t.md"]
-    res = subprocess.run(cmd, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120, preexec_fn=limit)
+    env = _env(**NO_BYTECODE)
+    res = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120, preexec_fn=limit)
     assert res.returncode == 1, res.stderr
     _one_line(res.stderr, "could not write the figure to f.png", "File too large")
     assert (tmp_path / "f.png").read_bytes() == b"old figure"

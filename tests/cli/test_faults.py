@@ -29,6 +29,7 @@ from pathlib import Path
 import imageio.v3 as iio
 import numpy as np
 import pytest
+from process_limits import NO_BYTECODE
 from rrd_reader import Recording
 
 from mjconsensus._util import files
@@ -64,9 +65,10 @@ def _prepare(tmp_path: Path, kinds) -> tuple[Path, dict[str, Path], list[str]]:
     return out, dest, [a for kind, path in dest.items() for a in (flag[kind], str(path))]
 
 
-def _run(tmp_path, faults: list[str], argv: list[str], **kwargs) -> subprocess.CompletedProcess:
+def _run(tmp_path, faults: list[str], argv: list[str], env=None, **kwargs) -> subprocess.CompletedProcess:
     cmd = [sys.executable, str(FAULT_RUN), *faults, "--", *argv]
-    return subprocess.run(cmd, cwd=tmp_path, env=_env(tmp_path), capture_output=True, text=True, timeout=180, **kwargs)
+    env = {**_env(tmp_path), **(env or {})}
+    return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=180, **kwargs)
 
 
 def _valid(kind: str, path: Path, summary: dict | None, every_sample: bool) -> None:
@@ -242,7 +244,7 @@ def test_a_file_size_limit_fails_each_large_output_alone(tmp_path):
     fresh = out / "fresh" / "r.rrd"  # the recording into a new folder: it is removed with the failed file
     options[options.index(str(dest["rrd"]))] = str(fresh)
     argv = ["run", "example1", "--duration", "0.2", "--video-fps", "10", *options]
-    res = _run(tmp_path, [], argv, preexec_fn=_limit_file_size(4096))
+    res = _run(tmp_path, [], argv, preexec_fn=_limit_file_size(4096), env=NO_BYTECODE)
     assert res.returncode == 1, res.stderr
     errors = res.stderr.strip().splitlines()
     assert "Traceback" not in res.stderr and len(errors) == 3, res.stderr
@@ -346,7 +348,13 @@ def test_compare_fails_each_output_alone(tmp_path):
     plot.write_bytes(OLD["plot"])
     js.write_bytes(b'{"old": "results"}\n')
     argv = ["compare", "--duration", "0.2", "--dt", "0.004", "0.002", "--integrators", "RK4", "--quiet"]
-    res = _run(tmp_path, [], [*argv, "--plot", str(plot), "--json", str(js)], preexec_fn=_limit_file_size(4096))
+    res = _run(
+        tmp_path,
+        [],
+        [*argv, "--plot", str(plot), "--json", str(js)],
+        preexec_fn=_limit_file_size(4096),
+        env=NO_BYTECODE,
+    )
     assert res.returncode == 1, res.stderr
     assert _last_line(res.stderr).startswith(f"mjconsensus: error: could not write the plot to {plot}: File too large")
     assert res.stderr.count("\n") == 1 and _written(res.stdout) == {"results"}

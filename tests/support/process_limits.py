@@ -5,7 +5,14 @@ from __future__ import annotations
 import contextlib
 import resource
 import signal
+import sys
 from collections.abc import Iterator
+
+# For a child under a file size limit: Python writes the bytecode of a module it compiles (the
+# tests let the commands write the tree's __pycache__, tests/conftest.py) and ignores a short
+# write, so a limited process would leave a truncated .pyc that every later import of that
+# module fails on ("marshal data too short").
+NO_BYTECODE = {"PYTHONDONTWRITEBYTECODE": "1"}
 
 
 @contextlib.contextmanager
@@ -15,11 +22,14 @@ def file_size_limit(n_bytes: int) -> Iterator[None]:
     process, is ignored meanwhile). Processes started before (a cluster's workers) are not limited."""
     soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
     previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    bytecode = sys.dont_write_bytecode
+    sys.dont_write_bytecode = True  # a module imported meanwhile leaves no truncated .pyc (NO_BYTECODE)
     resource.setrlimit(resource.RLIMIT_FSIZE, (n_bytes, hard))
     try:
         yield
     finally:
         resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        sys.dont_write_bytecode = bytecode
         signal.signal(signal.SIGXFSZ, previous)
 
 
