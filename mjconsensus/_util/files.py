@@ -22,6 +22,7 @@ import select
 import stat
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -37,6 +38,8 @@ __all__ = [
     "names_directory",
     "atomic_output",
     "write_atomic",
+    "piped_output",
+    "PIPED_OUTPUT",
     "write_stream",
     "read_bounded",
     "TooLarge",
@@ -246,10 +249,86 @@ def write_atomic(dest: str | os.PathLike, data: bytes) -> Path:
     return Path(dest)
 
 
-def _write_all(fd: int, data: bytes) -> None:
+def _write_all(fd: int, data: bytes | memoryview) -> None:
     view = memoryview(data)
     while view:
         view = view[os.write(fd, view) :]
+
+
+# A writer in this process can reach a pipe by a path (``/proc/self/fd/N``) on Linux only.
+PIPED_OUTPUT = sys.platform.startswith("linux") and os.path.isdir("/proc/self/fd")
+_PIPE_BYTES = 1 << 20  # the pipe's capacity asked for (Linux allows up to 1 MiB without privileges)
+
+
+class _Drain(threading.Thread):
+    """Copies a pipe into a file until the pipe ends; a failed write is kept (``error``), and
+    the pipe is still read to its end (``discard``: without writing), so its writer never waits."""
+
+    def __init__(self, source: int, dest: int) -> None:
+        super().__init__(name="mjconsensus-pipe", daemon=True)
+        self.source, self.dest = source, dest
+        self.error: OSError | None = None
+        self.discard = False
+        self.carried = 0  # bytes read from the pipe
+
+    def run(self) -> None:
+        buf = bytearray(_PIPE_BYTES)
+        view = memoryview(buf)
+        try:
+            while n := os.readv(self.source, [buf]):
+                self.carried += n
+                if self.error is None and not self.discard:
+                    try:
+                        _write_all(self.dest, view[:n])
+                    except OSError as e:
+                        self.error = e
+        except OSError as e:  # pragma: no cover - reading a pipe of our own does not fail
+            self.error = self.error or e
+        finally:
+            os.close(self.source)
+            os.close(self.dest)
+
+
+@contextlib.contextmanager
+def piped_output(dest: str | os.PathLike, *, if_empty: str | None = None) -> Iterator[str]:
+    """Yield the name of a pipe (``/proc/self/fd/N``) whose content becomes ``dest``, through
+    :func:`atomic_output`, once the block ends normally (Linux only: :data:`PIPED_OUTPUT`).
+
+    For a library that writes a file by its name in threads of its own (rerun's file sink): a
+    thread of ours copies the pipe into the temporary file as the library writes, so a failed
+    write (a full disk, a file size limit) is reported here, as ``OSError`` when the block
+    ends, and never reaches the library (rerun's file sink logs multi-line errors and hangs
+    when its own write fails). The writer must close its end of the pipe before the block
+    ends (rerun: ``disconnect``); the block's end waits for that. If the block raises, the
+    temporary file is removed and what the writer still sends is read and dropped.
+    ``if_empty``: the message of the ``OSError`` raised, instead of writing an empty file, if
+    the pipe carried nothing.
+    """
+    with atomic_output(dest) as tmp:
+        fd = os.open(tmp, os.O_WRONLY | os.O_TRUNC)
+        try:
+            r, w = os.pipe()
+        except BaseException:
+            os.close(fd)
+            raise
+        with contextlib.suppress(OSError, AttributeError):  # a smaller pipe only costs more wake-ups
+            import fcntl
+
+            fcntl.fcntl(w, fcntl.F_SETPIPE_SZ, _PIPE_BYTES)
+        drain = _Drain(r, fd)
+        drain.start()
+        try:
+            yield f"/proc/self/fd/{w}"
+        except BaseException:
+            drain.discard = True
+            os.close(w)
+            raise
+        os.close(w)
+        drain.join()  # the pipe's end: the writer closed its end too
+        if drain.error is not None:
+            raise drain.error
+        if if_empty is not None and not drain.carried:
+            raise OSError(if_empty)
 
 
 def _open_stream(path: Path, wait: float) -> int:

@@ -29,6 +29,7 @@ viewer or gRPC server at a URL, and a gRPC server with rerun's web viewer that i
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import inspect
 import math
@@ -41,7 +42,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from mjconsensus._util.files import write_atomic
+from mjconsensus._util.files import PIPED_OUTPUT, piped_output, write_atomic
 from mjconsensus._util.signals import ABANDONED, bounded_call, stop_pending
 from mjconsensus.outputs.scene3d import (
     AGENT_COLORS,
@@ -80,6 +81,7 @@ ROBOT_SPREADS = (  # quantity, label: the spreads of a robot run
 SPREAD_VIEW = "Spread max_i - min_i"
 LOG_SPREAD_VIEW = "log10 of spread max_i - min_i"
 DISCONNECT_TIMEOUT_S = 5.0  # closing the sinks after the flush, at most: a peer that accepted and never answers
+NO_DATA = "rerun handed over no data for the recording"  # never an empty file in place of a recording
 FLUSH_TIMEOUT_S = VIEWER_TIMEOUT_S  # at the end: how long a viewer that stopped reading may hold the run up
 
 
@@ -348,11 +350,18 @@ class Recorder:
     """
 
     def __init__(
-        self, rec: rr.RecordingStream, *, rrd: Path | None, urls: dict[str, str], memory: rr.BinaryStream | None = None
+        self,
+        rec: rr.RecordingStream,
+        *,
+        rrd: Path | None,
+        urls: dict[str, str],
+        memory: rr.BinaryStream | None = None,
+        piped: contextlib.ExitStack | None = None,
     ) -> None:
         self.rec = rec
         self.rrd = rrd
         self._memory = memory  # the .rrd's bytes, written whole by save() or close()
+        self._piped = piped  # or: rerun's file sink writes the .rrd through piped_output, put in place by save()
         self._saved = False
         self._peer_problem: str | None = None  # why a viewer or server did not take the data: not waited for again
         self.viewer_timeout_s: float | None = None  # None: FLUSH_TIMEOUT_S, read when the wait begins
@@ -408,15 +417,27 @@ class Recorder:
         rec = rr.RecordingStream(application_id, batcher_config=batching)
         sinks: list = []
         urls: dict[str, str] = {}
-        path = memory = None
+        path = memory = piped = None
         if rrd is not None:
-            # Encoded in memory and written by write_atomic at close(), not by rerun's file sink:
-            # that sink logs multi-line errors and then hangs in flush/disconnect when a write
-            # fails (full disk, file size limit; rerun 0.46), and a recording must be put in place
-            # whole or not at all.
+            # Never written by rerun's file sink to the file itself: that sink logs multi-line
+            # errors and then hangs in flush/disconnect when a write fails (full disk, file size
+            # limit; rerun 0.46 and 0.47), and a recording must be put in place whole or not at
+            # all. A file alone: rerun's file sink writes into a pipe that a thread of ours copies
+            # to the temporary file (piped_output), so rerun encodes and writes while the samples
+            # are sent, and a failed write is ours. With a viewer or server: encoded in memory
+            # and written by write_atomic at save() (a silent peer holds up rerun's disconnect,
+            # and so the end of a file sink, for ever; the memory sink has every row meanwhile).
             path = Path(rrd)
-            memory = rr.binary_stream(recording=rec)
-            sinks.append(memory)
+            if file_only and PIPED_OUTPUT:
+                piped = contextlib.ExitStack()
+                try:
+                    sinks.append(rr.FileSink(piped.enter_context(piped_output(path, if_empty=NO_DATA))))
+                except BaseException:
+                    piped.close()
+                    raise
+            else:
+                memory = rr.binary_stream(recording=rec)
+                sinks.append(memory)
         if spawn_port is not None:
             urls["spawn"] = spawn_viewer(spawn_port)  # ViewerError (one line) if it does not start
             sinks.append(rr.GrpcSink(urls["spawn"]))
@@ -440,7 +461,7 @@ class Recorder:
             every = {"bind_ip": "0.0.0.0"} if "bind_ip" in inspect.signature(rr.serve_web_viewer).parameters else {}
             rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=urls["grpc"], **every)
             urls["web"] = f"http://localhost:{web_port}/?url={_local(urls['grpc'])}"
-        recorder = cls(rec, rrd=path, urls=urls, memory=memory)
+        recorder = cls(rec, rrd=path, urls=urls, memory=memory, piped=piped)
         if viewer_timeout_s is not None:
             recorder.viewer_timeout_s = viewer_timeout_s
         return recorder
@@ -455,7 +476,7 @@ class Recorder:
         flush, :meth:`save` or :meth:`close`): the command is held up by it once, at most
         ``timeout_s``, and a stop signal ends that wait (docs/promises.md).
         """
-        if self._peer_problem is not None:
+        if self._peer_problem is not None or not self.urls:  # a file alone is pushed by save()
             return self._peer_problem
         timeout_s = self._viewer_wait() if timeout_s is None else timeout_s
         try:  # in a thread: rerun's flush waits in native code, where no signal handler runs
@@ -480,6 +501,9 @@ class Recorder:
             if keep_file and not self._saved:
                 self.save()
         finally:
+            if self._piped is not None:  # not saved: the temporary file goes, rerun's last bytes are dropped
+                self._piped.__exit__(RuntimeError, RuntimeError("recording not kept"), None)
+                self._piped = None
             if self._peer_problem is not None and self._memory is not None:
                 # rerun's memory sink, when dropped, waits (holding the GIL) for every sink to take
                 # the data: for ever, from a peer that never answers. It is kept till the process ends.
@@ -496,6 +520,8 @@ class Recorder:
 
         ``OSError`` if it cannot be written (what was at the path stays); None without a file.
         """
+        if self._piped is not None:
+            return self._save_piped()
         if self._memory is None or self.rrd is None:
             return None
         # A file alone waits for rerun's encoding however long it takes (a second stop signal ends
@@ -517,8 +543,25 @@ class Recorder:
         data = got[0] if got else self._memory.read(flush=False)
         self._saved = True
         if not data:  # never an empty file in place of a recording
-            raise OSError(f"rerun handed over no data for the recording (its flush did not end within {wait:g} s)")
+            raise OSError(f"{NO_DATA} (its flush did not end within {wait:g} s)")
         return write_atomic(self.rrd, data)
+
+    def _save_piped(self) -> Path:
+        """End rerun's file sink (it encodes and writes the rest, then its footer) and put the
+        file in place. A file alone waits for rerun however long it takes; a second stop signal
+        ends the wait (:class:`~mjconsensus._util.signals.StopNow`), and nothing is kept."""
+        assert self._piped is not None and self.rrd is not None
+        piped, self._piped = self._piped, None
+        self._saved = True
+        try:
+            if not bounded_call(self.rec.disconnect, math.inf, name="rerun-save", interruptible=False):
+                raise RuntimeError("rerun did not finish the recording")  # pragma: no cover - no time limit
+        except BaseException as e:
+            ABANDONED.append(self.rec)  # its disconnect goes on in its thread; the pipe is still read
+            piped.__exit__(type(e), e, e.__traceback__)
+            raise
+        piped.close()  # the pipe's end: rerun wrote all; OSError if the copy to the file failed
+        return self.rrd
 
     # helpers
 

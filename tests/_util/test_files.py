@@ -192,3 +192,61 @@ def test_a_killed_writers_temporary_is_cleared_by_the_next_write(tmp_path):
     finally:
         running.kill()
         running.wait()
+
+
+# --- piped_output: another writer's file, through a pipe we copy ------------------------------
+
+
+def _produce(path: str, data: bytes) -> None:
+    """A writer that opens the pipe by its name, as rerun's file sink does, writes and closes."""
+    with open(path, "wb") as f:
+        f.write(data)
+
+
+@pytest.mark.skipif(not files.PIPED_OUTPUT, reason="a pipe has a path (/proc/self/fd) on Linux only")
+def test_a_piped_output_becomes_the_file_when_the_block_ends(tmp_path):
+    dest = tmp_path / "r.rrd"
+    dest.write_bytes(b"old")
+    data = os.urandom(5 << 20)  # more than the pipe holds: the copy runs while the writer writes
+    with files.piped_output(dest) as path:
+        writer = threading.Thread(target=_produce, args=(path, data))
+        writer.start()
+        writer.join()
+        assert dest.read_bytes() == b"old"  # nothing changes until the block ends
+    assert dest.read_bytes() == data and _listing(tmp_path) == ["r.rrd"]
+
+
+@pytest.mark.skipif(not files.PIPED_OUTPUT, reason="a pipe has a path (/proc/self/fd) on Linux only")
+def test_a_failed_piped_write_is_raised_at_the_end_and_the_writer_never_waits(tmp_path, monkeypatch):
+    """A full disk: the copy fails, the writer still writes all it has (the pipe is read to its
+    end), the error comes when the block ends, and the old file stays."""
+    dest = tmp_path / "r.rrd"
+    dest.write_bytes(b"old")
+    calls = []
+
+    def full_disk(fd, data):
+        calls.append(len(data))
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(files, "_write_all", full_disk)
+    with pytest.raises(OSError, match="No space left"), files.piped_output(dest) as path:
+        _produce(path, os.urandom(5 << 20))  # would block for ever if the pipe were no longer read
+    assert len(calls) == 1  # no write after the first failure
+    assert dest.read_bytes() == b"old" and _listing(tmp_path) == ["r.rrd"]
+
+
+@pytest.mark.skipif(not files.PIPED_OUTPUT, reason="a pipe has a path (/proc/self/fd) on Linux only")
+def test_a_failed_block_drops_the_piped_output_and_an_empty_one_can_be_refused(tmp_path):
+    dest = tmp_path / "r.rrd"
+    dest.write_bytes(b"old")
+    with pytest.raises(KeyboardInterrupt), files.piped_output(dest) as path:
+        f = open(path, "wb")
+        f.write(b"half of it")
+        raise KeyboardInterrupt
+    writer = threading.Thread(target=lambda: (f.write(os.urandom(5 << 20)), f.close()))  # still read, dropped
+    writer.start()
+    writer.join(timeout=60)
+    assert not writer.is_alive() and dest.read_bytes() == b"old" and _listing(tmp_path) == ["r.rrd"]
+    with pytest.raises(OSError, match="nothing came"), files.piped_output(dest, if_empty="nothing came") as path:
+        _produce(path, b"")
+    assert dest.read_bytes() == b"old" and _listing(tmp_path) == ["r.rrd"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import numpy as np
 import pytest
@@ -443,15 +444,25 @@ def test_a_mujoco_recording_read_back_matches_its_trajectory(mujoco_run):
         assert path in rec.blueprint_text  # every time series view shows its entity
 
 
-def test_no_empty_file_stands_in_for_a_recording(tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize("sink", ["file", "memory"])
+def test_no_empty_file_stands_in_for_a_recording(sink, tmp_path, monkeypatch, capsys):
     """When rerun hands over no bytes (its flush did not end: seen at 2750 arms under load), the
     recording is an error of its own and no file is put in place; it was an empty .rrd, "rrd
-    written" and exit 0. The other outputs are written."""
+    written" and exit 0. The other outputs are written. ``file``: rerun's file sink writing
+    through the pipe a file alone goes through, here sent to /dev/null; ``memory``: the memory
+    sink a recording with a viewer uses, here reading back nothing."""
     import rerun as rr
 
     from mjconsensus.cli import main
+    from mjconsensus.outputs import recording
 
-    monkeypatch.setattr(rr.BinaryStream, "read", lambda self, **kwargs: b"")
+    if sink == "file":
+        assert recording.PIPED_OUTPUT  # Linux: the path a file alone takes
+        real = rr.FileSink
+        monkeypatch.setattr(rr, "FileSink", lambda path, **kwargs: real(os.devnull, **kwargs))
+    else:
+        monkeypatch.setattr(recording, "PIPED_OUTPUT", False)
+        monkeypatch.setattr(rr.BinaryStream, "read", lambda self, **kwargs: b"")
     argv = [
         "run",
         "example1",
