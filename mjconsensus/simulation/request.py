@@ -158,6 +158,7 @@ def make_request(
     outputs: OutputCheck | None = None,
     names: Mapping[str, str] | None = None,
     label: str | None = None,
+    available: int | None = None,
     **engine_options: Any,
 ) -> RunRequest:
     """The checked request for a run of ``scenario`` (the rules: this module's docstring).
@@ -167,7 +168,9 @@ def make_request(
     ``engine_options``: the mujoco engine's keywords (:data:`MUJOCO_OPTIONS`); one given as None
     is not given. ``names``: how the caller spells each option in a message (the command line:
     ``{"engine": "--engine", "controller": "--controller"}``; default: the keyword, ``controller=``);
-    ``label``: what the scenario is called in a message (default ``scenario 'NAME'``).
+    ``label``: what the scenario is called in a message (default ``scenario 'NAME'``);
+    ``available``: the bytes the run must fit in (default: what this process may use; a sweep's
+    case: its Dask worker's memory limit).
     """
     engine_options = {k: v for k, v in engine_options.items() if v is not None}
     _check_arguments(scenario, engine_options)
@@ -228,7 +231,7 @@ def make_request(
     request = RunRequest(scenario, engine, duration, dt, tuple(check_conditions(scenario)), engine_options)
     if outputs is not None:
         outputs.check(request)
-    check_limits(request, extra_memory=outputs.memory(request) if outputs is not None else None)
+    check_limits(request, extra_memory=outputs.memory(request) if outputs is not None else None, available=available)
     return request
 
 
@@ -282,14 +285,24 @@ def check_mujoco_options(
         )
 
 
-def check_limits(request: RunRequest, *, extra_memory: Mapping[str, int] | None = None) -> None:
+def check_limits(
+    request: RunRequest, *, extra_memory: Mapping[str, int] | None = None, available: int | None = None
+) -> None:
     """``ValueError`` for a run this machine cannot do: the one place where limits are checked.
 
     Steps: at most :data:`~mjconsensus.simulation.limits.MAX_STEPS`, before anything is allocated.
     Memory: the run's arrays (:func:`~mjconsensus.simulation.memory.estimate_run_memory`) and
-    ``extra_memory``, what its outputs need besides (the video's frames), must fit.
+    ``extra_memory``, what its outputs need besides (the video's frames), must fit in ``available``
+    bytes (default: what this process may use).
     """
-    check_run(request.scenario, request.engine, duration=request.duration, dt=request.dt, extra_memory=extra_memory)
+    check_run(
+        request.scenario,
+        request.engine,
+        duration=request.duration,
+        dt=request.dt,
+        extra_memory=extra_memory,
+        available=available,
+    )
 
 
 def with_options(request: RunRequest, **options: Callable[..., Any] | None) -> RunRequest:

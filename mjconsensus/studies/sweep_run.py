@@ -129,8 +129,8 @@ def run_case(task: dict) -> dict:
 
 def _simulate(task: dict) -> dict:
     from mjconsensus.outputs.summary import AGREEMENT_TOL_RAD, summary
-    from mjconsensus.simulation.limits import check_run
-    from mjconsensus.simulation.runner import default_engine, run
+    from mjconsensus.simulation.request import make_request, with_options
+    from mjconsensus.simulation.runner import default_engine, run_request
     from mjconsensus.simulation.trajectory import time_to_agreement
 
     doc = _DOCS.get(task["base_text"])
@@ -138,10 +138,14 @@ def _simulate(task: dict) -> dict:
         doc = _DOCS[task["base_text"]] = tomllib.loads(task["base_text"])
     sc = case_scenario(doc, task["base_label"], task["fields"], allow_unproven=task["allow_unproven"])
     engine = default_engine(sc)
-    check_run(sc, engine, available=_memory_limit())
-    # MuJoCo: the trajectory at its ends only (the rows are summaries), the link angles of every sample
-    options = {"world": _world(sc), "keep_samples": False} if engine == "mujoco" else {}
-    res = run(sc, engine=engine, **options)
+    # MuJoCo: the trajectory at its ends only (the rows are summaries), the link angles of every sample.
+    # Checked once, against the worker's memory limit (mc.run would check it again, reading the
+    # process's limits from /proc and /sys each time).
+    options = {"keep_samples": False} if engine == "mujoco" else {}
+    request = make_request(sc, engine=engine, available=_memory_limit(), **options)
+    if engine == "mujoco":
+        request = with_options(request, world=_world(sc))  # a world is built only for a run that fits
+    res = run_request(request)
     s = summary(res)
     report = res.trajectory.mujoco
     tta = s.get("time_to_agreement_s")
