@@ -139,9 +139,9 @@ def _simulate(task: dict) -> dict:
     sc = case_scenario(doc, task["base_label"], task["fields"], allow_unproven=task["allow_unproven"])
     engine = default_engine(sc)
     # MuJoCo: the trajectory at its ends only (the rows are summaries), the link angles of every sample.
-    # Checked once, against the worker's memory limit (mc.run would check it again, reading the
-    # process's limits from /proc and /sys each time).
-    options = {"keep_samples": False} if engine == "mujoco" else {}
+    # The limits are checked once, against the worker's memory limit (checking them here and again
+    # in mc.run read the process's limits from /proc and /sys on every case).
+    options: dict[str, Any] = {"keep_samples": False} if engine == "mujoco" else {}
     request = make_request(sc, engine=engine, available=_memory_limit(), **options)
     if engine == "mujoco":
         request = with_options(request, world=_world(sc))  # a world is built only for a run that fits
