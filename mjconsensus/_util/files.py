@@ -262,7 +262,11 @@ _PIPE_BYTES = 1 << 20  # the pipe's capacity asked for (Linux allows up to 1 MiB
 
 class _Drain(threading.Thread):
     """Copies a pipe into a file until the pipe ends; a failed write is kept (``error``), and
-    the pipe is still read to its end (``discard``: without writing), so its writer never waits."""
+    the pipe is still read to its end (``discard``: without writing), so its writer never waits.
+
+    ``dest`` may be open with ``O_DIRECT``: whole chunks of :data:`_PIPE_BYTES` from a
+    page-aligned buffer go to the disk without the page cache, the last part (and every write
+    after one the file system refused so) through it."""
 
     def __init__(self, source: int, dest: int) -> None:
         super().__init__(name="mjconsensus-pipe", daemon=True)
@@ -271,22 +275,68 @@ class _Drain(threading.Thread):
         self.discard = False
         self.carried = 0  # bytes read from the pipe
 
-    def run(self) -> None:
-        buf = bytearray(_PIPE_BYTES)
-        view = memoryview(buf)
+    def _write(self, data: memoryview) -> None:
+        if self.error is not None or self.discard:
+            return
         try:
-            while n := os.readv(self.source, [buf]):
+            start = os.lseek(self.dest, 0, os.SEEK_CUR)
+            try:
+                _write_all(self.dest, data)
+            except OSError as e:
+                if e.errno != errno.EINVAL or not self._buffered():
+                    raise
+                done = os.lseek(self.dest, 0, os.SEEK_CUR) - start  # O_DIRECT refused here: the rest
+                _write_all(self.dest, data[done:])  # through the page cache
+        except OSError as e:
+            self.error = e
+
+    def _buffered(self) -> bool:
+        """Turn ``O_DIRECT`` off for ``dest``; False if it was not on."""
+        import fcntl
+
+        direct = getattr(os, "O_DIRECT", 0)
+        flags = fcntl.fcntl(self.dest, fcntl.F_GETFL)
+        if not flags & direct:
+            return False
+        fcntl.fcntl(self.dest, fcntl.F_SETFL, flags & ~direct)
+        return True
+
+    def run(self) -> None:
+        import mmap
+
+        buf = mmap.mmap(-1, _PIPE_BYTES)  # page-aligned, as O_DIRECT needs
+        view = memoryview(buf)
+        fill = 0
+        try:
+            while n := os.readv(self.source, [view[fill:]]):
                 self.carried += n
-                if self.error is None and not self.discard:
-                    try:
-                        _write_all(self.dest, view[:n])
-                    except OSError as e:
-                        self.error = e
+                fill += n
+                if fill == _PIPE_BYTES:
+                    self._write(view)
+                    fill = 0
+            if fill and self.error is None and not self.discard:
+                with contextlib.suppress(OSError):
+                    self._buffered()  # the last part is not a whole block
+                self._write(view[:fill])
         except OSError as e:  # pragma: no cover - reading a pipe of our own does not fail
             self.error = self.error or e
-        finally:
+        finally:  # the buffer is freed with its last view (an error's traceback may hold one)
             os.close(self.source)
             os.close(self.dest)
+
+
+def _open_direct(path: Path) -> int:
+    """``path`` open for writing, with ``O_DIRECT`` where the file system takes it: a file that is
+    synced before it is renamed need not pass through the page cache (whose first use of fresh
+    memory was the larger part of writing a recording on a VM)."""
+    direct = getattr(os, "O_DIRECT", 0)
+    if direct:
+        try:
+            return os.open(path, os.O_WRONLY | os.O_TRUNC | direct)
+        except OSError as e:
+            if e.errno != errno.EINVAL:
+                raise
+    return os.open(path, os.O_WRONLY | os.O_TRUNC)
 
 
 @contextlib.contextmanager
@@ -305,7 +355,7 @@ def piped_output(dest: str | os.PathLike, *, if_empty: str | None = None) -> Ite
     the pipe carried nothing.
     """
     with atomic_output(dest) as tmp:
-        fd = os.open(tmp, os.O_WRONLY | os.O_TRUNC)
+        fd = _open_direct(tmp)
         try:
             r, w = os.pipe()
         except BaseException:

@@ -250,3 +250,39 @@ def test_a_failed_block_drops_the_piped_output_and_an_empty_one_can_be_refused(t
     with pytest.raises(OSError, match="nothing came"), files.piped_output(dest, if_empty="nothing came") as path:
         _produce(path, b"")
     assert dest.read_bytes() == b"old" and _listing(tmp_path) == ["r.rrd"]
+
+
+@pytest.mark.skipif(not files.PIPED_OUTPUT, reason="a pipe has a path (/proc/self/fd) on Linux only")
+@pytest.mark.parametrize("written_first", [0, 4096])
+def test_a_file_system_refusing_direct_writes_gets_the_rest_through_the_page_cache(
+    written_first, tmp_path, monkeypatch
+):
+    """Whole chunks go with O_DIRECT; a file system that refuses them (EINVAL, after writing
+    ``written_first`` bytes) gets the rest of that chunk and every later one buffered, nothing twice."""
+    dest = tmp_path / "r.rrd"
+    data = os.urandom(3 << 20 | 12345)  # three whole chunks and a tail
+    real = files._write_all
+    refused = []
+
+    def refuse_direct(fd, chunk):
+        import fcntl
+
+        if fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_DIRECT:
+            refused.append(len(chunk))
+            real(fd, bytes(chunk)[:written_first])
+            raise OSError(22, "Invalid argument")
+        real(fd, chunk)
+
+    import fcntl
+
+    probe = tmp_path / "probe"
+    probe.touch()
+    fd = files._open_direct(probe)
+    direct = bool(fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_DIRECT)  # False where the file system has no O_DIRECT
+    os.close(fd)
+    probe.unlink()
+    monkeypatch.setattr(files, "_write_all", refuse_direct)
+    with files.piped_output(dest) as path:
+        _produce(path, data)
+    assert dest.read_bytes() == data and _listing(tmp_path) == ["r.rrd"]
+    assert refused == ([1 << 20] if direct else [])  # refused once; O_DIRECT was off from then on
