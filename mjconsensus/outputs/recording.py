@@ -410,8 +410,10 @@ class Recorder:
         the address that server listens on (every interface by default; rerun's web viewer always
         listens on every interface).
         """
-        # A file only is written whole at the end: rerun's batcher need not gather rows on a timer
-        # meanwhile (its ticks cost the run 10-15 % of the recording's CPU time); it does at the flush.
+        if web_port is not None and serve_grpc_port is None:
+            raise ValueError("web_port needs serve_grpc_port: the web viewer shows what that server holds")
+        # A file alone: rerun's batcher need not gather rows on a timer (its ticks cost the run
+        # 10-15 % of the recording's CPU time); each chunk goes to the file as it is sent.
         file_only = spawn_port is None and connect is None and serve_grpc_port is None
         batching = rr.ChunkBatcherConfig.NEVER() if file_only else None
         rec = rr.RecordingStream(application_id, batcher_config=batching)
@@ -432,8 +434,8 @@ class Recorder:
                 piped = contextlib.ExitStack()
                 try:
                     sinks.append(rr.FileSink(piped.enter_context(piped_output(path, if_empty=NO_DATA))))
-                except BaseException:
-                    piped.close()
+                except BaseException as e:  # no file: the temporary one goes
+                    piped.__exit__(type(e), e, e.__traceback__)
                     raise
             else:
                 memory = rr.binary_stream(recording=rec)
@@ -452,10 +454,13 @@ class Recorder:
             urls["grpc"] = _local(server.uri)
         if not sinks:
             raise ValueError("a recording needs a file, a viewer or a server to go to")
-        rec.set_sinks(*sinks)
+        try:
+            rec.set_sinks(*sinks)
+        except BaseException as e:
+            if piped is not None:
+                piped.__exit__(type(e), e, e.__traceback__)
+            raise
         if web_port is not None:
-            if serve_grpc_port is None:
-                raise ValueError("web_port needs serve_grpc_port: the web viewer shows what that server holds")
             # Every interface, as rerun up to 0.46 always did (0.47 added bind_ip, default 127.0.0.1):
             # the page holds no data, and a browser on another machine needs it.
             every = {"bind_ip": "0.0.0.0"} if "bind_ip" in inspect.signature(rr.serve_web_viewer).parameters else {}
