@@ -300,7 +300,10 @@ class LiveRecording:
 
     def _sender(self) -> None:
         while True:
-            stopping = self._stop.wait(self.interval_s)  # the first samples go out after one interval
+            # the first samples go out after one interval; at the end, finish() sends the rest in
+            # one piece (a send here too would add its fixed cost to the run's end)
+            if self._stop.wait(self.interval_s):
+                return
             done, samples = self._ready
             if samples is not None and done > self.sent:
                 try:
@@ -309,8 +312,6 @@ class LiveRecording:
                 except Exception as e:
                     self.error = f"live stream stopped at sample {self.sent}: {type(e).__name__}: {e}"
                     return
-            if stopping:
-                return
 
     def _join(self) -> None:
         """Stop the sender thread after what it is sending (called once the run is over)."""
