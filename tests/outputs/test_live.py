@@ -70,12 +70,19 @@ def _stream(sc, url, rrd, *, on_chunk=None, lives=None):
 def test_a_streamed_run_arrives_complete_and_as_it_goes(plain, tmp_path, capfd):
     sc, tr_plain, plain_rrd = plain
     saved, rrd = tmp_path / "server.rrd", tmp_path / "tee.rrd"
-    sizes = []
+    sizes, lives = [], []
+
+    def seen(done: int) -> None:
+        # the first two chunks: the run waits until the sender has sent each (as a slow run's
+        # would be), so that "sent while the run went" does not hang on the machine's speed
+        deadline = time.monotonic() + 60
+        while len(sizes) < 2 and lives[0].sends <= len(sizes) and time.monotonic() < deadline:
+            time.sleep(0.005)
+        sizes.append((done, saved.stat().st_size if saved.exists() else 0))
+
     with local_grpc_server(save=saved) as url:
         total = n_steps(sc.duration, sc.dt)
-        tr, live, calls = _stream(
-            sc, url, rrd, on_chunk=lambda done: sizes.append((done, saved.stat().st_size if saved.exists() else 0))
-        )
+        tr, live, calls = _stream(sc, url, rrd, on_chunk=seen, lives=lives)
     assert live.error is None and live.flush_problem is None
     assert tr.status == "completed"
     np.testing.assert_array_equal(tr.joints, tr_plain.joints)  # streaming changes nothing of the run
