@@ -450,91 +450,84 @@ def _viewer_run(tmp_path: Path, port: int, *extra: str) -> subprocess.Popen:
                   "--no-progress", *extra)  # fmt: skip
 
 
-def _seconds_to_exit(procs: dict, t0: float, timeout: float) -> dict:
-    """How long after ``t0`` each of the processes ``procs`` (name -> Popen) ended (their output
-    is small: it waits in the pipes). One still running after ``timeout`` fails the test."""
+def _end_times(procs: dict, timeout: float) -> dict:
+    """When (``time.monotonic()``) each of the processes ``procs`` (name -> Popen) ended (their
+    output is small: it waits in the pipes). One still running after ``timeout`` fails the test."""
     import time
 
     ended: dict = {}
+    deadline = time.monotonic() + timeout
     while len(ended) < len(procs):
         for name, proc in procs.items():
             if name not in ended and proc.poll() is not None:
-                ended[name] = time.monotonic() - t0
-        assert time.monotonic() - t0 < timeout, f"still running after {timeout} s: {set(procs) - set(ended)}"
+                ended[name] = time.monotonic()
+        assert time.monotonic() < deadline, f"still running after {timeout} s: {set(procs) - set(ended)}"
         time.sleep(0.02)
     return ended
 
 
 @pytest.mark.slow
-def test_a_silent_viewer_is_waited_for_once_the_documented_time_or_the_time_asked(tmp_path, silent_listener):
-    """The default wait (10 + 5 s) and ``--viewer-timeout 1``: two commands side by side."""
+def test_a_silent_viewer_is_waited_for_once_and_a_stop_signal_ends_the_wait(tmp_path, silent_listener):
+    """Six commands side by side, each streaming to a viewer that never answers: the default wait
+    (10 + 5 s, once) and ``--viewer-timeout 1``; and SIGTERM or SIGINT, with and without a
+    recording file, sent once the summary is written (the waits on the viewer begin then)."""
     import time
 
     t0 = time.monotonic()
-    procs = {
+    waits = {
         "default": _viewer_run(tmp_path / "default", silent_listener, "--rrd", "r.rrd"),
         "asked": _viewer_run(tmp_path / "asked", silent_listener, "--rrd", "r.rrd", "--viewer-timeout", "1"),
     }
+    stopped, folders = {}, {}
+    for sig in (signal_module.SIGTERM, signal_module.SIGINT):
+        for rrd in (False, True):
+            folders[sig, rrd] = tmp_path / f"{sig.name}-{'recording' if rrd else 'summary'}"
+            stopped[sig, rrd] = _viewer_run(folders[sig, rrd], silent_listener, *(["--rrd", "r.rrd"] if rrd else []))
+    every = {**waits, **stopped}
     try:
-        took = _seconds_to_exit(procs, t0, 4 * CONNECT_BOUND_S)
-        errs = {name: proc.communicate()[1] for name, proc in procs.items()}
+        signalled = {}
+        for key, proc in stopped.items():
+            _wait_for(folders[key] / "s.json", proc, 4 * CONNECT_BOUND_S)
+            proc.send_signal(key[0])
+            signalled[key] = time.monotonic()
+        ended = _end_times(every, 4 * CONNECT_BOUND_S)
+        errs = {key: proc.communicate()[1] for key, proc in every.items()}
     finally:
-        for proc in procs.values():
+        for proc in every.values():
             proc.kill()
-    for name, proc in procs.items():
+    for name, proc in waits.items():
         assert proc.returncode in (0, 1), (name, errs[name])
         assert "Traceback" not in errs[name], errs[name]
         assert (tmp_path / name / "s.json").exists()
         _complete_recording(tmp_path / name / "r.rrd")
         warnings = [line for line in errs[name].splitlines() if "viewer" in line]
         assert len(warnings) == 1, errs[name]
-    assert took["default"] < CONNECT_BOUND_S, f"{took['default']:.1f} s: the viewer was waited for more than once"
-    assert took["asked"] < PROMISED_WAITS_S, f"{took['asked']:.1f} s: the default waits, not the 1 s asked for"
-
-
-@pytest.mark.slow
-def test_a_signal_while_waiting_for_a_silent_viewer_ends_the_command(tmp_path, silent_listener):
-    """SIGTERM and SIGINT, with and without a recording file: four commands side by side, each
-    signalled once its summary is written (the waits on the viewer begin then)."""
-    import time
-
-    procs, folders = {}, {}
-    for sig in (signal_module.SIGTERM, signal_module.SIGINT):
-        for rrd in (False, True):
-            folders[sig, rrd] = tmp_path / f"{sig.name}-{'recording' if rrd else 'summary'}"
-            procs[sig, rrd] = _viewer_run(folders[sig, rrd], silent_listener, *(["--rrd", "r.rrd"] if rrd else []))
-    try:
-        for key, proc in procs.items():
-            _wait_for(folders[key] / "s.json", proc, 4 * CONNECT_BOUND_S)
-        t0 = time.monotonic()
-        for (sig, _), proc in procs.items():
-            proc.send_signal(sig)
-        took = _seconds_to_exit(procs, t0, 4 * CONNECT_BOUND_S)
-        errs = {key: proc.communicate()[1] for key, proc in procs.items()}
-    finally:
-        for proc in procs.values():
-            proc.kill()
-    for (sig, rrd), proc in procs.items():
+    took = ended["default"] - t0
+    assert took < CONNECT_BOUND_S, f"{took:.1f} s: the viewer was waited for more than once"
+    took = ended["asked"] - t0
+    assert took < PROMISED_WAITS_S, f"{took:.1f} s: the default waits, not the 1 s asked for"
+    for (sig, rrd), proc in stopped.items():
         err, case = errs[sig, rrd], f"{sig.name}, {'with' if rrd else 'without'} a recording"
         assert proc.returncode == 128 + int(sig), (case, err)  # SIGTERM and SIGINT were ignored
         assert "Traceback" not in err and f"stopped by {sig.name}" in err, (case, err)
         # the promise is 2 s; a wait for the viewer it did (10 s at least) fails this under any load
-        assert took[sig, rrd] < 10, f"{case}: {took[sig, rrd]:.1f} s from the signal to the exit"
+        took = ended[sig, rrd] - signalled[sig, rrd]
+        assert took < 10, f"{case}: {took:.1f} s from the signal to the exit"
         if rrd:
             _complete_recording(folders[sig, rrd] / "r.rrd")
 
 
-SCHEDULER_BOUND_S = 4 * (2 + 10)  # the scheduler's 2 s given here, and the command's start-up
+SCHEDULER_BOUND_S = 4 * (1 + 10)  # the scheduler's 1 s given here, and the command's start-up
 
 
 @pytest.mark.slow
 def test_a_scheduler_that_is_not_dask_is_given_up_on(tmp_path, silent_listener):
     (tmp_path / "s.toml").write_text(SWEEP)
     res = _cli(tmp_path, "sweep", "s.toml", "--out", "r.parquet", "--scheduler", f"tcp://127.0.0.1:{silent_listener}",
-               "--scheduler-timeout", "2", timeout=SCHEDULER_BOUND_S)  # fmt: skip
+               "--scheduler-timeout", "1", timeout=SCHEDULER_BOUND_S)  # fmt: skip
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()
-    assert "no Dask scheduler answered within 2 s" in lines[-1] and "Traceback" not in res.stderr
+    assert "no Dask scheduler answered within 1 s" in lines[-1] and "Traceback" not in res.stderr
     assert not (tmp_path / "r.parquet").exists() and not (tmp_path / "r.parquet.parts").exists()
 
 
@@ -730,14 +723,21 @@ def _largest_recorded_arms() -> int:
 def test_the_largest_recording_accepted_verifies_and_one_arm_more_is_refused(tmp_path):
     """rerun 0.47 rejected the manifest of a 2000-arm recording (too many tables) after the run."""
     n = _largest_recorded_arms()
-    res = _cli(tmp_path, "run", str(_arms_file(tmp_path, n + 1)), "--duration", "0.01", "--rrd", "big.rrd",
-               "--no-progress", timeout=120)  # fmt: skip
-    assert res.returncode == 2, res.stderr
-    _one_line(res.stderr, f"--rrd (big.rrd): a recording of {n + 1} agents", "record fewer agents")
+    # the two commands side by side
+    big = _popen(tmp_path, "run", str(_arms_file(tmp_path, n + 1)), "--duration", "0.01", "--rrd", "big.rrd",
+                 "--no-progress")  # fmt: skip
+    ok = _popen(tmp_path, "run", str(_arms_file(tmp_path, n)), "--duration", "0.01", "--rrd", "ok.rrd",
+                "--no-progress")  # fmt: skip
+    try:
+        big_err = big.communicate(timeout=120)[1]
+        ok_err = ok.communicate(timeout=600)[1]
+    finally:
+        big.kill()
+        ok.kill()
+    assert big.returncode == 2, big_err
+    _one_line(big_err, f"--rrd (big.rrd): a recording of {n + 1} agents", "record fewer agents")
     assert not (tmp_path / "big.rrd").exists()
-    res = _cli(tmp_path, "run", str(_arms_file(tmp_path, n)), "--duration", "0.01", "--rrd", "ok.rrd",
-               "--no-progress", timeout=600)  # fmt: skip
-    assert res.returncode == 0, res.stderr
+    assert ok.returncode == 0, ok_err
     rerun = Path(sys.executable).with_name("rerun")
     verify = subprocess.run([str(rerun), "rrd", "verify", "ok.rrd"], cwd=tmp_path, capture_output=True, text=True,
                             timeout=600)  # fmt: skip
