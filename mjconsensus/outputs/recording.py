@@ -288,10 +288,11 @@ def _geom_archetype(g, plane_half: float):
     return rr.Boxes3D(half_sizes=[[sx, sy, 1e-3]], centers=[[0, 0, -1e-3]], colors=color, fill_mode=solid)
 
 
-def _moves(scene: Scene3D, b: int, fixed: frozenset[str] | None = None) -> bool:
-    """Whether body ``b`` moves; ``fixed``: ``scene.fixed`` as a set, for many bodies."""
-    if scene.fixed is not None:
-        return scene.body_names[b] not in (fixed if fixed is not None else scene.fixed)
+def _moves(scene: Scene3D, b: int, fixed: frozenset[str] | None) -> bool:
+    """Whether body ``b`` moves; ``fixed``: ``scene.fixed`` as a set (None: not known, judged
+    from its poses)."""
+    if fixed is not None:
+        return scene.body_names[b] not in fixed
     pos, quat = scene.xpos[:, b], scene.xquat[:, b]
     return bool(np.ptp(pos, axis=0).max() >= 1e-12 or np.ptp(quat, axis=0).max() >= 1e-12)
 
@@ -357,6 +358,7 @@ class Recorder:
         urls: dict[str, str],
         memory: rr.BinaryStream | None = None,
         piped: contextlib.ExitStack | None = None,
+        viewer_timeout_s: float | None = None,
     ) -> None:
         self.rec = rec
         self.rrd = rrd
@@ -364,7 +366,7 @@ class Recorder:
         self._piped = piped  # or: rerun's file sink writes the .rrd through piped_output, put in place by save()
         self._saved = False
         self._peer_problem: str | None = None  # why a viewer or server did not take the data: not waited for again
-        self.viewer_timeout_s: float | None = None  # None: FLUSH_TIMEOUT_S, read when the wait begins
+        self.viewer_timeout_s = viewer_timeout_s  # None: FLUSH_TIMEOUT_S, read when the wait begins
         self.urls = urls  # what a viewer connects to: {"grpc": ..., "web": ...} for a served recording
         # called after each series is sent: a live stream sent from a thread of its own lets
         # the simulation's thread have the GIL there (else it waits a switch interval, 5 ms)
@@ -466,10 +468,7 @@ class Recorder:
             every = {"bind_ip": "0.0.0.0"} if "bind_ip" in inspect.signature(rr.serve_web_viewer).parameters else {}
             rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=urls["grpc"], **every)
             urls["web"] = f"http://localhost:{web_port}/?url={_local(urls['grpc'])}"
-        recorder = cls(rec, rrd=path, urls=urls, memory=memory, piped=piped)
-        if viewer_timeout_s is not None:
-            recorder.viewer_timeout_s = viewer_timeout_s
-        return recorder
+        return cls(rec, rrd=path, urls=urls, memory=memory, piped=piped, viewer_timeout_s=viewer_timeout_s)
 
     def _viewer_wait(self) -> float:
         return FLUSH_TIMEOUT_S if self.viewer_timeout_s is None else self.viewer_timeout_s
