@@ -258,6 +258,7 @@ def _write_all(fd: int, data: bytes | memoryview) -> None:
 # A writer in this process can reach a pipe by a path (``/proc/self/fd/N``) on Linux only.
 PIPED_OUTPUT = sys.platform.startswith("linux") and os.path.isdir("/proc/self/fd")
 _PIPE_BYTES = 1 << 20  # the pipe's capacity asked for (Linux allows up to 1 MiB without privileges)
+_O_DIRECT = getattr(os, "O_DIRECT", 0)  # 0 where the platform has none
 
 
 class _Drain(threading.Thread):
@@ -294,11 +295,10 @@ class _Drain(threading.Thread):
         """Turn ``O_DIRECT`` off for ``dest``; False if it was not on."""
         import fcntl
 
-        direct = getattr(os, "O_DIRECT", 0)
         flags = fcntl.fcntl(self.dest, fcntl.F_GETFL)
-        if not flags & direct:
+        if not flags & _O_DIRECT:
             return False
-        fcntl.fcntl(self.dest, fcntl.F_SETFL, flags & ~direct)
+        fcntl.fcntl(self.dest, fcntl.F_SETFL, flags & ~_O_DIRECT)
         return True
 
     def run(self) -> None:
@@ -329,10 +329,9 @@ def _open_direct(path: Path) -> int:
     """``path`` open for writing, with ``O_DIRECT`` where the file system takes it: a file that is
     synced before it is renamed need not pass through the page cache (whose first use of fresh
     memory was the larger part of writing a recording on a VM)."""
-    direct = getattr(os, "O_DIRECT", 0)
-    if direct:
+    if _O_DIRECT:
         try:
-            return os.open(path, os.O_WRONLY | os.O_TRUNC | direct)
+            return os.open(path, os.O_WRONLY | os.O_TRUNC | _O_DIRECT)
         except OSError as e:
             if e.errno != errno.EINVAL:
                 raise

@@ -173,7 +173,9 @@ _FIXED_ENTITIES = (
 )
 
 
-_PRIMITIVE_GEOMS = ("PLANE", "SPHERE", "CAPSULE", "ELLIPSOID", "CYLINDER", "BOX")  # what the 3D scene draws
+# The geom types the 3D scene draws: outputs.scene3d.GEOM_KINDS, in MuJoCo's names (this layer may
+# not import that one; tests/simulation/test_user_arm.py checks that the two agree).
+_PRIMITIVE_GEOMS = ("PLANE", "SPHERE", "CAPSULE", "ELLIPSOID", "CYLINDER", "BOX")
 
 
 @functools.cache

@@ -317,8 +317,10 @@ def test_a_recording_of_user_arms_is_limited_by_the_entities_their_geoms_make(tm
     written recording holds under ``world/arm_<i>``; for the shipped arm's file it is the 8."""
     from rrd_reader import Recording
 
-    from mjconsensus.simulation.limits import _ARM_ENTITIES, arm_file_entities, recorded_entities
+    from mjconsensus.outputs.scene3d import GEOM_KINDS
+    from mjconsensus.simulation.limits import _ARM_ENTITIES, _PRIMITIVE_GEOMS, arm_file_entities, recorded_entities
 
+    assert {k.lower() for k in _PRIMITIVE_GEOMS} == set(GEOM_KINDS)  # the limit counts what the scene draws
     shipped = ROOT / "models" / "flexible_joint_arm.xml"
     assert arm_file_entities(str(shipped), "shipped") == _ARM_ENTITIES
     beads = "".join(f'<geom type="sphere" size="0.01" pos="0 0 {-0.05 * k:.2f}" mass="1e-6"/>' for k in range(12))
