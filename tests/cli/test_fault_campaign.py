@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from process_limits import NO_BYTECODE
+from process_limits import NO_BYTECODE, wait_until_cpu
 
 import mjconsensus as mc
 from mjconsensus.scenarios.fields import ScenarioError
@@ -598,18 +598,19 @@ def test_scheduler_addresses_are_checked_and_named(tmp_path, here, address, need
 # --- (3, 4) a long discrete reference run stopped at several moments -----------------------------
 
 
-@pytest.mark.parametrize("sig, after_s", [("INT", 1.5), ("TERM", 4.0), ("INT", 4.0)])
+@pytest.mark.parametrize("sig, cpu_s", [("INT", 0.8), ("TERM", 2.0), ("INT", 2.0)])
 @pytest.mark.slow
-def test_a_long_discrete_run_stops_within_the_promise(tmp_path, sig, after_s):
+def test_a_long_discrete_run_stops_within_the_promise(tmp_path, sig, cpu_s):
     """5e7 steps: the schedule's segments take tens of seconds to list, then the steps. A signal
-    then: it kept computing ~100 s after Ctrl-C, and SIGTERM gave a traceback (empty trajectory)."""
+    then: it kept computing ~100 s after Ctrl-C, and SIGTERM gave a traceback (empty trajectory).
+    The moments are the command's CPU time (its start-up takes about 0.4 s of it), which a busy
+    machine does not stretch."""
     import json
-    import time
 
     proc = _popen(tmp_path, "run", str(ROOT / "examples" / "discrete.toml"), "--duration", "50000000",
                   "--summary", "s.json", "--no-progress")  # fmt: skip
     try:
-        time.sleep(after_s)
+        wait_until_cpu(proc, cpu_s)
         proc.send_signal(getattr(signal_module, f"SIG{sig}"))
         _, err = proc.communicate(timeout=30)  # the promise: 2 s
     finally:

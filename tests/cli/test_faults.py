@@ -23,13 +23,12 @@ import resource
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np
 import pytest
-from process_limits import NO_BYTECODE
+from process_limits import NO_BYTECODE, wait_until_cpu
 from rrd_reader import Recording
 
 from mjconsensus._util import files
@@ -188,7 +187,7 @@ def test_sigterm_from_outside_while_stepping_keeps_every_output(tmp_path):
     env = _env(tmp_path)
     argv = [sys.executable, "-m", "mjconsensus", "run", "example1", "--duration", "600", "--rrd-max-rate", "10"]
     proc = subprocess.Popen([*argv, *options], cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    _wait_until_cpu(proc, 3.0)  # start-up takes about 1 s of CPU, the 600 s of stepping about 20 s
+    wait_until_cpu(proc, 2.0)  # start-up with a recording takes about 1.1 s of CPU, the 600 s of stepping about 20 s
     proc.send_signal(signal.SIGTERM)
     stdout, stderr = (s.decode() for s in proc.communicate(timeout=120))
     assert proc.returncode == 143, stderr
@@ -199,27 +198,13 @@ def test_sigterm_from_outside_while_stepping_keeps_every_output(tmp_path):
     assert summary["status"] == "interrupted" and 0 < summary["time_reached"] < 600
 
 
-def _wait_until_cpu(proc, cpu_s: float, timeout_s: float = 60.0) -> None:
-    """Until the child has used ``cpu_s`` of CPU (which, unlike wall time, a busy machine does not stretch)."""
-    start = time.monotonic()
-    while time.monotonic() - start < timeout_s and proc.poll() is None:
-        try:
-            fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            time.sleep(4.0)
-            return
-        if (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK") >= cpu_s:
-            return
-        time.sleep(0.05)
-
-
 @pytest.mark.slow
 def test_sigkill_before_writing_leaves_no_folders(tmp_path):
     """The checks before the run make no folders, so a run killed outright leaves nothing behind."""
     target = tmp_path / "new" / "deeper" / "s.json"
     argv = [sys.executable, "-m", "mjconsensus", "run", "example1", "--duration", "600", "--summary", str(target)]
     proc = subprocess.Popen(argv, cwd=tmp_path, env=_env(tmp_path), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _wait_until_cpu(proc, 2.0)  # past the checks (about 1 s of CPU), stepping
+    wait_until_cpu(proc, 1.5)  # past the checks (about 0.5 s of CPU), stepping
     proc.kill()
     proc.wait(timeout=60)
     assert proc.returncode == -signal.SIGKILL

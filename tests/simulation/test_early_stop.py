@@ -8,12 +8,12 @@ import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from ci_requirements import require_native
+from process_limits import wait_until_cpu
 from rrd_reader import Recording
 from scenario_texts import CHAIN
 
@@ -65,29 +65,6 @@ def test_unstable_integration_is_reported_not_reset(tmp_path, capsys):
     assert "MuJoCo warned" in s["message"] or "non-finite" in s["message"]
 
 
-def _cpu_seconds(pid: int) -> float | None:
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return None
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
-
-
-def _wait_until_simulating(proc, *, cpu_s: float = 3.0, timeout_s: float = 60.0) -> None:
-    """Until the child has used ``cpu_s`` of CPU: its start-up (imports, model, compiled
-    controller) takes about 1 s of CPU here, the 600 s run about 20 s. CPU time, unlike wall
-    time, does not stretch when the machine is busy. Without /proc, a fixed wait."""
-    start = time.monotonic()
-    while time.monotonic() - start < timeout_s and proc.poll() is None:
-        used = _cpu_seconds(proc.pid)
-        if used is None:
-            time.sleep(4.0)
-            return
-        if used >= cpu_s:
-            return
-        time.sleep(0.05)
-
-
 @pytest.mark.slow
 def test_ctrl_c_writes_summary_and_readable_recording(tmp_path):
     summary, rrd = tmp_path / "s.json", tmp_path / "r.rrd"
@@ -113,7 +90,7 @@ def test_ctrl_c_writes_summary_and_readable_recording(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    _wait_until_simulating(proc)
+    wait_until_cpu(proc, 2.0)  # start-up with a recording takes about 1.1 s of CPU here, the 600 s run about 20 s
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err

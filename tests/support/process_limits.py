@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import contextlib
+import os
 import resource
 import signal
+import subprocess
 import sys
+import time
 from collections.abc import Iterator
+from pathlib import Path
 
 # For a child under a file size limit: Python writes the bytecode of a module it compiles (the
 # tests let the commands write the tree's __pycache__, tests/conftest.py) and ignores a short
@@ -41,3 +45,30 @@ def default_ctrl_c() -> None:
     run that way must still be able to stop its children with SIGINT.
     """
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """The CPU time (user + system) process ``pid`` has used so far; ``None`` without /proc."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
+
+
+def wait_until_cpu(proc: subprocess.Popen, cpu_s: float, timeout_s: float = 60.0) -> None:
+    """Until the child ``proc`` has used ``cpu_s`` of CPU, or has ended, or ``timeout_s`` passed.
+
+    A moment of a child's work (past its start-up, into its stepping) is reached after the same
+    CPU time however busy the machine is; wall time stretches with the load. Without /proc, a
+    fixed wait of 4 s.
+    """
+    start = time.monotonic()
+    while time.monotonic() - start < timeout_s and proc.poll() is None:
+        used = cpu_seconds(proc.pid)
+        if used is None:
+            time.sleep(4.0)
+            return
+        if used >= cpu_s:
+            return
+        time.sleep(0.02)
