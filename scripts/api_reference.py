@@ -291,11 +291,11 @@ def _first_line(doc: str) -> str:
     return _ROLE.sub(lambda m: f"`{m.group(2).rsplit('.', 1)[-1] if m.group(1) else m.group(2)}`", first)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, default=ROOT / "docs" / "reference", help="the folder of the pages")
     p.add_argument("--check", action="store_true", help="write nothing; exit 1 if a page is not up to date")
-    args = p.parse_args()
+    args = p.parse_args(argv)
     stale = []
     for page in PAGES:
         path = args.out / f"{page}.md"

@@ -3,7 +3,7 @@ GitHub without building the site, and up to date with them."""
 
 from __future__ import annotations
 
-import subprocess
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -13,10 +13,22 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "api_reference.py"
 
 
-@pytest.mark.slow
-def test_the_reference_pages_are_up_to_date_with_the_docstrings():
-    done = subprocess.run([sys.executable, str(SCRIPT), "--check"], capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
+@pytest.fixture(scope="module")
+def script():
+    """The script as a module, run in this process (the package is imported already; the script
+    run as a command: tests/test_examples.py)."""
+    path = list(sys.path)
+    spec = importlib.util.spec_from_file_location("api_reference_script", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path[:] = path  # it puts this checkout first
+    return module
+
+
+def test_the_reference_pages_are_up_to_date_with_the_docstrings(script, capsys):
+    assert script.main(["--check"]) == 0, capsys.readouterr().err
 
 
 def test_the_pages_hold_the_docstrings_not_build_directives():
@@ -33,14 +45,15 @@ def test_the_pages_hold_the_docstrings_not_build_directives():
         assert f"| `{name}` |" in public, name
 
 
-@pytest.mark.slow
-def test_a_stale_page_is_named(tmp_path):
+def test_a_stale_page_is_named(tmp_path, script, capsys):
     """The pages as written (up to date: the test above; the script writing them: test_examples),
     one of them changed."""
     for page in (ROOT / "docs" / "reference").glob("*.md"):
         (tmp_path / page.name).write_text(page.read_text())
     (tmp_path / "theory.md").write_text("old\n")
-    done = subprocess.run(
-        [sys.executable, str(SCRIPT), "--out", str(tmp_path), "--check"], capture_output=True, text=True
+    assert script.main(["--out", str(tmp_path), "--check"]) == 1
+    err = capsys.readouterr().err
+    assert "theory.md" in err and "outputs.md" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        p.name for p in (ROOT / "docs" / "reference").glob("*.md")
     )
-    assert done.returncode == 1 and "theory.md" in done.stderr and "outputs.md" not in done.stderr
