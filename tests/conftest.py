@@ -30,3 +30,15 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         slow[item.module.__name__] = slow.get(item.module.__name__, 0) + (item.get_closest_marker("slow") is not None)
     first_seen = {name: k for k, name in reversed(list(enumerate(item.module.__name__ for item in items)))}
     items.sort(key=lambda item: (-slow[item.module.__name__], first_seen[item.module.__name__]))
+
+
+@pytest.fixture(scope="session")
+def sweep_cluster():
+    """The client of a LocalCluster of two single-threaded worker processes, started once for the
+    tests that run sweeps on it (each marked ``xdist_group("sweep_cluster")``, so that they share
+    one test worker and so this one cluster) and closed at the end of the session."""
+    from mjconsensus.studies.sweep_run import dask_client
+
+    with dask_client(scheduler=None, workers=2) as client:
+        client.wait_for_workers(2, timeout=240)
+        yield client

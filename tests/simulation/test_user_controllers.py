@@ -285,12 +285,13 @@ def test_a_built_in_controller_choice_contradicting_the_file_is_refused():
 
 @needs_native
 @pytest.mark.slow
-def test_a_sweep_runs_the_scenario_s_own_controller_on_every_dask_worker(tmp_path):
+@pytest.mark.xdist_group("sweep_cluster")  # the session's LocalCluster (tests/conftest.py)
+def test_a_sweep_runs_the_scenario_s_own_controller_on_every_dask_worker(tmp_path, sweep_cluster):
     """Two worker processes of a real LocalCluster each import the controller's file by its path."""
     pytest.importorskip("distributed")
     from mjconsensus.outputs.summary import summary
     from mjconsensus.studies.sweep import case_scenario, load_sweep
-    from mjconsensus.studies.sweep_run import dask_client, read_results, run_sweep
+    from mjconsensus.studies.sweep_run import read_results, run_sweep
 
     (tmp_path / "ctrl").mkdir()
     (tmp_path / "ctrl" / "event_triggered.py").write_text((EXAMPLES / "event_triggered.py").read_text())
@@ -302,9 +303,7 @@ def test_a_sweep_runs_the_scenario_s_own_controller_on_every_dask_worker(tmp_pat
     )
     sweep = load_sweep(sweep_file)
     out = tmp_path / "r.parquet"
-    with dask_client(scheduler=None, workers=2) as client:
-        client.wait_for_workers(2, timeout=60)
-        outcome = run_sweep(sweep, out, scheduler=client.scheduler.address, progress=False)
+    outcome = run_sweep(sweep, out, scheduler=sweep_cluster.scheduler.address, progress=False)
     assert outcome.counts == {"completed": 4}
     rows = read_results(out).to_pylist()
     import tomllib

@@ -26,16 +26,14 @@ from mjconsensus.studies.sweep_run import METRICS, TIMING_COLUMNS, WriteFailed, 
 pytestmark = [
     pytest.mark.slow,  # a LocalCluster and sweeps on it
     pytest.mark.filterwarnings("ignore::DeprecationWarning"),  # Dask's own, on some Python versions
-    pytest.mark.xdist_group("sweep_cluster"),  # one worker: one LocalCluster (the module fixture) for them all
+    pytest.mark.xdist_group("sweep_cluster"),  # one test worker: one LocalCluster (sweep_cluster) for them all
 ]
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    """The scheduler address of a LocalCluster of two single-threaded worker processes, and its client."""
-    with dask_client(scheduler=None, workers=2) as client:
-        client.wait_for_workers(2, timeout=240)
-        yield client
+@pytest.fixture
+def cluster(sweep_cluster):
+    """The client of the session's LocalCluster of two single-threaded worker processes (tests/conftest.py)."""
+    return sweep_cluster
 
 
 @pytest.fixture
@@ -128,7 +126,7 @@ def _key(row: dict) -> str:
 
 def test_a_worker_killed_mid_sweep_loses_no_case(own_cluster, tmp_path):
     cluster = own_cluster
-    sweep = load_sweep(write_sweep(tmp_path, mujoco_cases(8, 40.0)))  # about 0.8 s a case
+    sweep = load_sweep(write_sweep(tmp_path, mujoco_cases(8, 20.0)))  # about 0.4 s a case
     out = tmp_path / "r.parquet"
     result = {}
     thread = threading.Thread(
