@@ -63,12 +63,12 @@ def test_the_viewer_shows_the_arms_and_exits_0_at_the_duration(tmp_path):
     with xvfb_display() as display:
         blank = screenshot(display, tmp_path / "before.xwd")
         assert blank.std() == 0  # an empty X screen is one colour
-        proc = _view(["example1", "--duration", "4"], {"DISPLAY": display})
+        proc = _view(["example1", "--duration", "3"], {"DISPLAY": display})
         try:
             assert proc.stdout is not None
             opened = proc.stdout.readline()  # the world is built and the window open
             assert opened == "example1: viewer open (Space pauses, Right arrow steps, closing the window stops)\n"
-            time.sleep(2)  # the arms moving for a while
+            time.sleep(1.5)  # the arms moving for a while
             assert proc.poll() is None, proc.communicate()
             shot = screenshot(display, tmp_path / "view.xwd")
             out, err = proc.communicate(timeout=120)
@@ -76,7 +76,7 @@ def test_the_viewer_shows_the_arms_and_exits_0_at_the_duration(tmp_path):
             proc.kill()
             proc.wait()
     assert proc.returncode == 0, err
-    assert out.strip() == "example1: viewer completed at t = 4 s"
+    assert out.strip() == "example1: viewer completed at t = 3 s"
     # Not a blank screen: the viewer's window holds many colours (floor grid, arms, overlay text).
     window = shot[np.any(shot != shot[-1, -1], axis=-1)]
     assert len(window) > 100_000, "the viewer's window is not on the screen"
