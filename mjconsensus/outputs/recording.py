@@ -656,14 +656,19 @@ class Recorder:
         points = np.concatenate(parts)
         extent = float(max(np.ptp(points, axis=0).max(), 1.0))
         leaves: dict[str, set] = {}
+        plane_half = 0.75 * extent + 1.0
+        looks: dict[tuple, tuple] = {}  # a geom's pose and shape, made once for the geoms alike (every arm's)
         for k, g in enumerate(scene.geoms):
             leaf = rr.escape_entity_path_part(g.name.rsplit("/", 1)[-1]) if g.name else f"geom_{k}"
             if leaf in leaves.setdefault(g.body, set()):
                 leaf = f"{leaf}_{k}"
             leaves[g.body].add(leaf)
             path = f"{entity[g.body]}/{leaf}"
-            pose = rr.Transform3D(translation=g.pos, quaternion=rr.Quaternion(xyzw=_xyzw(g.quat)))
-            rec.log(path, pose, _geom_archetype(g, 0.75 * extent + 1.0), static=True)  # one message a geom
+            key = (g.kind, g.size.tobytes(), g.pos.tobytes(), g.quat.tobytes(), g.rgba.tobytes())
+            if key not in looks:
+                pose = rr.Transform3D(translation=g.pos, quaternion=rr.Quaternion(xyzw=_xyzw(g.quat)))
+                looks[key] = (pose, _geom_archetype(g, plane_half))
+            rec.log(path, *looks[key], static=True)  # one message a geom
         self._bodies = {}
         self._moving = []
         index = {name: b for b, name in reversed(list(enumerate(scene.body_names)))}  # the first of a name

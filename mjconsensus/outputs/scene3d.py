@@ -8,6 +8,7 @@ geom sizes with MuJoCo's meaning.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -60,7 +61,7 @@ _N_SIZE = {"capsule": 2, "cylinder": 2, "box": 3, "sphere": 1, "ellipsoid": 3, "
 
 def _vector(name: str, value, n: int, *, default=None) -> np.ndarray:
     v = np.array(default if value is None else value, dtype=float).ravel()
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
+    if v.shape != (n,) or not np.isfinite(v).all():
         raise ValueError(f"{name} must be {n} finite numbers, got {np.shape(value)} {value!r}")
     v.setflags(write=False)
     return v
@@ -96,18 +97,19 @@ class Geom:
             raise ValueError(f"Geom.kind must be one of {', '.join(GEOM_KINDS)}, got {self.kind!r}")
         size = np.array(self.size, dtype=float).ravel()
         n = _N_SIZE[self.kind]
-        if size.size < n or not np.all(np.isfinite(size[:n])) or np.any(size[:n] < 0):
+        if size.size < n or not np.isfinite(size[:n]).all() or (size[:n] < 0).any():
             raise ValueError(f"Geom.size of a {self.kind} needs {n} non-negative numbers, got {self.size!r}")
         size = size[:n].copy()
         size.setflags(write=False)
         object.__setattr__(self, "size", size)
         object.__setattr__(self, "pos", _vector("Geom.pos", self.pos, 3))
         quat = _vector("Geom.quat", self.quat, 4)
-        if not np.isclose(np.linalg.norm(quat), 1.0, atol=1e-6):
-            raise ValueError(f"Geom.quat must be a unit quaternion (w, x, y, z), got norm {np.linalg.norm(quat):.6g}")
+        norm = math.sqrt(quat @ quat)
+        if abs(norm - 1.0) > 1e-6 + 1e-5:  # np.isclose(norm, 1, atol=1e-6): atol + rtol |1|
+            raise ValueError(f"Geom.quat must be a unit quaternion (w, x, y, z), got norm {norm:.6g}")
         object.__setattr__(self, "quat", quat)
         rgba = _vector("Geom.rgba", self.rgba, 4)
-        if np.any(rgba < 0) or np.any(rgba > 1):
+        if rgba.min() < 0 or rgba.max() > 1:
             raise ValueError(f"Geom.rgba entries must be in [0, 1], got {rgba.tolist()}")
         object.__setattr__(self, "rgba", rgba)
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from mjconsensus._util.files import atomic_output
 from mjconsensus._util.gl import ensure_headless_gl  # re-exported; the package __init__ has run it already
-from mjconsensus.outputs.scene3d import AGENT_COLORS, WORLD, ArmLabels, Geom, GraphArrows, Scene3D
+from mjconsensus.outputs.scene3d import AGENT_COLORS, GEOM_KINDS, WORLD, ArmLabels, Geom, GraphArrows, Scene3D
 
 if TYPE_CHECKING:  # mujoco is imported inside the functions, after the GL backend is chosen
     import mujoco
@@ -340,16 +340,6 @@ def encode_mp4(frames: np.ndarray, fps: float, *, codec: str = "libx264") -> byt
         return write_mp4(Path(d) / "video.mp4", frames, fps, codec=codec).read_bytes()
 
 
-_KINDS = {
-    "plane": "plane",
-    "sphere": "sphere",
-    "capsule": "capsule",
-    "ellipsoid": "ellipsoid",
-    "cylinder": "cylinder",
-    "box": "box",
-}
-
-
 def scene_from_qpos(
     model: mujoco.MjModel, qpos_seq: np.ndarray, *, times: np.ndarray | None = None, max_group: int = 2
 ) -> Scene3D:
@@ -365,32 +355,33 @@ def scene_from_qpos(
     if qpos_seq.ndim != 2 or qpos_seq.shape[1] != model.nq:
         raise ValueError(f"qpos_seq must be (T, nq) = (T, {model.nq}), got {qpos_seq.shape}")
     geoms, body_ids = [], []
-    seen: set[int] = set()
     texture_means: dict[int, np.ndarray] = {}
+    type_names = {t: mujoco.mjtGeom(t).name.removeprefix("mjGEOM_").lower() for t in set(model.geom_type.tolist())}
+    body_names: dict[int, str] = {}
     for g in range(model.ngeom):
-        kind = _KINDS.get(mujoco.mjtGeom(model.geom_type[g]).name.removeprefix("mjGEOM_").lower())
-        if kind is None or model.geom_group[g] > max_group:
+        kind = type_names[int(model.geom_type[g])]
+        if kind not in GEOM_KINDS or model.geom_group[g] > max_group:  # meshes, height fields, hidden groups
             continue
         rgba = _geom_rgba(model, g, texture_means)
         if rgba[3] == 0:
             continue
         b = int(model.geom_bodyid[g])
-        body = WORLD if b == 0 else _body_name(model, b)
-        if b != 0 and b not in seen:
-            body_ids.append(b)
-            seen.add(b)
+        if b not in body_names:
+            body_names[b] = WORLD if b == 0 else _body_name(model, b)
+            if b != 0:
+                body_ids.append(b)
         geoms.append(
             Geom(
-                body,
+                body_names[b],
                 kind,
-                model.geom_size[g].copy(),
-                model.geom_pos[g].copy(),
-                model.geom_quat[g].copy(),
-                np.clip(rgba, 0, 1).copy(),
-                model.geom(g).name,
+                model.geom_size[g],  # Geom copies what it is given
+                model.geom_pos[g],
+                model.geom_quat[g],
+                np.clip(rgba, 0, 1),
+                mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "",
             )
         )
-    names = [_body_name(model, b) for b in body_ids]
+    names = [body_names[b] for b in body_ids]
     xpos, xquat = _body_poses(model, body_ids, qpos_seq)
     fixed = tuple(n for n, b in zip(names, body_ids) if model.body_weldid[b] == 0)  # no joint up to the world
     return Scene3D(names, xpos, xquat, geoms, times=times, fixed=fixed)

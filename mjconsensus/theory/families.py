@@ -47,10 +47,11 @@ def random_edges(n: int, edges_per_agent: int, rng: np.random.Generator) -> list
     if not 1 <= edges_per_agent <= n - 1:
         raise ValueError(f"edges_per_agent must be in 1..{n - 1} for {n} agents, got {edges_per_agent}")
     order = rng.permutation(n)
+    agents = np.arange(n)
     edges = []
     for pos, i in enumerate(order):
         senders = {int(order[rng.integers(0, pos)])} if pos else set()
-        others = np.setdiff1d(np.arange(n), [i, *senders])
+        others = np.delete(agents, sorted({int(i), *senders}))  # every agent but i and its tree sender, in order
         senders |= {int(j) for j in rng.choice(others, size=edges_per_agent - len(senders), replace=False)}
         edges += [(int(i) + 1, j + 1) for j in senders]
     return sorted(edges)

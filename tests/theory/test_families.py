@@ -52,6 +52,26 @@ def test_random_family_is_seeded():
     assert not all(np.array_equal(x.weights, y.weights) for x, y in zip(a, c))
 
 
+def _random_edges_as_documented(n: int, per: int, rng: np.random.Generator) -> list[tuple[int, int]]:
+    """The module docstring's procedure, written plainly (as the family was first written)."""
+    order = rng.permutation(n)
+    edges = []
+    for pos, i in enumerate(order):
+        senders = {int(order[rng.integers(0, pos)])} if pos else set()
+        others = np.setdiff1d(np.arange(n), [i, *senders])
+        senders |= {int(j) for j in rng.choice(others, size=per - len(senders), replace=False)}
+        edges += [(int(i) + 1, j + 1) for j in senders]
+    return sorted(edges)
+
+
+@pytest.mark.parametrize("n, per", [(2, 1), (3, 2), (5, 1), (5, 4), (17, 3), (300, 2)])
+def test_a_seed_gives_the_same_random_edges_as_the_plain_procedure(n, per):
+    """The edges of a seed stay what they were (a sweep's graphs, its case ids and results)."""
+    for seed in range(4):
+        expected = _random_edges_as_documented(n, per, np.random.default_rng(seed))
+        assert random_edges(n, per, np.random.default_rng(seed)) == expected, seed
+
+
 def test_a_split_ring_is_rooted_only_jointly():
     graphs = family("ring", 6, split=3)
     assert not any(is_quasi_strongly_connected(G) for G in graphs)
