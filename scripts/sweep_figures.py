@@ -47,7 +47,7 @@ def main() -> int:
         out = args.out_dir / f"{name}.parquet"
         sweep = mc.load_sweep(ROOT / "examples" / "sweeps" / f"{name}.toml", fixed=fixed)
         outcome = mc.run_sweep(sweep, out, workers=args.workers, resume=True, progress=False)
-        print(f"{out}: {outcome.counts}, {outcome.ran} run now in {outcome.elapsed_s:.1f} s", file=sys.stderr)
+        print(outcome.report(), file=sys.stderr)
         t = mc.load_sweep_table(out)
         fig = mc.sweep_figure(t, x=x, y=y, metric=metric, kind=kind, log=name in LOG)
         if name == "random_schedules":

@@ -133,6 +133,7 @@ def test_every_script_runs(name, tmp_path):
     if name == "sweep_figures.py":  # 30 cases of 0.2 s on one local worker
         assert (tmp_path / "figs" / "sweeps-gains-dwell.png").stat().st_size > 10_000
         assert "| schedule.dwell | cases | agreed |" in done.stdout
+        assert "gains_dwell.parquet: 30 of 30 cases (" in done.stderr  # the command's line, not a dict
     if name == "performance_figure.py":  # a stacked bar per row of a short bench
         assert (tmp_path / "figs" / "performance.png").stat().st_size > 10_000
         assert "example1" in json.loads((tmp_path / "bench.json").read_text())

@@ -81,10 +81,6 @@ def default_out(sweep: Path) -> Path:
     return Path(sweep.stem + ".parquet")
 
 
-def _plural(n: int, word: str) -> str:
-    return f"{n} {word}" if n == 1 else f"{n} {word}s"
-
-
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run a sweep (or ``--bench``); the exit status: 0; 1 if the cluster failed or the table could
     not be written; 130, 143, 129 if stopped by Ctrl-C, SIGTERM, SIGHUP."""
@@ -114,6 +110,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         check_results_out,
         check_scheduler_address,
         local_workers,
+        plural_of,
         run_sweep,
     )
 
@@ -140,9 +137,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             if n_local is None:
                 where = args.scheduler
             else:
-                where = _plural(n_local, "local worker") + (" (one per core)" if args.workers is None else "")
+                where = plural_of(n_local, "local worker") + (" (one per core)" if args.workers is None else "")
             into = f"; results into {args.out.resolve()} (no --out given)" if defaulted else ""
-            print(f"{args.sweep}: {_plural(len(sweep.cases), 'case')}, on {where}{into}", file=sys.stderr)
+            print(f"{args.sweep}: {plural_of(len(sweep.cases), 'case')}, on {where}{into}", file=sys.stderr)
             waits = {} if args.scheduler_timeout is None else {"scheduler_timeout_s": args.scheduler_timeout}
             outcome = run_sweep(
                 sweep,
@@ -159,13 +156,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             print(f"mjconsensus: error: {e}", file=sys.stderr)
             return 1
     if outcome.rows:
-        counts = ", ".join(f"{n} {status}" for status, n in sorted(outcome.counts.items()))
-        print(
-            f"{outcome.out}: {len(outcome.rows)} of {_plural(outcome.total, 'case')} ({counts}); {outcome.ran} run "
-            f"now in {outcome.elapsed_s:.1f} s"
-            + (f" on {_plural(outcome.workers, 'worker')}" if outcome.workers else "")
-            + (f", {outcome.done_before} done before" if outcome.done_before else "")
-        )
+        print(outcome.report())
     if outcome.counts.get("error"):
         print(f"mjconsensus: {outcome.counts['error']} cases raised: see their message column", file=sys.stderr)
     if outcome.interrupted:

@@ -510,6 +510,11 @@ def local_workers(workers: int | None) -> int:
     return workers
 
 
+def plural_of(n: int, word: str) -> str:
+    """``1 case``, ``2 cases``."""
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
 @dataclass(frozen=True)
 class SweepOutcome:
     """What a sweep did.
@@ -536,6 +541,17 @@ class SweepOutcome:
     elapsed_s: float
     workers: int
     rows: list[dict] = field(default_factory=list, repr=False)
+
+    def report(self) -> str:
+        """What ``mjconsensus sweep`` prints at the end, e.g. ``r.parquet: 24 of 24 cases (24
+        completed); 24 run now in 3.1 s on 2 workers``."""
+        counts = ", ".join(f"{n} {status}" for status, n in sorted(self.counts.items()))
+        return (
+            f"{self.out}: {len(self.rows)} of {plural_of(self.total, 'case')} ({counts}); {self.ran} run "
+            f"now in {self.elapsed_s:.1f} s"
+            + (f" on {plural_of(self.workers, 'worker')}" if self.workers else "")
+            + (f", {self.done_before} done before" if self.done_before else "")
+        )
 
 
 @contextlib.contextmanager
