@@ -34,7 +34,9 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
 
 Each figure is the median over ``repeat`` repetitions; a ratio is the median over
 repetitions of (row time / raw-physics time of the same repetition), so slow drifts of the
-machine cancel. Model compilation is timed separately and not counted.
+machine cancel. In Example 1's rows that raw-physics time brackets the row: the mean of raw
+physics run just before and just after it (a machine whose speed changes from one second to
+the next otherwise moves a ratio by a tenth or more). Model compilation is timed separately and not counted.
 
 The rows are a registry: :data:`SECTIONS`, in the order they run and print. A new block of
 rows is one :func:`add_section` call with a :class:`Section` (its run function, its lines of
@@ -187,6 +189,11 @@ def _raw_physics(world, q0: np.ndarray, n_steps: int) -> Seconds:
     return Seconds(time.perf_counter() - t0, time.process_time() - c0)
 
 
+def _mean_seconds(a: Seconds, b: Seconds) -> Seconds:
+    """The mean of two timings, wall and CPU: raw physics just before and just after a row."""
+    return Seconds((a + b) / 2, (a.cpu + b.cpu) / 2)
+
+
 def _timed(fn):
     t0, c0 = time.perf_counter(), time.process_time()
     out = fn()
@@ -269,6 +276,8 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
     build_s, world = _timed(lambda: ArmsWorld.create(sc.params, sc.n_agents, dt=sc.dt, integrator=sc.integrator))
     write_recording, rec_reason = _load_recording()
     raw, ctrl, rec, live, ref = [], [], [], [], []
+    # each row's raw physics: the mean of the raw runs just before and just after it (bracketed)
+    raw_ctrl, raw_rec, raw_live = [], [], []
     rec_error = live_error = ""
     used = None
     traj = ref_traj = None
@@ -285,6 +294,9 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
             t, (traj, _) = _timed(lambda: simulate_mujoco(sc, controller=controller, world=world))
             ctrl.append(t)
             used = traj.mujoco.controller
+            after = _raw_physics(world, sc.q0, n_steps)
+            raw_ctrl.append(_mean_seconds(raw[-1], after))
+            before = after
             if write_recording is not None and not rec_error:
                 path = Path(tmp) / f"example1-{r}.rrd"
 
@@ -294,11 +306,15 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
 
                 try:
                     rec.append(_timed(sim_and_record)[0])
+                    after = _raw_physics(world, sc.q0, n_steps)
+                    raw_rec.append(_mean_seconds(before, after))
+                    before = after
                 except Exception as e:
                     rec_error = f"{type(e).__name__}: {e}"
             if url is not None and not live_error:
                 try:
                     live.append(_timed(_live_runner(sc, n_steps, controller, world, url))[0])
+                    raw_live.append(_mean_seconds(before, _raw_physics(world, sc.q0, n_steps)))
                 except Exception as e:
                     live_error = f"{type(e).__name__}: {e}"
             t, ref_traj = _timed(lambda: reference.simulate(sc))
@@ -309,9 +325,12 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
                 + (f", streamed live {live[-1]:.3f} s" if len(live) == r + 1 else "")
                 + f", reference {ref[-1]:.3f} s"
             )
-    rows = {"raw_physics": _row(raw, raw, n_steps, sc.n_agents), "controlled": _row(ctrl, raw, n_steps, sc.n_agents)}
-    rows["controlled_recording"] = _optional_row(rec, raw, n_steps, sc.n_agents, rec_reason, rec_error)
-    rows["controlled_live"] = _optional_row(live, raw, n_steps, sc.n_agents, live_reason, live_error)
+    rows = {
+        "raw_physics": _row(raw, raw, n_steps, sc.n_agents),
+        "controlled": _row(ctrl, raw_ctrl, n_steps, sc.n_agents),
+    }
+    rows["controlled_recording"] = _optional_row(rec, raw_rec, n_steps, sc.n_agents, rec_reason, rec_error)
+    rows["controlled_live"] = _optional_row(live, raw_live, n_steps, sc.n_agents, live_reason, live_error)
     rows["reference"] = _row(ref, raw, n_steps, sc.n_agents)
     assert traj is not None and ref_traj is not None  # repeat >= 1
     diff = np.abs(traj.joints - ref_traj.joints)
