@@ -885,10 +885,14 @@ def _run_cases(client, sweep, todo, schema, results, progress, compact_every_s, 
         last = time.monotonic()
         with count_bar(len(todo), enabled=progress, desc="sweep") as tick:
             pending = as_completed(futures)
+            # as_completed's own condition, notified as each case comes in (else a plain wait)
+            arrived = getattr(pending, "thread_condition", None) or threading.Condition()
             while not pending.is_empty() and not stop():  # polled, so that a request is seen at once
                 batch = pending.next_batch(block=False)
                 if not batch:
-                    time.sleep(0.05)
+                    with arrived:  # the row that ends the sweep is taken at once, not up to 50 ms later
+                        if not pending.has_ready():
+                            arrived.wait(0.05)
                 for future in batch:
                     if future.status == "lost":  # its result was on a worker that died before it was fetched:
                         pending.add(future)  # Dask runs the case again, and it comes back here
