@@ -354,11 +354,13 @@ MAX_VALUE = 1e10  # MuJoCo's mjMAXVAL: beyond it MuJoCo warns BADQPOS/BADQVEL/BA
 
 
 def _first_bad_sample(tr: Trajectory, arrays, bound: float) -> int | None:
+    """The first sample where a value of ``arrays`` is not finite or exceeds ``bound`` in magnitude."""
     bad = np.zeros(len(tr.times), dtype=bool)
     for a in arrays:
-        if a is not None:
-            flat = np.abs(a.reshape(len(a), -1))
-            bad |= ~np.all(np.isfinite(flat) & (flat <= bound), axis=1)
+        if a is not None and a.size:
+            # a row's largest magnitude: NaN if the row holds a NaN, inf if an infinity
+            peak = np.abs(a.reshape(len(a), -1)).max(axis=1)
+            bad |= ~(np.isfinite(peak) & (peak <= bound))
     hits = np.flatnonzero(bad)
     return int(hits[0]) if hits.size else None
 

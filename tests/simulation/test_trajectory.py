@@ -1,4 +1,4 @@
-"""Run summaries' building blocks: spread and time to agreement."""
+"""Run summaries' building blocks: spread, time to agreement, and where a run blew up."""
 
 from __future__ import annotations
 
@@ -42,3 +42,35 @@ def test_a_non_finite_spread_is_not_agreement():
     values = np.array([[0.0, 5.0], [0.0, 0.0], [np.nan, 0.0], [np.nan, np.nan]])
     assert time_to_agreement(t, values, tol=1.0) is None
     assert time_to_agreement(t, values[:2], tol=1.0) == 1.0
+
+
+def test_a_blow_up_is_cut_at_its_first_sample_whichever_array_and_value():
+    """``cut_at_blow_up``: the first sample with a value that is NaN, infinite or beyond the bound,
+    in any of the states, estimates, joints, inputs or torques (a bad input keeps its sample)."""
+    from mjconsensus.simulation.reference import MAX_VALUE, cut_at_blow_up
+
+    T, N, m = 12, 3, 4
+
+    def run() -> Trajectory:
+        return Trajectory(
+            np.arange(T) * 0.1, np.ones((T, N, m)), np.ones((T, N)), np.zeros(T, dtype=int),
+            estimates=np.ones((T, N, m)), joints=np.ones((T, N, 4)), torques=np.ones((T, N)),
+        )  # fmt: skip
+
+    assert cut_at_blow_up(run()).status == "completed"
+    for name, sample, value, kept, said in [
+        ("states", 7, np.nan, 7, "the state became non-finite"),
+        ("estimates", 5, -np.inf, 5, "the state became non-finite"),
+        ("joints", 9, 2 * MAX_VALUE, 9, "the state exceeded 1e+10"),
+        ("joints", 4, MAX_VALUE, None, ""),  # at the bound: not beyond it
+        ("inputs", 3, np.inf, 4, "the torque became non-finite"),
+        ("torques", 6, -2 * MAX_VALUE, 7, "the torque exceeded 1e+10"),
+    ]:
+        tr = run()
+        getattr(tr, name)[sample, 1] = value
+        cut = cut_at_blow_up(tr)
+        if kept is None:
+            assert cut.status == "completed", name
+            continue
+        assert cut.status == "diverged" and len(cut.times) == kept, (name, len(cut.times))
+        assert said in cut.message and f"t = {sample * 0.1:.6g} s" in cut.message, cut.message
