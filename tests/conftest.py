@@ -36,7 +36,10 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 def sweep_cluster():
     """The client of a LocalCluster of two single-threaded worker processes, started once for the
     tests that run sweeps on it (each marked ``xdist_group("sweep_cluster")``, so that they share
-    one test worker and so this one cluster) and closed at the end of the session."""
+    one test worker and so this one cluster) and closed at the end of the session. While it is
+    open, :func:`~mjconsensus.studies.sweep_run.dask_client`'s Dask settings (allowed failures,
+    non-daemon workers) and its quieted ``distributed`` loggers hold for that test worker's
+    later tests too; none of them reads either."""
     from mjconsensus.studies.sweep_run import dask_client
 
     with dask_client(scheduler=None, workers=2) as client:

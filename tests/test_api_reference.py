@@ -15,8 +15,10 @@ SCRIPT = ROOT / "scripts" / "api_reference.py"
 
 @pytest.fixture(scope="module")
 def script():
-    """The script as a module, run in this process (the package is imported already; the script
-    run as a command: tests/test_examples.py)."""
+    """The script as a module, run in this process: it reads the docstrings of the package the
+    tests import (this checkout under ``python -m pytest`` from its root, as the README and CI
+    run it; the script itself puts the checkout first, and runs as a command in
+    tests/test_examples.py)."""
     path = list(sys.path)
     spec = importlib.util.spec_from_file_location("api_reference_script", SCRIPT)
     module = importlib.util.module_from_spec(spec)

@@ -34,9 +34,10 @@ model (the limit: stepping with zero control, same integrator, dt and number of 
 
 Each figure is the median over ``repeat`` repetitions; a ratio is the median over
 repetitions of (row time / raw-physics time of the same repetition), so slow drifts of the
-machine cancel. In Example 1's rows that raw-physics time brackets the row: the mean of raw
-physics run just before and just after it (a machine whose speed changes from one second to
-the next otherwise moves a ratio by a tenth or more). Model compilation is timed separately and not counted.
+machine cancel. In Example 1's controlled, recording and live rows that raw-physics time
+brackets the row: the mean of raw physics run just before and just after it (a machine whose
+speed changes from one second to the next otherwise moves a ratio by a tenth or more); the
+reference row is divided by the repetition's first raw run. Model compilation is timed separately and not counted.
 
 The rows are a registry: :data:`SECTIONS`, in the order they run and print. A new block of
 rows is one :func:`add_section` call with a :class:`Section` (its run function, its lines of
@@ -306,11 +307,12 @@ def _bench_example1(duration: float, repeat: int, controller: str, log) -> dict:
 
                 try:
                     rec.append(_timed(sim_and_record)[0])
-                    after = _raw_physics(world, sc.q0, n_steps)
-                    raw_rec.append(_mean_seconds(before, after))
-                    before = after
                 except Exception as e:
                     rec_error = f"{type(e).__name__}: {e}"
+                after = _raw_physics(world, sc.q0, n_steps)  # the live row's bracket starts here in any case
+                if not rec_error:
+                    raw_rec.append(_mean_seconds(before, after))
+                before = after
             if url is not None and not live_error:
                 try:
                     live.append(_timed(_live_runner(sc, n_steps, controller, world, url))[0])

@@ -74,3 +74,10 @@ def test_a_blow_up_is_cut_at_its_first_sample_whichever_array_and_value():
             continue
         assert cut.status == "diverged" and len(cut.times) == kept, (name, len(cut.times))
         assert said in cut.message and f"t = {sample * 0.1:.6g} s" in cut.message, cut.message
+    # no bound but finiteness (the discrete engines'): a huge value stays, an infinity does not
+    tr = run()
+    tr.states[3, 0] = 1e300
+    assert cut_at_blow_up(tr, np.inf).status == "completed"
+    tr.states[8, 2] = np.inf
+    cut = cut_at_blow_up(tr, np.inf)
+    assert cut.status == "diverged" and len(cut.times) == 8 and "became non-finite" in cut.message
