@@ -37,7 +37,8 @@ repetitions of (row time / raw-physics time of the same repetition), so slow dri
 machine cancel. In Example 1's controlled, recording and live rows that raw-physics time
 brackets the row: the mean of raw physics run just before and just after it (a machine whose
 speed changes from one second to the next otherwise moves a ratio by a tenth or more); the
-reference row is divided by the repetition's first raw run. Model compilation is timed separately and not counted.
+reference row is divided by the repetition's first raw run. Model compilation is timed
+separately and not counted.
 
 The rows are a registry: :data:`SECTIONS`, in the order they run and print. A new block of
 rows is one :func:`add_section` call with a :class:`Section` (its run function, its lines of
