@@ -714,11 +714,13 @@ def _start_local_cluster(make: Callable[[], Any]) -> Any:
     """``make()`` (a LocalCluster) in a thread, waited for as long as it takes unless a stop signal
     comes: then at most :data:`CLUSTER_STOP_WAIT_S` more, so that a cluster that starts is closed
     whole; one whose start never ends (distributed 2024.8 when a group SIGTERM killed its nannies
-    as they started: it waited for ever) is given up on: the processes it started are terminated,
-    it is left to :data:`~mjconsensus._util.signals.ABANDONED` and :class:`StopNow` is raised.
+    as they started: it waited for ever) is given up on: its nannies are stopped and the worker
+    processes they started terminated (:func:`_end_worker_processes`), it is left to
+    :data:`~mjconsensus._util.signals.ABANDONED` and :class:`StopNow` is raised.
     """
     import multiprocessing
 
+    nannies_before = _nannies()  # another cluster's, in a program that has one: left alone
     call = ThreadCall(make, "dask-start")
     stopped_at = None
     while not call.done.wait(0.05):
@@ -730,12 +732,45 @@ def _start_local_cluster(make: Callable[[], Any]) -> Any:
         if since is not None and (
             since > CLUSTER_STOP_WAIT_S or (since > 1.0 and not multiprocessing.active_children())
         ):
-            for child in multiprocessing.active_children():  # the worker processes its nannies started
-                with contextlib.suppress(OSError, ValueError):
-                    child.terminate()
+            _end_worker_processes(_nannies() - nannies_before)
             ABANDONED.append(call)  # the cluster, if its start ends after all, is never finalised
             raise StopNow(stop_pending() or signal.SIGTERM)
     return call.result()
+
+
+def _nannies() -> set:
+    """The Dask nannies of this process now (``Nanny._instances``; none where a version lacks it)."""
+    from distributed import Nanny
+
+    return set(getattr(Nanny, "_instances", ()))
+
+
+def _end_worker_processes(nannies: set, settle_s: float = 0.2) -> None:
+    """The worker processes that an abandoned cluster start's ``nannies`` began, ended, and the
+    nannies no longer at work when the process ends.
+
+    Each nanny is marked failed first: one that sees its worker end then starts no other (whose
+    queues' semaphores the exit would unlink while the new process still opens them: a traceback
+    from it). Each process is then terminated and waited for, and the nannies are given a moment
+    to drop its queues (their semaphores unregistered: stopped half way, the resource tracker
+    would warn of a leaked one).
+    """
+    import multiprocessing
+
+    from distributed.core import Status
+
+    for nanny in nannies:
+        with contextlib.suppress(Exception):
+            nanny.status = Status.failed
+    children = multiprocessing.active_children()
+    for child in children:
+        with contextlib.suppress(OSError, ValueError):
+            child.terminate()
+    for child in children:
+        with contextlib.suppress(OSError, ValueError, AssertionError):
+            child.join(2.0)
+    if children:
+        time.sleep(settle_s)
 
 
 def _check_sweep_arguments(
