@@ -704,7 +704,7 @@ def dask_client(
             finally:
                 if cluster is not None:
                     with shielded():
-                        cluster.close()
+                        _close_local_cluster(cluster)
 
 
 CLUSTER_STOP_WAIT_S = 5.0  # after a stop signal: how long a local cluster's start may still take
@@ -732,7 +732,8 @@ def _start_local_cluster(make: Callable[[], Any]) -> Any:
         if since is not None and (
             since > CLUSTER_STOP_WAIT_S or (since > 1.0 and not multiprocessing.active_children())
         ):
-            _end_worker_processes(_nannies() - nannies_before)
+            others = _worker_pids(nannies_before)
+            _end_worker_processes(_nannies() - nannies_before, keep=others.__contains__)
             ABANDONED.append(call)  # the cluster, if its start ends after all, is never finalised
             raise StopNow(stop_pending() or signal.SIGTERM)
     return call.result()
@@ -745,9 +746,20 @@ def _nannies() -> set:
     return set(getattr(Nanny, "_instances", ()))
 
 
-def _end_worker_processes(nannies: set, settle_s: float = 0.2) -> None:
-    """The worker processes that an abandoned cluster start's ``nannies`` began, ended, and the
-    nannies no longer at work when the process ends.
+def _worker_pids(nannies: Collection) -> set[int]:
+    """The process ids of the worker processes that ``nannies`` have running now."""
+    pids = set()
+    for nanny in nannies:
+        with contextlib.suppress(Exception):  # a nanny half way through starting or closing
+            if nanny.pid is not None:
+                pids.add(nanny.pid)
+    return pids
+
+
+def _end_worker_processes(nannies: Collection, keep: Callable[[int], bool], settle_s: float = 0.2) -> None:
+    """The worker processes of ``nannies`` that an abandoned cluster start or close left, ended
+    (every child process of this one but those for which ``keep(pid)``), and the nannies no longer
+    at work when the process ends.
 
     Each nanny is marked failed first: one that sees its worker end then starts no other (whose
     queues' semaphores the exit would unlink while the new process still opens them: a traceback
@@ -762,7 +774,7 @@ def _end_worker_processes(nannies: set, settle_s: float = 0.2) -> None:
     for nanny in nannies:
         with contextlib.suppress(Exception):
             nanny.status = Status.failed
-    children = multiprocessing.active_children()
+    children = [c for c in multiprocessing.active_children() if c.pid is not None and not keep(c.pid)]
     for child in children:
         with contextlib.suppress(OSError, ValueError):
             child.terminate()
@@ -771,6 +783,30 @@ def _end_worker_processes(nannies: set, settle_s: float = 0.2) -> None:
             child.join(2.0)
     if children:
         time.sleep(settle_s)
+
+
+CLUSTER_CLOSE_WAIT_S = 30.0  # how long a local cluster may take to close (about a second here)
+
+
+def _close_local_cluster(cluster: Any, timeout_s: float = CLUSTER_CLOSE_WAIT_S) -> bool:
+    """``cluster`` (a LocalCluster) closed; True if it closed within ``timeout_s``.
+
+    Past that (distributed 2024.8, under load, after workers were killed and restarted, once waited
+    for ever), or if the close fails, its nannies are stopped and their worker processes ended
+    (:func:`_end_worker_processes`), and the cluster is left to
+    :data:`~mjconsensus._util.signals.ABANDONED`: every row is written by then, and the command
+    ends without waiting on it again.
+    """
+    nannies = list(getattr(cluster, "workers", {}).values())
+    pids = _worker_pids(nannies)
+    try:
+        cluster.close(timeout=timeout_s)
+        return True
+    except Exception:  # TimeoutError, or Dask's own from a close that failed half way
+        pids |= _worker_pids(nannies)  # a worker restarted meanwhile too
+        _end_worker_processes(nannies, keep=lambda pid: pid not in pids)
+        ABANDONED.append(cluster)
+        return False
 
 
 def _check_sweep_arguments(
