@@ -46,15 +46,23 @@ def entry() -> None:
 
     code = main()
     if ABANDONED:
-        for stream in (sys.stdout, sys.stderr):
-            with contextlib.suppress(OSError, ValueError, AttributeError):
-                stream.flush()
-        util = sys.modules.get("multiprocessing.util")
-        if util is not None:  # what a normal exit does first: the semaphores of multiprocessing unlinked
-            with contextlib.suppress(Exception):  # (else its resource tracker warns of leaked ones)
-                util._run_finalizers(0)
-        os._exit(code)
+        _end_now(code)
     sys.exit(code)
+
+
+def _end_now(code: int) -> None:
+    """End the process with exit status ``code`` without finalising what is abandoned
+    (:func:`entry`), after flushing the standard streams and unlinking the semaphores of
+    :mod:`multiprocessing`, as a normal exit does first (else its resource tracker warns of
+    leaked ones)."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            stream.flush()
+    util = sys.modules.get("multiprocessing.util")
+    if util is not None:
+        with contextlib.suppress(Exception):
+            util._run_finalizers(0)
+    os._exit(code)
 
 
 def _interrupted(signum: int, when: str) -> int:

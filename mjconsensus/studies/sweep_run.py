@@ -732,18 +732,27 @@ def _start_local_cluster(make: Callable[[], Any]) -> Any:
         if since is not None and (
             since > CLUSTER_STOP_WAIT_S or (since > 1.0 and not multiprocessing.active_children())
         ):
-            others = _worker_pids(nannies_before)
-            _end_worker_processes(_nannies() - nannies_before, keep=others.__contains__)
+            _end_worker_processes(_nannies() - nannies_before, pick=_not_in(_worker_pids(nannies_before)))
             ABANDONED.append(call)  # the cluster, if its start ends after all, is never finalised
             raise StopNow(stop_pending() or signal.SIGTERM)
     return call.result()
+
+
+def _not_in(pids: set[int]) -> Callable[[int], bool]:
+    """Whether a pid is none of ``pids``."""
+    return lambda pid: pid not in pids
 
 
 def _nannies() -> set:
     """The Dask nannies of this process now (``Nanny._instances``; none where a version lacks it)."""
     from distributed import Nanny
 
-    return set(getattr(Nanny, "_instances", ()))
+    for _ in range(10):
+        try:
+            return set(getattr(Nanny, "_instances", ()))
+        except RuntimeError:  # the set changed size: a loop thread added a nanny meanwhile
+            continue
+    return set()
 
 
 def _worker_pids(nannies: Collection) -> set[int]:
@@ -756,32 +765,53 @@ def _worker_pids(nannies: Collection) -> set[int]:
     return pids
 
 
-def _end_worker_processes(nannies: Collection, keep: Callable[[int], bool], settle_s: float = 0.2) -> None:
-    """The worker processes of ``nannies`` that an abandoned cluster start or close left, ended
-    (every child process of this one but those for which ``keep(pid)``), and the nannies no longer
-    at work when the process ends.
+def _holds_a_process(nanny: Any) -> bool:
+    """Whether ``nanny`` still holds a worker process it has not seen end (its queues with it)."""
+    worker = getattr(nanny, "process", None)
+    return worker is not None and getattr(worker, "process", None) is not None
 
-    Each nanny is marked failed first: one that sees its worker end then starts no other (whose
-    queues' semaphores the exit would unlink while the new process still opens them: a traceback
-    from it). Each process is then terminated and waited for, and the nannies are given a moment
-    to drop its queues (their semaphores unregistered: stopped half way, the resource tracker
-    would warn of a leaked one).
+
+def _end_worker_processes(
+    nannies: Collection, pick: Callable[[int], bool], wait_s: float = 2.0, settle_s: float = 0.2
+) -> None:
+    """The worker processes of ``nannies`` that an abandoned cluster start or close left, ended
+    (each child process of this one whose pid ``pick`` accepts, asked again as they appear), and
+    the nannies no longer at work when the process ends.
+
+    Each nanny not already closing is marked failed first: one that sees its worker end then
+    starts no other (whose queues' semaphores the exit would unlink while the new process still
+    opens them: a traceback from it). Each process is terminated (killed if it has not ended
+    within ``wait_s``), and then the nannies are waited for, at most ``wait_s``, until each has
+    seen its process end, and ``settle_s`` more, while their threads drop its queues (their
+    semaphores unregistered: stopped half way, the resource tracker would warn of a leaked one).
     """
     import multiprocessing
 
     from distributed.core import Status
 
+    closing = {Status.closing, Status.closed, Status.closing_gracefully}  # these restart nothing already
     for nanny in nannies:
         with contextlib.suppress(Exception):
-            nanny.status = Status.failed
-    children = [c for c in multiprocessing.active_children() if c.pid is not None and not keep(c.pid)]
-    for child in children:
-        with contextlib.suppress(OSError, ValueError):
-            child.terminate()
-    for child in children:
-        with contextlib.suppress(OSError, ValueError, AssertionError):
-            child.join(2.0)
-    if children:
+            if nanny.status not in closing:
+                nanny.status = Status.failed
+    deadline = time.monotonic() + wait_s
+    ended: set[int] = set()
+    while True:
+        children = [c for c in multiprocessing.active_children() if c.pid not in ended and pick(c.pid or 0)]
+        for child in children:
+            with contextlib.suppress(OSError, ValueError):
+                child.terminate()
+            ended.add(child.pid or 0)
+        for child in children:
+            with contextlib.suppress(OSError, ValueError, AssertionError):
+                child.join(max(0.0, deadline - time.monotonic()))
+                if child.is_alive():
+                    child.kill()
+                    child.join(1.0)
+        if time.monotonic() > deadline or not any(_holds_a_process(n) for n in nannies):
+            break
+        time.sleep(0.01)
+    if ended:  # and a moment for the threads that drop the ended processes' queues
         time.sleep(settle_s)
 
 
@@ -791,20 +821,21 @@ CLUSTER_CLOSE_WAIT_S = 30.0  # how long a local cluster may take to close (about
 def _close_local_cluster(cluster: Any, timeout_s: float = CLUSTER_CLOSE_WAIT_S) -> bool:
     """``cluster`` (a LocalCluster) closed; True if it closed within ``timeout_s``.
 
-    Past that (distributed 2024.8, under load, after workers were killed and restarted, once waited
-    for ever), or if the close fails, its nannies are stopped and their worker processes ended
-    (:func:`_end_worker_processes`), and the cluster is left to
-    :data:`~mjconsensus._util.signals.ABANDONED`: every row is written by then, and the command
-    ends without waiting on it again.
+    Past that (distributed 2024.8, under load, after workers were killed and restarted, hung in a
+    CI run's teardown past 300 s), or if the close fails, its nannies are marked failed and their
+    worker processes ended (:func:`_end_worker_processes`), and the cluster is left to
+    :data:`~mjconsensus._util.signals.ABANDONED`: the command ends without waiting on it again,
+    and so does the interpreter's exit in a program of one's own (distributed's own handler
+    would wait 10 s more). Every finished case is in a part file by then.
     """
-    nannies = list(getattr(cluster, "workers", {}).values())
-    pids = _worker_pids(nannies)
+    nannies = set(getattr(cluster, "workers", {}).values()) | set(getattr(cluster, "_created", ()))
     try:
         cluster.close(timeout=timeout_s)
         return True
     except Exception:  # TimeoutError, or Dask's own from a close that failed half way
-        pids |= _worker_pids(nannies)  # a worker restarted meanwhile too
-        _end_worker_processes(nannies, keep=lambda pid: pid not in pids)
+        _end_worker_processes(nannies, pick=lambda pid: pid in _worker_pids(nannies))
+        with contextlib.suppress(Exception):
+            cluster.shutdown_on_close = False  # distributed's atexit handler closes it no more
         ABANDONED.append(cluster)
         return False
 

@@ -156,16 +156,24 @@ def test_sigterm_to_the_whole_process_group_while_the_cluster_starts(tmp_path, n
 
 
 CLOSE_CHECK = """
-import logging, os, sys
+import asyncio, logging, os, sys
+import distributed
 from distributed import LocalCluster
 from mjconsensus._util.signals import ABANDONED
+from mjconsensus.cli import _end_now
 from mjconsensus.studies.sweep_run import _close_local_cluster
 
+async def never(self, *args, **kwargs):  # a nanny whose close never ends
+    await asyncio.Event().wait()
+
 if __name__ == "__main__":
+    timeout_s, hang = float(sys.argv[1]), sys.argv[2] == "hang"
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                            silence_logs=logging.CRITICAL)
     pids = [nanny.pid for nanny in cluster.workers.values()]
-    closed = _close_local_cluster(cluster, timeout_s=float(sys.argv[1]))
+    if hang:
+        distributed.Nanny.close = never
+    closed = _close_local_cluster(cluster, timeout_s=timeout_s)
     alive = []
     for pid in pids:
         try:
@@ -174,19 +182,22 @@ if __name__ == "__main__":
         except ProcessLookupError:
             pass
     print(closed, cluster in ABANDONED, len(pids), alive, flush=True)
-    os._exit(0)  # as the command ends with something abandoned
+    _end_now(0)  # as the command ends with something abandoned
 """
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("timeout_s, closed", [(30.0, True), (1e-6, False)], ids=["closed", "not-closed-in-time"])
-def test_a_local_cluster_that_does_not_close_in_time_has_its_workers_ended(timeout_s, closed):
-    """A close that does not end in time (distributed 2024.8 once waited for ever, after workers
-    were killed) leaves no worker process running and nothing on stderr; here no close can end in
-    a microsecond."""
-    proc = subprocess.run(
-        [sys.executable, "-c", CLOSE_CHECK, str(timeout_s)], capture_output=True, text=True, timeout=120
-    )
+@pytest.mark.parametrize(
+    "timeout_s, how, closed",
+    [(30.0, "plain", True), (1e-6, "plain", False), (2.0, "hang", False)],
+    ids=["closed", "not-closed-in-time", "close-never-ends"],
+)
+def test_a_local_cluster_that_does_not_close_in_time_has_its_workers_ended(timeout_s, how, closed):
+    """A close that does not end in time (distributed 2024.8 hung past 300 s in a CI run, after
+    workers were killed) leaves no worker process running and nothing on stderr: here a close
+    that cannot end in a microsecond, and one whose nannies never close."""
+    argv = [sys.executable, "-c", CLOSE_CHECK, str(timeout_s), how]
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == [str(closed), str(not closed), "2", "[]"], proc.stdout + proc.stderr
     assert proc.stderr == "", proc.stderr
