@@ -714,8 +714,8 @@ def _start_local_cluster(make: Callable[[], Any]) -> Any:
     """``make()`` (a LocalCluster) in a thread, waited for as long as it takes unless a stop signal
     comes: then at most :data:`CLUSTER_STOP_WAIT_S` more, so that a cluster that starts is closed
     whole; one whose start never ends (distributed 2024.8 when a group SIGTERM killed its nannies
-    as they started: it waited for ever) is given up on: its nannies are stopped and the worker
-    processes they started terminated (:func:`_end_worker_processes`), it is left to
+    as they started: it waited for ever) is given up on: its nannies are marked failed and the
+    worker processes they started ended (:func:`_end_worker_processes`), it is left to
     :data:`~mjconsensus._util.signals.ABANDONED` and :class:`StopNow` is raised.
     """
     import multiprocessing
